@@ -1,0 +1,283 @@
+// Embree 4 scene building and ray queries (see embree_scene.h).
+//
+// Struct-size safety: our headers (Embree 4.3.3) are compiled against Blender's 4.4.0 library,
+// whose RTC_MAX_INSTANCE_LEVEL_COUNT we cannot read at run time. RTCRayHit is therefore embedded
+// in a padded struct with the extra instance-ID slots pre-set to RTC_INVALID_GEOMETRY_ID, and we
+// never allocate an RTCRayQueryContext ourselves (Embree creates its own when args->context is
+// NULL). See docs/embree.md.
+#include "restir/accel/embree_scene.h"
+
+#include <embree4/rtcore.h>
+
+#include <cstring>
+#include <mutex>
+#include <stdexcept>
+
+#include "restir/core/sanitize.h"
+#include "restir/scene/light.h"
+#include "restir/scene/scene.h"
+
+namespace restir {
+
+namespace {
+
+std::mutex g_error_mutex;
+std::string g_last_error;
+
+void error_callback(void*, RTCError code, const char* str) {
+    std::lock_guard<std::mutex> lock(g_error_mutex);
+    g_last_error = std::string("Embree error ") + std::to_string(int(code)) + ": " + (str ? str : "");
+}
+
+RTCDevice shared_device() {
+    // One device per process, never released: Embree's device owns thread-local state that
+    // must outlive every scene, and Blender may create many engine instances.
+    static RTCDevice device = [] {
+        RTCDevice d = rtcNewDevice("verbose=0");
+        if (!d) throw std::runtime_error("rtcNewDevice failed (Embree 4 not usable)");
+        rtcSetDeviceErrorFunction(d, error_callback, nullptr);
+        return d;
+    }();
+    return device;
+}
+
+struct alignas(16) PaddedRayHit {
+    RTCRayHit rh;
+    unsigned pad[16];  // room for a library built with more instance levels
+};
+
+void init_rayhit(PaddedRayHit& p, const Ray& ray) {
+    std::memset(p.pad, 0xff, sizeof(p.pad));
+    RTCRay& r = p.rh.ray;
+    r.org_x = ray.org.x; r.org_y = ray.org.y; r.org_z = ray.org.z;
+    r.dir_x = ray.dir.x; r.dir_y = ray.dir.y; r.dir_z = ray.dir.z;
+    r.tnear = ray.tnear;
+    r.tfar = ray.tfar;
+    r.time = 0.f;
+    r.mask = 0xffffffffu;
+    r.id = 0;
+    r.flags = 0;
+    p.rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    p.rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+    for (unsigned l = 0; l < RTC_MAX_INSTANCE_LEVEL_COUNT; ++l) p.rh.hit.instID[l] = RTC_INVALID_GEOMETRY_ID;
+}
+
+struct alignas(16) PaddedRay {
+    RTCRay r;
+    unsigned pad[16];
+};
+
+// ---- Analytic light shapes as user geometry ----------------------------------------------------
+
+struct LightShapes {
+    const std::vector<LightDesc>* lights = nullptr;
+    std::vector<uint32_t> index;  // primitive -> light index
+};
+
+void light_bounds(const RTCBoundsFunctionArguments* args) {
+    const auto* shapes = static_cast<const LightShapes*>(args->geometryUserPtr);
+    const LightDesc& l = (*shapes->lights)[shapes->index[args->primID]];
+    Vec3 lo, hi;
+    if (l.type == LightType::Point || l.type == LightType::Spot) {
+        lo = l.position - Vec3(l.radius);
+        hi = l.position + Vec3(l.radius);
+    } else {
+        const Vec3 e(std::fabs(l.axis_u.x) + std::fabs(l.axis_v.x), std::fabs(l.axis_u.y) + std::fabs(l.axis_v.y),
+                     std::fabs(l.axis_u.z) + std::fabs(l.axis_v.z));
+        lo = l.position - e;
+        hi = l.position + e;
+    }
+    RTCBounds* b = args->bounds_o;
+    b->lower_x = lo.x; b->lower_y = lo.y; b->lower_z = lo.z;
+    b->upper_x = hi.x; b->upper_y = hi.y; b->upper_z = hi.z;
+}
+
+void light_intersect(const RTCIntersectFunctionNArguments* args) {
+    const auto* shapes = static_cast<const LightShapes*>(args->geometryUserPtr);
+    const uint32_t li = shapes->index[args->primID];
+    const LightDesc& l = (*shapes->lights)[li];
+    RTCRayHitN* rh = args->rayhit;
+    RTCRayN* ray = RTCRayHitN_RayN(rh, args->N);
+    RTCHitN* hit = RTCRayHitN_HitN(rh, args->N);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] != -1) continue;
+        const Vec3 org(RTCRayN_org_x(ray, args->N, i), RTCRayN_org_y(ray, args->N, i), RTCRayN_org_z(ray, args->N, i));
+        const Vec3 dir(RTCRayN_dir_x(ray, args->N, i), RTCRayN_dir_y(ray, args->N, i), RTCRayN_dir_z(ray, args->N, i));
+        const float tnear = RTCRayN_tnear(ray, args->N, i);
+        float& tfar = RTCRayN_tfar(ray, args->N, i);
+        const float t = intersect_light(l, org, dir, tnear, tfar);
+        if (t < 0.f) continue;
+        tfar = t;
+        RTCHitN_geomID(hit, args->N, i) = args->geomID;
+        RTCHitN_primID(hit, args->N, i) = args->primID;
+        RTCHitN_u(hit, args->N, i) = 0.f;
+        RTCHitN_v(hit, args->N, i) = 0.f;
+        RTCHitN_Ng_x(hit, args->N, i) = 0.f;
+        RTCHitN_Ng_y(hit, args->N, i) = 0.f;
+        RTCHitN_Ng_z(hit, args->N, i) = 1.f;
+        RTCHitN_instID(hit, args->N, i, 0) = RTC_INVALID_GEOMETRY_ID;
+    }
+}
+
+}  // namespace
+
+EmbreeInfo embree_info() {
+    EmbreeInfo info;
+    RTCDevice d = shared_device();
+    info.version = int(rtcGetDeviceProperty(d, RTC_DEVICE_PROPERTY_VERSION));
+    const int major = info.version / 10000, minor = (info.version / 100) % 100, patch = info.version % 100;
+    info.version_string = std::to_string(major) + "." + std::to_string(minor) + "." + std::to_string(patch);
+    std::lock_guard<std::mutex> lock(g_error_mutex);
+    info.last_error = g_last_error;
+    return info;
+}
+
+struct EmbreeScene::Impl {
+    RTCScene top = nullptr;
+    RTCScene light_scene = nullptr;
+    std::vector<RTCScene> blas;
+    LightShapes shapes;
+    bool has_lights = false;
+    ~Impl() {
+        if (top) rtcReleaseScene(top);
+        if (light_scene) rtcReleaseScene(light_scene);
+        for (RTCScene s : blas) if (s) rtcReleaseScene(s);
+    }
+};
+
+EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) {
+    RTCDevice device = shared_device();
+    {
+        std::lock_guard<std::mutex> lock(g_error_mutex);
+        g_last_error.clear();
+    }
+    const auto& meshes = scene.meshes();
+    m_impl->blas.assign(meshes.size(), nullptr);
+    for (size_t mi = 0; mi < meshes.size(); ++mi) {
+        const Mesh& mesh = meshes[mi];
+        RTCScene s = rtcNewScene(device);
+        rtcSetSceneFlags(s, RTC_SCENE_FLAG_ROBUST);
+        rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
+        const uint32_t nt = mesh.num_triangles();
+        if (nt > 0 && !mesh.positions.empty()) {
+            RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+            // Embree reads 16 bytes past the last vertex: the shared buffer must be padded, so we
+            // let Embree allocate and copy (one memcpy; numpy arrays are not padded).
+            auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                                   sizeof(Vec3), mesh.positions.size()));
+            auto* ib = static_cast<uint32_t*>(
+                rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nt));
+            if (!vb || !ib) {
+                rtcReleaseGeometry(g);
+                rtcReleaseScene(s);
+                throw std::bad_alloc();
+            }
+            std::memcpy(vb, mesh.positions.data(), mesh.positions.size() * sizeof(Vec3));
+            // Invalid triangles (validated in Scene::commit) become degenerate (0,0,0): Embree
+            // drops them, and no out-of-range index ever reaches it.
+            for (uint32_t t = 0; t < nt; ++t) {
+                const bool ok = mesh.tri_valid.empty() || mesh.tri_valid[t];
+                for (int k = 0; k < 3; ++k) ib[3 * t + k] = ok ? mesh.indices[3 * t + k] : 0u;
+            }
+            rtcCommitGeometry(g);
+            rtcAttachGeometryByID(s, g, 0);
+            rtcReleaseGeometry(g);
+        }
+        rtcCommitScene(s);
+        m_impl->blas[mi] = s;
+    }
+    m_impl->top = rtcNewScene(device);
+    rtcSetSceneFlags(m_impl->top, RTC_SCENE_FLAG_ROBUST);
+    const auto& instances = scene.instances();
+    for (size_t ii = 0; ii < instances.size(); ++ii) {
+        const Instance& inst = instances[ii];
+        if (!inst.enabled) continue;
+        RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
+        rtcSetGeometryInstancedScene(g, m_impl->blas[inst.mesh]);
+        rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, &inst.world_from_object.m[0][0]);
+        rtcCommitGeometry(g);
+        rtcAttachGeometryByID(m_impl->top, g, unsigned(ii));
+        rtcReleaseGeometry(g);
+    }
+    rtcCommitScene(m_impl->top);
+
+    // Analytic light shapes.
+    m_impl->shapes.lights = &scene.lights();
+    for (size_t i = 0; i < scene.lights().size(); ++i)
+        if (light_is_intersectable(scene.lights()[i]) && scene.lights()[i].enabled)
+            m_impl->shapes.index.push_back(uint32_t(i));
+    m_impl->light_scene = rtcNewScene(device);
+    if (!m_impl->shapes.index.empty()) {
+        RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+        rtcSetGeometryUserPrimitiveCount(g, unsigned(m_impl->shapes.index.size()));
+        rtcSetGeometryUserData(g, &m_impl->shapes);
+        rtcSetGeometryBoundsFunction(g, light_bounds, nullptr);
+        rtcSetGeometryIntersectFunction(g, light_intersect);
+        rtcCommitGeometry(g);
+        rtcAttachGeometryByID(m_impl->light_scene, g, 0);
+        rtcReleaseGeometry(g);
+        m_impl->has_lights = true;
+    }
+    rtcCommitScene(m_impl->light_scene);
+
+    const RTCError err = rtcGetDeviceError(device);
+    if (err != RTC_ERROR_NONE) {
+        std::lock_guard<std::mutex> lock(g_error_mutex);
+        m_build_error = g_last_error.empty() ? ("Embree error " + std::to_string(int(err))) : g_last_error;
+        if (err == RTC_ERROR_OUT_OF_MEMORY) throw std::bad_alloc();
+    }
+}
+
+EmbreeScene::~EmbreeScene() = default;
+
+bool EmbreeScene::intersect(const Ray& ray, Hit& hit) const {
+    if (!ray_valid(ray.org, ray.dir, ray.tnear, ray.tfar)) {
+        m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
+        return false;
+    }
+    PaddedRayHit p;
+    init_rayhit(p, ray);
+    rtcIntersect1(m_impl->top, &p.rh, nullptr);
+    if (p.rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+    hit.t = p.rh.ray.tfar;
+    hit.instance = p.rh.hit.instID[0];
+    hit.prim = p.rh.hit.primID;
+    hit.u = p.rh.hit.u;
+    hit.v = p.rh.hit.v;
+    return hit.instance != RTC_INVALID_GEOMETRY_ID;
+}
+
+bool EmbreeScene::occluded(const Ray& ray) const {
+    if (!ray_valid(ray.org, ray.dir, ray.tnear, ray.tfar)) {
+        m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
+        return false;
+    }
+    PaddedRay p;
+    std::memset(p.pad, 0xff, sizeof(p.pad));
+    p.r.org_x = ray.org.x; p.r.org_y = ray.org.y; p.r.org_z = ray.org.z;
+    p.r.dir_x = ray.dir.x; p.r.dir_y = ray.dir.y; p.r.dir_z = ray.dir.z;
+    p.r.tnear = ray.tnear;
+    p.r.tfar = ray.tfar;
+    p.r.time = 0.f;
+    p.r.mask = 0xffffffffu;
+    p.r.id = 0;
+    p.r.flags = 0;
+    rtcOccluded1(m_impl->top, &p.r, nullptr);
+    return p.r.tfar < 0.f;  // Embree sets tfar = -inf on a hit
+}
+
+int EmbreeScene::intersect_lights(const Ray& ray, float* t) const {
+    if (!m_impl->has_lights) return -1;
+    if (!ray_valid(ray.org, ray.dir, ray.tnear, ray.tfar)) {
+        m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
+        return -1;
+    }
+    PaddedRayHit p;
+    init_rayhit(p, ray);
+    rtcIntersect1(m_impl->light_scene, &p.rh, nullptr);
+    if (p.rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return -1;
+    if (t) *t = p.rh.ray.tfar;
+    return int(m_impl->shapes.index[p.rh.hit.primID]);
+}
+
+}  // namespace restir

@@ -1,0 +1,67 @@
+// Embree 4 at arm's length: the only code that includes <embree4/rtcore.h>.
+// One shared RTCDevice (error callback, created on first use), one BLAS per mesh, instances in a
+// top-level scene, and a separate scene of user-geometry primitives for the analytic light
+// shapes (spheres, disks, rectangles) so BSDF rays can hit lights without an O(#lights) loop.
+// Every ray is validated (core/sanitize.h ray_valid) before it reaches Embree; an invalid ray
+// reports a miss / unoccluded and is counted.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "restir/core/math.h"
+
+namespace restir {
+
+class Scene;
+
+struct Ray {
+    Vec3 org;
+    Vec3 dir;
+    float tnear = 0.f;
+    float tfar = 3.0e38f;
+};
+
+struct Hit {
+    float t = 0.f;
+    uint32_t instance = 0;
+    uint32_t prim = 0;
+    float u = 0.f, v = 0.f;  // barycentrics of vertices 1 and 2
+};
+
+// Embree library version and build info, for diagnostics and the in-Blender tests.
+struct EmbreeInfo {
+    int version = 0;          // e.g. 40400
+    std::string version_string;
+    std::string last_error;
+};
+EmbreeInfo embree_info();
+
+class EmbreeScene {
+  public:
+    explicit EmbreeScene(const Scene& scene);
+    ~EmbreeScene();
+    EmbreeScene(const EmbreeScene&) = delete;
+    EmbreeScene& operator=(const EmbreeScene&) = delete;
+
+    // Closest hit against the triangle geometry. False on miss or invalid ray.
+    bool intersect(const Ray& ray, Hit& hit) const;
+    // Any hit against the triangle geometry in (tnear, tfar).
+    bool occluded(const Ray& ray) const;
+    // Closest analytic light shape hit in (tnear, tfar): returns the light index or -1.
+    int intersect_lights(const Ray& ray, float* t) const;
+
+    uint64_t invalid_rays() const { return m_invalid_rays.load(std::memory_order_relaxed); }
+    const std::string& build_error() const { return m_build_error; }
+
+  private:
+    struct Impl;
+    std::unique_ptr<Impl> m_impl;
+    mutable std::atomic<uint64_t> m_invalid_rays{0};
+    std::string m_build_error;
+};
+
+}  // namespace restir

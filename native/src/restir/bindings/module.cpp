@@ -1,0 +1,286 @@
+// nanobind module `_restir_native`: the only code that includes nanobind. API: native/API.md.
+// Buffers are taken with .noconvert(): a wrongly typed or strided array raises TypeError instead
+// of being silently copied (reliability.md §0.9).
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/shared_ptr.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include <memory>
+#include <stdexcept>
+
+#include "restir/accel/embree_scene.h"
+#include "restir/render/reference.h"
+#include "restir/scene/scene.h"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace restir;
+
+namespace {
+
+using FloatN3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using FloatN2 = nb::ndarray<const float, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu>;
+using IntN3 = nb::ndarray<const int32_t, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
+using IntN = nb::ndarray<const int32_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using Float44 = nb::ndarray<const float, nb::shape<4, 4>, nb::c_contig, nb::device::cpu>;
+using FloatOut = nb::ndarray<float, nb::c_contig, nb::device::cpu>;
+
+std::tuple<float, float, float> to_tuple(Vec3 v) { return {v.x, v.y, v.z}; }
+Vec3 from_tuple(const std::tuple<float, float, float>& t) { return {std::get<0>(t), std::get<1>(t), std::get<2>(t)}; }
+
+Transform to_transform(const Float44& m) {
+    Transform t;
+    const float* d = m.data();
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) t.m[r][c] = d[4 * r + c];
+    return t;
+}
+
+nb::ndarray<nb::numpy, float, nb::shape<4, 4>> to_matrix(const Transform& t) {
+    float* d = new float[16];
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) d[4 * r + c] = t.m[r][c];
+    d[12] = d[13] = d[14] = 0.f;
+    d[15] = 1.f;
+    nb::capsule owner(d, [](void* p) noexcept { delete[] static_cast<float*>(p); });
+    return nb::ndarray<nb::numpy, float, nb::shape<4, 4>>(d, {4, 4}, owner);
+}
+
+#define RESTIR_VEC3_PROP(cls, name) \
+    def_prop_rw(#name, [](const cls& s) { return to_tuple(s.name); }, \
+                [](cls& s, const std::tuple<float, float, float>& v) { s.name = from_tuple(v); })
+
+// Python-side scene: a Scene owned through shared_ptr so renderers keep it alive.
+struct PyScene {
+    std::shared_ptr<Scene> scene = std::make_shared<Scene>();
+};
+
+nb::dict report_to_dict(const SceneReport& r) {
+    nb::dict d;
+    d["triangles"] = r.triangles;
+    d["emissive_triangles"] = r.emissive_triangles;
+    d["lights"] = r.lights;
+    d["dropped_nonfinite"] = r.dropped_nonfinite;
+    d["dropped_degenerate"] = r.dropped_degenerate;
+    d["disabled_lights"] = r.disabled_lights;
+    d["warnings"] = r.warnings;
+    return d;
+}
+
+nb::dict stats_to_dict(const RenderStats& s) {
+    nb::dict d;
+    d["camera_rays"] = s.camera_rays;
+    d["shadow_rays"] = s.shadow_rays;
+    d["bsdf_rays"] = s.bsdf_rays;
+    d["light_shape_rays"] = s.light_shape_rays;
+    d["nonfinite_samples"] = s.nonfinite_samples;
+    d["invalid_rays"] = s.invalid_rays;
+    d["seconds"] = s.seconds;
+    return d;
+}
+
+void check_out(const FloatOut& out, uint64_t expected, const char* what) {
+    if (out.size() != expected)
+        throw std::invalid_argument(std::string(what) + ": output buffer has " + std::to_string(out.size()) +
+                                    " floats, expected " + std::to_string(expected));
+}
+
+}  // namespace
+
+NB_MODULE(_restir_native, m) {
+    m.doc() = "RESTIR native core: Embree 4 direct-lighting renderer (see native/API.md)";
+
+    m.def("version", [] {
+        const EmbreeInfo info = embree_info();
+        nb::dict d;
+        d["restir"] = "0.1.0";
+        d["embree"] = info.version_string;
+        d["embree_version"] = info.version;
+        d["embree_last_error"] = info.last_error;
+        return d;
+    });
+
+    nb::enum_<MaterialKind>(m, "MaterialKind")
+        .value("PRINCIPLED", MaterialKind::Principled)
+        .value("DIFFUSE", MaterialKind::Diffuse)
+        .value("EMISSION", MaterialKind::Emission);
+    nb::enum_<MicrofacetModel>(m, "MicrofacetModel")
+        .value("MULTI_GGX", MicrofacetModel::MultiGGX)
+        .value("GGX", MicrofacetModel::GGX);
+    nb::enum_<LightType>(m, "LightType")
+        .value("POINT", LightType::Point)
+        .value("SPOT", LightType::Spot)
+        .value("RECT", LightType::Rect)
+        .value("DISK", LightType::Disk)
+        .value("SUN", LightType::Sun);
+    nb::enum_<CameraType>(m, "CameraType")
+        .value("PERSPECTIVE", CameraType::Perspective)
+        .value("ORTHOGRAPHIC", CameraType::Orthographic);
+
+    nb::class_<MaterialDesc>(m, "Material")
+        .def(nb::init<>())
+        .def_rw("kind", &MaterialDesc::kind)
+        .def_rw("microfacet", &MaterialDesc::microfacet)
+        .RESTIR_VEC3_PROP(MaterialDesc, base_color)
+        .def_rw("metallic", &MaterialDesc::metallic)
+        .def_rw("roughness", &MaterialDesc::roughness)
+        .def_rw("ior", &MaterialDesc::ior)
+        .def_rw("specular_ior_level", &MaterialDesc::specular_ior_level)
+        .RESTIR_VEC3_PROP(MaterialDesc, specular_tint)
+        .RESTIR_VEC3_PROP(MaterialDesc, emission);
+
+    nb::class_<LightDesc>(m, "Light")
+        .def(nb::init<>())
+        .def_rw("type", &LightDesc::type)
+        .RESTIR_VEC3_PROP(LightDesc, position)
+        .RESTIR_VEC3_PROP(LightDesc, direction)
+        .RESTIR_VEC3_PROP(LightDesc, axis_u)
+        .RESTIR_VEC3_PROP(LightDesc, axis_v)
+        .RESTIR_VEC3_PROP(LightDesc, emission)
+        .def_rw("radius", &LightDesc::radius)
+        .def_rw("soft_falloff", &LightDesc::soft_falloff)
+        .def_rw("spot_half_angle", &LightDesc::spot_half_angle)
+        .def_rw("spot_blend", &LightDesc::spot_blend)
+        .def_rw("spot_square", &LightDesc::spot_square)
+        .def_rw("sun_half_angle", &LightDesc::sun_half_angle)
+        .def_rw("visible_camera", &LightDesc::visible_camera)
+        .def_rw("cast_shadow", &LightDesc::cast_shadow)
+        .def_rw("diffuse_factor", &LightDesc::diffuse_factor)
+        .def_rw("specular_factor", &LightDesc::specular_factor)
+        .def_rw("key", &LightDesc::key);
+
+    nb::class_<Camera>(m, "Camera")
+        .def(nb::init<>())
+        .def_rw("type", &Camera::type)
+        .def_prop_rw("world_from_camera", [](const Camera& c) { return to_matrix(c.world_from_camera); },
+                     [](Camera& c, const Float44& mm) { c.world_from_camera = to_transform(mm); },
+                     nb::arg("value").noconvert())
+        .def_rw("half_width", &Camera::half_width)
+        .def_rw("half_height", &Camera::half_height)
+        .def_rw("shift_x", &Camera::shift_x)
+        .def_rw("shift_y", &Camera::shift_y)
+        .def_rw("clip_start", &Camera::clip_start)
+        .def_rw("clip_end", &Camera::clip_end);
+
+    nb::class_<PyScene>(m, "Scene")
+        .def(nb::init<>())
+        .def(
+            "add_mesh",
+            [](PyScene& s, const FloatN3& positions, const IntN3& indices, std::optional<FloatN3> corner_normals,
+               std::optional<FloatN2> corner_uvs, std::optional<IntN> material_indices) {
+                Mesh mesh;
+                const size_t nv = positions.shape(0), nt = indices.shape(0);
+                mesh.positions.resize(nv);
+                std::memcpy(mesh.positions.data(), positions.data(), nv * sizeof(Vec3));
+                mesh.indices.resize(nt * 3);
+                std::memcpy(mesh.indices.data(), indices.data(), nt * 3 * sizeof(uint32_t));
+                if (corner_normals) {
+                    if (corner_normals->shape(0) != nt * 3) throw std::invalid_argument("corner_normals must be [T*3, 3]");
+                    mesh.corner_normals.resize(nt * 3);
+                    std::memcpy(mesh.corner_normals.data(), corner_normals->data(), nt * 3 * sizeof(Vec3));
+                }
+                if (corner_uvs) {
+                    if (corner_uvs->shape(0) != nt * 3) throw std::invalid_argument("corner_uvs must be [T*3, 2]");
+                    mesh.corner_uvs.resize(nt * 3);
+                    std::memcpy(mesh.corner_uvs.data(), corner_uvs->data(), nt * 3 * sizeof(Vec2));
+                }
+                if (material_indices) {
+                    if (material_indices->shape(0) != nt) throw std::invalid_argument("material_indices must be [T]");
+                    mesh.material_slot.resize(nt);
+                    const int32_t* mi = material_indices->data();
+                    for (size_t t = 0; t < nt; ++t) mesh.material_slot[t] = mi[t] < 0 ? 0u : uint32_t(mi[t]);
+                }
+                nb::gil_scoped_release release;
+                return s.scene->add_mesh(std::move(mesh));
+            },
+            "positions"_a.noconvert(), "indices"_a.noconvert(), "corner_normals"_a.noconvert() = nb::none(),
+            "corner_uvs"_a.noconvert() = nb::none(), "material_indices"_a.noconvert() = nb::none())
+        .def(
+            "add_instance",
+            [](PyScene& s, uint32_t mesh, const Float44& world_from_object, const IntN& material_ids, int64_t key) {
+                Instance inst;
+                inst.mesh = mesh;
+                inst.world_from_object = to_transform(world_from_object);
+                const int32_t* mi = material_ids.data();
+                for (size_t i = 0; i < material_ids.shape(0); ++i) inst.material_ids.push_back(mi[i] < 0 ? UINT32_MAX : uint32_t(mi[i]));
+                inst.key = key;
+                return s.scene->add_instance(std::move(inst));
+            },
+            "mesh_id"_a, "world_from_object"_a.noconvert(), "material_ids"_a.noconvert(), "key"_a = 0)
+        .def("add_material", [](PyScene& s, const MaterialDesc& m) { return s.scene->add_material(m); })
+        .def("add_light", [](PyScene& s, const LightDesc& l) { return s.scene->add_light(l); })
+        .def("set_world", [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_world(from_tuple(c)); })
+        .def("set_camera", [](PyScene& s, const Camera& c) { s.scene->set_camera(c); })
+        .def("commit",
+             [](PyScene& s) {
+                 const SceneReport* r;
+                 {
+                     nb::gil_scoped_release release;
+                     r = &s.scene->commit();
+                 }
+                 return report_to_dict(*r);
+             })
+        .def_prop_ro("committed", [](const PyScene& s) { return s.scene->committed(); })
+        .def_prop_ro("num_lights", [](const PyScene& s) { return s.scene->lights().size(); })
+        .def("light_pmf", [](const PyScene& s, uint32_t i) { return s.scene->light_distribution().pmf(i); });
+
+    nb::class_<ReferenceParams>(m, "ReferenceParams")
+        .def(nb::init<>())
+        .def_rw("seed", &ReferenceParams::seed, "Seed of every random stream")
+        .def_rw("threads", &ReferenceParams::threads, "Worker threads, 0 = all cores")
+        .def_rw("filter_width", &ReferenceParams::filter_width, "Blackman-Harris filter width in pixels")
+        .def_rw("film_transparent", &ReferenceParams::film_transparent, "Alpha 0 and no world behind geometry")
+        .def_rw("clamp", &ReferenceParams::clamp, "Per-sample radiance clamp, 0 = off")
+        .def_rw("use_light_sampling", &ReferenceParams::use_light_sampling, "Next-event estimation on/off")
+        .def_rw("use_bsdf_sampling", &ReferenceParams::use_bsdf_sampling, "BSDF sampling on/off");
+
+    nb::class_<ReferenceRenderer>(m, "ReferenceRenderer")
+        .def(
+            "__init__",
+            [](ReferenceRenderer* self, const PyScene& s, uint32_t w, uint32_t h, const ReferenceParams& p) {
+                if (!s.scene->committed()) throw std::invalid_argument("commit() the Scene before rendering");
+                if (uint64_t(w) * uint64_t(h) > (uint64_t(1) << 31))
+                    throw std::invalid_argument("resolution too large (" + std::to_string(w) + "x" + std::to_string(h) + ")");
+                new (self) ReferenceRenderer(s.scene, w, h, p);
+            },
+            "scene"_a, "width"_a, "height"_a, "params"_a)
+        .def_prop_ro("num_tiles", &ReferenceRenderer::num_tiles)
+        .def_prop_ro("samples_done", [](const ReferenceRenderer& r) { return r.film().min_samples(); })
+        .def(
+            "render",
+            [](ReferenceRenderer& r, uint32_t s0, uint32_t s1, uint32_t t0, uint32_t t1) {
+                RenderStats st;
+                {
+                    nb::gil_scoped_release release;
+                    st = r.render(s0, s1, t0, t1);
+                }
+                return stats_to_dict(st);
+            },
+            "sample_begin"_a, "sample_end"_a, "tile_begin"_a = 0, "tile_end"_a = UINT32_MAX)
+        .def("read_combined",
+             [](const ReferenceRenderer& r, FloatOut out) {
+                 check_out(out, r.film().num_pixels() * 4, "read_combined");
+                 nb::gil_scoped_release release;
+                 r.film().read_combined(out.data());
+             }, "out"_a.noconvert())
+        .def("read_depth",
+             [](const ReferenceRenderer& r, FloatOut out) {
+                 check_out(out, r.film().num_pixels(), "read_depth");
+                 r.film().read_depth(out.data());
+             }, "out"_a.noconvert())
+        .def("read_normal",
+             [](const ReferenceRenderer& r, FloatOut out) {
+                 check_out(out, r.film().num_pixels() * 3, "read_normal");
+                 r.film().read_normal(out.data());
+             }, "out"_a.noconvert())
+        .def("read_albedo",
+             [](const ReferenceRenderer& r, FloatOut out) {
+                 check_out(out, r.film().num_pixels() * 3, "read_albedo");
+                 r.film().read_albedo(out.data());
+             }, "out"_a.noconvert())
+        .def("stats", [](const ReferenceRenderer& r) { return stats_to_dict(r.total_stats()); });
+}

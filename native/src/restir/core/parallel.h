@@ -1,0 +1,68 @@
+// Minimal deterministic parallel loop: std::thread workers pull item indices from an atomic
+// counter (reliability.md §2.4: no new runtime in Blender's process, deterministic tiles).
+// Results must depend only on the item index, never on which thread ran it.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <cstdint>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include <xmmintrin.h>
+#include <pmmintrin.h>
+
+namespace restir {
+
+inline unsigned resolve_thread_count(int requested) {
+    if (requested > 0) return unsigned(std::min(requested, 256));
+    const unsigned hw = std::thread::hardware_concurrency();
+    return hw > 0 ? hw : 1u;
+}
+
+// Embree wants flush-to-zero / denormals-are-zero in every thread that traces rays.
+inline void set_ftz_daz() {
+    _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+    _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+}
+
+// Runs fn(item, worker) for item in [0, count) on `threads` workers. The first exception thrown
+// by any worker stops further items and is rethrown on the calling thread.
+inline void parallel_for(uint64_t count, unsigned threads, const std::function<void(uint64_t, unsigned)>& fn) {
+    if (count == 0) return;
+    threads = std::max(1u, std::min<unsigned>(threads, unsigned(std::min<uint64_t>(count, 256))));
+    std::atomic<uint64_t> next{0};
+    std::atomic<bool> failed{false};
+    std::exception_ptr error;
+    std::mutex error_mutex;
+    auto worker = [&](unsigned w) {
+        set_ftz_daz();
+        for (;;) {
+            if (failed.load(std::memory_order_relaxed)) return;
+            const uint64_t i = next.fetch_add(1, std::memory_order_relaxed);
+            if (i >= count) return;
+            try {
+                fn(i, w);
+            } catch (...) {
+                std::lock_guard<std::mutex> lock(error_mutex);
+                if (!error) error = std::current_exception();
+                failed = true;
+            }
+        }
+    };
+    if (threads == 1) {
+        worker(0);
+    } else {
+        std::vector<std::thread> pool;
+        pool.reserve(threads - 1);
+        for (unsigned w = 1; w < threads; ++w) pool.emplace_back(worker, w);
+        worker(0);
+        for (auto& t : pool) t.join();
+    }
+    if (error) std::rethrow_exception(error);
+}
+
+}  // namespace restir

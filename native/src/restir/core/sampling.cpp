@@ -1,0 +1,214 @@
+// Sampling warps, alias table and pixel-filter sampler (see sampling.h for references).
+#include "restir/core/sampling.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "restir/core/sanitize.h"
+
+namespace restir {
+
+Vec3 sample_cosine_hemisphere(Vec2 u) {
+    const Vec2 d = sample_concentric_disk(u);
+    const float z = safe_sqrt(1.f - d.x * d.x - d.y * d.y);
+    return {d.x, d.y, z};
+}
+
+Vec3 sample_uniform_sphere(Vec2 u) {
+    const float z = 1.f - 2.f * u.x;
+    const float r = safe_sqrt(1.f - z * z);
+    const float phi = k_two_pi * u.y;
+    return {r * std::cos(phi), r * std::sin(phi), z};
+}
+
+Vec3 sample_uniform_cone(Vec2 u, float cos_max) {
+    // Interpolate in 1 - cos to keep precision for tiny cones (sun disks of 1e-3 rad).
+    const float one_minus_cos_max = 1.f - cos_max;
+    const float one_minus_cos = u.x * one_minus_cos_max;
+    const float cos_t = 1.f - one_minus_cos;
+    const float sin_t = safe_sqrt(one_minus_cos * (2.f - one_minus_cos));
+    const float phi = k_two_pi * u.y;
+    return {sin_t * std::cos(phi), sin_t * std::sin(phi), cos_t};
+}
+
+float uniform_cone_pdf_sa(float cos_max) {
+    const float solid_angle = k_two_pi * (1.f - cos_max);
+    return solid_angle > 0.f ? 1.f / solid_angle : 0.f;
+}
+
+Vec2 sample_concentric_disk(Vec2 u) {
+    const float ox = 2.f * u.x - 1.f, oy = 2.f * u.y - 1.f;
+    if (ox == 0.f && oy == 0.f) return {0.f, 0.f};
+    float r, theta;
+    if (std::fabs(ox) > std::fabs(oy)) {
+        r = ox;
+        theta = (k_pi / 4.f) * (oy / ox);
+    } else {
+        r = oy;
+        theta = (k_pi / 2.f) - (k_pi / 4.f) * (ox / oy);
+    }
+    return {r * std::cos(theta), r * std::sin(theta)};
+}
+
+Vec2 invert_concentric_disk(Vec2 p) {
+    const float r = std::sqrt(p.x * p.x + p.y * p.y);
+    if (r == 0.f) return {0.5f, 0.5f};
+    float phi = std::atan2(p.y, p.x);  // (-pi, pi]
+    if (phi < -k_pi / 4.f) phi += k_two_pi;  // [-pi/4, 7pi/4)
+    float ox, oy;
+    if (phi < k_pi / 4.f) {              // right wedge: r = ox
+        ox = r;
+        oy = ox * phi / (k_pi / 4.f);
+    } else if (phi < 3.f * k_pi / 4.f) {  // top: r = oy
+        oy = r;
+        ox = oy * ((k_pi / 2.f) - phi) / (k_pi / 4.f);
+    } else if (phi < 5.f * k_pi / 4.f) {  // left: r = -ox, theta = pi + pi/4 * oy/ox
+        ox = -r;
+        oy = ox * (phi - k_pi) / (k_pi / 4.f);
+    } else {                              // bottom: r = -oy
+        oy = -r;
+        ox = oy * ((k_pi / 2.f) - (phi - k_pi)) / (k_pi / 4.f);
+    }
+    return {clampf(0.5f * (ox + 1.f), 0.f, 1.f), clampf(0.5f * (oy + 1.f), 0.f, 1.f)};
+}
+
+Vec2 sample_uniform_triangle(Vec2 u) {
+    const float su = std::sqrt(u.x);
+    return {su * (1.f - u.y), su * u.y};
+}
+
+Vec2 invert_uniform_triangle(Vec2 b12) {
+    const float s = b12.x + b12.y;  // = sqrt(u)
+    const float u = clampf(s * s, 0.f, 1.f);
+    const float v = s > 0.f ? clampf(b12.y / s, 0.f, 1.f) : 0.f;
+    return {u, v};
+}
+
+float power_heuristic(float pdf_a, float pdf_b) {
+    if (!(pdf_a > 0.f)) return 0.f;
+    if (!is_finite(pdf_a)) return 1.f;
+    if (!(pdf_b > 0.f)) return 1.f;
+    if (!is_finite(pdf_b)) return 0.f;
+    // Divide first to avoid overflow of the squares.
+    const float r = pdf_b / pdf_a;
+    return 1.f / (1.f + r * r);
+}
+
+// ---- DiscreteDistribution -----------------------------------------------------------------------
+
+DiscreteDistribution::DiscreteDistribution(const std::vector<double>& weights, double defensive_eps) {
+    const size_t n = weights.size();
+    m_pmf.assign(n, 0.f);
+    m_prob.assign(n, 0.f);
+    m_alias.assign(n, 0);
+    double total = 0.0;
+    uint32_t npos = 0;
+    for (double w : weights) {
+        if (w > 0.0 && is_finite(w)) {
+            total += w;
+            ++npos;
+        }
+    }
+    m_num_positive = npos;
+    m_total = total;
+    if (npos == 0 || !is_finite(total)) {
+        if (npos > 0) {
+            // Total overflowed double: fall back to uniform over positive entries.
+            total = 0.0;
+        } else {
+            m_num_positive = 0;
+            return;
+        }
+    }
+    std::vector<double> p(n, 0.0);
+    const double eps = (total > 0.0) ? std::clamp(defensive_eps, 0.0, 1.0) : 1.0;
+    for (size_t i = 0; i < n; ++i) {
+        const double w = weights[i];
+        if (w > 0.0 && is_finite(w))
+            p[i] = (total > 0.0 ? (1.0 - eps) * (w / total) : 0.0) + eps / double(npos);
+        m_pmf[i] = float(p[i]);
+    }
+    // Vose's alias method on scaled probabilities n * p_i.
+    std::vector<uint32_t> small, large;
+    std::vector<double> scaled(n);
+    for (size_t i = 0; i < n; ++i) {
+        scaled[i] = p[i] * double(n);
+        (scaled[i] < 1.0 ? small : large).push_back(uint32_t(i));
+    }
+    while (!small.empty() && !large.empty()) {
+        const uint32_t s = small.back(); small.pop_back();
+        const uint32_t l = large.back(); large.pop_back();
+        m_prob[s] = float(scaled[s]);
+        m_alias[s] = l;
+        scaled[l] = (scaled[l] + scaled[s]) - 1.0;
+        (scaled[l] < 1.0 ? small : large).push_back(l);
+    }
+    for (uint32_t i : large) { m_prob[i] = 1.f; m_alias[i] = i; }
+    // Leftover small entries are numerically 1 unless their probability is 0.
+    for (uint32_t i : small) { m_prob[i] = p[i] > 0.0 ? 1.f : 0.f; m_alias[i] = i; }
+    // Zero-probability buckets must never return themselves: point them at a positive entry.
+    uint32_t any_pos = 0;
+    for (size_t i = 0; i < n; ++i) if (p[i] > 0.0) { any_pos = uint32_t(i); break; }
+    for (size_t i = 0; i < n; ++i) {
+        if (p[i] <= 0.0) { m_prob[i] = 0.f; if (p[m_alias[i]] <= 0.0) m_alias[i] = any_pos; }
+    }
+}
+
+uint32_t DiscreteDistribution::sample(float u, float* pmf) const {
+    const uint32_t n = uint32_t(m_prob.size());
+    if (m_num_positive == 0 || n == 0) {
+        if (pmf) *pmf = 0.f;
+        return 0;
+    }
+    // Split u into a bucket index and a fresh uniform for the acceptance test (double to keep
+    // the low bits meaningful for n up to 2^24 and beyond).
+    const double scaled = double(u) * double(n);
+    uint32_t bucket = std::min(uint32_t(scaled), n - 1);
+    const float v = float(scaled - double(bucket));
+    const uint32_t idx = (v < m_prob[bucket]) ? bucket : m_alias[bucket];
+    if (pmf) *pmf = m_pmf[idx];
+    return idx;
+}
+
+// ---- FilterSampler ------------------------------------------------------------------------------
+
+namespace {
+// Blackman-Harris window over [-w/2, w/2].
+double blackman_harris(double x, double width) {
+    const double t = (x / width) + 0.5;  // [0, 1]
+    if (t < 0.0 || t > 1.0) return 0.0;
+    const double a = 2.0 * 3.14159265358979323846 * t;
+    return 0.35875 - 0.48829 * std::cos(a) + 0.14128 * std::cos(2 * a) - 0.01168 * std::cos(3 * a);
+}
+}  // namespace
+
+FilterSampler::FilterSampler(float width_px) : m_width(std::max(width_px, 1e-3f)) {
+    constexpr int k_steps = 1024;
+    constexpr int k_table = 256;
+    std::vector<double> cdf(k_steps + 1, 0.0);
+    for (int i = 0; i < k_steps; ++i) {
+        const double x0 = (double(i) / k_steps - 0.5) * m_width;
+        const double x1 = (double(i + 1) / k_steps - 0.5) * m_width;
+        cdf[i + 1] = cdf[i] + 0.5 * (blackman_harris(x0, m_width) + blackman_harris(x1, m_width)) * (x1 - x0);
+    }
+    const double total = cdf[k_steps];
+    m_inv_cdf.resize(k_table + 1);
+    int j = 0;
+    for (int k = 0; k <= k_table; ++k) {
+        const double target = total * double(k) / k_table;
+        while (j < k_steps && cdf[j + 1] < target) ++j;
+        const double seg = cdf[std::min(j + 1, k_steps)] - cdf[j];
+        const double f = seg > 0.0 ? (target - cdf[j]) / seg : 0.0;
+        const double x = (double(j) + std::clamp(f, 0.0, 1.0)) / k_steps;
+        m_inv_cdf[k] = float((x - 0.5) * m_width);
+    }
+}
+
+float FilterSampler::sample_1d(float u) const {
+    const float t = clampf(u, 0.f, 1.f) * float(m_inv_cdf.size() - 1);
+    const int i = std::min(int(t), int(m_inv_cdf.size()) - 2);
+    const float f = t - float(i);
+    return m_inv_cdf[i] * (1.f - f) + m_inv_cdf[i + 1] * f;
+}
+
+}  // namespace restir

@@ -1,0 +1,84 @@
+// Sampling warps with their pdfs and, where ReSTIR needs to re-create a sample from a hit,
+// their inverses; a discrete distribution for power-based light selection; the pixel filter.
+// References: pbrt-v4 §A.5 (warps), Shirley & Chiu 1997 (concentric disk), RTXDI
+// PolymorphicLight sampleTriangle (triangle warp, kept so light uv samples match the SDK's),
+// Vose 1991 (alias method).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "restir/core/math.h"
+
+namespace restir {
+
+// ---- Continuous warps ---------------------------------------------------------------------------
+
+// Cosine-weighted hemisphere around +Z. pdf_sa = cos / pi.
+Vec3 sample_cosine_hemisphere(Vec2 u);
+inline float cosine_hemisphere_pdf_sa(float cos_theta) { return cos_theta > 0.f ? cos_theta * k_inv_pi : 0.f; }
+
+// Uniform sphere. pdf_sa = 1 / (4 pi).
+Vec3 sample_uniform_sphere(Vec2 u);
+
+// Uniform direction in the cone of directions within acos(cos_max) of +Z.
+// pdf_sa = 1 / (2 pi (1 - cos_max)).
+Vec3 sample_uniform_cone(Vec2 u, float cos_max);
+float uniform_cone_pdf_sa(float cos_max);
+
+// Uniform point on the unit disk (concentric map) and its inverse.
+Vec2 sample_concentric_disk(Vec2 u);
+Vec2 invert_concentric_disk(Vec2 p);
+
+// Uniform barycentrics (b1, b2) on a triangle, RTXDI's mapping b = (1-sqrt(u), sqrt(u)(1-v),
+// sqrt(u) v), and its inverse.
+Vec2 sample_uniform_triangle(Vec2 u);
+Vec2 invert_uniform_triangle(Vec2 b12);
+
+// Power heuristic (beta = 2) for two strategies, robust to infinities and zeros.
+float power_heuristic(float pdf_a, float pdf_b);
+
+// ---- Discrete distribution ----------------------------------------------------------------------
+
+// Alias table over non-negative weights, built in double precision. A defensive mixture
+// pmf_i = (1 - eps) w_i / W + eps / N_positive over entries with w_i > 0 keeps every light with
+// non-zero power selectable even at power ratios of 1e18 (reliability.md §0.5, S11).
+// Entries with weight 0, NaN or Inf are never selected (pmf 0).
+class DiscreteDistribution {
+  public:
+    DiscreteDistribution() = default;
+    explicit DiscreteDistribution(const std::vector<double>& weights, double defensive_eps = 1e-3);
+
+    bool empty() const { return m_num_positive == 0; }
+    uint32_t size() const { return uint32_t(m_pmf.size()); }
+    // Selects an index with one uniform number in [0,1); returns its pmf through `pmf`.
+    uint32_t sample(float u, float* pmf) const;
+    float pmf(uint32_t i) const { return i < m_pmf.size() ? m_pmf[i] : 0.f; }
+    double total_weight() const { return m_total; }
+
+  private:
+    std::vector<float> m_prob;      // alias-table acceptance probability per bucket
+    std::vector<uint32_t> m_alias;  // alias index per bucket
+    std::vector<float> m_pmf;       // final (mixed) pmf per entry
+    uint32_t m_num_positive = 0;
+    double m_total = 0.0;
+};
+
+// ---- Pixel filter -------------------------------------------------------------------------------
+
+// Importance sampling of the Blackman-Harris pixel filter of a given total width (px), as
+// Cycles' default film filter (Cycles samples a tabulated inverse CDF of the same window).
+// sample() returns an offset from the pixel centre in pixels; each axis is sampled separably.
+class FilterSampler {
+  public:
+    explicit FilterSampler(float width_px = 1.5f);
+    Vec2 sample(Vec2 u) const { return {sample_1d(u.x), sample_1d(u.y)}; }
+    float width() const { return m_width; }
+
+  private:
+    float sample_1d(float u) const;
+    float m_width;
+    std::vector<float> m_inv_cdf;  // uniform u -> offset, tabulated
+};
+
+}  // namespace restir

@@ -1,0 +1,220 @@
+// Reference direct-lighting integrator (see reference.h).
+#include "restir/render/reference.h"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "restir/core/parallel.h"
+#include "restir/core/rng.h"
+#include "restir/core/sanitize.h"
+#include "restir/render/surface.h"
+#include "restir/scene/bsdf.h"
+#include "restir/scene/light.h"
+
+namespace restir {
+
+ReferenceParams default_reference_params() { return ReferenceParams{}; }
+
+struct ReferenceRenderer::Counters {
+    uint64_t camera = 0, shadow = 0, bsdf = 0, light_shape = 0, nonfinite = 0;
+};
+
+ReferenceRenderer::ReferenceRenderer(std::shared_ptr<const Scene> scene, uint32_t width, uint32_t height,
+                                     const ReferenceParams& p)
+    : m_scene(std::move(scene)), m_params(p), m_filter(p.filter_width), m_film(width, height) {
+    if (!m_scene || !m_scene->committed()) throw std::invalid_argument("ReferenceRenderer needs a committed Scene");
+    if (width == 0 || height == 0) throw std::invalid_argument("image size must be at least 1x1");
+    m_tiles_x = (width + k_tile_size - 1) / k_tile_size;
+    m_tiles_y = (height + k_tile_size - 1) / k_tile_size;
+    for (uint32_t i = 0; i < m_scene->lights().size(); ++i)
+        if (light_is_infinite(m_scene->light(i))) m_infinite_lights.push_back(i);
+    if (!m_scene->camera().world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
+}
+
+namespace {
+
+// Contribution of a light sample through the BSDF, split by the light's diffuse/specular factors.
+Vec3 shade_with(const BsdfEval& e, const LightDesc& l, Vec3 radiance) {
+    return radiance * (e.diffuse * l.diffuse_factor + e.specular * l.specular_factor);
+}
+
+}  // namespace
+
+PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c) const {
+    const Scene& scene = *m_scene;
+    const uint64_t pixel = uint64_t(y) * m_film.width() + x;
+    Rng rng(m_params.seed, pixel, sample);
+    PixelSample out;
+    out.alpha = 1.f;
+
+    const Vec2 jitter = m_filter.sample(rng.uniform2());
+    const CameraRay cr = generate_camera_ray(scene.camera(), float(x) + 0.5f + jitter.x, float(y) + 0.5f + jitter.y,
+                                             m_film.width(), m_film.height());
+    Ray ray = cr.ray;
+    ++c.camera;
+    Hit hit;
+    const bool hit_geo = scene.accel().intersect(ray, hit);
+
+    // Visible light shapes in front of the first surface.
+    {
+        Ray lr = ray;
+        if (hit_geo) lr.tfar = hit.t;
+        float tl = 0.f;
+        ++c.light_shape;
+        const int li = scene.accel().intersect_lights(lr, &tl);
+        if (li >= 0 && scene.light(uint32_t(li)).visible_camera) {
+            const LightDesc& l = scene.light(uint32_t(li));
+            out.rgb = light_eval(l, ray.org, ray.dir, tl);
+            out.depth = dot(ray.dir * tl, cr.forward);
+            return out;
+        }
+    }
+
+    if (!hit_geo) {
+        if (m_params.film_transparent) {
+            out.alpha = 0.f;
+        } else {
+            for (uint32_t li : m_infinite_lights) {
+                const LightDesc& l = scene.light(li);
+                if (l.visible_camera) out.rgb += light_eval(l, ray.org, ray.dir, k_infinity);
+            }
+        }
+        return out;
+    }
+
+    const SurfacePoint sp = make_surface_point(scene, ray, hit);
+    const Material& mat = surface_material(scene, sp);
+    const Vec3 wo = -ray.dir;
+    out.depth = -m_camera_from_world.point(sp.p).z;
+    if (scene.camera().type == CameraType::Orthographic) out.depth = -m_camera_from_world.point(sp.p).z;
+    out.normal = sp.ns;
+    Vec3 L = mat.desc.emission;  // two-sided emission seen directly
+    const Bsdf bsdf(mat, wo, sp.ns, sp.ng);
+    out.albedo = bsdf.albedo();
+    if (bsdf.is_black()) {
+        out.rgb = L;
+        return out;
+    }
+    const LightSampleContext ctx{sp.p, bsdf.normal()};
+    const DiscreteDistribution& dist = scene.light_distribution();
+
+    // ---- Next-event estimation -------------------------------------------------------------
+    const float u_sel = rng.uniform();
+    const Vec2 u_light = rng.uniform2();
+    if (m_params.use_light_sampling && !dist.empty()) {
+        float pmf = 0.f;
+        const uint32_t li = dist.sample(u_sel, &pmf);
+        const LightDesc& l = scene.light(li);
+        LightSample ls;
+        if (pmf > 0.f && sample_light(l, ctx, u_light, ls)) {
+            const BsdfEval e = bsdf.eval(ls.wi);
+            Vec3 contrib = shade_with(e, l, ls.radiance);
+            if (!is_black(contrib)) {
+                bool visible = true;
+                if (l.cast_shadow) {
+                    ++c.shadow;
+                    visible = !scene.accel().occluded(spawn_shadow_ray(sp, ls.wi, ls.dist));
+                }
+                if (visible) {
+                    const float light_pdf = pmf * ls.pdf_sa;
+                    const float w = (ls.delta || !m_params.use_bsdf_sampling) ? 1.f : power_heuristic(light_pdf, e.pdf_sa);
+                    L += contrib * (w / light_pdf);
+                }
+            }
+        }
+    }
+
+    // ---- BSDF sampling ---------------------------------------------------------------------
+    const Vec3 u_bsdf(rng.uniform(), rng.uniform(), rng.uniform());
+    BsdfSample bs;
+    if (m_params.use_bsdf_sampling && bsdf.sample(u_bsdf, bs)) {
+        Ray br = spawn_ray(sp, bs.wi);
+        ++c.bsdf;
+        Hit bh;
+        const bool bhit = scene.accel().intersect(br, bh);
+        Ray lr = br;
+        if (bhit) lr.tfar = bh.t;
+        float tl = 0.f;
+        ++c.light_shape;
+        const int shape = scene.accel().intersect_lights(lr, &tl);
+        auto add_light_hit = [&](uint32_t li, Vec3 le, float d) {
+            const LightDesc& l = scene.light(li);
+            if (is_black(le)) return;
+            float w = 1.f;
+            if (m_params.use_light_sampling) {
+                const float light_pdf = dist.pmf(li) * light_pdf_sa(l, ctx, bs.wi, d);
+                w = power_heuristic(bs.eval.pdf_sa, light_pdf);
+            }
+            L += shade_with(bs.eval, l, le) * (w / bs.eval.pdf_sa);
+        };
+        if (shape >= 0) {
+            const LightDesc& l = scene.light(uint32_t(shape));
+            add_light_hit(uint32_t(shape), light_eval(l, br.org, bs.wi, tl), tl);
+        } else if (bhit) {
+            const Instance& inst = scene.instances()[bh.instance];
+            if (!inst.prim_light.empty()) {
+                const int32_t li = inst.prim_light[bh.prim];
+                if (li >= 0) add_light_hit(uint32_t(li), scene.light(uint32_t(li)).radiance, bh.t);
+            }
+        } else {
+            for (uint32_t li : m_infinite_lights) {
+                const LightDesc& l = scene.light(li);
+                add_light_hit(li, light_eval(l, br.org, bs.wi, k_infinity), k_infinity);
+            }
+        }
+    }
+
+    if (!is_finite(L)) ++c.nonfinite;
+    L = ensure_finite(L);
+    if (m_params.clamp > 0.f) {
+        const float m = max_comp(L);
+        if (m > m_params.clamp) L *= m_params.clamp / m;
+    }
+    out.rgb = L;
+    return out;
+}
+
+RenderStats ReferenceRenderer::render(uint32_t sample_begin, uint32_t sample_end, uint32_t tile_begin,
+                                      uint32_t tile_end) {
+    const auto t0 = std::chrono::steady_clock::now();
+    tile_end = std::min(tile_end, num_tiles());
+    RenderStats stats;
+    if (tile_begin >= tile_end || sample_begin >= sample_end) return stats;
+    m_cancel.store(false);
+    const unsigned threads = resolve_thread_count(m_params.threads);
+    std::vector<Counters> counters(threads);
+    const uint64_t invalid_before = m_scene->accel().invalid_rays();
+    parallel_for(tile_end - tile_begin, threads, [&](uint64_t item, unsigned worker) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
+        const uint32_t tile = tile_begin + uint32_t(item);
+        const uint32_t tx = tile % m_tiles_x, ty = tile / m_tiles_x;
+        const uint32_t x0 = tx * k_tile_size, y0 = ty * k_tile_size;
+        const uint32_t x1 = std::min(x0 + k_tile_size, m_film.width());
+        const uint32_t y1 = std::min(y0 + k_tile_size, m_film.height());
+        Counters& c = counters[worker];
+        for (uint32_t y = y0; y < y1; ++y)
+            for (uint32_t x = x0; x < x1; ++x)
+                for (uint32_t s = sample_begin; s < sample_end; ++s)
+                    m_film.add(uint64_t(y) * m_film.width() + x, render_sample(x, y, s, c));
+    });
+    for (const Counters& c : counters) {
+        stats.camera_rays += c.camera;
+        stats.shadow_rays += c.shadow;
+        stats.bsdf_rays += c.bsdf;
+        stats.light_shape_rays += c.light_shape;
+        stats.nonfinite_samples += c.nonfinite;
+    }
+    stats.invalid_rays = m_scene->accel().invalid_rays() - invalid_before;
+    stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    m_total.camera_rays += stats.camera_rays;
+    m_total.shadow_rays += stats.shadow_rays;
+    m_total.bsdf_rays += stats.bsdf_rays;
+    m_total.light_shape_rays += stats.light_shape_rays;
+    m_total.nonfinite_samples += stats.nonfinite_samples;
+    m_total.invalid_rays += stats.invalid_rays;
+    m_total.seconds += stats.seconds;
+    return stats;
+}
+
+}  // namespace restir

@@ -1,0 +1,76 @@
+// Reference direct-lighting integrator: the project's ground truth.
+// Per pixel sample: a camera ray through a Blackman-Harris-filtered film position; emission seen
+// directly (emissive surfaces, visible light shapes, the world); at the first surface one
+// next-event-estimation sample (power-based light selection, then the light's own sampling) and
+// one BSDF sample, combined with the power heuristic (Veach 1997). This is what Cycles computes
+// with max bounces 0 (docs/testing.md), so the two must agree to within noise.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+
+#include "restir/render/film.h"
+#include "restir/scene/scene.h"
+
+namespace restir {
+
+struct ReferenceParams {
+    // Seed of every random stream; the image is a function of (scene, params, sample range).
+    uint32_t seed = 0;
+    // Worker threads, 0 = all cores. The image does not depend on it.
+    int threads = 0;
+    // Total width of the Blackman-Harris pixel filter in pixels (Blender's filter_size, 1.5).
+    float filter_width = 1.5f;
+    // Background pixels get alpha 0 and no world radiance (Blender's Film > Transparent).
+    bool film_transparent = false;
+    // Per-sample clamp of the combined radiance (max component), 0 = off (Cycles' direct clamp).
+    float clamp = 0.f;
+    // Next-event estimation on/off (off = BSDF sampling only, for tests and comparisons).
+    bool use_light_sampling = true;
+    // BSDF sampling on/off (off = light sampling only).
+    bool use_bsdf_sampling = true;
+};
+
+ReferenceParams default_reference_params();
+
+struct RenderStats {
+    uint64_t camera_rays = 0;
+    uint64_t shadow_rays = 0;
+    uint64_t bsdf_rays = 0;
+    uint64_t light_shape_rays = 0;
+    uint64_t nonfinite_samples = 0;  // samples whose value was NaN/Inf before sanitising
+    uint64_t invalid_rays = 0;       // rays rejected before reaching Embree
+    double seconds = 0.0;
+};
+
+constexpr uint32_t k_tile_size = 32;
+
+class ReferenceRenderer {
+  public:
+    ReferenceRenderer(std::shared_ptr<const Scene> scene, uint32_t width, uint32_t height, const ReferenceParams& p);
+
+    uint32_t num_tiles() const { return m_tiles_x * m_tiles_y; }
+    // Renders samples [sample_begin, sample_end) for tiles [tile_begin, tile_end). Pixels must
+    // receive their samples in increasing order across calls for bit-exact results.
+    RenderStats render(uint32_t sample_begin, uint32_t sample_end, uint32_t tile_begin, uint32_t tile_end);
+    const Film& film() const { return m_film; }
+    const RenderStats& total_stats() const { return m_total; }
+    void cancel() { m_cancel.store(true); }
+
+  private:
+    struct Counters;
+    PixelSample render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c) const;
+
+    std::shared_ptr<const Scene> m_scene;
+    ReferenceParams m_params;
+    FilterSampler m_filter;
+    Film m_film;
+    uint32_t m_tiles_x, m_tiles_y;
+    std::vector<uint32_t> m_infinite_lights;
+    Transform m_camera_from_world;
+    RenderStats m_total;
+    std::atomic<bool> m_cancel{false};
+};
+
+}  // namespace restir

@@ -1,0 +1,265 @@
+// Principled-subset BSDF (see bsdf.h for the model and its deviations from Cycles).
+#include "restir/scene/bsdf.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "restir/core/sampling.h"
+#include "restir/core/sanitize.h"
+
+namespace restir {
+
+// ---- Microfacet building blocks ----------------------------------------------------------------
+
+float ggx_d(float alpha, float cos_h) {
+    if (cos_h <= 0.f) return 0.f;
+    const float a2 = alpha * alpha;
+    const float c2 = cos_h * cos_h;
+    const float d = c2 * (a2 - 1.f) + 1.f;
+    return a2 / (k_pi * d * d);
+}
+
+float ggx_lambda(float alpha, float cos_t) {
+    if (cos_t >= 1.f) return 0.f;
+    const float c2 = std::max(cos_t * cos_t, 1e-12f);
+    const float tan2 = std::max(1.f - c2, 0.f) / c2;
+    return 0.5f * (-1.f + std::sqrt(1.f + alpha * alpha * tan2));
+}
+
+float ggx_g1(float alpha, float cos_t) { return 1.f / (1.f + ggx_lambda(alpha, cos_t)); }
+
+float ggx_g2(float alpha, float cos_o, float cos_i) {
+    return 1.f / (1.f + ggx_lambda(alpha, cos_o) + ggx_lambda(alpha, cos_i));
+}
+
+Vec3 ggx_sample_vndf(float alpha, Vec3 wo, Vec2 u) {
+    // Stretch, sample the projected hemisphere, unstretch (Heitz 2018, JCGT 7(4)).
+    const Vec3 vh = safe_normalize(Vec3(alpha * wo.x, alpha * wo.y, wo.z));
+    const float lensq = vh.x * vh.x + vh.y * vh.y;
+    const Vec3 t1 = lensq > 1e-12f ? Vec3(-vh.y, vh.x, 0.f) * (1.f / std::sqrt(lensq)) : Vec3(1.f, 0.f, 0.f);
+    const Vec3 t2 = cross(vh, t1);
+    const float r = std::sqrt(u.x);
+    const float phi = k_two_pi * u.y;
+    const float p1 = r * std::cos(phi);
+    float p2 = r * std::sin(phi);
+    const float s = 0.5f * (1.f + vh.z);
+    p2 = (1.f - s) * std::sqrt(std::max(0.f, 1.f - p1 * p1)) + s * p2;
+    const Vec3 nh = t1 * p1 + t2 * p2 + vh * std::sqrt(std::max(0.f, 1.f - p1 * p1 - p2 * p2));
+    return safe_normalize(Vec3(alpha * nh.x, alpha * nh.y, std::max(1e-7f, nh.z)));
+}
+
+float fresnel_dielectric(float cos_i, float eta) {
+    cos_i = clampf(cos_i, 0.f, 1.f);
+    if (eta == 1.f) return 0.f;
+    const float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
+    if (sin2_t >= 1.f) return 1.f;
+    const float cos_t = std::sqrt(1.f - sin2_t);
+    const float rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    const float rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    return 0.5f * (rs * rs + rp * rp);
+}
+
+Vec3 fresnel_f82_tint(float cos_i, Vec3 f0, Vec3 tint) {
+    // F(mu) = Schlick(F0, mu) - a mu (1 - mu)^6 with a chosen so that F(1/7) = tint * Schlick(F0, 1/7).
+    cos_i = clampf(cos_i, 0.f, 1.f);
+    const float m = 1.f - cos_i;
+    const float m5 = m * m * m * m * m;
+    const Vec3 schlick = f0 + (Vec3(1.f) - f0) * m5;
+    constexpr float mu_bar = 1.f / 7.f;
+    const float mb = 1.f - mu_bar;
+    const float mb5 = mb * mb * mb * mb * mb;
+    const Vec3 schlick_bar = f0 + (Vec3(1.f) - f0) * mb5;
+    const float denom = mu_bar * mb5 * mb;
+    const Vec3 a = schlick_bar * (Vec3(1.f) - tint) * (1.f / denom);
+    const Vec3 f = schlick - a * (cos_i * m5 * m);
+    return vmax(f, Vec3(0.f));
+}
+
+float ggx_reflect_eval(float alpha, Vec3 wo, Vec3 wi, float* pdf) {
+    if (pdf) *pdf = 0.f;
+    if (wo.z <= 0.f || wi.z <= 0.f) return 0.f;
+    const Vec3 h = safe_normalize(wo + wi);
+    const float d = ggx_d(alpha, h.z);
+    const float value = d * ggx_g2(alpha, wo.z, wi.z) / (4.f * wo.z);  // f * cos_i
+    if (pdf) *pdf = d * ggx_g1(alpha, wo.z) / (4.f * wo.z);           // VNDF pdf of wi
+    return value;
+}
+
+// ---- Materials ----------------------------------------------------------------------------------
+
+namespace {
+
+// Directional albedo of a GGX reflection lobe with the given Fresnel, by stratified VNDF
+// sampling (an estimate of int f cos dwi; 1024 samples per entry keep the error < 0.5 %).
+template <class FresnelFn>
+float lobe_albedo(float alpha, float cos_o, FresnelFn fresnel) {
+    const Vec3 wo(safe_sqrt(1.f - cos_o * cos_o), 0.f, cos_o);
+    constexpr int n = 32;
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < n; ++j) {
+            const Vec2 u{(i + 0.5f) / n, (j + 0.5f) / n};
+            const Vec3 h = ggx_sample_vndf(alpha, wo, u);
+            const float woh = dot(wo, h);
+            const Vec3 wi = h * (2.f * woh) - wo;
+            if (wi.z <= 0.f) continue;
+            // f cos / pdf = G2 / G1(wo) * F for VNDF sampling.
+            sum += double(ggx_g2(alpha, wo.z, wi.z) / ggx_g1(alpha, wo.z)) * double(fresnel(woh));
+        }
+    }
+    return float(sum / double(n * n));
+}
+
+float table_lookup(const float* t, float cos_o) {
+    const float x = clampf(cos_o, 0.f, 1.f) * k_albedo_table_size - 0.5f;
+    const int i0 = std::clamp(int(std::floor(x)), 0, k_albedo_table_size - 1);
+    const int i1 = std::min(i0 + 1, k_albedo_table_size - 1);
+    const float f = clampf(x - float(i0), 0.f, 1.f);
+    return t[i0] * (1.f - f) + t[i1] * f;
+}
+
+float sanitize_unit(float v, float fallback) { return is_finite(v) ? clampf(v, 0.f, 1.f) : fallback; }
+Vec3 sanitize_color(Vec3 c) {
+    auto f = [](float v) { return is_finite(v) ? std::max(v, 0.f) : 0.f; };
+    return {f(c.x), f(c.y), f(c.z)};
+}
+
+}  // namespace
+
+Material make_material(const MaterialDesc& in) {
+    Material m;
+    m.desc = in;
+    MaterialDesc& d = m.desc;
+    d.base_color = sanitize_color(d.base_color);
+    d.base_color = vmin(d.base_color, Vec3(1.f));
+    d.specular_tint = vmin(sanitize_color(d.specular_tint), Vec3(1.f));
+    d.emission = sanitize_color(d.emission);
+    d.metallic = sanitize_unit(d.metallic, 0.f);
+    d.roughness = sanitize_unit(d.roughness, 0.5f);
+    d.specular_ior_level = is_finite(d.specular_ior_level) ? std::max(d.specular_ior_level, 0.f) : 0.5f;
+    d.ior = (is_finite(d.ior) && d.ior >= 1.f) ? d.ior : 1.5f;
+    if (d.kind == MaterialKind::Diffuse) { d.metallic = 0.f; }
+    m.emissive = !is_black(d.emission);
+    m.has_bsdf = d.kind != MaterialKind::Emission;
+    m.alpha = std::max(d.roughness * d.roughness, k_min_alpha);
+
+    // Specular IOR Level rescales F0 = ((eta-1)/(eta+1))^2 by 2*level (Blender 4.x).
+    const float f0_phys = sqr((d.ior - 1.f) / (d.ior + 1.f));
+    const float f0 = clampf(f0_phys * 2.f * d.specular_ior_level, 0.f, 0.9999f);
+    const float sf0 = std::sqrt(f0);
+    m.eta = (1.f + sf0) / (1.f - sf0);
+
+    if (m.has_bsdf && d.kind == MaterialKind::Principled) {
+        const float eta = m.eta;
+        const float alpha = m.alpha;
+        for (int i = 0; i < k_albedo_table_size; ++i) {
+            const float cos_o = (i + 0.5f) / k_albedo_table_size;
+            m.dielectric_albedo[i] = lobe_albedo(alpha, cos_o, [eta](float c) { return fresnel_dielectric(c, eta); });
+            m.ggx_albedo[i] = lobe_albedo(alpha, cos_o, [](float) { return 1.f; });
+        }
+        double avg = 0.0, favg = 0.0;
+        for (int i = 0; i < k_albedo_table_size; ++i) {
+            const double mu = (i + 0.5) / k_albedo_table_size;
+            avg += 2.0 * mu * m.ggx_albedo[i] / k_albedo_table_size;
+            favg += 2.0 * mu * fresnel_dielectric(float(mu), eta) / k_albedo_table_size;
+        }
+        m.ggx_albedo_avg = float(avg);
+        m.dielectric_fresnel_avg = float(favg);
+    }
+    return m;
+}
+
+Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom) : m_mat(&m), m_ng(n_geom) {
+    if (!m.has_bsdf) return;
+    // Shading normals can face away from the viewer at silhouettes; fall back to the geometric
+    // normal there instead of producing black or negative cosines (S24).
+    Vec3 ns = n_shading;
+    if (!(dot(ns, wo) > 1e-4f)) ns = n_geom;
+    m_frame = Frame::from_normal(ns);
+    m_wo_local = m_frame.to_local(wo);
+    if (!(m_wo_local.z > 1e-6f)) return;
+    const MaterialDesc& d = m.desc;
+    const float cos_o = m_wo_local.z;
+    if (d.kind == MaterialKind::Diffuse) {
+        m_w_diffuse = d.base_color;
+        m_w_dielectric = 0.f;
+        m_w_metal = 0.f;
+        m_p_diffuse = 1.f;
+        m_valid = !::restir::is_black(m_w_diffuse);
+        return;
+    }
+    float comp_diel = 1.f, comp_metal = 1.f;
+    if (d.microfacet == MicrofacetModel::MultiGGX) {
+        const float e = std::max(table_lookup(m.ggx_albedo, cos_o), 1e-3f);
+        const float f_avg_metal = luminance(d.base_color + (Vec3(1.f) - d.base_color) * (1.f / 21.f));
+        comp_metal = 1.f + f_avg_metal * (1.f - e) / e;
+        comp_diel = 1.f + m.dielectric_fresnel_avg * luminance(d.specular_tint) * (1.f - e) / e;
+    }
+    const float e_diel = table_lookup(m.dielectric_albedo, cos_o) * luminance(d.specular_tint) * comp_diel;
+    m_w_dielectric = (1.f - d.metallic) * comp_diel;
+    m_w_metal = d.metallic * comp_metal;
+    m_w_diffuse = d.base_color * ((1.f - d.metallic) * std::max(0.f, 1.f - e_diel));
+    const float spec_est = (1.f - d.metallic) * e_diel +
+                           m_w_metal * luminance(d.base_color) * table_lookup(m.ggx_albedo, cos_o);
+    const float diff_est = luminance(m_w_diffuse);
+    const float tot = spec_est + diff_est;
+    if (!(tot > 0.f)) return;
+    m_p_diffuse = diff_est / tot;
+    m_valid = true;
+}
+
+BsdfEval Bsdf::eval(Vec3 wi) const {
+    BsdfEval r;
+    if (!m_valid) return r;
+    // Reflection only: wi must be on the viewer's side of the geometric surface.
+    if (!(dot(wi, m_ng) > 0.f)) return r;
+    const Vec3 wil = m_frame.to_local(wi);
+    if (!(wil.z > 0.f)) return r;
+    const Vec3 wol = m_wo_local;
+    const MaterialDesc& d = m_mat->desc;
+    r.diffuse = m_w_diffuse * (wil.z * k_inv_pi);
+    float pdf_spec = 0.f;
+    if (d.kind == MaterialKind::Principled) {
+        const float spec = ggx_reflect_eval(m_mat->alpha, wol, wil, &pdf_spec);
+        if (spec > 0.f) {
+            const Vec3 h = safe_normalize(wol + wil);
+            const float woh = dot(wol, h);
+            Vec3 s(0.f);
+            if (m_w_dielectric > 0.f)
+                s += d.specular_tint * (fresnel_dielectric(woh, m_mat->eta) * m_w_dielectric);
+            if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, d.base_color, d.specular_tint) * m_w_metal;
+            r.specular = s * spec;
+        }
+    }
+    r.pdf_sa = m_p_diffuse * cosine_hemisphere_pdf_sa(wil.z) + (1.f - m_p_diffuse) * pdf_spec;
+    return r;
+}
+
+bool Bsdf::sample(Vec3 u, BsdfSample& out) const {
+    if (!m_valid) return false;
+    Vec3 wil;
+    if (u.x < m_p_diffuse) {
+        wil = sample_cosine_hemisphere({u.y, u.z});
+    } else {
+        const Vec3 h = ggx_sample_vndf(m_mat->alpha, m_wo_local, {u.y, u.z});
+        wil = h * (2.f * dot(m_wo_local, h)) - m_wo_local;
+    }
+    if (!(wil.z > 0.f)) return false;
+    out.wi = safe_normalize(m_frame.to_world(wil), m_frame.n);
+    out.eval = eval(out.wi);
+    return out.eval.pdf_sa > 0.f && is_finite(out.eval.pdf_sa);
+}
+
+Vec3 Bsdf::albedo() const {
+    const MaterialDesc& d = m_mat->desc;
+    if (!m_mat->has_bsdf) return Vec3(0.f);
+    if (!m_valid) return d.base_color;
+    if (d.kind == MaterialKind::Diffuse) return d.base_color;
+    const float cos_o = m_wo_local.z;
+    const float e = table_lookup(m_mat->ggx_albedo, cos_o);
+    const Vec3 diel = d.specular_tint * (table_lookup(m_mat->dielectric_albedo, cos_o) * m_w_dielectric);
+    const Vec3 metal = d.base_color * (m_w_metal * e);
+    return vmin(m_w_diffuse + diel + metal, Vec3(1.f));
+}
+
+}  // namespace restir

@@ -1,0 +1,114 @@
+// Materials and the BSDF subset that direct lighting needs: Lambert diffuse, and GGX microfacet
+// reflection (Trowbridge-Reitz, height-correlated Smith masking, VNDF sampling after Heitz 2018)
+// with dielectric or metallic (F82-tint, Hoffman 2023) Fresnel. This follows the structure of
+// Blender's Principled BSDF v2 (4.x/5.x):
+//   f = metallic * spec_metal + (1 - metallic) * (spec_dielectric + (1 - E_spec(wo)) * diffuse)
+// where E_spec(wo) is the directional albedo of the dielectric specular layer, which Cycles uses
+// to darken the diffuse base ("layering weight"). We tabulate E_spec per material by numerical
+// integration of our own lobe at commit time.
+//
+// Deviations: no transmission, subsurface, sheen, coat or anisotropy (they need more than direct
+// light or are out of scope). Cycles' default "Multiscatter GGX" is approximated by a single-
+// scattering lobe scaled by 1 + F_avg (1 - E) / E (energy compensation, Kulla & Conty 2017).
+// Because both the layering weight and the compensation depend on wo only, the full Principled
+// BSDF is not reciprocal, exactly as in Cycles; each lobe on its own is.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "restir/core/math.h"
+
+namespace restir {
+
+enum class MaterialKind : uint32_t { Principled = 0, Diffuse = 1, Emission = 2 };
+enum class MicrofacetModel : uint32_t { MultiGGX = 0, GGX = 1 };
+
+// What the exporter provides (all linear RGB).
+struct MaterialDesc {
+    MaterialKind kind = MaterialKind::Principled;
+    MicrofacetModel microfacet = MicrofacetModel::MultiGGX;
+    Vec3 base_color{0.8f, 0.8f, 0.8f};
+    float metallic = 0.f;
+    float roughness = 0.5f;
+    float ior = 1.5f;
+    float specular_ior_level = 0.5f;  // Blender "Specular IOR Level": 0.5 keeps the physical F0
+    Vec3 specular_tint{1.f, 1.f, 1.f};
+    Vec3 emission{0.f, 0.f, 0.f};      // radiance, two-sided
+};
+
+constexpr int k_albedo_table_size = 32;
+
+// Validated material with precomputed tables (see header comment).
+struct Material {
+    MaterialDesc desc;
+    float alpha = 0.25f;     // GGX alpha = roughness^2, clamped to [k_min_alpha, 1]
+    float eta = 1.5f;        // effective IOR after Specular IOR Level
+    bool has_bsdf = true;    // false for pure Emission
+    bool emissive = false;
+    // Directional albedo of the dielectric layer (with Fresnel and tint), over cos(theta_o).
+    float dielectric_albedo[k_albedo_table_size] = {};
+    // Directional albedo of the lobe with F = 1 and its cosine-weighted average (for MultiGGX).
+    float ggx_albedo[k_albedo_table_size] = {};
+    float ggx_albedo_avg = 1.f;
+    float dielectric_fresnel_avg = 0.04f;
+};
+
+constexpr float k_min_alpha = 1e-3f;
+
+Material make_material(const MaterialDesc& d);
+
+// BSDF at a shading point, in the local frame of the shading normal.
+struct BsdfEval {
+    Vec3 diffuse;   // f * |cos_i| of the diffuse lobe
+    Vec3 specular;  // f * |cos_i| of the glossy lobes
+    float pdf_sa = 0.f;
+    Vec3 total() const { return diffuse + specular; }
+};
+
+struct BsdfSample {
+    Vec3 wi;        // world space
+    BsdfEval eval;  // value and pdf of the full mixture for wi
+};
+
+class Bsdf {
+  public:
+    // wo points away from the surface (towards the viewer). n_shading and n_geom are unit,
+    // n_geom is flipped to wo's side by the caller.
+    Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom);
+
+    bool is_black() const { return !m_valid; }
+    BsdfEval eval(Vec3 wi) const;
+    // u: three uniforms. Returns false when no direction was produced.
+    bool sample(Vec3 u, BsdfSample& out) const;
+    // Albedo for the denoising pass (Cycles: diffuse colour + specular albedo estimate).
+    Vec3 albedo() const;
+    Vec3 normal() const { return m_frame.n; }
+
+  private:
+    const Material* m_mat;
+    Frame m_frame;
+    Vec3 m_ng;
+    Vec3 m_wo_local;
+    bool m_valid = false;
+    // Lobe weights at this wo.
+    Vec3 m_w_diffuse;     // base_color * (1 - metallic) * (1 - E_dielectric(wo))
+    float m_w_dielectric; // (1 - metallic) * energy compensation
+    float m_w_metal;      // metallic * energy compensation
+    float m_p_diffuse;    // probability of sampling the diffuse lobe
+};
+
+// ---- Microfacet building blocks (exposed for the unit tests) -------------------------------------
+float ggx_d(float alpha, float cos_h);
+float ggx_lambda(float alpha, float cos_t);
+float ggx_g1(float alpha, float cos_t);
+float ggx_g2(float alpha, float cos_o, float cos_i);  // height-correlated
+// Visible-normal sampling (Heitz 2018) in the local frame; wo.z > 0.
+Vec3 ggx_sample_vndf(float alpha, Vec3 wo, Vec2 u);
+float fresnel_dielectric(float cos_i, float eta);
+Vec3 fresnel_f82_tint(float cos_i, Vec3 f0, Vec3 tint);
+
+// Single-lobe evaluation (f * cos_i) and pdf (VNDF), local frame, for tests: F = 1.
+float ggx_reflect_eval(float alpha, Vec3 wo, Vec3 wi, float* pdf);
+
+}  // namespace restir

@@ -1,0 +1,358 @@
+// Per-type light sampling, pdfs, evaluation and power: the one place that switches on LightType.
+// Formulas: pbrt-v4 §12 (sphere cone sampling), RTXDI PolymorphicLight.hlsli (uniform-area
+// sampling of triangles/rects/disks in the uv domain), Cycles' light units (blender-addon.md §3.2).
+#include "restir/scene/light.h"
+
+#include <cmath>
+
+#include "restir/core/sampling.h"
+#include "restir/core/sanitize.h"
+
+namespace restir {
+
+namespace {
+
+Vec3 clamp_emission(Vec3 e) {
+    // Negative or non-finite components carry no usable energy (docs/units.md, S13/S14).
+    auto c = [](float v) { return (is_finite(v) && v > 0.f) ? v : 0.f; };
+    return {c(e.x), c(e.y), c(e.z)};
+}
+
+float smoothstep01(float t) {
+    t = clampf(t, 0.f, 1.f);
+    return t * t * (3.f - 2.f * t);
+}
+
+// Spot cone attenuation for the unit direction from the light centre towards the receiver.
+float spot_attenuation(const LightDesc& l, Vec3 d) {
+    float c = dot(d, l.direction);
+    if (l.spot_square) {
+        const Frame f = Frame::from_normal(l.direction);
+        const float lx = std::fabs(dot(d, f.t)), ly = std::fabs(dot(d, f.b));
+        const float m = std::max(lx, ly);
+        c = c > 0.f ? c / std::sqrt(c * c + m * m) : 0.f;
+    }
+    if (l.spot_smooth <= 0.f) return c > l.cos_spot ? 1.f : 0.f;
+    return smoothstep01((c - l.cos_spot) * l.spot_smooth);
+}
+
+float shape_attenuation(const LightDesc& l, Vec3 light_to_receiver) {
+    if (l.type != LightType::Spot) return 1.f;
+    return spot_attenuation(l, safe_normalize(light_to_receiver));
+}
+
+// Local coordinates of a point on a RECT/DISK light's plane, in units of the half extents.
+Vec2 planar_coords(const LightDesc& l, Vec3 q) {
+    const Vec3 d = q - l.position;
+    return {dot(d, l.axis_u) / length_sq(l.axis_u), dot(d, l.axis_v) / length_sq(l.axis_v)};
+}
+
+// Area-measure sample converted to solid angle at the receiver. cos_l is |cos| at the light.
+bool finish_area_sample(const LightSampleContext& ctx, Vec3 q, float area, Vec3 n, bool two_sided,
+                        LightSample& out) {
+    const Vec3 d = q - ctx.p;
+    const float dist2 = length_sq(d);
+    if (!(dist2 > 1e-20f) || !is_finite(dist2)) return false;  // receiver on the light (S21)
+    const float dist = std::sqrt(dist2);
+    const Vec3 wi = d / dist;
+    float cos_l = -dot(n, wi);
+    if (two_sided) cos_l = std::fabs(cos_l);
+    if (!(cos_l > 1e-7f)) return false;  // back side of a one-sided light, or grazing
+    out.wi = wi;
+    out.dist = dist;
+    out.position = q;
+    out.pdf_sa = dist2 / (area * cos_l);
+    out.delta = false;
+    return is_finite(out.pdf_sa) && out.pdf_sa > 0.f;
+}
+
+}  // namespace
+
+bool finalize_light(LightDesc& l) {
+    l.enabled = false;
+    l.emission = clamp_emission(l.emission);
+    if (!coord_valid(l.position) || !is_finite(l.direction) || !is_finite(l.axis_u) || !is_finite(l.axis_v))
+        return false;
+    if (is_black(l.emission)) return false;
+    l.radius = (is_finite(l.radius) && l.radius > 0.f) ? l.radius : 0.f;
+    switch (l.type) {
+        case LightType::Point:
+        case LightType::Spot: {
+            l.direction = safe_normalize(l.direction, Vec3(0, 0, -1));
+            const float half = clampf(is_finite(l.spot_half_angle) ? l.spot_half_angle : 0.f, 0.f, k_pi * 0.5f);
+            l.cos_spot = std::cos(half);
+            const float blend = clampf(is_finite(l.spot_blend) ? l.spot_blend : 0.f, 0.f, 1.f);
+            const float denom = (1.f - l.cos_spot) * blend;
+            l.spot_smooth = denom > 1e-12f ? 1.f / denom : 0.f;
+            l.area = k_pi * l.radius * l.radius;
+            l.radiance = l.area > 0.f ? l.emission / l.area : Vec3(0.f);
+            // A radius so small that the radiance overflows behaves as a delta light.
+            if (l.area > 0.f && !is_finite(l.radiance)) { l.radius = 0.f; l.area = 0.f; l.radiance = Vec3(0.f); }
+            break;
+        }
+        case LightType::Rect:
+        case LightType::Disk: {
+            const float a = length(cross(l.axis_u, l.axis_v));
+            l.area = (l.type == LightType::Rect ? 4.f : k_pi) * a;
+            if (!(l.area > 0.f) || !is_finite(l.area)) return false;
+            const Vec3 n = cross(l.axis_u, l.axis_v);
+            // Emitting side given by `direction`; keep the normal consistent with the axes.
+            l.direction = safe_normalize(dot(n, l.direction) < 0.f ? -n : n);
+            l.radiance = l.emission;
+            break;
+        }
+        case LightType::Triangle: {
+            const Vec3 n = cross(l.axis_u, l.axis_v);
+            l.area = 0.5f * length(n);
+            if (!(l.area > 0.f) || !is_finite(l.area)) return false;
+            l.direction = safe_normalize(n);
+            l.radiance = l.emission;
+            break;
+        }
+        case LightType::Sun: {
+            l.direction = safe_normalize(l.direction, Vec3(0, 0, -1));
+            const float half = clampf(is_finite(l.sun_half_angle) ? l.sun_half_angle : 0.f, 0.f, k_pi * 0.5f);
+            l.sun_half_angle = half;
+            l.sun_cos_max = std::cos(half);
+            const float sin2 = std::sin(half) * std::sin(half);
+            l.radiance = half > 1e-6f ? l.emission / (k_pi * sin2) : l.emission;
+            if (!is_finite(l.radiance)) return false;
+            break;
+        }
+        case LightType::World:
+            l.radiance = l.emission;
+            break;
+    }
+    l.enabled = true;
+    return true;
+}
+
+bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, LightSample& out) {
+    if (!l.enabled) return false;
+    switch (l.type) {
+        case LightType::Point:
+        case LightType::Spot: {
+            const Vec3 to_c = l.position - ctx.p;
+            const float d2 = length_sq(to_c);
+            if (!(d2 > 1e-20f)) return false;
+            const float d = std::sqrt(d2);
+            const Vec3 w = to_c / d;
+            const float atten = shape_attenuation(l, -w);
+            if (atten <= 0.f) return false;
+            if (l.radius <= 0.f) {
+                out.wi = w;
+                out.dist = d;
+                out.position = l.position;
+                out.radiance = l.emission * (atten / d2);
+                out.pdf_sa = 1.f;
+                out.delta = true;
+                return is_finite(out.radiance);
+            }
+            if (l.soft_falloff) {
+                // Disk of radius r through the centre, facing the receiver.
+                const Frame f = Frame::from_normal(-w);
+                const Vec2 dd = sample_concentric_disk(u);
+                const Vec3 q = l.position + (f.t * dd.x + f.b * dd.y) * l.radius;
+                if (!finish_area_sample(ctx, q, l.area, -w, false, out)) return false;
+                out.radiance = l.radiance * atten;
+                return true;
+            }
+            // Sphere: uniform cone of directions subtended by the sphere.
+            if (d <= l.radius * 1.00001f) return false;  // receiver inside the sphere light
+            const float sin2_max = (l.radius * l.radius) / d2;
+            const float cos_max = safe_sqrt(1.f - sin2_max);
+            const Frame f = Frame::from_normal(w);
+            const Vec3 local = sample_uniform_cone(u, cos_max);
+            const Vec3 wi = safe_normalize(f.to_world(local), w);
+            const float cos_t = dot(wi, w);
+            const float disc = l.radius * l.radius - d2 * (1.f - cos_t * cos_t);
+            out.wi = wi;
+            out.dist = std::max(d * cos_t - safe_sqrt(disc), 0.f);
+            out.position = ctx.p + wi * out.dist;
+            out.radiance = l.radiance * atten;
+            out.pdf_sa = uniform_cone_pdf_sa(cos_max);
+            out.delta = false;
+            return out.pdf_sa > 0.f && is_finite(out.pdf_sa);
+        }
+        case LightType::Rect: {
+            const Vec3 q = l.position + l.axis_u * (2.f * u.x - 1.f) + l.axis_v * (2.f * u.y - 1.f);
+            if (!finish_area_sample(ctx, q, l.area, l.direction, false, out)) return false;
+            out.radiance = l.radiance;
+            return true;
+        }
+        case LightType::Disk: {
+            const Vec2 dd = sample_concentric_disk(u);
+            const Vec3 q = l.position + l.axis_u * dd.x + l.axis_v * dd.y;
+            if (!finish_area_sample(ctx, q, l.area, l.direction, false, out)) return false;
+            out.radiance = l.radiance;
+            return true;
+        }
+        case LightType::Triangle: {
+            const Vec2 b = sample_uniform_triangle(u);
+            const Vec3 q = l.position + l.axis_u * b.x + l.axis_v * b.y;
+            if (!finish_area_sample(ctx, q, l.area, l.direction, true, out)) return false;
+            out.radiance = l.radiance;
+            return true;
+        }
+        case LightType::Sun: {
+            const Vec3 w = -l.direction;
+            if (l.sun_half_angle <= 1e-6f) {
+                out.wi = w;
+                out.pdf_sa = 1.f;
+                out.delta = true;
+            } else {
+                const Frame f = Frame::from_normal(w);
+                out.wi = safe_normalize(f.to_world(sample_uniform_cone(u, l.sun_cos_max)), w);
+                out.pdf_sa = uniform_cone_pdf_sa(l.sun_cos_max);
+                out.delta = false;
+            }
+            out.dist = k_infinity;
+            out.position = ctx.p + out.wi * 1e10f;
+            out.radiance = l.radiance;
+            return out.pdf_sa > 0.f;
+        }
+        case LightType::World: {
+            if (length_sq(ctx.n) > 0.f) {
+                const Frame f = Frame::from_normal(ctx.n);
+                const Vec3 local = sample_cosine_hemisphere(u);
+                out.wi = safe_normalize(f.to_world(local), ctx.n);
+                out.pdf_sa = cosine_hemisphere_pdf_sa(local.z);
+            } else {
+                out.wi = sample_uniform_sphere(u);
+                out.pdf_sa = 1.f / k_four_pi;
+            }
+            out.dist = k_infinity;
+            out.position = ctx.p + out.wi * 1e10f;
+            out.radiance = l.radiance;
+            out.delta = false;
+            return out.pdf_sa > 0.f;
+        }
+    }
+    return false;
+}
+
+float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, float dist) {
+    if (!l.enabled) return 0.f;
+    switch (l.type) {
+        case LightType::Point:
+        case LightType::Spot: {
+            if (l.radius <= 0.f) return 0.f;
+            const Vec3 to_c = l.position - ctx.p;
+            const float d2 = length_sq(to_c);
+            if (!(d2 > 1e-20f)) return 0.f;
+            if (l.soft_falloff) {
+                const Vec3 nd = -(to_c / std::sqrt(d2));  // disk normal, facing the receiver
+                const float cos_l = -dot(nd, wi);
+                if (!(cos_l > 1e-7f)) return 0.f;
+                return dist * dist / (l.area * cos_l);
+            }
+            if (d2 <= l.radius * l.radius * 1.00002f) return 0.f;
+            const float cos_max = safe_sqrt(1.f - (l.radius * l.radius) / d2);
+            return uniform_cone_pdf_sa(cos_max);
+        }
+        case LightType::Rect:
+        case LightType::Disk:
+        case LightType::Triangle: {
+            float cos_l = -dot(l.direction, wi);
+            if (l.type == LightType::Triangle) cos_l = std::fabs(cos_l);
+            if (!(cos_l > 1e-7f)) return 0.f;
+            return dist * dist / (l.area * cos_l);
+        }
+        case LightType::Sun:
+            if (l.sun_half_angle <= 1e-6f) return 0.f;
+            return dot(wi, -l.direction) >= l.sun_cos_max ? uniform_cone_pdf_sa(l.sun_cos_max) : 0.f;
+        case LightType::World:
+            if (length_sq(ctx.n) > 0.f) return cosine_hemisphere_pdf_sa(dot(wi, ctx.n));
+            return 1.f / k_four_pi;
+    }
+    return 0.f;
+}
+
+Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist) {
+    if (!l.enabled) return Vec3(0.f);
+    switch (l.type) {
+        case LightType::Point:
+        case LightType::Spot:
+            if (l.radius <= 0.f) return Vec3(0.f);
+            return l.radiance * shape_attenuation(l, origin - l.position);
+        case LightType::Rect:
+        case LightType::Disk:
+            return dot(l.direction, wi) < 0.f ? l.radiance : Vec3(0.f);
+        case LightType::Triangle:
+            return l.radiance;
+        case LightType::Sun:
+            if (l.sun_half_angle <= 1e-6f) return Vec3(0.f);
+            return dot(wi, -l.direction) >= l.sun_cos_max ? l.radiance : Vec3(0.f);
+        case LightType::World:
+            return l.radiance;
+    }
+    return Vec3(0.f);
+}
+
+float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float tmax) {
+    if (!l.enabled) return -1.f;
+    switch (l.type) {
+        case LightType::Point:
+        case LightType::Spot: {
+            if (l.radius <= 0.f) return -1.f;
+            const Vec3 oc = org - l.position;
+            if (l.soft_falloff) {
+                // Disk through the centre facing the ray origin.
+                const float d = length(oc);
+                if (!(d > l.radius)) return -1.f;
+                const Vec3 n = oc / d;
+                const float denom = dot(dir, n);
+                if (!(denom < -1e-12f)) return -1.f;
+                const float t = -d / denom;  // plane contains the centre: dot(org + t dir - c, n) = 0
+                if (!(t > tmin && t < tmax)) return -1.f;
+                const Vec3 h = oc + dir * t;
+                return length_sq(h) <= l.radius * l.radius ? t : -1.f;
+            }
+            const float b = dot(oc, dir);
+            const float c = length_sq(oc) - l.radius * l.radius;
+            if (c <= 0.f) return -1.f;  // origin inside: sphere lights are not seen from inside
+            const float disc = b * b - c;
+            if (disc < 0.f) return -1.f;
+            const float t = -b - std::sqrt(disc);
+            return (t > tmin && t < tmax) ? t : -1.f;
+        }
+        case LightType::Rect:
+        case LightType::Disk: {
+            const float denom = dot(dir, l.direction);
+            if (!(denom < -1e-12f)) return -1.f;  // only the emitting side is visible
+            const float t = dot(l.position - org, l.direction) / denom;
+            if (!(t > tmin && t < tmax)) return -1.f;
+            const Vec2 uv = planar_coords(l, org + dir * t);
+            const bool inside = l.type == LightType::Rect ? (std::fabs(uv.x) <= 1.f && std::fabs(uv.y) <= 1.f)
+                                                          : (uv.x * uv.x + uv.y * uv.y <= 1.f);
+            return inside ? t : -1.f;
+        }
+        default:
+            return -1.f;
+    }
+}
+
+double light_power(const LightDesc& l, float scene_radius) {
+    if (!l.enabled) return 0.0;
+    const double pi = 3.14159265358979323846;
+    const double lum = std::max(0.0, double(luminance(l.emission)));
+    const double r = std::max(double(scene_radius), 1e-6);
+    switch (l.type) {
+        case LightType::Point:
+            return 4.0 * pi * lum;
+        case LightType::Spot:
+            return 4.0 * pi * lum * std::max(0.5 * (1.0 - double(l.cos_spot)), 1e-4);
+        case LightType::Rect:
+        case LightType::Disk:
+            return pi * double(l.area) * lum;
+        case LightType::Triangle:
+            return 2.0 * pi * double(l.area) * lum;
+        case LightType::Sun:
+            return lum * pi * r * r;
+        case LightType::World:
+            return pi * lum * pi * r * r;
+    }
+    return 0.0;
+}
+
+}  // namespace restir

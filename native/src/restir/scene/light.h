@@ -1,0 +1,108 @@
+// Light descriptions and per-type sampling. Every light is sampled from a 2-D uniform number
+// u in [0,1)^2 ("primary sample space", RTXDI's uv domain, rtxdi.md §1.8): the same (light, u)
+// pair can be re-created at any receiver, which is what reservoir reuse stores.
+//
+// Units (docs/units.md): POINT/SPOT emission = radiant intensity I [W/sr]; RECT/DISK/TRIANGLE/
+// WORLD emission = radiance L [W/(m^2 sr)]; SUN emission = irradiance E [W/m^2] at normal
+// incidence. These reproduce Cycles' conversions (blender-addon.md §3.2).
+//
+// Deviations from Cycles, on purpose:
+// - Area, disk and triangle lights are sampled uniformly by area (as RTXDI does), not with
+//   spherical-rectangle sampling; MIS with the BSDF keeps the reference integrator's variance low.
+// - A spot light's cone ignores non-uniform object scale (no elliptical cones).
+#pragma once
+
+#include <cstdint>
+
+#include "restir/core/math.h"
+
+namespace restir {
+
+enum class LightType : uint32_t {
+    Point = 0,     // sphere of `radius` (0 = delta), or with soft_falloff a disk facing the receiver
+    Spot = 1,      // point/sphere light with a smoothstep cone
+    Rect = 2,      // one-sided parallelogram, emits towards +direction
+    Disk = 3,      // one-sided disk / ellipse
+    Sun = 4,       // distant light in a cone of sun_half_angle (0 = delta direction)
+    Triangle = 5,  // emissive mesh triangle, two-sided (Cycles' emission shader)
+    World = 6,     // constant environment radiance
+};
+
+struct LightDesc {
+    LightType type = LightType::Point;
+    Vec3 position;         // POINT/SPOT/RECT/DISK centre; TRIANGLE: vertex 0
+    Vec3 direction{0, 0, -1};  // unit. RECT/DISK emitting normal; SPOT axis; SUN travel direction;
+                           // TRIANGLE geometric normal (filled at commit)
+    Vec3 axis_u, axis_v;   // RECT/DISK half-extent vectors; TRIANGLE edges v1-v0, v2-v0
+    Vec3 emission;         // I, L or E (see header)
+    float radius = 0.f;    // POINT/SPOT sphere radius
+    bool soft_falloff = true;
+    float spot_half_angle = 0.785398f;
+    float spot_blend = 0.15f;
+    bool spot_square = false;
+    float sun_half_angle = 0.f;
+    bool visible_camera = true;
+    bool cast_shadow = true;
+    float diffuse_factor = 1.f;
+    float specular_factor = 1.f;
+    int64_t key = 0;        // stable identity
+    uint32_t instance = 0;  // TRIANGLE: instance and primitive it came from
+    uint32_t prim = 0;
+
+    // Derived at commit (finalize_light()).
+    float area = 0.f;           // RECT/DISK/TRIANGLE area; POINT/SPOT pi r^2 of the disk
+    float cos_spot = 0.f;       // cos(spot_half_angle)
+    float spot_smooth = 0.f;    // 1 / ((1 - cos_spot) * blend), or 0 for a hard edge
+    float sun_cos_max = 1.f;    // cos(sun_half_angle)
+    Vec3 radiance;              // radiance of the emitting surface for shaped lights
+    bool enabled = true;
+};
+
+// Validates a light and fills the derived fields. Returns false (and leaves `enabled` false)
+// for lights that cannot contribute: non-finite parameters, zero area, zero emission.
+bool finalize_light(LightDesc& l);
+
+// The receiver a light is sampled for.
+struct LightSampleContext {
+    Vec3 p;      // receiver position
+    Vec3 n;      // shading normal; zero vector if none (e.g. camera)
+};
+
+struct LightSample {
+    Vec3 wi;             // unit direction receiver -> light
+    float dist = 0.f;    // distance to the sampled point (INF for distant lights)
+    Vec3 position;       // sampled point on the light (for distant lights: far point along wi)
+    Vec3 radiance;       // emitted radiance towards the receiver (delta: I/d^2 or E)
+    float pdf_sa = 0.f;  // solid-angle density of wi given u; 1 for delta lights
+    bool delta = false;
+};
+
+constexpr float k_infinity = 3.0e38f;
+
+// Samples the light for a receiver. Returns false if the sample carries no energy.
+bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, LightSample& out);
+
+// Solid-angle density that sample_light() would have for direction wi hitting the light at
+// `hit` (dist along wi). 0 for delta lights.
+float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, float dist);
+
+// Radiance leaving the light towards `origin` along -wi, for a ray that hit the light at distance
+// dist (or, for SUN/WORLD, a ray that escaped in direction wi). Used for BSDF-sampled hits and
+// camera rays.
+Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist);
+
+// Intersects a ray with the shape of an analytic POINT/SPOT/RECT/DISK light. Returns the
+// distance in (tmin, tmax) or a negative number.
+float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float tmax);
+
+// Approximate emitted power (luminance-weighted) used for light selection. Any positive value
+// keeps the estimator unbiased; closer to the true flux is lower variance.
+double light_power(const LightDesc& l, float scene_radius);
+
+inline bool light_is_infinite(const LightDesc& l) { return l.type == LightType::Sun || l.type == LightType::World; }
+inline bool light_is_intersectable(const LightDesc& l) {
+    return (l.type == LightType::Point || l.type == LightType::Spot) ? l.radius > 0.f
+           : (l.type == LightType::Rect || l.type == LightType::Disk);
+}
+
+}  // namespace restir

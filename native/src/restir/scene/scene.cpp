@@ -1,0 +1,196 @@
+// Scene assembly and validation (see scene.h). The geometry filter here mirrors what Embree drops
+// silently (reliability.md §0.2), so the light builder never turns discarded triangles into NaN
+// light power.
+#include "restir/scene/scene.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "restir/accel/embree_scene.h"
+#include "restir/core/sanitize.h"
+
+namespace restir {
+
+Scene::Scene() = default;
+Scene::~Scene() = default;
+
+uint32_t Scene::add_mesh(Mesh mesh) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    if (mesh.indices.size() % 3 != 0) throw std::invalid_argument("indices must hold 3 entries per triangle");
+    const size_t nt = mesh.indices.size() / 3;
+    if (!mesh.corner_normals.empty() && mesh.corner_normals.size() != 3 * nt)
+        throw std::invalid_argument("corner_normals must have 3 rows per triangle");
+    if (!mesh.corner_uvs.empty() && mesh.corner_uvs.size() != 3 * nt)
+        throw std::invalid_argument("corner_uvs must have 3 rows per triangle");
+    if (!mesh.material_slot.empty() && mesh.material_slot.size() != nt)
+        throw std::invalid_argument("material_indices must have one entry per triangle");
+    m_meshes.push_back(std::move(mesh));
+    return uint32_t(m_meshes.size() - 1);
+}
+
+uint32_t Scene::add_instance(Instance inst) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    if (inst.mesh >= m_meshes.size()) throw std::invalid_argument("add_instance: unknown mesh id");
+    if (inst.material_ids.empty()) throw std::invalid_argument("add_instance: material_ids must not be empty");
+    m_instances.push_back(std::move(inst));
+    return uint32_t(m_instances.size() - 1);
+}
+
+uint32_t Scene::add_material(const MaterialDesc& m) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    m_materials.push_back(make_material(m));
+    return uint32_t(m_materials.size() - 1);
+}
+
+uint32_t Scene::add_light(const LightDesc& l) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    if (l.type == LightType::Triangle || l.type == LightType::World)
+        throw std::invalid_argument("add_light: use materials for emissive meshes and set_world for the world");
+    m_analytic_lights.push_back(l);
+    return uint32_t(m_analytic_lights.size() - 1);
+}
+
+void Scene::validate_geometry() {
+    for (Mesh& mesh : m_meshes) {
+        const uint32_t nt = mesh.num_triangles();
+        const size_t nv = mesh.positions.size();
+        mesh.tri_valid.assign(nt, 1);
+        for (uint32_t t = 0; t < nt; ++t) {
+            const uint32_t i0 = mesh.indices[3 * t], i1 = mesh.indices[3 * t + 1], i2 = mesh.indices[3 * t + 2];
+            if (i0 >= nv || i1 >= nv || i2 >= nv) {
+                mesh.tri_valid[t] = 0;
+                ++m_report.dropped_nonfinite;
+                continue;
+            }
+            const Vec3 a = mesh.positions[i0], b = mesh.positions[i1], c = mesh.positions[i2];
+            if (!coord_valid(a) || !coord_valid(b) || !coord_valid(c)) {
+                mesh.tri_valid[t] = 0;
+                ++m_report.dropped_nonfinite;
+                continue;
+            }
+            const float area2 = length_sq(cross(b - a, c - a));
+            if (!(area2 > 0.f) || !is_finite(area2)) {
+                mesh.tri_valid[t] = 0;
+                ++m_report.dropped_degenerate;
+            }
+        }
+    }
+    m_bounds_min = Vec3(3e38f);
+    m_bounds_max = Vec3(-3e38f);
+    for (Instance& inst : m_instances) {
+        bool finite = true;
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 4; ++c) finite = finite && is_finite(inst.world_from_object.m[r][c]);
+        if (!finite || !inst.world_from_object.inverse(inst.object_from_world)) {
+            // A singular or non-finite transform (zero scale) has no visible surface.
+            inst.enabled = false;
+            inst.world_from_object = Transform();
+            inst.object_from_world = Transform();
+            m_report.warnings.push_back("instance with a singular or non-finite transform ignored");
+            continue;
+        }
+        inst.flip_normals = inst.world_from_object.det3() < 0.f;
+        for (uint32_t& mid : inst.material_ids)
+            if (mid >= m_materials.size()) mid = UINT32_MAX;  // resolved to the default material
+        const Mesh& mesh = m_meshes[inst.mesh];
+        for (uint32_t t = 0; t < mesh.num_triangles(); ++t) {
+            if (!mesh.tri_valid[t]) continue;
+            for (int k = 0; k < 3; ++k) {
+                const Vec3 p = inst.world_from_object.point(mesh.positions[mesh.indices[3 * t + k]]);
+                if (!coord_valid(p)) continue;
+                m_bounds_min = vmin(m_bounds_min, p);
+                m_bounds_max = vmax(m_bounds_max, p);
+            }
+        }
+    }
+    for (const Mesh& mesh : m_meshes) m_report.triangles += mesh.num_triangles();
+}
+
+void Scene::build_emissive_lights() {
+    for (uint32_t ii = 0; ii < m_instances.size(); ++ii) {
+        Instance& inst = m_instances[ii];
+        if (!inst.enabled) continue;
+        const Mesh& mesh = m_meshes[inst.mesh];
+        bool any_emissive = false;
+        for (uint32_t mid : inst.material_ids)
+            if (mid < m_materials.size() && m_materials[mid].emissive) any_emissive = true;
+        if (!any_emissive) continue;
+        inst.prim_light.assign(mesh.num_triangles(), -1);
+        for (uint32_t t = 0; t < mesh.num_triangles(); ++t) {
+            if (!mesh.tri_valid[t]) continue;
+            const uint32_t slot = mesh.material_slot.empty() ? 0u : mesh.material_slot[t];
+            const uint32_t mid = inst.material_ids[std::min<size_t>(slot, inst.material_ids.size() - 1)];
+            if (mid >= m_materials.size() || !m_materials[mid].emissive) continue;
+            const Vec3 a = inst.world_from_object.point(mesh.positions[mesh.indices[3 * t]]);
+            const Vec3 b = inst.world_from_object.point(mesh.positions[mesh.indices[3 * t + 1]]);
+            const Vec3 c = inst.world_from_object.point(mesh.positions[mesh.indices[3 * t + 2]]);
+            LightDesc l;
+            l.type = LightType::Triangle;
+            l.position = a;
+            l.axis_u = b - a;
+            l.axis_v = c - a;
+            l.emission = m_materials[mid].desc.emission;
+            l.instance = ii;
+            l.prim = t;
+            l.key = inst.key;
+            if (!finalize_light(l)) continue;
+            inst.prim_light[t] = int32_t(m_lights.size());
+            m_lights.push_back(l);
+            ++m_report.emissive_triangles;
+        }
+    }
+}
+
+void Scene::build_light_distribution() {
+    std::vector<double> w(m_lights.size());
+    for (size_t i = 0; i < m_lights.size(); ++i) w[i] = light_power(m_lights[i], m_scene_radius);
+    m_light_distribution = DiscreteDistribution(w);
+}
+
+const SceneReport& Scene::commit() {
+    if (m_committed) return m_report;
+    validate_geometry();
+    if (m_report.dropped_nonfinite > 0)
+        m_report.warnings.push_back(std::to_string(m_report.dropped_nonfinite) +
+                                    " triangles with non-finite or out-of-range vertices skipped");
+    if (m_report.dropped_degenerate > 0)
+        m_report.warnings.push_back(std::to_string(m_report.dropped_degenerate) + " zero-area triangles skipped");
+    if (m_bounds_min.x > m_bounds_max.x) {
+        m_bounds_min = Vec3(-1.f);
+        m_bounds_max = Vec3(1.f);
+    }
+    m_scene_radius = std::max(0.5f * length(m_bounds_max - m_bounds_min), 1e-3f);
+    if (!is_finite(m_scene_radius)) m_scene_radius = 1e6f;
+
+    m_lights.clear();
+    for (LightDesc l : m_analytic_lights) {
+        if (finalize_light(l)) {
+            m_lights.push_back(l);
+        } else {
+            ++m_report.disabled_lights;
+        }
+    }
+    build_emissive_lights();
+    if (!is_black(m_world) && is_finite(m_world)) {
+        LightDesc w;
+        w.type = LightType::World;
+        w.emission = m_world;
+        w.visible_camera = true;
+        if (finalize_light(w)) m_lights.push_back(w);
+    } else if (!is_finite(m_world)) {
+        m_world = Vec3(0.f);
+        m_report.warnings.push_back("non-finite world colour ignored");
+    }
+    if (m_report.disabled_lights > 0)
+        m_report.warnings.push_back(std::to_string(m_report.disabled_lights) +
+                                    " lights without contribution (zero or invalid strength/size) skipped");
+    m_report.lights = m_lights.size();
+    build_light_distribution();
+    m_accel = std::make_unique<EmbreeScene>(*this);
+    if (!m_accel->build_error().empty()) m_report.warnings.push_back(m_accel->build_error());
+    m_committed = true;
+    return m_report;
+}
+
+}  // namespace restir

@@ -1,0 +1,124 @@
+// Host-side scene description: meshes, instances, materials, lights, camera, world.
+// Everything is in physical units and world space (units: docs/units.md); the core knows nothing
+// about Blender. commit() validates the input (non-finite / degenerate triangles are dropped as
+// Embree would, bad lights disabled), builds the emissive-triangle lights and the light
+// distribution, and hands the geometry to accel/.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "restir/core/math.h"
+#include "restir/core/sampling.h"
+#include "restir/scene/bsdf.h"
+#include "restir/scene/light.h"
+
+namespace restir {
+
+class EmbreeScene;
+
+struct Mesh {
+    std::vector<Vec3> positions;         // object space
+    std::vector<uint32_t> indices;       // 3 per triangle
+    std::vector<Vec3> corner_normals;    // 3 per triangle, or empty (flat shading)
+    std::vector<Vec2> corner_uvs;        // 3 per triangle, or empty
+    std::vector<uint32_t> material_slot; // per triangle, or empty (slot 0)
+    std::vector<uint8_t> tri_valid;      // filled by commit(): 1 = finite and non-degenerate
+    uint32_t num_triangles() const { return uint32_t(indices.size() / 3); }
+};
+
+struct Instance {
+    uint32_t mesh = 0;
+    Transform world_from_object;
+    Transform object_from_world;          // filled by commit()
+    std::vector<uint32_t> material_ids;   // slot -> material id
+    int64_t key = 0;                      // stable identity across frames
+    // Emissive triangle lights of this instance: prim -> light index, or -1. Filled by commit().
+    std::vector<int32_t> prim_light;
+    bool flip_normals = false;            // negative determinant (mirrored)
+    bool enabled = true;                  // false: singular/non-finite transform, not rendered
+};
+
+enum class CameraType : uint32_t { Perspective = 0, Orthographic = 1 };
+
+struct Camera {
+    CameraType type = CameraType::Perspective;
+    Transform world_from_camera;  // camera looks down -Z with +Y up (Blender)
+    float half_width = 0.5f;      // perspective: tan(fov_x / 2); orthographic: world half extent
+    float half_height = 0.5f;
+    float shift_x = 0.f;          // image-centre offset, same units as half_width
+    float shift_y = 0.f;
+    float clip_start = 0.1f;      // planes along the view axis
+    float clip_end = 1000.f;
+};
+
+// Commit-time report (returned to Python and shown in Blender's stats).
+struct SceneReport {
+    uint64_t triangles = 0;
+    uint64_t emissive_triangles = 0;
+    uint64_t lights = 0;             // all light entries, incl. emissive triangles
+    uint64_t dropped_nonfinite = 0;  // triangles with NaN/Inf/huge vertices
+    uint64_t dropped_degenerate = 0; // zero-area triangles
+    uint64_t disabled_lights = 0;
+    std::vector<std::string> warnings;
+};
+
+class Scene {
+  public:
+    Scene();
+    ~Scene();
+    Scene(const Scene&) = delete;
+    Scene& operator=(const Scene&) = delete;
+
+    uint32_t add_mesh(Mesh mesh);
+    uint32_t add_instance(Instance inst);
+    uint32_t add_material(const MaterialDesc& m);
+    uint32_t add_light(const LightDesc& l);  // analytic lights (not emissive triangles)
+    void set_world(Vec3 radiance) { m_world = radiance; }
+    void set_camera(const Camera& c) { m_camera = c; m_has_camera = true; }
+
+    // Validates, builds emissive lights, the light distribution and the BVH.
+    const SceneReport& commit();
+    bool committed() const { return m_committed; }
+
+    // ---- read access for the renderers ----
+    const Camera& camera() const { return m_camera; }
+    bool has_camera() const { return m_has_camera; }
+    Vec3 world() const { return m_world; }
+    const std::vector<Mesh>& meshes() const { return m_meshes; }
+    const std::vector<Instance>& instances() const { return m_instances; }
+    const std::vector<Material>& materials() const { return m_materials; }
+    const std::vector<LightDesc>& lights() const { return m_lights; }
+    const LightDesc& light(uint32_t i) const { return m_lights[i]; }
+    // Power-based selection over every light (local, emissive and infinite).
+    const DiscreteDistribution& light_distribution() const { return m_light_distribution; }
+    const EmbreeScene& accel() const { return *m_accel; }
+    const SceneReport& report() const { return m_report; }
+    Vec3 bounds_min() const { return m_bounds_min; }
+    Vec3 bounds_max() const { return m_bounds_max; }
+    float scene_radius() const { return m_scene_radius; }
+
+  private:
+    void validate_geometry();
+    void build_emissive_lights();
+    void build_light_distribution();
+
+    std::vector<Mesh> m_meshes;
+    std::vector<Instance> m_instances;
+    std::vector<Material> m_materials;
+    std::vector<LightDesc> m_analytic_lights;  // as given
+    std::vector<LightDesc> m_lights;           // analytic + emissive triangles + world
+    Vec3 m_world{0.f, 0.f, 0.f};
+    Camera m_camera;
+    bool m_has_camera = false;
+    bool m_committed = false;
+    DiscreteDistribution m_light_distribution;
+    std::unique_ptr<EmbreeScene> m_accel;
+    SceneReport m_report;
+    Vec3 m_bounds_min{0.f}, m_bounds_max{0.f};
+    float m_scene_radius = 1.f;
+};
+
+}  // namespace restir
