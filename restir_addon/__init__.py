@@ -1,0 +1,24 @@
+# RESTIR render-engine add-on: registration entry point (properties, engine, ui).
+from . import engine, properties, ui
+
+# Registration order follows the layering; unregister runs in reverse.
+_MODULES = (properties, engine, ui)
+_registered = False
+
+
+def register():
+    global _registered
+    if _registered:  # registering twice must not leave duplicates or raise
+        unregister()
+    for m in _MODULES:
+        m.register()
+    _registered = True
+
+
+def unregister():
+    global _registered
+    if not _registered:
+        return
+    for m in reversed(_MODULES):
+        m.unregister()
+    _registered = False

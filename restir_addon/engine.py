@@ -1,0 +1,265 @@
+# The RESTIR RenderEngine: export -> native scene -> progressive tiled render -> Blender passes.
+import time
+import traceback
+
+import bpy
+import numpy as np
+
+from . import native
+from .export import ExportError, crop_camera, export_scene
+from .utils import Warnings
+
+# Each native render() call should take about this long so that cancel and the image editor
+# stay responsive without the per-call overhead mattering.
+TARGET_CALL_SECONDS = 0.15
+# Intermediate image updates (readback + foreach_set + update_result) at most this often.
+DISPLAY_INTERVAL = 0.5
+STATS_INTERVAL = 0.5
+
+
+def border_window(render_settings, width, height):
+    """Pixel window (x0, y0, w, h) of a border render, row 0 = bottom, or None.
+
+    Blender truncates border * resolution to int (verified with bpy 5.0.1).
+    """
+    rd = render_settings
+    if not rd.use_border:
+        return None
+    f32 = np.float32
+    x0 = int(f32(rd.border_min_x) * f32(width))
+    x1 = int(f32(rd.border_max_x) * f32(width))
+    y0 = int(f32(rd.border_min_y) * f32(height))
+    y1 = int(f32(rd.border_max_y) * f32(height))
+    x0, y0 = max(0, min(x0, width)), max(0, min(y0, height))
+    x1, y1 = max(x0, min(x1, width)), max(y0, min(y1, height))
+    if (x0, y0, x1, y1) == (0, 0, width, height):
+        return None
+    return x0, y0, x1 - x0, y1 - y0
+
+
+def _render_threads(scene):
+    t = int(scene.restir.threads)
+    if t == 0 and scene.render.threads_mode == "FIXED":
+        t = int(scene.render.threads)
+    return max(0, t)
+
+
+def _find_layer(result, name):
+    for layer in result.layers:
+        if layer.name == name:
+            return layer
+    return result.layers[0]
+
+
+class _PassWriter:
+    """Copies native buffers into the Blender result (row 0 = bottom on both sides)."""
+
+    # pass name -> (channels, native reader name)
+    PASSES = {
+        "Combined": (4, "read_combined"),
+        "Depth": (1, "read_depth"),
+        "Normal": (3, "read_normal"),
+        "Denoising Normal": (3, "read_normal"),
+        "Denoising Albedo": (3, "read_albedo"),
+    }
+
+    def __init__(self, layer, width, height):
+        self.layer = layer
+        self.width, self.height = width, height
+        self.buffers = {}
+        passes = {p.name: p for p in layer.passes}
+        self.passes = {n: passes[n] for n in self.PASSES if n in passes}
+
+    def _buffer(self, channels):
+        buf = self.buffers.get(channels)
+        if buf is None:
+            buf = self.buffers[channels] = np.zeros(
+                self.width * self.height * channels, dtype=np.float32)
+        return buf
+
+    def write(self, renderer, names):
+        cache = {}
+        for name in names:
+            bpass = self.passes.get(name)
+            if bpass is None:
+                continue
+            channels, reader = self.PASSES[name]
+            if reader not in cache:
+                buf = np.zeros(self.width * self.height * channels, dtype=np.float32)
+                getattr(renderer, reader)(buf)
+                # The core guarantees finite output; isfinite().all() is cheap insurance.
+                if not np.isfinite(buf).all():
+                    np.nan_to_num(buf, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+                cache[reader] = buf
+            bpass.rect.foreach_set(cache[reader])
+
+
+class RestirRenderEngine(bpy.types.RenderEngine):
+    bl_idname = "RESTIR"
+    bl_label = "RESTIR"
+    bl_use_postprocess = True
+    bl_use_eevee_viewport = True
+    bl_use_shading_nodes_custom = False
+    bl_use_preview = False
+
+    def __init__(self, *args, **kwargs):
+        # bpy 5.0 passes arguments to __init__; the old no-argument form breaks render().
+        super().__init__(*args, **kwargs)
+        self._last_stats = 0.0
+
+    # ---- passes -------------------------------------------------------------------------------
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
+        if renderlayer.use_pass_z:
+            self.register_pass(scene, renderlayer, "Depth", 1, "Z", "VALUE")
+        if renderlayer.use_pass_normal:
+            self.register_pass(scene, renderlayer, "Normal", 3, "XYZ", "VECTOR")
+        settings = getattr(scene, "restir", None)
+        if settings is None or settings.use_denoising_passes:
+            self.register_pass(scene, renderlayer, "Denoising Normal", 3, "XYZ", "VECTOR")
+            self.register_pass(scene, renderlayer, "Denoising Albedo", 3, "RGB", "COLOR")
+
+    # ---- final render -------------------------------------------------------------------------
+    def render(self, depsgraph):
+        result = None
+        try:
+            width, height = int(self.resolution_x), int(self.resolution_y)
+            layer_name = depsgraph.view_layer.name
+            # Begin the result first: bpy 5.0.1 segfaults on write_still if a render ends
+            # without one (reliability.md §0.4), so every path below must reach end_result.
+            result = self.begin_result(0, 0, width, height, layer=layer_name)
+            if result is None:
+                raise RuntimeError("Blender returned no render result")
+            self._render_frame(depsgraph, result, width, height, layer_name)
+        except KeyboardInterrupt:
+            self.report({"WARNING"}, "RESTIR: render interrupted")
+        except Exception as exc:  # noqa: BLE001 - every failure must become a Blender error
+            self._fail(exc)
+        finally:
+            if result is not None:
+                self.end_result(result)
+
+    def _fail(self, exc):
+        if isinstance(exc, (ExportError, native.NativeUnavailable)):
+            msg = f"RESTIR: {exc}"
+        else:
+            msg = f"RESTIR: {type(exc).__name__}: {exc}"
+            traceback.print_exc()
+        self.error_set(msg)
+        self.report({"ERROR"}, msg)
+
+    def _stats(self, text, force=False):
+        now = time.perf_counter()
+        if force or now - self._last_stats >= STATS_INTERVAL:
+            self._last_stats = now
+            self.update_stats("", text)
+
+    def _render_frame(self, depsgraph, result, width, height, layer_name):
+        scene = depsgraph.scene
+        settings = scene.restir
+        rd = scene.render
+        prefix = f"{scene.name}, {layer_name}"
+        if settings.render_mode != "REFERENCE":
+            raise RuntimeError(f"Render mode {settings.render_mode} is not available yet")
+
+        self._stats(f"{prefix} | Exporting scene", force=True)
+        native.module()  # fail early and clearly if the core is missing
+        sd = export_scene(depsgraph, width, height, camera_object=self.camera_override)
+
+        # Border: render only the window with a camera that images exactly those pixels.
+        win = border_window(rd, width, height)
+        rw, rh = width, height
+        if win is not None:
+            rw, rh = int(result.resolution_x), int(result.resolution_y)
+            sd.camera = crop_camera(sd.camera, width, height, win[0], win[1], rw, rh)
+            sd.width, sd.height = rw, rh
+        if rw < 1 or rh < 1:
+            raise ExportError(f"Nothing to render ({rw}x{rh} pixels)")
+
+        self._stats(f"{prefix} | Building BVH ({sd.num_triangles} triangles)", force=True)
+        nscene, report = native.build_native_scene(sd)
+
+        warnings = Warnings()
+        warnings.extend(sd.warnings)
+        warnings.extend(report.get("warnings", ()))
+        nonfinite = int(report.get("dropped_nonfinite", 0))
+        if nonfinite and not any("non-finite" in w for w in report.get("warnings", ())):
+            warnings.add(f"{nonfinite} triangles with non-finite vertices skipped")
+        if warnings:
+            self.report({"WARNING"}, "RESTIR " + warnings.summary())
+
+        params = native.reference_params(
+            seed=settings.seed, threads=_render_threads(scene),
+            filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent))
+        renderer = native.reference_renderer(nscene, rw, rh, params)
+        writer = _PassWriter(_find_layer(result, layer_name), rw, rh)
+        suffix = f" | {len(warnings)} warning{'s' if len(warnings) != 1 else ''}" \
+            if warnings else ""
+        self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix)
+
+    def _progressive(self, renderer, writer, result, samples, prefix, suffix):
+        num_tiles = max(1, int(renderer.num_tiles))
+        total = samples * num_tiles
+        done_units = 0
+        cost = None          # seconds per (sample x tile), running estimate
+        batch = 1            # samples per sweep over the tiles
+        tile_chunk = 1
+        sample = 0
+        last_display = time.perf_counter()
+        cancelled = False
+        while sample < samples and not cancelled:
+            s_end = min(samples, sample + batch)
+            n_s = s_end - sample
+            tile = 0
+            while tile < num_tiles:
+                t_end = min(num_tiles, tile + tile_chunk)
+                t0 = time.perf_counter()
+                renderer.render(sample, s_end, tile, t_end)
+                dt = time.perf_counter() - t0
+                unit = dt / (n_s * (t_end - tile))
+                cost = unit if cost is None else 0.5 * cost + 0.5 * unit
+                done_units += n_s * (t_end - tile)
+                tile = t_end
+                # Size the next call to about TARGET_CALL_SECONDS.
+                tile_chunk = int(min(num_tiles, max(1, TARGET_CALL_SECONDS / (cost * n_s))))
+                self.update_progress(done_units / total)
+                self._stats(f"{prefix} | Sample {sample + 1}/{samples}{suffix}")
+                if self.test_break():
+                    cancelled = True
+                    break
+                now = time.perf_counter()
+                if now - last_display >= DISPLAY_INTERVAL and tile < num_tiles:
+                    writer.write(renderer, ("Combined",))
+                    self.update_result(result)
+                    last_display = now
+            if cancelled:
+                break
+            sample = s_end
+            # Small frames: let one call cover several samples of all tiles (at most doubling).
+            sweep = max(cost * num_tiles, 1e-9)
+            batch = int(max(1, min(2 * batch, TARGET_CALL_SECONDS / sweep)))
+            now = time.perf_counter()
+            if now - last_display >= DISPLAY_INTERVAL and sample < samples:
+                writer.write(renderer, ("Combined",))
+                self.update_result(result)
+                last_display = now
+        writer.write(renderer, tuple(writer.PASSES))
+        self.update_result(result)
+        done = int(renderer.samples_done)
+        state = "Cancelled" if cancelled else "Finished"
+        self._stats(f"{prefix} | {state}, sample {done}/{samples}{suffix}", force=True)
+        if not cancelled:
+            self.update_progress(1.0)
+
+
+classes = (RestirRenderEngine,)
+
+
+def register():
+    for c in classes:
+        bpy.utils.register_class(c)
+
+
+def unregister():
+    for c in reversed(classes):
+        bpy.utils.unregister_class(c)

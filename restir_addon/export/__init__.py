@@ -1,0 +1,41 @@
+# Depsgraph -> SceneData (plain numpy data); nothing here touches the native core.
+from .camera import crop_camera, export_camera
+from .data import (CameraData, ExportError, InstanceData, LightData, MaterialData, MeshData,
+                   SceneData)
+from .depsgraph import collect_objects
+from .world import export_world
+
+__all__ = [
+    "CameraData", "ExportError", "InstanceData", "LightData", "MaterialData", "MeshData",
+    "SceneData", "crop_camera", "export_camera", "export_scene",
+]
+
+
+def _evaluated(obj, depsgraph):
+    if obj is None:
+        return None
+    try:
+        return obj.evaluated_get(depsgraph)
+    except (RuntimeError, ReferenceError):
+        return obj
+
+
+def export_scene(depsgraph, width, height, camera_object=None):
+    """Export the evaluated depsgraph for a width x height render.
+
+    camera_object overrides scene.camera (RenderEngine.camera_override). Raises ExportError
+    for problems the user must fix; everything else becomes a warning in SceneData.warnings.
+    """
+    scene = depsgraph.scene_eval
+    if width < 1 or height < 1:
+        raise ExportError(f"Invalid resolution {width}x{height}")
+    sd = SceneData(width=int(width), height=int(height))
+    cam = camera_object if camera_object is not None else scene.camera
+    rd = scene.render
+    sd.camera = export_camera(_evaluated(cam, depsgraph), width, height,
+                              float(rd.pixel_aspect_x), float(rd.pixel_aspect_y), sd.warnings)
+    sd.world = export_world(scene.world, sd.warnings)
+    if rd.use_motion_blur:
+        sd.warnings.add("Motion blur not supported (ignored)", key="motion-blur")
+    collect_objects(depsgraph, sd)
+    return sd

@@ -1,0 +1,101 @@
+# Plain-Python scene description produced by the exporter (numpy arrays, no bpy references).
+from dataclasses import dataclass, field
+from typing import List, Optional, Tuple
+
+import numpy as np
+
+from ..utils import Warnings
+
+Vec3 = Tuple[float, float, float]
+
+
+class ExportError(Exception):
+    """A problem the user must fix before rendering (e.g. no camera)."""
+
+
+@dataclass
+class MeshData:
+    name: str
+    positions: np.ndarray                  # float32 [V, 3], object space
+    indices: np.ndarray                    # int32 [T, 3]
+    corner_normals: Optional[np.ndarray]   # float32 [T*3, 3] or None (flat)
+    corner_uvs: Optional[np.ndarray]       # float32 [T*3, 2] or None
+    material_indices: Optional[np.ndarray]  # int32 [T] slot per triangle, or None (all 0)
+    num_slots: int = 1                     # material slots the indices refer to (>= 1)
+
+    @property
+    def num_triangles(self):
+        return int(self.indices.shape[0])
+
+
+@dataclass
+class InstanceData:
+    name: str
+    mesh: int                    # index into SceneData.meshes
+    world_from_object: np.ndarray  # float32 [4, 4], row-major
+    materials: List[int]         # slot -> index into SceneData.materials (len >= 1)
+    key: int                     # stable 63-bit identity
+
+
+@dataclass
+class MaterialData:
+    name: str
+    kind: str = "PRINCIPLED"     # PRINCIPLED | DIFFUSE | EMISSION
+    base_color: Vec3 = (0.8, 0.8, 0.8)
+    metallic: float = 0.0
+    roughness: float = 0.5
+    ior: float = 1.5
+    specular_ior_level: float = 0.5
+    specular_tint: Vec3 = (1.0, 1.0, 1.0)
+    emission: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class LightData:
+    name: str
+    type: str                    # POINT | SPOT | RECT | DISK | SUN
+    position: Vec3 = (0.0, 0.0, 0.0)
+    direction: Vec3 = (0.0, 0.0, -1.0)
+    axis_u: Vec3 = (1.0, 0.0, 0.0)
+    axis_v: Vec3 = (0.0, 1.0, 0.0)
+    emission: Vec3 = (0.0, 0.0, 0.0)  # units per native/API.md (W/sr, W/(m^2 sr), W/m^2)
+    radius: float = 0.0
+    soft_falloff: bool = True
+    spot_half_angle: float = 0.0
+    spot_blend: float = 0.0
+    spot_square: bool = False
+    sun_half_angle: float = 0.0
+    visible_camera: bool = True
+    cast_shadow: bool = True
+    diffuse_factor: float = 1.0
+    specular_factor: float = 1.0
+    key: int = 0
+
+
+@dataclass
+class CameraData:
+    type: str                    # PERSPECTIVE | ORTHOGRAPHIC
+    world_from_camera: np.ndarray  # float32 [4, 4], scale removed
+    half_width: float
+    half_height: float
+    shift_x: float = 0.0
+    shift_y: float = 0.0
+    clip_start: float = 0.1
+    clip_end: float = 100.0
+
+
+@dataclass
+class SceneData:
+    width: int
+    height: int
+    camera: Optional[CameraData] = None
+    meshes: List[MeshData] = field(default_factory=list)
+    instances: List[InstanceData] = field(default_factory=list)
+    materials: List[MaterialData] = field(default_factory=list)
+    lights: List[LightData] = field(default_factory=list)
+    world: Vec3 = (0.0, 0.0, 0.0)
+    warnings: Warnings = field(default_factory=Warnings)
+
+    @property
+    def num_triangles(self):
+        return sum(self.meshes[i.mesh].num_triangles for i in self.instances)

@@ -1,0 +1,128 @@
+# Walk depsgraph.object_instances: dedupe geometry, collect instances, materials and lights.
+import numpy as np
+
+from ..utils import matrix_to_numpy, stable_key
+from .data import InstanceData, SceneData
+from .light import convert_light
+from .material import convert_material, default_material
+from .mesh import extract_mesh
+
+# Object types whose geometry we triangulate; to_mesh() turns the non-mesh ones into meshes.
+_MESH_LIKE = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
+_UNSUPPORTED_GEOMETRY = {"CURVES", "POINTCLOUD", "VOLUME", "GREASEPENCIL"}
+
+
+def _session_uid(idblock):
+    if idblock is None:
+        return 0
+    orig = getattr(idblock, "original", None) or idblock
+    return int(getattr(orig, "session_uid", 0) or 0)
+
+
+def instance_key(inst_parent, persistent_id, obj):
+    """Stable identity: (instancer, persistent_id, object), never the name (names are reused
+    after delete-and-recreate; session_uid is not)."""
+    return stable_key(_session_uid(inst_parent), *persistent_id, _session_uid(obj))
+
+
+class _Collector:
+    def __init__(self, depsgraph, sd):
+        self.depsgraph = depsgraph
+        self.sd = sd
+        self.mesh_index = {}      # geometry key -> index into sd.meshes, or -1 (no triangles)
+        self.material_index = {}  # material key -> index into sd.materials
+        self.default_material = None
+
+    def material(self, mat):
+        if mat is None:
+            if self.default_material is None:
+                self.sd.materials.append(default_material())
+                self.default_material = len(self.sd.materials) - 1
+            return self.default_material
+        key = mat.original.as_pointer() if mat.original is not None else mat.as_pointer()
+        idx = self.material_index.get(key)
+        if idx is None:
+            self.sd.materials.append(convert_material(mat, self.sd.warnings))
+            idx = self.material_index[key] = len(self.sd.materials) - 1
+        return idx
+
+    def slot_materials(self, obj, mesh):
+        mats = [slot.material for slot in obj.material_slots]
+        if not mats and mesh is not None:
+            # Geometry Nodes output can carry materials the object has no slots for.
+            mats = list(mesh.materials)
+        return mats or [None]
+
+    def geometry(self, obj, key, num_slots):
+        idx = self.mesh_index.get(key)
+        if idx is not None:
+            return idx
+        md = None
+        if obj.type == "MESH":
+            md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots)
+        else:
+            try:
+                mesh = obj.to_mesh(preserve_all_data_layers=False, depsgraph=self.depsgraph)
+            except RuntimeError:
+                mesh = None
+            try:
+                if mesh is not None:
+                    md = extract_mesh(mesh, name=obj.name, num_slots=num_slots)
+            finally:
+                obj.to_mesh_clear()
+        if md is None:
+            idx = -1
+        else:
+            self.sd.meshes.append(md)
+            idx = len(self.sd.meshes) - 1
+        self.mesh_index[key] = idx
+        return idx
+
+
+def collect_objects(depsgraph, sd: SceneData):
+    """Fill sd.meshes/instances/materials/lights from the evaluated depsgraph."""
+    col = _Collector(depsgraph, sd)
+    warnings = sd.warnings
+    for inst in depsgraph.object_instances:
+        # The iterator item dies after this iteration: read everything needed right here.
+        if not inst.show_self:
+            continue  # "instancer only" emitters and similar, as Cycles skips them
+        obj = inst.object
+        otype = obj.type
+        if otype not in _MESH_LIKE and otype != "LIGHT":
+            if otype in _UNSUPPORTED_GEOMETRY:
+                warnings.add(f"{otype.title()} objects are not supported (skipped)",
+                             key=("type", otype))
+            continue
+        is_instance = inst.is_instance
+        parent = inst.parent if is_instance else None
+        pid = tuple(inst.persistent_id) if is_instance else (0,)
+        key = instance_key(parent, pid, obj)
+        matrix = matrix_to_numpy(inst.matrix_world)
+        name = obj.name if not is_instance else f"{parent.name if parent else ''}/{obj.name}"
+
+        if otype == "LIGHT":
+            ld = convert_light(obj, matrix.astype(np.float64), warnings, key=key, name=name)
+            if ld is not None:
+                sd.lights.append(ld)
+            continue
+
+        data = obj.data
+        mesh_for_slots = data if otype == "MESH" else None
+        mats = [col.material(m) for m in col.slot_materials(obj, mesh_for_slots)]
+        if otype == "MESH":
+            # The evaluated mesh pointer already distinguishes modified objects (each has its
+            # own evaluated mesh) from unmodified ones sharing a mesh datablock.
+            gkey = ("mesh", data.as_pointer())
+        else:
+            gkey = ("obj", obj.as_pointer(), data.as_pointer() if data is not None else 0)
+        gidx = col.geometry(obj, gkey, len(mats))
+        if gidx < 0:
+            continue
+        num_slots = sd.meshes[gidx].num_slots
+        if len(mats) < num_slots:
+            mats = mats + [col.material(None)] * (num_slots - len(mats))
+        sd.instances.append(InstanceData(
+            name=name, mesh=gidx, world_from_object=matrix,
+            materials=mats[:num_slots], key=key))
+    return sd

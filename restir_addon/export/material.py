@@ -1,0 +1,317 @@
+# Shader node trees -> MaterialData (a small Cycles subset with warned fallbacks, never raising).
+import math
+
+from ..utils import clamp, finite_or, luminance, rgb
+from .data import MaterialData
+
+DEFAULT_NAME = "(default)"
+# Cycles renders objects without a material with a 0.8 grey diffuse.
+DEFAULT_COLOR = (0.8, 0.8, 0.8)
+
+# Constant-producing nodes whose output value can be read directly.
+_CONSTANT_NODES = {"ShaderNodeRGB", "ShaderNodeValue"}
+
+# Principled inputs that change the look but the core does not model (value = "inactive").
+_PRINCIPLED_UNSUPPORTED = (
+    ("Transmission Weight", 0.0),
+    ("Subsurface Weight", 0.0),
+    ("Coat Weight", 0.0),
+    ("Sheen Weight", 0.0),
+    ("Anisotropic", 0.0),
+    ("Thin Film Thickness", 0.0),
+)
+
+
+def default_material(name=DEFAULT_NAME):
+    return MaterialData(name=name, kind="DIFFUSE", base_color=DEFAULT_COLOR)
+
+
+class _Issues:
+    """Per-material notes; turned into ONE warning per material by the caller."""
+
+    def __init__(self):
+        self.items = []
+
+    def add(self, text):
+        if text not in self.items:
+            self.items.append(text)
+
+
+def _first_link(socket):
+    for link in socket.links:
+        if link.is_muted or not link.is_valid:
+            continue
+        return link
+    return None
+
+
+def resolve_socket(socket, groups=()):
+    """Follow the link into `socket` through reroutes, muted nodes and groups.
+
+    Returns ("node", node, output_socket, groups) for a real source node, or
+    ("value", input_socket) when the chain ends at an unlinked input whose
+    default_value applies, or None when nothing is connected.
+    """
+    groups = list(groups)
+    seen = 0
+    while True:
+        seen += 1
+        if seen > 256:  # cyclic group setups cannot happen in valid files; stay safe anyway
+            return None
+        link = _first_link(socket) if socket.is_linked else None
+        if link is None:
+            return ("value", socket) if hasattr(socket, "default_value") else None
+        node, out = link.from_node, link.from_socket
+        if node.bl_idname == "NodeReroute":
+            socket = node.inputs[0]
+            continue
+        if node.mute:
+            # A muted node passes its matching input through (internal links), else nothing.
+            through = next((il.from_socket for il in node.internal_links if il.to_socket == out),
+                           None)
+            if through is None:
+                return None
+            socket = through
+            continue
+        if node.bl_idname == "NodeGroupInput":
+            if not groups:
+                return None
+            group_node = groups.pop()
+            socket = next((s for s in group_node.inputs if s.identifier == out.identifier), None)
+            if socket is None:
+                return None
+            continue
+        if node.bl_idname == "ShaderNodeGroup":
+            tree = node.node_tree
+            if tree is None:
+                return None
+            gout = next((n for n in tree.nodes
+                         if n.bl_idname == "NodeGroupOutput" and n.is_active_output), None)
+            if gout is None:
+                gout = next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"), None)
+            if gout is None:
+                return None
+            socket = next((s for s in gout.inputs if s.identifier == out.identifier), None)
+            if socket is None:
+                return None
+            groups.append(node)
+            continue
+        return ("node", node, out, groups)
+
+
+def socket_value(value, want_color):
+    """default_value (float, RGBA or vector) converted the way Blender converts sockets."""
+    try:
+        seq = tuple(value)
+    except TypeError:
+        seq = None
+    if want_color:
+        if seq is None:
+            f = finite_or(value, 0.0)
+            return (f, f, f)
+        return tuple(finite_or(x, 0.0) for x in rgb(seq))
+    if seq is None:
+        return finite_or(value, 0.0)
+    return luminance(tuple(finite_or(x, 0.0) for x in rgb(seq)))
+
+
+def _input_value(node, name, want_color, issues, groups=(), label=None):
+    """Value of an input of `node`; linked inputs the core cannot evaluate fall back to the
+    socket's own default_value and note an issue."""
+    sock = node.inputs.get(name)
+    if sock is None:
+        return None
+    res = resolve_socket(sock, groups)
+    if res is None:
+        return socket_value(sock.default_value, want_color) if hasattr(
+            sock, "default_value") else None
+    if res[0] == "value":
+        return socket_value(res[1].default_value, want_color)
+    src = res[1]
+    if src.bl_idname in _CONSTANT_NODES:
+        return socket_value(res[2].default_value, want_color)
+    issues.add(f"{src.bl_label or src.bl_idname} on '{label or name}' not supported "
+               "(using its value)")
+    return socket_value(sock.default_value, want_color)
+
+
+def _principled(node, issues, groups):
+    def num(name, default, lo, hi):
+        v = _input_value(node, name, False, issues, groups)
+        return clamp(finite_or(v, default), lo, hi)
+
+    def col(name, default):
+        v = _input_value(node, name, True, issues, groups)
+        return default if v is None else v
+
+    m = MaterialData(name="", kind="PRINCIPLED")
+    m.base_color = _clamp_color(col("Base Color", DEFAULT_COLOR))
+    m.metallic = num("Metallic", 0.0, 0.0, 1.0)
+    m.roughness = num("Roughness", 0.5, 0.0, 1.0)
+    m.ior = num("IOR", 1.5, 1.0, 100.0)
+    m.specular_ior_level = num("Specular IOR Level", 0.5, 0.0, 1e3)
+    m.specular_tint = tuple(max(0.0, x) for x in col("Specular Tint", (1.0, 1.0, 1.0)))
+    m.emission = _emission(col("Emission Color", (0.0, 0.0, 0.0)),
+                           num("Emission Strength", 0.0, 0.0, 3.0e38))
+    for name, inactive in _PRINCIPLED_UNSUPPORTED:
+        sock = node.inputs.get(name)
+        if sock is None:
+            continue
+        if sock.is_linked or abs(finite_or(sock.default_value, inactive) - inactive) > 1e-6:
+            issues.add(f"Principled '{name}' not supported")
+    alpha = node.inputs.get("Alpha")
+    if alpha is not None and (alpha.is_linked or finite_or(alpha.default_value, 1.0) < 1.0):
+        issues.add("Principled 'Alpha' not supported (opaque)")
+    normal = node.inputs.get("Normal")
+    if normal is not None and normal.is_linked:
+        issues.add("normal/bump mapping not supported")
+    return m
+
+
+def _diffuse(node, issues, groups):
+    m = MaterialData(name="", kind="DIFFUSE")
+    m.base_color = _clamp_color(_input_value(node, "Color", True, issues, groups))
+    m.roughness = 1.0
+    return m
+
+
+def _emission_shader(node, issues, groups):
+    col = _input_value(node, "Color", True, issues, groups) or (1.0, 1.0, 1.0)
+    strength = finite_or(_input_value(node, "Strength", False, issues, groups), 0.0)
+    return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
+                        emission=_emission(col, strength))
+
+
+def _clamp_color(c):
+    if c is None:
+        return DEFAULT_COLOR
+    return tuple(clamp(finite_or(x, 0.0), 0.0, 1.0) for x in c)
+
+
+def _emission(color, strength):
+    s = finite_or(strength, 0.0)
+    out = tuple(max(0.0, finite_or(x, 0.0) * s) for x in color)
+    return out if all(math.isfinite(x) for x in out) else (0.0, 0.0, 0.0)
+
+
+def _black():
+    return MaterialData(name="", kind="DIFFUSE", base_color=(0.0, 0.0, 0.0), roughness=1.0)
+
+
+def _is_pure_emission(m):
+    return m.kind == "EMISSION"
+
+
+def _mix(a, b, fac, issues):
+    """(1-fac)*a + fac*b: emission is mixed exactly; the surface comes from the dominant side
+    (scaled by its weight when the other side is pure emission)."""
+    emission = tuple((1.0 - fac) * x + fac * y for x, y in zip(a.emission, b.emission))
+    if _is_pure_emission(a) and _is_pure_emission(b):
+        return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
+                            emission=emission)
+    if _is_pure_emission(a) or _is_pure_emission(b):
+        surf, w = (b, fac) if _is_pure_emission(a) else (a, 1.0 - fac)
+        out = MaterialData(**{**surf.__dict__})
+        out.base_color = tuple(w * x for x in surf.base_color)
+        out.emission = emission
+        if surf.kind != "DIFFUSE" and w < 1.0:
+            issues.add("Mix Shader of emission and BSDF approximated")
+        return out
+    dominant = a if fac < 0.5 else b
+    out = MaterialData(**{**dominant.__dict__})
+    out.emission = emission
+    if 0.0 < fac < 1.0:
+        issues.add("Mix Shader approximated by its dominant input")
+    return out
+
+
+def _add(a, b, issues):
+    emission = tuple(x + y for x, y in zip(a.emission, b.emission))
+    if _is_pure_emission(a) and _is_pure_emission(b):
+        return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
+                            emission=emission)
+    surf = b if _is_pure_emission(a) else a
+    if not _is_pure_emission(a) and not _is_pure_emission(b):
+        issues.add("Add Shader of two BSDFs approximated by its first input")
+    out = MaterialData(**{**surf.__dict__})
+    out.emission = emission
+    return out
+
+
+def _shader(socket, issues, groups=(), depth=0):
+    """MaterialData for whatever is connected to a shader socket."""
+    if depth > 32:
+        issues.add("shader tree too deep")
+        return default_material("")
+    res = resolve_socket(socket, groups)
+    if res is None or res[0] == "value":
+        return None  # nothing connected
+    node, _, groups = res[1], res[2], res[3]
+    idn = node.bl_idname
+    if idn == "ShaderNodeBsdfPrincipled":
+        return _principled(node, issues, groups)
+    if idn == "ShaderNodeBsdfDiffuse":
+        return _diffuse(node, issues, groups)
+    if idn == "ShaderNodeEmission":
+        return _emission_shader(node, issues, groups)
+    if idn == "ShaderNodeMixShader":
+        fac = clamp(finite_or(_input_value(node, "Fac", False, issues, groups, "Mix Shader Fac"),
+                              0.5), 0.0, 1.0)
+        a = _shader(node.inputs[1], issues, groups, depth + 1) or _black()
+        b = _shader(node.inputs[2], issues, groups, depth + 1) or _black()
+        return _mix(a, b, fac, issues)
+    if idn == "ShaderNodeAddShader":
+        a = _shader(node.inputs[0], issues, groups, depth + 1)
+        b = _shader(node.inputs[1], issues, groups, depth + 1)
+        if a is None or b is None:
+            return a or b
+        return _add(a, b, issues)
+    # Anything else (Glossy, Glass, Toon, ...): keep its colour on a grey-default Principled.
+    issues.add(f"{node.bl_label or idn} shader not supported (approximated as Principled)")
+    m = MaterialData(name="", kind="PRINCIPLED")
+    for name in ("Color", "Base Color"):
+        if node.inputs.get(name) is not None:
+            m.base_color = _clamp_color(_input_value(node, name, True, issues, groups))
+            break
+    else:
+        m.base_color = DEFAULT_COLOR
+    return m
+
+
+def convert_material(material, warnings):
+    """Blender Material -> MaterialData; problems become one warning for this material."""
+    if material is None:
+        return default_material()
+    issues = _Issues()
+    name = material.name
+    tree = material.node_tree
+    result = None
+    if tree is None:
+        # Only materials from old files without nodes end up here: use the viewport colours.
+        result = MaterialData(name=name, kind="PRINCIPLED",
+                              base_color=_clamp_color(rgb(material.diffuse_color)),
+                              metallic=clamp(finite_or(material.metallic, 0.0), 0.0, 1.0),
+                              roughness=clamp(finite_or(material.roughness, 0.5), 0.0, 1.0))
+    else:
+        try:
+            out = tree.get_output_node("CYCLES")
+            if out is None:
+                issues.add("no Material Output node")
+                result = _black()
+            else:
+                surface = out.inputs.get("Surface")
+                if out.inputs.get("Volume") is not None and out.inputs["Volume"].is_linked:
+                    issues.add("volume shaders not supported")
+                if out.inputs.get("Displacement") is not None and \
+                        out.inputs["Displacement"].is_linked:
+                    issues.add("displacement not supported")
+                result = _shader(surface, issues) if surface is not None else None
+                if result is None:
+                    result = _black()  # Cycles: an unconnected surface renders black
+        except Exception as exc:  # a malformed tree must never stop the render
+            issues.add(f"node tree could not be read ({type(exc).__name__}: {exc})")
+            result = default_material()
+    result.name = name
+    if issues.items:
+        warnings.add(f"Material '{name}': " + "; ".join(issues.items), key=("material", name))
+    return result

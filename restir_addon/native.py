@@ -1,0 +1,140 @@
+# The only module that imports _restir_native: SceneData -> native Scene, renderer factory.
+import numpy as np
+
+try:
+    import _restir_native as _rn
+    _IMPORT_ERROR = None
+except ImportError as exc:  # the add-on still registers, so the error reaches the user
+    _rn = None
+    _IMPORT_ERROR = exc
+
+
+class NativeUnavailable(RuntimeError):
+    pass
+
+
+def module():
+    """The _restir_native module, or a clear error telling how to get it."""
+    if _rn is None:
+        raise NativeUnavailable(
+            "RESTIR native core '_restir_native' is not importable "
+            f"({_IMPORT_ERROR}). Build it with tools/setup.sh or install the extension "
+            "package that bundles its wheel.")
+    return _rn
+
+
+def available():
+    return _rn is not None
+
+
+def version():
+    return dict(module().version())
+
+
+def _f32(a, shape_tail):
+    a = np.ascontiguousarray(a, dtype=np.float32)
+    return a.reshape((-1,) + shape_tail)
+
+
+def _i32(a, shape_tail=()):
+    a = np.ascontiguousarray(a, dtype=np.int32)
+    return a.reshape((-1,) + shape_tail)
+
+
+def _vec3(v):
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+_MATERIAL_KINDS = ("PRINCIPLED", "DIFFUSE", "EMISSION")
+_LIGHT_TYPES = ("POINT", "SPOT", "RECT", "DISK", "SUN")
+
+
+def _material(rn, md):
+    m = rn.Material()
+    kind = md.kind if md.kind in _MATERIAL_KINDS else "PRINCIPLED"
+    m.kind = getattr(rn.MaterialKind, kind)
+    m.base_color = _vec3(md.base_color)
+    m.metallic = float(md.metallic)
+    m.roughness = float(md.roughness)
+    m.ior = float(md.ior)
+    m.specular_ior_level = float(md.specular_ior_level)
+    m.specular_tint = _vec3(md.specular_tint)
+    m.emission = _vec3(md.emission)
+    return m
+
+
+def _light(rn, ld):
+    lt = rn.Light()
+    lt.type = getattr(rn.LightType, ld.type)
+    lt.position = _vec3(ld.position)
+    lt.direction = _vec3(ld.direction)
+    lt.axis_u = _vec3(ld.axis_u)
+    lt.axis_v = _vec3(ld.axis_v)
+    lt.emission = _vec3(ld.emission)
+    lt.radius = float(ld.radius)
+    lt.soft_falloff = bool(ld.soft_falloff)
+    lt.spot_half_angle = float(ld.spot_half_angle)
+    lt.spot_blend = float(ld.spot_blend)
+    lt.spot_square = bool(ld.spot_square)
+    lt.sun_half_angle = float(ld.sun_half_angle)
+    lt.visible_camera = bool(ld.visible_camera)
+    lt.cast_shadow = bool(ld.cast_shadow)
+    lt.diffuse_factor = float(ld.diffuse_factor)
+    lt.specular_factor = float(ld.specular_factor)
+    lt.key = int(ld.key)
+    return lt
+
+
+def _camera(rn, cd):
+    c = rn.Camera()
+    c.type = rn.CameraType.ORTHOGRAPHIC if cd.type == "ORTHOGRAPHIC" else \
+        rn.CameraType.PERSPECTIVE
+    c.world_from_camera = _f32(cd.world_from_camera, (4,)).reshape(4, 4)
+    c.half_width = float(cd.half_width)
+    c.half_height = float(cd.half_height)
+    c.shift_x = float(cd.shift_x)
+    c.shift_y = float(cd.shift_y)
+    c.clip_start = float(cd.clip_start)
+    c.clip_end = float(cd.clip_end)
+    return c
+
+
+def build_native_scene(scene_data):
+    """Create and commit a native Scene from SceneData. Returns (scene, commit_report)."""
+    rn = module()
+    s = rn.Scene()
+    material_ids = [s.add_material(_material(rn, m)) for m in scene_data.materials]
+    mesh_ids = []
+    for md in scene_data.meshes:
+        mesh_ids.append(s.add_mesh(
+            _f32(md.positions, (3,)),
+            _i32(md.indices, (3,)),
+            None if md.corner_normals is None else _f32(md.corner_normals, (3,)),
+            None if md.corner_uvs is None else _f32(md.corner_uvs, (2,)),
+            None if md.material_indices is None else _i32(md.material_indices)))
+    for inst in scene_data.instances:
+        ids = np.array([material_ids[i] for i in inst.materials] or [0], dtype=np.int32)
+        s.add_instance(mesh_ids[inst.mesh], _f32(inst.world_from_object, (4,)).reshape(4, 4),
+                       ids, int(inst.key))
+    for ld in scene_data.lights:
+        if ld.type in _LIGHT_TYPES:
+            s.add_light(_light(rn, ld))
+    s.set_world(_vec3(scene_data.world))
+    if scene_data.camera is not None:
+        s.set_camera(_camera(rn, scene_data.camera))
+    report = s.commit()
+    return s, dict(report)
+
+
+def reference_params(seed=0, threads=0, filter_width=1.5, film_transparent=False):
+    rn = module()
+    p = rn.ReferenceParams()
+    p.seed = int(seed)
+    p.threads = int(threads)
+    p.filter_width = float(filter_width)
+    p.film_transparent = bool(film_transparent)
+    return p
+
+
+def reference_renderer(scene, width, height, params):
+    return module().ReferenceRenderer(scene, int(width), int(height), params)

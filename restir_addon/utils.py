@@ -1,0 +1,127 @@
+# Small helpers shared by every layer: warning collection, matrices, keys, colours (no bpy state).
+import hashlib
+import math
+import struct
+
+import numpy as np
+
+# Native keys are int64; stay non-negative so they print and compare predictably.
+KEY_MASK = (1 << 63) - 1
+
+# Rec. 709 luminance weights (Blender's default working space is Linear Rec.709).
+LUMA_REC709 = (0.2126, 0.7152, 0.0722)
+
+
+class Warnings:
+    """Collects user-facing warnings, each reported once (deduplicated by key)."""
+
+    def __init__(self):
+        self._messages = []
+        self._keys = set()
+
+    def add(self, message, key=None):
+        key = message if key is None else key
+        if key in self._keys:
+            return False
+        self._keys.add(key)
+        self._messages.append(message)
+        return True
+
+    def extend(self, messages):
+        for m in messages:
+            self.add(str(m))
+
+    @property
+    def messages(self):
+        return list(self._messages)
+
+    def __len__(self):
+        return len(self._messages)
+
+    def __bool__(self):
+        return bool(self._messages)
+
+    def __iter__(self):
+        return iter(list(self._messages))
+
+    def summary(self, limit=3):
+        """One line for report()/stats: the count plus the first few messages."""
+        n = len(self._messages)
+        if n == 0:
+            return ""
+        head = "; ".join(self._messages[:limit])
+        more = f" (+{n - limit} more)" if n > limit else ""
+        return f"{n} warning{'s' if n != 1 else ''}: {head}{more}"
+
+
+def matrix_to_numpy(matrix, dtype=np.float32):
+    """mathutils.Matrix (or nested sequence) -> C-contiguous row-major 4x4 array."""
+    return np.ascontiguousarray(np.array(matrix, dtype=np.float64).reshape(4, 4), dtype=dtype)
+
+
+def matrix_clear_scale(m):
+    """Normalise the three axis columns (Cycles' transform_clear_scale for cameras)."""
+    out = np.array(m, dtype=np.float64, copy=True)
+    for c in range(3):
+        n = float(np.linalg.norm(out[:3, c]))
+        if n > 0.0 and math.isfinite(n):
+            out[:3, c] /= n
+    return out
+
+
+def is_finite(values):
+    return bool(np.all(np.isfinite(np.asarray(values, dtype=np.float64))))
+
+
+def normalize(v):
+    """Unit vector and its length; (None, 0) for zero or non-finite input."""
+    v = np.asarray(v, dtype=np.float64)
+    n = float(np.linalg.norm(v))
+    if not math.isfinite(n) or n <= 0.0:
+        return None, 0.0
+    return v / n, n
+
+
+def stable_key(*parts):
+    """Deterministic 63-bit identity from ints (Python's hash() is salted for str)."""
+    # Masking to 64 bits keeps any int (negative persistent ids, pointers) packable.
+    packed = b"".join(struct.pack("<Q", int(p) & 0xFFFFFFFFFFFFFFFF) for p in parts)
+    digest = hashlib.blake2b(packed, digest_size=8).digest()
+    return int.from_bytes(digest, "little") & KEY_MASK
+
+
+def rgb(value):
+    """First three components of a colour-like value as a float tuple."""
+    v = tuple(float(x) for x in value)
+    if len(v) == 1:
+        return (v[0], v[0], v[0])
+    return v[:3]
+
+
+def luminance(color):
+    c = rgb(color)
+    return LUMA_REC709[0] * c[0] + LUMA_REC709[1] * c[1] + LUMA_REC709[2] * c[2]
+
+
+def srgb_to_linear(c):
+    """sRGB EOTF (IEC 61966-2-1), elementwise; for 8-bit image data."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def linear_to_srgb(c):
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(np.maximum(c, 0.0), 1 / 2.4) - 0.055)
+
+
+def finite_or(value, fallback):
+    """value if it is a finite float, else fallback (for scalar material inputs)."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return fallback
+    return f if math.isfinite(f) else fallback
+
+
+def clamp(x, lo, hi):
+    return lo if x < lo else hi if x > hi else x
