@@ -1,0 +1,16 @@
+# The two commands of the README. Each one installs what is missing and builds first.
+#   make demo   render the bundled many-light demo scene -> out/demo.exr, out/demo.png
+#   make test   run the whole test suite (C++ unit tests + pytest)
+.PHONY: demo test setup bench
+
+setup:
+	bash tools/setup.sh
+
+demo: setup
+	.venv/bin/python tools/demo.py
+
+test: setup
+	bash tools/run_tests.sh
+
+bench: setup
+	.venv/bin/python bench/run.py
