@@ -1,0 +1,1 @@
+# RESTIR test harness: Cycles/engine rendering to numpy and noise-aware image statistics.

@@ -1,0 +1,18 @@
+# RESTIR test scenes: scripted bpy scenes (importable as `tests.scenes`, or `scenes` with tests/ on sys.path).
+"""Small test scenes built by script in the current bpy session.
+
+    from tests.scenes import SCENES, SCENE_INFO, analytic
+    sc = SCENES["analytic_disk"]()                  # resets the session, returns the scene
+    expected = SCENE_INFO["analytic_disk"].expected(sc)   # (h, w), row 0 = bottom
+
+`analytic` is importable without bpy (pure numpy); the builders need bpy.
+"""
+
+from . import analytic  # noqa: F401  (no bpy dependency)
+
+try:
+    import bpy  # noqa: F401
+except ImportError:  # pragma: no cover - analytic formulas usable without Blender
+    SCENES, SCENE_INFO = {}, {}
+else:
+    from .library import SCENES, SCENE_INFO, SceneInfo  # noqa: F401

@@ -1,0 +1,515 @@
+# RESTIR test scenes: the scripted scene library and its registry (SCENES).
+"""Scene builders. Each builder resets the bpy session, builds one small scene and returns it.
+
+    from tests.scenes import SCENES, SCENE_INFO
+    sc = SCENES["light_point_r0"]()        # bpy.types.Scene, ready to render
+    SCENE_INFO["light_point_r0"].spp       # Cycles samples per render chosen for the tests
+
+Every scene is direct-lighting-only material (the harness renders with 0 bounces), small
+(64x48 unless the scene tests the camera), and exposed so that lit pixels are ~0.05-5.
+Most scenes use `standard_stage`: an 8x8 m ground plane (Diffuse 0.8), a box occluder and a
+diffuse ball, seen by a 35 mm perspective camera from (0, -4.6, 3) -- so shadows are tested.
+
+Analytic scenes (`analytic_*`) instead look straight down with an orthographic camera at a white
+(albedo 1) Diffuse plane; `SCENE_INFO[name].expected(sc)` returns the expected (h, w) radiance
+image computed from `tests.scenes.analytic`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import bpy
+from mathutils import Matrix, Vector
+
+from . import analytic as an
+from .common import (
+    DEFAULT_FILTER, add_box, add_grid_points, add_icosphere, add_light, add_ortho_camera,
+    add_persp_camera, add_plane, add_sphere, link, look_at_matrix, mat_diffuse, mat_emission,
+    mat_principled, new_scene, set_meta, standard_stage,
+)
+
+
+@dataclass
+class SceneInfo:
+    name: str
+    builder: Callable[[], "bpy.types.Scene"]
+    spp: int = 64                      # Cycles samples per test render (<= ~2 s per render)
+    tags: tuple = ()
+    description: str = ""
+    expected: Optional[Callable] = None  # analytic scenes: f(scene) -> (h, w) expected radiance
+    notes: dict = field(default_factory=dict)
+
+
+SCENES: dict = {}
+SCENE_INFO: dict = {}
+
+
+def scene(name, spp=64, tags=(), expected=None):
+    def deco(fn):
+        info = SceneInfo(name, fn, spp, tuple(tags), (fn.__doc__ or "").strip().split("\n")[0],
+                         expected)
+
+        def build():
+            sc = fn()
+            set_meta(sc, name=name, spp=spp, tags=list(tags))
+            return sc
+
+        build.__name__ = fn.__name__
+        build.__doc__ = fn.__doc__
+        info.builder = build
+        SCENES[name] = build
+        SCENE_INFO[name] = info
+        return build
+    return deco
+
+
+# ============================================================================================
+# Light types (standard stage: ground + occluder box + ball)
+# ============================================================================================
+
+@scene("light_point_r0", spp=32, tags=("light", "point"))
+def light_point_r0():
+    """Point light, radius 0 (delta light: hard shadows)."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_light("POINT", energy=300.0, location=(0.4, 0.6, 2.2), shadow_soft_size=0.0)
+    return sc
+
+
+@scene("light_point_soft", spp=64, tags=("light", "point"))
+def light_point_soft():
+    """Point light, radius 0.25, use_soft_falloff=True (Blender default)."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_light("POINT", energy=300.0, location=(0.4, 0.6, 2.2), shadow_soft_size=0.25,
+              use_soft_falloff=True)
+    return sc
+
+
+@scene("light_point_sphere", spp=64, tags=("light", "point"))
+def light_point_sphere():
+    """Point light, radius 0.25, use_soft_falloff=False (true sphere light)."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_light("POINT", energy=300.0, location=(0.4, 0.6, 2.2), shadow_soft_size=0.25,
+              use_soft_falloff=False)
+    return sc
+
+
+@scene("light_spot_blend", spp=32, tags=("light", "spot"))
+def light_spot_blend():
+    """Spot light r=0, 70 deg cone, blend 0.4, aimed obliquely at the occluder."""
+    sc = new_scene()
+    standard_stage(sc)
+    m = look_at_matrix((1.6, 1.4, 2.6), (-0.2, -0.1, 0.0))
+    add_light("SPOT", energy=600.0, matrix=m, shadow_soft_size=0.0,
+              spot_size=math.radians(70.0), spot_blend=0.4)
+    return sc
+
+
+@scene("light_spot_radius", spp=64, tags=("light", "spot"))
+def light_spot_radius():
+    """Spot light radius 0.2 (soft shadows), 60 deg cone, blend 0.15, seen partly by camera."""
+    sc = new_scene()
+    standard_stage(sc)
+    m = look_at_matrix((-1.4, 1.2, 2.4), (0.2, -0.3, 0.0))
+    add_light("SPOT", energy=600.0, matrix=m, shadow_soft_size=0.2,
+              spot_size=math.radians(60.0), spot_blend=0.15)
+    return sc
+
+
+def _area_scene(shape, size, size_y=None, energy=120.0, scale=(1, 1, 1), rot=(0, 0, 0),
+                location=(0.3, 0.5, 2.0)):
+    sc = new_scene()
+    standard_stage(sc)
+    props = dict(shape=shape, size=size)
+    if size_y is not None:
+        props["size_y"] = size_y
+    add_light("AREA", energy=energy, location=location, rotation=rot, scale=scale, **props)
+    return sc
+
+
+@scene("light_area_square", spp=64, tags=("light", "area"))
+def light_area_square():
+    """Square area light 1.0 m, facing down."""
+    return _area_scene("SQUARE", 1.0)
+
+
+@scene("light_area_rect", spp=64, tags=("light", "area"))
+def light_area_rect():
+    """Rectangle area light 1.6 x 0.4 m, tilted 20 deg about X."""
+    return _area_scene("RECTANGLE", 1.6, 0.4, rot=(math.radians(20), 0, 0))
+
+
+@scene("light_area_disk", spp=64, tags=("light", "area"))
+def light_area_disk():
+    """Disk area light, diameter 1.0 m, facing down."""
+    return _area_scene("DISK", 1.0)
+
+
+@scene("light_area_ellipse", spp=64, tags=("light", "area"))
+def light_area_ellipse():
+    """Ellipse area light 1.4 x 0.5 m, rotated 30 deg about Z and tilted 15 deg."""
+    return _area_scene("ELLIPSE", 1.4, 0.5, rot=(math.radians(15), 0, math.radians(30)))
+
+
+@scene("light_area_nonuniform", spp=64, tags=("light", "area", "scale"))
+def light_area_nonuniform():
+    """Rectangle area light 0.8 x 0.6 with NON-UNIFORM object scale (1.8, 0.5, 1.3), rotated."""
+    return _area_scene("RECTANGLE", 0.8, 0.6, scale=(1.8, 0.5, 1.3),
+                       rot=(math.radians(-15), math.radians(10), math.radians(35)))
+
+
+@scene("light_sun_angle0", spp=16, tags=("light", "sun"))
+def light_sun_angle0():
+    """Sun, angle 0 (hard shadows), strength 2.5, 50 deg elevation."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_light("SUN", energy=2.5, rotation=(math.radians(40), 0, math.radians(30)), angle=0.0)
+    return sc
+
+
+@scene("light_sun_angle5", spp=64, tags=("light", "sun"))
+def light_sun_angle5():
+    """Sun, angle 5 deg (soft shadows), strength 2.5, 50 deg elevation."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_light("SUN", energy=2.5, rotation=(math.radians(40), 0, math.radians(-30)),
+              angle=math.radians(5.0))
+    return sc
+
+
+@scene("light_mesh_emission", spp=64, tags=("light", "mesh", "emission"))
+def light_mesh_emission():
+    """Emissive quad (Emission shader, strength 30), 0.6 x 0.6 m, facing down, visible."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_plane("EmitQuad", size=(0.6, 0.6), location=(0.2, 0.7, 1.8),
+              rotation=(math.radians(180 + 25), 0, 0),
+              material=mat_emission("Emit", (1.0, 0.9, 0.75), 30.0))
+    return sc
+
+
+@scene("light_mesh_principled", spp=64, tags=("light", "mesh", "emission"))
+def light_mesh_principled():
+    """Emissive sphere via Principled BSDF emission (strength 8, dark base), floating."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_sphere("EmitBall", radius=0.2, location=(0.0, 0.6, 1.4), segments=24, rings=12,
+               material=mat_principled("PrinEmit", base=(0.05, 0.05, 0.05), roughness=0.5,
+                                       emission=(0.9, 0.95, 1.0), emission_strength=8.0))
+    return sc
+
+
+@scene("light_mesh_nonuniform", spp=64, tags=("light", "mesh", "scale"))
+def light_mesh_nonuniform():
+    """Emissive sphere (Emission shader, strength 6) with NON-UNIFORM scale (2.0, 0.6, 0.5)."""
+    sc = new_scene()
+    standard_stage(sc)
+    add_sphere("EmitEllipsoid", radius=0.25, location=(0.1, 0.7, 1.5), segments=24, rings=12,
+               scale=(2.0, 0.6, 0.5), rotation=(0, 0, math.radians(20)),
+               material=mat_emission("EmitE", (1.0, 0.85, 0.7), 6.0))
+    return sc
+
+
+@scene("light_world", spp=64, tags=("light", "world"))
+def light_world():
+    """World colour only (uniform background 0.5/0.6/0.8): ambient occlusion-like shading."""
+    sc = new_scene(world_color=(0.5, 0.6, 0.8), world_strength=1.0)
+    standard_stage(sc)
+    return sc
+
+
+# ============================================================================================
+# Materials (lit by one area light + one point light)
+# ============================================================================================
+
+def _material_scene(make_materials):
+    sc = new_scene()
+    materials = make_materials()  # after the reset, which frees all datablocks
+    standard_stage(sc, occluder=False)
+    add_box("Occluder", size=(0.5, 0.5, 0.7), location=(-1.2, 0.9, 0.35),
+            material=mat_diffuse("OccluderMat", (0.75, 0.45, 0.3)))
+    xs = [-0.9, 0.0, 0.9][:len(materials)]
+    for i, (x, m) in enumerate(zip(xs, materials)):
+        add_sphere(f"Sphere{i}", radius=0.4, location=(x, 0.0, 0.4), material=m)
+    add_light("AREA", energy=80.0, location=(-0.8, 0.8, 2.2), shape="SQUARE", size=0.8,
+              rotation=(math.radians(-20), math.radians(-15), 0))
+    add_light("POINT", energy=150.0, location=(1.5, -0.6, 1.8), shadow_soft_size=0.1)
+    return sc
+
+
+@scene("mat_diffuse", spp=64, tags=("material",))
+def mat_diffuse_scene():
+    """Three Diffuse BSDF spheres (white, red, green) on the ground."""
+    return _material_scene(lambda: [mat_diffuse("White", (0.9, 0.9, 0.9)),
+                                    mat_diffuse("Red", (0.8, 0.15, 0.1)),
+                                    mat_diffuse("Green", (0.15, 0.7, 0.2))])
+
+
+@scene("mat_principled_dielectric", spp=64, tags=("material", "principled"))
+def mat_principled_dielectric():
+    """Principled dielectric spheres, roughness 0.3 / 0.45 / 0.6 (specular highlights)."""
+    return _material_scene(lambda: [
+        mat_principled("Diel03", base=(0.7, 0.2, 0.15), roughness=0.3),
+        mat_principled("Diel045", base=(0.2, 0.5, 0.7), roughness=0.45),
+        mat_principled("Diel06", base=(0.8, 0.8, 0.8), roughness=0.6)])
+
+
+@scene("mat_principled_metal", spp=64, tags=("material", "principled"))
+def mat_principled_metal():
+    """Principled metallic spheres: gold r0.3, copper r0.45, steel r0.6."""
+    return _material_scene(lambda: [
+        mat_principled("Gold", base=(1.0, 0.78, 0.34), roughness=0.3, metallic=1.0),
+        mat_principled("Copper", base=(0.95, 0.64, 0.54), roughness=0.45, metallic=1.0),
+        mat_principled("Steel", base=(0.56, 0.57, 0.58), roughness=0.6, metallic=1.0)])
+
+
+@scene("mat_emission", spp=64, tags=("material", "emission"))
+def mat_emission_scene():
+    """Pure Emission objects: a glowing sphere (seen directly, also a light) + a diffuse one."""
+    return _material_scene(lambda: [mat_emission("Glow", (1.0, 0.5, 0.2), 2.0),
+                                    mat_diffuse("White", (0.9, 0.9, 0.9)),
+                                    mat_emission("GlowBlue", (0.2, 0.4, 1.0), 1.5)])
+
+
+# ============================================================================================
+# Instancing
+# ============================================================================================
+
+@scene("inst_collection", spp=64, tags=("instancing",))
+def inst_collection():
+    """Three collection instances (empties) of {lamp post: box + emissive cap + point light}."""
+    sc = new_scene()
+    standard_stage(sc, occluder=False)
+    coll = bpy.data.collections.new("LampPost")  # not linked to the scene: only instanced
+    add_box("Post", size=(0.15, 0.15, 0.8), location=(0, 0, 0.4),
+            material=mat_diffuse("PostMat", (0.6, 0.6, 0.6)), collection=coll)
+    add_plane("Cap", size=(0.3, 0.3), location=(0, 0, 1.0), rotation=(math.pi, 0, 0),
+              material=mat_emission("CapEmit", (1.0, 0.8, 0.5), 15.0), collection=coll)
+    add_light("POINT", name="PostLight", energy=60.0, location=(0.25, 0, 0.9),
+              shadow_soft_size=0.05, collection=coll)
+    for i, (x, y, rz, s) in enumerate([(-1.2, 0.5, 0, 1.0), (0.0, 1.2, 40, 1.2),
+                                       (1.1, 0.1, 100, 0.8)]):
+        e = link(bpy.data.objects.new(f"LampInst{i}", None))
+        e.instance_type = "COLLECTION"
+        e.instance_collection = coll
+        e.location = (x, y, 0)
+        e.rotation_euler = (0, 0, math.radians(rz))
+        e.scale = (s, s, s)
+    add_light("AREA", energy=20.0, location=(0, -1.0, 3.0), shape="SQUARE", size=1.5)
+    return sc
+
+
+def _geonodes_instance_on_points(obj, instance_obj, scale=(1.0, 1.0, 1.0), rotation_z=0.0):
+    ng = bpy.data.node_groups.new("InstanceOnPoints", "GeometryNodeTree")
+    ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    gin = ng.nodes.new("NodeGroupInput")
+    gout = ng.nodes.new("NodeGroupOutput")
+    info = ng.nodes.new("GeometryNodeObjectInfo")
+    info.inputs["Object"].default_value = instance_obj
+    info.transform_space = "ORIGINAL"
+    iop = ng.nodes.new("GeometryNodeInstanceOnPoints")
+    iop.inputs["Scale"].default_value = scale
+    iop.inputs["Rotation"].default_value = (0.0, 0.0, rotation_z)
+    ng.links.new(gin.outputs["Geometry"], iop.inputs["Points"])
+    ng.links.new(info.outputs["Geometry"], iop.inputs["Instance"])
+    ng.links.new(iop.outputs["Instances"], gout.inputs["Geometry"])
+    mod = obj.modifiers.new("GN", "NODES")
+    mod.node_group = ng
+    return mod
+
+
+@scene("inst_geonodes", spp=64, tags=("instancing",))
+def inst_geonodes():
+    """Geometry-nodes Instance on Points: 3x2 emissive ellipsoids + 3x2 boxes (not realised)."""
+    sc = new_scene()
+    standard_stage(sc, occluder=False)
+    # Source objects, hidden from render (only their instances render).
+    glow = add_icosphere("GlowSrc", radius=0.12, subdiv=2, location=(0, 0, -5),
+                         material=mat_emission("GlowMat", (1.0, 0.75, 0.45), 12.0))
+    box = add_box("BoxSrc", size=(0.25, 0.25, 0.25), location=(0, 0, -5),
+                  material=mat_diffuse("BoxMat", (0.7, 0.7, 0.3)))
+    for o in (glow, box):
+        o.hide_render = True
+    pts_a = add_grid_points("GlowPoints", nx=3, ny=2, spacing=0.9, z=1.1)
+    _geonodes_instance_on_points(pts_a, glow, scale=(1.6, 1.0, 0.7), rotation_z=0.5)
+    pts_b = add_grid_points("BoxPoints", nx=3, ny=2, spacing=0.9, z=0.125)
+    pts_b.location = (0.3, 0.2, 0)
+    _geonodes_instance_on_points(pts_b, box, rotation_z=0.3)
+    add_light("AREA", energy=15.0, location=(0, -1.0, 3.0), shape="SQUARE", size=1.5)
+    return sc
+
+
+# ============================================================================================
+# Cameras
+# ============================================================================================
+
+@scene("cam_persp_shift", spp=64, tags=("camera",))
+def cam_persp_shift():
+    """Perspective camera, 72x48, sensor fit VERTICAL (24 mm), lens 28 mm, shift (0.12, -0.08)."""
+    sc = new_scene(res=(72, 48))
+    standard_stage(sc, camera=False)
+    add_persp_camera(sc, location=(1.2, -4.2, 2.6), target=(0.0, 0.0, 0.3), lens=28.0,
+                     sensor_fit="VERTICAL", sensor_height=24.0, sensor_width=30.0,
+                     shift=(0.12, -0.08))
+    add_light("AREA", energy=120.0, location=(0.3, 0.5, 2.0), shape="DISK", size=0.8)
+    return sc
+
+
+@scene("cam_ortho", spp=64, tags=("camera",))
+def cam_ortho():
+    """Orthographic camera, 48x64 portrait, ortho_scale 5, oblique view, shift (0.05, 0)."""
+    sc = new_scene(res=(48, 64))
+    standard_stage(sc, camera=False)
+    add_ortho_camera(sc, location=(3.0, -3.0, 3.5), target=(0.0, 0.0, 0.3), ortho_scale=5.0,
+                     shift=(0.05, 0.0))
+    add_light("AREA", energy=120.0, location=(0.3, 0.5, 2.0), shape="SQUARE", size=0.8)
+    return sc
+
+
+# ============================================================================================
+# Analytic scenes: straight-down ortho camera at z=1 over a white (albedo 1) Diffuse plane,
+# the light above the camera (cameras are not occluders; the light is never in view).
+# ============================================================================================
+
+ANALYTIC_RES = (48, 36)
+ANALYTIC_ORTHO = 4.0
+ANALYTIC_HEIGHT = 2.0
+
+
+def _analytic_base():
+    sc = new_scene(res=ANALYTIC_RES)
+    add_plane("Receiver", size=(12.0, 12.0), material=mat_diffuse("White", (1.0, 1.0, 1.0)))
+    add_ortho_camera(sc, location=(0.0, 0.0, 1.0), ortho_scale=ANALYTIC_ORTHO)
+    return sc
+
+
+def _light_params(sc, name):
+    ob = sc.objects[name]
+    return ob, ob.data
+
+
+def _expected_from(radiance_fn):
+    """Wrap f(scene, x, y) -> radiance into f(scene) -> expected image (row 0 = bottom)."""
+    def expected(sc):
+        res = (sc.render.resolution_x, sc.render.resolution_y)
+        cam = sc.camera
+        ftype = sc.cycles.pixel_filter_type if hasattr(sc, "cycles") else DEFAULT_FILTER[0]
+        fwidth = sc.cycles.filter_width if hasattr(sc, "cycles") else sc.render.filter_size
+        return an.expected_ortho_image(lambda x, y: radiance_fn(sc, x, y), res,
+                                       cam.data.ortho_scale, tuple(cam.location[:2]),
+                                       (ftype, fwidth))
+    return expected
+
+
+def _exp_point(sc, x, y):
+    ob, ld = _light_params(sc, "Light")
+    return an.irradiance_point(ld.energy, ob.location.z, x, y, tuple(ob.location[:2])) / math.pi
+
+
+def _exp_sphere(sc, x, y):
+    ob, ld = _light_params(sc, "Light")
+    return an.irradiance_sphere(ld.energy, ld.shadow_soft_size, ob.location.z, x, y,
+                                tuple(ob.location[:2])) / math.pi
+
+
+def _exp_soft(sc, x, y):
+    ob, ld = _light_params(sc, "Light")
+    return an.irradiance_soft_point(ld.energy, ld.shadow_soft_size, ob.location.z, x, y,
+                                    tuple(ob.location[:2])) / math.pi
+
+
+def _exp_disk(sc, x, y):
+    ob, ld = _light_params(sc, "Light")
+    a = an.area_of_shape("DISK", ld.size)
+    return an.irradiance_disk(an.area_radiance(ld.energy, a), ld.size / 2.0, ob.location.z,
+                              x, y, tuple(ob.location[:2])) / math.pi
+
+
+def _exp_rect(sc, x, y):
+    ob, ld = _light_params(sc, "Light")
+    a = an.area_of_shape("RECTANGLE", ld.size, ld.size_y)
+    return an.irradiance_rect(an.area_radiance(ld.energy, a), ld.size, ld.size_y,
+                              ob.location.z, x, y, tuple(ob.location[:2])) / math.pi
+
+
+def _exp_ellipse(sc, x, y):
+    ob, ld = _light_params(sc, "Light")
+    a = an.area_of_shape("ELLIPSE", ld.size, ld.size_y)
+    return an.irradiance_ellipse_numeric(an.area_radiance(ld.energy, a), ld.size, ld.size_y,
+                                         ob.location.z, x, y, tuple(ob.location[:2])) / math.pi
+
+
+def _exp_sun(sc, x, y):
+    ob, ld = _light_params(sc, "Light")
+    d = ob.matrix_world.to_3x3() @ Vector((0, 0, -1))  # direction the sun shines
+    elev = math.degrees(math.asin(-d.z))
+    return an.irradiance_sun(ld.energy, elev, x.shape) / math.pi
+
+
+@scene("analytic_point", spp=16, tags=("analytic",), expected=_expected_from(_exp_point))
+def analytic_point():
+    """Point light r=0, P=150 W at height 2 over a white plane: pixel = P h / (4 pi^2 r^3)."""
+    sc = _analytic_base()
+    add_light("POINT", name="Light", energy=150.0, location=(0.3, -0.2, ANALYTIC_HEIGHT),
+              shadow_soft_size=0.0)
+    return sc
+
+
+@scene("analytic_sphere", spp=32, tags=("analytic",), expected=_expected_from(_exp_sphere))
+def analytic_sphere():
+    """Sphere light (point r=0.4, soft falloff off), P=150 W at height 2: same E as a point."""
+    sc = _analytic_base()
+    add_light("POINT", name="Light", energy=150.0, location=(0.3, -0.2, ANALYTIC_HEIGHT),
+              shadow_soft_size=0.4, use_soft_falloff=False)
+    return sc
+
+
+@scene("analytic_point_soft", spp=32, tags=("analytic",), expected=_expected_from(_exp_soft))
+def analytic_point_soft():
+    """Point r=0.4 with soft falloff (default), P=150 W at height 2: E = P cos / (4 pi (R^2+D^2))."""
+    sc = _analytic_base()
+    add_light("POINT", name="Light", energy=150.0, location=(0.3, -0.2, ANALYTIC_HEIGHT),
+              shadow_soft_size=0.4, use_soft_falloff=True)
+    return sc
+
+
+@scene("analytic_disk", spp=32, tags=("analytic",), expected=_expected_from(_exp_disk))
+def analytic_disk():
+    """Disk area light, diameter 1.2 m, P=60 W, at height 2 facing down (exact form factor)."""
+    sc = _analytic_base()
+    add_light("AREA", name="Light", energy=60.0, location=(-0.2, 0.1, ANALYTIC_HEIGHT),
+              shape="DISK", size=1.2)
+    return sc
+
+
+@scene("analytic_rect", spp=32, tags=("analytic",), expected=_expected_from(_exp_rect))
+def analytic_rect():
+    """Rectangle area light 1.5 x 0.5 m, P=60 W, at height 2 facing down (Lambert polygon)."""
+    sc = _analytic_base()
+    add_light("AREA", name="Light", energy=60.0, location=(0.2, 0.1, ANALYTIC_HEIGHT),
+              shape="RECTANGLE", size=1.5, size_y=0.5)
+    return sc
+
+
+@scene("analytic_ellipse", spp=32, tags=("analytic",), expected=_expected_from(_exp_ellipse))
+def analytic_ellipse():
+    """Ellipse area light 1.6 x 0.6 m, P=60 W, at height 2 facing down (numerical integral)."""
+    sc = _analytic_base()
+    add_light("AREA", name="Light", energy=60.0, location=(0.0, 0.0, ANALYTIC_HEIGHT),
+              shape="ELLIPSE", size=1.6, size_y=0.6)
+    return sc
+
+
+@scene("analytic_sun", spp=16, tags=("analytic",), expected=_expected_from(_exp_sun))
+def analytic_sun():
+    """Sun S=2, angle 2 deg, 60 deg elevation, over a white plane: pixel = S sin(60 deg)/pi."""
+    sc = _analytic_base()
+    add_light("SUN", name="Light", energy=2.0, rotation=(math.radians(30), 0, math.radians(20)),
+              angle=math.radians(2.0))
+    return sc
