@@ -7,8 +7,10 @@ from .light import convert_light
 from .material import convert_material, default_material
 from .mesh import extract_mesh
 
-# Object types whose geometry we triangulate; to_mesh() turns the non-mesh ones into meshes.
-_MESH_LIKE = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
+# Curve, text, surface and metaball objects need no to_mesh(): in Blender 5.0 their evaluated
+# geometry is listed as an extra MESH instance (parent = the object itself, verified), which is
+# what Cycles renders too. Their own non-mesh entry is therefore skipped.
+_MESH_LIKE = {"MESH"}
 _UNSUPPORTED_GEOMETRY = {"CURVES", "POINTCLOUD", "VOLUME", "GREASEPENCIL"}
 
 
@@ -26,8 +28,7 @@ def instance_key(inst_parent, persistent_id, obj):
 
 
 class _Collector:
-    def __init__(self, depsgraph, sd):
-        self.depsgraph = depsgraph
+    def __init__(self, sd):
         self.sd = sd
         self.mesh_index = {}      # geometry key -> index into sd.meshes, or -1 (no triangles)
         self.material_index = {}  # material key -> index into sd.materials
@@ -57,19 +58,7 @@ class _Collector:
         idx = self.mesh_index.get(key)
         if idx is not None:
             return idx
-        md = None
-        if obj.type == "MESH":
-            md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots)
-        else:
-            try:
-                mesh = obj.to_mesh(preserve_all_data_layers=False, depsgraph=self.depsgraph)
-            except RuntimeError:
-                mesh = None
-            try:
-                if mesh is not None:
-                    md = extract_mesh(mesh, name=obj.name, num_slots=num_slots)
-            finally:
-                obj.to_mesh_clear()
+        md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots)
         if md is None:
             idx = -1
         else:
@@ -81,7 +70,7 @@ class _Collector:
 
 def collect_objects(depsgraph, sd: SceneData):
     """Fill sd.meshes/instances/materials/lights from the evaluated depsgraph."""
-    col = _Collector(depsgraph, sd)
+    col = _Collector(sd)
     warnings = sd.warnings
     for inst in depsgraph.object_instances:
         # The iterator item dies after this iteration: read everything needed right here.
@@ -108,15 +97,12 @@ def collect_objects(depsgraph, sd: SceneData):
             continue
 
         data = obj.data
-        mesh_for_slots = data if otype == "MESH" else None
-        mats = [col.material(m) for m in col.slot_materials(obj, mesh_for_slots)]
-        if otype == "MESH":
-            # The evaluated mesh pointer already distinguishes modified objects (each has its
-            # own evaluated mesh) from unmodified ones sharing a mesh datablock.
-            gkey = ("mesh", data.as_pointer())
-        else:
-            gkey = ("obj", obj.as_pointer(), data.as_pointer() if data is not None else 0)
-        gidx = col.geometry(obj, gkey, len(mats))
+        if data is None:
+            continue
+        mats = [col.material(m) for m in col.slot_materials(obj, data)]
+        # The evaluated mesh pointer already distinguishes modified objects (each has its own
+        # evaluated mesh) from unmodified ones sharing a mesh datablock.
+        gidx = col.geometry(obj, data.as_pointer(), len(mats))
         if gidx < 0:
             continue
         num_slots = sd.meshes[gidx].num_slots

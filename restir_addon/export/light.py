@@ -19,6 +19,8 @@ from .material import resolve_socket, socket_value
 
 _AREA_SHAPES_ROUND = {"DISK", "ELLIPSE"}
 _SPREAD_EPS = 1e-4
+# The core stores emission as float32; larger values would become Inf there.
+_FLOAT32_SAFE_MAX = 1.0e38
 
 
 def light_strength(light):
@@ -66,6 +68,16 @@ def _node_multiplier(light, warnings):
     return np.array(vals[0], dtype=np.float64) * float(vals[1])
 
 
+def _emission32(values, warnings, name):
+    """Clamp an emission triple into float32 range (energy 3e38 with exposure +32 is legal)."""
+    v = np.asarray(values, dtype=np.float64)
+    if np.any(v > _FLOAT32_SAFE_MAX):
+        warnings.add(f"Light '{name}': strength overflows float32, clamped",
+                     key=("light-overflow", name))
+        v = np.minimum(v, _FLOAT32_SAFE_MAX)
+    return tuple(float(x) for x in v)
+
+
 def _skip(warnings, name, reason):
     warnings.add(f"Light '{name}' skipped: {reason}", key=("light-skip", name, reason))
     return None
@@ -108,7 +120,7 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
         intensity = strength / (4.0 * math.pi)
         if not light.normalize:
             intensity = intensity * (4.0 * math.pi * radius * radius if radius > 0.0 else 4.0)
-        ld.emission = tuple(intensity)
+        ld.emission = _emission32(intensity, warnings, name)
         ld.radius = radius
         ld.soft_falloff = bool(getattr(light, "use_soft_falloff", True))
         if direction is None:
@@ -154,7 +166,7 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
             warnings.add(f"Light '{name}': area light spread not supported (using 180°)",
                          key=("light-spread", name))
         ld.type = "DISK" if shape in _AREA_SHAPES_ROUND else "RECT"
-        ld.emission = tuple(radiance)
+        ld.emission = _emission32(radiance, warnings, name)
         ld.direction = tuple(direction)
         ld.axis_u = tuple(x_axis * (0.5 * size_u))
         ld.axis_v = tuple(y_axis * (0.5 * size_v))
@@ -164,7 +176,7 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
         if direction is None:
             return _skip(warnings, name, "zero scale")
         ld.type = "SUN"
-        ld.emission = tuple(strength)
+        ld.emission = _emission32(strength, warnings, name)
         ld.direction = tuple(direction)
         ld.sun_half_angle = 0.5 * max(0.0, float(light.angle))
         ld.axis_u = tuple(x_axis)
