@@ -1,0 +1,211 @@
+# Material and world node-tree extraction, including the warned fallbacks.
+import bpy
+import pytest
+
+from restir_addon.export.material import convert_material
+from restir_addon.export.world import export_world
+from restir_addon.utils import Warnings
+from restir_test_helpers import add_camera, add_cube, black_world, export
+
+
+def _principled_material(name="P"):
+    m = bpy.data.materials.new(name)
+    return m, m.node_tree.nodes["Principled BSDF"]
+
+
+def _convert(m):
+    w = Warnings()
+    return convert_material(m, w), w
+
+
+def test_principled_values():
+    m, p = _principled_material()
+    p.inputs["Base Color"].default_value = (0.2, 0.4, 0.6, 1)
+    p.inputs["Metallic"].default_value = 0.7
+    p.inputs["Roughness"].default_value = 0.3
+    p.inputs["IOR"].default_value = 1.33
+    p.inputs["Specular IOR Level"].default_value = 0.8
+    p.inputs["Specular Tint"].default_value = (1, 0.5, 0.25, 1)
+    p.inputs["Emission Color"].default_value = (1, 0.5, 0, 1)
+    p.inputs["Emission Strength"].default_value = 4.0
+    md, w = _convert(m)
+    assert md.kind == "PRINCIPLED" and md.name == "P"
+    assert md.base_color == pytest.approx((0.2, 0.4, 0.6))
+    assert (md.metallic, md.roughness, md.ior, md.specular_ior_level) == pytest.approx(
+        (0.7, 0.3, 1.33, 0.8))
+    assert md.specular_tint == pytest.approx((1, 0.5, 0.25))
+    assert md.emission == pytest.approx((4, 2, 0))
+    assert not w
+
+
+def test_default_new_material_is_principled_grey():
+    md, w = _convert(bpy.data.materials.new("New"))
+    assert md.kind == "PRINCIPLED"
+    assert md.base_color == pytest.approx((0.8, 0.8, 0.8))
+    assert md.emission == (0, 0, 0) and not w
+
+
+def test_diffuse_and_emission_shaders():
+    m = bpy.data.materials.new("D")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    d = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    d.inputs["Color"].default_value = (0.1, 0.2, 0.3, 1)
+    nt.links.new(d.outputs[0], out.inputs["Surface"])
+    md, _ = _convert(m)
+    assert md.kind == "DIFFUSE" and md.base_color == pytest.approx((0.1, 0.2, 0.3))
+    e = nt.nodes.new("ShaderNodeEmission")
+    e.inputs["Color"].default_value = (1, 0.5, 0.25, 1)
+    e.inputs["Strength"].default_value = 2.5
+    nt.links.new(e.outputs[0], out.inputs["Surface"])
+    md, w = _convert(m)
+    assert md.kind == "EMISSION" and md.emission == pytest.approx((2.5, 1.25, 0.625))
+    assert not w
+
+
+def test_reroute_and_rgb_value_nodes_are_followed():
+    m, p = _principled_material()
+    nt = m.node_tree
+    rgb = nt.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.9, 0.1, 0.2, 1)
+    r1 = nt.nodes.new("NodeReroute")
+    r2 = nt.nodes.new("NodeReroute")
+    nt.links.new(rgb.outputs[0], r1.inputs[0])
+    nt.links.new(r1.outputs[0], r2.inputs[0])
+    nt.links.new(r2.outputs[0], p.inputs["Base Color"])
+    val = nt.nodes.new("ShaderNodeValue")
+    val.outputs[0].default_value = 0.9
+    nt.links.new(val.outputs[0], p.inputs["Roughness"])
+    # Shader through a reroute, too.
+    out = nt.get_output_node("CYCLES")
+    r3 = nt.nodes.new("NodeReroute")
+    nt.links.new(p.outputs[0], r3.inputs[0])
+    nt.links.new(r3.outputs[0], out.inputs["Surface"])
+    md, w = _convert(m)
+    assert md.base_color == pytest.approx((0.9, 0.1, 0.2)) and md.roughness == pytest.approx(0.9)
+    assert not w
+
+
+def test_group_node_is_entered():
+    m = bpy.data.materials.new("G")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    g = bpy.data.node_groups.new("Shader", "ShaderNodeTree")
+    g.interface.new_socket("Tint", in_out="INPUT", socket_type="NodeSocketColor")
+    g.interface.new_socket("Shader", in_out="OUTPUT", socket_type="NodeSocketShader")
+    gi, go = g.nodes.new("NodeGroupInput"), g.nodes.new("NodeGroupOutput")
+    d = g.nodes.new("ShaderNodeBsdfDiffuse")
+    g.links.new(gi.outputs["Tint"], d.inputs["Color"])
+    g.links.new(d.outputs[0], go.inputs["Shader"])
+    gn = nt.nodes.new("ShaderNodeGroup")
+    gn.node_tree = g
+    gn.inputs["Tint"].default_value = (0.3, 0.6, 0.9, 1)
+    nt.links.new(gn.outputs["Shader"], out.inputs["Surface"])
+    md, w = _convert(m)
+    assert md.kind == "DIFFUSE" and md.base_color == pytest.approx((0.3, 0.6, 0.9))
+    assert not w
+
+
+def test_texture_falls_back_with_one_warning():
+    m, p = _principled_material("Textured")
+    nt = m.node_tree
+    p.inputs["Base Color"].default_value = (0.5, 0.25, 0.125, 1)
+    t1 = nt.nodes.new("ShaderNodeTexNoise")
+    t2 = nt.nodes.new("ShaderNodeTexChecker")
+    nt.links.new(t1.outputs["Color"], p.inputs["Base Color"])
+    nt.links.new(t2.outputs["Color"], p.inputs["Emission Color"])
+    p.inputs["Emission Strength"].default_value = 0.0
+    md, w = _convert(m)
+    assert md.base_color == pytest.approx((0.5, 0.25, 0.125))  # the socket's default_value
+    assert len(w) == 1
+    msg = w.messages[0]
+    assert "Textured" in msg and "Noise Texture" in msg and "Checker Texture" in msg
+
+
+def test_one_warning_per_material_across_objects(scene):
+    add_camera()
+    m, p = _principled_material("Tex")
+    m.node_tree.links.new(m.node_tree.nodes.new("ShaderNodeTexNoise").outputs[0],
+                          p.inputs["Base Color"])
+    for k in range(3):
+        ob = add_cube(f"C{k}", location=(3 * k, 0, 0))
+        ob.data.materials.append(m)
+    sd = export()
+    assert len(sd.materials) == 1
+    assert sum("Tex" in w for w in sd.warnings) == 1
+
+
+def test_unsupported_shader_keeps_colour():
+    m = bpy.data.materials.new("Gloss")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    g = nt.nodes.new("ShaderNodeBsdfGlossy")
+    g.inputs["Color"].default_value = (0.9, 0.8, 0.7, 1)
+    nt.links.new(g.outputs[0], out.inputs["Surface"])
+    md, w = _convert(m)
+    assert md.kind == "PRINCIPLED" and md.base_color == pytest.approx((0.9, 0.8, 0.7))
+    assert len(w) == 1 and "Glossy" in w.messages[0]
+
+
+def test_mix_of_emission_and_diffuse():
+    m = bpy.data.materials.new("Mix")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    mix.inputs["Fac"].default_value = 0.25
+    e = nt.nodes.new("ShaderNodeEmission")
+    e.inputs["Strength"].default_value = 8.0
+    d = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    d.inputs["Color"].default_value = (1, 1, 1, 1)
+    nt.links.new(e.outputs[0], mix.inputs[1])
+    nt.links.new(d.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    md, w = _convert(m)
+    # (1 - 0.25) * emission 8 + 0.25 * diffuse(1): both parts are exact for this pair.
+    assert md.kind == "DIFFUSE"
+    assert md.emission == pytest.approx((6, 6, 6))
+    assert md.base_color == pytest.approx((0.25, 0.25, 0.25))
+    assert not w
+
+
+def test_unconnected_surface_is_black_and_missing_material_default():
+    m = bpy.data.materials.new("Empty")
+    m.node_tree.nodes.remove(m.node_tree.nodes["Principled BSDF"])
+    md, w = _convert(m)
+    assert md.base_color == (0, 0, 0) and md.emission == (0, 0, 0) and not w
+    md, _ = _convert(None)
+    assert md.kind == "DIFFUSE" and md.base_color == pytest.approx((0.8, 0.8, 0.8))
+
+
+def test_unsupported_principled_features_warn():
+    m, p = _principled_material("Glass")
+    p.inputs["Transmission Weight"].default_value = 1.0
+    p.inputs["Alpha"].default_value = 0.5
+    md, w = _convert(m)
+    assert len(w) == 1 and "Transmission" in w.messages[0] and "Alpha" in w.messages[0]
+
+
+def test_world_background():
+    w = black_world(color=(0.2, 0.4, 0.6), strength=2.0)
+    warn = Warnings()
+    assert export_world(w, warn) == pytest.approx((0.4, 0.8, 1.2)) and not warn
+    assert export_world(None, warn) == (0, 0, 0)
+
+
+def test_world_texture_falls_back_with_warning():
+    w = black_world(color=(0.1, 0.2, 0.3), strength=1.0)
+    sky = w.node_tree.nodes.new("ShaderNodeTexSky")
+    w.node_tree.links.new(sky.outputs[0], w.node_tree.nodes["Background"].inputs["Color"])
+    warn = Warnings()
+    assert export_world(w, warn) == pytest.approx((0.1, 0.2, 0.3))
+    assert len(warn) == 1 and "Sky Texture" in warn.messages[0]
+
+
+def test_scene_world_exported(scene):
+    add_camera()
+    black_world(color=(1, 1, 1), strength=0.5)
+    assert export().world == pytest.approx((0.5, 0.5, 0.5))
