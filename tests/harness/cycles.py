@@ -137,24 +137,38 @@ def _configure_output(scene, path, multilayer):
 
 
 def read_exr(path, flip=True):
-    """Read an EXR written by Blender into {pass: (H, W, C) float32}, row 0 = bottom."""
+    """Read an EXR written by Blender into {pass: (H, W, C) float32}, row 0 = bottom.
+
+    Handles single-part RGBA files ("RGBA" -> "Combined") and Blender 5.0 multilayer files,
+    which are MULTI-PART: one part per pass ("ViewLayer.Combined", "ViewLayer.Depth" with
+    channel "ViewLayer.Depth.Z", ...). OpenEXR.File.channels() only returns part 0, so iterate
+    the parts. Component channels are ordered R,G,B,A / X,Y,Z / U,V,A as Blender writes them.
+    """
     import OpenEXR
 
-    out = {}
+    order = {c: i for i, c in enumerate("RGBAXYZUVW")}
+    groups = {}
     with OpenEXR.File(path, separate_channels=False) as f:
-        for name, ch in f.channels().items():
-            px = np.asarray(ch.pixels, dtype=np.float32)
-            if px.ndim == 2:
-                px = px[:, :, None]
-            out[name] = px
-    # Multilayer: channel groups come as "ViewLayer.Combined" (RGBA grouped) or per component.
+        for part in f.parts:
+            for name, ch in part.channels.items():
+                px = np.asarray(ch.pixels, dtype=np.float32)
+                if px.ndim == 3:  # grouped RGB(A) channel
+                    groups.setdefault(name, {})[""] = px
+                    continue
+                base, _, comp = name.rpartition(".")
+                if not base or len(comp) != 1:
+                    base, comp = name, ""
+                groups.setdefault(base, {})[comp] = px[:, :, None] if px.ndim == 2 else px
     res = {}
-    for name, px in out.items():
-        key = name.split(".", 1)[1] if "." in name else name
-        if key in ("RGBA", "RGB"):
+    for base, comps in groups.items():
+        if "" in comps and len(comps) == 1:
+            px = comps[""]
+        else:
+            keys = sorted(comps, key=lambda c: order.get(c, 99))
+            px = np.concatenate([comps[k] for k in keys], axis=2)
+        key = base.split(".", 1)[1] if "." in base else base
+        if key in ("RGBA", "RGB", ""):
             key = "Combined"
-        if key.endswith(".Z") or key == "Z":
-            key = "Depth"
         res[key] = np.ascontiguousarray(px[::-1] if flip else px)
     return res
 

@@ -179,19 +179,38 @@ def irradiance_sun(strength, elevation_deg, shape_like=()):
 # Pixel filter and expected images
 # --------------------------------------------------------------------------------------------
 
+def filter_support(ftype="BLACKMAN_HARRIS", width=1.5):
+    """Half-support in pixels of Cycles' pixel filter for the user-facing `filter_width`.
+
+    Cycles' scene/film.cpp filter_table() pre-scales the width (Gaussian x3, Blackman-Harris x2)
+    and tabulates the filter over [0, width/2] of the SCALED width, so the rendered half-support
+    is w/2 (box), 1.5 w (Gaussian) and w (Blackman-Harris). Measured: docs/testing.md.
+    """
+    return {"BOX": 0.5, "GAUSSIAN": 1.5, "BLACKMAN_HARRIS": 1.0}[ftype] * width
+
+
+def filter_func(ftype, u, width):
+    """Cycles' filter_func_* evaluated with the pre-scaled width (see filter_support)."""
+    if ftype == "BOX":
+        return np.ones_like(u)
+    if ftype == "GAUSSIAN":
+        w = 3.0 * width
+        return np.exp(-2.0 * (u * 6.0 / w) ** 2)
+    if ftype == "BLACKMAN_HARRIS":
+        w = 2.0 * width
+        t = 2.0 * PI * (u / w + 0.5)
+        return 0.35875 - 0.48829 * np.cos(t) + 0.14128 * np.cos(2 * t) - 0.01168 * np.cos(3 * t)
+    raise ValueError(ftype)
+
+
 def filter_weights_1d(ftype="BLACKMAN_HARRIS", width=1.5, n=12):
     """Midpoint nodes (pixel units, relative to the pixel centre) and normalised weights of
-    Cycles' separable pixel filter (kernel/film: filter_func_box/gaussian/blackman_harris)."""
-    u = (np.arange(n) + 0.5) / n * width - width / 2.0
-    if ftype == "BOX":
-        f = np.ones_like(u)
-    elif ftype == "GAUSSIAN":
-        f = np.exp(-2.0 * (u * 6.0 / width) ** 2)
-    elif ftype == "BLACKMAN_HARRIS":
-        t = 2.0 * PI * (u / width + 0.5)
-        f = 0.35875 - 0.48829 * np.cos(t) + 0.14128 * np.cos(2 * t) - 0.01168 * np.cos(3 * t)
-    else:
-        raise ValueError(ftype)
+    Cycles' separable pixel filter. (Cycles importance-samples the filter from a 1024-entry
+    inverse-CDF table with linear interpolation, which slightly over-weights the far tails;
+    this is the exact filter density.)"""
+    half = filter_support(ftype, width)
+    u = (np.arange(n) + 0.5) / n * 2.0 * half - half
+    f = filter_func(ftype, u, width)
     return u, f / f.sum()
 
 
