@@ -148,6 +148,11 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         self.error_set(msg)
         self.report({"ERROR"}, msg)
 
+    def _cancel_requested(self):
+        # One indirection so tests can simulate Esc: bpy resolves RNA methods such as
+        # test_break before Python class attributes, so those cannot be overridden.
+        return self.test_break()
+
     def _stats(self, text, force=False):
         now = time.perf_counter()
         if force or now - self._last_stats >= STATS_INTERVAL:
@@ -224,7 +229,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 tile_chunk = int(min(num_tiles, max(1, TARGET_CALL_SECONDS / (cost * n_s))))
                 self.update_progress(done_units / total)
                 self._stats(f"{prefix} | Sample {sample + 1}/{samples}{suffix}")
-                if self.test_break():
+                if self._cancel_requested():
                     cancelled = True
                     break
                 now = time.perf_counter()

@@ -126,10 +126,17 @@ def setup_render(scene, width=16, height=16, samples=16, path=None, fmt="OPEN_EX
 
 
 def read_exr(path):
-    """{channel-group name: float32 array (H, W[, C])} with row 0 = TOP (file order)."""
+    """{channel name: float32 array (H, W[, C])} over all parts, row 0 = TOP (file order).
+
+    OpenEXR groups R,G,B(,A) of one layer into a single (H, W, C) entry; multilayer files
+    from Blender 5.0 are multi-part (one part per pass)."""
     import OpenEXR
+    out = {}
     with OpenEXR.File(str(path)) as f:
-        return {k: np.array(v.pixels) for k, v in f.channels().items()}
+        for part in f.parts:
+            for k, v in part.channels.items():
+                out[k] = np.array(v.pixels)
+    return out
 
 
 def run_subprocess(code, timeout=120):

@@ -1,0 +1,196 @@
+# End-to-end F12/animation renders through bpy.ops.render.render with the native core.
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from restir_addon import engine as engine_mod
+from restir_test_helpers import (add_camera, add_light, add_mesh, add_plane, black_world,
+                                 diffuse_material, read_exr, requires_native, setup_render)
+
+pytestmark = requires_native
+PI = math.pi
+
+
+def _lit_plane(scene, tmp_path, name="img", **light):
+    black_world()
+    add_plane(material=diffuse_material())
+    if light:
+        add_light(**light)
+    add_camera(location=(0, 0, 1), ortho_scale=0.05)
+    path = tmp_path / f"{name}.exr"
+    setup_render(scene, 8, 8, samples=32, path=path)
+    return path
+
+
+def _render_still(path):
+    bpy.ops.render.render(write_still=True)
+    return read_exr(path)
+
+
+@pytest.mark.parametrize("light,expected", [
+    # White diffuse plane seen head-on: pixel = E / pi (blender-addon.md §3.2).
+    (dict(kind="POINT", energy=1000.0, location=(0, 0, 2), shadow_soft_size=0.0),
+     1000 / (4 * PI ** 2 * 4)),
+    (dict(kind="SPOT", energy=1000.0, location=(0, 0, 2), shadow_soft_size=0.0,
+          spot_size=math.radians(90)), 1000 / (4 * PI ** 2 * 4)),
+    (dict(kind="SUN", energy=3.0, angle=0.0), 3 / PI),
+    (dict(kind="AREA", energy=100.0, size=0.1, location=(0, 0, 4)), 100 / (PI ** 2 * 16)),
+    (dict(kind="POINT", energy=100.0, location=(0, 0, 2), exposure=1.0, normalize=False),
+     2 * 100 / (PI ** 2 * 4)),
+], ids=["point", "spot", "sun", "area", "point-exposure-unnormalized"])
+def test_analytic_light_units(scene, tmp_path, light, expected):
+    px = _render_still(_lit_plane(scene, tmp_path, **light))["RGBA"]
+    assert np.isfinite(px).all()
+    assert px[..., :3].mean() == pytest.approx(expected, rel=0.02)
+    assert px[..., 3].min() == pytest.approx(1.0)
+
+
+def test_world_and_emission(scene, tmp_path):
+    path = _lit_plane(scene, tmp_path)
+    black_world(color=(1, 1, 1), strength=0.7)
+    assert _render_still(path)["RGBA"][..., 0].mean() == pytest.approx(0.7, rel=0.02)
+    m = bpy.data.materials.new("Glow")
+    nt = m.node_tree
+    nt.nodes.clear()
+    e = nt.nodes.new("ShaderNodeEmission")
+    e.inputs["Strength"].default_value = 2.5
+    nt.links.new(e.outputs[0], nt.nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
+    black_world()
+    bpy.data.objects["Plane"].data.materials[0] = m
+    assert _render_still(path)["RGBA"][..., 0].mean() == pytest.approx(2.5, rel=1e-3)
+
+
+def test_multilayer_passes(scene, tmp_path):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    setup_render(scene, 8, 8, samples=8, path=path, fmt="MULTILAYER")
+    vl = scene.view_layers[0]
+    vl.use_pass_z = True
+    vl.use_pass_normal = True
+    ch = _render_still(path)
+    prefix = vl.name + "."
+    combined = ch[prefix + "Combined"]
+    assert combined.shape == (8, 8, 4) and np.isfinite(combined).all()
+    depth = ch[prefix + "Depth.Z"]
+    np.testing.assert_allclose(depth, 1.0, rtol=1e-3)
+    normal = np.stack([ch[prefix + f"Normal.{c}"] for c in "XYZ"], axis=-1)
+    np.testing.assert_allclose(normal, np.broadcast_to([0, 0, 1], normal.shape), atol=1e-4)
+    np.testing.assert_allclose(ch[prefix + "Denoising Albedo"], 1.0, rtol=1e-3)
+    dn = np.stack([ch[prefix + f"Denoising Normal.{c}"] for c in "XYZ"], axis=-1)
+    np.testing.assert_allclose(dn, normal, atol=1e-6)
+
+
+def test_denoising_passes_optional(scene, tmp_path):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    setup_render(scene, 8, 8, samples=2, path=path, fmt="MULTILAYER")
+    scene.restir.use_denoising_passes = False
+    ch = _render_still(path)
+    assert not any("Denoising" in k for k in ch)
+
+
+def test_film_transparent_and_partial_coverage(scene, tmp_path):
+    black_world(color=(1, 1, 1), strength=1.0)
+    add_mesh("Half", [(-1, -1, 0), (0, -1, 0), (0, 1, 0), (-1, 1, 0)], [(0, 1, 2, 3)],
+             materials=[diffuse_material()])
+    add_camera(location=(0, 0, 1), ortho_scale=1.0)
+    path = tmp_path / "t.exr"
+    setup_render(scene, 16, 8, samples=16, path=path)
+    scene.render.film_transparent = True
+    px = _render_still(path)["RGBA"]
+    assert px[:, :6, 3].min() == pytest.approx(1.0)   # plane (left half)
+    assert px[:, 10:, 3].max() == pytest.approx(0.0)  # background
+    assert px[:, 10:, :3].max() == pytest.approx(0.0)
+
+
+def test_resolution_percentage(scene, tmp_path):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    setup_render(scene, 40, 20, samples=1, path=path)
+    scene.render.resolution_percentage = 50
+    assert _render_still(path)["RGBA"].shape == (10, 20, 4)
+
+
+def test_border_crop_matches_full_frame(scene, tmp_path):
+    black_world()
+    # Tilted plane: depth changes linearly across the image, a deterministic check of offsets.
+    ob = add_plane(size=20, material=diffuse_material())
+    ob.rotation_euler = (0.4, 0.3, 0)
+    add_light(kind="SUN", energy=1.0)
+    add_camera(location=(0, 0, 5), ortho_scale=4.0)
+    path = tmp_path / "b.exr"
+    setup_render(scene, 40, 30, samples=16, path=path, fmt="MULTILAYER")
+    scene.view_layers[0].use_pass_z = True
+    full = read_exr_depth(path)
+    rd = scene.render
+    rd.use_border = rd.use_crop_to_border = True
+    rd.border_min_x, rd.border_max_x = 0.25, 0.7
+    rd.border_min_y, rd.border_max_y = 0.1, 0.5
+    crop = read_exr_depth(path)
+    x0, x1, y0, y1 = int(0.25 * 40), int(0.7 * 40), int(0.1 * 30), int(0.5 * 30)
+    assert crop.shape == (y1 - y0, x1 - x0)
+    # EXR rows are top-first; the border is given bottom-up.
+    want = full[::-1][y0:y1, x0:x1][::-1]
+    np.testing.assert_allclose(crop, want, rtol=2e-3)
+
+
+def read_exr_depth(path):
+    bpy.ops.render.render(write_still=True)
+    ch = read_exr(path)
+    return ch[next(k for k in ch if k.endswith("Depth.Z"))]
+
+
+def test_animation_two_frames(scene, tmp_path):
+    _lit_plane(scene, tmp_path)
+    ob = add_light(kind="SUN", energy=1.0)
+    ob.data.keyframe_insert("energy", frame=1)
+    ob.data.energy = 2.0
+    ob.data.keyframe_insert("energy", frame=2)
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.render.filepath = str(tmp_path / "f_####")
+    bpy.ops.render.render(animation=True)
+    a = read_exr(tmp_path / "f_0001.exr")["RGBA"]
+    b = read_exr(tmp_path / "f_0002.exr")["RGBA"]
+    assert a[..., 0].mean() == pytest.approx(1 / PI, rel=0.02)
+    assert b[..., 0].mean() == pytest.approx(2 / PI, rel=0.02)
+
+
+def test_deterministic_and_chunking_independent(scene, tmp_path, monkeypatch):
+    black_world(color=(0.1, 0.1, 0.1))
+    add_plane(material=diffuse_material((0.8, 0.5, 0.2)))
+    add_light(kind="AREA", energy=500.0, size=2.0, location=(1, 0, 2))
+    add_camera(location=(0, 0, 4), rotation=(0.3, 0, 0))
+    path = tmp_path / "d.exr"
+    setup_render(scene, 100, 70, samples=3, path=path)  # 4x3 = 12 tiles
+    a = _render_still(path)["RGBA"]
+    # One tile per native call instead of whole sweeps: same image, bit for bit.
+    monkeypatch.setattr(engine_mod, "TARGET_CALL_SECONDS", 1e-9)
+    b = _render_still(path)["RGBA"]
+    np.testing.assert_array_equal(a, b)
+    scene.restir.seed = 7
+    c = _render_still(path)["RGBA"]
+    assert not np.array_equal(a, c)
+    assert np.isfinite(a).all() and a[..., :3].max() > 0
+
+
+def test_nan_geometry_renders_finite_with_warning(scene, tmp_path, capfd):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    ob = add_mesh("Bad", [(0, 0, 0.5), (float("nan"), 0, 0.5), (0, 1, 0.5)], [(0, 1, 2)])
+    assert ob
+    px = _render_still(path)["RGBA"]
+    assert np.isfinite(px).all()
+    assert px[..., 0].mean() == pytest.approx(1 / PI, rel=0.02)
+    out = capfd.readouterr()
+    assert "non-finite" in (out.out + out.err)
+
+
+def test_texture_warning_is_reported_once(scene, tmp_path, capfd):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    m = bpy.data.materials.new("Tex")
+    p = m.node_tree.nodes["Principled BSDF"]
+    m.node_tree.links.new(m.node_tree.nodes.new("ShaderNodeTexNoise").outputs[0],
+                          p.inputs["Base Color"])
+    bpy.data.objects["Plane"].data.materials[0] = m
+    _render_still(path)
+    out = capfd.readouterr()
+    text = out.out + out.err
+    assert text.count("Material 'Tex'") == 1, text
