@@ -70,28 +70,29 @@ class _PassWriter:
         passes = {p.name: p for p in layer.passes}
         self.passes = {n: passes[n] for n in self.PASSES if n in passes}
 
-    def _buffer(self, channels):
-        buf = self.buffers.get(channels)
+    def _buffer(self, reader, channels):
+        # Reused across progressive updates: one allocation per reader and frame.
+        buf = self.buffers.get(reader)
         if buf is None:
-            buf = self.buffers[channels] = np.zeros(
-                self.width * self.height * channels, dtype=np.float32)
+            buf = self.buffers[reader] = np.zeros(self.width * self.height * channels,
+                                                  dtype=np.float32)
         return buf
 
     def write(self, renderer, names):
-        cache = {}
+        fresh = set()
         for name in names:
             bpass = self.passes.get(name)
             if bpass is None:
                 continue
             channels, reader = self.PASSES[name]
-            if reader not in cache:
-                buf = np.zeros(self.width * self.height * channels, dtype=np.float32)
+            buf = self._buffer(reader, channels)
+            if reader not in fresh:
                 getattr(renderer, reader)(buf)
                 # The core guarantees finite output; isfinite().all() is cheap insurance.
                 if not np.isfinite(buf).all():
                     np.nan_to_num(buf, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
-                cache[reader] = buf
-            bpass.rect.foreach_set(cache[reader])
+                fresh.add(reader)
+            bpass.rect.foreach_set(buf)
 
 
 class RestirRenderEngine(bpy.types.RenderEngine):

@@ -194,3 +194,23 @@ def test_texture_warning_is_reported_once(scene, tmp_path, capfd):
     out = capfd.readouterr()
     text = out.out + out.err
     assert text.count("Material 'Tex'") == 1, text
+
+
+def test_two_view_layers(scene, tmp_path):
+    # render() runs once per view layer; each layer exports its own depsgraph.
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    setup_render(scene, 8, 8, samples=4, path=path, fmt="MULTILAYER")
+    extra = bpy.data.collections.new("Extra")
+    scene.collection.children.link(extra)
+    sun2 = bpy.data.objects.new("Sun2", bpy.data.lights.new("Sun2", "SUN"))
+    sun2.data.energy = 2.0
+    extra.objects.link(sun2)
+    second = scene.view_layers.new("Second")
+    scene.view_layers[0].layer_collection.children["Extra"].exclude = True
+    assert second.layer_collection.children["Extra"].exclude is False
+    ch = _render_still(path)
+    first_name = scene.view_layers[0].name
+    a = ch[f"{first_name}.Combined"][..., 0].mean()
+    b = ch["Second.Combined"][..., 0].mean()
+    assert a == pytest.approx(1 / PI, rel=0.02)
+    assert b == pytest.approx(3 / PI, rel=0.02)
