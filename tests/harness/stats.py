@@ -15,8 +15,9 @@ Tests (all run by `compare`; docs/testing.md justifies the thresholds):
    small bias spread over the whole image that no single tile shows;
 4. global bias: the image mean per channel, |mean_a - mean_b| <= k sigma (k from alpha with a
    Bonferroni over channels);
-5. outliers: pixels whose difference exceeds `outlier_k` local standard errors (fireflies, NaN
-   replaced by black, a missing object) -- counted, must be <= max_outliers;
+5. outliers, per render: pixels of any single render beyond `outlier_k` local standard errors
+   (leave-one-out variance) from the other side's mean -- fireflies, a black pixel -- counted,
+   must be <= max_outliers; and no render's max above max_ratio x the other side's max;
 6. relMSE = mean((x - ref)^2 / (ref^2 + eps)) reported with the value the noise alone explains.
 
 Pixel independence. The tile and mean variances are by default built from per-pixel variances
@@ -294,6 +295,7 @@ class Comparison:
              f"mean z={i.get('mean_z_max', float('nan')):.2f} (k={i.get('mean_k', 0):.2f}), "
              f"rel bias={i.get('rel_bias', float('nan')):+.4%}, "
              f"outliers={i.get('outliers', 0)}/{i.get('max_outliers', 0)}, "
+             f"max ratio={i.get('max_ratio', float('nan')):.2f}, "
              f"relMSE={i.get('relmse', float('nan')):.3g} "
              f"(noise {i.get('relmse_noise', float('nan')):.3g})")
         return s
@@ -306,6 +308,33 @@ def _channel_sum(e: Estimate):
     st = None if e.stack is None else e.stack.sum(axis=-1, keepdims=True)
     return Estimate(e.mean.sum(axis=-1, keepdims=True), e.var_mean.sum(axis=-1, keepdims=True)
                     if st is None else (st.var(axis=0, ddof=1) / st.shape[0]), e.dof, st)
+
+
+def _box3(a):
+    """3x3 box mean over (..., H, W, C) with edge replication."""
+    p = np.pad(a, [(0, 0)] * (a.ndim - 3) + [(1, 1), (1, 1), (0, 0)], mode="edge")
+    h, w = a.shape[-3], a.shape[-2]
+    acc = np.zeros_like(a)
+    for dy in range(3):
+        for dx in range(3):
+            acc += p[..., dy:dy + h, dx:dx + w, :]
+    return acc / 9.0
+
+
+def _render_outliers(x: Estimate, y: Estimate, k, rel_tol, abs_tol, floor):
+    """Max over renders of x of the number of pixels (any channel) beyond k local sigmas."""
+    st = x.stack
+    kk = st.shape[0]
+    tot = st.sum(axis=0)
+    tot2 = (st * st).sum(axis=0)
+    worst = 0
+    for i in range(kk):
+        rest_m = (tot - st[i]) / (kk - 1)
+        rest_v = np.maximum((tot2 - st[i] ** 2 - (kk - 1) * rest_m ** 2) / (kk - 2), 0.0)
+        se = np.sqrt(_box3(rest_v) + y.var_mean + floor(y.mean))
+        excess = np.abs(st[i] - y.mean) - (rel_tol * np.abs(y.mean) + abs_tol)
+        worst = max(worst, int(np.any(excess > k * se, axis=-1).sum()))
+    return worst
 
 
 def hard_checks(image, max_value=1e4, channels=(0, 1, 2, 3)):
@@ -330,7 +359,7 @@ def relmse(x, ref, eps=1e-2):
 
 def compare(a: Estimate, b: Estimate, *, alpha=1e-3, tile=4, variance="pixel", rel_tol=0.0,
             abs_tol=0.0, var_floor_rel=1e-5, var_floor_abs=1e-7, outlier_k=8.0,
-            max_outliers=None, max_value=1e4, eps=1e-2, mean_alpha=None):
+            max_outliers=None, max_value=1e4, eps=1e-2, mean_alpha=None, max_ratio=2.0):
     """Is a - b explained by noise? Each of the statistical tests has false-positive rate <= alpha.
 
     a, b: Estimates over the same channels (b may be Estimate.exact for an analytic reference).
@@ -419,22 +448,29 @@ def compare(a: Estimate, b: Estimate, *, alpha=1e-3, tile=4, variance="pixel", r
     info["rel_bias_sigma"] = float(np.sqrt(np.sum(gva + gvb)) / max(np.sum(np.abs(gb)), 1e-12))
     checks["mean"] = bool(np.min(gp) >= mean_alpha / c)
 
-    # 5. Outlier pixels: |diff| > k * local standard error (pixel variances pooled per tile).
-    idx, nt = _tile_index(h, w, tile)
-
-    def pooled(var):
-        v2 = var.reshape(h * w, c)
-        s = np.stack([np.bincount(idx, v2[:, j], minlength=nt) for j in range(c)], axis=1)
-        return (s / cnt[:, None])[idx].reshape(h, w, c)
-
-    se = np.sqrt(pooled(a.var_mean) + pooled(b.var_mean) + floor(mb))
-    excess = np.abs(ma - mb) - (rel_tol * np.abs(mb) + abs_tol)
-    out_px = np.any(excess > outlier_k * se, axis=-1)
-    n_out = int(out_px.sum())
+    # 5. Outlier pixels, per RENDER (a firefly in one render inflates that side's sample
+    #    variance, so the mean-based tests above can "explain" it as noise -- measured: 8
+    #    fireflies of +50 passed them). Each render i is compared with the OTHER side's mean;
+    #    its noise scale is the leave-one-out variance of the same side (renders != i), pooled
+    #    over a 3x3 neighbourhood (more dof, robust to a single low variance estimate), plus the
+    #    other side's variance of the mean. An outlier exceeds outlier_k of that scale.
     if max_outliers is None:
         max_outliers = max(2, int(math.ceil(2e-3 * h * w)))
+    n_out = 0
+    for x, y in ((a, b), (b, a)):
+        if x.stack is None or x.k < 3:
+            continue
+        n_out = max(n_out, _render_outliers(x, y, outlier_k, rel_tol, abs_tol, floor))
     info["outliers"], info["max_outliers"] = n_out, max_outliers
     checks["outliers"] = n_out <= max_outliers
+
+    # 5b. No render's maximum far above the other side's converged maximum (Cycles: <= 1.10x
+    #     measured on every scene; a firefly or an exploding weight is usually >> 2x).
+    if max_ratio is not None:
+        top_b = float(np.max(b.mean))
+        top_a = float(np.max(a.stack if a.stack is not None else a.mean))
+        info["max_ratio"] = top_a / max(top_b, 1e-12)
+        checks["max_ratio"] = top_a <= max_ratio * top_b + 1e-6
 
     # 6. relMSE and what noise explains.
     info["relmse"] = relmse(ma, mb, eps)

@@ -397,6 +397,7 @@ def _light_params(sc, name):
 def _expected_from(radiance_fn):
     """Wrap f(scene, x, y) -> radiance into f(scene) -> expected image (row 0 = bottom)."""
     def expected(sc):
+        bpy.context.view_layer.update()  # matrix_world is stale until the depsgraph evaluates
         res = (sc.render.resolution_x, sc.render.resolution_y)
         cam = sc.camera
         ftype = sc.cycles.pixel_filter_type if hasattr(sc, "cycles") else DEFAULT_FILTER[0]
