@@ -222,7 +222,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 t0 = time.perf_counter()
                 renderer.render(sample, s_end, tile, t_end)
                 dt = time.perf_counter() - t0
-                unit = dt / (n_s * (t_end - tile))
+                # Floor the estimate: a timer tick of 0 must not turn into a division by zero.
+                unit = max(dt / (n_s * (t_end - tile)), 1e-9)
                 cost = unit if cost is None else 0.5 * cost + 0.5 * unit
                 done_units += n_s * (t_end - tile)
                 tile = t_end
@@ -242,7 +243,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 break
             sample = s_end
             # Small frames: let one call cover several samples of all tiles (at most doubling).
-            sweep = max(cost * num_tiles, 1e-9)
+            sweep = cost * num_tiles
             batch = int(max(1, min(2 * batch, TARGET_CALL_SECONDS / sweep)))
             now = time.perf_counter()
             if now - last_display >= DISPLAY_INTERVAL and sample < samples:

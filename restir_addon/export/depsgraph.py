@@ -87,11 +87,11 @@ def collect_objects(depsgraph, sd: SceneData):
         parent = inst.parent if is_instance else None
         pid = tuple(inst.persistent_id) if is_instance else (0,)
         key = instance_key(parent, pid, obj)
-        matrix = matrix_to_numpy(inst.matrix_world)
         name = obj.name if not is_instance else f"{parent.name if parent else ''}/{obj.name}"
 
         if otype == "LIGHT":
-            ld = convert_light(obj, matrix.astype(np.float64), warnings, key=key, name=name)
+            matrix64 = matrix_to_numpy(inst.matrix_world, dtype=np.float64)
+            ld = convert_light(obj, matrix64, warnings, key=key, name=name)
             if ld is not None:
                 sd.lights.append(ld)
             continue
@@ -99,16 +99,20 @@ def collect_objects(depsgraph, sd: SceneData):
         data = obj.data
         if data is None:
             continue
-        mats = [col.material(m) for m in col.slot_materials(obj, data)]
+        matrix = matrix_to_numpy(inst.matrix_world)
+        slot_mats = col.slot_materials(obj, data)
         # The evaluated mesh pointer already distinguishes modified objects (each has its own
         # evaluated mesh) from unmodified ones sharing a mesh datablock.
-        gidx = col.geometry(obj, data.as_pointer(), len(mats))
+        gidx = col.geometry(obj, data.as_pointer(), len(slot_mats))
         if gidx < 0:
-            continue
+            continue  # no faces: its materials are not converted (no spurious warnings)
+        if not (obj.visible_camera and obj.visible_shadow):
+            warnings.add(f"Object '{obj.name}': ray visibility settings not supported (ignored)",
+                         key=("visibility", obj.name))
         num_slots = sd.meshes[gidx].num_slots
+        mats = [col.material(m) for m in slot_mats[:num_slots]]
         if len(mats) < num_slots:
-            mats = mats + [col.material(None)] * (num_slots - len(mats))
+            mats += [col.material(None)] * (num_slots - len(mats))
         sd.instances.append(InstanceData(
-            name=name, mesh=gidx, world_from_object=matrix,
-            materials=mats[:num_slots], key=key))
+            name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key))
     return sd

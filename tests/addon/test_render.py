@@ -139,8 +139,12 @@ def read_exr_depth(path):
     return ch[next(k for k in ch if k.endswith("Depth.Z"))]
 
 
-def test_animation_two_frames(scene, tmp_path):
+@pytest.mark.parametrize("persistent", [False, True], ids=["fresh-engine", "persistent-data"])
+def test_animation_two_frames(scene, tmp_path, persistent):
+    # Without persistent data Blender makes a new engine per frame; with it, one engine
+    # instance renders both frames.
     _lit_plane(scene, tmp_path)
+    scene.render.use_persistent_data = persistent
     ob = add_light(kind="SUN", energy=1.0)
     ob.data.keyframe_insert("energy", frame=1)
     ob.data.energy = 2.0
