@@ -37,6 +37,26 @@ CameraRay generate_camera_ray(const Camera& cam, float fx, float fy, uint32_t wi
     return out;
 }
 
+bool project_to_film(const Camera& cam, const Transform& camera_from_world, Vec3 p, uint32_t width, uint32_t height,
+                     float& fx, float& fy, float& depth) {
+    const Vec3 pc = camera_from_world.point(p);
+    depth = -pc.z;
+    float x, y;
+    if (cam.type == CameraType::Orthographic) {
+        x = pc.x;
+        y = pc.y;
+    } else {
+        if (!(depth > 1e-12f)) return false;
+        x = pc.x / depth;
+        y = pc.y / depth;
+    }
+    const float sx = (x - cam.shift_x) / cam.half_width;
+    const float sy = (y - cam.shift_y) / cam.half_height;
+    fx = 0.5f * (sx + 1.f) * float(width);
+    fy = 0.5f * (sy + 1.f) * float(height);
+    return is_finite(fx) && is_finite(fy) && is_finite(depth);
+}
+
 const Material& default_material() {
     static const Material m = [] {
         MaterialDesc d;

@@ -18,6 +18,11 @@ struct CameraRay {
 // Ray through film position (fx, fy) in pixels, y = 0 at the bottom row (Blender's rect order).
 CameraRay generate_camera_ray(const Camera& cam, float fx, float fy, uint32_t width, uint32_t height);
 
+// Inverse of generate_camera_ray: film position (pixels, y up) and view-axis depth of a world
+// point. Returns false behind the camera or for non-finite results.
+bool project_to_film(const Camera& cam, const Transform& camera_from_world, Vec3 p, uint32_t width, uint32_t height,
+                     float& fx, float& fy, float& depth);
+
 struct SurfacePoint {
     Vec3 p;            // world position
     Vec3 ng;           // unit geometric normal, flipped to face the incoming ray's origin

@@ -332,6 +332,85 @@ float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float 
     }
 }
 
+namespace {
+float wrap_phi01(float y, float x) {
+    float u = std::atan2(y, x) * (1.f / k_two_pi);
+    if (u < 0.f) u += 1.f;
+    return u >= 1.f ? 0.f : u;
+}
+// Inverse of sample_uniform_cone for a local direction d (unit).
+Vec2 invert_uniform_cone(Vec3 d, float cos_max) {
+    const float one_minus_cos = (d.x * d.x + d.y * d.y) / (1.f + std::max(d.z, -0.999999f));
+    const float range = 1.f - cos_max;
+    return {range > 0.f ? clampf(one_minus_cos / range, 0.f, 0.99999994f) : 0.f, wrap_phi01(d.y, d.x)};
+}
+Vec2 clamp_uv(Vec2 uv) { return {clampf(uv.x, 0.f, 0.99999994f), clampf(uv.y, 0.f, 0.99999994f)}; }
+}  // namespace
+
+bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Vec3 hit, Vec2 bary, Vec2& uv) {
+    if (!l.enabled) return false;
+    switch (l.type) {
+        case LightType::Point:
+        case LightType::Spot: {
+            if (l.radius <= 0.f) return false;
+            const Vec3 to_c = l.position - ctx.p;
+            const float d2 = length_sq(to_c);
+            if (!(d2 > 1e-20f)) return false;
+            const Vec3 w = to_c / std::sqrt(d2);
+            if (l.soft_falloff) {
+                const Frame f = Frame::from_normal(-w);
+                const Vec3 q = hit - l.position;
+                const Vec2 dd{dot(q, f.t) / l.radius, dot(q, f.b) / l.radius};
+                if (dd.x * dd.x + dd.y * dd.y > 1.0001f) return false;
+                uv = clamp_uv(invert_concentric_disk(dd));
+                return true;
+            }
+            if (d2 <= l.radius * l.radius * 1.00002f) return false;
+            const float cos_max = safe_sqrt(1.f - (l.radius * l.radius) / d2);
+            const Frame f = Frame::from_normal(w);
+            const Vec3 local = f.to_local(wi);
+            if (local.z < cos_max * 0.9999f) return false;
+            uv = invert_uniform_cone(local, cos_max);
+            return true;
+        }
+        case LightType::Rect: {
+            const Vec2 ab = planar_coords(l, hit);
+            if (std::fabs(ab.x) > 1.0001f || std::fabs(ab.y) > 1.0001f) return false;
+            uv = clamp_uv({0.5f * (ab.x + 1.f), 0.5f * (ab.y + 1.f)});
+            return true;
+        }
+        case LightType::Disk: {
+            const Vec2 ab = planar_coords(l, hit);
+            if (ab.x * ab.x + ab.y * ab.y > 1.0001f) return false;
+            uv = clamp_uv(invert_concentric_disk(ab));
+            return true;
+        }
+        case LightType::Triangle:
+            uv = clamp_uv(invert_uniform_triangle(bary));
+            return true;
+        case LightType::Sun: {
+            if (l.sun_half_angle <= 1e-6f) return false;
+            const Frame f = Frame::from_normal(-l.direction);
+            const Vec3 local = f.to_local(wi);
+            if (local.z < l.sun_cos_max) return false;
+            uv = invert_uniform_cone(local, l.sun_cos_max);
+            return true;
+        }
+        case LightType::World: {
+            if (length_sq(ctx.n) > 0.f) {
+                const Frame f = Frame::from_normal(ctx.n);
+                const Vec3 local = f.to_local(wi);
+                if (!(local.z > 0.f)) return false;
+                uv = clamp_uv(invert_concentric_disk({local.x, local.y}));
+            } else {
+                uv = clamp_uv({0.5f * (1.f - wi.z), wrap_phi01(wi.y, wi.x)});
+            }
+            return true;
+        }
+    }
+    return false;
+}
+
 double light_power(const LightDesc& l, float scene_radius) {
     if (!l.enabled) return 0.0;
     const double pi = 3.14159265358979323846;

@@ -95,6 +95,12 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist);
 // distance in (tmin, tmax) or a negative number.
 float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float tmax);
 
+// Inverse of sample_light: the primary-sample uv that sample_light(l, ctx, uv) maps to the
+// direction wi (hitting the light at `hit`; for TRIANGLE, `bary` are the hit's barycentrics of
+// vertices 1 and 2). Returns false for delta lights and directions the light cannot produce.
+// Used to turn BSDF-sampled hits into reservoir samples.
+bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Vec3 hit, Vec2 bary, Vec2& uv);
+
 // Approximate emitted power (luminance-weighted) used for light selection. Any positive value
 // keeps the estimator unbiased; closer to the true flux is lower variance.
 double light_power(const LightDesc& l, float scene_radius);

@@ -1,0 +1,999 @@
+// ReSTIR DI render session (see restir_session.h for the pipeline and the deviations from RTXDI).
+#include "restir/render/restir_session.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+#include "restir/core/parallel.h"
+#include "restir/core/rng.h"
+#include "restir/core/sanitize.h"
+#include "restir/render/surface.h"
+#include "restir/restir/reuse.h"
+#include "restir/scene/bsdf.h"
+#include "restir/scene/light.h"
+
+namespace restir {
+
+namespace {
+
+constexpr uint32_t k_block = 16;          // parallel work unit and boiling-filter super-group
+constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
+
+// Pass identifiers for the random streams (rtxdi.md §3.5).
+enum Pass : uint64_t { kPassJitter = 0, kPassInitial = 1, kPassTile = 2, kPassTemporal = 3, kPassSpatial = 4,
+                       kPassShade = 5 };
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+struct RestirSession::GPixel {
+    Vec3 p, ng, ns, wo;
+    uint32_t material = 0;
+    uint32_t instance = 0;
+    float depth = 0.f;      // view-axis depth
+    float offset = 0.f;     // ray origin offset
+    float roughness = 0.f;  // for the material similarity test
+    float albedo_lum = 0.f;
+    bool valid = false;     // a shadable surface
+};
+
+struct RestirSession::Counters {
+    FrameStats s;
+};
+
+// Identity keys of lights and instances of one scene (rtxdi.md §4.5).
+struct RestirSession::LightKeyMap {
+    std::unordered_map<int64_t, uint32_t> analytic;  // light key -> index
+    std::unordered_map<int64_t, uint32_t> instance;  // instance key -> index
+};
+
+RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams& params)
+    : m_width(width), m_height(height), m_params(params), m_filter(params.frame.filter_width) {
+    if (width == 0 || height == 0) throw std::invalid_argument("image size must be at least 1x1");
+    if (uint64_t(width) * height > (uint64_t(1) << 31)) throw std::invalid_argument("resolution too large");
+    sanitize_params(m_params);
+    const uint64_t n = uint64_t(width) * height;
+    m_g.resize(n);
+    m_g_prev.resize(n);
+    m_emission.resize(n);
+    m_albedo.resize(n);
+    m_normal_pass.resize(n);
+    m_alpha.assign(n, 1.f);
+    m_depth.assign(n, k_background_depth);
+    m_motion.resize(n);
+    m_prev_depth.resize(n);
+    m_res_a.resize(n);
+    m_res_b.resize(n);
+    m_res_prev.resize(n);
+    m_from_history.assign(n, 0);
+    m_color.assign(n * 4, 0.f);
+    m_accum.assign(n * 4, 0.0);
+}
+
+RestirSession::~RestirSession() = default;
+
+void RestirSession::set_params(const RestirParams& params) {
+    const float old_filter = m_params.frame.filter_width;
+    m_params = params;
+    sanitize_params(m_params);
+    if (m_params.frame.filter_width != old_filter) m_filter = FilterSampler(m_params.frame.filter_width);
+    if (m_params.frame.mode == RenderMode::Reference) m_reference.reset();
+}
+
+void RestirSession::set_scene(std::shared_ptr<const Scene> scene) {
+    if (!scene || !scene->committed()) throw std::invalid_argument("set_scene needs a committed Scene");
+    if (!scene->has_camera()) throw std::invalid_argument("scene has no camera");
+    m_scene = std::move(scene);
+    m_reference.reset();
+}
+
+void RestirSession::reset_history() {
+    m_history_valid = false;
+    std::fill(m_res_prev.begin(), m_res_prev.end(), empty_reservoir());
+}
+
+void RestirSession::reset_accumulation() {
+    std::fill(m_accum.begin(), m_accum.end(), 0.0);
+    m_accum_count = 0;
+}
+
+// ---- Scene tables --------------------------------------------------------------------------------
+
+void RestirSession::ensure_scene_tables() {
+    const bool new_scene = m_tables_for != m_scene.get();
+    if (!new_scene && m_tables_mode == m_params.presampling.local_light_sampling) return;
+    const Scene& sc = *m_scene;
+    m_local_lights.clear();
+    m_suns.clear();
+    m_world_light = -1;
+    const uint32_t nl = uint32_t(sc.lights().size());
+    m_local_pmf.assign(nl, 0.f);
+    m_brdf_hittable.assign(nl, 0);
+    std::vector<double> power;
+    for (uint32_t i = 0; i < nl; ++i) {
+        const LightDesc& l = sc.light(i);
+        if (!l.enabled) continue;
+        if (l.type == LightType::Sun) {
+            m_suns.push_back(i);
+            m_brdf_hittable[i] = l.sun_half_angle > 1e-6f;
+        } else if (l.type == LightType::World) {
+            m_world_light = i;
+            m_brdf_hittable[i] = 1;
+        } else {
+            m_local_lights.push_back(i);
+            power.push_back(light_power(l, sc.scene_radius()));
+            m_brdf_hittable[i] = (l.type == LightType::Triangle) || light_is_intersectable(l);
+        }
+    }
+    m_local_distribution = DiscreteDistribution(power);
+    const LocalLightSampling mode = m_params.presampling.local_light_sampling;
+    for (uint32_t k = 0; k < m_local_lights.size(); ++k) {
+        m_local_pmf[m_local_lights[k]] = (mode == LocalLightSampling::Uniform)
+                                             ? 1.f / float(m_local_lights.size())
+                                             : m_local_distribution.pmf(k);
+    }
+    m_tables_mode = mode;
+    if (!new_scene) return;
+    // Identity keys for matching with the previous frame.
+    m_prev_keys = std::move(m_keys);
+    m_keys = std::make_unique<LightKeyMap>();
+    for (uint32_t i = 0; i < nl; ++i) {
+        const LightDesc& l = sc.light(i);
+        if (l.type != LightType::Triangle && l.type != LightType::World) m_keys->analytic.emplace(l.key, i);
+    }
+    for (uint32_t i = 0; i < sc.instances().size(); ++i) m_keys->instance.emplace(sc.instances()[i].key, i);
+    m_tables_for = m_scene.get();
+}
+
+int64_t RestirSession::translate_light(uint32_t index, bool prev_to_cur) const {
+    const Scene* from = prev_to_cur ? m_prev_scene.get() : m_scene.get();
+    const Scene* to = prev_to_cur ? m_scene.get() : m_prev_scene.get();
+    if (!from || !to) return -1;
+    if (from == to) return index < from->lights().size() ? int64_t(index) : -1;
+    const LightKeyMap* to_keys = prev_to_cur ? m_keys.get() : m_prev_keys.get();
+    if (!to_keys || index >= from->lights().size()) return -1;
+    const LightDesc& l = from->light(index);
+    if (l.type == LightType::World) {
+        for (uint32_t i = 0; i < to->lights().size(); ++i)
+            if (to->light(i).type == LightType::World) return i;
+        return -1;
+    }
+    if (l.type == LightType::Triangle) {
+        const int64_t key = from->instances()[l.instance].key;
+        const auto it = to_keys->instance.find(key);
+        if (it == to_keys->instance.end()) return -1;
+        const Instance& inst = to->instances()[it->second];
+        if (l.prim >= inst.prim_light.size()) return -1;
+        return inst.prim_light[l.prim];
+    }
+    const auto it = to_keys->analytic.find(l.key);
+    return it == to_keys->analytic.end() ? -1 : int64_t(it->second);
+}
+
+// ---- Light tiles (rtxdi.md §2.4) -----------------------------------------------------------------
+
+void RestirSession::presample_tiles(Counters& c) {
+    const PresamplingParams& pp = m_params.presampling;
+    if (pp.local_light_sampling != LocalLightSampling::PowerTiles || m_local_lights.empty()) {
+        m_tile_light.clear();
+        m_tile_inv_pmf.clear();
+        m_tile_copy.clear();
+        return;
+    }
+    const uint32_t count = pp.tile_count, size = pp.tile_size;
+    m_tile_light.resize(size_t(count) * size);
+    m_tile_inv_pmf.resize(size_t(count) * size);
+    m_tile_copy.resize(size_t(count) * size);
+    const Scene& sc = *m_scene;
+    parallel_for(count, resolve_thread_count(m_params.frame.threads), [&](uint64_t tile, unsigned) {
+        Rng rng(m_params.frame.seed, tile, m_frame, 0x7f000000ull);
+        for (uint32_t s = 0; s < size; ++s) {
+            float pmf = 0.f;
+            const uint32_t k = m_local_distribution.sample(rng.uniform(), &pmf);
+            const size_t slot = size_t(tile) * size + s;
+            m_tile_light[slot] = m_local_lights[k];
+            m_tile_inv_pmf[slot] = pmf > 0.f ? 1.f / pmf : 0.f;
+            m_tile_copy[slot] = sc.light(m_local_lights[k]);
+        }
+    });
+    (void)c;
+}
+
+// ---- Target function ------------------------------------------------------------------------------
+
+namespace {
+
+struct Target {
+    float p_hat = 0.f;   // luminance of g
+    Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
+    LightSample ls;
+};
+
+// RTXDI's target: luminance of the unshadowed contribution, in the light's own sample space.
+bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext& ctx, Vec2 uv, Target& t) {
+    t.p_hat = 0.f;
+    if (!sample_light(l, ctx, uv, t.ls)) return false;
+    const BsdfEval e = bsdf.eval(t.ls.wi);
+    const Vec3 c = t.ls.radiance * (e.diffuse * l.diffuse_factor + e.specular * l.specular_factor);
+    t.g = c * (1.f / t.ls.pdf_sa);
+    if (!is_finite(t.g)) return false;
+    t.p_hat = std::max(0.f, luminance(t.g));
+    return t.p_hat > 0.f;
+}
+
+}  // namespace
+
+// ---- Passes -------------------------------------------------------------------------------------
+
+void RestirSession::pass_gbuffer(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const Camera& cam = sc.camera();
+    const bool jitter = m_params.frame.pixel_jitter;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    std::vector<int64_t> prev_inst(sc.instances().size(), -1);
+    if (m_prev_scene && m_prev_scene.get() != m_scene.get() && m_prev_keys) {
+        for (uint32_t i = 0; i < sc.instances().size(); ++i) {
+            const auto it = m_prev_keys->instance.find(sc.instances()[i].key);
+            if (it != m_prev_keys->instance.end()) prev_inst[i] = it->second;
+        }
+    } else if (m_prev_scene) {
+        for (uint32_t i = 0; i < sc.instances().size(); ++i) prev_inst[i] = i;
+    }
+    const Scene* prev_scene = m_prev_scene ? m_prev_scene.get() : m_scene.get();
+    const Camera& prev_cam = prev_scene->camera();
+    std::vector<uint32_t> infinite;
+    for (uint32_t i = 0; i < sc.lights().size(); ++i)
+        if (light_is_infinite(sc.light(i)) && sc.light(i).visible_camera) infinite.push_back(i);
+
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
+            for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                Vec2 j{0.f, 0.f};
+                if (jitter) {
+                    Rng rng(m_params.frame.seed, pix, m_frame, kPassJitter);
+                    j = m_filter.sample(rng.uniform2());
+                }
+                const CameraRay cr = generate_camera_ray(cam, x + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height);
+                GPixel g;
+                Vec3 emission(0.f), albedo(0.f), normal(0.f);
+                float alpha = 1.f, depth = k_background_depth;
+                Vec2 motion{x + 0.5f, y + 0.5f};
+                float prev_depth = 0.f;
+                ++st.camera_rays;
+                Hit hit;
+                const bool hit_geo = sc.accel().intersect(cr.ray, hit);
+                Ray lr = cr.ray;
+                if (hit_geo) lr.tfar = hit.t;
+                float tl = 0.f;
+                const int li = sc.accel().intersect_lights(lr, &tl);
+                if (li >= 0 && sc.light(uint32_t(li)).visible_camera) {
+                    emission = light_eval(sc.light(uint32_t(li)), cr.ray.org, cr.ray.dir, tl);
+                    depth = dot(cr.ray.dir * tl, cr.forward);
+                } else if (!hit_geo) {
+                    if (m_params.frame.film_transparent) {
+                        alpha = 0.f;
+                    } else {
+                        for (uint32_t il : infinite) emission += light_eval(sc.light(il), cr.ray.org, cr.ray.dir, k_infinity);
+                    }
+                } else {
+                    const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
+                    const Material& mat = surface_material(sc, sp);
+                    emission = mat.desc.emission;
+                    depth = -m_camera_from_world.point(sp.p).z;
+                    normal = sp.ns;
+                    const Bsdf bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
+                    albedo = bsdf.albedo();
+                    g.p = sp.p;
+                    g.ng = sp.ng;
+                    g.ns = sp.ns;
+                    g.wo = -cr.ray.dir;
+                    g.material = sp.material;
+                    g.instance = hit.instance;
+                    g.depth = depth;
+                    g.offset = sp.offset;
+                    g.roughness = mat.desc.roughness;
+                    g.albedo_lum = luminance(mat.desc.base_color);
+                    g.valid = !bsdf.is_black();
+                    // Motion: where this surface point was in the previous frame.
+                    Vec3 p_prev = sp.p;
+                    const int64_t pi = prev_inst[hit.instance];
+                    if (pi >= 0 && uint64_t(pi) < prev_scene->instances().size()) {
+                        const Vec3 p_obj = sc.instances()[hit.instance].object_from_world.point(sp.p);
+                        p_prev = prev_scene->instances()[pi].world_from_object.point(p_obj);
+                    }
+                    float fx, fy, pd;
+                    if (project_to_film(prev_cam, m_prev_camera_from_world, p_prev, m_width, m_height, fx, fy, pd)) {
+                        motion = {fx, fy};
+                        prev_depth = pd;
+                    } else {
+                        motion = {-1e9f, -1e9f};
+                    }
+                }
+                m_g[pix] = g;
+                m_emission[pix] = emission;
+                m_albedo[pix] = albedo;
+                m_normal_pass[pix] = normal;
+                m_alpha[pix] = alpha;
+                m_depth[pix] = depth;
+                m_motion[pix] = motion;
+                m_prev_depth[pix] = prev_depth;
+            }
+        }
+    });
+}
+
+void RestirSession::pass_initial(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const InitialSamplingParams& ip = m_params.initial;
+    const PresamplingParams& pp = m_params.presampling;
+    const RenderMode mode = m_params.frame.mode;
+    const bool brdf_only = mode == RenderMode::BrdfOnly;
+    const uint32_t n_local = (brdf_only || m_local_lights.empty()) ? 0 : ip.num_local_light_samples;
+    const uint32_t n_sun = (brdf_only || m_suns.empty()) ? 0 : ip.num_infinite_light_samples;
+    const uint32_t n_env = (brdf_only || m_world_light < 0) ? 0 : ip.num_environment_samples;
+    const uint32_t n_brdf = brdf_only ? std::max(1u, ip.num_brdf_samples) : ip.num_brdf_samples;
+    const bool tiles = !m_tile_light.empty();
+    const uint32_t block = pp.tile_block_size;
+    const uint32_t blocks_x = (m_width + block - 1) / block;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    const float cutoff = ip.brdf_cutoff;
+
+    // Source density of the BSDF technique for light `li` reached in direction wi at distance d,
+    // in the light's uv measure (p_brdf / pdf_sa); 0 where the BSDF ray could not have reached it.
+    auto brdf_uv_pdf = [&](uint32_t li, float p_brdf, float pdf_sa, float d) -> float {
+        if (n_brdf == 0 || !m_brdf_hittable[li] || !(pdf_sa > 0.f)) return 0.f;
+        if (cutoff > 0.f && d < 1e37f && d > std::sqrt((1.f / cutoff - 1.f) * p_brdf)) return 0.f;
+        return p_brdf / pdf_sa;
+    };
+
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
+            for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
+                const GPixel& g = m_g[pix];
+                Reservoir out = empty_reservoir();
+                if (!g.valid) {
+                    m_res_a[pix] = out;
+                    continue;
+                }
+                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                Rng rng(m_params.frame.seed, pix, m_frame, kPassInitial);
+                ReservoirBuilder b;
+                Target t;
+                // Local lights: from this block's tile, from the full list, or uniformly.
+                if (n_local > 0) {
+                    uint32_t tile = 0;
+                    if (tiles) {
+                        const uint64_t blk = uint64_t(y / block) * blocks_x + (x / block);
+                        Rng trng(m_params.frame.seed, blk, m_frame, kPassTile);
+                        tile = std::min(uint32_t(trng.uniform() * pp.tile_count), pp.tile_count - 1);
+                    }
+                    for (uint32_t i = 0; i < n_local; ++i) {
+                        const float us = (rng.uniform() + float(i)) / float(n_local);  // stratified
+                        uint32_t li;
+                        const LightDesc* l;
+                        float pmf = 0.f;
+                        if (tiles) {
+                            // Everything the candidate needs is in the tile: light copy and 1/pmf.
+                            const size_t slot = size_t(tile) * pp.tile_size +
+                                                std::min(uint32_t(us * pp.tile_size), pp.tile_size - 1);
+                            li = m_tile_light[slot];
+                            l = &m_tile_copy[slot];
+                            pmf = m_tile_inv_pmf[slot] > 0.f ? 1.f / m_tile_inv_pmf[slot] : 0.f;
+                        } else if (pp.local_light_sampling == LocalLightSampling::Uniform) {
+                            li = m_local_lights[std::min(uint32_t(us * m_local_lights.size()), uint32_t(m_local_lights.size() - 1))];
+                            l = &sc.light(li);
+                            pmf = m_local_pmf[li];
+                        } else {
+                            li = m_local_lights[m_local_distribution.sample(us, &pmf)];
+                            l = &sc.light(li);
+                        }
+                        const Vec2 uv = rng.uniform2();
+                        ++st.light_candidates;
+                        if (!eval_target(*l, bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
+                        const float p_brdf = t.ls.delta ? 0.f : bsdf.eval(t.ls.wi).pdf_sa;
+                        const double denom = double(n_local) * pmf +
+                                             double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
+                        b.stream(li, uv, t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0, rng.uniform());
+                    }
+                }
+                for (uint32_t i = 0; i < n_sun; ++i) {
+                    const uint32_t li = m_suns[std::min(uint32_t(rng.uniform() * m_suns.size()), uint32_t(m_suns.size() - 1))];
+                    const Vec2 uv = rng.uniform2();
+                    ++st.light_candidates;
+                    if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
+                    const float p_brdf = t.ls.delta ? 0.f : bsdf.eval(t.ls.wi).pdf_sa;
+                    const double denom = double(n_sun) / double(m_suns.size()) +
+                                         double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
+                    b.stream(li, uv, t.p_hat, t.p_hat / denom, rng.uniform());
+                }
+                for (uint32_t i = 0; i < n_env; ++i) {
+                    const uint32_t li = uint32_t(m_world_light);
+                    const Vec2 uv = rng.uniform2();
+                    ++st.light_candidates;
+                    if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
+                    const float p_brdf = bsdf.eval(t.ls.wi).pdf_sa;
+                    const double denom = double(n_env) + double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
+                    b.stream(li, uv, t.p_hat, t.p_hat / denom, rng.uniform());
+                }
+                // BSDF candidates: a ray; whatever light it reaches becomes a candidate in that
+                // light's uv domain (several infinite lights can share one direction).
+                for (uint32_t i = 0; i < n_brdf; ++i) {
+                    const Vec3 u3(rng.uniform(), rng.uniform(), rng.uniform());
+                    const float u_sel = rng.uniform();
+                    BsdfSample bs;
+                    if (!bsdf.sample(u3, bs)) { b.r.m += 1.f; continue; }
+                    SurfacePoint sp;
+                    sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+                    const Ray br = spawn_ray(sp, bs.wi);
+                    ++st.brdf_rays;
+                    Hit bh;
+                    const bool bhit = sc.accel().intersect(br, bh);
+                    Ray lr = br;
+                    if (bhit) lr.tfar = bh.t;
+                    float tl = 0.f;
+                    const int shape = sc.accel().intersect_lights(lr, &tl);
+                    uint32_t cand[8];
+                    Vec2 cand_uv[8];
+                    uint32_t nc = 0;
+                    Vec2 uv;
+                    if (shape >= 0) {
+                        if (light_invert(sc.light(uint32_t(shape)), ctx, bs.wi, br.org + bs.wi * tl, {0, 0}, uv)) {
+                            cand[nc] = uint32_t(shape); cand_uv[nc++] = uv;
+                        }
+                    } else if (bhit) {
+                        const Instance& inst = sc.instances()[bh.instance];
+                        if (!inst.prim_light.empty() && inst.prim_light[bh.prim] >= 0) {
+                            const uint32_t li = uint32_t(inst.prim_light[bh.prim]);
+                            if (light_invert(sc.light(li), ctx, bs.wi, br.org + bs.wi * bh.t, {bh.u, bh.v}, uv)) {
+                                cand[nc] = li; cand_uv[nc++] = uv;
+                            }
+                        }
+                    } else {
+                        if (m_world_light >= 0 &&
+                            light_invert(sc.light(uint32_t(m_world_light)), ctx, bs.wi, Vec3(0.f), {0, 0}, uv)) {
+                            cand[nc] = uint32_t(m_world_light); cand_uv[nc++] = uv;
+                        }
+                        for (uint32_t si : m_suns) {
+                            if (nc >= 8) break;
+                            if (m_brdf_hittable[si] && light_invert(sc.light(si), ctx, bs.wi, Vec3(0.f), {0, 0}, uv)) {
+                                cand[nc] = si; cand_uv[nc++] = uv;
+                            }
+                        }
+                    }
+                    if (nc == 0) { b.r.m += 1.f; continue; }
+                    for (uint32_t k = 0; k < nc; ++k) {
+                        const uint32_t li = cand[k];
+                        const LightDesc& l = sc.light(li);
+                        if (!eval_target(l, bsdf, ctx, cand_uv[k], t)) { if (k == 0) b.r.m += 1.f; continue; }
+                        const float p_brdf = bsdf.eval(t.ls.wi).pdf_sa;
+                        double denom = double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
+                        if (l.type == LightType::Sun) denom += double(n_sun) / double(m_suns.size());
+                        else if (l.type == LightType::World) denom += double(n_env);
+                        else denom += double(n_local) * m_local_pmf[li];
+                        // One ray, one M: extra infinite-light candidates from the same ray do not add M.
+                        const float m_before = b.r.m;
+                        b.stream(li, cand_uv[k], t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0,
+                                 k == 0 ? u_sel : rng.uniform());
+                        if (k > 0) b.r.m = m_before;
+                    }
+                }
+                // Weights above are MIS-normalised: W = weight_sum / p_hat(y). One pixel-frame = M 1.
+                out = b.finalize(1.0, 1.0);
+                out.m = 1.f;
+                out.age = 0;
+                out.visible = 1;
+                out.dist_x = out.dist_y = 0;
+                if (out.valid() && ip.enable_initial_visibility && mode != RenderMode::BrdfOnly) {
+                    if (eval_target(sc.light(out.light), bsdf, ctx, out.uv, t) && sc.light(out.light).cast_shadow) {
+                        SurfacePoint sp;
+                        sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+                        ++st.initial_visibility_rays;
+                        if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist))) {
+                            out.light = k_invalid_light;  // RTXDI: drop the sample, keep M = 1
+                            out.ucw = 0.f;
+                            out.target_pdf = 0.f;
+                        }
+                    }
+                }
+                m_res_a[pix] = sanitized(out);
+            }
+        }
+    });
+}
+
+namespace {
+
+bool similar(const Vec3& n_a, float depth_a, const Vec3& n_b, float depth_b, float normal_th, float depth_th) {
+    if (dot(n_a, n_b) < normal_th) return false;
+    if (depth_th > 0.f && std::fabs(depth_a - depth_b) > depth_th * std::max(depth_a, depth_b)) return false;
+    return true;
+}
+
+}  // namespace
+
+void RestirSession::pass_temporal(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const Scene& psc = *m_prev_scene;
+    const TemporalResamplingParams& tp = m_params.temporal;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
+    const int search_radius = m_params.frame.checkerboard != CheckerboardMode::Off ? 8 : 4;
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
+        for (uint32_t y = y0; y < y1; ++y) {
+            for (uint32_t x = x0; x < x1; ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                m_from_history[pix] = 0;
+                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
+                const GPixel& g = m_g[pix];
+                if (!g.valid) continue;
+                const Reservoir cur = m_res_a[pix];
+                Rng rng(m_params.frame.seed, pix, m_frame, kPassTemporal);
+                // Reproject and search (RTXDI: 9 tries, radius 4).
+                const Vec2 mv = m_motion[pix];
+                int found = -1;
+                int qx = 0, qy = 0;
+                const int bx0 = int(std::floor(mv.x)), by0 = int(std::floor(mv.y));
+                for (int tr = 0; tr < 9 && found < 0; ++tr) {
+                    int cx = bx0, cy = by0;
+                    if (tr == 0) {
+                        if (tp.enable_permutation_sampling) apply_permutation(cx, cy, frame_random);
+                    } else {
+                        cx += int((rng.uniform() - 0.5f) * float(search_radius));
+                        cy += int((rng.uniform() - 0.5f) * float(search_radius));
+                    }
+                    if (cx < 0 || cy < 0 || cx >= int(m_width) || cy >= int(m_height)) continue;
+                    const GPixel& pg = m_g_prev[uint64_t(cy) * m_width + cx];
+                    if (!pg.valid) continue;
+                    if (!similar(g.ns, m_prev_depth[pix], pg.ns, pg.depth, tp.normal_threshold, tp.depth_threshold)) continue;
+                    found = tr;
+                    qx = cx;
+                    qy = cy;
+                }
+                if (found < 0) {
+                    ++st.disoccluded;
+                    continue;
+                }
+                const uint64_t q = uint64_t(qy) * m_width + qx;
+                Reservoir prev = m_res_prev[q];
+                if (prev.light != k_invalid_light) {
+                    const int64_t t = translate_light(prev.light, true);
+                    if (t < 0) {
+                        ++st.reservoirs_invalidated;
+                        prev.light = k_invalid_light;
+                        prev.ucw = 0.f;
+                    } else {
+                        prev.light = uint32_t(t);
+                    }
+                }
+                const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
+                prev.m = std::min(prev.m, history_limit);
+                prev.age = uint8_t(std::min(255, int(prev.age) + 1));
+                prev.dist_x = int8_t(std::clamp(int(prev.dist_x) + (qx - int(x)), -127, 127));
+                prev.dist_y = int8_t(std::clamp(int(prev.dist_y) + (qy - int(y)), -127, 127));
+                ++st.temporal_reused;
+                m_from_history[pix] = 1;
+
+                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                ReservoirBuilder b;
+                b.combine(cur, cur.target_pdf, 0.5f);
+                Target t;
+                float prev_here = 0.f;
+                if (prev.light != k_invalid_light && eval_target(sc.light(prev.light), bsdf, ctx, prev.uv, t))
+                    prev_here = t.p_hat;
+                const bool chose_prev = b.combine(prev, prev_here, rng.uniform());
+                Reservoir out;
+                if (tp.bias_correction == BiasCorrection::Off || b.r.light == k_invalid_light) {
+                    out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
+                } else {
+                    // p-hat of the selected sample in the previous domain: previous surface,
+                    // previous light data (rtxdi.md §4.4).
+                    const GPixel& pg = m_g_prev[q];
+                    float p_prev = 0.f;
+                    const int64_t lp = translate_light(b.r.light, false);
+                    if (lp >= 0) {
+                        const Material& pmat = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
+                        const Bsdf pbsdf(pmat, pg.wo, pg.ns, pg.ng);
+                        const LightSampleContext pctx{pg.p, pbsdf.normal()};
+                        const LightDesc& pl = psc.light(uint32_t(lp));
+                        if (eval_target(pl, pbsdf, pctx, b.r.uv, t)) {
+                            p_prev = t.p_hat;
+                            if (tp.bias_correction == BiasCorrection::RayTraced && pl.cast_shadow) {
+                                SurfacePoint sp;
+                                sp.p = pg.p; sp.ng = pg.ng; sp.ns = pg.ns; sp.offset = pg.offset;
+                                ++st.temporal_bias_rays;
+                                if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist))) p_prev = 0.f;
+                            }
+                        }
+                    }
+                    // combine() stored the selected sample's p-hat at the current surface.
+                    const float p_cur_domain = b.r.target_pdf;
+                    const double pi = chose_prev ? p_prev : p_cur_domain;
+                    const double pi_sum = double(p_cur_domain) * cur.m + double(p_prev) * prev.m;
+                    out = b.finalize(pi, pi_sum);
+                }
+                m_res_a[pix] = sanitized(out);
+            }
+        }
+        if (tp.enable_boiling_filter && tp.boiling_filter_strength > 0.f) {
+            for (uint32_t gy = y0; gy < y1; gy += k_boil_group) {
+                for (uint32_t gx = x0; gx < x1; gx += k_boil_group) {
+                    Reservoir* grp[k_boil_group * k_boil_group];
+                    uint32_t n = 0;
+                    for (uint32_t y = gy; y < std::min(gy + k_boil_group, y1); ++y)
+                        for (uint32_t x = gx; x < std::min(gx + k_boil_group, x1); ++x)
+                            grp[n++] = &m_res_a[uint64_t(y) * m_width + x];
+                    st.reservoirs_boiled += boiling_filter(grp, n, tp.boiling_filter_strength);
+                }
+            }
+        }
+    });
+}
+
+void RestirSession::pass_spatial(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const SpatialResamplingParams& sp_params = m_params.spatial;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    const std::vector<Vec2>& offsets = neighbor_offsets();
+    const uint32_t mask = uint32_t(offsets.size() - 1);
+    const uint32_t target_history = std::max(1u, m_params.temporal.max_history_length);
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
+            for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                const Reservoir center = m_res_a[pix];
+                m_res_b[pix] = center;
+                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
+                const GPixel& g = m_g[pix];
+                if (!g.valid || sp_params.sampling_radius <= 0.f) continue;
+                uint32_t n = sp_params.num_samples;
+                if (center.m < float(target_history)) n = std::max(n, sp_params.num_disocclusion_boost_samples);
+                n = std::min(n, 32u);
+                if (n == 0) continue;
+                Rng rng(m_params.frame.seed, pix, m_frame, kPassSpatial);
+                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                ReservoirBuilder b;
+                b.combine(center, center.target_pdf, 0.5f);
+                int selected = -1;  // -1 = centre, else index into accepted
+                uint64_t accepted[32];
+                float accepted_m[32];
+                uint32_t na = 0;
+                const uint32_t start = uint32_t(rng.uniform() * float(mask));
+                Target t;
+                for (uint32_t i = 0; i < n; ++i) {
+                    const Vec2 o = offsets[(start + i) & mask];
+                    const int ox = int(o.x * sp_params.sampling_radius), oy = int(o.y * sp_params.sampling_radius);
+                    const int qx = mirror_coord(int(x) + ox, int(m_width)), qy = mirror_coord(int(y) + oy, int(m_height));
+                    if (qx == int(x) && qy == int(y)) continue;
+                    const uint64_t q = uint64_t(qy) * m_width + qx;
+                    const GPixel& ng = m_g[q];
+                    if (!ng.valid) continue;
+                    if (!similar(g.ns, g.depth, ng.ns, ng.depth, sp_params.normal_threshold, sp_params.depth_threshold)) continue;
+                    if (sp_params.enable_material_similarity_test) {
+                        if (std::fabs(ng.roughness - g.roughness) > 0.5f * std::max(g.roughness, ng.roughness) + 1e-3f) continue;
+                        if (std::fabs(ng.albedo_lum - g.albedo_lum) > 0.25f) continue;
+                    }
+                    Reservoir nr = m_res_a[q];
+                    nr.dist_x = int8_t(std::clamp(int(nr.dist_x) + (qx - int(x)), -127, 127));
+                    nr.dist_y = int8_t(std::clamp(int(nr.dist_y) + (qy - int(y)), -127, 127));
+                    float here = 0.f;
+                    if (nr.light != k_invalid_light && eval_target(sc.light(nr.light), bsdf, ctx, nr.uv, t)) here = t.p_hat;
+                    if (b.combine(nr, here, rng.uniform())) selected = int(na);
+                    accepted[na] = q;
+                    accepted_m[na] = nr.m;
+                    ++na;
+                }
+                st.spatial_neighbors += na;
+                Reservoir out;
+                if (sp_params.bias_correction == BiasCorrection::Off || b.r.light == k_invalid_light) {
+                    out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
+                } else {
+                    // Sum of p-hat of the selected sample over every domain that took part.
+                    const float p_center = b.r.target_pdf;  // set by combine() at the centre surface
+                    double pi_sum = double(p_center) * center.m;
+                    double pi = selected < 0 ? p_center : 0.0;
+                    const LightDesc& l = sc.light(b.r.light);
+                    for (uint32_t k = 0; k < na; ++k) {
+                        const GPixel& ng = m_g[accepted[k]];
+                        const Material& nm = ng.material < sc.materials().size() ? sc.materials()[ng.material] : default_material();
+                        const Bsdf nb(nm, ng.wo, ng.ns, ng.ng);
+                        const LightSampleContext nctx{ng.p, nb.normal()};
+                        float ps = 0.f;
+                        if (eval_target(l, nb, nctx, b.r.uv, t)) {
+                            ps = t.p_hat;
+                            if (sp_params.bias_correction == BiasCorrection::RayTraced && l.cast_shadow) {
+                                SurfacePoint sp;
+                                sp.p = ng.p; sp.ng = ng.ng; sp.ns = ng.ns; sp.offset = ng.offset;
+                                ++st.spatial_bias_rays;
+                                if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist))) ps = 0.f;
+                            }
+                        }
+                        pi_sum += double(ps) * accepted_m[k];
+                        if (int(k) == selected) pi = ps;
+                    }
+                    out = b.finalize(pi, pi_sum);
+                }
+                m_res_b[pix] = sanitized(out);
+            }
+        }
+    });
+}
+
+void RestirSession::pass_shading(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const ShadingParams& sh = m_params.shading;
+    const bool spatial = m_params.frame.mode == RenderMode::Restir &&
+                         (m_params.frame.resampling == ResamplingMode::Spatial ||
+                          m_params.frame.resampling == ResamplingMode::TemporalAndSpatial);
+    const std::vector<Reservoir>& in = spatial ? m_res_b : m_res_a;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    std::vector<Reservoir> next(m_res_prev.size());
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
+            for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) {
+                    next[pix] = m_res_prev[pix];  // inactive field keeps its history
+                    continue;
+                }
+                Reservoir r = in[pix];
+                Vec3 L = m_emission[pix];
+                const GPixel& g = m_g[pix];
+                if (g.valid && r.valid()) {
+                    const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                    const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                    const LightSampleContext ctx{g.p, bsdf.normal()};
+                    const LightDesc& l = sc.light(r.light);
+                    Target t;
+                    if (eval_target(l, bsdf, ctx, r.uv, t)) {
+                        bool visible = true;
+                        if (sh.enable_final_visibility && l.cast_shadow) {
+                            const float dist = std::sqrt(float(r.dist_x) * r.dist_x + float(r.dist_y) * r.dist_y);
+                            if (sh.reuse_final_visibility && r.age > 0 && r.age <= sh.final_visibility_max_age &&
+                                dist < sh.final_visibility_max_distance) {
+                                visible = r.visible != 0;
+                                ++st.visibility_reused;
+                            } else {
+                                SurfacePoint sp;
+                                sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+                                ++st.final_visibility_rays;
+                                visible = !sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist));
+                                r.visible = visible ? 1 : 0;
+                                r.age = 0;
+                                r.dist_x = r.dist_y = 0;
+                            }
+                        }
+                        if (visible) L += t.g * r.ucw;
+                        Reservoir keep = r;
+                        if (!visible && sh.discard_invisible_samples && !sh.decoupled_shading) {
+                            keep.light = k_invalid_light;  // keep M for correct resampling (RTXDI)
+                            keep.ucw = 0.f;
+                            keep.target_pdf = 0.f;
+                        }
+                        r = keep;
+                    }
+                }
+                if (!is_finite(L)) ++st.nonfinite;
+                L = ensure_finite(L);
+                float* c = &m_color[4 * pix];
+                c[0] = L.x; c[1] = L.y; c[2] = L.z; c[3] = m_alpha[pix];
+                next[pix] = sanitized(r);
+            }
+        }
+    });
+    m_res_prev.swap(next);
+    // Checkerboard: inactive pixels take the colour of their active horizontal neighbour.
+    if (m_params.frame.checkerboard != CheckerboardMode::Off) {
+        for (uint32_t y = 0; y < m_height; ++y) {
+            for (uint32_t x = 0; x < m_width; ++x) {
+                if (checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
+                const uint32_t nx = (x + 1 < m_width) ? x + 1 : (x > 0 ? x - 1 : x);
+                const uint64_t pix = uint64_t(y) * m_width + x, src = uint64_t(y) * m_width + nx;
+                for (int k = 0; k < 3; ++k) m_color[4 * pix + k] = m_color[4 * src + k];
+                m_color[4 * pix + 3] = m_alpha[pix];
+            }
+        }
+    }
+}
+
+void RestirSession::pass_reference(Counters* counters) {
+    if (!m_reference) {
+        ReferenceParams rp;
+        rp.seed = m_params.frame.seed;
+        rp.threads = m_params.frame.threads;
+        rp.filter_width = m_params.frame.filter_width;
+        rp.film_transparent = m_params.frame.film_transparent;
+        m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp);
+    }
+    const uint32_t s = m_reference->film().min_samples();
+    const RenderStats rs = m_reference->render(s, s + 1, 0, m_reference->num_tiles());
+    counters[0].s.camera_rays += rs.camera_rays;
+    counters[0].s.final_visibility_rays += rs.shadow_rays;
+    counters[0].s.brdf_rays += rs.bsdf_rays;
+    // The frame is this sample alone: difference of running means would be noisy, so re-render
+    // the per-pixel average and treat it as the frame (Reference mode is meant for accumulation).
+    m_reference->film().read_combined(m_color.data());
+}
+
+// ---- Frame --------------------------------------------------------------------------------------
+
+FrameStats RestirSession::render_frame() {
+    if (!m_scene) throw std::runtime_error("render_frame: no scene set");
+    const auto t_frame = std::chrono::steady_clock::now();
+    if (!m_scene->camera().world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
+    if (!m_prev_scene) {
+        m_prev_scene = m_scene;
+        m_prev_camera_from_world = m_camera_from_world;
+    }
+    ensure_scene_tables();
+    const unsigned threads = resolve_thread_count(m_params.frame.threads);
+    std::vector<Counters> counters(threads);
+    FrameStats total;
+    total.frame_index = m_frame;
+    const uint64_t invalid_before = m_scene->accel().invalid_rays();
+    const RenderMode mode = m_params.frame.mode;
+
+    if (mode == RenderMode::Reference) {
+        auto t0 = std::chrono::steady_clock::now();
+        pass_reference(counters.data());
+        total.ms_shading = ms_since(t0);
+        // Reference mode accumulates internally; expose its running mean directly.
+        m_accum_count = m_reference->film().min_samples();
+        const uint64_t n = uint64_t(m_width) * m_height * 4;
+        for (uint64_t i = 0; i < n; ++i) m_accum[i] = double(m_color[i]) * m_accum_count;
+    } else {
+        auto t0 = std::chrono::steady_clock::now();
+        presample_tiles(counters[0]);
+        total.ms_presample = ms_since(t0);
+        t0 = std::chrono::steady_clock::now();
+        std::swap(m_g, m_g_prev);
+        pass_gbuffer(counters.data());
+        total.ms_gbuffer = ms_since(t0);
+        t0 = std::chrono::steady_clock::now();
+        pass_initial(counters.data());
+        total.ms_initial = ms_since(t0);
+        const bool restir = mode == RenderMode::Restir;
+        const ResamplingMode rm = m_params.frame.resampling;
+        const bool temporal = restir && m_history_valid && m_params.temporal.max_history_length > 0 &&
+                              (rm == ResamplingMode::Temporal || rm == ResamplingMode::TemporalAndSpatial);
+        const bool spatial = restir && (rm == ResamplingMode::Spatial || rm == ResamplingMode::TemporalAndSpatial);
+        if (temporal) {
+            t0 = std::chrono::steady_clock::now();
+            pass_temporal(counters.data());
+            total.ms_temporal = ms_since(t0);
+        } else {
+            std::fill(m_from_history.begin(), m_from_history.end(), 0);
+        }
+        if (spatial) {
+            t0 = std::chrono::steady_clock::now();
+            pass_spatial(counters.data());
+            total.ms_spatial = ms_since(t0);
+        }
+        t0 = std::chrono::steady_clock::now();
+        pass_shading(counters.data());
+        total.ms_shading = ms_since(t0);
+        m_history_valid = true;
+        const uint64_t n = uint64_t(m_width) * m_height * 4;
+        for (uint64_t i = 0; i < n; ++i) m_accum[i] += m_color[i];
+        ++m_accum_count;
+    }
+    for (const Counters& c : counters) {
+        const FrameStats& s = c.s;
+        total.camera_rays += s.camera_rays;
+        total.initial_visibility_rays += s.initial_visibility_rays;
+        total.brdf_rays += s.brdf_rays;
+        total.temporal_bias_rays += s.temporal_bias_rays;
+        total.spatial_bias_rays += s.spatial_bias_rays;
+        total.final_visibility_rays += s.final_visibility_rays;
+        total.visibility_reused += s.visibility_reused;
+        total.light_candidates += s.light_candidates;
+        total.temporal_reused += s.temporal_reused;
+        total.disoccluded += s.disoccluded;
+        total.reservoirs_invalidated += s.reservoirs_invalidated;
+        total.reservoirs_boiled += s.reservoirs_boiled;
+        total.spatial_neighbors += s.spatial_neighbors;
+        total.nonfinite += s.nonfinite;
+    }
+    total.invalid_rays = m_scene->accel().invalid_rays() - invalid_before;
+    m_prev_scene = m_scene;
+    m_prev_camera_from_world = m_camera_from_world;
+    ++m_frame;
+    total.ms_total = ms_since(t_frame);
+    return total;
+}
+
+// ---- Outputs ------------------------------------------------------------------------------------
+
+void RestirSession::read_frame(float* rgba) const { std::memcpy(rgba, m_color.data(), m_color.size() * sizeof(float)); }
+
+void RestirSession::read_accumulated(float* rgba) const {
+    const double inv = m_accum_count > 0 ? 1.0 / m_accum_count : 0.0;
+    for (size_t i = 0; i < m_accum.size(); ++i) {
+        const double v = m_accum[i] * inv;
+        rgba[i] = is_finite(v) ? float(std::min(v, 3.0e38)) : 0.f;
+    }
+}
+
+void RestirSession::read_depth(float* z) const { std::memcpy(z, m_depth.data(), m_depth.size() * sizeof(float)); }
+
+void RestirSession::read_normal(float* xyz) const {
+    for (size_t i = 0; i < m_normal_pass.size(); ++i) {
+        xyz[3 * i] = m_normal_pass[i].x; xyz[3 * i + 1] = m_normal_pass[i].y; xyz[3 * i + 2] = m_normal_pass[i].z;
+    }
+}
+
+void RestirSession::read_albedo(float* rgb) const {
+    for (size_t i = 0; i < m_albedo.size(); ++i) {
+        rgb[3 * i] = m_albedo[i].x; rgb[3 * i + 1] = m_albedo[i].y; rgb[3 * i + 2] = m_albedo[i].z;
+    }
+}
+
+void RestirSession::read_motion(float* xy) const {
+    for (uint32_t y = 0; y < m_height; ++y) {
+        for (uint32_t x = 0; x < m_width; ++x) {
+            const uint64_t i = uint64_t(y) * m_width + x;
+            const bool ok = m_g[i].valid && m_motion[i].x > -1e8f;
+            xy[2 * i] = ok ? m_motion[i].x - (x + 0.5f) : 0.f;
+            xy[2 * i + 1] = ok ? m_motion[i].y - (y + 0.5f) : 0.f;
+        }
+    }
+}
+
+void RestirSession::read_debug(DebugView view, float* rgba) const {
+    const uint64_t n = uint64_t(m_width) * m_height;
+    for (uint64_t i = 0; i < n; ++i) {
+        const Reservoir& r = m_res_prev[i];
+        Vec3 c(0.f);
+        switch (view) {
+            case DebugView::ReservoirWeight: c = Vec3(r.ucw * r.target_pdf); break;
+            case DebugView::ReservoirM: c = Vec3(r.m / std::max(1.f, float(m_params.temporal.max_history_length))); break;
+            case DebugView::Age: c = Vec3(float(r.age) / 16.f); break;
+            case DebugView::Visibility: c = Vec3(r.valid() ? float(r.visible) : 0.f); break;
+            case DebugView::LightIndex:
+                if (r.light != k_invalid_light) {
+                    const uint32_t h = hash_u32(r.light);
+                    c = Vec3(float(h & 255) / 255.f, float((h >> 8) & 255) / 255.f, float((h >> 16) & 255) / 255.f);
+                }
+                break;
+            case DebugView::Albedo: c = m_albedo[i]; break;
+            case DebugView::Normal: c = m_normal_pass[i] * 0.5f + Vec3(0.5f); break;
+            case DebugView::MotionVectors: {
+                const bool ok = m_g[i].valid && m_motion[i].x > -1e8f;
+                const float mx = ok ? m_motion[i].x - (float(i % m_width) + 0.5f) : 0.f;
+                const float my = ok ? m_motion[i].y - (float(i / m_width) + 0.5f) : 0.f;
+                c = Vec3(0.5f + mx / 32.f, 0.5f + my / 32.f, 0.f);
+                break;
+            }
+            case DebugView::Depth: c = Vec3(m_depth[i] < k_background_depth ? 1.f / (1.f + m_depth[i]) : 0.f); break;
+        }
+        c = ensure_finite(c);
+        rgba[4 * i] = c.x; rgba[4 * i + 1] = c.y; rgba[4 * i + 2] = c.z; rgba[4 * i + 3] = 1.f;
+    }
+}
+
+}  // namespace restir

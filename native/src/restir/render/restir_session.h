@@ -1,0 +1,145 @@
+// ReSTIR DI render session: renders frame after frame and keeps its reservoirs, G-buffers and
+// light tiles between frames. One object serves the viewport, animation renders (frame N reuses
+// frame N-1 through motion vectors) and F12 accumulation of K frames.
+//
+// Pipeline per frame (RTXDI's pass order, rtxdi.md §5.6): presample light tiles -> primary
+// G-buffer with motion vectors -> initial sampling -> temporal resampling (+ boiling filter) ->
+// spatial resampling -> final shading (visibility, reuse, discard) -> write-back for the next
+// frame. Passes run over 16x16 pixel blocks on all cores; every random number is a function of
+// (seed, pixel or block, frame, pass), so images do not depend on the thread count.
+//
+// Deviations from the SDK, each on purpose (the SDK quirks listed in rtxdi.md):
+// 1. BSDF-hit MIS uses the pdf of the local strategy actually in use (uniform / power / tiles),
+//    not always the power pdf, so the MIS weights sum to one in every mode (rtxdi.md §3.3).
+// 2. Every light that a BSDF ray can hit (triangles, rect/disk/sphere shapes, the world, suns
+//    with an angle) takes part in BSDF MIS; delta lights only through light sampling.
+// 3. Disk lights use one area (pi r^2) for power, sampling and radiance (the SDK mixes 2 pi r^2).
+// 4. Neighbours rejected by the similarity tests never enter the MIS denominator; discarded or
+//    translated-away samples keep their M only where the SDK's "keep M" rule demands it.
+// 5. Reservoir weight sums are streamed in double precision (restir/reservoir.h).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <unordered_map>
+#include <vector>
+
+#include "restir/core/sampling.h"
+#include "restir/render/reference.h"
+#include "restir/restir/params.h"
+#include "restir/restir/reservoir.h"
+#include "restir/scene/scene.h"
+
+namespace restir {
+
+// Per-frame counters and timings, returned to Python with every frame.
+struct FrameStats {
+    uint64_t frame_index = 0;
+    uint64_t camera_rays = 0;
+    uint64_t initial_visibility_rays = 0;
+    uint64_t brdf_rays = 0;
+    uint64_t temporal_bias_rays = 0;
+    uint64_t spatial_bias_rays = 0;
+    uint64_t final_visibility_rays = 0;
+    uint64_t visibility_reused = 0;
+    uint64_t light_candidates = 0;
+    uint64_t temporal_reused = 0;       // pixels that found a valid previous sample
+    uint64_t disoccluded = 0;           // pixels with a surface but no usable history
+    uint64_t reservoirs_invalidated = 0;  // previous samples whose light disappeared
+    uint64_t reservoirs_boiled = 0;
+    uint64_t spatial_neighbors = 0;     // accepted neighbours
+    uint64_t nonfinite = 0;
+    uint64_t invalid_rays = 0;
+    double ms_presample = 0, ms_gbuffer = 0, ms_initial = 0, ms_temporal = 0, ms_spatial = 0, ms_shading = 0,
+           ms_total = 0;
+};
+
+enum class DebugView : uint32_t {
+    ReservoirWeight = 0, ReservoirM = 1, Age = 2, Visibility = 3, LightIndex = 4, Albedo = 5, Normal = 6,
+    MotionVectors = 7, Depth = 8,
+};
+
+class RestirSession {
+  public:
+    RestirSession(uint32_t width, uint32_t height, const RestirParams& params);
+    ~RestirSession();
+
+    void set_params(const RestirParams& params);
+    const RestirParams& params() const { return m_params; }
+    // The scene for the next frame (camera included). Reservoirs survive: lights are matched to
+    // the previous scene by identity keys; instances by key for motion vectors.
+    void set_scene(std::shared_ptr<const Scene> scene);
+    FrameStats render_frame();
+    void reset_history();       // forget temporal history (next frame starts fresh)
+    void reset_accumulation();  // restart the running mean
+
+    uint32_t width() const { return m_width; }
+    uint32_t height() const { return m_height; }
+    uint64_t frame_index() const { return m_frame; }
+    uint32_t accumulated_frames() const { return m_accum_count; }
+
+    // Outputs (float32, rows bottom-first).
+    void read_frame(float* rgba) const;        // last frame only
+    void read_accumulated(float* rgba) const;  // running mean since the last reset
+    void read_depth(float* z) const;
+    void read_normal(float* xyz) const;
+    void read_albedo(float* rgb) const;
+    void read_motion(float* xy) const;         // previous-frame film position minus current (px)
+    void read_debug(DebugView view, float* rgba) const;
+    // Reservoir inspection for tests: light, uv, W, target pdf, M, age per pixel.
+    const std::vector<Reservoir>& reservoirs() const { return m_res_prev; }
+
+  private:
+    struct GPixel;
+    struct Counters;
+    struct LightKeyMap;
+
+    void ensure_scene_tables();
+    void presample_tiles(Counters& c);
+    void pass_gbuffer(Counters* c);
+    void pass_reference(Counters* c);
+    void pass_initial(Counters* c);
+    void pass_temporal(Counters* c);
+    void pass_spatial(Counters* c);
+    void pass_shading(Counters* c);
+    int64_t translate_light(uint32_t index, bool prev_to_cur) const;
+
+    uint32_t m_width, m_height;
+    RestirParams m_params;
+    std::shared_ptr<const Scene> m_scene, m_prev_scene;
+    uint64_t m_frame = 0;
+    bool m_history_valid = false;
+    FilterSampler m_filter;
+
+    // G-buffers: current and previous frame.
+    std::vector<GPixel> m_g, m_g_prev;
+    std::vector<Vec3> m_emission, m_albedo, m_normal_pass;
+    std::vector<float> m_alpha, m_depth;
+    std::vector<Vec2> m_motion;       // previous film position of this pixel's surface
+    std::vector<float> m_prev_depth;  // expected previous view depth
+    // Reservoirs: initial/temporal output, spatial output, and the shaded result kept for the
+    // next frame.
+    std::vector<Reservoir> m_res_a, m_res_b, m_res_prev;
+    std::vector<uint8_t> m_from_history;  // debug: pixel reused temporal history this frame
+    // Light sampling structures, rebuilt when the scene changes.
+    std::vector<uint32_t> m_local_lights, m_suns;
+    int64_t m_world_light = -1;
+    DiscreteDistribution m_local_distribution;
+    std::vector<float> m_local_pmf;       // indexed by global light index (0 for non-local)
+    std::vector<uint8_t> m_brdf_hittable; // indexed by global light index
+    std::vector<uint32_t> m_tile_light;
+    std::vector<float> m_tile_inv_pmf;
+    std::vector<LightDesc> m_tile_copy;
+    std::unique_ptr<LightKeyMap> m_keys, m_prev_keys;
+    const Scene* m_tables_for = nullptr;
+    LocalLightSampling m_tables_mode = LocalLightSampling::PowerTiles;
+    Transform m_camera_from_world, m_prev_camera_from_world;
+    // Output.
+    std::vector<float> m_color;  // RGBA per pixel, last frame
+    std::vector<double> m_accum;  // RGBA sums
+    uint32_t m_accum_count = 0;
+    std::unique_ptr<ReferenceRenderer> m_reference;
+};
+
+}  // namespace restir

@@ -1,0 +1,42 @@
+// Parameter sanitising (reliability.md §1.6, settings side C3-C6).
+#include "restir/restir/params.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace restir {
+
+namespace {
+uint32_t clamp_u(uint32_t v, uint32_t lo, uint32_t hi) { return std::min(std::max(v, lo), hi); }
+float clamp_f(float v, float lo, float hi) { return std::isfinite(v) ? std::min(std::max(v, lo), hi) : lo; }
+uint32_t pow2_floor(uint32_t v) {
+    uint32_t p = 1;
+    while (p * 2 <= v && p < (1u << 20)) p *= 2;
+    return p;
+}
+}  // namespace
+
+void sanitize_params(RestirParams& p) {
+    p.frame.filter_width = clamp_f(p.frame.filter_width, 0.01f, 16.f);
+    p.presampling.tile_count = pow2_floor(clamp_u(p.presampling.tile_count, 1, 4096));
+    p.presampling.tile_size = pow2_floor(clamp_u(p.presampling.tile_size, 1, 1u << 16));
+    p.presampling.tile_block_size = clamp_u(p.presampling.tile_block_size, 1, 256);
+    p.initial.num_local_light_samples = clamp_u(p.initial.num_local_light_samples, 0, 256);
+    p.initial.num_infinite_light_samples = clamp_u(p.initial.num_infinite_light_samples, 0, 64);
+    p.initial.num_environment_samples = clamp_u(p.initial.num_environment_samples, 0, 64);
+    p.initial.num_brdf_samples = clamp_u(p.initial.num_brdf_samples, 0, 64);
+    p.initial.brdf_cutoff = clamp_f(p.initial.brdf_cutoff, 0.f, 0.5f);
+    p.temporal.depth_threshold = clamp_f(p.temporal.depth_threshold, 0.f, 10.f);
+    p.temporal.normal_threshold = clamp_f(p.temporal.normal_threshold, -1.f, 1.f);
+    p.temporal.max_history_length = clamp_u(p.temporal.max_history_length, 0, 16383);
+    p.temporal.boiling_filter_strength = clamp_f(p.temporal.boiling_filter_strength, 0.f, 1.f);
+    p.spatial.num_samples = clamp_u(p.spatial.num_samples, 0, 32);
+    p.spatial.num_disocclusion_boost_samples = clamp_u(p.spatial.num_disocclusion_boost_samples, 0, 32);
+    p.spatial.sampling_radius = clamp_f(p.spatial.sampling_radius, 0.f, 4096.f);
+    p.spatial.depth_threshold = clamp_f(p.spatial.depth_threshold, 0.f, 10.f);
+    p.spatial.normal_threshold = clamp_f(p.spatial.normal_threshold, -1.f, 1.f);
+    p.shading.final_visibility_max_distance = clamp_f(p.shading.final_visibility_max_distance, 0.f, 127.f);
+    p.shading.final_visibility_max_age = clamp_u(p.shading.final_visibility_max_age, 0, 255);
+}
+
+}  // namespace restir

@@ -1,0 +1,156 @@
+// ReSTIR DI parameters: one POD struct per pass, every field documented, defaults in one place
+// (the default_*() functions, mirroring RTXDI's GetDefaultReSTIRDI*Params, rtxdi.md §3.1, §4.1,
+// §5.1, §6). The Blender properties (restir_addon/properties.py) mirror these structs field for
+// field; tests/addon/test_params_sync.py keeps them in sync.
+#pragma once
+
+#include <cstdint>
+
+namespace restir {
+
+enum class RenderMode : uint32_t {
+    Reference = 0,  // brute-force NEE + BSDF MIS, accumulated (ground truth)
+    BrdfOnly = 1,   // initial sampling with BSDF candidates only, no reuse
+    Ris = 2,        // initial RIS (lights + BSDF), no reuse
+    Restir = 3,     // initial RIS + the reuse selected by ResamplingMode
+};
+
+enum class ResamplingMode : uint32_t {
+    None = 0,                // RIS only
+    Temporal = 1,
+    Spatial = 2,
+    TemporalAndSpatial = 3,  // RTXDI default
+};
+
+enum class BiasCorrection : uint32_t {
+    Off = 0,        // 1/M normalisation: fast, biased (darkening/brightening at discontinuities)
+    Basic = 1,      // MIS-like normalisation with target pdfs, assumes visibility: biased in shadows
+    RayTraced = 3,  // Basic plus a visibility ray per reused domain: unbiased
+};
+
+enum class LocalLightSampling : uint32_t {
+    Uniform = 0,     // uniform over the light list (RTXDI "Uniform")
+    Power = 1,       // power-proportional, straight from the full light list (alias table)
+    PowerTiles = 2,  // power-proportional, from pre-randomized light tiles (RTXDI "Power RIS")
+};
+
+enum class CheckerboardMode : uint32_t { Off = 0, Black = 1, White = 2 };
+
+// Frame-level settings that are not per pass.
+struct FrameParams {
+    // Random seed; the image is a function of (scene, params, frame index).
+    uint32_t seed = 0;
+    // Worker threads, 0 = all cores. The image does not depend on it.
+    int threads = 0;
+    // Blackman-Harris pixel filter width in pixels (Blender's filter_size); per-frame jitter.
+    float filter_width = 1.5f;
+    // Background gets alpha 0 and no world radiance.
+    bool film_transparent = false;
+    RenderMode mode = RenderMode::Restir;
+    ResamplingMode resampling = ResamplingMode::TemporalAndSpatial;
+    // Half of the pixels per frame (alternating field); the others reuse a neighbour. Saves
+    // ~half the cost at the price of blur along edges.
+    CheckerboardMode checkerboard = CheckerboardMode::Off;
+    // Jitter the primary ray within the pixel filter every frame (anti-aliasing under
+    // accumulation); off keeps the G-buffer fixed for a static view.
+    bool pixel_jitter = true;
+};
+
+// Pre-randomized light tiles (rtxdi.md §2.1, §2.4, §2.5).
+struct PresamplingParams {
+    // How local-light candidates are drawn.
+    LocalLightSampling local_light_sampling = LocalLightSampling::PowerTiles;
+    // Number of tiles redrawn every frame (power of two). More tiles = less correlation between
+    // pixel blocks, more presampling work.
+    uint32_t tile_count = 128;
+    // Lights per tile (power of two). Each 16x16 pixel block reads one tile, which fits in L2.
+    uint32_t tile_size = 1024;
+    // Pixel block that shares one tile (the SDK uses 16, the talk 8). Larger = more coherent.
+    uint32_t tile_block_size = 16;
+};
+
+// Initial candidate generation (RTXDI_SampleLightsForSurface, rtxdi.md §3).
+struct InitialSamplingParams {
+    // Candidates from local lights (emissive triangles, points, spots, areas). Cost: one light
+    // evaluation each; more = better initial samples.
+    uint32_t num_local_light_samples = 8;
+    // Candidates from sun lights, uniform among suns (no BSDF MIS).
+    uint32_t num_infinite_light_samples = 1;
+    // Candidates from the world light (only when the world is not black).
+    uint32_t num_environment_samples = 1;
+    // BSDF-sampled candidates: one ray each, hitting emissive triangles or the world; MIS with
+    // the light strategies. Helps glossy surfaces.
+    uint32_t num_brdf_samples = 1;
+    // BSDF rays stop where the BSDF pdf falls below this fraction (0 = never): limits ray length.
+    float brdf_cutoff = 0.0001f;
+    // Trace one shadow ray to the chosen sample and drop it if occluded (keeps M). +1 ray/pixel.
+    bool enable_initial_visibility = true;
+};
+
+// Temporal reuse (rtxdi.md §4).
+struct TemporalResamplingParams {
+    // Relative view-depth difference above which the previous pixel is rejected.
+    float depth_threshold = 0.1f;
+    // Minimum dot product of current and previous normals.
+    float normal_threshold = 0.5f;
+    // History cap: previous M is clamped to max_history_length * M_current (max 16383).
+    uint32_t max_history_length = 20;
+    // Mirror permutation of the reprojected position in 4x4 groups: decorrelates for denoisers,
+    // slight blur.
+    bool enable_permutation_sampling = true;
+    BiasCorrection bias_correction = BiasCorrection::Basic;
+    // Drop reservoirs whose weight exceeds (10/strength - 9) x the 8x8-group mean (biased,
+    // removes "boiling" flashes).
+    bool enable_boiling_filter = true;
+    float boiling_filter_strength = 0.2f;
+};
+
+// Spatial reuse (rtxdi.md §5).
+struct SpatialResamplingParams {
+    // Neighbours per pixel (each one costs a target evaluation; Ray traced adds a ray each).
+    uint32_t num_samples = 1;
+    // Neighbours used where history is short (M < max_history_length): fills disocclusions.
+    uint32_t num_disocclusion_boost_samples = 8;
+    // Neighbourhood radius in pixels.
+    float sampling_radius = 32.f;
+    float depth_threshold = 0.1f;
+    float normal_threshold = 0.5f;
+    BiasCorrection bias_correction = BiasCorrection::Basic;
+    // Also reject neighbours whose material differs (roughness, albedo).
+    bool enable_material_similarity_test = true;
+};
+
+// Final shading (rtxdi.md §6).
+struct ShadingParams {
+    // Trace a visibility ray for the shaded sample (off = unshadowed, for debugging).
+    bool enable_final_visibility = true;
+    // If the final ray finds the sample occluded, drop it from the reservoir (keeps M): less noise
+    // at penumbrae, slight darkening bias.
+    bool discard_invisible_samples = true;
+    // Reuse the visibility stored with a sample inherited from earlier frames instead of tracing.
+    bool reuse_final_visibility = true;
+    // Visibility reuse only if the sample moved less than this (pixels) ...
+    float final_visibility_max_distance = 16.f;
+    // ... and is at most this many frames old.
+    uint32_t final_visibility_max_age = 4;
+    // Decoupled shading: the visibility result shades the image but is not written back to the
+    // reservoir that next frame reuses.
+    bool decoupled_shading = false;
+};
+
+struct RestirParams {
+    FrameParams frame;
+    PresamplingParams presampling;
+    InitialSamplingParams initial;
+    TemporalResamplingParams temporal;
+    SpatialResamplingParams spatial;
+    ShadingParams shading;
+};
+
+// The single place where defaults live (the SDK's defaults; the "Medium" preset).
+inline RestirParams default_restir_params() { return RestirParams{}; }
+
+// Clamps every field to a safe range (reliability.md §1.6 C3-C6): counts, radii, history.
+void sanitize_params(RestirParams& p);
+
+}  // namespace restir
