@@ -44,6 +44,11 @@ def _render_threads(scene):
     return max(0, t)
 
 
+def _count(n, word):
+    n = int(n)
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
 def _find_layer(result, name):
     for layer in result.layers:
         if layer.name == name:
@@ -199,8 +204,10 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent))
         renderer = native.reference_renderer(nscene, rw, rh, params)
         writer = _PassWriter(_find_layer(result, layer_name), rw, rh)
-        suffix = f" | {len(warnings)} warning{'s' if len(warnings) != 1 else ''}" \
-            if warnings else ""
+        suffix = f" | {_count(report.get('triangles', 0), 'triangle')}, " \
+            f"{_count(report.get('lights', 0), 'light')}"
+        if warnings:
+            suffix += f" | {_count(len(warnings), 'warning')}"
         self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix)
 
     def _progressive(self, renderer, writer, result, samples, prefix, suffix):

@@ -111,7 +111,8 @@ def srgb_to_linear(c):
 
 def linear_to_srgb(c):
     c = np.asarray(c, dtype=np.float64)
-    return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(np.maximum(c, 0.0), 1 / 2.4) - 0.055)
+    encoded = 1.055 * np.power(np.maximum(c, 0.0), 1 / 2.4) - 0.055
+    return np.where(c <= 0.0031308, c * 12.92, encoded)
 
 
 def finite_or(value, fallback):

@@ -106,7 +106,7 @@ def test_spot_extreme_angles(scene):
     add_light("SPOT", spot_size=math.radians(1), spot_blend=0.0, name="Narrow")
     add_light("SPOT", spot_size=math.pi, spot_blend=1.0, name="Wide")
     sd = export()
-    halves = sorted(l.spot_half_angle for l in sd.lights)
+    halves = sorted(light.spot_half_angle for light in sd.lights)
     assert halves == pytest.approx([math.radians(0.5), math.pi / 2], rel=1e-5)
 
 

@@ -26,7 +26,8 @@ SCENE = textwrap.dedent("""
 
 def _run(body, timeout=120):
     proc = run_subprocess(SCENE + textwrap.dedent(body), timeout=timeout)
-    assert proc.returncode == 0, f"exit {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    tail = f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    assert proc.returncode == 0, f"exit {proc.returncode}\n{tail}"
     return proc.stdout + proc.stderr
 
 

@@ -1,6 +1,4 @@
 # Camera export: half extents and shifts against Blender's own projection matrix.
-import math
-
 import bpy
 import numpy as np
 import pytest

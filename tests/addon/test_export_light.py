@@ -160,5 +160,5 @@ def test_instanced_lights_have_distinct_keys(scene):
         scene.collection.objects.link(e)
     sd = export()
     assert len(sd.lights) == 3
-    assert len({l.key for l in sd.lights}) == 3
-    assert sorted(l.position[0] for l in sd.lights) == pytest.approx([0, 1, 2])
+    assert len({light.key for light in sd.lights}) == 3
+    assert sorted(light.position[0] for light in sd.lights) == pytest.approx([0, 1, 2])
