@@ -166,7 +166,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             self.update_stats("", text)
 
     def _render_frame(self, depsgraph, result, width, height, layer_name):
-        scene = depsgraph.scene
+        # The evaluated scene carries animated settings (e.g. keyframed samples or filter).
+        scene = depsgraph.scene_eval
         settings = scene.restir
         rd = scene.render
         prefix = f"{scene.name}, {layer_name}"

@@ -218,3 +218,20 @@ def test_two_view_layers(scene, tmp_path):
     b = ch["Second.Combined"][..., 0].mean()
     assert a == pytest.approx(1 / PI, rel=0.02)
     assert b == pytest.approx(3 / PI, rel=0.02)
+
+
+def test_stats_text(scene, tmp_path, monkeypatch):
+    texts = []
+    real = engine_mod.RestirRenderEngine._stats
+
+    def record(self, text, force=False):
+        texts.append(text)
+        real(self, text, force)
+
+    monkeypatch.setattr(engine_mod.RestirRenderEngine, "_stats", record)
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    scene.restir.samples = 4
+    _render_still(path)
+    assert any("Sample 1/4" in t for t in texts), texts
+    assert texts[-1].endswith("Finished, sample 4/4 | 2 triangles, 1 light"), texts
+    assert texts[0].startswith(f"{scene.name}, {scene.view_layers[0].name} | Exporting")
