@@ -141,7 +141,8 @@ Chi2Outcome chi2_gof(const std::vector<double>& observed, const std::vector<doub
 
 // ---- Spherical domain -------------------------------------------------------------------------
 
-// Cells are laid out around frame.n; t = 1 - cos(theta) in [0, t_max]; sub x sub midpoint
+// Cells are laid out around frame.n; t = 1 - cos(theta) in [0, t_max], rows uniform in s with
+// t = t_max s^t_power (t_power > 1 refines near the axis, for glossy peaks); sub x sub midpoint
 // quadrature per cell. (Declared with the same tokens in the other test files.)
 struct SphericalGrid {
     restir::Frame frame;
@@ -149,6 +150,7 @@ struct SphericalGrid {
     int n_t = 32;
     int n_phi = 64;
     int sub = 8;
+    double t_power = 1.0;
 };
 
 // t = 1 - cos(theta) and phi of direction d (any length) in the grid's frame, accurate for tiny t.
@@ -168,21 +170,52 @@ Vec3 tphi_to_direction(const SphericalGrid& g, double t, double phi) {
     return g.frame.to_world(local);
 }
 
-// Probability of each cell, sum_cells int pdf(omega) d(omega). Row-major [t][phi].
+// Probability of each cell, int_cell pdf(omega) d(omega), by sub x sub midpoint quadrature; cells on
+// the edge of the pdf's support (mixed zero / non-zero midpoints, or all-zero next to such a cell)
+// are integrated again at 4x the resolution per axis. Row-major [t][phi].
+namespace {
+double cell_integral(const SphericalGrid& g, const std::function<double(Vec3)>& pdf, int i, int j, int sub,
+                     bool* mixed) {
+    const double ds = 1.0 / g.n_t, dphi = 2.0 * M_PI / g.n_phi;
+    double sum = 0.0;
+    int zeros = 0;
+    for (int a = 0; a < sub; ++a) {
+        const double s = (i + (a + 0.5) / sub) * ds;
+        const double t = g.t_max * std::pow(s, g.t_power);
+        const double dt_ds = g.t_max * g.t_power * std::pow(s, g.t_power - 1.0);
+        for (int b = 0; b < sub; ++b) {
+            const double phi = (j + (b + 0.5) / sub) * dphi;
+            const double v = pdf(tphi_to_direction(g, t, phi));
+            sum += v * dt_ds;
+            zeros += v > 0.0 ? 0 : 1;
+        }
+    }
+    if (mixed) *mixed = zeros > 0 && zeros < sub * sub;
+    return sum * ds * dphi / double(sub * sub);
+}
+}  // namespace
+
 std::vector<double> spherical_cell_probabilities(const SphericalGrid& g, const std::function<double(Vec3)>& pdf) {
-    std::vector<double> p(size_t(g.n_t) * g.n_phi, 0.0);
-    const double dt = g.t_max / g.n_t, dphi = 2.0 * M_PI / g.n_phi;
-    const double w = dt * dphi / double(g.sub * g.sub);
+    const size_t nc = size_t(g.n_t) * g.n_phi;
+    std::vector<double> p(nc, 0.0);
+    std::vector<char> mixed(nc, 0);
     for (int i = 0; i < g.n_t; ++i)
         for (int j = 0; j < g.n_phi; ++j) {
-            double sum = 0.0;
-            for (int a = 0; a < g.sub; ++a)
-                for (int b = 0; b < g.sub; ++b) {
-                    const double t = (i + (a + 0.5) / g.sub) * dt;
-                    const double phi = (j + (b + 0.5) / g.sub) * dphi;
-                    sum += pdf(tphi_to_direction(g, t, phi));
+            bool m = false;
+            p[size_t(i) * g.n_phi + j] = cell_integral(g, pdf, i, j, g.sub, &m);
+            mixed[size_t(i) * g.n_phi + j] = m;
+        }
+    for (int i = 0; i < g.n_t; ++i)
+        for (int j = 0; j < g.n_phi; ++j) {
+            bool edge = mixed[size_t(i) * g.n_phi + j];
+            for (int di = -1; di <= 1 && !edge; ++di)
+                for (int dj = -1; dj <= 1 && !edge; ++dj) {
+                    const int ii = i + di, jj = (j + dj + g.n_phi) % g.n_phi;
+                    if (ii < 0 || ii >= g.n_t) continue;
+                    const size_t c = size_t(ii) * g.n_phi + jj;
+                    edge = mixed[c] || (p[c] > 0.0) != (p[size_t(i) * g.n_phi + j] > 0.0);
                 }
-            p[size_t(i) * g.n_phi + j] = sum * w;
+            if (edge) p[size_t(i) * g.n_phi + j] = cell_integral(g, pdf, i, j, 4 * g.sub, nullptr);
         }
     return p;
 }
@@ -192,7 +225,7 @@ std::vector<double> spherical_cell_probabilities(const SphericalGrid& g, const s
 // the grid) and one for "outside the grid" (expected 0).
 Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(Rng&, Vec3&)>& sample,
                            const std::function<double(Vec3)>& pdf, uint64_t n_samples, uint64_t seed,
-                           double* pdf_integral = nullptr) {
+                           double* pdf_integral = nullptr, double zero_cell_allowance = 0.0) {
     const std::vector<double> prob = spherical_cell_probabilities(g, pdf);
     const double integral = std::accumulate(prob.begin(), prob.end(), 0.0);
     if (pdf_integral) *pdf_integral = integral;
@@ -202,7 +235,7 @@ Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(Rng&
     exp[nc] = std::max(0.0, 1.0 - integral) * double(n_samples);  // no sample
     exp[nc + 1] = 0.0;                                             // outside the grid
     Rng rng(seed, 0x5eed, 17);
-    const double dt = g.t_max / g.n_t, dphi = 2.0 * M_PI / g.n_phi;
+    const double dphi = 2.0 * M_PI / g.n_phi;
     for (uint64_t k = 0; k < n_samples; ++k) {
         Vec3 d;
         if (!sample(rng, d)) {
@@ -215,11 +248,12 @@ Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(Rng&
             obs[nc + 1] += 1.0;
             continue;
         }
-        const int i = std::min(int(t / dt), g.n_t - 1);
+        const double s = std::pow(std::min(t, g.t_max) / g.t_max, 1.0 / g.t_power);
+        const int i = std::min(int(s * g.n_t), g.n_t - 1);
         const int j = std::min(int(phi / dphi), g.n_phi - 1);
         obs[size_t(i) * g.n_phi + j] += 1.0;
     }
-    Chi2Outcome r = chi2_gof(obs, exp);
+    Chi2Outcome r = chi2_gof(obs, exp, zero_cell_allowance);
     char buf[128];
     std::snprintf(buf, sizeof buf, " [pdf integral over grid %.5f, no-sample %.0f, outside %.0f]", integral, obs[nc],
                   obs[nc + 1]);

@@ -32,10 +32,11 @@ struct SphericalGrid {
     int n_t = 32;
     int n_phi = 64;
     int sub = 8;
+    double t_power = 1.0;
 };
 Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(restir::Rng&, restir::Vec3&)>& sample,
                            const std::function<double(restir::Vec3)>& pdf, uint64_t n_samples, uint64_t seed,
-                           double* pdf_integral = nullptr);
+                           double* pdf_integral = nullptr, double zero_cell_allowance = 0.0);
 }  // namespace restir::test
 // ----------------------------------------------------------------------------------------------------
 
@@ -412,6 +413,9 @@ double blackman_harris_window(double x, double width) {
 TEST(FilterSampler, OffsetsStayWithinHalfWidth) {
     for (float width : {0.01f, 0.5f, 1.f, 1.5f, 3.f}) {
         const FilterSampler f(width);
+        // Like Cycles, the Blackman-Harris window spans twice the user width.
+        const float support = f.width();
+        EXPECT_FLOAT_EQ(support, 2.f * width);
         Rng rng(81, 82, 83);
         float lo = 1e9f, hi = -1e9f;
         for (int k = 0; k < 100000; ++k) {
@@ -419,28 +423,29 @@ TEST(FilterSampler, OffsetsStayWithinHalfWidth) {
             lo = std::min({lo, o.x, o.y});
             hi = std::max({hi, o.x, o.y});
         }
-        EXPECT_GE(lo, -0.5f * width * (1.f + 1e-5f)) << width;
-        EXPECT_LE(hi, 0.5f * width * (1.f + 1e-5f)) << width;
-        EXPECT_LT(lo, -0.3f * width) << "the window's tails are never sampled, width " << width;
-        EXPECT_GT(hi, 0.3f * width) << width;
+        EXPECT_GE(lo, -0.5f * support * (1.f + 1e-5f)) << width;
+        EXPECT_LE(hi, 0.5f * support * (1.f + 1e-5f)) << width;
+        EXPECT_LT(lo, -0.3f * support) << "the window's tails are never sampled, width " << width;
+        EXPECT_GT(hi, 0.3f * support) << width;
         // Exact ends of the unit interval.
-        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).x, -0.5f * width, 1e-6f * width + 1e-7f);
-        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).y, 0.5f * width, 1e-6f * width + 1e-7f);
-        EXPECT_NEAR(f.sample(Vec2{0.5f, 0.5f}).x, 0.f, 1e-4f * width);
+        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).x, -0.5f * support, 1e-6f * support + 1e-7f);
+        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).y, 0.5f * support, 1e-6f * support + 1e-7f);
+        EXPECT_NEAR(f.sample(Vec2{0.5f, 0.5f}).x, 0.f, 1e-4f * support);
     }
 }
 
 TEST(FilterSampler, HistogramMatchesBlackmanHarris) {
     for (float width : {1.5f, 0.7f}) {
         const FilterSampler f(width);
+        const double support = f.width();
         const int bins = 101;  // odd, so that the window's peak is inside one cell
         std::vector<double> mass(bins, 0.0);
         double total = 0.0;
         for (int b = 0; b < bins; ++b) {
             const int sub = 64;
             for (int s = 0; s < sub; ++s) {
-                const double x = ((b + (s + 0.5) / sub) / bins - 0.5) * width;
-                mass[b] += blackman_harris_window(x, width);
+                const double x = ((b + (s + 0.5) / sub) / bins - 0.5) * support;
+                mass[b] += blackman_harris_window(x, support);
             }
             total += mass[b];
         }
@@ -451,7 +456,7 @@ TEST(FilterSampler, HistogramMatchesBlackmanHarris) {
             Rng rng(seed, 91, 92);
             for (uint64_t k = 0; k < n; ++k) {
                 const float x = f.sample(rng.uniform2()).x;
-                const int b = std::clamp(int((double(x) / width + 0.5) * bins), 0, bins - 1);
+                const int b = std::clamp(int((double(x) / support + 0.5) * bins), 0, bins - 1);
                 obs[b] += 1.0;
             }
             const Chi2Outcome r = test::chi2_gof(obs, exp);
