@@ -15,6 +15,11 @@ def register():
     _registered = True
 
 
+def last_render_stats():
+    """Counters of the last ReSTIR-mode render (rays, per-pass ms, frames)."""
+    return engine.last_render_stats()
+
+
 def unregister():
     global _registered
     if not _registered:

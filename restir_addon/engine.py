@@ -1,4 +1,5 @@
 # The RESTIR RenderEngine: export -> native scene -> progressive tiled render -> Blender passes.
+import threading
 import time
 import traceback
 
@@ -171,8 +172,6 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         settings = scene.restir
         rd = scene.render
         prefix = f"{scene.name}, {layer_name}"
-        if settings.render_mode != "REFERENCE":
-            raise RuntimeError(f"Render mode {settings.render_mode} is not available yet")
 
         self._stats(f"{prefix} | Exporting scene", force=True)
         native.module()  # fail early and clearly if the core is missing
@@ -200,16 +199,101 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         if warnings:
             self.report({"WARNING"}, "RESTIR " + warnings.summary())
 
-        params = native.reference_params(
-            seed=settings.seed, threads=_render_threads(scene),
-            filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent))
-        renderer = native.reference_renderer(nscene, rw, rh, params)
         writer = _PassWriter(_find_layer(result, layer_name), rw, rh)
         suffix = f" | {_count(report.get('triangles', 0), 'triangle')}, " \
             f"{_count(report.get('lights', 0), 'light')}"
         if warnings:
             suffix += f" | {_count(len(warnings), 'warning')}"
-        self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix)
+        if settings.render_mode == "REFERENCE":
+            params = native.reference_params(
+                seed=settings.seed, threads=_render_threads(scene),
+                filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent))
+            renderer = native.reference_renderer(nscene, rw, rh, params)
+            self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix)
+        else:
+            self._render_restir(scene, nscene, writer, result, rw, rh, prefix, suffix,
+                                layer_name, win)
+
+    # ---- ReSTIR / RIS / BRDF modes --------------------------------------------------------------
+    def _run_cancellable(self, session):
+        """Runs one native frame on a worker thread (the GIL is released inside) while this thread
+        polls test_break(), so Esc is honoured within ~50 ms even when a frame takes seconds."""
+        box = {}
+
+        def work():
+            try:
+                box["stats"] = session.render_frame()
+            except BaseException as exc:  # noqa: BLE001 - re-raised on the render thread
+                box["error"] = exc
+
+        t = threading.Thread(target=work, name="restir-frame", daemon=True)
+        t.start()
+        cancelled = False
+        while t.is_alive():
+            t.join(0.05)
+            if not cancelled and self._cancel_requested():
+                session.cancel()
+                cancelled = True
+        if "error" in box:
+            raise box["error"]
+        return box.get("stats", {}), cancelled
+
+    def _render_restir(self, scene, nscene, writer, result, width, height, prefix, suffix, layer_name, win):
+        settings = scene.restir
+        rd = scene.render
+        params = native.restir_params(
+            settings, seed=settings.seed, threads=_render_threads(scene),
+            filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent))
+        frame = int(scene.frame_current)
+        key = (scene.name, layer_name, width, height, win)
+        session = _SESSIONS.take(key, frame) if self.is_animation else None
+        warmup = 0
+        if session is None:
+            session = native.restir_session(width, height, params)
+            warmup = int(settings.warmup_frames)
+        else:
+            session.set_params(params)
+        session.set_scene(nscene)
+        frames = int(settings.frames)
+        total = warmup + frames
+        stats = {}
+        rays = 0
+        cancelled = False
+        t_start = time.perf_counter()
+        last_display = t_start
+        for i in range(total):
+            if i == warmup:
+                session.reset_accumulation()
+            stats, cancelled = self._run_cancellable(session)
+            if cancelled or stats.get("cancelled"):
+                cancelled = True
+                break
+            rays += sum(int(v) for k, v in stats.items() if k.endswith("_rays") and k != "invalid_rays")
+            self.update_progress((i + 1) / total)
+            label = "Warm-up" if i < warmup else "Frame"
+            n = i + 1 if i < warmup else i + 1 - warmup
+            of = warmup if i < warmup else frames
+            self._stats(f"{prefix} | {label} {n}/{of} | {stats.get('ms_total', 0.0):.0f} ms/frame{suffix}")
+            now = time.perf_counter()
+            if i >= warmup and now - last_display >= DISPLAY_INTERVAL and i + 1 < total:
+                writer.write(_AccumulatedView(session), ("Combined",))
+                self.update_result(result)
+                last_display = now
+        if session.accumulated_frames == 0 and not cancelled:
+            raise RuntimeError("no frame was rendered")
+        writer.write(_AccumulatedView(session), tuple(writer.PASSES))
+        self.update_result(result)
+        _LAST_STATS.clear()
+        _LAST_STATS.update(stats)
+        _LAST_STATS["seconds"] = time.perf_counter() - t_start
+        _LAST_STATS["frames"] = int(session.accumulated_frames)
+        _LAST_STATS["total_rays"] = rays
+        state = "Cancelled" if cancelled else "Finished"
+        self._stats(f"{prefix} | {state}, {session.accumulated_frames}/{frames} frames{suffix}", force=True)
+        if self.is_animation and not cancelled:
+            _SESSIONS.keep(key, frame, session)
+        if not cancelled:
+            self.update_progress(1.0)
 
     def _progressive(self, renderer, writer, result, samples, prefix, suffix):
         num_tiles = max(1, int(renderer.num_tiles))
@@ -267,6 +351,61 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             self.update_progress(1.0)
 
 
+class _AccumulatedView:
+    """Adapts a RestirSession to the reader names _PassWriter expects."""
+
+    def __init__(self, session):
+        self.s = session
+
+    def read_combined(self, out):
+        self.s.read_accumulated(out)
+
+    def read_depth(self, out):
+        self.s.read_depth(out)
+
+    def read_normal(self, out):
+        self.s.read_normal(out)
+
+    def read_albedo(self, out):
+        self.s.read_albedo(out)
+
+
+class _SessionCache:
+    """Keeps the ReSTIR session of an animation render between frames: Blender creates a new
+    engine for every frame (unless persistent data is on), but frame N must reuse frame N-1's
+    reservoirs. One session is kept; it is reused only for the next frame of the same scene,
+    view layer and resolution."""
+
+    def __init__(self):
+        self.key = None
+        self.frame = None
+        self.session = None
+
+    def take(self, key, frame):
+        if self.session is not None and self.key == key and self.frame is not None and \
+                frame == self.frame + 1:
+            s = self.session
+        else:
+            s = None
+        self.clear()
+        return s
+
+    def keep(self, key, frame, session):
+        self.key, self.frame, self.session = key, frame, session
+
+    def clear(self):
+        self.key = self.frame = self.session = None
+
+
+_SESSIONS = _SessionCache()
+# Counters of the last ReSTIR render (for tools/demo.py and tests).
+_LAST_STATS = {}
+
+
+def last_render_stats():
+    return dict(_LAST_STATS)
+
+
 classes = (RestirRenderEngine,)
 
 
@@ -276,5 +415,6 @@ def register():
 
 
 def unregister():
+    _SESSIONS.clear()
     for c in reversed(classes):
         bpy.utils.unregister_class(c)

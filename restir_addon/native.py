@@ -138,3 +138,68 @@ def reference_params(seed=0, threads=0, filter_width=1.5, film_transparent=False
 
 def reference_renderer(scene, width, height, params):
     return module().ReferenceRenderer(scene, int(width), int(height), params)
+
+
+# ---- ReSTIR session --------------------------------------------------------------------------
+
+# Native struct -> attribute of RestirParams that holds it.
+_PARAM_GROUPS = {
+    "presampling": "PresamplingParams",
+    "initial": "InitialSamplingParams",
+    "temporal": "TemporalResamplingParams",
+    "spatial": "SpatialResamplingParams",
+    "shading": "ShadingParams",
+}
+_ENUM_TYPES = {
+    "local_light_sampling": "LocalLightSampling",
+    "bias_correction": "BiasCorrection",
+    "checkerboard": "CheckerboardMode",
+    "mode": "RenderMode",
+    "resampling": "ResamplingMode",
+}
+
+
+def native_fields(struct_name):
+    """Public data fields of a native parameter struct (for the property sync test)."""
+    obj = getattr(module(), struct_name)()
+    return sorted(n for n in dir(obj) if not n.startswith("_") and not callable(getattr(obj, n)))
+
+
+def _assign(rn, target, field, value):
+    if field in _ENUM_TYPES:
+        value = getattr(getattr(rn, _ENUM_TYPES[field]), value)
+    current = getattr(target, field)
+    if isinstance(current, bool):
+        value = bool(value)
+    elif isinstance(current, int) and not hasattr(current, "name"):
+        value = int(value)
+    elif isinstance(current, float):
+        value = float(value)
+    setattr(target, field, value)
+
+
+def restir_params(settings, seed=0, threads=0, filter_width=1.5, film_transparent=False, mode=None):
+    """rn.RestirParams from scene.restir (property groups mirror the native structs 1:1)."""
+    rn = module()
+    p = rn.RestirParams()
+    for group, struct in _PARAM_GROUPS.items():
+        src = getattr(settings, group)
+        dst = getattr(p, group)
+        for field in native_fields(struct):
+            _assign(rn, dst, field, getattr(src, field))
+        setattr(p, group, dst)
+    f = p.frame
+    f.seed = int(seed)
+    f.threads = int(threads)
+    f.filter_width = float(filter_width)
+    f.film_transparent = bool(film_transparent)
+    _assign(rn, f, "mode", mode or settings.render_mode)
+    _assign(rn, f, "resampling", settings.resampling_mode)
+    _assign(rn, f, "checkerboard", settings.checkerboard)
+    f.pixel_jitter = bool(settings.pixel_jitter)
+    p.frame = f
+    return p
+
+
+def restir_session(width, height, params):
+    return module().RestirSession(int(width), int(height), params)

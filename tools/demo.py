@@ -22,7 +22,9 @@ from demo_scene import build_demo_scene  # noqa: E402
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--emitters", type=int, default=4000)
-    ap.add_argument("--samples", type=int, default=16)
+    ap.add_argument("--frames", type=int, default=16, help="ReSTIR frames averaged into the image")
+    ap.add_argument("--mode", default="RESTIR", choices=("RESTIR", "RIS", "BRDF", "REFERENCE"))
+    ap.add_argument("--samples", type=int, default=16, help="samples per pixel in REFERENCE mode")
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=360)
     ap.add_argument("--out", default=os.path.join(ROOT, "out"))
@@ -33,7 +35,9 @@ def main():
     scene.render.engine = "RESTIR"
     if scene.render.engine != "RESTIR":
         sys.exit("RESTIR engine is not registered")
+    scene.restir.render_mode = args.mode
     scene.restir.samples = args.samples
+    scene.restir.frames = args.frames
     os.makedirs(args.out, exist_ok=True)
 
     t0 = time.perf_counter()
@@ -48,13 +52,17 @@ def main():
     scene.render.image_settings.color_depth = "8"
     img.save_render(png)
 
-    stats = getattr(restir_addon, "last_render_stats", None)
-    stats = stats() if callable(stats) else (stats or {})
-    rays = sum(int(stats.get(k, 0)) for k in ("camera_rays", "shadow_rays", "bsdf_rays"))
+    stats = restir_addon.last_render_stats() if args.mode != "REFERENCE" else {}
+    rays = int(stats.get("total_rays", 0))
     render_s = float(stats.get("seconds", 0.0)) or elapsed
     print(f"resolution   {args.width}x{args.height}")
     print(f"emitters     {args.emitters} emissive triangles + Blender lights")
-    print(f"samples      {args.samples} per pixel")
+    if args.mode == "REFERENCE":
+        print(f"samples      {args.samples} per pixel (reference integrator)")
+    else:
+        frames = int(stats.get("frames", args.frames))
+        print(f"samples      {frames} {args.mode} frames of 1 sample per pixel each, averaged "
+              f"(+{scene.restir.warmup_frames} warm-up)")
     print(f"time         {elapsed:.2f} s total (export + render + write), {render_s:.2f} s rendering")
     if rays:
         print(f"rays         {rays} ({rays / render_s / 1e6:.2f} Mrays/s)")

@@ -15,6 +15,7 @@
 #include "restir/accel/embree_scene.h"
 #include "restir/render/reference.h"
 #include "restir/render/restir_session.h"
+#include "restir/render/ray_floor.h"
 #include "restir/scene/scene.h"
 
 namespace nb = nanobind;
@@ -102,6 +103,7 @@ nb::dict frame_stats_to_dict(const FrameStats& s) {
     d["spatial_neighbors"] = s.spatial_neighbors;
     d["nonfinite"] = s.nonfinite;
     d["invalid_rays"] = s.invalid_rays;
+    d["cancelled"] = s.cancelled;
     d["ms_presample"] = s.ms_presample;
     d["ms_gbuffer"] = s.ms_gbuffer;
     d["ms_initial"] = s.ms_initial;
@@ -311,7 +313,8 @@ NB_MODULE(_restir_native, m) {
                  check_out(out, r.film().num_pixels() * 3, "read_albedo");
                  r.film().read_albedo(out.data());
              }, "out"_a.noconvert())
-        .def("stats", [](const ReferenceRenderer& r) { return stats_to_dict(r.total_stats()); });
+        .def("stats", [](const ReferenceRenderer& r) { return stats_to_dict(r.total_stats()); })
+        .def("cancel", &ReferenceRenderer::cancel, "Stops a render() running on another thread after its current tiles");
 
     // ---- ReSTIR ---------------------------------------------------------------------------------
     nb::enum_<RenderMode>(m, "RenderMode")
@@ -421,6 +424,7 @@ NB_MODULE(_restir_native, m) {
                  return frame_stats_to_dict(st);
              })
         .def("reset_history", &RestirSession::reset_history)
+        .def("cancel", &RestirSession::cancel, "Thread-safe: a running render_frame() returns early")
         .def("reset_accumulation", &RestirSession::reset_accumulation)
         .def_prop_ro("width", &RestirSession::width)
         .def_prop_ro("height", &RestirSession::height)
@@ -475,4 +479,23 @@ NB_MODULE(_restir_native, m) {
                  d["age"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(age, {n}, own(age));
                  return d;
              });
+
+    m.def(
+        "measure_ray_floor",
+        [](const PyScene& s, uint32_t w, uint32_t h, uint32_t shadow_per_pixel, uint32_t seed, int threads, uint32_t reps) {
+            if (!s.scene->committed()) throw std::invalid_argument("commit() the Scene first");
+            RayFloor f;
+            {
+                nb::gil_scoped_release release;
+                f = measure_ray_floor(*s.scene, w, h, shadow_per_pixel, seed, threads, reps);
+            }
+            nb::dict d;
+            d["primary_rays"] = f.primary_rays;
+            d["shadow_rays"] = f.shadow_rays;
+            d["ns_per_primary"] = f.ns_per_primary;
+            d["ns_per_shadow"] = f.ns_per_shadow;
+            return d;
+        },
+        "scene"_a, "width"_a, "height"_a, "shadow_per_pixel"_a = 1, "seed"_a = 0, "threads"_a = 0, "repetitions"_a = 3,
+        "Times Embree alone on primary + ReSTIR-like shadow rays (performance.md §B)");
 }

@@ -182,7 +182,10 @@ double blackman_harris(double x, double width) {
 }
 }  // namespace
 
-FilterSampler::FilterSampler(float width_px) : m_width(std::max(width_px, 1e-3f)) {
+// Cycles evaluates its Blackman-Harris table over twice the user's filter width (so that a width of
+// 1.5 px matches the look of a 1.5 px Gaussian); we do the same to match its images pixel for pixel.
+FilterSampler::FilterSampler(float width_px)
+    : m_width(2.f * ((is_finite(width_px) && width_px > 1e-3f) ? std::min(width_px, 64.f) : 1e-3f)) {
     constexpr int k_steps = 1024;
     constexpr int k_table = 256;
     std::vector<double> cdf(k_steps + 1, 0.0);

@@ -66,8 +66,9 @@ class DiscreteDistribution {
 
 // ---- Pixel filter -------------------------------------------------------------------------------
 
-// Importance sampling of the Blackman-Harris pixel filter of a given total width (px), as
-// Cycles' default film filter (Cycles samples a tabulated inverse CDF of the same window).
+// Importance sampling of the Blackman-Harris pixel filter for a user filter width (px), as
+// Cycles' default film filter: like Cycles, the window spans twice the user width, so offsets
+// lie within +-width. width() returns that full support.
 // sample() returns an offset from the pixel centre in pixels; each axis is sampled separably.
 class FilterSampler {
   public:

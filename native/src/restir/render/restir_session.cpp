@@ -252,6 +252,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
         if (light_is_infinite(sc.light(i)) && sc.light(i).visible_camera) infinite.push_back(i);
 
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
@@ -356,6 +357,7 @@ void RestirSession::pass_initial(Counters* counters) {
     };
 
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
@@ -534,6 +536,7 @@ void RestirSession::pass_temporal(Counters* counters) {
     const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
     const int search_radius = m_params.frame.checkerboard != CheckerboardMode::Off ? 8 : 4;
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
@@ -657,6 +660,7 @@ void RestirSession::pass_spatial(Counters* counters) {
     const uint32_t mask = uint32_t(offsets.size() - 1);
     const uint32_t target_history = std::max(1u, m_params.temporal.max_history_length);
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
@@ -752,6 +756,7 @@ void RestirSession::pass_shading(Counters* counters) {
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     std::vector<Reservoir> next(m_res_prev.size());
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
@@ -857,6 +862,7 @@ FrameStats RestirSession::render_frame() {
     total.frame_index = m_frame;
     const uint64_t invalid_before = m_scene->accel().invalid_rays();
     const RenderMode mode = m_params.frame.mode;
+    m_cancel.store(false);
 
     if (mode == RenderMode::Reference) {
         auto t0 = std::chrono::steady_clock::now();
@@ -897,10 +903,15 @@ FrameStats RestirSession::render_frame() {
         t0 = std::chrono::steady_clock::now();
         pass_shading(counters.data());
         total.ms_shading = ms_since(t0);
-        m_history_valid = true;
-        const uint64_t n = uint64_t(m_width) * m_height * 4;
-        for (uint64_t i = 0; i < n; ++i) m_accum[i] += m_color[i];
-        ++m_accum_count;
+        if (m_cancel.load()) {
+            total.cancelled = true;
+            m_history_valid = false;
+        } else {
+            m_history_valid = true;
+            const uint64_t n = uint64_t(m_width) * m_height * 4;
+            for (uint64_t i = 0; i < n; ++i) m_accum[i] += m_color[i];
+            ++m_accum_count;
+        }
     }
     for (const Counters& c : counters) {
         const FrameStats& s = c.s;

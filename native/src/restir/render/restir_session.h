@@ -51,6 +51,7 @@ struct FrameStats {
     uint64_t spatial_neighbors = 0;     // accepted neighbours
     uint64_t nonfinite = 0;
     uint64_t invalid_rays = 0;
+    bool cancelled = false;
     double ms_presample = 0, ms_gbuffer = 0, ms_initial = 0, ms_temporal = 0, ms_spatial = 0, ms_shading = 0,
            ms_total = 0;
 };
@@ -73,6 +74,9 @@ class RestirSession {
     FrameStats render_frame();
     void reset_history();       // forget temporal history (next frame starts fresh)
     void reset_accumulation();  // restart the running mean
+    // Thread-safe: makes a render_frame() running on another thread return early. The partial
+    // frame is dropped (not accumulated) and temporal history restarts.
+    void cancel() { m_cancel.store(true); }
 
     uint32_t width() const { return m_width; }
     uint32_t height() const { return m_height; }
@@ -140,6 +144,7 @@ class RestirSession {
     std::vector<double> m_accum;  // RGBA sums
     uint32_t m_accum_count = 0;
     std::unique_ptr<ReferenceRenderer> m_reference;
+    std::atomic<bool> m_cancel{false};
 };
 
 }  // namespace restir

@@ -23,13 +23,23 @@ float smoothstep01(float t) {
     return t * t * (3.f - 2.f * t);
 }
 
-// Spot cone attenuation for the unit direction from the light centre towards the receiver.
+// Spot cone attenuation for the unit direction d from the light centre towards the receiver.
+// The direction is taken into the light's scaled frame (axis_u, axis_v as given by the exporter:
+// the object's X/Y axes divided by its Z scale), which is how Cycles deforms the cone under
+// non-uniform scale; then smoothstep((cos - cos_spot) * spot_smooth).
 float spot_attenuation(const LightDesc& l, Vec3 d) {
-    float c = dot(d, l.direction);
-    if (l.spot_square) {
+    const float lu2 = length_sq(l.axis_u), lv2 = length_sq(l.axis_v);
+    Vec3 local;
+    if (lu2 > 0.f && lv2 > 0.f) {
+        local = safe_normalize(Vec3(dot(d, l.axis_u) / lu2, dot(d, l.axis_v) / lv2, dot(d, l.direction)), Vec3(0.f));
+    } else {
         const Frame f = Frame::from_normal(l.direction);
-        const float lx = std::fabs(dot(d, f.t)), ly = std::fabs(dot(d, f.b));
-        const float m = std::max(lx, ly);
+        local = f.to_local(d);
+    }
+    float c = local.z;
+    if (l.spot_square) {
+        // Square cone: the angle in the dominant side plane.
+        const float m = std::max(std::fabs(local.x), std::fabs(local.y));
         c = c > 0.f ? c / std::sqrt(c * c + m * m) : 0.f;
     }
     if (l.spot_smooth <= 0.f) return c > l.cos_spot ? 1.f : 0.f;

@@ -9,7 +9,6 @@
 // Deviations from Cycles, on purpose:
 // - Area, disk and triangle lights are sampled uniformly by area (as RTXDI does), not with
 //   spherical-rectangle sampling; MIS with the BSDF keeps the reference integrator's variance low.
-// - A spot light's cone ignores non-uniform object scale (no elliptical cones).
 #pragma once
 
 #include <cstdint>
@@ -33,7 +32,8 @@ struct LightDesc {
     Vec3 position;         // POINT/SPOT/RECT/DISK centre; TRIANGLE: vertex 0
     Vec3 direction{0, 0, -1};  // unit. RECT/DISK emitting normal; SPOT axis; SUN travel direction;
                            // TRIANGLE geometric normal (filled at commit)
-    Vec3 axis_u, axis_v;   // RECT/DISK half-extent vectors; TRIANGLE edges v1-v0, v2-v0
+    Vec3 axis_u, axis_v;   // RECT/DISK half-extent vectors; TRIANGLE edges v1-v0, v2-v0;
+                           // SPOT object X/Y axes divided by the Z scale (cone shape)
     Vec3 emission;         // I, L or E (see header)
     float radius = 0.f;    // POINT/SPOT sphere radius
     bool soft_falloff = true;
