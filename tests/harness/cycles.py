@@ -88,11 +88,15 @@ def configure_cycles(scene, samples, seed, light_tree=True, threads=None):
         scene.render.threads = int(threads)
 
 
-def configure_restir(scene, samples, seed, **_ignored):
-    """RESTIR add-on adapter: settings live in scene.restir (samples, seed)."""
+def configure_restir(scene, samples, seed, mode="REFERENCE", threads=None, **_ignored):
+    """RESTIR add-on adapter: settings live in scene.restir (samples, seed, render_mode)."""
     s = scene.restir
     s.samples = int(samples)
     s.seed = int(seed)
+    if mode is not None and hasattr(s, "render_mode"):
+        s.render_mode = mode
+    if threads is not None and hasattr(s, "threads"):
+        s.threads = int(threads)
 
 
 ENGINE_ADAPTERS = {
