@@ -410,12 +410,13 @@ double blackman_harris_window(double x, double width) {
     return 0.35875 - 0.48829 * std::cos(a) + 0.14128 * std::cos(2.0 * a) - 0.01168 * std::cos(3.0 * a);
 }
 
-TEST(FilterSampler, OffsetsStayWithinHalfWidth) {
-    for (float width : {0.01f, 0.5f, 1.f, 1.5f, 3.f}) {
-        const FilterSampler f(width);
-        // Like Cycles, the Blackman-Harris window spans twice the user width.
-        const float support = f.width();
-        EXPECT_FLOAT_EQ(support, 2.f * width);
+// FilterSampler(w) samples the Blackman-Harris window of total width width() = 2 w, as Cycles does
+// (scene/film.cpp filter_table() doubles the user's Blackman-Harris width): offsets within +-w px.
+TEST(FilterSampler, OffsetsStayWithinTheWindow) {
+    for (float w : {0.01f, 0.5f, 1.f, 1.5f, 3.f}) {
+        const FilterSampler f(w);
+        EXPECT_FLOAT_EQ(f.width(), 2.f * w) << "Cycles' Blackman-Harris footprint is +-filter_width";
+        const float half = 0.5f * f.width();
         Rng rng(81, 82, 83);
         float lo = 1e9f, hi = -1e9f;
         for (int k = 0; k < 100000; ++k) {
@@ -423,17 +424,21 @@ TEST(FilterSampler, OffsetsStayWithinHalfWidth) {
             lo = std::min({lo, o.x, o.y});
             hi = std::max({hi, o.x, o.y});
         }
-        EXPECT_GE(lo, -0.5f * support * (1.f + 1e-5f)) << width;
-        EXPECT_LE(hi, 0.5f * support * (1.f + 1e-5f)) << width;
-        EXPECT_LT(lo, -0.3f * support) << "the window's tails are never sampled, width " << width;
-        EXPECT_GT(hi, 0.3f * support) << width;
+        EXPECT_GE(lo, -half * (1.f + 1e-5f)) << w;
+        EXPECT_LE(hi, half * (1.f + 1e-5f)) << w;
+        EXPECT_LT(lo, -0.6f * half) << "the window's tails are never sampled, width " << w;
+        EXPECT_GT(hi, 0.6f * half) << w;
         // Exact ends of the unit interval.
-        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).x, -0.5f * support, 1e-6f * support + 1e-7f);
-        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).y, 0.5f * support, 1e-6f * support + 1e-7f);
-        EXPECT_NEAR(f.sample(Vec2{0.5f, 0.5f}).x, 0.f, 1e-4f * support);
+        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).x, -half, 1e-6f * half + 1e-7f);
+        EXPECT_NEAR(f.sample(Vec2{0.f, 1.f}).y, half, 1e-6f * half + 1e-7f);
+        EXPECT_NEAR(f.sample(Vec2{0.5f, 0.5f}).x, 0.f, 1e-4f * half);
     }
 }
 
+// Near the window's ends the CDF grows like x^3, so the inverse CDF has an infinite slope at u = 0 and
+// u = 1; a linearly interpolated inverse-CDF table spreads the outermost table segment (1/256 of the mass
+// per side) uniformly over the outer ~20 % of the window, where the true density is 17x smaller at the
+// very edge. This test sees that.
 TEST(FilterSampler, HistogramMatchesBlackmanHarris) {
     for (float width : {1.5f, 0.7f}) {
         const FilterSampler f(width);
@@ -483,7 +488,7 @@ TEST(FilterSampler, DegenerateWidthsGiveFiniteOffsets) {
     // must not turn every camera ray into NaN.
     for (float width : {0.f, -1.f, std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
         const FilterSampler f(width);
-        EXPECT_TRUE(is_finite(f.width())) << "width " << width;
+        EXPECT_TRUE(is_finite(f.width()) && f.width() > 0.f) << "width " << width;
         for (float u : {0.f, 0.3f, 0.5f, 0.999f}) {
             const Vec2 o = f.sample(Vec2{u, 1.f - u});
             EXPECT_TRUE(is_finite(o.x) && is_finite(o.y)) << "width " << width << " u " << u;

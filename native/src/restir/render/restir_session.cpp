@@ -211,6 +211,7 @@ namespace {
 
 struct Target {
     float p_hat = 0.f;   // luminance of g
+    float pdf_brdf = 0.f;  // BSDF sampling density of the sample's direction (for MIS)
     Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
     LightSample ls;
 };
@@ -220,6 +221,7 @@ bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext&
     t.p_hat = 0.f;
     if (!sample_light(l, ctx, uv, t.ls)) return false;
     const BsdfEval e = bsdf.eval(t.ls.wi);
+    t.pdf_brdf = e.pdf_sa;
     const Vec3 c = t.ls.radiance * (e.diffuse * l.diffuse_factor + e.specular * l.specular_factor);
     t.g = c * (1.f / t.ls.pdf_sa);
     if (!is_finite(t.g)) return false;
@@ -407,7 +409,7 @@ void RestirSession::pass_initial(Counters* counters) {
                         const Vec2 uv = rng.uniform2();
                         ++st.light_candidates;
                         if (!eval_target(*l, bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
-                        const float p_brdf = t.ls.delta ? 0.f : bsdf.eval(t.ls.wi).pdf_sa;
+                        const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
                         const double denom = double(n_local) * pmf +
                                              double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
                         b.stream(li, uv, t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0, rng.uniform());
@@ -418,7 +420,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     const Vec2 uv = rng.uniform2();
                     ++st.light_candidates;
                     if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
-                    const float p_brdf = t.ls.delta ? 0.f : bsdf.eval(t.ls.wi).pdf_sa;
+                    const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
                     const double denom = double(n_sun) / double(m_suns.size()) +
                                          double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
                     b.stream(li, uv, t.p_hat, t.p_hat / denom, rng.uniform());
@@ -428,7 +430,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     const Vec2 uv = rng.uniform2();
                     ++st.light_candidates;
                     if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
-                    const float p_brdf = bsdf.eval(t.ls.wi).pdf_sa;
+                    const float p_brdf = t.pdf_brdf;
                     const double denom = double(n_env) + double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
                     b.stream(li, uv, t.p_hat, t.p_hat / denom, rng.uniform());
                 }
@@ -482,7 +484,7 @@ void RestirSession::pass_initial(Counters* counters) {
                         const uint32_t li = cand[k];
                         const LightDesc& l = sc.light(li);
                         if (!eval_target(l, bsdf, ctx, cand_uv[k], t)) { if (k == 0) b.r.m += 1.f; continue; }
-                        const float p_brdf = bsdf.eval(t.ls.wi).pdf_sa;
+                        const float p_brdf = t.pdf_brdf;
                         double denom = double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
                         if (l.type == LightType::Sun) denom += double(n_sun) / double(m_suns.size());
                         else if (l.type == LightType::World) denom += double(n_env);

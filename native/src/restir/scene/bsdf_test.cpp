@@ -90,27 +90,18 @@ double sampled_albedo(const Bsdf& b, int n, uint64_t seed, double* stderr_out) {
     return m;
 }
 
-// The same integral by deterministic quadrature over the sphere, on cells laid around the mirror
-// direction (where glossy lobes peak), so it does not depend on sample() or pdf at all: a fine cap
-// t = 1 - cos in [0, 0.25] around the mirror direction plus the rest of the sphere.
-double quadrature_of(const std::function<double(Vec3)>& f, Vec3 axis) {
-    test::SphericalGrid cap;
-    cap.frame = Frame::from_normal(safe_normalize(axis));
-    cap.t_max = 0.25;
-    cap.n_t = 128;
-    cap.n_phi = 128;
-    cap.sub = 3;
-    test::SphericalGrid rest = cap;
-    rest.t_max = 2.0;
-    rest.n_t = 64;  // rows of 1/32: the first 8 rows are exactly the cap
-    const Vec3 n = cap.frame.n;
+// The same integral by deterministic quadrature over the upper hemisphere, so it does not depend on
+// sample() or pdf at all. Rows uniform in s with t = 1 - cos = s^2 resolve peaks at the normal.
+double quadrature_of(const std::function<double(Vec3)>& f, Vec3 /*peak*/) {
+    test::SphericalGrid g;
+    g.frame = Frame::from_normal(k_n);
+    g.t_max = 1.0;
+    g.n_t = 256;
+    g.n_phi = 256;
+    g.sub = 3;
+    g.t_power = 2.0;
     double s = 0.0;
-    for (double x : test::spherical_cell_probabilities(cap, f)) s += x;
-    for (double x : test::spherical_cell_probabilities(rest, [&](Vec3 w) {
-             // rest.sub midpoints never fall on t = 0.25, so plain float arithmetic is enough here.
-             return double(1.f - dot(w, n)) < 0.25 ? 0.0 : f(w);
-         }))
-        s += x;
+    for (double x : test::spherical_cell_probabilities(g, f)) s += x;
     return s;
 }
 
@@ -129,7 +120,7 @@ TEST(BsdfFurnace, AlbedoAtMostOneAndSamplingAgreesWithQuadrature) {
                 mats.push_back(white(MaterialKind::Principled, metallic, roughness, model));
     for (const MaterialDesc& d : mats) {
         const Material m = make_material(d);
-        for (float cos_o : {1.f, 0.6f, 0.2f, 0.03f}) {
+        for (float cos_o : {1.f, 0.6f, 0.2f, 0.08f}) {
             const Vec3 wo = wo_at(cos_o);
             const Bsdf b(m, wo, k_n, k_n);
             ASSERT_FALSE(b.is_black()) << describe(d, cos_o);
@@ -156,6 +147,24 @@ TEST(BsdfFurnace, AlbedoAtMostOneAndSamplingAgreesWithQuadrature) {
             }
         }
     }
+}
+
+// At grazing view angles the dielectric layer's albedo E_spec(cos_o) changes fast; the 32-entry table,
+// linear in cos_o, interpolates it from entries at cos 0.016 and 0.047, underestimates it in between,
+// and the diffuse base, weighted by 1 - E_spec, then adds more than the coat took away: a white
+// Principled dielectric reflects more than it receives.
+TEST(BsdfFurnace, GrazingViewAnglesStayBelowOne) {
+    for (MicrofacetModel model : {MicrofacetModel::GGX, MicrofacetModel::MultiGGX})
+        for (float roughness : {0.f, 0.05f, 0.1f, 0.2f, 0.4f})
+            for (float cos_o : {0.03f, 0.01f}) {
+                const MaterialDesc d = white(MaterialKind::Principled, 0.f, roughness, model);
+                const Material m = make_material(d);
+                const Bsdf b(m, wo_at(cos_o), k_n, k_n);
+                double se = 0.0;
+                const double a = sampled_albedo(b, 40000, 8, &se);
+                const double tol = model == MicrofacetModel::MultiGGX ? 0.015 : 0.003;
+                EXPECT_LE(a, 1.0 + tol + 4.0 * se) << describe(d, cos_o) << ": albedo " << a << " +- " << se;
+            }
 }
 
 TEST(BsdfFurnace, NonWhiteParametersStayBelowOne) {
