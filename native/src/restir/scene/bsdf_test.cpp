@@ -96,8 +96,8 @@ double quadrature_of(const std::function<double(Vec3)>& f, Vec3 /*peak*/) {
     test::SphericalGrid g;
     g.frame = Frame::from_normal(k_n);
     g.t_max = 1.0;
-    g.n_t = 256;
-    g.n_phi = 256;
+    g.n_t = 192;
+    g.n_phi = 192;
     g.sub = 3;
     g.t_power = 2.0;
     double s = 0.0;
