@@ -6,7 +6,7 @@ import traceback
 import bpy
 import numpy as np
 
-from . import native
+from . import native, viewport
 from .export import ExportError, crop_camera, export_scene
 from .utils import Warnings
 
@@ -113,6 +113,13 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         # bpy 5.0 passes arguments to __init__; the old no-argument form breaks render().
         super().__init__(*args, **kwargs)
         self._last_stats = 0.0
+
+    # ---- viewport (Rendered shading): all logic lives in viewport.py ---------------------------
+    def view_update(self, context, depsgraph):
+        viewport.view_update(self, context, depsgraph)
+
+    def view_draw(self, context, depsgraph):
+        viewport.view_draw(self, context, depsgraph)
 
     # ---- passes -------------------------------------------------------------------------------
     def update_render_passes(self, scene=None, renderlayer=None):

@@ -28,8 +28,9 @@ def instance_key(inst_parent, persistent_id, obj):
 
 
 class _Collector:
-    def __init__(self, sd):
+    def __init__(self, sd, cache=None):
         self.sd = sd
+        self.cache = cache        # optional ExportCache (viewport): reuses meshes/materials
         self.mesh_index = {}      # geometry key -> index into sd.meshes, or -1 (no triangles)
         self.material_index = {}  # material key -> index into sd.materials
         self.default_material = None
@@ -43,7 +44,10 @@ class _Collector:
         key = mat.original.as_pointer() if mat.original is not None else mat.as_pointer()
         idx = self.material_index.get(key)
         if idx is None:
-            self.sd.materials.append(convert_material(mat, self.sd.warnings))
+            if self.cache is not None:
+                self.sd.materials.append(self.cache.material(mat, self.sd.warnings))
+            else:
+                self.sd.materials.append(convert_material(mat, self.sd.warnings))
             idx = self.material_index[key] = len(self.sd.materials) - 1
         return idx
 
@@ -58,7 +62,10 @@ class _Collector:
         idx = self.mesh_index.get(key)
         if idx is not None:
             return idx
-        md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots)
+        if self.cache is not None:
+            md = self.cache.geometry(obj, num_slots)
+        else:
+            md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots)
         if md is None:
             idx = -1
         else:
@@ -68,9 +75,13 @@ class _Collector:
         return idx
 
 
-def collect_objects(depsgraph, sd: SceneData):
-    """Fill sd.meshes/instances/materials/lights from the evaluated depsgraph."""
-    col = _Collector(sd)
+def collect_objects(depsgraph, sd: SceneData, cache=None):
+    """Fill sd.meshes/instances/materials/lights from the evaluated depsgraph.
+
+    cache (optional, used by the viewport) provides geometry(obj, num_slots) -> MeshData or None
+    and material(mat, warnings) -> MaterialData, so unchanged meshes and materials are not
+    exported again; lights and instance transforms are always read afresh."""
+    col = _Collector(sd, cache)
     warnings = sd.warnings
     for inst in depsgraph.object_instances:
         # The iterator item dies after this iteration: read everything needed right here.

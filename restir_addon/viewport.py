@@ -1,0 +1,577 @@
+# Viewport ("Rendered" shading) for the RESTIR engine: a persistent ViewportSession per viewport
+# that keeps one native RestirSession and a cache of exported meshes/materials, plus the thin
+# view_update / view_draw layer the RenderEngine delegates to (docs/viewport.md).
+#
+# Everything except _draw_texture() runs without a GPU, so the session is tested headlessly with
+# real depsgraphs (tests/addon/test_viewport.py). Blender calls view_update on depsgraph changes
+# and view_draw on every redraw (camera navigation triggers only view_draw), both on the main
+# thread; each draw renders at most one ReSTIR frame.
+import itertools
+import math
+import time
+import traceback
+from collections import Counter
+from dataclasses import astuple, dataclass
+
+import bpy
+import numpy as np
+
+from . import native
+from .export import CameraData, SceneData
+from .export import mesh as _mesh
+from .export.camera import export_camera
+from .export.depsgraph import collect_objects
+from .export.material import convert_material
+from .export.world import export_world
+from .utils import Warnings, matrix_to_numpy
+
+# Frames accumulated before the viewport stops rendering (and stops requesting redraws).
+VIEWPORT_MAX_FRAMES = 1024
+# RGBA16F turns anything above this into Inf (a black viewport after the view transform).
+HALF_MAX = 65504.0
+# ID types whose updates mean "re-convert the materials" (node trees carry the shader values).
+_MATERIAL_UPDATE_TYPES = ("Material", "ShaderNodeTree", "Image", "Texture")
+
+
+# ---- View (viewport camera) ---------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ViewParams:
+    """The viewport camera in the units of native/API.md Camera, plus the image size.
+
+    Plain, hashable and comparable: view_draw builds one per redraw and compares it with the
+    last one to detect navigation."""
+    world_from_camera: tuple    # 16 floats, row-major; looks down -Z, +Y up, no scale
+    perspective: bool
+    half_width: float           # perspective: on the z=-1 plane; ortho: world units
+    half_height: float
+    shift_x: float = 0.0
+    shift_y: float = 0.0
+    clip_start: float = 0.01
+    clip_end: float = 1000.0
+    width: int = 64
+    height: int = 64
+
+    @property
+    def size(self):
+        return (self.width, self.height)
+
+    def matrix(self):
+        return np.array(self.world_from_camera, dtype=np.float64).reshape(4, 4)
+
+    def camera_data(self):
+        return CameraData(
+            type="PERSPECTIVE" if self.perspective else "ORTHOGRAPHIC",
+            world_from_camera=np.ascontiguousarray(self.matrix(), dtype=np.float32),
+            half_width=self.half_width, half_height=self.half_height,
+            shift_x=self.shift_x, shift_y=self.shift_y,
+            clip_start=self.clip_start, clip_end=self.clip_end)
+
+
+def _m4(m):
+    return tuple(float(x) for x in np.asarray(matrix_to_numpy(m, dtype=np.float64)).reshape(-1))
+
+
+def view_from_matrices(view_matrix, window_matrix, width, height, is_perspective=True):
+    """ViewParams from RegionView3D matrices (view = world->view, window = projection).
+
+    Inverts Blender's perspective_m4 / orthographic_m4 (blender-addon.md §1.5):
+      perspective: W00 = 2n/(r-l), W02 = (r+l)/(r-l), W22 = -(f+n)/(f-n), W23 = -2fn/(f-n)
+      ortho:       W00 = 2/(r-l),  W03 = -(r+l)/(r-l), W22 = -2/(f-n),    W23 = -(f+n)/(f-n)
+    An ortho viewport has a negative near plane (the view origin sits inside the scene); the
+    core needs clip_start >= 0, so the origin is moved back along +Z by -near instead."""
+    V = np.array(matrix_to_numpy(view_matrix, dtype=np.float64))
+    W = np.array(matrix_to_numpy(window_matrix, dtype=np.float64))
+    world_from_camera = np.linalg.inv(V)
+    for c in range(3):  # the view matrix is orthonormal; be safe against drift
+        n = np.linalg.norm(world_from_camera[:3, c])
+        if n > 0:
+            world_from_camera[:3, c] /= n
+    if is_perspective:
+        hw, hh = 1.0 / W[0, 0], 1.0 / W[1, 1]
+        sx, sy = W[0, 2] * hw, W[1, 2] * hh
+        near = W[2, 3] / (W[2, 2] - 1.0)
+        far = W[2, 3] / (W[2, 2] + 1.0)
+    else:
+        hw, hh = 1.0 / W[0, 0], 1.0 / W[1, 1]
+        sx, sy = -W[0, 3] * hw, -W[1, 3] * hh
+        near = (W[2, 3] + 1.0) / W[2, 2]
+        far = (W[2, 3] - 1.0) / W[2, 2]
+        if near < 0.0:
+            world_from_camera[:3, 3] += world_from_camera[:3, 2] * (-near)
+            far -= near
+            near = 0.0
+    near = max(0.0, float(near)) if math.isfinite(near) else 0.0
+    far = float(far) if math.isfinite(far) and far > near else near + 1e6
+    return ViewParams(world_from_camera=_m4(world_from_camera), perspective=bool(is_perspective),
+                      half_width=float(hw), half_height=float(hh), shift_x=float(sx),
+                      shift_y=float(sy), clip_start=near, clip_end=far,
+                      width=max(1, int(width)), height=max(1, int(height)))
+
+
+def view_from_region(context, pixel_size=1):
+    """ViewParams of the 3D viewport in context (context.region + context.region_data).
+
+    pixel_size > 1 renders at reduced resolution (Blender's viewport Pixel Size); view_draw
+    stretches the texture over the region. GPU-free."""
+    region, rv3d = context.region, context.region_data
+    ps = max(1, int(pixel_size))
+    w = max(1, int(math.ceil(region.width / ps)))
+    h = max(1, int(math.ceil(region.height / ps)))
+    return view_from_matrices(rv3d.view_matrix, rv3d.window_matrix, w, h,
+                              bool(rv3d.is_perspective))
+
+
+def view_from_camera_object(obj, width, height, depsgraph=None):
+    """ViewParams looking through a camera object exactly as a final render would (tests,
+    and scripts that drive a ViewportSession without a viewport)."""
+    scene = depsgraph.scene_eval if depsgraph is not None else bpy.context.scene
+    if depsgraph is not None:
+        obj = obj.evaluated_get(depsgraph)
+    rd = scene.render
+    cd = export_camera(obj, width, height, float(rd.pixel_aspect_x), float(rd.pixel_aspect_y))
+    return ViewParams(world_from_camera=_m4(cd.world_from_camera),
+                      perspective=cd.type == "PERSPECTIVE",
+                      half_width=float(cd.half_width), half_height=float(cd.half_height),
+                      shift_x=float(cd.shift_x), shift_y=float(cd.shift_y),
+                      clip_start=float(cd.clip_start), clip_end=float(cd.clip_end),
+                      width=int(width), height=int(height))
+
+
+# ---- Depsgraph updates ----------------------------------------------------------------------------
+
+@dataclass
+class Changes:
+    """What depsgraph.updates said, as plain data (the update items die with the callback)."""
+    geometry: set = None        # original session_uid of objects/meshes with geometry updates
+    materials: bool = False     # a material, shader node tree or image changed
+    count: int = 0              # update items seen
+
+    def __post_init__(self):
+        if self.geometry is None:
+            self.geometry = set()
+
+    def merge(self, other):
+        self.geometry |= other.geometry
+        self.materials = self.materials or other.materials
+        self.count += other.count
+        return self
+
+
+def _uid(idblock):
+    orig = getattr(idblock, "original", None) or idblock
+    return int(getattr(orig, "session_uid", 0) or 0)
+
+
+def collect_changes(depsgraph):
+    """Changes from depsgraph.updates (valid inside view_update or a depsgraph handler)."""
+    ch = Changes()
+    for u in depsgraph.updates:
+        idb = u.id
+        ch.count += 1
+        tname = type(idb).__name__
+        if tname in _MATERIAL_UPDATE_TYPES or isinstance(idb, (bpy.types.Material,
+                                                                  bpy.types.NodeTree)):
+            ch.materials = True
+        if u.is_updated_geometry and isinstance(idb, (bpy.types.Object, bpy.types.Mesh)):
+            ch.geometry.add(_uid(idb))
+    return ch
+
+
+class UpdateRecorder:
+    """Captures depsgraph.updates headlessly through bpy.app.handlers.depsgraph_update_post.
+
+    In bpy 5.0.1 (background) nothing calls RenderEngine.view_update, and depsgraph.updates is
+    only meaningful inside the evaluation that produced it; the handler fires inside
+    bpy.context.evaluated_depsgraph_get() / depsgraph.update() after an edit (docs/viewport.md).
+    Use as a context manager; take() returns the merged Changes since the last take()."""
+
+    def __init__(self):
+        self._pending = Changes()
+        self.calls = 0
+
+    def _handler(self, scene, depsgraph):
+        self.calls += 1
+        self._pending.merge(collect_changes(depsgraph))
+
+    def __enter__(self):
+        bpy.app.handlers.depsgraph_update_post.append(self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        try:
+            bpy.app.handlers.depsgraph_update_post.remove(self._handler)
+        except ValueError:
+            pass
+
+    def take(self):
+        ch, self._pending = self._pending, Changes()
+        return ch
+
+
+# ---- Export cache -----------------------------------------------------------------------------------
+
+class ExportCache:
+    """Meshes and materials of the previous syncs, for collect_objects(cache=...).
+
+    Geometry is keyed by the session_uid of the *evaluated* mesh: in bpy 5.0.1 the depsgraph
+    creates a new evaluated mesh (new uid, uids are never reused) whenever the geometry is
+    re-evaluated, and keeps it through transform, material and light edits (verified, see
+    docs/viewport.md). Objects sharing a mesh share the key. A geometry update reported by
+    depsgraph.updates for the object also forces a re-export (belt and braces). Pointers are never
+    cached (they go stale after undo, reliability.md R18). Unused entries are swept after
+    each sync (deleted / hidden objects)."""
+
+    def __init__(self, counters):
+        self.counters = counters
+        self.meshes = {}        # key -> (version, MeshData or None)
+        self.materials = {}     # material uid -> (MaterialData, [warnings])
+        self._versions = itertools.count(1)
+        self._version_of = {}   # id(MeshData) -> version, for entries alive in self.meshes
+        self.dirty_geometry = set()
+        self.exported = []      # names of meshes exported in the current sync
+        self._used_meshes = set()
+        self._used_materials = set()
+        self._done = set()      # geometry keys (re-)exported in this sync
+
+    def begin(self, changes, full=False):
+        if full:
+            self.meshes.clear()
+            self._version_of.clear()
+        if full or changes.materials:
+            self.materials.clear()
+        self.dirty_geometry = set(changes.geometry)
+        self.exported = []
+        self._used_meshes = set()
+        self._used_materials = set()
+        self._done = set()
+
+    def geometry(self, obj, num_slots):
+        data = obj.data
+        key = int(data.session_uid)
+        self._used_meshes.add(key)
+        entry = self.meshes.get(key)
+        dirty = key not in self._done and bool(self.dirty_geometry) and (
+            _uid(obj) in self.dirty_geometry or
+            _uid(getattr(obj.original, "data", None)) in self.dirty_geometry)
+        if entry is not None and not dirty:
+            return entry[1]
+        md = _mesh.extract_mesh(data, name=data.name, num_slots=num_slots)
+        self._done.add(key)
+        self.counters["mesh_exports"] += 1
+        self.exported.append(data.name)
+        if entry is not None and entry[1] is not None:
+            self._version_of.pop(id(entry[1]), None)
+        version = next(self._versions)
+        self.meshes[key] = (version, md)
+        if md is not None:
+            self._version_of[id(md)] = version
+        return md
+
+    def material(self, mat, warnings):
+        key = _uid(mat)
+        self._used_materials.add(key)
+        entry = self.materials.get(key)
+        if entry is None:
+            local = Warnings()
+            md = convert_material(mat, local)
+            self.counters["material_conversions"] += 1
+            entry = self.materials[key] = (md, local.messages)
+        for w in entry[1]:
+            warnings.add(w)
+        return entry[0]
+
+    def mesh_version(self, md):
+        return self._version_of.get(id(md), 0)
+
+    def sweep(self):
+        for key in [k for k in self.meshes if k not in self._used_meshes]:
+            md = self.meshes.pop(key)[1]
+            if md is not None:
+                self._version_of.pop(id(md), None)
+        for key in [k for k in self.materials if k not in self._used_materials]:
+            del self.materials[key]
+
+
+# ---- Session --------------------------------------------------------------------------------------
+
+def _render_threads(scene):
+    t = int(scene.restir.threads)
+    if t == 0 and scene.render.threads_mode == "FIXED":
+        t = int(scene.render.threads)
+    return max(0, t)
+
+
+def _params_signature(p):
+    groups = ("frame", "presampling", "initial", "temporal", "spatial", "shading")
+    sig = []
+    for g in groups:
+        obj = getattr(p, g)
+        for f in sorted(n for n in dir(obj) if not n.startswith("_")):
+            v = getattr(obj, f)
+            if not callable(v):
+                sig.append((g, f, str(v)))
+    return tuple(sig)
+
+
+def _scene_signature(sd, cache):
+    """Everything that reaches the native Scene except the camera, as comparable plain data."""
+    meshes = tuple(cache.mesh_version(m) for m in sd.meshes)
+    inst = tuple((i.key, meshes[i.mesh], np.asarray(i.world_from_object, np.float32).tobytes(),
+                  tuple(i.materials)) for i in sd.instances)
+    mats = tuple(astuple(m) for m in sd.materials)
+    lights = tuple(astuple(ld) for ld in sd.lights)
+    return (inst, mats, lights, tuple(float(c) for c in sd.world))
+
+
+class ViewportSession:
+    """Persistent state of one viewport: native RestirSession + export cache (GPU-free).
+
+    update(depsgraph, view) syncs the scene (incrementally) and the settings; set_view(view)
+    the camera; render_frame() commits pending changes as one new native Scene and renders one
+    frame; pixels() returns the accumulated image (float32 RGBA, scene-linear, premultiplied,
+    row 0 = bottom). Any change resets the accumulation but never the temporal history: lights
+    and instances are matched by key inside the native session, and camera motion is reprojected
+    there. A resolution change creates a new native session."""
+
+    def __init__(self, max_frames=VIEWPORT_MAX_FRAMES):
+        self.max_frames = int(max_frames)
+        self.counters = Counter()
+        self.timings = {}
+        self.cache = ExportCache(self.counters)
+        self.session = None
+        self.view = None
+        self.params = None
+        self.warnings = Warnings()
+        self.last_stats = {}
+        self.error = None
+        self._params_sig = None
+        self._scene_data = None     # SceneData of the last sync (camera filled at build time)
+        self._scene_sig = None
+        self._native_scene = None   # kept alive while the session renders it
+        self._pending_scene = False
+        self._synced = False
+        self._buf = None
+
+    # -- inputs -------------------------------------------------------------------------------
+    def update(self, depsgraph, view=None, changes=None):
+        """Sync with the evaluated depsgraph. changes: Changes (e.g. from UpdateRecorder); None
+        reads depsgraph.updates (inside view_update). Returns True if anything changed."""
+        t0 = time.perf_counter()
+        scene = depsgraph.scene_eval
+        if changes is None:
+            changes = collect_changes(depsgraph)
+        full = not self._synced
+        self.cache.begin(changes, full=full)
+        sd = SceneData(width=1, height=1)
+        sd.world = export_world(scene.world, sd.warnings)
+        collect_objects(depsgraph, sd, cache=self.cache)
+        self.counters["light_conversions"] += len(sd.lights)
+        self.counters["syncs"] += 1
+        sig = _scene_signature(sd, self.cache)
+        self.cache.sweep()
+        self._synced = True
+        self.warnings = sd.warnings
+        changed = sig != self._scene_sig
+        if changed:
+            self._scene_sig = sig
+            self._scene_data = sd
+            self._pending_scene = True
+            self.counters["scene_changes"] += 1
+        self.timings["ms_sync"] = 1e3 * (time.perf_counter() - t0)
+        changed |= self._update_params(scene)
+        if view is not None:
+            changed |= self.set_view(view)
+        return changed
+
+    def _update_params(self, scene):
+        rd = scene.render
+        p = native.restir_params(scene.restir, seed=scene.restir.seed,
+                                 threads=_render_threads(scene),
+                                 filter_width=float(rd.filter_size),
+                                 film_transparent=bool(rd.film_transparent))
+        sig = _params_signature(p)
+        if sig == self._params_sig:
+            return False
+        self._params_sig = sig
+        self.params = p
+        if self.session is not None:
+            self.session.set_params(p)
+            self.session.reset_accumulation()
+            self.counters["param_updates"] += 1
+        return True
+
+    def set_view(self, view):
+        """New viewport camera or size. Returns True if it differs from the current one."""
+        if view == self.view:
+            return False
+        if self.view is not None and view.size != self.view.size:
+            self.session = None  # new resolution: new native session (buffers are per pixel)
+        self.view = view
+        self._pending_scene = True
+        self.counters["view_changes"] += 1
+        return True
+
+    # -- rendering --------------------------------------------------------------------------------
+    @property
+    def ready(self):
+        return self._scene_data is not None and self.view is not None and self.params is not None
+
+    @property
+    def accumulated_frames(self):
+        return 0 if self.session is None else int(self.session.accumulated_frames)
+
+    @property
+    def converged(self):
+        return self.session is not None and not self._pending_scene and \
+            self.accumulated_frames >= self.max_frames
+
+    def _commit(self):
+        t0 = time.perf_counter()
+        sd = self._scene_data
+        sd.width, sd.height = self.view.width, self.view.height
+        sd.camera = self.view.camera_data()
+        nscene, report = native.build_native_scene(sd)
+        self.timings["ms_build"] = 1e3 * (time.perf_counter() - t0)
+        self.counters["scene_builds"] += 1
+        if report.get("warnings"):
+            self.warnings.extend(report["warnings"])
+        if self.session is None:
+            self.session = native.restir_session(self.view.width, self.view.height, self.params)
+            self.counters["sessions"] += 1
+            self._buf = None
+        self.session.set_scene(nscene)
+        self.session.reset_accumulation()
+        self._native_scene = nscene
+        self._pending_scene = False
+
+    def render_frame(self):
+        """Commit pending changes, render one frame. Returns the frame stats (with
+        accumulated_frames, ms_build, ms_sync), or None when nothing is to be done."""
+        if not self.ready:
+            return None
+        if self._pending_scene or self.session is None:
+            self._commit()
+        elif self.accumulated_frames >= self.max_frames:
+            return None
+        stats = dict(self.session.render_frame())
+        self.counters["frames"] += 1
+        stats["accumulated_frames"] = self.accumulated_frames
+        stats["ms_build"] = self.timings.get("ms_build", 0.0)
+        stats["ms_sync"] = self.timings.get("ms_sync", 0.0)
+        self.last_stats = stats
+        return stats
+
+    def pixels(self, out=None):
+        """Accumulated image, float32 [H*W*4] RGBA, scene-linear premultiplied, row 0 = bottom."""
+        if self.session is None:
+            return None
+        n = self.session.width * self.session.height * 4
+        if out is None:
+            if self._buf is None or self._buf.size != n:
+                self._buf = np.zeros(n, dtype=np.float32)
+            out = self._buf
+        self.session.read_accumulated(out)
+        return out
+
+    def free(self):
+        self.session = None
+        self._native_scene = None
+        self._buf = None
+
+
+def display_pixels(rgba):
+    """Pixels safe for an RGBA16F texture: finite, and clamped to the half-float maximum."""
+    np.nan_to_num(rgba, copy=False, nan=0.0, posinf=HALF_MAX, neginf=0.0)
+    np.clip(rgba, 0.0, HALF_MAX, out=rgba)
+    return rgba
+
+
+# ---- Engine layer (view_update / view_draw) ----------------------------------------------------------
+
+_ATTR = "_restir_viewport"
+
+
+def session_of(engine, create=True):
+    vs = getattr(engine, _ATTR, None)
+    if vs is None and create:
+        vs = ViewportSession()
+        setattr(engine, _ATTR, vs)
+    return vs
+
+
+def _pixel_size(engine, scene):
+    try:
+        return max(1, int(engine.get_preview_pixel_size(scene)))
+    except Exception:  # noqa: BLE001 - older builds / fake engines in tests
+        return 1
+
+
+def _status(engine, text):
+    try:
+        engine.update_stats("", text)
+    except Exception:  # noqa: BLE001
+        pass
+
+
+def _report_error(engine, vs, exc):
+    msg = f"RESTIR viewport: {type(exc).__name__}: {exc}"
+    if getattr(vs, "error", None) != msg:
+        traceback.print_exc()
+    vs.error = msg
+    _status(engine, msg)
+
+
+def view_update(engine, context, depsgraph):
+    """RenderEngine.view_update: sync the scene from depsgraph.updates (main thread)."""
+    vs = session_of(engine)
+    try:
+        view = None
+        if getattr(context, "region", None) is not None and \
+                getattr(context, "region_data", None) is not None:
+            view = view_from_region(context, _pixel_size(engine, depsgraph.scene))
+        vs.update(depsgraph, view)
+        vs.error = None
+    except Exception as exc:  # noqa: BLE001 - never raise into Blender's redraw loop
+        _report_error(engine, vs, exc)
+
+
+def view_draw(engine, context, depsgraph):
+    """RenderEngine.view_draw: follow navigation, render one frame, draw, request a redraw
+    while accumulating."""
+    vs = session_of(engine)
+    try:
+        scene = depsgraph.scene
+        vs.set_view(view_from_region(context, _pixel_size(engine, scene)))
+        if vs._scene_data is None:  # no view_update yet (should not happen)
+            vs.update(depsgraph)
+        stats = vs.render_frame()
+        rgba = vs.pixels()
+        if stats is not None:
+            _status(engine, f"Frame {stats['accumulated_frames']}/{vs.max_frames} | "
+                            f"{stats.get('ms_total', 0.0):.0f} ms/frame")
+        if rgba is not None:
+            display_pixels(rgba)
+            _draw_texture(engine, scene, rgba, vs.view.width, vs.view.height,
+                          context.region.width, context.region.height)
+        vs.error = None
+        if not vs.converged:
+            engine.tag_redraw()
+    except Exception as exc:  # noqa: BLE001 - never raise into Blender's redraw loop
+        _report_error(engine, vs, exc)
+
+
+def _draw_texture(engine, scene, rgba, w, h, region_w, region_h):
+    """Upload scene-linear premultiplied RGBA as RGBA16F and draw it over the region (GPU only:
+    not testable headlessly; blender-addon.md §1.6)."""
+    if bpy.app.background:
+        return
+    import gpu
+    from gpu_extras.presets import draw_texture_2d
+    buf = gpu.types.Buffer("FLOAT", w * h * 4, rgba)
+    tex = gpu.types.GPUTexture((w, h), format="RGBA16F", data=buf)
+    gpu.state.blend_set("ALPHA_PREMULT")
+    engine.bind_display_space_shader(scene)
+    draw_texture_2d(tex, (0, 0), region_w, region_h)
+    engine.unbind_display_space_shader()
+    gpu.state.blend_set("NONE")
