@@ -1,0 +1,181 @@
+"""Unbiasedness of the ReSTIR DI core, measured against the reference integrator.
+
+Method (rt_stats.Comparison, docs/restir-validation.md): K independent seeds, each a fresh
+RestirSession rendering F frames (F = 4 for the reuse modes so temporal history exists; the
+last frame is the sample), per-pixel luminance mean and standard error over the seeds; the
+reference (ReferenceRenderer, 16 independent batches x 256 spp at the pixel centre) adds its own
+measured noise. Per-pixel two-sided z-test with a Sidak correction over the pixels
+(family-wise alpha = 0.01) and a z-test on the image mean.
+
+Every mode that claims to be unbiased must pass both; the biased modes must fail (the test has
+power) or stay within a justified bound; their measured bias is printed (run with -s) and
+recorded in docs/restir-validation.md (tests/restir/validation_report.py regenerates it).
+"""
+
+import numpy as np
+import pytest
+
+import rt_scenes as S
+import rt_stats as T
+
+W, H = 48, 32
+
+# name -> (scene, restir_params kwargs, frames, seeds)
+UNBIASED = {
+    "ris": ("standard", dict(mode="RIS", resampling="NONE"), 1, 256),
+    "brdf": ("brdf", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
+    "brdf_shapes": ("brdf_shapes", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
+    "brdf_shapes_ris": ("brdf_shapes", dict(mode="RIS", resampling="NONE"), 1, 256),
+    "temporal_rt_discard": ("standard", dict(resampling="TEMPORAL", discard=True), 4, 128),
+    "temporal_rt_keep": ("standard", dict(resampling="TEMPORAL", discard=False), 4, 128),
+    "spatial_rt_discard": ("standard", dict(resampling="SPATIAL", discard=True), 4, 128),
+    "spatial_rt_keep": ("standard", dict(resampling="SPATIAL", discard=False), 4, 128),
+    "temporal_spatial_rt_discard": ("standard", dict(resampling="TEMPORAL_SPATIAL", discard=True), 4, 128),
+    "temporal_spatial_rt_keep": ("standard", dict(resampling="TEMPORAL_SPATIAL", discard=False), 4, 128),
+    # Delta lights (point r = 0, sun angle 0) and a glossy ground: light sampling only.
+    "glossy_delta_ris": ("glossy_delta", dict(mode="RIS", resampling="NONE"), 1, 256),
+    "glossy_delta_temporal_spatial_rt": ("glossy_delta", dict(resampling="TEMPORAL_SPATIAL"), 4, 128),
+    # Uniform and power (alias table) local-light selection instead of the light tiles.
+    "uniform_lights_temporal_spatial_rt": ("standard", dict(**{"presampling.local_light_sampling":
+                                                                 S.rn.LocalLightSampling.UNIFORM}), 4, 128),
+    "power_lights_ris": ("standard", dict(mode="RIS", resampling="NONE",
+                                          **{"presampling.local_light_sampling": S.rn.LocalLightSampling.POWER}), 1, 256),
+    # Occlusion-free scene: 1/M (OFF) and BASIC normalisations are unbiased when every domain
+    # can produce every sample (identical supports), i.e. their bias is purely a visibility bias.
+    "open_off": ("open", dict(bias="OFF"), 4, 128),
+    "open_basic": ("open", dict(bias="BASIC"), 4, 128),
+}
+
+
+def run(scenes, name, kw, frames, k, seed0=1):
+    s, w, h = scenes.scene(name)
+    x = S.seed_sweep(s, w, h, kw, seeds=range(seed0, seed0 + k), frames=frames)
+    return T.Comparison(x, scenes.ref(name), w, h)
+
+
+@pytest.mark.parametrize("case", list(UNBIASED))
+def test_unbiased(scenes, case):
+    name, kw, frames, k = UNBIASED[case]
+    c = run(scenes, name, kw, frames, k)
+    print(f"\n[{case}] {c.summary()}")
+    assert c.per_pixel_ok, f"{case}: per-pixel bias: {c.summary()} failing pixels {c.failures[:20]}"
+    assert c.global_ok, f"{case}: image-mean bias: {c.summary()}"
+
+
+def test_brdf_mode_with_default_cutoff(scenes):
+    """BRDF mode with the default brdf_cutoff (1e-4) on the standard scene.
+
+    The cutoff drops BSDF hits farther than sqrt((1/c - 1) p_bsdf) (the SDK's ray length limit), a
+    bias that only matters at grazing angles (<0.5 deg for lights 5 m away at c = 1e-4): the
+    standard scene has no such configuration, so the test must pass. Small emitters make BSDF
+    hits rare, hence more seeds.
+    """
+    c = run(scenes, "standard", dict(mode="BRDF", resampling="NONE"), 1, 512)
+    print(f"\n[brdf default cutoff] {c.summary()}")
+    assert c.per_pixel_ok and c.global_ok, c.summary()
+
+
+def test_ris_with_large_brdf_cutoff_is_unbiased(scenes):
+    """A BSDF candidate beyond the cutoff distance gets no BSDF term in its MIS weight, so the
+    BSDF technique must not produce it either (the SDK truncates the ray at tMax). Before the fix
+    in restir_session.cpp pass_initial, such hits were streamed with weight p/(N_L p_L): RIS was
+    +3.2 % too bright on this scene at brdf_cutoff = 0.1 (z = 38)."""
+    kw = dict(mode="RIS", resampling="NONE", **{"initial.brdf_cutoff": 0.1})
+    c = run(scenes, "cutoff", kw, 1, 128)
+    print(f"\n[ris cutoff 0.1] {c.summary()}")
+    assert c.per_pixel_ok and c.global_ok, c.summary()
+
+
+# ---- Power: the deliberately biased modes must fail the same test -------------------------------
+
+@pytest.mark.parametrize("bias", ["OFF", "BASIC"])
+def test_biased_normalisation_fails(scenes, bias):
+    """OFF (1/M) and BASIC (MIS without visibility) with discard on, on the standard scene whose
+    box and emitter cloud shadow every light: the same procedure must reject them."""
+    c = run(scenes, "standard", dict(bias=bias), 4, 128)
+    print(f"\n[{bias}] {c.summary()}")
+    assert not c.per_pixel_ok, f"{bias} not detected per pixel: {c.summary()}"
+    assert not c.global_ok, f"{bias} not detected on the image mean: {c.summary()}"
+    # Known direction and size (docs/restir-validation.md): darkening at shadow boundaries;
+    # measured -13.7 % (OFF) and -12.4 % (BASIC). The bound only rejects a different failure.
+    assert -0.25 < c.rel_bias < -0.03, c.summary()
+
+
+# name -> (restir_params kwargs, bound on |image-mean ratio - 1|, expected sign or 0)
+BIASED = {
+    # Boiling filter (strength 0.2): drops reservoirs whose W exceeds 41x the 8x8 group mean,
+    # i.e. only rare extreme samples -> a small darkening (measured -0.7 %).
+    "boiling_filter": (dict(boiling=True), 0.03, -1),
+    # Reused final visibility (max age 4, 16 px): brightens shadow edges (measured +3.4 %).
+    "visibility_reuse": (dict(reuse_vis=True), 0.07, +1),
+    # Checkerboard: half the pixels copy a horizontal neighbour (measured -3.6 %: the copied
+    # neighbours are, on average, darker around the emitters at the top of the image).
+    "checkerboard": (dict(checkerboard="BLACK"), 0.07, 0),
+}
+
+
+@pytest.mark.parametrize("case", list(BIASED))
+def test_biased_mode_bound(scenes, case):
+    kw, bound, sign = BIASED[case]
+    c = run(scenes, "standard", kw, 4, 128)
+    print(f"\n[{case}] {c.summary()} bias {100 * c.rel_bias:+.2f}%")
+    assert abs(c.rel_bias) < bound, c.summary()
+    if sign:
+        assert np.sign(c.rel_bias) == sign or abs(c.rel_bias) < 2 * c.rel_bias_se, c.summary()
+
+
+# ---- Changing scenes: history across camera motion and a re-powered light ------------------------
+
+def _sequence(frames, *, move=False, repower_last=None, width=W, height=H):
+    seq = []
+    for f in range(frames):
+        eye = (0.3 + (0.06 * f if move else 0.0), -3.0 + (0.05 * f if move else 0.0), 4.4)
+        cam = S.make_camera(eye=eye, width=width, height=height)
+        kw = {}
+        if repower_last is not None and f == frames - 1:
+            kw["rect_emission"] = tuple(repower_last * c for c in (14.0, 13.0, 11.0))
+        seq.append(S.build_scene(width=width, height=height, camera=cam, **kw))
+    return seq
+
+
+@pytest.mark.parametrize("change", ["camera_motion", "light_repowered"])
+def test_unbiased_across_scene_changes(change):
+    """Ray-traced temporal+spatial reuse stays unbiased when the previous frame's surfaces differ
+    (camera moving every frame: the previous-domain target uses the previous G-buffer) and when a
+    light's power changes (the previous-domain target uses the previous light data). Every frame
+    is a new Scene object: lights and instances are matched by key."""
+    frames = 4
+    seq = _sequence(frames, move=change == "camera_motion",
+                    repower_last=3.0 if change == "light_repowered" else None)
+    ref = S.reference_stats(seq[-1], W, H, batches=16, spp=256)
+    x = S.seed_sweep(None, W, H, dict(), seeds=range(1, 129), frames=frames, scene_sequence=seq)
+    c = T.Comparison(x, ref, W, H)
+    print(f"\n[{change}] {c.summary()}")
+    assert c.per_pixel_ok and c.global_ok, c.summary()
+
+
+# ---- Self-check of the procedure ------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_false_positive_rate(scenes):
+    """Applies the whole procedure to an unbiased mode on 6 disjoint seed sets: at family-wise
+    alpha = 0.01 at most one rejection (per-pixel or global) may occur by chance (P(>=2 of 12)
+    ~ 0.6 % if the tests are calibrated)."""
+    rejections = 0
+    for rep in range(6):
+        c = run(scenes, "standard", dict(resampling="TEMPORAL_SPATIAL"), 4, 128, seed0=10_000 + 1000 * rep)
+        print(f"\n[fpr {rep}] {c.summary()}")
+        rejections += (not c.per_pixel_ok) + (not c.global_ok)
+    assert rejections <= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["temporal_spatial_rt_discard", "temporal_spatial_rt_keep"])
+def test_unbiased_big(scenes, case):
+    """Larger version: 512 seeds, 8 frames, the default 128 light tiles, finer reference."""
+    name, kw, _, _ = UNBIASED[case]
+    s, w, h = scenes.scene(name)
+    x = S.seed_sweep(s, w, h, kw, seeds=range(50_000, 50_512), frames=8, tile_count=128)
+    c = T.Comparison(x, scenes.ref(name, batches=32, spp=512), w, h)
+    print(f"\n[{case} big] {c.summary()}")
+    assert c.per_pixel_ok and c.global_ok, c.summary()
