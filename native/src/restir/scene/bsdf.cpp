@@ -200,7 +200,7 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom) : m_mat(&m),
     m_w_metal = d.metallic * comp_metal;
     m_w_diffuse = d.base_color * ((1.f - d.metallic) * std::max(0.f, 1.f - e_diel));
     const float spec_est = (1.f - d.metallic) * e_diel +
-                           m_w_metal * luminance(d.base_color) * table_lookup(m.ggx_albedo, cos_o);
+                           m_w_metal * luminance(d.base_color + (Vec3(1.f) - d.base_color) * (1.f / 21.f)) * table_lookup(m.ggx_albedo, cos_o);
     const float diff_est = luminance(m_w_diffuse);
     const float tot = spec_est + diff_est;
     if (!(tot > 0.f)) return;

@@ -96,8 +96,8 @@ bool finalize_light(LightDesc& l) {
             l.spot_smooth = denom > 1e-12f ? 1.f / denom : 0.f;
             l.area = k_pi * l.radius * l.radius;
             l.radiance = l.area > 0.f ? l.emission / l.area : Vec3(0.f);
-            // A radius so small that the radiance overflows behaves as a delta light.
-            if (l.area > 0.f && !is_finite(l.radiance)) { l.radius = 0.f; l.area = 0.f; l.radiance = Vec3(0.f); }
+            // A radius so small that the radiance overflows (or pi r^2 underflows) behaves as a delta light.
+            if (l.radius > 0.f && (!(l.area > 0.f) || !is_finite(l.radiance))) { l.radius = 0.f; l.area = 0.f; l.radiance = Vec3(0.f); }
             break;
         }
         case LightType::Rect:
