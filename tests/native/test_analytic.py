@@ -184,3 +184,25 @@ def test_pixel_filter_footprint_matches_cycles():
     beyond = bh[x > 1.0].sum() / bh.sum()
     assert col[6] == pytest.approx(beyond, rel=0.25), (
         f"pixel 1 px from the edge got {col[6]:.5f}; Cycles' footprint (+-{1.5} px) gives {beyond:.5f}")
+
+
+@pytest.mark.parametrize("r", [1e-2, 1e-3])
+def test_small_distant_sphere_light(r):
+    """A 1 cm / 1 mm sphere bulb 10 m away (r/d = 1e-3, 1e-4) must still give I cos / d^2: the sampled cone
+    1 - cos(theta_max) ~ r^2 / 2 d^2 must not be computed as 1 - sqrt(1 - s2) in float (light_test.cpp
+    SmallSphereLightsKeepTheirIrradiance)."""
+    s = plane_scene()
+    d, intensity = 10.0, 100.0
+    s.add_light(light(rn.LightType.POINT, position=(0.0, 0.0, d), emission=(intensity,) * 3, radius=r,
+                      soft_falloff=False))
+    s.commit()
+    check_mean(render(s, W, H, spp=16), RHO * intensity / (d * d) / math.pi, what=f"sphere r={r} at {d} m")
+
+
+@pytest.mark.parametrize("half_angle", [1e-3, 1e-4])
+def test_tiny_sun(half_angle):
+    """Blender's sun angle goes down to 0; a 0.01-0.1 degree sun must keep its irradiance."""
+    s = plane_scene()
+    s.add_light(light(rn.LightType.SUN, direction=(0.0, 0.0, -1.0), emission=(3.0,) * 3, sun_half_angle=half_angle))
+    s.commit()
+    check_mean(render(s, W, H, spp=16), RHO * 3.0 / math.pi, what=f"sun half-angle {half_angle}")
