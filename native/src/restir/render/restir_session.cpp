@@ -485,7 +485,11 @@ void RestirSession::pass_initial(Counters* counters) {
                         const LightDesc& l = sc.light(li);
                         if (!eval_target(l, bsdf, ctx, cand_uv[k], t)) { if (k == 0) b.r.m += 1.f; continue; }
                         const float p_brdf = t.pdf_brdf;
-                        double denom = double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
+                        const float p_brdf_uv = brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
+                        // Beyond the cutoff distance the BSDF technique has density 0 in every MIS
+                        // weight above, so it must not produce the sample either (the SDK's tMax).
+                        if (!(p_brdf_uv > 0.f)) { if (k == 0) b.r.m += 1.f; continue; }
+                        double denom = double(n_brdf) * p_brdf_uv;
                         if (l.type == LightType::Sun) denom += double(n_sun) / double(m_suns.size());
                         else if (l.type == LightType::World) denom += double(n_env);
                         else denom += double(n_local) * m_local_pmf[li];
