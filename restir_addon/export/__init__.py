@@ -3,6 +3,7 @@ from .camera import crop_camera, export_camera
 from .data import (CameraData, ExportError, InstanceData, LightData, MaterialData, MeshData,
                    SceneData)
 from .depsgraph import collect_objects
+from .material import MaterialOptions, apply_overrides, use_material_options
 from .world import export_world
 
 __all__ = [
@@ -37,5 +38,9 @@ def export_scene(depsgraph, width, height, camera_object=None):
     sd.world = export_world(scene.world, sd.warnings)
     if rd.use_motion_blur:
         sd.warnings.add("Motion blur not supported (ignored)", key="motion-blur")
-    collect_objects(depsgraph, sd)
+    # Scene overrides of the sample app's panel (scene.restir, docs/settings.md).
+    options = MaterialOptions.from_settings(getattr(scene, "restir", None))
+    with use_material_options(options):
+        collect_objects(depsgraph, sd)
+    sd.materials = apply_overrides(sd.materials, options)
     return sd

@@ -1,5 +1,9 @@
 # Shader node trees -> MaterialData (a small Cycles subset with warned fallbacks, never raising).
+import contextlib
+import contextvars
+import dataclasses
 import math
+from typing import Optional
 
 from ..utils import clamp, finite_or, luminance, rgb
 from .data import MaterialData
@@ -20,6 +24,59 @@ _PRINCIPLED_UNSUPPORTED = (
     ("Anisotropic", 0.0),
     ("Thin Film Thickness", 0.0),
 )
+
+
+@dataclasses.dataclass(frozen=True)
+class MaterialOptions:
+    """The scene overrides of the RTXDI sample app's panel (scene.restir, docs/settings.md)."""
+    enable_textures: bool = True            # False: textured inputs use their socket value, silently
+    roughness: Optional[float] = None       # Principled roughness override, None = off
+    metallic: Optional[float] = None        # Principled metallic override, None = off
+    normal_map_scale: float = 1.0           # 0: normal/bump maps declared off (exact, no warning)
+
+    @classmethod
+    def from_settings(cls, settings):
+        if settings is None:
+            return cls()
+        return cls(
+            enable_textures=bool(settings.enable_textures),
+            roughness=clamp(float(settings.roughness_override), 0.0, 1.0)
+            if settings.use_roughness_override else None,
+            metallic=clamp(float(settings.metalness_override), 0.0, 1.0)
+            if settings.use_metalness_override else None,
+            normal_map_scale=max(0.0, finite_or(settings.normal_map_scale, 1.0)))
+
+
+# Options seen by convert_material (they only change which inputs are warned about; the value
+# overrides are applied afterwards by apply_overrides, so cached conversions stay valid).
+_OPTIONS = contextvars.ContextVar("restir_material_options", default=MaterialOptions())
+
+
+@contextlib.contextmanager
+def use_material_options(options):
+    token = _OPTIONS.set(options)
+    try:
+        yield options
+    finally:
+        _OPTIONS.reset(token)
+
+
+def apply_overrides(materials, options):
+    """Copies of `materials` with the roughness/metalness overrides applied to Principled BSDFs
+    (Diffuse BSDFs and emitters have no such inputs; the inputs are never mutated)."""
+    if options.roughness is None and options.metallic is None:
+        return list(materials)
+    out = []
+    for m in materials:
+        if m.kind == "PRINCIPLED":
+            changes = {}
+            if options.roughness is not None:
+                changes["roughness"] = options.roughness
+            if options.metallic is not None:
+                changes["metallic"] = options.metallic
+            m = dataclasses.replace(m, **changes)
+        out.append(m)
+    return out
 
 
 def default_material(name=DEFAULT_NAME):
@@ -130,6 +187,9 @@ def _input_value(node, name, want_color, issues, groups=(), label=None):
     src = res[1]
     if src.bl_idname in _CONSTANT_NODES:
         return socket_value(res[2].default_value, want_color)
+    if src.bl_idname.startswith("ShaderNodeTex") and not _OPTIONS.get().enable_textures:
+        # Textures off (scene.restir.enable_textures): the socket value is the intended look.
+        return socket_value(sock.default_value, want_color)
     issues.add(f"{src.bl_label or src.bl_idname} on '{label or name}' not supported "
                "(using its value)")
     return socket_value(sock.default_value, want_color)
@@ -163,7 +223,7 @@ def _principled(node, issues, groups):
     if alpha is not None and (alpha.is_linked or finite_or(alpha.default_value, 1.0) < 1.0):
         issues.add("Principled 'Alpha' not supported (opaque)")
     normal = node.inputs.get("Normal")
-    if normal is not None and normal.is_linked:
+    if normal is not None and normal.is_linked and _OPTIONS.get().normal_map_scale > 0.0:
         issues.add("normal/bump mapping not supported")
     return m
 
