@@ -36,7 +36,7 @@ from .common import (
 class SceneInfo:
     name: str
     builder: Callable[[], "bpy.types.Scene"]
-    spp: int = 64                      # Cycles samples per test render (<= ~2 s per render)
+    spp: int = 32                      # Cycles samples per test render (<= ~2 s per render)
     tags: tuple = ()
     description: str = ""
     expected: Optional[Callable] = None  # analytic scenes: f(scene) -> (h, w) expected radiance
@@ -47,7 +47,7 @@ SCENES: dict = {}
 SCENE_INFO: dict = {}
 
 
-def scene(name, spp=64, tags=(), expected=None):
+def scene(name, spp=32, tags=(), expected=None):
     def deco(fn):
         info = SceneInfo(name, fn, spp, tuple(tags), (fn.__doc__ or "").strip().split("\n")[0],
                          expected)
@@ -70,7 +70,7 @@ def scene(name, spp=64, tags=(), expected=None):
 # Light types (standard stage: ground + occluder box + ball)
 # ============================================================================================
 
-@scene("light_point_r0", spp=32, tags=("light", "point"))
+@scene("light_point_r0", spp=16, tags=("light", "point"))
 def light_point_r0():
     """Point light, radius 0 (delta light: hard shadows)."""
     sc = new_scene()
@@ -79,7 +79,7 @@ def light_point_r0():
     return sc
 
 
-@scene("light_point_soft", spp=64, tags=("light", "point"))
+@scene("light_point_soft", spp=32, tags=("light", "point"))
 def light_point_soft():
     """Point light, radius 0.25, use_soft_falloff=True (Blender default)."""
     sc = new_scene()
@@ -89,7 +89,7 @@ def light_point_soft():
     return sc
 
 
-@scene("light_point_sphere", spp=64, tags=("light", "point"))
+@scene("light_point_sphere", spp=32, tags=("light", "point"))
 def light_point_sphere():
     """Point light, radius 0.25, use_soft_falloff=False (true sphere light)."""
     sc = new_scene()
@@ -99,7 +99,7 @@ def light_point_sphere():
     return sc
 
 
-@scene("light_spot_blend", spp=32, tags=("light", "spot"))
+@scene("light_spot_blend", spp=16, tags=("light", "spot"))
 def light_spot_blend():
     """Spot light r=0, 70 deg cone, blend 0.4, aimed obliquely at the occluder."""
     sc = new_scene()
@@ -110,9 +110,9 @@ def light_spot_blend():
     return sc
 
 
-@scene("light_spot_radius", spp=64, tags=("light", "spot"))
+@scene("light_spot_radius", spp=32, tags=("light", "spot"))
 def light_spot_radius():
-    """Spot light radius 0.2 (soft shadows), 60 deg cone, blend 0.15, seen partly by camera."""
+    """Spot light radius 0.2 (soft shadows), 60 deg cone, blend 0.15, cone edge in view."""
     sc = new_scene()
     standard_stage(sc)
     m = look_at_matrix((-1.4, 1.2, 2.4), (0.2, -0.3, 0.0))
@@ -132,38 +132,38 @@ def _area_scene(shape, size, size_y=None, energy=120.0, scale=(1, 1, 1), rot=(0,
     return sc
 
 
-@scene("light_area_square", spp=64, tags=("light", "area"))
+@scene("light_area_square", spp=32, tags=("light", "area"))
 def light_area_square():
     """Square area light 1.0 m, facing down."""
     return _area_scene("SQUARE", 1.0)
 
 
-@scene("light_area_rect", spp=64, tags=("light", "area"))
+@scene("light_area_rect", spp=32, tags=("light", "area"))
 def light_area_rect():
     """Rectangle area light 1.6 x 0.4 m, tilted 20 deg about X."""
     return _area_scene("RECTANGLE", 1.6, 0.4, rot=(math.radians(20), 0, 0))
 
 
-@scene("light_area_disk", spp=64, tags=("light", "area"))
+@scene("light_area_disk", spp=32, tags=("light", "area"))
 def light_area_disk():
     """Disk area light, diameter 1.0 m, facing down."""
     return _area_scene("DISK", 1.0)
 
 
-@scene("light_area_ellipse", spp=64, tags=("light", "area"))
+@scene("light_area_ellipse", spp=32, tags=("light", "area"))
 def light_area_ellipse():
     """Ellipse area light 1.4 x 0.5 m, rotated 30 deg about Z and tilted 15 deg."""
     return _area_scene("ELLIPSE", 1.4, 0.5, rot=(math.radians(15), 0, math.radians(30)))
 
 
-@scene("light_area_nonuniform", spp=64, tags=("light", "area", "scale"))
+@scene("light_area_nonuniform", spp=32, tags=("light", "area", "scale"))
 def light_area_nonuniform():
     """Rectangle area light 0.8 x 0.6 with NON-UNIFORM object scale (1.8, 0.5, 1.3), rotated."""
     return _area_scene("RECTANGLE", 0.8, 0.6, scale=(1.8, 0.5, 1.3),
                        rot=(math.radians(-15), math.radians(10), math.radians(35)))
 
 
-@scene("light_sun_angle0", spp=16, tags=("light", "sun"))
+@scene("light_sun_angle0", spp=8, tags=("light", "sun"))
 def light_sun_angle0():
     """Sun, angle 0 (hard shadows), strength 2.5, 50 deg elevation."""
     sc = new_scene()
@@ -172,7 +172,7 @@ def light_sun_angle0():
     return sc
 
 
-@scene("light_sun_angle5", spp=64, tags=("light", "sun"))
+@scene("light_sun_angle5", spp=32, tags=("light", "sun"))
 def light_sun_angle5():
     """Sun, angle 5 deg (soft shadows), strength 2.5, 50 deg elevation."""
     sc = new_scene()
@@ -182,7 +182,7 @@ def light_sun_angle5():
     return sc
 
 
-@scene("light_mesh_emission", spp=64, tags=("light", "mesh", "emission"))
+@scene("light_mesh_emission", spp=32, tags=("light", "mesh", "emission"))
 def light_mesh_emission():
     """Emissive quad (Emission shader, strength 30), 0.6 x 0.6 m, facing down, visible."""
     sc = new_scene()
@@ -193,7 +193,7 @@ def light_mesh_emission():
     return sc
 
 
-@scene("light_mesh_principled", spp=64, tags=("light", "mesh", "emission"))
+@scene("light_mesh_principled", spp=32, tags=("light", "mesh", "emission"))
 def light_mesh_principled():
     """Emissive sphere via Principled BSDF emission (strength 8, dark base), floating."""
     sc = new_scene()
@@ -204,7 +204,7 @@ def light_mesh_principled():
     return sc
 
 
-@scene("light_mesh_nonuniform", spp=64, tags=("light", "mesh", "scale"))
+@scene("light_mesh_nonuniform", spp=32, tags=("light", "mesh", "scale"))
 def light_mesh_nonuniform():
     """Emissive sphere (Emission shader, strength 6) with NON-UNIFORM scale (2.0, 0.6, 0.5)."""
     sc = new_scene()
@@ -215,11 +215,26 @@ def light_mesh_nonuniform():
     return sc
 
 
-@scene("light_world", spp=64, tags=("light", "world"))
+@scene("light_world", spp=32, tags=("light", "world"))
 def light_world():
     """World colour only (uniform background 0.5/0.6/0.8): ambient occlusion-like shading."""
     sc = new_scene(world_color=(0.5, 0.6, 0.8), world_strength=1.0)
     standard_stage(sc)
+    return sc
+
+
+@scene("light_visible", spp=32, tags=("light", "visibility"))
+def light_visible():
+    """Lights with Object.visible_camera=True (default False): a sphere light and a disk seen."""
+    sc = new_scene()
+    standard_stage(sc)
+    pt = add_light("POINT", energy=150.0, location=(0.9, 0.8, 1.4), shadow_soft_size=0.15,
+                   use_soft_falloff=False)
+    # disk tilted towards the camera (area lights are one-sided: seen only from the front)
+    ar = add_light("AREA", energy=40.0, shape="DISK", size=0.5,
+                   matrix=look_at_matrix((-0.9, 1.0, 1.6), (0.0, -4.6, 3.0)))
+    for ob in (pt, ar):
+        ob.visible_camera = True
     return sc
 
 
@@ -242,7 +257,7 @@ def _material_scene(make_materials):
     return sc
 
 
-@scene("mat_diffuse", spp=64, tags=("material",))
+@scene("mat_diffuse", spp=32, tags=("material",))
 def mat_diffuse_scene():
     """Three Diffuse BSDF spheres (white, red, green) on the ground."""
     return _material_scene(lambda: [mat_diffuse("White", (0.9, 0.9, 0.9)),
@@ -250,7 +265,7 @@ def mat_diffuse_scene():
                                     mat_diffuse("Green", (0.15, 0.7, 0.2))])
 
 
-@scene("mat_principled_dielectric", spp=64, tags=("material", "principled"))
+@scene("mat_principled_dielectric", spp=32, tags=("material", "principled"))
 def mat_principled_dielectric():
     """Principled dielectric spheres, roughness 0.3 / 0.45 / 0.6 (specular highlights)."""
     return _material_scene(lambda: [
@@ -259,7 +274,7 @@ def mat_principled_dielectric():
         mat_principled("Diel06", base=(0.8, 0.8, 0.8), roughness=0.6)])
 
 
-@scene("mat_principled_metal", spp=64, tags=("material", "principled"))
+@scene("mat_principled_metal", spp=32, tags=("material", "principled"))
 def mat_principled_metal():
     """Principled metallic spheres: gold r0.3, copper r0.45, steel r0.6."""
     return _material_scene(lambda: [
@@ -268,7 +283,7 @@ def mat_principled_metal():
         mat_principled("Steel", base=(0.56, 0.57, 0.58), roughness=0.6, metallic=1.0)])
 
 
-@scene("mat_emission", spp=64, tags=("material", "emission"))
+@scene("mat_emission", spp=32, tags=("material", "emission"))
 def mat_emission_scene():
     """Pure Emission objects: a glowing sphere (seen directly, also a light) + a diffuse one."""
     return _material_scene(lambda: [mat_emission("Glow", (1.0, 0.5, 0.2), 2.0),
@@ -280,7 +295,7 @@ def mat_emission_scene():
 # Instancing
 # ============================================================================================
 
-@scene("inst_collection", spp=64, tags=("instancing",))
+@scene("inst_collection", spp=32, tags=("instancing",))
 def inst_collection():
     """Three collection instances (empties) of {lamp post: box + emissive cap + point light}."""
     sc = new_scene()
@@ -324,7 +339,7 @@ def _geonodes_instance_on_points(obj, instance_obj, scale=(1.0, 1.0, 1.0), rotat
     return mod
 
 
-@scene("inst_geonodes", spp=64, tags=("instancing",))
+@scene("inst_geonodes", spp=32, tags=("instancing",))
 def inst_geonodes():
     """Geometry-nodes Instance on Points: 3x2 emissive ellipsoids + 3x2 boxes (not realised)."""
     sc = new_scene()
@@ -349,7 +364,7 @@ def inst_geonodes():
 # Cameras
 # ============================================================================================
 
-@scene("cam_persp_shift", spp=64, tags=("camera",))
+@scene("cam_persp_shift", spp=32, tags=("camera",))
 def cam_persp_shift():
     """Perspective camera, 72x48, sensor fit VERTICAL (24 mm), lens 28 mm, shift (0.12, -0.08)."""
     sc = new_scene(res=(72, 48))
@@ -361,7 +376,7 @@ def cam_persp_shift():
     return sc
 
 
-@scene("cam_ortho", spp=64, tags=("camera",))
+@scene("cam_ortho", spp=32, tags=("camera",))
 def cam_ortho():
     """Orthographic camera, 48x64 portrait, ortho_scale 5, oblique view, shift (0.05, 0)."""
     sc = new_scene(res=(48, 64))
@@ -453,7 +468,7 @@ def _exp_sun(sc, x, y):
     return an.irradiance_sun(ld.energy, elev, x.shape) / math.pi
 
 
-@scene("analytic_point", spp=16, tags=("analytic",), expected=_expected_from(_exp_point))
+@scene("analytic_point", spp=8, tags=("analytic",), expected=_expected_from(_exp_point))
 def analytic_point():
     """Point light r=0, P=150 W at height 2 over a white plane: pixel = P h / (4 pi^2 r^3)."""
     sc = _analytic_base()
@@ -462,7 +477,7 @@ def analytic_point():
     return sc
 
 
-@scene("analytic_sphere", spp=32, tags=("analytic",), expected=_expected_from(_exp_sphere))
+@scene("analytic_sphere", spp=16, tags=("analytic",), expected=_expected_from(_exp_sphere))
 def analytic_sphere():
     """Sphere light (point r=0.4, soft falloff off), P=150 W at height 2: same E as a point."""
     sc = _analytic_base()
@@ -471,7 +486,7 @@ def analytic_sphere():
     return sc
 
 
-@scene("analytic_point_soft", spp=32, tags=("analytic",), expected=_expected_from(_exp_soft))
+@scene("analytic_point_soft", spp=16, tags=("analytic",), expected=_expected_from(_exp_soft))
 def analytic_point_soft():
     """Point r=0.4 with soft falloff (default), P=150 W at height 2: E = P cos / (4 pi (R^2+D^2))."""
     sc = _analytic_base()
@@ -480,7 +495,7 @@ def analytic_point_soft():
     return sc
 
 
-@scene("analytic_disk", spp=32, tags=("analytic",), expected=_expected_from(_exp_disk))
+@scene("analytic_disk", spp=16, tags=("analytic",), expected=_expected_from(_exp_disk))
 def analytic_disk():
     """Disk area light, diameter 1.2 m, P=60 W, at height 2 facing down (exact form factor)."""
     sc = _analytic_base()
@@ -489,7 +504,7 @@ def analytic_disk():
     return sc
 
 
-@scene("analytic_rect", spp=32, tags=("analytic",), expected=_expected_from(_exp_rect))
+@scene("analytic_rect", spp=16, tags=("analytic",), expected=_expected_from(_exp_rect))
 def analytic_rect():
     """Rectangle area light 1.5 x 0.5 m, P=60 W, at height 2 facing down (Lambert polygon)."""
     sc = _analytic_base()
@@ -498,7 +513,7 @@ def analytic_rect():
     return sc
 
 
-@scene("analytic_ellipse", spp=32, tags=("analytic",), expected=_expected_from(_exp_ellipse))
+@scene("analytic_ellipse", spp=16, tags=("analytic",), expected=_expected_from(_exp_ellipse))
 def analytic_ellipse():
     """Ellipse area light 1.6 x 0.6 m, P=60 W, at height 2 facing down (numerical integral)."""
     sc = _analytic_base()
@@ -507,7 +522,7 @@ def analytic_ellipse():
     return sc
 
 
-@scene("analytic_sun", spp=16, tags=("analytic",), expected=_expected_from(_exp_sun))
+@scene("analytic_sun", spp=8, tags=("analytic",), expected=_expected_from(_exp_sun))
 def analytic_sun():
     """Sun S=2, angle 2 deg, 60 deg elevation, over a white plane: pixel = S sin(60 deg)/pi."""
     sc = _analytic_base()
