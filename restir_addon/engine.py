@@ -283,12 +283,12 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             self._stats(f"{prefix} | {label} {n}/{of} | {stats.get('ms_total', 0.0):.0f} ms/frame{suffix}")
             now = time.perf_counter()
             if i >= warmup and now - last_display >= DISPLAY_INTERVAL and i + 1 < total:
-                writer.write(_AccumulatedView(session), ("Combined",))
+                writer.write(_result_view(session, settings), ("Combined",))
                 self.update_result(result)
                 last_display = now
         if session.accumulated_frames == 0 and not cancelled:
             raise RuntimeError("no frame was rendered")
-        writer.write(_AccumulatedView(session), tuple(writer.PASSES))
+        writer.write(_result_view(session, settings), tuple(writer.PASSES))
         self.update_result(result)
         _LAST_STATS.clear()
         _LAST_STATS.update(stats)
@@ -375,6 +375,22 @@ class _AccumulatedView:
 
     def read_albedo(self, out):
         self.s.read_albedo(out)
+
+
+class _DebugView(_AccumulatedView):
+    """Combined = a debug view of the last frame (scene.restir.debug_view, rn.DebugView)."""
+
+    def __init__(self, session, view):
+        super().__init__(session)
+        self.view = getattr(native.module().DebugView, view)
+
+    def read_combined(self, out):
+        self.s.read_debug(self.view, out)
+
+
+def _result_view(session, settings):
+    view = getattr(settings, "debug_view", "NONE")
+    return _AccumulatedView(session) if view == "NONE" else _DebugView(session, view)
 
 
 class _SessionCache:
