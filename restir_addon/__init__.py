@@ -1,8 +1,8 @@
-# RESTIR render-engine add-on: registration entry point (properties, engine, ui).
-from . import engine, properties, ui
+# RESTIR render-engine add-on: registration entry point (properties, engine, operators, ui).
+from . import engine, operators, properties, ui
 
 # Registration order follows the layering; unregister runs in reverse.
-_MODULES = (properties, engine, ui)
+_MODULES = (properties, engine, operators, ui)
 _registered = False
 
 

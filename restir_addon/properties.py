@@ -236,7 +236,9 @@ class RestirShadingSettings(bpy.types.PropertyGroup):
 class RestirRenderSettings(bpy.types.PropertyGroup):
     # ---- Render Mode and Sampling --------------------------------------------------------------
     render_mode: EnumProperty(
-        name="Mode", description="Rendering algorithm", items=RENDER_MODE_ITEMS, default="RESTIR")
+        name="Mode", items=RENDER_MODE_ITEMS, default="RESTIR",
+        description="Rendering algorithm: Reference for ground truth, ReSTIR for the least noise per "
+                    "second (RTXDI's direct lighting mode)")
     resampling_mode: EnumProperty(
         name="Resampling", items=RESAMPLING_ITEMS, default="TEMPORAL_SPATIAL",
         description="Which reuse ReSTIR performs (the talk's Enable Temporal / Enable Spatial Resampling)")

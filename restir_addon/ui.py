@@ -1,5 +1,6 @@
 # Properties-editor panels for RESTIR, plus opting in to Blender's engine-agnostic panels.
 import bpy
+from bl_ui.utils import PresetPanel
 
 ENGINE = "RESTIR"
 
@@ -28,36 +29,214 @@ class _RestirPanel:
         return context.engine in cls.COMPAT_ENGINES
 
 
+class RESTIR_PT_quality_presets(PresetPanel, bpy.types.Panel):
+    bl_label = "Quality Presets"
+    preset_subdir = "restir/quality"
+    preset_operator = "script.execute_preset"
+    preset_add_operator = "restir.quality_preset_add"
+    COMPAT_ENGINES = {ENGINE}
+
+    @staticmethod
+    def post_cb(context, _filepath):
+        # Add-on properties do not trigger a depsgraph update (as in Cycles' presets).
+        rd = context.scene.render
+        rd.filter_size = rd.filter_size
+
+
+def _split(layout):
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout.column()
+
+
+def _uses_session(settings):
+    """ReSTIR/RIS/BRDF modes render through the ReSTIR session (the Reference mode does not)."""
+    return settings.render_mode != "REFERENCE"
+
+
+def _uses_reuse(settings, kind):
+    return settings.render_mode == "RESTIR" and settings.resampling_mode in {kind, "TEMPORAL_SPATIAL"}
+
+
+# The render-context panels follow the RTXDI sample app's settings panel: Render Mode and
+# Sampling, Initial Sampling, Temporal, Spatial, Final Visibility and Shading, Rendering, Debug.
 class RESTIR_PT_sampling(_RestirPanel, bpy.types.Panel):
-    bl_label = "Sampling"
+    bl_label = "Render Mode and Sampling"
+    bl_context = "render"
+
+    def draw_header_preset(self, context):
+        RESTIR_PT_quality_presets.draw_panel_header(self.layout)
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        col.prop(s, "render_mode")
+        sub = col.column()
+        sub.active = s.render_mode == "RESTIR"
+        sub.prop(s, "resampling_mode")
+        col.separator()
+        if s.render_mode == "REFERENCE":
+            col.prop(s, "samples")
+        else:
+            col.prop(s, "frames")
+            col.prop(s, "warmup_frames")
+            col.prop(s, "checkerboard")
+        col.prop(s, "seed")
+
+
+class RESTIR_PT_initial(_RestirPanel, bpy.types.Panel):
+    bl_label = "Initial Sampling"
     bl_context = "render"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        settings = context.scene.restir
-        col = layout.column()
-        col.prop(settings, "render_mode")
-        col.prop(settings, "samples")
-        col.prop(settings, "seed")
-        col.prop(settings, "threads")
+        s = context.scene.restir
+        col = _split(self.layout)
+        col.active = _uses_session(s)
+        col.prop(s.presampling, "local_light_sampling")
+        col.prop(s.initial, "num_local_light_samples")
+        col.prop(s.initial, "num_infinite_light_samples")
+        col.prop(s.initial, "num_environment_samples")
+        col.prop(s.initial, "num_brdf_samples")
+        col.prop(s.initial, "brdf_cutoff")
+        col.prop(s.initial, "enable_initial_visibility")
 
 
-class RESTIR_PT_film(_RestirPanel, bpy.types.Panel):
-    bl_label = "Film"
+class RESTIR_PT_light_tiles(_RestirPanel, bpy.types.Panel):
+    bl_label = "Light Tiles"
+    bl_context = "render"
+    bl_parent_id = "RESTIR_PT_initial"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        col.active = _uses_session(s) and s.presampling.local_light_sampling == "POWER_TILES"
+        col.prop(s.presampling, "tile_count")
+        col.prop(s.presampling, "tile_size")
+        col.prop(s.presampling, "tile_block_size")
+
+
+class RESTIR_PT_temporal(_RestirPanel, bpy.types.Panel):
+    bl_label = "Temporal"
+    bl_context = "render"
+
+    def draw(self, context):
+        s = context.scene.restir
+        t = s.temporal
+        col = _split(self.layout)
+        col.active = _uses_reuse(s, "TEMPORAL")
+        col.prop(t, "bias_correction")
+        col.prop(t, "max_history_length")
+        col.prop(t, "enable_permutation_sampling")
+        row = col.row(heading="Boiling Filter")
+        row.prop(t, "enable_boiling_filter", text="")
+        sub = row.row()
+        sub.active = t.enable_boiling_filter
+        sub.prop(t, "boiling_filter_strength", text="Strength")
+        col.separator()
+        col.prop(t, "depth_threshold")
+        col.prop(t, "normal_threshold")
+
+
+class RESTIR_PT_spatial(_RestirPanel, bpy.types.Panel):
+    bl_label = "Spatial"
+    bl_context = "render"
+
+    def draw(self, context):
+        s = context.scene.restir
+        sp = s.spatial
+        col = _split(self.layout)
+        col.active = _uses_reuse(s, "SPATIAL")
+        col.prop(sp, "bias_correction")
+        col.prop(sp, "num_samples")
+        col.prop(sp, "num_disocclusion_boost_samples")
+        col.prop(sp, "sampling_radius")
+        col.separator()
+        col.prop(sp, "depth_threshold")
+        col.prop(sp, "normal_threshold")
+        col.prop(sp, "enable_material_similarity_test")
+
+
+class RESTIR_PT_shading(_RestirPanel, bpy.types.Panel):
+    bl_label = "Final Visibility and Shading"
+    bl_context = "render"
+
+    def draw(self, context):
+        s = context.scene.restir
+        sh = s.shading
+        col = _split(self.layout)
+        col.active = _uses_session(s)
+        col.prop(sh, "enable_final_visibility")
+        sub = col.column()
+        sub.active = sh.enable_final_visibility
+        sub.prop(sh, "discard_invisible_samples")
+        sub.prop(sh, "reuse_final_visibility")
+        reuse = sub.column(align=True)
+        reuse.active = sh.reuse_final_visibility
+        reuse.prop(sh, "final_visibility_max_distance")
+        reuse.prop(sh, "final_visibility_max_age")
+        col.prop(sh, "decoupled_shading")
+
+
+class RESTIR_PT_rendering(_RestirPanel, bpy.types.Panel):
+    bl_label = "Rendering"
+    bl_context = "render"
+
+    def draw(self, context):
+        scene = context.scene
+        s = scene.restir
+        rd = scene.render
+        col = _split(self.layout)
+        # Blackman-Harris width in pixels, the same setting Cycles uses.
+        col.prop(rd, "filter_size", text="Pixel Filter")
+        col.prop(rd, "film_transparent", text="Transparent")
+        sub = col.column()
+        sub.active = _uses_session(s)
+        sub.prop(s, "pixel_jitter")
+        col.prop(s, "enable_textures")
+        col.prop(s, "threads")
+        # The sample app's tone mapping and exposure bias are Blender's Color Management.
+        col.separator()
+        vs = scene.view_settings
+        cm = col.column(heading="Color Management")
+        cm.prop(vs, "view_transform", text="Tone Mapping")
+        cm.prop(vs, "look")
+        cm.prop(vs, "exposure", text="Exposure Bias")
+        # Denoising: Blender's OIDN through the compositor, fed by our denoising passes.
+        col.separator()
+        col.prop(s, "use_denoising_passes")
+        col.operator("restir.setup_denoising", icon="NODETREE")
+
+
+class RESTIR_PT_overrides(_RestirPanel, bpy.types.Panel):
+    bl_label = "Scene Overrides"
+    bl_context = "render"
+    bl_parent_id = "RESTIR_PT_rendering"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        for use, value, label in (("use_roughness_override", "roughness_override", "Roughness Override"),
+                                  ("use_metalness_override", "metalness_override", "Metalness Override")):
+            row = col.row(heading=label)
+            row.prop(s, use, text="")
+            sub = row.row()
+            sub.active = getattr(s, use)
+            sub.prop(s, value, text="")
+        col.prop(s, "normal_map_scale")
+
+
+class RESTIR_PT_debug(_RestirPanel, bpy.types.Panel):
+    bl_label = "Debug"
     bl_context = "render"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        rd = context.scene.render
-        col = layout.column()
-        # Blackman-Harris width in pixels, the same setting Cycles uses.
-        col.prop(rd, "filter_size", text="Pixel Filter")
-        col.prop(rd, "film_transparent", text="Transparent")
+        s = context.scene.restir
+        col = _split(self.layout)
+        col.active = _uses_session(s)
+        col.prop(s, "debug_view")
 
 
 class RESTIR_PT_passes(_RestirPanel, bpy.types.Panel):
@@ -167,8 +346,16 @@ class RESTIR_WORLD_PT_surface(_RestirPanel, bpy.types.Panel):
 
 
 classes = (
+    RESTIR_PT_quality_presets,
     RESTIR_PT_sampling,
-    RESTIR_PT_film,
+    RESTIR_PT_initial,
+    RESTIR_PT_light_tiles,
+    RESTIR_PT_temporal,
+    RESTIR_PT_spatial,
+    RESTIR_PT_shading,
+    RESTIR_PT_rendering,
+    RESTIR_PT_overrides,
+    RESTIR_PT_debug,
     RESTIR_PT_passes,
     RESTIR_PT_light,
     RESTIR_MATERIAL_PT_surface,

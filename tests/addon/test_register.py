@@ -61,13 +61,25 @@ def test_unregister_restores_panels(addon):
 def test_settings_defaults_and_limits(scene):
     s = scene.restir
     assert s.samples == 64 and s.seed == 0 and s.threads == 0
-    assert s.render_mode == "REFERENCE"
+    # ReSTIR is the default mode; Reference (samples) is one click away.
+    assert s.render_mode == "RESTIR" and s.resampling_mode == "TEMPORAL_SPATIAL"
+    assert s.frames == 16 and s.warmup_frames == 4 and s.debug_view == "NONE"
     prop = s.bl_rna.properties["samples"]
     assert prop.hard_min == 1 and prop.hard_max == properties.MAX_SAMPLES == 1 << 24
     s.samples = 0
     assert s.samples == 1  # clamped by RNA
+    s.frames = 0
+    assert s.frames == 1
+    s.warmup_frames = -3
+    assert s.warmup_frames == 0
     items = s.bl_rna.properties["render_mode"].enum_items
-    assert [(i.identifier, i.value) for i in items] == [("REFERENCE", 0)]
+    assert [(i.identifier, i.value) for i in items] == [
+        ("REFERENCE", 0), ("BRDF", 1), ("RIS", 2), ("RESTIR", 3)]
+    # Every property says what it is for (cost and benefit: docs/settings.md).
+    for owner in (s, s.presampling, s.initial, s.temporal, s.spatial, s.shading):
+        for p in owner.bl_rna.properties:
+            if p.identifier not in {"rna_type", "name"} and p.type != "POINTER":
+                assert len(p.description) > 20, (owner.bl_rna.identifier, p.identifier)
 
 
 def test_engine_selectable_after_factory_reset(scene):

@@ -1,0 +1,321 @@
+# Operators: one-click quality presets (the RTXDI sample app's Fast/Medium/.../Reference) and the
+# compositor denoising setup (Blender's OIDN Denoise node fed by our Denoising Normal/Albedo passes).
+#
+# QUALITY_PRESETS is the single source of truth for the presets: restir.apply_preset applies it,
+# and the files in presets/restir/quality/ (the Blender preset menu) only call that operator.
+import os
+
+import bpy
+from bl_operators.presets import AddPresetBase
+from bpy.props import EnumProperty
+
+from . import properties
+
+ADDON_DIR = os.path.dirname(os.path.abspath(__file__))
+PRESET_SUBDIR = "restir/quality"
+PRESET_MENU = "RESTIR_PT_quality_presets"
+
+# Settings a quality preset defines: the render mode, the frame-level ReSTIR switches and every
+# field of the native pass structs. Not included: the render budget (samples, frames, warm-up), the
+# seed/threads, scene overrides, passes and the debug view.
+_TOP_LEVEL = ("render_mode", "resampling_mode", "checkerboard", "pixel_jitter")
+_GROUPS = {
+    "presampling": properties.RestirPresamplingSettings,
+    "initial": properties.RestirInitialSettings,
+    "temporal": properties.RestirTemporalSettings,
+    "spatial": properties.RestirSpatialSettings,
+    "shading": properties.RestirShadingSettings,
+}
+
+
+def quality_paths():
+    """Paths below scene.restir that a preset sets, e.g. "initial.num_brdf_samples"."""
+    paths = list(_TOP_LEVEL)
+    for group, cls in _GROUPS.items():
+        paths += [f"{group}.{name}" for name in properties.property_names(cls)]
+    return paths
+
+
+# Differences from the SDK defaults (= the property defaults = Medium). rtxdi.md §9 table; ReGIR
+# is not in the core, so the sample's "ReGIR RIS" rows use power-proportional light tiles.
+QUALITY_PRESETS = {
+    # Half the pixels per frame, 4 light candidates, no BSDF candidates, fastest normalisation.
+    "FAST": {
+        "checkerboard": "BLACK",
+        "presampling.local_light_sampling": "POWER_TILES",
+        "initial.num_local_light_samples": 4,
+        "initial.num_brdf_samples": 0,
+        "initial.num_infinite_light_samples": 1,
+        "temporal.bias_correction": "OFF",
+        "temporal.enable_boiling_filter": True,
+        "temporal.boiling_filter_strength": 0.2,
+        "spatial.bias_correction": "OFF",
+        "spatial.num_samples": 1,
+        "spatial.num_disocclusion_boost_samples": 2,
+        "shading.discard_invisible_samples": True,
+        "shading.reuse_final_visibility": True,
+    },
+    # The RTXDI SDK defaults (GetDefaultReSTIRDI*Params), the properties' defaults.
+    "MEDIUM": {},
+    # The sample's Unbiased/Ultra: ray-traced bias correction, more candidates and neighbours, no
+    # biased shortcuts (boiling filter, discard, visibility reuse).
+    "HIGH": {
+        "initial.num_local_light_samples": 16,
+        "initial.num_infinite_light_samples": 16,
+        "initial.num_brdf_samples": 1,
+        "temporal.bias_correction": "RAY_TRACED",
+        "temporal.enable_boiling_filter": False,
+        "spatial.bias_correction": "RAY_TRACED",
+        "spatial.num_samples": 4,
+        "spatial.num_disocclusion_boost_samples": 16,
+        "shading.discard_invisible_samples": False,
+        "shading.reuse_final_visibility": False,
+    },
+    # Our brute-force reference integrator. The ReSTIR fields get the sample's Reference row (RIS,
+    # no resampling, 16 uniform + 16 infinite + 1 BRDF candidates), so switching Mode to RIS gives
+    # the sample's reference.
+    "REFERENCE": {
+        "render_mode": "REFERENCE",
+        "resampling_mode": "NONE",
+        "presampling.local_light_sampling": "UNIFORM",
+        "initial.num_local_light_samples": 16,
+        "initial.num_infinite_light_samples": 16,
+        "initial.num_brdf_samples": 1,
+        "temporal.bias_correction": "RAY_TRACED",
+        "temporal.enable_boiling_filter": False,
+        "spatial.bias_correction": "RAY_TRACED",
+        "shading.discard_invisible_samples": False,
+        "shading.reuse_final_visibility": False,
+    },
+}
+PRESET_LABELS = {"FAST": "Fast", "MEDIUM": "Medium", "HIGH": "High", "REFERENCE": "Reference"}
+PRESET_ITEMS = (
+    ("FAST", "Fast", "Checkerboard, 4 light candidates, no BRDF candidates, bias correction off "
+     "(the sample's Fast): about half the time per frame, more noise and bias", 0),
+    ("MEDIUM", "Medium", "The RTXDI SDK defaults (Basic bias correction, 8 light + 1 BRDF candidates, "
+     "boiling filter, visibility reuse)", 1),
+    ("HIGH", "High", "Ray-traced bias correction, 16 light candidates, 4 spatial neighbours, no boiling "
+     "filter or visibility reuse (the sample's Unbiased/Ultra): unbiased, ~2x the rays", 2),
+    ("REFERENCE", "Reference", "The brute-force reference integrator (Mode = Reference): ground truth, "
+     "slowest", 3),
+)
+
+
+def _get(settings, path):
+    obj = settings
+    *parents, name = path.split(".")
+    for p in parents:
+        obj = getattr(obj, p)
+    return obj, name
+
+
+def default_values():
+    """{path: default} from the registered properties (the SDK defaults)."""
+    out = {}
+    for path in quality_paths():
+        *parents, name = path.split(".")
+        cls = _GROUPS[parents[0]] if parents else properties.RestirRenderSettings
+        out[path] = cls.bl_rna.properties[name].default
+    return out
+
+
+def preset_values(preset):
+    """Every quality setting of `preset` (FAST, MEDIUM, HIGH, REFERENCE)."""
+    values = default_values()
+    values.update(QUALITY_PRESETS[preset])
+    return values
+
+
+def apply_preset(settings, preset):
+    for path, value in preset_values(preset).items():
+        obj, name = _get(settings, path)
+        setattr(obj, name, value)
+
+
+def preset_file_text(preset):
+    """Content of the shipped preset file for `preset` (see write_preset_files)."""
+    return (f"# RESTIR quality preset \"{PRESET_LABELS[preset]}\". The values live in one place:\n"
+            "# restir_addon/operators.py QUALITY_PRESETS (this file only applies them).\n"
+            "import bpy\n\n"
+            f"bpy.ops.restir.apply_preset(preset={preset!r})\n")
+
+
+def preset_dir():
+    return os.path.join(ADDON_DIR, "presets", *PRESET_SUBDIR.split("/"))
+
+
+def write_preset_files(directory=None):
+    """(Re)generate presets/restir/quality/*.py from QUALITY_PRESETS."""
+    directory = directory or preset_dir()
+    os.makedirs(directory, exist_ok=True)
+    for preset, label in PRESET_LABELS.items():
+        with open(os.path.join(directory, f"{label}.py"), "w", encoding="utf-8") as f:
+            f.write(preset_file_text(preset))
+
+
+def _tag_update(context):
+    # Add-on properties do not trigger a depsgraph update on their own (Cycles' post_cb trick):
+    # touch a built-in scene property so the viewport re-renders.
+    rd = context.scene.render
+    rd.filter_size = rd.filter_size
+
+
+class RESTIR_OT_apply_preset(bpy.types.Operator):
+    """Apply a RESTIR quality preset (like the RTXDI sample app's quality presets)"""
+    bl_idname = "restir.apply_preset"
+    bl_label = "Apply RESTIR Quality Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: EnumProperty(name="Preset", items=PRESET_ITEMS, default="MEDIUM")
+
+    @classmethod
+    def poll(cls, context):
+        return getattr(context, "scene", None) is not None and hasattr(context.scene, "restir")
+
+    def execute(self, context):
+        apply_preset(context.scene.restir, self.preset)
+        menu = getattr(bpy.types, PRESET_MENU, None)
+        if menu is not None:
+            menu.bl_label = PRESET_LABELS[self.preset]
+        _tag_update(context)
+        return {"FINISHED"}
+
+
+class RESTIR_OT_quality_preset_add(AddPresetBase, bpy.types.Operator):
+    """Add or remove a RESTIR quality preset"""
+    bl_idname = "restir.quality_preset_add"
+    bl_label = "Add Quality Preset"
+    preset_menu = PRESET_MENU
+    preset_defines = ["restir = bpy.context.scene.restir"]
+    preset_values = [f"restir.{p}" for p in quality_paths()]
+    preset_subdir = PRESET_SUBDIR
+
+
+# ---- Denoising --------------------------------------------------------------------------------
+
+DENOISE_TREE_NAME = "RESTIR Denoising"
+DENOISE_NODE_NAME = "RESTIR Denoise"
+# OIDN gives meaningless values on tiny images (reliability.md C7): below this many pixels in
+# either direction the tree passes the image through unchanged.
+MIN_DENOISE_SIZE = 8
+_TREE_TAG = "restir_denoising"
+
+
+def build_denoise_tree(tree, scene, view_layer_name):
+    """Render Layers -> Denoise (Image, Normal, Albedo; HDR) -> Group Output, with a switch that
+    bypasses the Denoise node for images smaller than MIN_DENOISE_SIZE pixels."""
+    tree.nodes.clear()
+    tree.interface.clear()
+    tree.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    nodes, link = tree.nodes, tree.links.new
+
+    rl = nodes.new("CompositorNodeRLayers")
+    rl.scene = scene
+    rl.layer = view_layer_name
+    rl.location = (-500, 0)
+    missing = [n for n in ("Image", "Denoising Normal", "Denoising Albedo") if rl.outputs.get(n) is None]
+    if missing:
+        raise RuntimeError("Render Layers node has no " + ", ".join(missing) + " output "
+                           "(is RESTIR the render engine and Denoising Data enabled?)")
+
+    dn = nodes.new("CompositorNodeDenoise")
+    dn.name = dn.label = DENOISE_NODE_NAME
+    dn.location = (-150, 0)
+    dn.inputs["HDR"].default_value = True
+    link(rl.outputs["Image"], dn.inputs["Image"])
+    link(rl.outputs["Denoising Normal"], dn.inputs["Normal"])
+    link(rl.outputs["Denoising Albedo"], dn.inputs["Albedo"])
+
+    # min(width, height) > MIN_DENOISE_SIZE - 0.5 ? denoised : raw
+    info = nodes.new("CompositorNodeImageInfo")
+    info.location = (-300, -300)
+    sep = nodes.new("ShaderNodeSeparateXYZ")
+    sep.location = (-150, -300)
+    smaller = nodes.new("ShaderNodeMath")
+    smaller.operation = "MINIMUM"
+    smaller.location = (0, -300)
+    big = nodes.new("ShaderNodeMath")
+    big.operation = "GREATER_THAN"
+    big.inputs[1].default_value = MIN_DENOISE_SIZE - 0.5
+    big.label = f"At least {MIN_DENOISE_SIZE} px"
+    big.location = (150, -300)
+    switch = nodes.new("CompositorNodeSwitch")
+    switch.name = switch.label = "Skip Tiny Images"
+    switch.location = (300, 0)
+    link(rl.outputs["Image"], info.inputs[0])
+    link(info.outputs["Resolution"], sep.inputs[0])
+    link(sep.outputs["X"], smaller.inputs[0])
+    link(sep.outputs["Y"], smaller.inputs[1])
+    link(smaller.outputs[0], big.inputs[0])
+    link(big.outputs[0], switch.inputs["Switch"])
+    link(rl.outputs["Image"], switch.inputs["Off"])
+    link(dn.outputs["Image"], switch.inputs["On"])
+
+    out = nodes.new("NodeGroupOutput")
+    out.location = (500, 0)
+    link(switch.outputs[0], out.inputs[0])
+    return tree
+
+
+def setup_denoising(scene, view_layer):
+    """Builds (or rebuilds) the RESTIR denoising compositor tree for `scene`. Returns
+    (tree, previous tree kept or None)."""
+    settings = scene.restir
+    if not settings.use_denoising_passes:
+        settings.use_denoising_passes = True
+        view_layer.update_render_passes()
+    old = scene.compositing_node_group
+    kept = None
+    if old is not None and old.get(_TREE_TAG):
+        tree = old
+    else:
+        if old is not None:
+            old.use_fake_user = True   # never lose the user's own compositing setup
+            kept = old
+        tree = bpy.data.node_groups.new(DENOISE_TREE_NAME, "CompositorNodeTree")
+        tree[_TREE_TAG] = True
+    build_denoise_tree(tree, scene, view_layer.name)
+    scene.compositing_node_group = tree
+    scene.render.use_compositing = True
+    return tree, kept
+
+
+class RESTIR_OT_setup_denoising(bpy.types.Operator):
+    """Denoise renders with Blender's OpenImageDenoise: build a compositor tree Render Layers ->
+    Denoise (Image, Normal, Albedo, HDR) -> output and enable compositing"""
+    bl_idname = "restir.setup_denoising"
+    bl_label = "Set Up Denoising"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        scene = getattr(context, "scene", None)
+        return scene is not None and scene.render.engine == "RESTIR"
+
+    def execute(self, context):
+        try:
+            tree, kept = setup_denoising(context.scene, context.view_layer)
+        except RuntimeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        msg = f"Compositing with '{tree.name}'"
+        if kept is not None:
+            msg += f"; previous tree '{kept.name}' kept (fake user)"
+        self.report({"INFO"}, msg)
+        return {"FINISHED"}
+
+
+classes = (RESTIR_OT_apply_preset, RESTIR_OT_quality_preset_add, RESTIR_OT_setup_denoising)
+
+
+def register():
+    for c in classes:
+        bpy.utils.register_class(c)
+    # ADDON_DIR contains presets/restir/quality (register_preset_path wants the parent of presets/).
+    bpy.utils.register_preset_path(ADDON_DIR)
+
+
+def unregister():
+    bpy.utils.unregister_preset_path(ADDON_DIR)
+    for c in reversed(classes):
+        bpy.utils.unregister_class(c)
