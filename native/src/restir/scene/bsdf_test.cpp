@@ -130,16 +130,21 @@ TEST(BsdfFurnace, AlbedoAtMostOneAndSamplingAgreesWithQuadrature) {
             const double tol = d.microfacet == MicrofacetModel::MultiGGX && d.kind == MaterialKind::Principled ? 0.015
                                                                                                                : 0.003;
             EXPECT_LE(a, 1.0 + tol + 4.0 * se) << describe(d, cos_o) << ": albedo " << a << " +- " << se;
-            if (d.kind == MaterialKind::Diffuse) EXPECT_NEAR(a, 1.0, 1e-4) << describe(d, cos_o);
+            if (d.kind == MaterialKind::Diffuse) {
+                EXPECT_NEAR(a, 1.0, 1e-4) << describe(d, cos_o);
+            }
             // Energy compensation should bring rough white metals close to one; the plain single-
             // scattering lobe loses energy at high roughness, more so at grazing angles.
-            if (d.microfacet == MicrofacetModel::MultiGGX && d.metallic == 1.f && cos_o >= 0.2f)
+            if (d.microfacet == MicrofacetModel::MultiGGX && d.metallic == 1.f && cos_o >= 0.2f) {
                 EXPECT_GT(a, 0.97) << describe(d, cos_o) << ": multiscatter compensation too weak, albedo " << a;
-            if (d.microfacet == MicrofacetModel::GGX && d.metallic == 1.f && d.roughness == 1.f)
+            }
+            if (d.microfacet == MicrofacetModel::GGX && d.metallic == 1.f && d.roughness == 1.f) {
                 EXPECT_LT(a, 0.95) << describe(d, cos_o) << ": single scattering cannot keep all energy";
+            }
             // White dielectric: diffuse base + specular coat = 1 (Cycles' layering with albedo scaling).
-            if (d.metallic == 0.f && d.microfacet == MicrofacetModel::MultiGGX && cos_o >= 0.2f)
+            if (d.metallic == 0.f && d.microfacet == MicrofacetModel::MultiGGX && cos_o >= 0.2f) {
                 EXPECT_NEAR(a, 1.0, 0.03) << describe(d, cos_o);
+            }
             if (d.roughness >= 0.3f) {
                 const double q = quadrature_albedo(b, wo);
                 EXPECT_NEAR(a, q, 4.0 * se + 0.01 * q) << describe(d, cos_o) << ": sample()/pdf gives " << a

@@ -8,6 +8,7 @@
 #include <functional>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "restir/core/math.h"
@@ -48,7 +49,8 @@ constexpr float k_inf = std::numeric_limits<float>::infinity();
 
 // ---- Light configurations -----------------------------------------------------------------------------
 
-struct Config {  // NOLINT
+struct Config {
+    Config(std::string n, const LightDesc& l) : name(std::move(n)), light(l) {}
     std::string name;
     LightDesc light;
     Vec3 centre;         // for receivers and the grid axis
@@ -746,7 +748,9 @@ TEST(FinalizeLight, RadiusWhoseAreaUnderflowsBehavesAsDelta) {
         LightSample ls;
         const bool ok = sample_light(l, {Vec3(0.f, 0.f, -2.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}, ls);
         EXPECT_TRUE(ok) << "soft_falloff " << soft << ": the light produced no sample";
-        if (ok) EXPECT_NEAR(ls.radiance.x * dot(Vec3(0.f, 0.f, 1.f), ls.wi) / ls.pdf_sa, 5.f / 4.f, 1e-4f);
+        if (ok) {
+            EXPECT_NEAR(ls.radiance.x * dot(Vec3(0.f, 0.f, 1.f), ls.wi) / ls.pdf_sa, 5.f / 4.f, 1e-4f);
+        }
     }
 }
 
