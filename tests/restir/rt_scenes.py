@@ -16,6 +16,8 @@ Scene ingredients (``build_scene``):
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -300,7 +302,7 @@ class RefStats:
         self.rgb = rgb
 
 
-def reference_stats(scene, width, height, *, batches=8, spp=256, seed=1000, filter_width=0.001, threads=0):
+def reference_stats(scene, width, height, *, batches=16, spp=256, seed=1000, filter_width=0.001):
     """Per-pixel luminance mean and standard error of the reference integrator.
 
     The reference is rendered in ``batches`` independent batches (different seeds) so its own
@@ -312,20 +314,36 @@ def reference_stats(scene, width, height, *, batches=8, spp=256, seed=1000, filt
     pixel centre lies within 0.005 px of an emissive triangle's edge and the reference sees the
     emitter in ~35 % of its samples; test_passes.py::test_reference_filter_width_tiny.)
     """
-    means = []
-    rgb = []
-    buf = np.empty(width * height * 4, dtype=F32)
-    for b in range(batches):
+    def one(b):
         rp = rn.ReferenceParams()
         rp.seed = seed + b
-        rp.threads = threads
+        rp.threads = 1
         rp.filter_width = filter_width
         r = rn.ReferenceRenderer(scene, width, height, rp)
         r.render(0, spp)
+        buf = np.empty(width * height * 4, dtype=F32)
         r.read_combined(buf)
-        means.append(luminance(buf))
-        rgb.append(buf.reshape(-1, 4)[:, :3].astype(np.float64).copy())
+        return luminance(buf), buf.reshape(-1, 4)[:, :3].astype(np.float64)
+
+    res = parallel_map(one, range(batches))
+    means = [m for m, _ in res]
+    rgb = [c for _, c in res]
     return RefStats(means, np.mean(rgb, axis=0))
+
+
+WORKERS = max(1, min(2, os.cpu_count() or 1))
+
+
+def parallel_map(fn, items, workers=None):
+    """Maps fn over items with Python threads: the native calls release the GIL, so two
+    single-threaded renders run on two cores with no per-pass thread synchronisation (much
+    faster than one two-threaded session at 48x32 px). Results keep the order of ``items``."""
+    items = list(items)
+    workers = WORKERS if workers is None else workers
+    if workers <= 1 or len(items) <= 1:
+        return [fn(i) for i in items]
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        return list(ex.map(fn, items))
 
 
 def seed_sweep(scene, width, height, kw, *, seeds, frames, tile_count=16, scene_sequence=None):
@@ -335,14 +353,15 @@ def seed_sweep(scene, width, height, kw, *, seeds, frames, tile_count=16, scene_
     ``scene_sequence`` (optional) is a list of committed scenes, one per frame (camera or light
     changes between frames); otherwise the same ``scene`` is rendered every frame.
     The light tiles default to 16 x 1024 (tile_count 16) to keep the presampling pass small at
-    these resolutions; unbiasedness does not depend on the tile count.
+    these resolutions; unbiasedness does not depend on the tile count. Sessions run with
+    threads = 1, two seeds at a time (parallel_map).
     """
-    out = np.empty((len(seeds), width * height))
-    buf = np.empty(width * height * 4, dtype=F32)
-    for i, seed in enumerate(seeds):
+    def one(seed):
         P = restir_params(seed=seed, **kw)
         P.presampling.tile_count = tile_count
+        P.frame.threads = 1
         sess = rn.RestirSession(width, height, P)
+        buf = np.empty(width * height * 4, dtype=F32)
         for f in range(frames):
             if scene_sequence is not None:
                 sess.set_scene(scene_sequence[f])
@@ -350,5 +369,6 @@ def seed_sweep(scene, width, height, kw, *, seeds, frames, tile_count=16, scene_
                 sess.set_scene(scene)
             sess.render_frame()
         sess.read_frame(buf)
-        out[i] = luminance(buf)
-    return out
+        return luminance(buf)
+
+    return np.array(parallel_map(one, seeds))

@@ -179,3 +179,43 @@ def test_unbiased_big(scenes, case):
     c = T.Comparison(x, scenes.ref(name, batches=32, spp=512), w, h)
     print(f"\n[{case} big] {c.summary()}")
     assert c.per_pixel_ok and c.global_ok, c.summary()
+
+
+# ---- Known bug: light shapes stop BSDF rays but not shadow rays ----------------------------------
+
+class _SumRef:
+    """Reference of two lights rendered separately and added (direct light is linear in them)."""
+
+    def __init__(self, a, b):
+        self.mean = a.mean + b.mean
+        self.se = np.sqrt(a.se ** 2 + b.se ** 2)
+        self.image_mean_se = float(np.hypot(a.image_mean_se, b.image_mean_se))
+
+
+SHAPES_BUG = ("BSDF rays stop at the first analytic light shape (EmbreeScene::intersect_lights) while shadow rays "
+              "ignore light shapes, so a light behind a rect/disk/sphere light loses its BSDF-MIS share "
+              "(reference.cpp BSDF branch, restir_session.cpp pass_initial BSDF candidates): lights do not add up")
+
+
+@pytest.mark.xfail(strict=True, reason=SHAPES_BUG)
+def test_reference_lights_add_up(scenes):
+    """World + a large overhead rect light vs world alone + rect alone: measured -5.1 %."""
+    both = scenes.ref("shapes_world", batches=16, spp=128)
+    parts = _SumRef(scenes.ref("shapes_world:world", batches=16, spp=128),
+                    scenes.ref("shapes_world:rect", batches=16, spp=128))
+    ratio = both.mean.mean() / parts.mean.mean()
+    se = np.hypot(both.image_mean_se, parts.image_mean_se) / parts.mean.mean()
+    print(f"\n[reference additivity] ratio {ratio:.4f} +- {se:.4f}")
+    assert abs(ratio - 1.0) < 4 * se + 1e-3
+
+
+@pytest.mark.xfail(strict=True, reason=SHAPES_BUG)
+def test_ris_lights_add_up(scenes):
+    """RIS on world + rect vs the sum of the two single-light references: measured -4.7 %."""
+    s, w, h = scenes.scene("shapes_world")
+    parts = _SumRef(scenes.ref("shapes_world:world", batches=16, spp=128),
+                    scenes.ref("shapes_world:rect", batches=16, spp=128))
+    x = S.seed_sweep(s, w, h, dict(mode="RIS", resampling="NONE"), seeds=range(1, 129), frames=1)
+    c = T.Comparison(x, parts, w, h)
+    print(f"\n[ris additivity] {c.summary()}")
+    assert c.per_pixel_ok and c.global_ok, c.summary()
