@@ -110,33 +110,80 @@ def test_resolution_percentage(scene, tmp_path):
     assert _render_still(path)["RGBA"].shape == (10, 20, 4)
 
 
-def test_border_crop_matches_full_frame(scene, tmp_path):
+BORDER = (0.25, 0.7, 0.1, 0.5)  # min_x, max_x, min_y, max_y
+
+
+def _border_scene(scene, tmp_path, mode, light):
     black_world()
     # Tilted plane: depth changes linearly across the image, a deterministic check of offsets.
     ob = add_plane(size=20, material=diffuse_material())
     ob.rotation_euler = (0.4, 0.3, 0)
-    add_light(kind="SUN", energy=1.0)
+    add_light(**light)
     add_camera(location=(0, 0, 5), ortho_scale=4.0)
     path = tmp_path / "b.exr"
     setup_render(scene, 40, 30, samples=16, path=path, fmt="MULTILAYER")
+    scene.restir.render_mode = mode
     scene.view_layers[0].use_pass_z = True
-    full = read_exr_depth(path)
+    # Depth is averaged over the filter-jittered samples, whose random numbers depend on the
+    # pixel's place in the rendered window: a (nearly) point filter makes the depth exact, so the
+    # crop offsets are checked to 0.2%.
+    scene.render.filter_size = 0.01
+    return path
+
+
+def _set_border(scene):
     rd = scene.render
     rd.use_border = rd.use_crop_to_border = True
-    rd.border_min_x, rd.border_max_x = 0.25, 0.7
-    rd.border_min_y, rd.border_max_y = 0.1, 0.5
-    crop = read_exr_depth(path)
-    x0, x1, y0, y1 = int(0.25 * 40), int(0.7 * 40), int(0.1 * 30), int(0.5 * 30)
-    assert crop.shape == (y1 - y0, x1 - x0)
+    rd.border_min_x, rd.border_max_x, rd.border_min_y, rd.border_max_y = BORDER
+    x0, x1 = int(BORDER[0] * 40), int(BORDER[1] * 40)
+    y0, y1 = int(BORDER[2] * 30), int(BORDER[3] * 30)
+    return x0, x1, y0, y1
+
+
+def _window(full, x0, x1, y0, y1):
     # EXR rows are top-first; the border is given bottom-up.
-    want = full[::-1][y0:y1, x0:x1][::-1]
-    np.testing.assert_allclose(crop, want, rtol=2e-3)
+    return full[::-1][y0:y1, x0:x1][::-1]
 
 
-def read_exr_depth(path):
+def test_border_crop_matches_full_frame(scene, tmp_path):
+    path = _border_scene(scene, tmp_path, "REFERENCE", dict(kind="SUN", energy=1.0))
+    full = read_exr_depth(path)
+    x0, x1, y0, y1 = _set_border(scene)
+    crop = read_exr_depth(path)
+    assert crop.shape == (y1 - y0, x1 - x0)
+    np.testing.assert_allclose(crop, _window(full, x0, x1, y0, y1), rtol=2e-3)
+
+
+def test_border_crop_restir_close_to_full_frame(scene, tmp_path):
+    # ReSTIR: the border gets its own session (reservoirs sized to the window); without pixel
+    # jitter the G-buffer is exact, and the lighting (a point light: a gradient over the window)
+    # must agree with the full frame's window up to noise.
+    path = _border_scene(scene, tmp_path, "RESTIR",
+                         dict(kind="POINT", energy=2000.0, location=(1, 1, 3), shadow_soft_size=0.2))
+    s = scene.restir
+    s.frames, s.warmup_frames, s.pixel_jitter = 32, 2, False
+    full_depth, full_rgb = read_exr_depth(path, rgb=True)
+    x0, x1, y0, y1 = _set_border(scene)
+    crop_depth, crop_rgb = read_exr_depth(path, rgb=True)
+    assert crop_rgb.shape == (y1 - y0, x1 - x0, 3)
+    assert np.isfinite(crop_rgb).all() and crop_rgb.min() >= 0
+    np.testing.assert_allclose(crop_depth, _window(full_depth, x0, x1, y0, y1), rtol=2e-3)
+    want = _window(full_rgb, x0, x1, y0, y1)
+    # Different random numbers and reuse neighbourhoods: equal up to noise (measured over seeds
+    # 0-3 at 32 frames: window means within 4% of the reference, row-profile correlation > 0.996).
+    assert crop_rgb.mean() == pytest.approx(want.mean(), rel=0.06)
+    rows_crop, rows_full = crop_rgb.mean(axis=(1, 2)), want.mean(axis=(1, 2))
+    assert np.ptp(rows_full) > 0.5 * rows_full.mean()  # the window has a real gradient
+    assert np.corrcoef(rows_crop, rows_full)[0, 1] > 0.98
+
+
+def read_exr_depth(path, rgb=False):
     bpy.ops.render.render(write_still=True)
     ch = read_exr(path)
-    return ch[next(k for k in ch if k.endswith("Depth.Z"))]
+    depth = ch[next(k for k in ch if k.endswith("Depth.Z"))]
+    if not rgb:
+        return depth
+    return depth, ch[next(k for k in ch if k.endswith("Combined"))][..., :3]
 
 
 @pytest.mark.parametrize("persistent", [False, True], ids=["fresh-engine", "persistent-data"])
@@ -200,10 +247,19 @@ def test_texture_warning_is_reported_once(scene, tmp_path, capfd):
     assert text.count("Material 'Tex'") == 1, text
 
 
-def test_two_view_layers(scene, tmp_path):
-    # render() runs once per view layer; each layer exports its own depsgraph.
+@pytest.mark.parametrize("mode", ["REFERENCE", "RESTIR"])
+def test_two_view_layers(scene, tmp_path, mode):
+    # render() runs once per view layer; each layer exports its own depsgraph (and in ReSTIR
+    # mode gets its own session: suns are matched by key, never across layers).
     path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
     setup_render(scene, 8, 8, samples=4, path=path, fmt="MULTILAYER")
+    scene.restir.render_mode = mode
+    tol = 0.02
+    if mode == "RESTIR":
+        # One sun candidate per pixel and frame: unbiased but noisy (8x8 px, 16 frames: +-2.5%
+        # over seeds), so more pixels; measured +-1.5% at 32x32.
+        setup_render(scene, 32, 32, samples=4, path=path, fmt="MULTILAYER")
+        tol = 0.03
     extra = bpy.data.collections.new("Extra")
     scene.collection.children.link(extra)
     sun2 = bpy.data.objects.new("Sun2", bpy.data.lights.new("Sun2", "SUN"))
@@ -216,11 +272,11 @@ def test_two_view_layers(scene, tmp_path):
     first_name = scene.view_layers[0].name
     a = ch[f"{first_name}.Combined"][..., 0].mean()
     b = ch["Second.Combined"][..., 0].mean()
-    assert a == pytest.approx(1 / PI, rel=0.02)
-    assert b == pytest.approx(3 / PI, rel=0.02)
+    assert a == pytest.approx(1 / PI, rel=tol)
+    assert b == pytest.approx(3 / PI, rel=tol)
 
 
-def test_stats_text(scene, tmp_path, monkeypatch):
+def _record_stats(monkeypatch):
     texts = []
     real = engine_mod.RestirRenderEngine._stats
 
@@ -229,9 +285,72 @@ def test_stats_text(scene, tmp_path, monkeypatch):
         real(self, text, force)
 
     monkeypatch.setattr(engine_mod.RestirRenderEngine, "_stats", record)
+    # Every progress line reaches _stats (the rate limit is inside it).
+    monkeypatch.setattr(engine_mod, "STATS_INTERVAL", 0.0)
+    return texts
+
+
+def test_stats_text(scene, tmp_path, monkeypatch):
+    texts = _record_stats(monkeypatch)
     path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    scene.restir.render_mode = "REFERENCE"
     scene.restir.samples = 4
     _render_still(path)
     assert any("Sample 1/4" in t for t in texts), texts
     assert texts[-1].endswith("Finished, sample 4/4 | 2 triangles, 1 light"), texts
     assert texts[0].startswith(f"{scene.name}, {scene.view_layers[0].name} | Exporting")
+
+
+def test_stats_text_restir(scene, tmp_path, monkeypatch):
+    texts = _record_stats(monkeypatch)
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    s = scene.restir
+    s.render_mode, s.frames, s.warmup_frames = "RESTIR", 3, 2
+    _render_still(path)
+    head = f"{scene.name}, {scene.view_layers[0].name} | "
+    assert texts[0] == head + "Exporting scene", texts
+    progress = [t.split(" | ")[1] for t in texts if " ms/frame" in t]
+    assert progress == ["Warm-up 1/2", "Warm-up 2/2", "Frame 1/3", "Frame 2/3", "Frame 3/3"], texts
+    assert all(t.endswith("ms/frame | 2 triangles, 1 light") for t in texts if " ms/frame" in t)
+    assert texts[-1] == head + "Finished, 3/3 frames | 2 triangles, 1 light", texts
+
+
+@pytest.mark.parametrize("view,expected", [
+    # Flat white plane facing +Z seen head-on from 1 unit: exact G-buffer views.
+    ("NORMAL", (0.5, 0.5, 1.0)),
+    ("ALBEDO", (1.0, 1.0, 1.0)),
+    ("DEPTH", (0.5, 0.5, 0.5)),
+    ("VISIBILITY", (1.0, 1.0, 1.0)),
+    ("MOTION_VECTORS", (0.5, 0.5, 0.0)),
+])
+def test_debug_view_replaces_combined(scene, tmp_path, view, expected):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=3.0, angle=0.0)
+    s = scene.restir
+    s.frames, s.warmup_frames, s.pixel_jitter = 2, 1, False
+    s.debug_view = view
+    px = _render_still(path)["RGBA"]
+    assert np.isfinite(px).all()
+    np.testing.assert_allclose(px[..., :3].mean(axis=(0, 1)), expected, atol=1e-3)
+    assert px[..., 3].min() == pytest.approx(1.0)
+
+
+def test_debug_views_all_finite(scene, tmp_path):
+    from restir_addon import native, properties
+    path = _lit_plane(scene, tmp_path, kind="POINT", energy=100.0, location=(0, 0, 2))
+    s = scene.restir
+    s.frames, s.warmup_frames = 2, 2
+    names = [i[0] for i in properties.DEBUG_VIEW_ITEMS if i[0] != "NONE"]
+    assert set(names) == set(native.module().DebugView.__members__)
+    shaded = _render_still(path)["RGBA"]
+    for view in names:
+        s.debug_view = view
+        px = _render_still(path)["RGBA"]
+        assert np.isfinite(px).all(), view
+        assert not np.array_equal(px, shaded), view
+    # M / max history: after 4 frames of a static view the history is long.
+    s.debug_view = "RESERVOIR_M"
+    assert _render_still(path)["RGBA"][..., 0].mean() > 0.1
+    # Reference mode has no reservoirs: the debug view is ignored.
+    s.render_mode = "REFERENCE"
+    ref = _render_still(path)["RGBA"]
+    assert ref[..., 0].mean() == pytest.approx(100 / (4 * PI ** 2 * 4), rel=0.05)
