@@ -21,9 +21,10 @@ Vec3 sample_uniform_sphere(Vec2 u) {
     return {r * std::cos(phi), r * std::sin(phi), z};
 }
 
-Vec3 sample_uniform_cone(Vec2 u, float cos_max) {
-    // Interpolate in 1 - cos to keep precision for tiny cones (sun disks of 1e-3 rad).
-    const float one_minus_cos_max = 1.f - cos_max;
+Vec3 sample_uniform_cone(Vec2 u, float cos_max) { return sample_cone_1mc(u, 1.f - cos_max); }
+
+Vec3 sample_cone_1mc(Vec2 u, float one_minus_cos_max) {
+    // Interpolate in 1 - cos to keep precision for tiny cones.
     const float one_minus_cos = u.x * one_minus_cos_max;
     const float cos_t = 1.f - one_minus_cos;
     const float sin_t = safe_sqrt(one_minus_cos * (2.f - one_minus_cos));
@@ -154,17 +155,13 @@ DiscreteDistribution::DiscreteDistribution(const std::vector<double>& weights, d
     }
 }
 
-uint32_t DiscreteDistribution::sample(float u, float* pmf) const {
+uint32_t DiscreteDistribution::sample(float u, float v, float* pmf) const {
     const uint32_t n = uint32_t(m_prob.size());
     if (m_num_positive == 0 || n == 0) {
         if (pmf) *pmf = 0.f;
         return 0;
     }
-    // Split u into a bucket index and a fresh uniform for the acceptance test (double to keep
-    // the low bits meaningful for n up to 2^24 and beyond).
-    const double scaled = double(u) * double(n);
-    uint32_t bucket = std::min(uint32_t(scaled), n - 1);
-    const float v = float(scaled - double(bucket));
+    const uint32_t bucket = std::min(uint32_t(double(u) * double(n)), n - 1);
     const uint32_t idx = (v < m_prob[bucket]) ? bucket : m_alias[bucket];
     if (pmf) *pmf = m_pmf[idx];
     return idx;
@@ -208,10 +205,29 @@ FilterSampler::FilterSampler(float width_px)
 }
 
 float FilterSampler::sample_1d(float u) const {
-    const float t = clampf(u, 0.f, 1.f) * float(m_inv_cdf.size() - 1);
-    const int i = std::min(int(t), int(m_inv_cdf.size()) - 2);
-    const float f = t - float(i);
-    return m_inv_cdf[i] * (1.f - f) + m_inv_cdf[i + 1] * f;
+    // Table lookup for a starting point, then Newton steps on the closed-form CDF of the window
+    // (a linear table alone misplaces the tails, where the CDF grows like t^3).
+    const double uu = std::clamp(double(u), 0.0, 1.0);
+    const float t_tab = clampf(float(uu) * float(m_inv_cdf.size() - 1), 0.f, float(m_inv_cdf.size() - 1));
+    const int i = std::min(int(t_tab), int(m_inv_cdf.size()) - 2);
+    const float f = t_tab - float(i);
+    double x = (double(m_inv_cdf[i]) * (1.0 - f) + double(m_inv_cdf[i + 1]) * f) / m_width + 0.5;  // [0,1]
+    const double a0 = 0.35875, a1 = 0.48829, a2 = 0.14128, a3 = 0.01168;
+    const double two_pi = 2.0 * 3.14159265358979323846;
+    double lo = 0.0, hi = 1.0;
+    for (int it = 0; it < 48; ++it) {  // Newton converges in ~3 steps; bisection needs more in the tails
+        const double a = two_pi * x;
+        const double cdf = (a0 * x - a1 * std::sin(a) / two_pi + a2 * std::sin(2 * a) / (2 * two_pi) -
+                            a3 * std::sin(3 * a) / (3 * two_pi)) / a0;
+        const double pdf = (a0 - a1 * std::cos(a) + a2 * std::cos(2 * a) - a3 * std::cos(3 * a)) / a0;
+        const double err = cdf - uu;
+        if (err > 0.0) hi = x; else lo = x;
+        if (std::fabs(err) < 1e-9) break;
+        double nx = pdf > 1e-12 ? x - err / pdf : 0.5 * (lo + hi);
+        if (!(nx > lo && nx < hi)) nx = 0.5 * (lo + hi);  // safeguarded Newton
+        x = nx;
+    }
+    return float((std::clamp(x, 0.0, 1.0) - 0.5) * m_width);
 }
 
 }  // namespace restir

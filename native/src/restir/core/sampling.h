@@ -25,6 +25,14 @@ Vec3 sample_uniform_sphere(Vec2 u);
 // pdf_sa = 1 / (2 pi (1 - cos_max)).
 Vec3 sample_uniform_cone(Vec2 u, float cos_max);
 float uniform_cone_pdf_sa(float cos_max);
+// The same cone given by 1 - cos_max directly: keeps its precision for tiny cones (a sun of
+// 1e-4 rad or a sphere light far away), where cos_max itself rounds to 1 in float.
+Vec3 sample_cone_1mc(Vec2 u, float one_minus_cos_max);
+inline float cone_pdf_sa_1mc(float one_minus_cos_max) {
+    return one_minus_cos_max > 0.f ? 1.f / (k_two_pi * one_minus_cos_max) : 0.f;
+}
+// 1 - cos of the angle between two unit vectors, exact for small angles (0.5 |a - b|^2).
+inline float one_minus_cos_between(Vec3 a, Vec3 b) { return 0.5f * length_sq(a - b); }
 
 // Uniform point on the unit disk (concentric map) and its inverse.
 Vec2 sample_concentric_disk(Vec2 u);
@@ -51,8 +59,10 @@ class DiscreteDistribution {
 
     bool empty() const { return m_num_positive == 0; }
     uint32_t size() const { return uint32_t(m_pmf.size()); }
-    // Selects an index with one uniform number in [0,1); returns its pmf through `pmf`.
-    uint32_t sample(float u, float* pmf) const;
+    // Selects an index: `u` picks the bucket, `v` the alias acceptance test. Two independent
+    // uniforms are needed: a single float has 24 bits, too few to split between a bucket among
+    // millions and an acceptance threshold (2^24 buckets at most are reachable through u).
+    uint32_t sample(float u, float v, float* pmf) const;
     float pmf(uint32_t i) const { return i < m_pmf.size() ? m_pmf[i] : 0.f; }
     double total_weight() const { return m_total; }
 

@@ -280,7 +280,7 @@ std::vector<uint64_t> draw_counts(const DiscreteDistribution& d, uint64_t n, uin
     Rng rng(seed, 51, 52);
     for (uint64_t k = 0; k < n; ++k) {
         float pmf = -1.f;
-        const uint32_t i = d.sample(rng.uniform(), &pmf);
+        const uint32_t i = d.sample(rng.uniform(), rng.uniform(), &pmf);
         EXPECT_LT(i, d.size());
         EXPECT_EQ(pmf, d.pmf(i));
         ++counts[i];
@@ -341,7 +341,7 @@ TEST(DiscreteDistribution, EmptyWhenNothingIsPositive) {
         const DiscreteDistribution d(w);
         EXPECT_TRUE(d.empty());
         float pmf = -1.f;
-        d.sample(0.5f, &pmf);
+        d.sample(0.5f, 0.5f, &pmf);
         EXPECT_EQ(pmf, 0.f);
         for (uint32_t i = 0; i < d.size(); ++i) EXPECT_EQ(d.pmf(i), 0.f);
     }
@@ -372,7 +372,7 @@ TEST(DiscreteDistribution, ThreeMillionEntriesBuildAndSample) {
     Rng rng(61, 62, 63);
     for (uint64_t k = 0; k < draws; ++k) {
         float pmf;
-        const uint32_t i = d.sample(rng.uniform(), &pmf);
+        const uint32_t i = d.sample(rng.uniform(), rng.uniform(), &pmf);
         ASSERT_LT(i, n);
         group[i % 4] += 1.0;
     }
@@ -384,7 +384,7 @@ TEST(DiscreteDistribution, ThreeMillionEntriesBuildAndSample) {
 // values per bucket: with N = 2^22 lights, v = frac(u N) is one of {0, .25, .5, .75}. A light whose
 // bucket acceptance probability is 0.1 is then chosen 2.5x as often as its pmf says, and the
 // estimator (which divides by that pmf) is biased. Scenes with 1M+ emissive triangles hit this.
-TEST(DiscreteDistribution, LargeTablesSelectAccordingToPmfWithFloatUniforms) {
+TEST(DiscreteDistribution, LargeTablesSelectAccordingToPmfWithTwoFloatUniforms) {
     const uint32_t n = 1u << 22;
     std::vector<double> w(n, 1.0);
     w[0] = 9.0 * double(n - 1);  // entry 0 holds 90 % of the power, the other 4M share 10 %
@@ -394,7 +394,7 @@ TEST(DiscreteDistribution, LargeTablesSelectAccordingToPmfWithFloatUniforms) {
     const uint64_t draws = 400000;
     Rng rng(71, 72, 73);
     uint64_t rest = 0;
-    for (uint64_t k = 0; k < draws; ++k) rest += d.sample(rng.uniform(), nullptr) != 0 ? 1 : 0;
+    for (uint64_t k = 0; k < draws; ++k) rest += d.sample(rng.uniform(), rng.uniform(), nullptr) != 0 ? 1 : 0;
     const double freq = double(rest) / draws;
     const double sigma = std::sqrt(p_rest * (1.0 - p_rest) / draws);
     EXPECT_NEAR(freq, p_rest, 5.0 * sigma) << "the 4M dim entries were selected with frequency " << freq

@@ -52,7 +52,9 @@ RayFloor measure_ray_floor(const Scene& scene, uint32_t width, uint32_t height, 
                     Rng rng(seed, i, rep, 77);
                     for (uint32_t k = 0; k < shadow_per_pixel; ++k) {
                         float pmf;
-                        const LightDesc& l = scene.light(dist.sample(rng.uniform(), &pmf));
+                        const float u = rng.uniform();
+                        const float v = rng.uniform();
+                        const LightDesc& l = scene.light(dist.sample(u, v, &pmf));
                         LightSample ls;
                         const LightSampleContext ctx{sp[i].p, sp[i].ns};
                         if (!sample_light(l, ctx, rng.uniform2(), ls)) continue;

@@ -101,10 +101,11 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
 
     // ---- Next-event estimation -------------------------------------------------------------
     const float u_sel = rng.uniform();
+    const float u_sel_accept = rng.uniform();
     const Vec2 u_light = rng.uniform2();
     if (m_params.use_light_sampling && !dist.empty()) {
         float pmf = 0.f;
-        const uint32_t li = dist.sample(u_sel, &pmf);
+        const uint32_t li = dist.sample(u_sel, u_sel_accept, &pmf);
         const LightDesc& l = scene.light(li);
         LightSample ls;
         if (pmf > 0.f && sample_light(l, ctx, u_light, ls)) {
@@ -126,7 +127,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     }
 
     // ---- BSDF sampling ---------------------------------------------------------------------
-    const Vec3 u_bsdf(rng.uniform(), rng.uniform(), rng.uniform());
+    const Vec3 u_bsdf{rng.uniform(), rng.uniform(), rng.uniform()};  // braces: left-to-right order
     BsdfSample bs;
     if (m_params.use_bsdf_sampling && bsdf.sample(u_bsdf, bs)) {
         Ray br = spawn_ray(sp, bs.wi);

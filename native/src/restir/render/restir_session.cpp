@@ -195,7 +195,9 @@ void RestirSession::presample_tiles(Counters& c) {
         Rng rng(m_params.frame.seed, tile, m_frame, 0x7f000000ull);
         for (uint32_t s = 0; s < size; ++s) {
             float pmf = 0.f;
-            const uint32_t k = m_local_distribution.sample(rng.uniform(), &pmf);
+            const float u = rng.uniform();
+            const float v = rng.uniform();
+            const uint32_t k = m_local_distribution.sample(u, v, &pmf);
             const size_t slot = size_t(tile) * size + s;
             m_tile_light[slot] = m_local_lights[k];
             m_tile_inv_pmf[slot] = pmf > 0.f ? 1.f / pmf : 0.f;
@@ -403,7 +405,8 @@ void RestirSession::pass_initial(Counters* counters) {
                             l = &sc.light(li);
                             pmf = m_local_pmf[li];
                         } else {
-                            li = m_local_lights[m_local_distribution.sample(us, &pmf)];
+                            const float v = rng.uniform();
+                            li = m_local_lights[m_local_distribution.sample(us, v, &pmf)];
                             l = &sc.light(li);
                         }
                         const Vec2 uv = rng.uniform2();
@@ -437,7 +440,7 @@ void RestirSession::pass_initial(Counters* counters) {
                 // BSDF candidates: a ray; whatever light it reaches becomes a candidate in that
                 // light's uv domain (several infinite lights can share one direction).
                 for (uint32_t i = 0; i < n_brdf; ++i) {
-                    const Vec3 u3(rng.uniform(), rng.uniform(), rng.uniform());
+                    const Vec3 u3{rng.uniform(), rng.uniform(), rng.uniform()};  // braces: left-to-right order
                     const float u_sel = rng.uniform();
                     BsdfSample bs;
                     if (!bsdf.sample(u3, bs)) { b.r.m += 1.f; continue; }

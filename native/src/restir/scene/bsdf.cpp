@@ -110,8 +110,12 @@ float lobe_albedo(float alpha, float cos_o, FresnelFn fresnel) {
     return float(sum / double(n * n));
 }
 
+// Albedo tables are indexed by sqrt(cos_o): the albedo changes fastest at grazing angles.
+// Entries sit at x_i = i / (N - 1), so both ends (grazing and normal incidence) are exact.
+float table_coord(int i) { const float x = float(i) / (k_albedo_table_size - 1); return std::max(x * x, 1e-4f); }
+
 float table_lookup(const float* t, float cos_o) {
-    const float x = clampf(cos_o, 0.f, 1.f) * k_albedo_table_size - 0.5f;
+    const float x = std::sqrt(clampf(cos_o, 0.f, 1.f)) * (k_albedo_table_size - 1);
     const int i0 = std::clamp(int(std::floor(x)), 0, k_albedo_table_size - 1);
     const int i1 = std::min(i0 + 1, k_albedo_table_size - 1);
     const float f = clampf(x - float(i0), 0.f, 1.f);
@@ -153,15 +157,18 @@ Material make_material(const MaterialDesc& in) {
         const float eta = m.eta;
         const float alpha = m.alpha;
         for (int i = 0; i < k_albedo_table_size; ++i) {
-            const float cos_o = (i + 0.5f) / k_albedo_table_size;
+            const float cos_o = table_coord(i);
             m.dielectric_albedo[i] = lobe_albedo(alpha, cos_o, [eta](float c) { return fresnel_dielectric(c, eta); });
             m.ggx_albedo[i] = lobe_albedo(alpha, cos_o, [](float) { return 1.f; });
         }
+        // Cosine-weighted averages 2 int E(mu) mu dmu; with mu = x^2 this is 4 int E x^3 dx.
         double avg = 0.0, favg = 0.0;
-        for (int i = 0; i < k_albedo_table_size; ++i) {
-            const double mu = (i + 0.5) / k_albedo_table_size;
-            avg += 2.0 * mu * m.ggx_albedo[i] / k_albedo_table_size;
-            favg += 2.0 * mu * fresnel_dielectric(float(mu), eta) / k_albedo_table_size;
+        const int n = k_albedo_table_size - 1;
+        for (int i = 0; i <= n; ++i) {  // trapezoid rule over x in [0, 1]
+            const double x = double(i) / n;
+            const double wgt = (i == 0 || i == n) ? 0.5 / n : 1.0 / n;
+            avg += 4.0 * x * x * x * m.ggx_albedo[i] * wgt;
+            favg += 4.0 * x * x * x * fresnel_dielectric(float(x * x), eta) * wgt;
         }
         m.ggx_albedo_avg = float(avg);
         m.dielectric_fresnel_avg = float(favg);

@@ -52,9 +52,21 @@ float shape_attenuation(const LightDesc& l, Vec3 light_to_receiver) {
 }
 
 // Local coordinates of a point on a RECT/DISK light's plane, in units of the half extents.
+// Solves d = a u + b v with the Gram matrix, so sheared (non-orthogonal) axes work too.
 Vec2 planar_coords(const LightDesc& l, Vec3 q) {
     const Vec3 d = q - l.position;
-    return {dot(d, l.axis_u) / length_sq(l.axis_u), dot(d, l.axis_v) / length_sq(l.axis_v)};
+    const float uu = length_sq(l.axis_u), vv = length_sq(l.axis_v), uv = dot(l.axis_u, l.axis_v);
+    const float du = dot(d, l.axis_u), dv = dot(d, l.axis_v);
+    const float det = uu * vv - uv * uv;
+    if (!(std::fabs(det) > 1e-30f * uu * vv)) return {du / uu, dv / vv};
+    return {(du * vv - dv * uv) / det, (dv * uu - du * uv) / det};
+}
+
+// 1 - cos of the half angle a sphere of radius r subtends at distance d (d > r), exact for
+// small spheres: sin^2 / (1 + cos).
+float sphere_one_minus_cos(float r, float d2) {
+    const float s2 = std::min(1.f, (r * r) / d2);
+    return s2 / (1.f + std::sqrt(1.f - s2));
 }
 
 // Area-measure sample converted to solid angle at the receiver. cos_l is |cos| at the light.
@@ -124,6 +136,8 @@ bool finalize_light(LightDesc& l) {
             const float half = clampf(is_finite(l.sun_half_angle) ? l.sun_half_angle : 0.f, 0.f, k_pi * 0.5f);
             l.sun_half_angle = half;
             l.sun_cos_max = std::cos(half);
+            const float sh = std::sin(0.5f * half);
+            l.sun_one_minus_cos = 2.f * sh * sh;
             const float sin2 = std::sin(half) * std::sin(half);
             l.radiance = half > 1e-6f ? l.emission / (k_pi * sin2) : l.emission;
             if (!is_finite(l.radiance)) return false;
@@ -169,18 +183,17 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             }
             // Sphere: uniform cone of directions subtended by the sphere.
             if (d <= l.radius * 1.00001f) return false;  // receiver inside the sphere light
-            const float sin2_max = (l.radius * l.radius) / d2;
-            const float cos_max = safe_sqrt(1.f - sin2_max);
+            const float omc_max = sphere_one_minus_cos(l.radius, d2);
             const Frame f = Frame::from_normal(w);
-            const Vec3 local = sample_uniform_cone(u, cos_max);
+            const Vec3 local = sample_cone_1mc(u, omc_max);
             const Vec3 wi = safe_normalize(f.to_world(local), w);
-            const float cos_t = dot(wi, w);
-            const float disc = l.radius * l.radius - d2 * (1.f - cos_t * cos_t);
+            const float sin2_t = local.x * local.x + local.y * local.y;
+            const float disc = l.radius * l.radius - d2 * sin2_t;
             out.wi = wi;
-            out.dist = std::max(d * cos_t - safe_sqrt(disc), 0.f);
+            out.dist = std::max(d * local.z - safe_sqrt(disc), 0.f);
             out.position = ctx.p + wi * out.dist;
             out.radiance = l.radiance * atten;
-            out.pdf_sa = uniform_cone_pdf_sa(cos_max);
+            out.pdf_sa = cone_pdf_sa_1mc(omc_max);
             out.delta = false;
             return out.pdf_sa > 0.f && is_finite(out.pdf_sa);
         }
@@ -212,8 +225,8 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
                 out.delta = true;
             } else {
                 const Frame f = Frame::from_normal(w);
-                out.wi = safe_normalize(f.to_world(sample_uniform_cone(u, l.sun_cos_max)), w);
-                out.pdf_sa = uniform_cone_pdf_sa(l.sun_cos_max);
+                out.wi = safe_normalize(f.to_world(sample_cone_1mc(u, l.sun_one_minus_cos)), w);
+                out.pdf_sa = cone_pdf_sa_1mc(l.sun_one_minus_cos);
                 out.delta = false;
             }
             out.dist = k_infinity;
@@ -257,8 +270,7 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
                 return dist * dist / (l.area * cos_l);
             }
             if (d2 <= l.radius * l.radius * 1.00002f) return 0.f;
-            const float cos_max = safe_sqrt(1.f - (l.radius * l.radius) / d2);
-            return uniform_cone_pdf_sa(cos_max);
+            return cone_pdf_sa_1mc(sphere_one_minus_cos(l.radius, d2));
         }
         case LightType::Rect:
         case LightType::Disk:
@@ -270,7 +282,8 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
         }
         case LightType::Sun:
             if (l.sun_half_angle <= 1e-6f) return 0.f;
-            return dot(wi, -l.direction) >= l.sun_cos_max ? uniform_cone_pdf_sa(l.sun_cos_max) : 0.f;
+            return one_minus_cos_between(wi, -l.direction) <= l.sun_one_minus_cos ? cone_pdf_sa_1mc(l.sun_one_minus_cos)
+                                                                                 : 0.f;
         case LightType::World:
             if (length_sq(ctx.n) > 0.f) return cosine_hemisphere_pdf_sa(dot(wi, ctx.n));
             return 1.f / k_four_pi;
@@ -292,7 +305,7 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist) {
             return l.radiance;
         case LightType::Sun:
             if (l.sun_half_angle <= 1e-6f) return Vec3(0.f);
-            return dot(wi, -l.direction) >= l.sun_cos_max ? l.radiance : Vec3(0.f);
+            return one_minus_cos_between(wi, -l.direction) <= l.sun_one_minus_cos ? l.radiance : Vec3(0.f);
         case LightType::World:
             return l.radiance;
     }
@@ -348,10 +361,10 @@ float wrap_phi01(float y, float x) {
     if (u < 0.f) u += 1.f;
     return u >= 1.f ? 0.f : u;
 }
-// Inverse of sample_uniform_cone for a local direction d (unit).
-Vec2 invert_uniform_cone(Vec3 d, float cos_max) {
+// Inverse of sample_cone_1mc for a local direction d (unit).
+Vec2 invert_uniform_cone(Vec3 d, float one_minus_cos_max) {
     const float one_minus_cos = (d.x * d.x + d.y * d.y) / (1.f + std::max(d.z, -0.999999f));
-    const float range = 1.f - cos_max;
+    const float range = one_minus_cos_max;
     return {range > 0.f ? clampf(one_minus_cos / range, 0.f, 0.99999994f) : 0.f, wrap_phi01(d.y, d.x)};
 }
 Vec2 clamp_uv(Vec2 uv) { return {clampf(uv.x, 0.f, 0.99999994f), clampf(uv.y, 0.f, 0.99999994f)}; }
@@ -376,11 +389,11 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
                 return true;
             }
             if (d2 <= l.radius * l.radius * 1.00002f) return false;
-            const float cos_max = safe_sqrt(1.f - (l.radius * l.radius) / d2);
+            const float omc_max = sphere_one_minus_cos(l.radius, d2);
             const Frame f = Frame::from_normal(w);
             const Vec3 local = f.to_local(wi);
-            if (local.z < cos_max * 0.9999f) return false;
-            uv = invert_uniform_cone(local, cos_max);
+            if (one_minus_cos_between(wi, w) > omc_max * 1.001f + 1e-7f) return false;
+            uv = invert_uniform_cone(local, omc_max);
             return true;
         }
         case LightType::Rect: {
@@ -402,8 +415,8 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
             if (l.sun_half_angle <= 1e-6f) return false;
             const Frame f = Frame::from_normal(-l.direction);
             const Vec3 local = f.to_local(wi);
-            if (local.z < l.sun_cos_max) return false;
-            uv = invert_uniform_cone(local, l.sun_cos_max);
+            if (one_minus_cos_between(wi, -l.direction) > l.sun_one_minus_cos) return false;
+            uv = invert_uniform_cone(local, l.sun_one_minus_cos);
             return true;
         }
         case LightType::World: {

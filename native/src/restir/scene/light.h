@@ -54,6 +54,7 @@ struct LightDesc {
     float cos_spot = 0.f;       // cos(spot_half_angle)
     float spot_smooth = 0.f;    // 1 / ((1 - cos_spot) * blend), or 0 for a hard edge
     float sun_cos_max = 1.f;    // cos(sun_half_angle)
+    float sun_one_minus_cos = 0.f;  // 1 - cos(sun_half_angle), exact for tiny suns
     Vec3 radiance;              // radiance of the emitting surface for shaped lights
     bool enabled = true;
 };
