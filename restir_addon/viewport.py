@@ -8,6 +8,7 @@
 # thread; each draw renders at most one ReSTIR frame.
 import itertools
 import math
+import threading
 import time
 import traceback
 from collections import Counter
@@ -29,6 +30,11 @@ from .utils import Warnings, matrix_to_numpy
 VIEWPORT_MAX_FRAMES = 1024
 # RGBA16F turns anything above this into Inf (a black viewport after the view transform).
 HALF_MAX = 65504.0
+# Scene edits (geometry, lights, materials, world) reset the temporal history; camera moves and
+# settings changes never do. With the history kept, the current core converges slowly to a wrong
+# value after an edit (a deleted occluder's shadow is still at 50 % after 12 frames, a moved
+# light's new spot 30 % too dark after 24 frames; docs/viewport.md), so correctness wins here.
+KEEP_HISTORY_ON_EDIT = False
 # ID types whose updates mean "re-convert the materials" (node trees carry the shader values).
 _MATERIAL_UPDATE_TYPES = ("Material", "ShaderNodeTree", "Image", "Texture")
 
@@ -324,18 +330,43 @@ def _scene_signature(sd, cache):
     return (inst, mats, lights, tuple(float(c) for c in sd.world))
 
 
+def _render_off_thread(session):
+    """session.render_frame() on a short-lived worker thread, joined at once.
+
+    The native frame leaves flush-to-zero / denormals-are-zero set in the MXCSR of the thread
+    that calls it (measured: float32 1e-39 * 1 == 0 afterwards). view_draw runs on Blender's
+    main thread, which must keep IEEE denormals, so the call never happens on it. The thread
+    costs ~0.1 ms; the GIL is released inside render_frame."""
+    box = {}
+
+    def work():
+        try:
+            box["stats"] = dict(session.render_frame())
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the calling thread
+            box["error"] = exc
+
+    t = threading.Thread(target=work, name="restir-viewport-frame", daemon=True)
+    t.start()
+    t.join()
+    if "error" in box:
+        raise box["error"]
+    return box["stats"]
+
+
 class ViewportSession:
     """Persistent state of one viewport: native RestirSession + export cache (GPU-free).
 
     update(depsgraph, view) syncs the scene (incrementally) and the settings; set_view(view)
     the camera; render_frame() commits pending changes as one new native Scene and renders one
     frame; pixels() returns the accumulated image (float32 RGBA, scene-linear, premultiplied,
-    row 0 = bottom). Any change resets the accumulation but never the temporal history: lights
-    and instances are matched by key inside the native session, and camera motion is reprojected
-    there. A resolution change creates a new native session."""
+    row 0 = bottom). Any change resets the accumulation. Camera moves and settings changes keep
+    the temporal history (the native session reprojects through motion vectors); scene edits
+    reset it unless keep_history_on_edit (then lights and instances are matched by key inside
+    the native session). A resolution change creates a new native session."""
 
-    def __init__(self, max_frames=VIEWPORT_MAX_FRAMES):
+    def __init__(self, max_frames=VIEWPORT_MAX_FRAMES, keep_history_on_edit=KEEP_HISTORY_ON_EDIT):
         self.max_frames = int(max_frames)
+        self.keep_history_on_edit = bool(keep_history_on_edit)
         self.counters = Counter()
         self.timings = {}
         self.cache = ExportCache(self.counters)
@@ -350,6 +381,7 @@ class ViewportSession:
         self._scene_sig = None
         self._native_scene = None   # kept alive while the session renders it
         self._pending_scene = False
+        self._pending_history_reset = False
         self._synced = False
         self._buf = None
 
@@ -378,8 +410,13 @@ class ViewportSession:
             self._scene_data = sd
             self._pending_scene = True
             self.counters["scene_changes"] += 1
+            if self.session is not None and not self.keep_history_on_edit:
+                self._pending_history_reset = True
         self.timings["ms_sync"] = 1e3 * (time.perf_counter() - t0)
-        changed |= self._update_params(scene)
+        # Settings from the original scene: a script assigning scene.restir.* does not tag the
+        # depsgraph, so scene_eval keeps stale values (verified in bpy 5.0.1; UI edits do tag).
+        # For the viewport's (active) depsgraph, animated values are flushed to the original.
+        changed |= self._update_params(depsgraph.scene)
         if view is not None:
             changed |= self.set_view(view)
         return changed
@@ -441,6 +478,10 @@ class ViewportSession:
             self.counters["sessions"] += 1
             self._buf = None
         self.session.set_scene(nscene)
+        if self._pending_history_reset:
+            self.session.reset_history()
+            self.counters["history_resets"] += 1
+            self._pending_history_reset = False
         self.session.reset_accumulation()
         self._native_scene = nscene
         self._pending_scene = False
@@ -454,7 +495,7 @@ class ViewportSession:
             self._commit()
         elif self.accumulated_frames >= self.max_frames:
             return None
-        stats = dict(self.session.render_frame())
+        stats = _render_off_thread(self.session)
         self.counters["frames"] += 1
         stats["accumulated_frames"] = self.accumulated_frames
         stats["ms_build"] = self.timings.get("ms_build", 0.0)
