@@ -47,6 +47,11 @@ def test_extension_zip_installs_and_renders(tmp_path):
         setup_render(sc, 8, 8, samples=4, path={str(exr)!r})
         bpy.ops.render.render(write_still=True)
         print("MEAN", float(read_exr({str(exr)!r})["RGBA"][..., 0].mean()))
+        # The shipped quality presets are found inside the installed extension and work there.
+        fast = bpy.utils.preset_find("Fast", "restir/quality")
+        assert fast and "restir_addon" not in fast, fast
+        bpy.ops.script.execute_preset(filepath=fast, menu_idname="RESTIR_PT_quality_presets")
+        assert sc.restir.checkerboard == "BLACK" and sc.restir.initial.num_brdf_samples == 0
         addon_utils.disable("bl_ext.user_default.restir")
         assert not hasattr(bpy.types.Scene, "restir")
         addon_utils.enable("bl_ext.user_default.restir")

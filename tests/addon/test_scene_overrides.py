@@ -88,7 +88,7 @@ def test_enable_textures_off_uses_socket_values_silently(scene):
 
 
 def test_enable_textures_off_still_warns_about_other_nodes(scene):
-    m, p = _principled("Fresnel")
+    m, p = _principled("F")
     m.node_tree.links.new(m.node_tree.nodes.new("ShaderNodeFresnel").outputs[0],
                           p.inputs["Roughness"])
     _scene_with(m)
