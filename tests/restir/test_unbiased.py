@@ -192,12 +192,9 @@ class _SumRef:
         self.image_mean_se = float(np.hypot(a.image_mean_se, b.image_mean_se))
 
 
-SHAPES_BUG = ("BSDF rays stop at the first analytic light shape (EmbreeScene::intersect_lights) while shadow rays "
-              "ignore light shapes, so a light behind a rect/disk/sphere light loses its BSDF-MIS share "
-              "(reference.cpp BSDF branch, restir_session.cpp pass_initial BSDF candidates): lights do not add up")
+# Light shapes are transparent (Cycles): every light along a ray adds up, so the parts sum to the whole.
 
 
-@pytest.mark.xfail(strict=True, reason=SHAPES_BUG)
 def test_reference_lights_add_up(scenes):
     """World + a large overhead rect light vs world alone + rect alone: measured -5.1 %."""
     both = scenes.ref("shapes_world", batches=16, spp=128)
@@ -209,7 +206,6 @@ def test_reference_lights_add_up(scenes):
     assert abs(ratio - 1.0) < 4 * se + 1e-3
 
 
-@pytest.mark.xfail(strict=True, reason=SHAPES_BUG)
 def test_ris_lights_add_up(scenes):
     """RIS on world + rect vs the sum of the two single-light references: measured -4.7 %."""
     s, w, h = scenes.scene("shapes_world")

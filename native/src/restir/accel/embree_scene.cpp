@@ -9,6 +9,7 @@
 
 #include <embree4/rtcore.h>
 
+#include <algorithm>
 #include <cstring>
 #include <mutex>
 #include <stdexcept>
@@ -278,6 +279,24 @@ int EmbreeScene::intersect_lights(const Ray& ray, float* t) const {
     if (p.rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return -1;
     if (t) *t = p.rh.ray.tfar;
     return int(m_impl->shapes.index[p.rh.hit.primID]);
+}
+
+uint32_t EmbreeScene::intersect_lights_all(const Ray& ray, uint32_t max, int* lights, float* ts) const {
+    if (!m_impl->has_lights) return 0;
+    Ray r = ray;
+    uint32_t n = 0;
+    while (n < max) {
+        float t = 0.f;
+        const int li = intersect_lights(r, &t);
+        if (li < 0) break;
+        lights[n] = li;
+        ts[n] = t;
+        ++n;
+        // Step past this shape; each shape reports only its nearest root, so it is not hit again.
+        r.tnear = std::max(t * (1.f + 1e-6f), t + 1e-9f);
+        if (!(r.tnear < r.tfar)) break;
+    }
+    return n;
 }
 
 }  // namespace restir

@@ -53,6 +53,10 @@ class EmbreeScene {
     bool occluded(const Ray& ray) const;
     // Closest analytic light shape hit in (tnear, tfar): returns the light index or -1.
     int intersect_lights(const Ray& ray, float* t) const;
+    // Every analytic light shape along the ray in (tnear, tfar), nearest first, at most `max`.
+    // Light shapes are transparent, as in Cycles: a ray adds the emission of each light it passes
+    // and goes on to the surface behind.
+    uint32_t intersect_lights_all(const Ray& ray, uint32_t max, int* lights, float* ts) const;
 
     uint64_t invalid_rays() const { return m_invalid_rays.load(std::memory_order_relaxed); }
     const std::string& build_error() const { return m_build_error; }

@@ -56,18 +56,18 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     Hit hit;
     const bool hit_geo = scene.accel().intersect(ray, hit);
 
-    // Visible light shapes in front of the first surface.
+    // Visible light shapes in front of the first surface add their emission; the ray goes on.
     {
         Ray lr = ray;
         if (hit_geo) lr.tfar = hit.t;
-        float tl = 0.f;
+        constexpr uint32_t k_max_shapes = 8;
+        int shapes[k_max_shapes];
+        float ts[k_max_shapes];
         ++c.light_shape;
-        const int li = scene.accel().intersect_lights(lr, &tl);
-        if (li >= 0 && scene.light(uint32_t(li)).visible_camera) {
-            const LightDesc& l = scene.light(uint32_t(li));
-            out.rgb = light_eval(l, ray.org, ray.dir, tl);
-            out.depth = dot(ray.dir * tl, cr.forward);
-            return out;
+        const uint32_t ns = scene.accel().intersect_lights_all(lr, k_max_shapes, shapes, ts);
+        for (uint32_t k = 0; k < ns; ++k) {
+            const LightDesc& l = scene.light(uint32_t(shapes[k]));
+            if (l.visible_camera) out.rgb += light_eval(l, ray.org, ray.dir, ts[k]);
         }
     }
 
@@ -80,20 +80,20 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                 if (l.visible_camera) out.rgb += light_eval(l, ray.org, ray.dir, k_infinity);
             }
         }
+        out.rgb = ensure_finite(out.rgb);
         return out;
     }
 
     const SurfacePoint sp = make_surface_point(scene, ray, hit);
     const Material& mat = surface_material(scene, sp);
     const Vec3 wo = -ray.dir;
-    out.depth = -m_camera_from_world.point(sp.p).z;
-    if (scene.camera().type == CameraType::Orthographic) out.depth = -m_camera_from_world.point(sp.p).z;
+    out.depth = -m_camera_from_world.point(sp.p).z;  // view-axis depth, both camera types
     out.normal = sp.ns;
-    Vec3 L = mat.desc.emission;  // two-sided emission seen directly
+    Vec3 L = out.rgb + mat.desc.emission;  // light shapes in front + two-sided emission seen directly
     const Bsdf bsdf(mat, wo, sp.ns, sp.ng);
     out.albedo = bsdf.albedo();
     if (bsdf.is_black()) {
-        out.rgb = L;
+        out.rgb = ensure_finite(L);
         return out;
     }
     const LightSampleContext ctx{sp.p, bsdf.normal()};
@@ -136,9 +136,11 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         const bool bhit = scene.accel().intersect(br, bh);
         Ray lr = br;
         if (bhit) lr.tfar = bh.t;
-        float tl = 0.f;
+        constexpr uint32_t k_max_shapes = 8;
+        int shapes[k_max_shapes];
+        float ts[k_max_shapes];
         ++c.light_shape;
-        const int shape = scene.accel().intersect_lights(lr, &tl);
+        const uint32_t ns = scene.accel().intersect_lights_all(lr, k_max_shapes, shapes, ts);
         auto add_light_hit = [&](uint32_t li, Vec3 le, float d) {
             const LightDesc& l = scene.light(li);
             if (is_black(le)) return;
@@ -149,10 +151,12 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             }
             L += shade_with(bs.eval, l, le) * (w / bs.eval.pdf_sa);
         };
-        if (shape >= 0) {
-            const LightDesc& l = scene.light(uint32_t(shape));
-            add_light_hit(uint32_t(shape), light_eval(l, br.org, bs.wi, tl), tl);
-        } else if (bhit) {
+        // Light shapes are transparent: every one along the ray counts, then what lies behind.
+        for (uint32_t k = 0; k < ns; ++k) {
+            const LightDesc& l = scene.light(uint32_t(shapes[k]));
+            add_light_hit(uint32_t(shapes[k]), light_eval(l, br.org, bs.wi, ts[k]), ts[k]);
+        }
+        if (bhit) {
             const Instance& inst = scene.instances()[bh.instance];
             if (!inst.prim_light.empty()) {
                 const int32_t li = inst.prim_light[bh.prim];

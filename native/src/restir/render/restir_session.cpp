@@ -276,14 +276,17 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 ++st.camera_rays;
                 Hit hit;
                 const bool hit_geo = sc.accel().intersect(cr.ray, hit);
+                // Light shapes in front are transparent: they add emission, the ray goes on.
                 Ray lr = cr.ray;
                 if (hit_geo) lr.tfar = hit.t;
-                float tl = 0.f;
-                const int li = sc.accel().intersect_lights(lr, &tl);
-                if (li >= 0 && sc.light(uint32_t(li)).visible_camera) {
-                    emission = light_eval(sc.light(uint32_t(li)), cr.ray.org, cr.ray.dir, tl);
-                    depth = dot(cr.ray.dir * tl, cr.forward);
-                } else if (!hit_geo) {
+                int shapes[8];
+                float ts[8];
+                const uint32_t nsh = sc.accel().intersect_lights_all(lr, 8, shapes, ts);
+                for (uint32_t k = 0; k < nsh; ++k) {
+                    const LightDesc& l = sc.light(uint32_t(shapes[k]));
+                    if (l.visible_camera) emission += light_eval(l, cr.ray.org, cr.ray.dir, ts[k]);
+                }
+                if (!hit_geo) {
                     if (m_params.frame.film_transparent) {
                         alpha = 0.f;
                     } else {
@@ -292,7 +295,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 } else {
                     const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
                     const Material& mat = surface_material(sc, sp);
-                    emission = mat.desc.emission;
+                    emission += mat.desc.emission;
                     depth = -m_camera_from_world.point(sp.p).z;
                     normal = sp.ns;
                     const Bsdf bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
@@ -452,17 +455,21 @@ void RestirSession::pass_initial(Counters* counters) {
                     const bool bhit = sc.accel().intersect(br, bh);
                     Ray lr = br;
                     if (bhit) lr.tfar = bh.t;
-                    float tl = 0.f;
-                    const int shape = sc.accel().intersect_lights(lr, &tl);
                     uint32_t cand[8];
                     Vec2 cand_uv[8];
                     uint32_t nc = 0;
                     Vec2 uv;
-                    if (shape >= 0) {
-                        if (light_invert(sc.light(uint32_t(shape)), ctx, bs.wi, br.org + bs.wi * tl, {0, 0}, uv)) {
-                            cand[nc] = uint32_t(shape); cand_uv[nc++] = uv;
+                    // Every light the ray reaches is a candidate: the light shapes it passes
+                    // (transparent, as in Cycles), then the emissive triangle or the sky behind.
+                    int shapes[4];
+                    float ts[4];
+                    const uint32_t nsh = sc.accel().intersect_lights_all(lr, 4, shapes, ts);
+                    for (uint32_t k = 0; k < nsh; ++k) {
+                        if (light_invert(sc.light(uint32_t(shapes[k])), ctx, bs.wi, br.org + bs.wi * ts[k], {0, 0}, uv)) {
+                            cand[nc] = uint32_t(shapes[k]); cand_uv[nc++] = uv;
                         }
-                    } else if (bhit) {
+                    }
+                    if (bhit) {
                         const Instance& inst = sc.instances()[bh.instance];
                         if (!inst.prim_light.empty() && inst.prim_light[bh.prim] >= 0) {
                             const uint32_t li = uint32_t(inst.prim_light[bh.prim]);
