@@ -1,0 +1,223 @@
+# Animation renders in RESTIR mode: one ReSTIR session is kept across the frames of
+# render(animation=True) (frame N reuses frame N-1's reservoirs), and each output frame's error
+# against a converged reference of that frame is measured with and without temporal reuse.
+#
+# Scene: 24 coloured point lights over a white floor with three boxes; one light flies across
+# the floor and the camera pans (both keyframed). frames=1 per output frame, warm-up 2.
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from restir_addon import engine as engine_mod
+from restir_test_helpers import add_camera, add_light, add_mesh, add_plane, black_world, \
+    diffuse_material, read_exr, requires_native, run_subprocess, setup_render
+
+pytestmark = requires_native
+
+W, H = 64, 48
+N = 5  # frames 1..N
+BOX_FACES = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+
+
+def build_animation(scene):
+    black_world()
+    white = diffuse_material()
+    add_plane(size=12.0, material=white)
+    for i, (x, y) in enumerate([(0, 0), (-2, 1), (1.5, -1.2)]):
+        add_mesh(f"Box{i}", [(a, b, c) for a in (-.4, .4) for b in (-.4, .4) for c in (0, 1)],
+                 BOX_FACES, location=(x, y, 0), materials=[white])
+    rng = np.random.default_rng(1)
+    lights = []
+    for i in range(24):
+        p = (rng.uniform(-4, 4), rng.uniform(-3, 3), rng.uniform(2.5, 4.2))
+        lo = add_light("POINT", energy=float(rng.uniform(20, 120)), location=p,
+                       shadow_soft_size=0.1, name=f"L{i:02d}")
+        lo.data.color = tuple(rng.uniform(0.3, 1.0, 3))
+        lights.append(lo)
+    mover = lights[0]
+    cam = add_camera(location=(0, 0, 10))
+    for f in range(1, N + 1):
+        mover.location = (-3 + 1.2 * f, 0.5, 1.5)
+        mover.keyframe_insert("location", frame=f)
+        cam.location = (0.15 * f, 0.05 * f, 10)
+        cam.keyframe_insert("location", frame=f)
+    setup_render(scene, W, H)
+    scene.frame_start, scene.frame_end = 1, N
+    s = scene.restir
+    s.render_mode = "RESTIR"
+    s.frames = 1
+    s.warmup_frames = 2
+    s.seed = 3
+    # RTXDI's 32 px radius is meant for ~1080p; at 64x48 it spans the image (docs/viewport.md).
+    s.spatial.sampling_radius = 4.0
+    return mover, cam
+
+
+class FrameLog:
+    """render_post handler: per output frame, the engine's last ReSTIR stats and kept session."""
+
+    def __init__(self):
+        self.rows = []
+
+    def __call__(self, scene, *args):
+        cache = engine_mod._SESSIONS
+        self.rows.append(dict(frame=scene.frame_current,
+                              stats=engine_mod.last_render_stats(),
+                              session=id(cache.session) if cache.session is not None else None,
+                              kept_frame=cache.frame))
+
+    def __enter__(self):
+        bpy.app.handlers.render_post.append(self)
+        return self
+
+    def __exit__(self, *exc):
+        bpy.app.handlers.render_post.remove(self)
+
+
+def render_animation(scene, tmp_path, tag):
+    scene.render.filepath = str(tmp_path / f"{tag}_####")
+    with FrameLog() as log:
+        bpy.ops.render.render(animation=True)
+    images = [read_exr(tmp_path / f"{tag}_{f:04d}.exr")["RGBA"][..., :3] for f in range(1, N + 1)]
+    return images, log.rows
+
+
+def rel_rmse(img, ref):
+    return float(np.sqrt(((img - ref) ** 2).mean()) / ref.mean())
+
+
+def _check_one_session(rows):
+    assert [r["frame"] for r in rows] == list(range(1, N + 1))
+    # One native session, handed from frame to frame ...
+    assert len({r["session"] for r in rows}) == 1 and rows[0]["session"] is not None
+    assert [r["kept_frame"] for r in rows] == list(range(1, N + 1))
+    # ... and frame N reuses frame N-1 (frames after the first get no warm-up of their own).
+    for r in rows[1:]:
+        assert r["stats"]["temporal_reused"] > 0.5 * W * H
+        assert r["stats"]["frames"] == 1
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """Converged REFERENCE render of every frame (256 spp), shared by the tests here."""
+    tmp = tmp_path_factory.mktemp("anim_ref")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    sc = bpy.context.scene
+    build_animation(sc)
+    sc.restir.render_mode = "REFERENCE"
+    sc.restir.samples = 256
+    images, _ = render_animation(sc, tmp, "ref")
+    return images
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, reference):
+    """The animation rendered with temporal reuse, without it (spatial still on) and RIS only;
+    per-frame errors against the reference, printed once."""
+    tmp = tmp_path_factory.mktemp("anim_runs")
+    out = {}
+    variants = [("reuse", {}),
+                ("no temporal", {"max_history_length": 0}),  # temporal off, spatial on
+                ("RIS only", {"resampling_mode": "NONE"})]
+    for name, kw in variants:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        sc = bpy.context.scene
+        build_animation(sc)
+        if "max_history_length" in kw:
+            sc.restir.temporal.max_history_length = kw["max_history_length"]
+        if "resampling_mode" in kw:
+            sc.restir.resampling_mode = kw["resampling_mode"]
+        images, rows = render_animation(sc, tmp, name.replace(" ", "_"))
+        out[name] = dict(images=images, rows=rows,
+                         rmse=[rel_rmse(i, r) for i, r in zip(images, reference)],
+                         mae=[rel_mae(i, r) for i, r in zip(images, reference)],
+                         bias=[float(i.mean() / r.mean()) for i, r in zip(images, reference)])
+    print("\nper-frame error vs. 256 spp reference (frames=1, warm-up 2): "
+          "relative RMSE / relative MAE / mean ratio")
+    print("frame " + "".join(f"{k:>26}" for k in out))
+    for f in range(N):
+        print(f"{f + 1:5d} " + "".join(
+            f"{v['rmse'][f]:10.3f}{v['mae'][f]:8.3f}{v['bias'][f]:8.3f}" for v in out.values()))
+    print("mean 2..N " + "  ".join(
+        f"{k}: rmse {np.mean(v['rmse'][1:]):.3f} mae {np.mean(v['mae'][1:]):.3f}"
+        for k, v in out.items()))
+    return out
+
+
+def rel_mae(img, ref):
+    return float(np.abs(img - ref).mean() / ref.mean())
+
+
+def test_animation_keeps_one_session(runs):
+    _check_one_session(runs["reuse"]["rows"])
+    assert all(r["stats"]["temporal_reused"] == 0 for r in runs["no temporal"]["rows"])
+    for v in runs.values():
+        assert all(np.isfinite(i).all() for i in v["images"])
+
+
+def test_temporal_reuse_lowers_mean_absolute_error(runs):
+    with_, without = runs["reuse"]["mae"][1:], runs["no temporal"]["mae"][1:]
+    assert np.mean(with_) < np.mean(without)
+    assert np.mean(runs["no temporal"]["mae"][1:]) < np.mean(runs["RIS only"]["mae"][1:])
+
+
+@pytest.mark.xfail(strict=True, reason="native core: temporal reuse adds fireflies and a darkening "
+                   "that grows with the history (mean ratio 0.92 by frame 4), so the per-frame RMSE "
+                   "with reuse is higher than without (docs/viewport.md)")
+def test_temporal_reuse_lowers_rmse(runs):
+    assert np.mean(runs["reuse"]["rmse"][1:]) < np.mean(runs["no temporal"]["rmse"][1:])
+
+
+@pytest.mark.xfail(strict=True, reason="native core: BASIC bias correction darkening compounds "
+                   "through the temporal history (docs/viewport.md)")
+def test_temporal_reuse_keeps_brightness(runs):
+    assert all(abs(b - 1.0) < 0.04 for b in runs["reuse"]["bias"])
+
+
+def test_persistent_data_keeps_the_session_too(scene, tmp_path):
+    build_animation(scene)
+    a, rows_a = render_animation(scene, tmp_path, "fresh")
+    scene.render.use_persistent_data = True
+    b, rows_b = render_animation(scene, tmp_path, "persistent")
+    _check_one_session(rows_b)
+    # Same seeds, same history: the persistent-data path renders the same frames.
+    for x, y in zip(a, b):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+
+
+def test_command_line_animation_equivalent(scene, tmp_path):
+    """`blender -b anim.blend -E RESTIR -o //out/f_#### -F OPEN_EXR -s 1 -e N -a`, written with
+    the bpy module as blender-addon.md §7 does: a fresh process registers the add-on, opens the
+    file and renders the range."""
+    build_animation(scene)
+    blend = tmp_path / "anim.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    code = f"""
+import bpy, restir_addon
+restir_addon.register()
+bpy.ops.wm.open_mainfile(filepath={str(blend)!r})
+sc = bpy.context.scene
+assert sc.render.engine == "RESTIR", sc.render.engine
+assert sc.restir.frames == 1 and sc.restir.warmup_frames == 2
+sc.frame_start, sc.frame_end = 1, {N}
+sc.render.filepath = "//out/f_####"
+sc.render.image_settings.file_format = "OPEN_EXR"
+from restir_addon import engine
+seen = []
+bpy.app.handlers.render_post.append(
+    lambda s, *a: seen.append(engine.last_render_stats().get("temporal_reused", 0)))
+bpy.ops.render.render(animation=True)
+print("REUSED", seen)
+"""
+    r = run_subprocess(code, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    files = sorted((tmp_path / "out").glob("f_*.exr"))
+    assert [f.name for f in files] == [f"f_{i:04d}.exr" for i in range(1, N + 1)]
+    for f in files:
+        img = read_exr(f)["RGBA"]
+        assert img.shape == (H, W, 4) and np.isfinite(img).all() and img[..., :3].mean() > 0
+    reused = [int(x) for x in r.stdout.split("REUSED [")[1].split("]")[0].split(",")]
+    assert all(x > 0 for x in reused[1:])
+    assert math.isfinite(sum(reused))
