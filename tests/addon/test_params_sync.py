@@ -165,3 +165,20 @@ def test_restir_params_carries_every_property(scene):
             assert got == want, (struct, field)
     assert p.frame.mode.name == "RIS" and p.frame.resampling.name == "SPATIAL"
     assert p.frame.filter_width == pytest.approx(2.5) and p.frame.film_transparent is True
+
+
+def test_docs_list_every_setting(scene):
+    # docs/settings.md documents every property (its table uses the path below scene.restir).
+    from restir_test_helpers import ROOT
+    text = (ROOT / "docs" / "settings.md").read_text(encoding="utf-8")
+    s = scene.restir
+    for attr in ("", "presampling", "initial", "temporal", "spatial", "shading"):
+        owner = _group(s, attr)
+        for name in _prop_names(owner) - GROUP_POINTERS:
+            path = f"{attr}.{name}" if attr else name
+            assert f"`{path}`" in text, path
+    for field, blender_path in properties.MAPPED_FRAME_FIELDS.items():
+        assert f"`{field}`" in text, field
+    # The benchmark fills the marked section.
+    assert "## Measured effect" in text and "bench/settings_effect.py" in text
+    assert "<!-- BEGIN bench/settings_effect.py -->" in text
