@@ -56,7 +56,8 @@ LOCAL_SAMPLING_ITEMS = (
      "access, slow with millions of lights", 1),
     ("POWER_TILES", "Power (Light Tiles)",
      "Power-proportional candidates from pre-randomized light tiles shared by pixel blocks (RTXDI \"Power "
-     "RIS\"): cache-friendly, flat cost from thousands to millions of lights; costs a small presampling pass", 2),
+     "RIS\"): cache-friendly, flat cost from thousands to millions of lights; costs a small "
+     "presampling pass", 2),
 )
 BIAS_ITEMS = (
     ("OFF", "Off",
@@ -80,7 +81,8 @@ DEBUG_VIEW_ITEMS = (
     ("LIGHT_INDEX", "Light Index", "A random colour per selected light (black = no sample)", 4),
     ("ALBEDO", "Albedo", "Denoising albedo of the primary hit", 5),
     ("NORMAL", "Normal", "World-space shading normal, 0.5 + 0.5 x N", 6),
-    ("MOTION_VECTORS", "Motion Vectors", "Screen motion to the previous frame: 0.5 + pixels / 32 in R and G", 7),
+    ("MOTION_VECTORS", "Motion Vectors",
+     "Screen motion to the previous frame: 0.5 + pixels / 32 in R and G", 7),
     ("DEPTH", "Depth", "1 / (1 + view depth); black = background", 8),
 )
 
@@ -102,7 +104,7 @@ class RestirPresamplingSettings(bpy.types.PropertyGroup):
     tile_count: IntProperty(
         name="Tile Count", default=128, min=1, max=4096,
         description="Light tiles redrawn every frame (rounded down to a power of two). More tiles buy less "
-                    "correlation between pixel blocks; presampling cost grows linearly (128 x 1024 is ~0.1 ms)")
+                    "correlation between pixel blocks; presampling cost grows linearly with tiles x size")
     tile_size: IntProperty(
         name="Tile Size", default=1024, min=1, max=65536,
         description="Lights per tile (rounded down to a power of two). Larger buys more variety per pixel "
@@ -153,8 +155,9 @@ class RestirTemporalSettings(bpy.types.PropertyGroup):
                     "buys sharper lighting on curved surfaces; costs more rejected history (noise)")
     max_history_length: IntProperty(
         name="Max History Length", default=20, min=0, max=16383, soft_max=100,
-        description="Cap of the previous frame's confidence M (x current M). Longer buys less noise; costs "
-                    "slower reaction to lighting changes and more correlated noise. 0 disables temporal reuse")
+        description="Cap of the previous frame's confidence M (x current M). Longer buys less noise; "
+                    "costs slower reaction to lighting changes and more correlated noise. 0 disables "
+                    "temporal reuse")
     enable_permutation_sampling: BoolProperty(
         name="Permutation Sampling", default=True,
         description="Mirror the reprojected position inside 4x4 groups each frame. Buys decorrelated noise "

@@ -177,7 +177,7 @@ def test_docs_list_every_setting(scene):
         for name in _prop_names(owner) - GROUP_POINTERS:
             path = f"{attr}.{name}" if attr else name
             assert f"`{path}`" in text, path
-    for field, blender_path in properties.MAPPED_FRAME_FIELDS.items():
+    for field in properties.MAPPED_FRAME_FIELDS:
         assert f"`{field}`" in text, field
     # The benchmark fills the marked section.
     assert "## Measured effect" in text and "bench/settings_effect.py" in text
