@@ -177,6 +177,8 @@ def test_docs_list_every_setting(scene):
         for name in _prop_names(owner) - GROUP_POINTERS:
             path = f"{attr}.{name}" if attr else name
             assert f"`{path}`" in text, path
+            # ... with the tooltip text (what it does, costs and buys).
+            assert owner.bl_rna.properties[name].description in text, path
     for field in properties.MAPPED_FRAME_FIELDS:
         assert f"`{field}`" in text, field
     # The benchmark fills the marked section.
