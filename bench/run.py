@@ -29,6 +29,10 @@ import _restir_native as rn  # noqa: E402  (benchmark talks to the core directly
 from bench.scene import HEIGHT, WIDTH, build_arrays, to_bpy, to_native  # noqa: E402
 
 EPS = 1e-2  # relMSE epsilon, as performance.md §C1
+# Primary rays through pixel centres in every renderer (no pixel jitter, a 0.01 px filter in Cycles):
+# the error then measures lighting noise only, not the anti-aliasing noise of the directly visible
+# emitters, which no light-sampling method reduces.
+FILTER_PX = 0.01
 
 
 def relmse(img, ref):
@@ -45,6 +49,8 @@ def loadavg():
 def session_params(mode, resampling=None, **overrides):
     p = rn.RestirParams()
     p.frame.mode = mode
+    p.frame.pixel_jitter = False
+    p.frame.filter_width = FILTER_PX
     if resampling is not None:
         p.frame.resampling = resampling
     for key, value in overrides.items():
@@ -145,7 +151,9 @@ def cycles_equal_time(arrays, ref, spp_list):
     cy.use_adaptive_sampling = False
     cy.use_light_tree = True
     cy.seed = 1
-    scene.render.filter_size = 1.5
+    scene.render.filter_size = FILTER_PX
+    if hasattr(cy, "filter_width"):
+        cy.filter_width = FILTER_PX
     scene.render.use_persistent_data = False
     scene.render.threads_mode = "AUTO"
     scene.view_settings.view_transform = "Standard"

@@ -828,14 +828,19 @@ void RestirSession::pass_shading(Counters* counters) {
         }
     });
     m_res_prev.swap(next);
-    // Checkerboard: inactive pixels take the colour of their active horizontal neighbour.
+    // Checkerboard: inactive pixels take the reflected light of their active horizontal neighbour
+    // (RTXDI copies the result into the inactive pixel) but keep their own directly seen emission.
     if (m_params.frame.checkerboard != CheckerboardMode::Off) {
         for (uint32_t y = 0; y < m_height; ++y) {
             for (uint32_t x = 0; x < m_width; ++x) {
                 if (checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
                 const uint32_t nx = (x + 1 < m_width) ? x + 1 : (x > 0 ? x - 1 : x);
                 const uint64_t pix = uint64_t(y) * m_width + x, src = uint64_t(y) * m_width + nx;
-                for (int k = 0; k < 3; ++k) m_color[4 * pix + k] = m_color[4 * src + k];
+                const bool lit = m_g[pix].valid && m_g[src].valid;
+                const Vec3 e = m_emission[pix], es = m_emission[src];
+                const float own[3] = {e.x, e.y, e.z}, other[3] = {es.x, es.y, es.z};
+                for (int k = 0; k < 3; ++k)
+                    m_color[4 * pix + k] = own[k] + (lit ? std::max(0.f, m_color[4 * src + k] - other[k]) : 0.f);
                 m_color[4 * pix + 3] = m_alpha[pix];
             }
         }

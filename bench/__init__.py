@@ -1,0 +1,1 @@
+"""RESTIR benchmarks (make bench)."""
