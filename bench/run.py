@@ -35,8 +35,27 @@ EPS = 1e-2  # relMSE epsilon, as performance.md §C1
 FILTER_PX = 0.01
 
 
+MASK = None  # pixels whose error counts: lit surfaces away from directly visible emitters
+
+
 def relmse(img, ref):
-    return float(np.mean((img - ref) ** 2 / (ref ** 2 + EPS)))
+    e = (img - ref) ** 2 / (ref ** 2 + EPS)
+    return float(np.mean(e[MASK]) if MASK is not None else np.mean(e))
+
+
+def surface_mask(sess):
+    """Pixels whose centre sees a shadable surface, shrunk by one pixel around anything else
+    (emitters, sky): renderers that sample inside the pixel footprint (Cycles at several spp) see
+    partial emitter coverage there, which is anti-aliasing noise, not lighting noise."""
+    alb = np.zeros(sess.width * sess.height * 3, np.float32)
+    sess.read_albedo(alb)
+    ok = alb.reshape(sess.height, sess.width, 3).max(-1) > 0
+    shrunk = ok.copy()
+    shrunk[1:, :] &= ok[:-1, :]
+    shrunk[:-1, :] &= ok[1:, :]
+    shrunk[:, 1:] &= ok[:, :-1]
+    shrunk[:, :-1] &= ok[:, 1:]
+    return shrunk
 
 
 def loadavg():
@@ -101,10 +120,12 @@ def reference(scene, budget_s, min_frames):
             break
         if len(frames) >= 2048:
             break
+    global MASK
+    MASK = surface_mask(sess)
     stack = np.stack(frames)
     ref = stack.mean(0)
     # Noise left in the reference: per-pixel variance of the mean.
-    ref_noise = float(np.mean(stack.var(0) / len(frames) / (ref ** 2 + EPS)))
+    ref_noise = float(np.mean((stack.var(0) / len(frames) / (ref ** 2 + EPS))[MASK]))
     return ref, len(frames), time.perf_counter() - t0, ref_noise
 
 
@@ -230,8 +251,11 @@ def write_report(path, rows, started, total_s, args):
     L.append("The machine is shared and noisy: the `load` column is the 1-minute load average when that "
              "scene started (2 means both cores busy with other work). Compare ratios within one run, "
              "not absolute times across runs. relMSE = mean((x-ref)^2/(ref^2+0.01)) of one steady-state "
-             "frame (after warm-up) against the converged reference; the reference's own residual noise "
-             "is listed and bounds how small a relMSE can be measured.\n")
+             "frame (after warm-up) against the converged reference, over the pixels that see a lit "
+             "surface (directly visible emitters and their 1-pixel border excluded: that is "
+             "anti-aliasing noise no light sampler reduces); primary rays go through pixel centres in "
+             "every renderer. The reference's own residual noise is listed and bounds how small a "
+             "relMSE can be measured.\n")
     L.append("## Frame time per pass (median ms) and error per mode\n")
     for r in rows:
         L.append(f"### {r['n']:,} emissive triangles (scene build {r['build_s']:.1f} s, load {r['load']:.1f}, "

@@ -71,6 +71,7 @@ RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams
     m_res_a.resize(n);
     m_res_b.resize(n);
     m_res_prev.resize(n);
+    m_res_next.resize(n);
     m_from_history.assign(n, 0);
     m_color.assign(n * 4, 0.f);
     m_accum.assign(n * 4, 0.0);
@@ -770,7 +771,8 @@ void RestirSession::pass_shading(Counters* counters) {
                           m_params.frame.resampling == ResamplingMode::TemporalAndSpatial);
     const std::vector<Reservoir>& in = spatial ? m_res_b : m_res_a;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
-    std::vector<Reservoir> next(m_res_prev.size());
+    std::vector<Reservoir>& next = m_res_next;  // reused every frame: no per-frame allocation
+    next.resize(m_res_prev.size());
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;

@@ -124,7 +124,7 @@ class RestirSession {
     std::vector<float> m_prev_depth;  // expected previous view depth
     // Reservoirs: initial/temporal output, spatial output, and the shaded result kept for the
     // next frame.
-    std::vector<Reservoir> m_res_a, m_res_b, m_res_prev;
+    std::vector<Reservoir> m_res_a, m_res_b, m_res_prev, m_res_next;
     std::vector<uint8_t> m_from_history;  // debug: pixel reused temporal history this frame
     // Light sampling structures, rebuilt when the scene changes.
     std::vector<uint32_t> m_local_lights, m_suns;
