@@ -29,6 +29,30 @@ def addon():
     restir_addon.unregister()
 
 
+def _fp_env_api():
+    import ctypes
+    try:
+        libc = ctypes.CDLL(None)
+        return libc.fegetenv, libc.fesetenv, ctypes.create_string_buffer(64)
+    except (OSError, AttributeError):
+        return None
+
+
+_FP = _fp_env_api()
+if _FP is not None:
+    _FP[0](_FP[2])  # the interpreter's floating-point environment (MXCSR) at start-up
+
+
+@pytest.fixture(autouse=True)
+def _fp_environment():
+    # Test isolation: a Reference-mode F12 runs native parallel_for on Blender's thread, which
+    # leaves flush-to-zero/denormals-are-zero set there (test_render.py::
+    # test_reference_render_keeps_caller_denormals, xfail); later tests must not inherit it.
+    yield
+    if _FP is not None:
+        _FP[1](_FP[2])
+
+
 @pytest.fixture(autouse=True)
 def scene(addon):
     bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -354,3 +354,21 @@ def test_debug_views_all_finite(scene, tmp_path):
     s.render_mode = "REFERENCE"
     ref = _render_still(path)["RGBA"]
     assert ref[..., 0].mean() == pytest.approx(100 / (4 * PI ** 2 * 4), rel=0.05)
+
+
+def _denormals_kept():
+    return bool(np.array([1e-39], np.float32)[0] * np.float32(1.0) != 0)
+
+
+@pytest.mark.xfail(strict=True, reason="native parallel_for sets FTZ/DAZ on the calling thread "
+                   "(core/parallel.h worker(0)) and Reference mode renders on Blender's thread: "
+                   "float32 denormals flush to zero in Blender afterwards. ReSTIR modes run on a "
+                   "worker thread and are not affected")
+def test_reference_render_keeps_caller_denormals(scene, tmp_path):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    scene.restir.render_mode = "RESTIR"
+    _render_still(path)
+    assert _denormals_kept()  # ReSTIR: frames run on a worker thread
+    scene.restir.render_mode = "REFERENCE"
+    _render_still(path)
+    assert _denormals_kept()
