@@ -6,11 +6,13 @@
 # real depsgraphs (tests/addon/test_viewport.py). Blender calls view_update on depsgraph changes
 # and view_draw on every redraw (camera navigation triggers only view_draw), both on the main
 # thread; each draw renders at most one ReSTIR frame.
+import atexit
 import itertools
 import math
 import threading
 import time
 import traceback
+import weakref
 from collections import Counter
 from dataclasses import astuple, dataclass
 
@@ -116,16 +118,12 @@ def view_from_matrices(view_matrix, window_matrix, width, height, is_perspective
 
 
 def view_from_region(context, pixel_size=1):
-    """ViewParams of the 3D viewport in context (context.region + context.region_data).
-
-    pixel_size > 1 renders at reduced resolution (Blender's viewport Pixel Size); view_draw
-    stretches the texture over the region. GPU-free."""
+    """ViewParams of the 3D viewport in context (context.region + context.region_data), at
+    1/pixel_size resolution (scaled_view). GPU-free."""
     region, rv3d = context.region, context.region_data
-    ps = max(1, int(pixel_size))
-    w = max(1, int(math.ceil(region.width / ps)))
-    h = max(1, int(math.ceil(region.height / ps)))
-    return view_from_matrices(rv3d.view_matrix, rv3d.window_matrix, w, h,
+    full = view_from_matrices(rv3d.view_matrix, rv3d.window_matrix, region.width, region.height,
                               bool(rv3d.is_perspective))
+    return scaled_view(full, pixel_size)[0]
 
 
 def view_from_camera_object(obj, width, height, depsgraph=None):
@@ -330,39 +328,84 @@ def _scene_signature(sd, cache):
     return (inst, mats, lights, tuple(float(c) for c in sd.world))
 
 
-def _render_off_thread(session):
-    """session.render_frame() on a short-lived worker thread, joined at once.
+class _FrameWorker:
+    """Runs session.render_frame() on a worker thread (the GIL is released inside).
 
-    The native frame leaves flush-to-zero / denormals-are-zero set in the MXCSR of the thread
-    that calls it (measured: float32 1e-39 * 1 == 0 afterwards). view_draw runs on Blender's
-    main thread, which must keep IEEE denormals, so the call never happens on it. The thread
-    costs ~0.1 ms; the GIL is released inside render_frame."""
-    box = {}
+    Two reasons: view_draw must not block Blender's UI for a whole frame (measured 0.37 s at
+    480x270 and 2.1 s at 960x540 on 2 cores), and the native frame leaves flush-to-zero /
+    denormals-are-zero set in the MXCSR of its calling thread (measured: float32 1e-39 * 1 == 0
+    afterwards), which Blender's main thread must not inherit. The worker never touches bpy."""
 
-    def work():
+    def __init__(self, session):
+        self.session = session
+        self.box = {}
+        self.thread = threading.Thread(target=self._work, name="restir-viewport-frame",
+                                       daemon=True)
+        self.thread.start()
+
+    def _work(self):
         try:
-            box["stats"] = dict(session.render_frame())
-        except BaseException as exc:  # noqa: BLE001 - re-raised on the calling thread
-            box["error"] = exc
+            self.box["stats"] = dict(self.session.render_frame())
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the main thread
+            self.box["error"] = exc
 
-    t = threading.Thread(target=work, name="restir-viewport-frame", daemon=True)
-    t.start()
-    t.join()
-    if "error" in box:
-        raise box["error"]
-    return box["stats"]
+    @property
+    def done(self):
+        return not self.thread.is_alive()
+
+    def result(self, timeout=None):
+        self.thread.join(timeout)
+        if self.thread.is_alive():
+            return None
+        if "error" in self.box:
+            raise self.box["error"]
+        return self.box["stats"]
+
+
+def scaled_view(view, scale):
+    """view rendered with scale x scale region pixels per image pixel: ceil(w/scale) x
+    ceil(h/scale) pixels whose union covers the region from its bottom-left corner (extents and
+    shift adjusted so the image plane is exactly the region's). Returns (view, draw_w, draw_h):
+    the texture is drawn over draw_w x draw_h region pixels (>= the region size)."""
+    s = max(1, int(scale))
+    if s == 1:
+        return view, view.width, view.height
+    w, h = -(-view.width // s), -(-view.height // s)
+    fx, fy = w * s / view.width, h * s / view.height
+    hw, hh = view.half_width * fx, view.half_height * fy
+    sv = ViewParams(world_from_camera=view.world_from_camera, perspective=view.perspective,
+                    half_width=hw, half_height=hh,
+                    shift_x=view.shift_x + hw - view.half_width,
+                    shift_y=view.shift_y + hh - view.half_height,
+                    clip_start=view.clip_start, clip_end=view.clip_end, width=w, height=h)
+    return sv, w * s, h * s
+
+
+# Frame-time budget that picks the resolution scale after each change (navigation, edits), and
+# the number of accumulated frames after which an unchanged view is refined (scale halved).
+FRAME_BUDGET_MS = 100.0
+REFINE_AFTER_FRAMES = 8
+MAX_SCALE = 16
+# Cost estimate before the first frame was timed (measured: ~3.5 us/pixel on 2 cores).
+INITIAL_US_PER_PIXEL = 4.0
+
+_LIVE = weakref.WeakSet()
 
 
 class ViewportSession:
     """Persistent state of one viewport: native RestirSession + export cache (GPU-free).
 
     update(depsgraph, view) syncs the scene (incrementally) and the settings; set_view(view)
-    the camera; render_frame() commits pending changes as one new native Scene and renders one
-    frame; pixels() returns the accumulated image (float32 RGBA, scene-linear, premultiplied,
-    row 0 = bottom). Any change resets the accumulation. Camera moves and settings changes keep
-    the temporal history (the native session reprojects through motion vectors); scene edits
-    reset it unless keep_history_on_edit (then lights and instances are matched by key inside
-    the native session). A resolution change creates a new native session."""
+    the camera. Neither touches the native session: changes are applied, as one new native Scene
+    and/or set_params, right before the next frame starts. render_frame() renders one frame
+    synchronously (tests, scripts); start_frame()/poll() run it on a worker thread (view_draw).
+    pixels() is a snapshot of the accumulated image after the last finished frame (float32
+    RGBA, scene-linear, premultiplied, row 0 = bottom).
+
+    Any change resets the accumulation. Camera moves and settings changes keep the temporal
+    history (the native session reprojects through motion vectors); scene edits reset it unless
+    keep_history_on_edit (then lights and instances are matched by key inside the native
+    session). A resolution change creates a new native session."""
 
     def __init__(self, max_frames=VIEWPORT_MAX_FRAMES, keep_history_on_edit=KEEP_HISTORY_ON_EDIT):
         self.max_frames = int(max_frames)
@@ -376,16 +419,28 @@ class ViewportSession:
         self.warnings = Warnings()
         self.last_stats = {}
         self.error = None
+        self.us_per_pixel = None    # measured frame cost (running mean), for the scale choice
+        self.scale = 1
+        self.region_view = None     # full-resolution view of the region (view_draw)
+        self.display_version = 0    # increments with every new pixels() snapshot
+        self.draw_size = None       # region pixels the current view's image covers
+        self.display_size = None    # (w, h) of the pixels() snapshot ...
+        self.display_draw_size = None  # ... and the region pixels it covers
+        self._frame_draw_size = None
         self._params_sig = None
         self._scene_data = None     # SceneData of the last sync (camera filled at build time)
         self._scene_sig = None
         self._native_scene = None   # kept alive while the session renders it
         self._pending_scene = False
+        self._pending_params = False
+        self._pending_resize = False
         self._pending_history_reset = False
         self._synced = False
-        self._buf = None
+        self._display = None
+        self._worker = None
+        _LIVE.add(self)
 
-    # -- inputs -------------------------------------------------------------------------------
+    # -- inputs (never touch the native session) -------------------------------------------------
     def update(self, depsgraph, view=None, changes=None):
         """Sync with the evaluated depsgraph. changes: Changes (e.g. from UpdateRecorder); None
         reads depsgraph.updates (inside view_update). Returns True if anything changed."""
@@ -432,10 +487,7 @@ class ViewportSession:
             return False
         self._params_sig = sig
         self.params = p
-        if self.session is not None:
-            self.session.set_params(p)
-            self.session.reset_accumulation()
-            self.counters["param_updates"] += 1
+        self._pending_params = True
         return True
 
     def set_view(self, view):
@@ -443,16 +495,58 @@ class ViewportSession:
         if view == self.view:
             return False
         if self.view is not None and view.size != self.view.size:
-            self.session = None  # new resolution: new native session (buffers are per pixel)
+            self._pending_resize = True  # new resolution: new native session
         self.view = view
         self._pending_scene = True
         self.counters["view_changes"] += 1
         return True
 
-    # -- rendering --------------------------------------------------------------------------------
+    def set_region_view(self, full_view, pixel_size=1):
+        """view_draw's entry: the region's full-resolution view. Picks the resolution scale:
+        after a change, the finest scale >= pixel_size whose estimated frame time fits
+        FRAME_BUDGET_MS; while nothing changes, the scale is halved every REFINE_AFTER_FRAMES
+        accumulated frames down to pixel_size. Returns (draw_w, draw_h)."""
+        ps = max(1, int(pixel_size))
+        if full_view != self.region_view or self.scale < ps:
+            resized = self.region_view is None or full_view.size != self.region_view.size
+            self.region_view = full_view
+            # Navigation keeps the scale (and with it the session and its history) unless the
+            # frame would clearly exceed the budget; a resize picks the scale afresh.
+            if resized or self.scale < ps or \
+                    self.estimate_ms(full_view.width, full_view.height, self.scale) > \
+                    2.0 * FRAME_BUDGET_MS:
+                self.scale = self.budget_scale(full_view.width, full_view.height, ps)
+        elif self.scale > ps and not self.pending and \
+                self.accumulated_frames >= REFINE_AFTER_FRAMES:
+            self.scale = max(ps, self.scale // 2)
+            self.counters["refinements"] += 1
+        view, dw, dh = scaled_view(full_view, self.scale)
+        self.set_view(view)
+        self.draw_size = (dw, dh)
+        return dw, dh
+
+    def estimate_ms(self, width, height, scale):
+        us = self.us_per_pixel if self.us_per_pixel is not None else INITIAL_US_PER_PIXEL
+        return 1e-3 * us * (-(-width // scale)) * (-(-height // scale))
+
+    def budget_scale(self, width, height, pixel_size=1):
+        s = max(1, int(pixel_size))
+        while s < MAX_SCALE and self.estimate_ms(width, height, s) > FRAME_BUDGET_MS:
+            s += 1
+        return s
+
+    # -- state ------------------------------------------------------------------------------------
     @property
     def ready(self):
         return self._scene_data is not None and self.view is not None and self.params is not None
+
+    @property
+    def busy(self):
+        return self._worker is not None
+
+    @property
+    def pending(self):
+        return self._pending_scene or self._pending_params or self._pending_resize
 
     @property
     def accumulated_frames(self):
@@ -460,65 +554,125 @@ class ViewportSession:
 
     @property
     def converged(self):
-        return self.session is not None and not self._pending_scene and \
+        return self.session is not None and not self.pending and not self.busy and \
             self.accumulated_frames >= self.max_frames
 
-    def _commit(self):
-        t0 = time.perf_counter()
-        sd = self._scene_data
-        sd.width, sd.height = self.view.width, self.view.height
-        sd.camera = self.view.camera_data()
-        nscene, report = native.build_native_scene(sd)
-        self.timings["ms_build"] = 1e3 * (time.perf_counter() - t0)
-        self.counters["scene_builds"] += 1
-        if report.get("warnings"):
-            self.warnings.extend(report["warnings"])
+    # -- native side (only while no frame is running) -----------------------------------------------
+    def _apply_pending(self):
+        assert self._worker is None
+        if self._pending_resize:
+            self.session = None
+            self._pending_resize = False
         if self.session is None:
             self.session = native.restir_session(self.view.width, self.view.height, self.params)
             self.counters["sessions"] += 1
-            self._buf = None
-        self.session.set_scene(nscene)
-        if self._pending_history_reset:
-            self.session.reset_history()
-            self.counters["history_resets"] += 1
+            self._pending_params = False
+            self._pending_scene = True
             self._pending_history_reset = False
-        self.session.reset_accumulation()
-        self._native_scene = nscene
-        self._pending_scene = False
+        if self._pending_params:
+            self.session.set_params(self.params)
+            self.counters["param_updates"] += 1
+            self._pending_params = False
+            self.session.reset_accumulation()
+        if self._pending_scene:
+            t0 = time.perf_counter()
+            sd = self._scene_data
+            sd.width, sd.height = self.view.width, self.view.height
+            sd.camera = self.view.camera_data()
+            nscene, report = native.build_native_scene(sd)
+            self.timings["ms_build"] = 1e3 * (time.perf_counter() - t0)
+            self.counters["scene_builds"] += 1
+            if report.get("warnings"):
+                self.warnings.extend(report["warnings"])
+            self.session.set_scene(nscene)
+            self._native_scene = nscene
+            self._pending_scene = False
+            if self._pending_history_reset:
+                self.session.reset_history()
+                self.counters["history_resets"] += 1
+                self._pending_history_reset = False
+            self.session.reset_accumulation()
+
+    def start_frame(self):
+        """Apply pending changes and start one frame on the worker thread. False when a frame
+        is already running, nothing is to be done, or the session is not ready."""
+        if self._worker is not None or not self.ready:
+            return False
+        self._apply_pending()
+        if self.accumulated_frames >= self.max_frames:
+            return False
+        self._frame_draw_size = self.draw_size or self.view.size
+        self._worker = _FrameWorker(self.session)
+        return True
+
+    def poll(self, timeout=0.0):
+        """Stats of the running frame once it has finished (None while it runs or if none)."""
+        if self._worker is None:
+            return None
+        stats = self._worker.result(timeout)
+        if stats is None:
+            return None
+        self._worker = None
+        return self._finished(stats)
 
     def render_frame(self):
-        """Commit pending changes, render one frame. Returns the frame stats (with
-        accumulated_frames, ms_build, ms_sync), or None when nothing is to be done."""
-        if not self.ready:
+        """Apply pending changes and render one frame (blocking, off the main thread). Returns
+        the frame stats (plus accumulated_frames, ms_build, ms_sync), or None when nothing is to
+        be done."""
+        if self._worker is not None:
+            self.poll(timeout=None)
+        if not self.start_frame():
             return None
-        if self._pending_scene or self.session is None:
-            self._commit()
-        elif self.accumulated_frames >= self.max_frames:
-            return None
-        stats = _render_off_thread(self.session)
+        return self.poll(timeout=None)
+
+    def _finished(self, stats):
         self.counters["frames"] += 1
+        if stats.get("cancelled"):
+            return None
+        if self.session.frame_index > 1:  # a session's first frame pays allocation, skip it
+            px = max(1, self.session.width * self.session.height)
+            us = 1e3 * float(stats.get("ms_total", 0.0)) / px
+            self.us_per_pixel = us if self.us_per_pixel is None else \
+                0.5 * (self.us_per_pixel + us)
         stats["accumulated_frames"] = self.accumulated_frames
         stats["ms_build"] = self.timings.get("ms_build", 0.0)
         stats["ms_sync"] = self.timings.get("ms_sync", 0.0)
         self.last_stats = stats
+        n = self.session.width * self.session.height * 4
+        if self._display is None or self._display.size != n:
+            self._display = np.zeros(n, dtype=np.float32)
+        self.session.read_accumulated(self._display)
+        self.display_size = (self.session.width, self.session.height)
+        self.display_draw_size = self._frame_draw_size
+        self.display_version += 1
         return stats
 
-    def pixels(self, out=None):
-        """Accumulated image, float32 [H*W*4] RGBA, scene-linear premultiplied, row 0 = bottom."""
-        if self.session is None:
-            return None
-        n = self.session.width * self.session.height * 4
-        if out is None:
-            if self._buf is None or self._buf.size != n:
-                self._buf = np.zeros(n, dtype=np.float32)
-            out = self._buf
-        self.session.read_accumulated(out)
-        return out
+    def pixels(self):
+        """Snapshot of the accumulated image after the last finished frame, float32 [H*W*4]
+        RGBA, scene-linear premultiplied, row 0 = bottom; None before the first frame. Its size
+        is display_size (it can lag behind view after a resize)."""
+        return self._display
+
+    def cancel(self):
+        """Stop a running frame (partial frame dropped, native history restarts) and wait."""
+        w = self._worker
+        if w is not None:
+            w.session.cancel()
+            w.thread.join()
+            self._worker = None
 
     def free(self):
+        self.cancel()
         self.session = None
         self._native_scene = None
-        self._buf = None
+        self._display = None
+
+
+@atexit.register
+def _shutdown():
+    # Join worker threads before the interpreter goes away (reliability.md R6, R17).
+    for vs in list(_LIVE):
+        vs.cancel()
 
 
 def display_pixels(rgba):
@@ -544,7 +698,7 @@ def session_of(engine, create=True):
 def _pixel_size(engine, scene):
     try:
         return max(1, int(engine.get_preview_pixel_size(scene)))
-    except Exception:  # noqa: BLE001 - older builds / fake engines in tests
+    except Exception:  # noqa: BLE001 - fake engines in tests
         return 1
 
 
@@ -564,55 +718,58 @@ def _report_error(engine, vs, exc):
 
 
 def view_update(engine, context, depsgraph):
-    """RenderEngine.view_update: sync the scene from depsgraph.updates (main thread)."""
+    """RenderEngine.view_update: sync the scene from depsgraph.updates (main thread). The
+    native session is only touched when the next frame starts (view_draw)."""
     vs = session_of(engine)
     try:
-        view = None
-        if getattr(context, "region", None) is not None and \
-                getattr(context, "region_data", None) is not None:
-            view = view_from_region(context, _pixel_size(engine, depsgraph.scene))
-        vs.update(depsgraph, view)
+        vs.update(depsgraph)
         vs.error = None
     except Exception as exc:  # noqa: BLE001 - never raise into Blender's redraw loop
         _report_error(engine, vs, exc)
 
 
 def view_draw(engine, context, depsgraph):
-    """RenderEngine.view_draw: follow navigation, render one frame, draw, request a redraw
-    while accumulating."""
+    """RenderEngine.view_draw: follow navigation (only view_draw sees it), collect a finished
+    frame, start the next one, draw the newest pixels, and ask for another redraw while frames
+    are running or accumulating. Never waits for a frame."""
     vs = session_of(engine)
     try:
         scene = depsgraph.scene
-        vs.set_view(view_from_region(context, _pixel_size(engine, scene)))
-        if vs._scene_data is None:  # no view_update yet (should not happen)
+        vs.set_region_view(view_from_region(context), _pixel_size(engine, scene))
+        if vs._scene_data is None:  # view_draw before any view_update (should not happen)
             vs.update(depsgraph)
-        stats = vs.render_frame()
+        stats = vs.poll()
+        vs.start_frame()
         rgba = vs.pixels()
         if stats is not None:
+            w, h = vs.display_size
             _status(engine, f"Frame {stats['accumulated_frames']}/{vs.max_frames} | "
-                            f"{stats.get('ms_total', 0.0):.0f} ms/frame")
+                            f"{w}x{h} | {stats.get('ms_total', 0.0):.0f} ms/frame")
         if rgba is not None:
-            display_pixels(rgba)
-            _draw_texture(engine, scene, rgba, vs.view.width, vs.view.height,
-                          context.region.width, context.region.height)
+            if stats is not None:
+                display_pixels(rgba)  # once per snapshot, in place
+            _draw_texture(engine, vs, scene, rgba, *vs.display_size, *vs.display_draw_size)
         vs.error = None
-        if not vs.converged:
+        if vs.busy or not vs.converged:
             engine.tag_redraw()
     except Exception as exc:  # noqa: BLE001 - never raise into Blender's redraw loop
         _report_error(engine, vs, exc)
 
 
-def _draw_texture(engine, scene, rgba, w, h, region_w, region_h):
-    """Upload scene-linear premultiplied RGBA as RGBA16F and draw it over the region (GPU only:
-    not testable headlessly; blender-addon.md §1.6)."""
+def _draw_texture(engine, vs, scene, rgba, w, h, draw_w, draw_h):
+    """Upload scene-linear premultiplied RGBA as RGBA16F (once per snapshot) and draw it over
+    the region from its bottom-left corner (GPU only: not testable headlessly; §1.6)."""
     if bpy.app.background:
         return
     import gpu
     from gpu_extras.presets import draw_texture_2d
-    buf = gpu.types.Buffer("FLOAT", w * h * 4, rgba)
-    tex = gpu.types.GPUTexture((w, h), format="RGBA16F", data=buf)
+    cached = getattr(vs, "_texture", None)
+    if cached is None or cached[0] != vs.display_version:
+        buf = gpu.types.Buffer("FLOAT", w * h * 4, rgba)
+        cached = (vs.display_version, gpu.types.GPUTexture((w, h), format="RGBA16F", data=buf))
+        vs._texture = cached
     gpu.state.blend_set("ALPHA_PREMULT")
     engine.bind_display_space_shader(scene)
-    draw_texture_2d(tex, (0, 0), region_w, region_h)
+    draw_texture_2d(cached[1], (0, 0), draw_w, draw_h)
     engine.unbind_display_space_shader()
     gpu.state.blend_set("NONE")

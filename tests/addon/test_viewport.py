@@ -6,6 +6,7 @@
 # compared with closed forms: a white diffuse floor under a point light of power P at height h
 # has radiance P / (4 pi) * cos / d^2 / pi.
 import math
+import time
 
 import bpy
 import numpy as np
@@ -80,8 +81,8 @@ class Driver:
         return stats
 
     def image(self):
-        v = self.vs.view
-        return self.vs.pixels().reshape(v.height, v.width, 4).copy()
+        w, h = self.vs.display_size
+        return self.vs.pixels().reshape(h, w, 4).copy()
 
     def pixel(self, p, img=None, r=1):
         """Mean RGB of the (2r+1)^2 window around the pixel that sees world point p."""
@@ -523,30 +524,103 @@ class FakeEngine:
         return 1
 
 
-def test_engine_view_update_and_draw_headless(scene):
-    _, _, cam = build_scene()
+def _draw_until(eng, ctx, dg, vs, done, limit=5.0):
+    """Calls view_draw like Blender's redraw loop (tag_redraw -> redraw) until done()."""
+    t0 = time.perf_counter()
+    calls = 0
+    while time.perf_counter() - t0 < limit:
+        engine_mod.RestirRenderEngine.view_draw(eng, ctx, dg)
+        calls += 1
+        if done():
+            return calls
+        time.sleep(0.002)
+    raise AssertionError("view_draw did not get there in time")
+
+
+def test_engine_view_update_and_draw_headless(scene, monkeypatch):
+    # Full resolution whatever the machine's speed (the scale logic has its own test).
+    monkeypatch.setattr(vp, "FRAME_BUDGET_MS", 1e9)
+    _, lamp, cam = build_scene()
     ctx = _region_context(cam, W, H)
     eng = FakeEngine()
     dg = bpy.context.evaluated_depsgraph_get()
     # The real engine methods, unbound: they only delegate to viewport.py.
     engine_mod.RestirRenderEngine.view_update(eng, ctx, dg)
     vs = vp.session_of(eng, create=False)
-    assert vs is not None and vs.view.size == (W, H) and vs.error is None
+    assert vs is not None and vs.error is None and vs.session is None  # nothing native yet
     vs.max_frames = 3
-    for _ in range(4):
-        engine_mod.RestirRenderEngine.view_draw(eng, ctx, dg)
-    assert vs.error is None and vs.accumulated_frames == 3
-    assert eng.redraws == 2  # redraws requested while accumulating, not once converged
-    assert eng.stats[-1].startswith("Frame 3/3")
+    _draw_until(eng, ctx, dg, vs, lambda: vs.converged)
+    assert vs.error is None and vs.accumulated_frames == 3 and vs.view.size == (W, H)
+    assert vs.display_size == (W, H) and vs.display_draw_size == (W, H)
+    assert any(t.startswith("Frame 3/3 | 64x48") for t in eng.stats)
+    redraws = eng.redraws
+    engine_mod.RestirRenderEngine.view_draw(eng, ctx, dg)  # converged: no more redraw requests
+    assert eng.redraws == redraws
     # Navigation (only view_draw is called): a new view, accumulation restarts, history kept.
     cam.location.x += 0.5
     ctx2 = _region_context(cam, W, H)
-    engine_mod.RestirRenderEngine.view_draw(eng, ctx2, dg)
-    assert vs.accumulated_frames == 1 and vs.last_stats["temporal_reused"] > 0
-    assert eng.redraws == 3
+    _draw_until(eng, ctx2, dg, vs, lambda: vs.last_stats.get("accumulated_frames") == 1)
+    assert vs.last_stats["temporal_reused"] > 0 and vs.counters["history_resets"] == 0
+    # A scene edit while a frame runs: synced at once, applied when the next frame starts.
+    assert vs.start_frame() or vs.busy
+    lamp.location.x = -2
+    dg = bpy.context.evaluated_depsgraph_get()
+    engine_mod.RestirRenderEngine.view_update(eng, ctx2, dg)
+    assert vs.pending and vs.error is None
+    _draw_until(eng, ctx2, dg, vs, lambda: vs.counters["history_resets"] == 1 and
+                vs.last_stats.get("accumulated_frames") == 1)
+    assert vs.last_stats["temporal_reused"] == 0  # the edit restarted the history
     # Errors never escape into Blender's draw loop; they become status text.
     engine_mod.RestirRenderEngine.view_draw(eng, _FakeContext(None, None), dg)
     assert vs.error and eng.stats[-1].startswith("RESTIR viewport: ")
+    vs.free()
+
+
+def test_resolution_scale_follows_the_frame_budget(scene):
+    """After a change the finest scale whose estimated frame time fits the budget; an unchanged
+    view is refined (scale halved) every REFINE_AFTER_FRAMES frames down to the pixel size."""
+    _, _, cam = build_scene()
+    vs = vp.ViewportSession()
+    vs.us_per_pixel = 4.0
+    assert vs.budget_scale(960, 540) == 5  # 192x108 px, 83 ms; 4 would be 240x135, 130 ms
+    assert vs.budget_scale(960, 540, pixel_size=8) == 8
+    dg = bpy.context.evaluated_depsgraph_get()
+    vs.update(dg)
+    full = vp.view_from_region(_region_context(cam, 128, 96))
+    vs.us_per_pixel = 200.0  # pretend a slow machine: 128x96 needs scale 6 (22x16 px)
+    assert vs.set_region_view(full) == (132, 96) and vs.view.size == (22, 16)
+    scales = []
+    for _ in range(3 * vp.REFINE_AFTER_FRAMES + 2):
+        vs.set_region_view(full)
+        scales.append(vs.scale)
+        vs.render_frame()
+    assert scales[0] == 6 and scales[-1] == 1 and sorted(set(scales), reverse=True) == [6, 3, 1]
+    assert vs.view.size == (128, 96) and vs.counters["sessions"] == 3
+    vs.set_region_view(full, pixel_size=2)
+    assert vs.view.size == (64, 48)
+    # Navigating keeps the scale (session and history) while the frame fits 2x the budget.
+    vs.us_per_pixel = 4.0
+    sessions = vs.counters["sessions"]
+    vs.render_frame()
+    vs.us_per_pixel = 4.0
+    cam.location.x += 0.2
+    moved = vp.view_from_region(_region_context(cam, 128, 96))
+    vs.set_region_view(moved, pixel_size=2)
+    s = vs.render_frame()
+    assert vs.scale == 2 and vs.counters["sessions"] == sessions + 1  # only the pixel-size one
+    assert s["temporal_reused"] > 0
+
+
+@pytest.mark.parametrize("scale", [1, 3, 5])
+def test_scaled_view_covers_the_region_exactly(scene, scale):
+    cam = add_camera(location=(1, -2, 5), rotation=(0.3, 0.1, 0.7), shift_x=0.05)
+    full = vp.view_from_region(_region_context(cam, 101, 67))
+    sv, dw, dh = vp.scaled_view(full, scale)
+    assert (dw, dh) == (-(-101 // scale) * scale, -(-67 // scale) * scale)
+    for p in [(0, 0, 0), (1, 1, 0.5), (-1, 0.3, 1)]:
+        fx, fy = project(full, p)
+        sx, sy = project(sv, p)
+        assert (sx * scale, sy * scale) == pytest.approx((fx, fy), abs=1e-6)
 
 
 def test_gpu_is_unavailable_headless_and_draw_is_guarded():
@@ -555,7 +629,7 @@ def test_gpu_is_unavailable_headless_and_draw_is_guarded():
     with pytest.raises(SystemError):
         gpu.types.Buffer("FLOAT", 4, [0.0] * 4)
     # The guarded upload returns before touching gpu.
-    vp._draw_texture(None, None, np.zeros(4, np.float32), 1, 1, 1, 1)
+    vp._draw_texture(None, None, None, np.zeros(4, np.float32), 1, 1, 1, 1)
 
 
 def test_render_frame_keeps_main_thread_denormals(scene, rec):
