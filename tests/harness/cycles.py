@@ -112,7 +112,8 @@ def engine_available(engine_id):
     if engine_id in items.keys():
         return True
     # Python engines are added dynamically; enum_items of the class may lag behind.
-    return engine_id in {getattr(e, "bl_idname", None) for e in bpy.types.RenderEngine.__subclasses__()}
+    subclasses = bpy.types.RenderEngine.__subclasses__()
+    return engine_id in {getattr(e, "bl_idname", None) for e in subclasses}
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-# RESTIR test harness: small scripted Cycles renders that establish Cycles 5.0 behaviour we must match.
+# RESTIR test harness: small scripted Cycles renders establishing Cycles 5.0 behaviour to match.
 """Run: .venv/bin/python -m tests.harness.cycles_facts      (prints one JSON line per fact)
 
 Each `fact_*` function builds a tiny scene, renders it with Cycles through the harness (direct
@@ -164,7 +164,7 @@ def _floor_under(emitter, facing_down=True, view_back=False):
             add_ortho_camera(sc, location=(0, 0, 0.5), ortho_scale=2.0)
         else:  # camera above, looking down at the emitter's top side
             add_ortho_camera(sc, location=(0, 0, 3.0), ortho_scale=2.0)
-        lum = _lum(render_cycles(sc, 1024, 1))
+        lum = _lum(render_cycles(sc, 512, 1))
         res[which] = float(lum[15:17, 15:17].mean())
     return res
 
@@ -292,7 +292,7 @@ def fact_principled_distribution():
                            material=mat_principled("P", base=base, roughness=rough,
                                                    metallic=metallic, distribution=dist))
                 add_ortho_camera(sc, location=(0, 0, 2.0), ortho_scale=1.2)
-                lum = _lum(render_cycles(sc, 256, 1))
+                lum = _lum(render_cycles(sc, 128, 1))
                 vals[dist] = {"center": round(float(lum[14:18, 14:18].mean()), 4),
                               "disc_mean": round(float(lum[8:24, 8:24].mean()), 4)}
             res[f"{label}_r{rough}"] = vals

@@ -11,7 +11,6 @@ import json
 import sys
 import time
 
-import numpy as np
 
 from tests.harness.cycles import render_seeds
 from tests.harness.stats import Estimate, compare

@@ -1,4 +1,4 @@
-# Closed-form irradiance formulas in tests/scenes/analytic.py checked against brute-force quadrature.
+# Closed-form irradiance formulas of tests/scenes/analytic.py vs brute-force quadrature.
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-# Self-check of the comparison harness on Cycles alone: false-positive rate, power, read-back, gotchas.
+# Self-check of the comparison harness on Cycles alone: false positives, power, read-back, gotchas.
 """Validates tests/harness before it is trusted with our engine:
 
 * Cycles vs Cycles with disjoint seeds PASSES stats.compare on every scene (no false positive);
@@ -16,7 +16,7 @@ from tests.harness.cycles import render_cycles, render_seeds
 from tests.harness.stats import Estimate, compare
 from tests.scenes import SCENE_INFO, SCENES
 
-K = 4                       # independent renders per side
+K = 8                       # independent renders per side (4 was too few: docs/testing.md)
 SEEDS_A = tuple(range(1, 1 + K))
 SEEDS_B = tuple(range(101, 101 + K))
 

@@ -1,5 +1,5 @@
 # RESTIR reference integrator vs Cycles (and vs closed forms) on every scripted test scene.
-"""Each SCENES entry is rendered with K=4 seeds by our engine (scene.restir.render_mode =
+"""Each SCENES entry is rendered with K=8 seeds by our engine (scene.restir.render_mode =
 REFERENCE, in a child process so a crash fails one test, not the session) and by Cycles
 (in-process, cached and shared with test_harness_selfcheck), and compared with stats.compare.
 
@@ -21,7 +21,7 @@ from tests.harness.stats import Estimate, compare
 from tests.scenes import SCENE_INFO, SCENES
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-K = 4
+K = 8                                        # renders per side (docs/testing.md)
 SEEDS_CYCLES = tuple(range(1, 1 + K))        # same as test_harness_selfcheck.SEEDS_A (cache)
 SEEDS_RESTIR = tuple(range(1001, 1001 + K))
 REL_TOL = 5e-3

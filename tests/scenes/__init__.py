@@ -1,4 +1,4 @@
-# RESTIR test scenes: scripted bpy scenes (importable as `tests.scenes`, or `scenes` with tests/ on sys.path).
+# RESTIR test scenes: scripted bpy scenes (import as `tests.scenes`, or `scenes` from tests/).
 """Small test scenes built by script in the current bpy session.
 
     from tests.scenes import SCENES, SCENE_INFO, analytic
@@ -15,4 +15,6 @@ try:
 except ImportError:  # pragma: no cover - analytic formulas usable without Blender
     SCENES, SCENE_INFO = {}, {}
 else:
-    from .library import SCENES, SCENE_INFO, SceneInfo  # noqa: F401
+    from .library import SCENE_INFO, SCENES, SceneInfo  # noqa: F401
+
+__all__ = ["SCENES", "SCENE_INFO", "SceneInfo", "analytic"]

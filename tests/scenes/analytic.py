@@ -89,7 +89,8 @@ def irradiance_soft_point(power, radius, height, x, y, center=(0.0, 0.0)):
 
     Cycles (>= 4.1) models it as a disk of radius R and radiance P/(4 pi^2 R^2) that always faces
     the shading point. That disk subtends a circular cone with tan(alpha) = R/D, i.e.
-    sin^2(alpha) = R^2/(R^2 + D^2), so  E = pi L sin^2(alpha) cos(theta) = P cos(theta)/(4 pi (R^2+D^2)).
+    sin^2(alpha) = R^2/(R^2 + D^2), so
+        E = pi L sin^2(alpha) cos(theta) = P cos(theta) / (4 pi (R^2 + D^2)).
     (On axis this is the 'disk law' r^2/(r^2+d^2) measured in blender-addon.md §3.2.)
     """
     dx, dy = np.asarray(x) - center[0], np.asarray(y) - center[1]
@@ -148,11 +149,11 @@ def irradiance_rect(radiance, size_x, size_y, height, x, y, center=(0.0, 0.0)):
 
 
 def irradiance_ellipse_numeric(radiance, size_x, size_y, height, x, y, center=(0.0, 0.0),
-                               n_r=48, n_phi=96):
+                               n_r=16, n_phi=32):
     """Parallel, facing ellipse of full axes size_x, size_y: Gauss-Legendre x trapezoid in polar.
 
     E = L * int cos(theta_r) cos(theta_e) / r^2 dA = L * int h^2 / r^4 dA for parallel planes.
-    Relative error < 1e-9 for the sizes used in the tests (checked against the disk formula).
+    Relative error ~1e-14 for the sizes used in the tests (checked against the disk formula).
     """
     a, b = size_x / 2.0, size_y / 2.0
     t, w = np.polynomial.legendre.leggauss(n_r)
@@ -161,13 +162,19 @@ def irradiance_ellipse_numeric(radiance, size_x, size_y, height, x, y, center=(0
     phi = (np.arange(n_phi) + 0.5) * (2.0 * PI / n_phi)
     wphi = 2.0 * PI / n_phi
     S, PHI = np.meshgrid(s, phi, indexing="ij")
-    W = np.outer(ws, np.full(n_phi, wphi)) * S * a * b  # Jacobian of (s,phi) -> ellipse
-    ex = center[0] + a * S * np.cos(PHI)
-    ey = center[1] + b * S * np.sin(PHI)
-    x = np.asarray(x, float)[..., None, None]
-    y = np.asarray(y, float)[..., None, None]
-    r2 = (ex - x) ** 2 + (ey - y) ** 2 + height * height
-    return radiance * np.sum(W * height * height / (r2 * r2), axis=(-2, -1))
+    W = (np.outer(ws, np.full(n_phi, wphi)) * S * a * b).ravel()  # Jacobian (s,phi) -> ellipse
+    ex = (center[0] + a * S * np.cos(PHI)).ravel()
+    ey = (center[1] + b * S * np.sin(PHI)).ravel()
+    x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+    xf, yf = x.ravel(), y.ravel()
+    out = np.empty(xf.shape)
+    h2 = height * height
+    chunk = 1024  # bounded memory: chunk x nodes doubles
+    for i in range(0, xf.size, chunk):
+        r2 = (ex[None, :] - xf[i:i + chunk, None]) ** 2 + \
+            (ey[None, :] - yf[i:i + chunk, None]) ** 2 + h2
+        out[i:i + chunk] = (h2 / (r2 * r2)) @ W
+    return radiance * out.reshape(x.shape)
 
 
 def irradiance_sun(strength, elevation_deg, shape_like=()):

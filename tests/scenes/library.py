@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import bpy
-from mathutils import Matrix, Vector
+from mathutils import Vector
 
 from . import analytic as an
 from .common import (
@@ -488,7 +488,7 @@ def analytic_sphere():
 
 @scene("analytic_point_soft", spp=16, tags=("analytic",), expected=_expected_from(_exp_soft))
 def analytic_point_soft():
-    """Point r=0.4 with soft falloff (default), P=150 W at height 2: E = P cos / (4 pi (R^2+D^2))."""
+    """Point r=0.4, soft falloff (default), P=150 W at height 2: E = P cos/(4 pi (R^2+D^2))."""
     sc = _analytic_base()
     add_light("POINT", name="Light", energy=150.0, location=(0.3, -0.2, ANALYTIC_HEIGHT),
               shadow_soft_size=0.4, use_soft_falloff=True)
