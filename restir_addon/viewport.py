@@ -667,6 +667,16 @@ class ViewportSession:
         self._native_scene = None
         self._display = None
 
+    def __del__(self):
+        # The engine (and with it this object) went away mid-frame: let the frame end early; the
+        # worker holds its own reference to the native session until it returns.
+        w = getattr(self, "_worker", None)
+        if w is not None:
+            try:
+                w.session.cancel()
+            except Exception:  # noqa: BLE001 - interpreter shutdown
+                pass
+
 
 @atexit.register
 def _shutdown():
