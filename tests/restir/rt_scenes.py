@@ -60,6 +60,26 @@ def _quad(s, mat_id, corners, key):
     return s.add_instance(mesh, np.eye(4, dtype=F32), np.array([mat_id], dtype=np.int32), key)
 
 
+def _bumpy_ground(s, mat_id, key, n=48, half=6.0, tilt=0.15, seed=3):
+    """Flat grid whose smooth shading normals are tilted at random per vertex: no two pixels share
+    a shading normal (used to make every spatial neighbour fail normal_threshold = 1)."""
+    rng = np.random.default_rng(seed)
+    xs = np.linspace(-half, half, n + 1)
+    vx, vy = np.meshgrid(xs, xs)
+    pos = np.stack([vx.ravel(), vy.ravel(), np.zeros(vx.size)], axis=1).astype(F32)
+    nrm = np.stack([rng.normal(0, tilt, vx.size), rng.normal(0, tilt, vx.size), np.ones(vx.size)], axis=1)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    tris = []
+    for j in range(n):
+        for i in range(n):
+            a, b, c, d = j * (n + 1) + i, j * (n + 1) + i + 1, (j + 1) * (n + 1) + i + 1, (j + 1) * (n + 1) + i
+            tris += [[a, b, c], [a, c, d]]
+    idx = np.array(tris, dtype=np.int32)
+    corner = np.ascontiguousarray(nrm[idx.ravel()], dtype=F32)
+    mesh = s.add_mesh(pos, idx, corner, None, None)
+    return s.add_instance(mesh, np.eye(4, dtype=F32), np.array([mat_id], dtype=np.int32), key)
+
+
 def _box(s, mat_id, lo, hi, key):
     x0, y0, z0 = lo
     x1, y1, z1 = hi
@@ -99,7 +119,7 @@ def build_scene(*, width=48, height=32, glossy=False, n_emissive=240, rect=True,
                 sun=True, world=(0.04, 0.045, 0.06), delta=False, box=True, camera=None,
                 rect_emission=(14.0, 13.0, 11.0), emissive_scale=0.6, sphere_emission=(3.0, 3.5, 4.0),
                 emissive_size=0.12, rect_half=(0.3, 0.2), sphere_radius=0.15, sun_angle=0.06,
-                extra_lights=(), commit=True):
+                bumpy=False, extra_lights=(), commit=True):
     """The standard test scene; every ingredient can be switched off. Returns a committed Scene."""
     s = rn.Scene()
     ground = rn.Material()
@@ -112,7 +132,10 @@ def build_scene(*, width=48, height=32, glossy=False, n_emissive=240, rect=True,
         ground.kind = rn.MaterialKind.DIFFUSE
         ground.base_color = (0.6, 0.6, 0.6)
     g_id = s.add_material(ground)
-    _quad(s, g_id, [[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], key=1)
+    if bumpy:
+        _bumpy_ground(s, g_id, key=1)
+    else:
+        _quad(s, g_id, [[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], key=1)
     if box:
         bm = rn.Material()
         bm.kind = rn.MaterialKind.DIFFUSE
