@@ -134,6 +134,7 @@ def bench_mode(scene, params, ref, warmup, frames):
     sess.set_scene(scene)
     for _ in range(warmup):
         sess.render_frame()
+    sess.reset_accumulation()
     stats, errs = [], []
     for _ in range(frames):
         stats.append(sess.render_frame())
@@ -141,6 +142,9 @@ def bench_mode(scene, params, ref, warmup, frames):
     px = WIDTH * HEIGHT
     med = {k: float(np.median([s[k] for s in stats])) for k in PASS_KEYS}
     rays = {k: float(np.mean([s[k] for s in stats])) / px for k in RAY_KEYS}
+    acc = read(sess, accumulated=True)
+    # Bias indicator: mean of the accumulated frames over the reference mean (lit pixels).
+    med["bias_ratio"] = float(acc[MASK].mean() / max(ref[MASK].mean(), 1e-12))
     return med, rays, float(np.mean(errs))
 
 
@@ -212,7 +216,7 @@ def main():
     os.makedirs(os.path.join(ROOT, "build"), exist_ok=True)
     lights = [int(x) for x in args.lights.split(",") if x]
     cycles_at = {int(x) for x in args.cycles.split(",") if x}
-    warmup, frames = (4, 3) if args.quick else (16, 6)
+    warmup, frames = (4, 3) if args.quick else (16, 8)
     ref_budget = 8.0 if args.quick else 30.0
     started = time.strftime("%Y-%m-%d %H:%M")
     t_all = time.perf_counter()
@@ -255,18 +259,20 @@ def write_report(path, rows, started, total_s, args):
              "surface (directly visible emitters and their 1-pixel border excluded: that is "
              "anti-aliasing noise no light sampler reduces); primary rays go through pixel centres in "
              "every renderer. The reference's own residual noise is listed and bounds how small a "
-             "relMSE can be measured.\n")
+             "relMSE can be measured. `mean/ref` is the mean of the measured frames averaged, over the "
+             "reference mean: the bias indicator of the biased modes (Basic bias correction darkens near "
+             "shadow boundaries, most with permutation sampling; Ray traced is unbiased).\n")
     L.append("## Frame time per pass (median ms) and error per mode\n")
     for r in rows:
         L.append(f"### {r['n']:,} emissive triangles (scene build {r['build_s']:.1f} s, load {r['load']:.1f}, "
                  f"reference: {r['ref_frames']} RIS-32 frames, residual relMSE {r['ref_noise']:.4f})\n")
-        L.append("| mode | presample | G-buffer | initial | temporal | spatial | shading | **total** | rays/px | relMSE |")
-        L.append("|---|---|---|---|---|---|---|---|---|---|")
+        L.append("| mode | presample | G-buffer | initial | temporal | spatial | shading | **total** | rays/px | relMSE | mean/ref |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|---|")
         for name, med, rays, err in r["modes"]:
             rp = sum(rays.values())
             L.append(f"| {name} | {med['ms_presample']:.1f} | {med['ms_gbuffer']:.1f} | {med['ms_initial']:.1f} | "
                      f"{med['ms_temporal']:.1f} | {med['ms_spatial']:.1f} | {med['ms_shading']:.1f} | "
-                     f"**{med['ms_total']:.1f}** | {rp:.2f} | {err:.4f} |")
+                     f"**{med['ms_total']:.1f}** | {rp:.2f} | {err:.4f} | {med['bias_ratio']:.3f} |")
         L.append("")
     L.append("## Presampled light tiles against the full light list\n")
     L.append("Initial sampling alone (8 light candidates per pixel, no BSDF candidate, no visibility ray), median ms.\n")

@@ -360,10 +360,6 @@ def _denormals_kept():
     return bool(np.array([1e-39], np.float32)[0] * np.float32(1.0) != 0)
 
 
-@pytest.mark.xfail(strict=True, reason="native parallel_for sets FTZ/DAZ on the calling thread "
-                   "(core/parallel.h worker(0)) and Reference mode renders on Blender's thread: "
-                   "float32 denormals flush to zero in Blender afterwards. ReSTIR modes run on a "
-                   "worker thread and are not affected")
 def test_reference_render_keeps_caller_denormals(scene, tmp_path):
     path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
     scene.restir.render_mode = "RESTIR"

@@ -53,6 +53,9 @@ inline void parallel_for(uint64_t count, unsigned threads, const std::function<v
             }
         }
     };
+    // The calling thread works too (it is Blender's render or main thread): its floating-point
+    // control state (FTZ/DAZ) is restored afterwards so Blender's own code is unaffected.
+    const unsigned saved_csr = _mm_getcsr();
     if (threads == 1) {
         worker(0);
     } else {
@@ -62,6 +65,7 @@ inline void parallel_for(uint64_t count, unsigned threads, const std::function<v
         worker(0);
         for (auto& t : pool) t.join();
     }
+    _mm_setcsr(saved_csr);
     if (error) std::rethrow_exception(error);
 }
 
