@@ -19,8 +19,8 @@ import numpy as np
 from tests.harness.cycles import render_cycles
 from tests.scenes import analytic as an
 from tests.scenes.common import (
-    add_light, add_ortho_camera, add_persp_camera, add_plane, add_sphere, mat_diffuse,
-    mat_emission, mat_principled, new_scene,
+    add_light, add_ortho_camera, add_persp_camera, add_plane, add_sphere, look_at_matrix,
+    mat_diffuse, mat_emission, mat_principled, new_scene,
 )
 
 SPP = 64
@@ -107,6 +107,22 @@ def fact_point_radius_scale():
         res[tag] = {"lit_pixels": int((lum > 1e-3).sum()),
                     "center": float(lum[23:25, 23:25].mean()),
                     "expected_radiance_unscaled_r": an.sphere_radiance(100.0, r)}
+    return res
+
+
+def fact_area_scale():
+    """Area light, 0.5 m square, seen from the front: radiance P/(pi A), A from the SCALED size."""
+    res = {}
+    for tag, scale in (("s1", (1, 1, 1)), ("s2x", (2, 1, 1)), ("s2x_3z", (2, 1, 3))):
+        sc = new_scene(res=(48, 48))
+        add_persp_camera(sc, location=(0.0, -4.0, 0.0), target=(0.0, 0.0, 0.0), lens=50.0)
+        ob = add_light("AREA", energy=100.0, location=(0, 0, 0), rotation=(math.radians(-90), 0, 0),
+                       scale=scale, shape="SQUARE", size=0.5)
+        ob.visible_camera = True
+        lum = _lum(render_cycles(sc, 16, 1))
+        res[tag] = {"center": float(lum[23:25, 23:25].mean()),
+                    "lit_pixels": int((lum > 1e-3).sum()),
+                    "expected": an.area_radiance(100.0, 0.25 * abs(scale[0] * scale[1]))}
     return res
 
 
@@ -199,6 +215,9 @@ def fact_depth():
               material=mat_diffuse("W", (0.5, 0.5, 0.5)))
     cam = add_persp_camera(sc, location=(0, 0, 0), target=(0, 1, 0), lens=18.0)
     out = render_cycles(sc, 4, 1, passes=("Combined", "Depth"))
+    # background: the same camera turned away from the wall
+    cam.matrix_world = look_at_matrix((0, 0, 0), (0, -1, 0))
+    bg = render_cycles(sc, 4, 1, passes=("Combined", "Depth"))["Depth"][..., 0]
     z = out["Depth"][..., 0].astype(np.float64)
     # corner pixel centre direction
     w, h = 64, 48
@@ -208,7 +227,8 @@ def fact_depth():
     dist_corner = d * math.sqrt(1 + u * u + v * v)
     return {"center": float(z[23:25, 31:33].mean()), "corner": float(z[0, 0]),
             "plane_distance": d, "ray_distance_at_corner": dist_corner,
-            "background_depth": None, "depth_is": "view-axis z" if abs(float(z[0, 0]) - d) < 1e-3
+            "background_depth": float(np.median(bg)),
+            "depth_is": "view-axis z" if abs(float(z[0, 0]) - d) < 1e-3
             else ("ray distance" if abs(float(z[0, 0]) - dist_corner) < 1e-3 else "other")}
 
 
@@ -302,6 +322,7 @@ def fact_principled_distribution():
 FACTS = {
     "light_visibility": fact_light_visibility,
     "point_radius_scale": fact_point_radius_scale,
+    "area_scale": fact_area_scale,
     "spot_scale": fact_spot_scale,
     "sidedness": fact_sidedness,
     "depth": fact_depth,

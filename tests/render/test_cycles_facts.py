@@ -40,6 +40,14 @@ def test_point_radius_ignores_object_scale():
     assert r["r0.4_s1"]["lit_pixels"] > 2.5 * r["r0.2_s1"]["lit_pixels"]
 
 
+def test_area_size_follows_object_scale():
+    r = cf.fact_area_scale()
+    for k in ("s1", "s2x", "s2x_3z"):
+        assert r[k]["center"] == pytest.approx(r[k]["expected"], rel=1e-5), k  # P/(pi A_scaled)
+    assert r["s2x"]["lit_pixels"] > 1.7 * r["s1"]["lit_pixels"]
+    assert r["s2x_3z"]["center"] == pytest.approx(r["s2x"]["center"], rel=1e-6)  # z ignored
+
+
 def test_spot_cone_follows_nonuniform_scale():
     r = cf.fact_spot_scale()
     px = 6.0 / 64
@@ -67,6 +75,7 @@ def test_depth_pass_is_view_axis_z():
     assert r["center"] == pytest.approx(5.0, rel=1e-5)
     assert r["corner"] == pytest.approx(5.0, rel=1e-5)
     assert r["depth_is"] == "view-axis z"
+    assert r["background_depth"] == pytest.approx(1e10, rel=1e-6)  # no hit
 
 
 def test_pixel_filter_defaults_and_widths():
