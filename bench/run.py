@@ -84,6 +84,10 @@ MODES = [
     ("ReSTIR temporal", dict(mode=rn.RenderMode.RESTIR, resampling=rn.ResamplingMode.TEMPORAL)),
     ("ReSTIR spatial", dict(mode=rn.RenderMode.RESTIR, resampling=rn.ResamplingMode.SPATIAL)),
     ("ReSTIR temporal+spatial (Medium)", dict(mode=rn.RenderMode.RESTIR)),
+    ("ReSTIR T+S, temporal ray-traced (sample-app Medium)", dict(
+        mode=rn.RenderMode.RESTIR, temporal__bias_correction=rn.BiasCorrection.RAY_TRACED)),
+    ("ReSTIR T+S, no permutation sampling", dict(
+        mode=rn.RenderMode.RESTIR, temporal__enable_permutation_sampling=False)),
     ("ReSTIR T+S ray-traced (unbiased)", dict(
         mode=rn.RenderMode.RESTIR, temporal__bias_correction=rn.BiasCorrection.RAY_TRACED,
         spatial__bias_correction=rn.BiasCorrection.RAY_TRACED, temporal__enable_boiling_filter=False,
@@ -216,8 +220,8 @@ def main():
     os.makedirs(os.path.join(ROOT, "build"), exist_ok=True)
     lights = [int(x) for x in args.lights.split(",") if x]
     cycles_at = {int(x) for x in args.cycles.split(",") if x}
-    warmup, frames = (4, 3) if args.quick else (16, 8)
-    ref_budget = 8.0 if args.quick else 30.0
+    warmup, frames = (4, 3) if args.quick else (8, 6)
+    ref_budget = 8.0 if args.quick else 20.0
     started = time.strftime("%Y-%m-%d %H:%M")
     t_all = time.perf_counter()
     rows = []
