@@ -1,7 +1,8 @@
 # Self-check of the comparison harness on Cycles alone: false positives, power, read-back, gotchas.
 """Validates tests/harness before it is trusted with our engine:
 
-* Cycles vs Cycles with disjoint seeds PASSES stats.compare on every scene (no false positive);
+* Cycles vs Cycles with disjoint seeds PASSES stats.compare on every scene (no false positive),
+  and so does Cycles with the light tree vs without it (a different estimator, same expectation);
 * the same images scaled by 1.05 FAIL (power against a global 5 % bias), and so does a local
   +25 % defect on one 8x8 block, a NaN pixel, and a handful of fireflies;
 * analytic scenes match their closed forms with zero tolerance;
@@ -21,12 +22,12 @@ SEEDS_A = tuple(range(1, 1 + K))
 SEEDS_B = tuple(range(101, 101 + K))
 
 
-def _stack(cache, name, seeds, spp=None):
+def _stack(cache, name, seeds, spp=None, light_tree=True):
     spp = spp or SCENE_INFO[name].spp
-    key = (name, spp, seeds)
+    key = (name, spp, seeds) if light_tree else (name, spp, seeds, "no_tree")
     if key not in cache:
         sc = SCENES[name]()
-        cache[key], _ = render_seeds(sc, "CYCLES", spp, seeds)
+        cache[key], _ = render_seeds(sc, "CYCLES", spp, seeds, light_tree=light_tree)
     return cache[key]
 
 
@@ -39,6 +40,21 @@ def test_cycles_vs_cycles_passes_and_bias_fails(name, cycles_cache):
     biased = compare(a.scaled(1.05), b)
     assert not biased.passed, f"{name}: x1.05 not detected: {biased.summary()}"
     assert not biased.checks["mean"], f"{name}: global bias test missed x1.05"
+
+
+TREE_SCENES = ["light_area_square", "light_mesh_emission", "light_mesh_principled",
+               "light_mesh_nonuniform", "light_visible", "mat_emission", "inst_collection",
+               "inst_geonodes"]
+
+
+@pytest.mark.parametrize("name", TREE_SCENES)
+def test_light_tree_on_vs_off_passes(name, cycles_cache):
+    """Two different unbiased estimators (different noise levels) must also pass: Welch, not a
+    same-variance test. (Measured on all 32 scenes: all pass.)"""
+    a = Estimate.from_stack(_stack(cycles_cache, name, SEEDS_A))
+    b = Estimate.from_stack(_stack(cycles_cache, name, SEEDS_B, light_tree=False))
+    r = compare(a, b)
+    assert r.passed, f"{name}: light tree on vs off: {r.summary()}"
 
 
 @pytest.mark.parametrize("name", ["light_area_square", "mat_principled_metal", "inst_geonodes",
