@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from tests.harness.cycles import render_seeds
-from tests.harness.stats import Estimate, compare, relmse
+from tests.harness.stats import Estimate, compare, relmse, tile_stats
 from tests.scenes import SCENE_INFO, SCENES
 
 
@@ -43,6 +43,16 @@ def measure(name, ref_factor=4, ref_k=4):
                relmse_expected=float(np.mean(var1 / (refimg ** 2 + 1e-2))),
                rel_sd_median=float(np.median(rel_sd)) if rel_sd.size else 0.0,
                rel_sd_p95=float(np.percentile(rel_sd, 95)) if rel_sd.size else 0.0)
+    # Sensitivity of the K=8 vs K=8 comparison: sigma of the difference of the two image means
+    # (relative), and the median relative sigma of a 4x4-tile difference (lit tiles).
+    k = 8
+    e8 = Estimate(refimg, var1 / k, float(k - 1))
+    gm, gv, _, _ = tile_stats(e8, max(refimg.shape[:2]))
+    row["mean_sigma_rel_k8"] = float(np.sqrt(2 * gv.sum()) / max(gm.sum(), 1e-12))
+    tm, tv, _, _ = tile_stats(e8, 4)
+    lit_t = tm > 0.02
+    row["tile_sigma_rel_k8_median"] = float(np.median(np.sqrt(2 * tv[lit_t]) / tm[lit_t])) \
+        if lit_t.any() else 0.0
     if info.expected is not None:
         exp = info.expected(sc)
         exact = Estimate.exact(np.repeat(exp[..., None], 3, axis=2))
@@ -66,12 +76,14 @@ def main(argv=None):
         row = measure(n)
         rows.append(row)
         print(json.dumps(row), flush=True)
-    print("\n| scene | res | spp | s/render | mean | max | relMSE 1 render | rel sd median/p95 |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\n| scene | res | spp | s/render | mean | max | relMSE 1 render | rel sd median/p95 "
+          "| sigma(mean diff) K=8 | sigma(tile diff) K=8 |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['scene']} | {r['res']} | {r['spp']} | {r['render_s']:.2f} | {r['mean']:.3f} "
               f"| {r['max']:.2f} | {r['relmse_1render']:.2e} | "
-              f"{r['rel_sd_median']:.3f} / {r['rel_sd_p95']:.3f} |")
+              f"{r['rel_sd_median']:.3f} / {r['rel_sd_p95']:.3f} | "
+              f"{r['mean_sigma_rel_k8']:.4%} | {r['tile_sigma_rel_k8_median']:.3%} |")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)
