@@ -222,12 +222,16 @@ NAMED = {
     # No occluder at all (no box, no emitter geometry): visibility is 1 everywhere, so even the
     # biased normalisations (OFF, BASIC) must be unbiased here.
     "open": dict(glossy=True, box=False, n_emissive=0),
-    # BRDF mode: large emitters so BSDF sampling finds them often (no rare events), and no light
-    # shape (rect/sphere) in front of another light: BSDF rays stop at light shapes while shadow
-    # rays pass through them (see "shapes_world" and test_passes.py), so lights behind a shape
-    # would be lost by BRDF mode. Emitter triangles + wide sun + world here ...
+    # BRDF mode: large emitters so BSDF sampling finds them often (no rare events): emitter
+    # triangles + wide sun + world here ...
     "brdf": dict(n_emissive=24, emissive_size=0.45, emissive_scale=0.25, rect=False, sphere=False,
                  sun_angle=0.25),
+    # ... everything at once, with the big rect light in front of the sun and of the world for part
+    # of the ground (light shapes are transparent to BSDF rays since fe5b7ce; before, BRDF mode lost
+    # the sun behind the rect: -3.1 % on the image mean, 42 pixels rejected) ...
+    "brdf_overlap": dict(n_emissive=24, emissive_size=0.45, emissive_scale=0.25, rect_half=(1.0, 0.7),
+                         rect_emission=(2.0, 1.9, 1.7), sphere_radius=0.45, sphere_emission=(6.0, 7.0, 8.0),
+                         sun_angle=0.25),
     # ... and the two light shapes alone (nothing behind them: no world, no sun, no emitters).
     "brdf_shapes": dict(n_emissive=0, sun=False, world=None, rect_half=(1.0, 0.7),
                         rect_emission=(2.0, 1.9, 1.7), sphere_radius=0.5, sphere_emission=(6.0, 7.0, 8.0)),

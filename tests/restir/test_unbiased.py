@@ -24,6 +24,7 @@ W, H = 48, 32
 UNBIASED = {
     "ris": ("standard", dict(mode="RIS", resampling="NONE"), 1, 256),
     "brdf": ("brdf", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
+    "brdf_overlap": ("brdf_overlap", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
     "brdf_shapes": ("brdf_shapes", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
     "brdf_shapes_ris": ("brdf_shapes", dict(mode="RIS", resampling="NONE"), 1, 256),
     "temporal_rt_discard": ("standard", dict(resampling="TEMPORAL", discard=True), 4, 128),
@@ -196,7 +197,8 @@ class _SumRef:
 
 
 def test_reference_lights_add_up(scenes):
-    """World + a large overhead rect light vs world alone + rect alone: measured -5.1 %."""
+    """World + a large overhead rect light vs world alone + rect alone (-5.1 % before fe5b7ce made
+    light shapes transparent to BSDF rays, as shadow rays always were)."""
     both = scenes.ref("shapes_world", batches=16, spp=128)
     parts = _SumRef(scenes.ref("shapes_world:world", batches=16, spp=128),
                     scenes.ref("shapes_world:rect", batches=16, spp=128))
@@ -207,7 +209,7 @@ def test_reference_lights_add_up(scenes):
 
 
 def test_ris_lights_add_up(scenes):
-    """RIS on world + rect vs the sum of the two single-light references: measured -4.7 %."""
+    """RIS on world + rect vs the sum of the two single-light references (-4.7 % before fe5b7ce)."""
     s, w, h = scenes.scene("shapes_world")
     parts = _SumRef(scenes.ref("shapes_world:world", batches=16, spp=128),
                     scenes.ref("shapes_world:rect", batches=16, spp=128))
