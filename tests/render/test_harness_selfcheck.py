@@ -33,8 +33,9 @@ def _stack(cache, name, seeds, spp=None, light_tree=True):
 
 @pytest.mark.parametrize("name", list(SCENES))
 def test_cycles_vs_cycles_passes_and_bias_fails(name, cycles_cache):
-    a = Estimate.from_stack(_stack(cycles_cache, name, SEEDS_A))
-    b = Estimate.from_stack(_stack(cycles_cache, name, SEEDS_B))
+    ch = SCENE_INFO[name].channels
+    a = Estimate.from_stack(_stack(cycles_cache, name, SEEDS_A), ch)
+    b = Estimate.from_stack(_stack(cycles_cache, name, SEEDS_B), ch)
     same = compare(a, b)
     assert same.passed, f"{name}: false positive: {same.summary()}"
     biased = compare(a.scaled(1.05), b)

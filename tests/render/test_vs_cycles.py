@@ -103,9 +103,11 @@ def test_restir_reference_matches_cycles(name, cycles_cache, tmp_path):
     rs, secs = _restir_stack(name, spp, tmp_path)
     cs = _cycles_stack(cycles_cache, name, spp)
     assert rs.shape == cs.shape, f"shape {rs.shape} vs Cycles {cs.shape}"
-    # alpha: film not transparent in these scenes -> 1 everywhere for both
-    assert np.allclose(rs[..., 3], cs[..., 3].mean(0), atol=1e-3), "alpha differs"
-    r = compare(Estimate.from_stack(rs), Estimate.from_stack(cs), rel_tol=REL_TOL)
+    ch = SCENE_INFO[name].channels
+    if 3 not in ch:  # opaque film: alpha is exactly 1 everywhere in Cycles
+        assert np.all(cs[..., 3] == 1.0)
+        assert np.allclose(rs[..., 3], 1.0, atol=1e-6), "alpha must be 1 with an opaque film"
+    r = compare(Estimate.from_stack(rs, ch), Estimate.from_stack(cs, ch), rel_tol=REL_TOL)
     _verdict(r.passed, f"{name}: RESTIR vs Cycles: {r.summary()} (RESTIR {np.median(secs):.2f} s)")
 
 

@@ -42,6 +42,11 @@ class SceneInfo:
     expected: Optional[Callable] = None  # analytic scenes: f(scene) -> (h, w) expected radiance
     notes: dict = field(default_factory=dict)
 
+    @property
+    def channels(self):
+        """Channels the comparisons test: RGB, plus alpha where the film is transparent."""
+        return (0, 1, 2, 3) if "alpha" in self.tags else (0, 1, 2)
+
 
 SCENES: dict = {}
 SCENE_INFO: dict = {}
@@ -384,6 +389,54 @@ def cam_ortho():
     add_ortho_camera(sc, location=(3.0, -3.0, 3.5), target=(0.0, 0.0, 0.3), ortho_scale=5.0,
                      shift=(0.05, 0.0))
     add_light("AREA", energy=120.0, location=(0.3, 0.5, 2.0), shape="SQUARE", size=0.8)
+    return sc
+
+
+# ============================================================================================
+# Film: pixel filters and transparency
+# ============================================================================================
+
+def _filter_scene(pixel_filter):
+    """Emissive shapes with sharp edges over black, seen straight on by an ortho camera: a
+    vertical edge exactly on a pixel boundary, a slanted edge and a small disk. The image is the
+    pixel filter's edge response (Cycles' widths: docs/testing.md fact 7)."""
+    sc = new_scene(res=(48, 32), pixel_filter=pixel_filter)
+    add_plane("HalfPlane", size=(20.0, 20.0), location=(10.0, 0.0, 0.0),
+              material=mat_emission("E1", (1.0, 0.9, 0.8), 1.5))
+    add_plane("Slanted", size=(1.2, 0.9), location=(-1.5, 0.45, 0.01),
+              rotation=(0.0, 0.0, math.radians(23.0)),
+              material=mat_emission("E2", (0.6, 0.8, 1.0), 2.0))
+    add_sphere("Dot", radius=0.18, location=(-1.0, -0.8, 0.2), segments=24, rings=12,
+               material=mat_emission("E3", (1.0, 0.5, 0.3), 3.0))
+    add_ortho_camera(sc, location=(0.0, 0.0, 2.0), ortho_scale=4.8)  # 0.1 m per pixel
+    return sc
+
+
+@scene("film_filter_blackman_harris", spp=32, tags=("film", "filter"))
+def film_filter_blackman_harris():
+    """Pixel filter Blackman-Harris 1.5 (Cycles default; support +-1.5 px) on sharp edges."""
+    return _filter_scene(("BLACKMAN_HARRIS", 1.5))
+
+
+@scene("film_filter_gaussian", spp=32, tags=("film", "filter"))
+def film_filter_gaussian():
+    """Pixel filter Gaussian 1.5 (support +-2.25 px) on sharp edges."""
+    return _filter_scene(("GAUSSIAN", 1.5))
+
+
+@scene("film_filter_box", spp=32, tags=("film", "filter"))
+def film_filter_box():
+    """Pixel filter Box 1.0 (plain pixel-area average) on sharp edges."""
+    return _filter_scene(("BOX", 1.0))
+
+
+@scene("film_transparent", spp=32, tags=("film", "alpha"))
+def film_transparent():
+    """film_transparent=True, coloured world: background alpha 0 (RGB 0), the world still lights."""
+    sc = new_scene(world_color=(0.35, 0.4, 0.5), film_transparent=True)
+    standard_stage(sc)
+    sc.objects["Ground"].scale = (0.35, 0.35, 1.0)  # so the background shows around it
+    add_light("AREA", energy=60.0, location=(0.3, 0.5, 2.0), shape="SQUARE", size=0.8)
     return sc
 
 
