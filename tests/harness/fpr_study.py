@@ -32,7 +32,8 @@ def main(argv=None):
         spp = max(1, int(SCENE_INFO[n].spp * a.spp_scale))
         t0 = time.time()
         stack, _ = render_seeds(sc, "CYCLES", spp, range(1000, 1000 + 2 * a.k * a.pairs))
-        groups = [Estimate.from_stack(stack[i * a.k:(i + 1) * a.k]) for i in range(2 * a.pairs)]
+        ch = SCENE_INFO[n].channels
+        groups = [Estimate.from_stack(stack[i * a.k:(i + 1) * a.k], ch) for i in range(2 * a.pairs)]
         fails, misses, chi2z, meanz, minp = {}, 0, [], [], []
         for i in range(a.pairs):
             r = compare(groups[2 * i], groups[2 * i + 1])
