@@ -412,19 +412,19 @@ def _filter_scene(pixel_filter):
     return sc
 
 
-@scene("film_filter_blackman_harris", spp=32, tags=("film", "filter"))
+@scene("film_filter_blackman_harris", spp=256, tags=("film", "filter"))
 def film_filter_blackman_harris():
     """Pixel filter Blackman-Harris 1.5 (Cycles default; support +-1.5 px) on sharp edges."""
     return _filter_scene(("BLACKMAN_HARRIS", 1.5))
 
 
-@scene("film_filter_gaussian", spp=32, tags=("film", "filter"))
+@scene("film_filter_gaussian", spp=256, tags=("film", "filter"))
 def film_filter_gaussian():
     """Pixel filter Gaussian 1.5 (support +-2.25 px) on sharp edges."""
     return _filter_scene(("GAUSSIAN", 1.5))
 
 
-@scene("film_filter_box", spp=32, tags=("film", "filter"))
+@scene("film_filter_box", spp=256, tags=("film", "filter"))
 def film_filter_box():
     """Pixel filter Box 1.0 (plain pixel-area average) on sharp edges."""
     return _filter_scene(("BOX", 1.0))
