@@ -336,10 +336,11 @@ def reference_stats(scene, width, height, *, batches=16, spp=256, seed=1000, fil
     noise is measured, not assumed: mean = average of the batch means, se = std of the batch
     means / sqrt(batches). A tiny filter width puts every sample at the pixel centre, matching
     a session rendered with pixel_jitter off: FilterSampler clamps the width to >= 1e-3 px and
-    tabulates the Blackman-Harris inverse CDF over [-w/2, w/2], so w = 0.001 keeps every sample
-    within 0.0005 px of the centre. (w = 0.01 is not small enough: in the standard scene one
-    pixel centre lies within 0.005 px of an emissive triangle's edge and the reference sees the
-    emitter in ~35 % of its samples; test_passes.py::test_reference_filter_width_tiny.)
+    tabulates the Blackman-Harris inverse CDF over a window of twice the width (Cycles' filter
+    convention), so w = 0.001 keeps every sample within 0.001 px of the centre. (w = 0.01 was not
+    small enough: in the standard scene one pixel centre lies within 0.005 px of an emissive
+    triangle's edge and the reference saw the emitter in ~35 % of its samples;
+    test_passes.py::test_reference_filter_width_tiny checks the depth passes agree.)
     """
     def one(b):
         rp = rn.ReferenceParams()

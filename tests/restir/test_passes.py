@@ -395,8 +395,8 @@ def test_tiny_images(w, h, mode, resampling):
 
 def test_reference_filter_width_tiny():
     """ReferenceParams.filter_width = 0.001 samples the pixel centre (FilterSampler clamps to
-    1e-3 px and tabulates [-w/2, w/2]): its depth pass matches a session with pixel_jitter off,
-    which is what the per-pixel unbiasedness tests rely on."""
+    1e-3 px and tabulates a window of 2w: offsets within +-0.001 px): its depth pass matches a
+    session with pixel_jitter off, which is what the per-pixel unbiasedness tests rely on."""
     s, w, h = S.named_scene("standard")
     rp = rn.ReferenceParams()
     rp.filter_width = 0.001

@@ -98,20 +98,20 @@ def test_biased_normalisation_fails(scenes, bias):
     assert not c.per_pixel_ok, f"{bias} not detected per pixel: {c.summary()}"
     assert not c.global_ok, f"{bias} not detected on the image mean: {c.summary()}"
     # Known direction and size (docs/restir-validation.md): darkening at shadow boundaries;
-    # measured -13.7 % (OFF) and -12.4 % (BASIC). The bound only rejects a different failure.
+    # measured -13.8 % (OFF) and -12.4 % (BASIC). The bound only rejects a different failure.
     assert -0.25 < c.rel_bias < -0.03, c.summary()
 
 
 # name -> (restir_params kwargs, bound on |image-mean ratio - 1|, expected sign or 0)
 BIASED = {
     # Boiling filter (strength 0.2): drops reservoirs whose W exceeds 41x the 8x8 group mean,
-    # i.e. only rare extreme samples -> a small darkening (measured -0.7 %).
+    # i.e. only rare extreme samples -> a small darkening (measured -0.9 %).
     "boiling_filter": (dict(boiling=True), 0.03, -1),
-    # Reused final visibility (max age 4, 16 px): brightens shadow edges (measured +3.4 %).
+    # Reused final visibility (max age 4, 16 px): brightens shadow edges (measured +3.5 %).
     "visibility_reuse": (dict(reuse_vis=True), 0.07, +1),
-    # Checkerboard: half the pixels copy a horizontal neighbour (measured -3.6 %: the copied
-    # neighbours are, on average, darker around the emitters at the top of the image).
-    "checkerboard": (dict(checkerboard="BLACK"), 0.07, 0),
+    # Checkerboard: the inactive half copies the lighting of a horizontal neighbour (measured
+    # -0.6 %; -3.6 % before 34279b9, when the copy also took the neighbour's emission).
+    "checkerboard": (dict(checkerboard="BLACK"), 0.03, 0),
 }
 
 
