@@ -8,7 +8,7 @@ import numpy as np
 
 from . import native, viewport
 from .export import ExportError, crop_camera, export_scene
-from .utils import Warnings
+from .utils import Warnings, pixel_filter_type
 
 # Each native render() call should take about this long so that cancel and the image editor
 # stay responsive without the per-call overhead mattering.
@@ -214,7 +214,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         if settings.render_mode == "REFERENCE":
             params = native.reference_params(
                 seed=settings.seed, threads=_render_threads(scene),
-                filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent))
+                filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent),
+                filter_type=pixel_filter_type(scene))
             renderer = native.reference_renderer(nscene, rw, rh, params)
             self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix)
         else:
@@ -250,7 +251,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         rd = scene.render
         params = native.restir_params(
             settings, seed=settings.seed, threads=_render_threads(scene),
-            filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent))
+            filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent),
+            filter_type=pixel_filter_type(scene))
         frame = int(scene.frame_current)
         key = (scene.name, layer_name, width, height, win)
         session = _SESSIONS.take(key, frame) if self.is_animation else None

@@ -126,12 +126,14 @@ def build_native_scene(scene_data):
     return s, dict(report)
 
 
-def reference_params(seed=0, threads=0, filter_width=1.5, film_transparent=False):
+def reference_params(seed=0, threads=0, filter_width=1.5, film_transparent=False,
+                     filter_type="BLACKMAN_HARRIS"):
     rn = module()
     p = rn.ReferenceParams()
     p.seed = int(seed)
     p.threads = int(threads)
     p.filter_width = float(filter_width)
+    p.filter_type = getattr(rn.FilterType, filter_type)
     p.film_transparent = bool(film_transparent)
     return p
 
@@ -178,7 +180,8 @@ def _assign(rn, target, field, value):
     setattr(target, field, value)
 
 
-def restir_params(settings, seed=0, threads=0, filter_width=1.5, film_transparent=False, mode=None):
+def restir_params(settings, seed=0, threads=0, filter_width=1.5, film_transparent=False, mode=None,
+                  filter_type="BLACKMAN_HARRIS"):
     """rn.RestirParams from scene.restir (property groups mirror the native structs 1:1)."""
     rn = module()
     p = rn.RestirParams()
@@ -192,6 +195,7 @@ def restir_params(settings, seed=0, threads=0, filter_width=1.5, film_transparen
     f.seed = int(seed)
     f.threads = int(threads)
     f.filter_width = float(filter_width)
+    f.filter_type = getattr(rn.FilterType, filter_type)
     f.film_transparent = bool(film_transparent)
     _assign(rn, f, "mode", mode or settings.render_mode)
     _assign(rn, f, "resampling", settings.resampling_mode)

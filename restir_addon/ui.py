@@ -189,6 +189,9 @@ class RESTIR_PT_rendering(_RestirPanel, bpy.types.Panel):
         col = _split(self.layout)
         # Blackman-Harris width in pixels, the same setting Cycles uses.
         col.prop(rd, "filter_size", text="Pixel Filter")
+        cycles = getattr(context.scene, "cycles", None)
+        if cycles is not None and hasattr(cycles, "pixel_filter_type"):
+            col.prop(cycles, "pixel_filter_type", text="Filter Type")
         col.prop(rd, "film_transparent", text="Transparent")
         sub = col.column()
         sub.active = _uses_session(s)

@@ -126,3 +126,10 @@ def finite_or(value, fallback):
 
 def clamp(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
+
+
+def pixel_filter_type(scene):
+    """Blender's pixel filter type. Blender keeps it on the Cycles settings
+    (scene.cycles.pixel_filter_type, shown in the Film panel); Blackman-Harris if Cycles is absent."""
+    ft = getattr(getattr(scene, "cycles", None), "pixel_filter_type", "BLACKMAN_HARRIS")
+    return ft if ft in ("BOX", "GAUSSIAN", "BLACKMAN_HARRIS") else "BLACKMAN_HARRIS"

@@ -26,7 +26,7 @@ from .export.camera import export_camera
 from .export.depsgraph import collect_objects
 from .export.material import convert_material
 from .export.world import export_world
-from .utils import Warnings, matrix_to_numpy
+from .utils import Warnings, matrix_to_numpy, pixel_filter_type
 
 # Frames accumulated before the viewport stops rendering (and stops requesting redraws).
 VIEWPORT_MAX_FRAMES = 1024
@@ -481,7 +481,8 @@ class ViewportSession:
         p = native.restir_params(scene.restir, seed=scene.restir.seed,
                                  threads=_render_threads(scene),
                                  filter_width=float(rd.filter_size),
-                                 film_transparent=bool(rd.film_transparent))
+                                 film_transparent=bool(rd.film_transparent),
+                                 filter_type=pixel_filter_type(scene))
         sig = _params_signature(p)
         if sig == self._params_sig:
             return False

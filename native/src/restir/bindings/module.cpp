@@ -148,6 +148,10 @@ NB_MODULE(_restir_native, m) {
         .value("RECT", LightType::Rect)
         .value("DISK", LightType::Disk)
         .value("SUN", LightType::Sun);
+    nb::enum_<FilterType>(m, "FilterType")
+        .value("BOX", FilterType::Box)
+        .value("GAUSSIAN", FilterType::Gaussian)
+        .value("BLACKMAN_HARRIS", FilterType::BlackmanHarris);
     nb::enum_<CameraType>(m, "CameraType")
         .value("PERSPECTIVE", CameraType::Perspective)
         .value("ORTHOGRAPHIC", CameraType::Orthographic);
@@ -263,7 +267,8 @@ NB_MODULE(_restir_native, m) {
         .def(nb::init<>())
         .def_rw("seed", &ReferenceParams::seed, "Seed of every random stream")
         .def_rw("threads", &ReferenceParams::threads, "Worker threads, 0 = all cores")
-        .def_rw("filter_width", &ReferenceParams::filter_width, "Blackman-Harris filter width in pixels")
+        .def_rw("filter_width", &ReferenceParams::filter_width, "Pixel filter width in pixels")
+        .def_rw("filter_type", &ReferenceParams::filter_type, "Pixel filter type (Cycles semantics)")
         .def_rw("film_transparent", &ReferenceParams::film_transparent, "Alpha 0 and no world behind geometry")
         .def_rw("clamp", &ReferenceParams::clamp, "Per-sample radiance clamp, 0 = off")
         .def_rw("use_light_sampling", &ReferenceParams::use_light_sampling, "Next-event estimation on/off")
@@ -355,6 +360,7 @@ NB_MODULE(_restir_native, m) {
         .def_rw("seed", &FrameParams::seed)
         .def_rw("threads", &FrameParams::threads)
         .def_rw("filter_width", &FrameParams::filter_width)
+        .def_rw("filter_type", &FrameParams::filter_type)
         .def_rw("film_transparent", &FrameParams::film_transparent)
         .def_rw("mode", &FrameParams::mode)
         .def_rw("resampling", &FrameParams::resampling)

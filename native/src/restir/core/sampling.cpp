@@ -170,61 +170,85 @@ uint32_t DiscreteDistribution::sample(float u, float v, float* pmf) const {
 // ---- FilterSampler ------------------------------------------------------------------------------
 
 namespace {
-// Blackman-Harris window over [-w/2, w/2].
-double blackman_harris(double x, double width) {
-    const double t = (x / width) + 0.5;  // [0, 1]
-    if (t < 0.0 || t > 1.0) return 0.0;
-    const double a = 2.0 * 3.14159265358979323846 * t;
-    return 0.35875 - 0.48829 * std::cos(a) + 0.14128 * std::cos(2 * a) - 0.01168 * std::cos(3 * a);
-}
+constexpr double k_bh_a0 = 0.35875, k_bh_a1 = 0.48829, k_bh_a2 = 0.14128, k_bh_a3 = 0.01168;
+constexpr double k_2pi = 2.0 * 3.14159265358979323846;
+// Gaussian cut at +-1.5 width with sigma = width / 4: on t in [0,1], sigma_t = 1/12.
+constexpr double k_gauss_sigma_t = 1.0 / 12.0;
 }  // namespace
 
-// Cycles evaluates its Blackman-Harris table over twice the user's filter width (so that a width of
-// 1.5 px matches the look of a 1.5 px Gaussian); we do the same to match its images pixel for pixel.
-FilterSampler::FilterSampler(float width_px)
-    : m_width(2.f * ((is_finite(width_px) && width_px > 1e-3f) ? std::min(width_px, 64.f) : 1e-3f)) {
-    constexpr int k_steps = 1024;
-    constexpr int k_table = 256;
-    std::vector<double> cdf(k_steps + 1, 0.0);
-    for (int i = 0; i < k_steps; ++i) {
-        const double x0 = (double(i) / k_steps - 0.5) * m_width;
-        const double x1 = (double(i + 1) / k_steps - 0.5) * m_width;
-        cdf[i + 1] = cdf[i] + 0.5 * (blackman_harris(x0, m_width) + blackman_harris(x1, m_width)) * (x1 - x0);
+double FilterSampler::window(double t) const {
+    if (t < 0.0 || t > 1.0) return 0.0;
+    switch (m_type) {
+        case FilterType::Box: return 1.0;
+        case FilterType::Gaussian: {
+            const double x = (t - 0.5) / k_gauss_sigma_t;
+            return std::exp(-0.5 * x * x);
+        }
+        case FilterType::BlackmanHarris:
+        default: {
+            const double a = k_2pi * t;
+            return k_bh_a0 - k_bh_a1 * std::cos(a) + k_bh_a2 * std::cos(2 * a) - k_bh_a3 * std::cos(3 * a);
+        }
     }
-    const double total = cdf[k_steps];
+}
+
+double FilterSampler::cdf(double t) const {
+    t = std::clamp(t, 0.0, 1.0);
+    switch (m_type) {
+        case FilterType::Box: return t;
+        case FilterType::Gaussian: {
+            const double s = k_gauss_sigma_t * std::sqrt(2.0);
+            const double lo = std::erf(-0.5 / s), hi = std::erf(0.5 / s);
+            return (std::erf((t - 0.5) / s) - lo) / (hi - lo);
+        }
+        case FilterType::BlackmanHarris:
+        default: {
+            const double a = k_2pi * t;
+            return (k_bh_a0 * t - k_bh_a1 * std::sin(a) / k_2pi + k_bh_a2 * std::sin(2 * a) / (2 * k_2pi) -
+                    k_bh_a3 * std::sin(3 * a) / (3 * k_2pi)) / k_bh_a0;
+        }
+    }
+}
+
+FilterSampler::FilterSampler(float width_px, FilterType type) : m_type(type) {
+    const float w = (is_finite(width_px) && width_px > 1e-3f) ? std::min(width_px, 64.f) : 1e-3f;
+    m_width = w * (type == FilterType::BlackmanHarris ? 2.f : type == FilterType::Gaussian ? 3.f : 1.f);
+    // Coarse inverse-CDF table: only a starting point for Newton's method in sample_1d().
+    constexpr int k_table = 256;
     m_inv_cdf.resize(k_table + 1);
     int j = 0;
+    constexpr int k_steps = 4096;
     for (int k = 0; k <= k_table; ++k) {
-        const double target = total * double(k) / k_table;
-        while (j < k_steps && cdf[j + 1] < target) ++j;
-        const double seg = cdf[std::min(j + 1, k_steps)] - cdf[j];
-        const double f = seg > 0.0 ? (target - cdf[j]) / seg : 0.0;
-        const double x = (double(j) + std::clamp(f, 0.0, 1.0)) / k_steps;
-        m_inv_cdf[k] = float((x - 0.5) * m_width);
+        const double target = double(k) / k_table;
+        while (j < k_steps && cdf(double(j + 1) / k_steps) < target) ++j;
+        m_inv_cdf[k] = float((double(j) / k_steps - 0.5) * m_width);
     }
 }
 
 float FilterSampler::sample_1d(float u) const {
-    // Table lookup for a starting point, then Newton steps on the closed-form CDF of the window
-    // (a linear table alone misplaces the tails, where the CDF grows like t^3).
     const double uu = std::clamp(double(u), 0.0, 1.0);
+    if (m_type == FilterType::Box) return float((uu - 0.5) * m_width);
+    // Table lookup for a start, then safeguarded Newton on the closed-form CDF (a linear table
+    // alone misplaces the tails, where the Blackman-Harris CDF grows like t^3).
     const float t_tab = clampf(float(uu) * float(m_inv_cdf.size() - 1), 0.f, float(m_inv_cdf.size() - 1));
     const int i = std::min(int(t_tab), int(m_inv_cdf.size()) - 2);
     const float f = t_tab - float(i);
-    double x = (double(m_inv_cdf[i]) * (1.0 - f) + double(m_inv_cdf[i + 1]) * f) / m_width + 0.5;  // [0,1]
-    const double a0 = 0.35875, a1 = 0.48829, a2 = 0.14128, a3 = 0.01168;
-    const double two_pi = 2.0 * 3.14159265358979323846;
+    double x = (double(m_inv_cdf[i]) * (1.0 - f) + double(m_inv_cdf[i + 1]) * f) / m_width + 0.5;
+    double norm = 1.0;  // window integral over [0,1], for the pdf
+    if (m_type == FilterType::BlackmanHarris) {
+        norm = k_bh_a0;
+    } else {
+        const double s = k_gauss_sigma_t * std::sqrt(2.0);
+        norm = k_gauss_sigma_t * std::sqrt(k_2pi) * 0.5 * (std::erf(0.5 / s) - std::erf(-0.5 / s));
+    }
     double lo = 0.0, hi = 1.0;
     for (int it = 0; it < 48; ++it) {  // Newton converges in ~3 steps; bisection needs more in the tails
-        const double a = two_pi * x;
-        const double cdf = (a0 * x - a1 * std::sin(a) / two_pi + a2 * std::sin(2 * a) / (2 * two_pi) -
-                            a3 * std::sin(3 * a) / (3 * two_pi)) / a0;
-        const double pdf = (a0 - a1 * std::cos(a) + a2 * std::cos(2 * a) - a3 * std::cos(3 * a)) / a0;
-        const double err = cdf - uu;
+        const double err = cdf(x) - uu;
         if (err > 0.0) hi = x; else lo = x;
         if (std::fabs(err) < 1e-9) break;
+        const double pdf = window(x) / norm;
         double nx = pdf > 1e-12 ? x - err / pdf : 0.5 * (lo + hi);
-        if (!(nx > lo && nx < hi)) nx = 0.5 * (lo + hi);  // safeguarded Newton
+        if (!(nx > lo && nx < hi)) nx = 0.5 * (lo + hi);
         x = nx;
     }
     return float((std::clamp(x, 0.0, 1.0) - 0.5) * m_width);

@@ -80,16 +80,25 @@ class DiscreteDistribution {
 // Cycles' default film filter: like Cycles, the window spans twice the user width, so offsets
 // lie within +-width. width() returns that full support.
 // sample() returns an offset from the pixel centre in pixels; each axis is sampled separably.
+// Blender's pixel filter types (Cycles' FilterType values).
+enum class FilterType : uint32_t { Box = 0, Gaussian = 1, BlackmanHarris = 2 };
+
 class FilterSampler {
   public:
-    explicit FilterSampler(float width_px = 1.5f);
+    // Cycles' width semantics: Box spans +-width/2; Gaussian has sigma = width/4 and is cut at
+    // +-1.5 width; Blackman-Harris spans +-width.
+    explicit FilterSampler(float width_px = 1.5f, FilterType type = FilterType::BlackmanHarris);
     Vec2 sample(Vec2 u) const { return {sample_1d(u.x), sample_1d(u.y)}; }
-    float width() const { return m_width; }
+    float width() const { return m_width; }  // full support in pixels
+    FilterType type() const { return m_type; }
 
   private:
     float sample_1d(float u) const;
+    double window(double t) const;  // filter on t in [0, 1] across the support
+    double cdf(double t) const;     // normalised integral of window over [0, t]
+    FilterType m_type;
     float m_width;
-    std::vector<float> m_inv_cdf;  // uniform u -> offset, tabulated
+    std::vector<float> m_inv_cdf;  // uniform u -> offset, tabulated (Newton start)
 };
 
 }  // namespace restir

@@ -22,7 +22,7 @@ struct ReferenceRenderer::Counters {
 
 ReferenceRenderer::ReferenceRenderer(std::shared_ptr<const Scene> scene, uint32_t width, uint32_t height,
                                      const ReferenceParams& p)
-    : m_scene(std::move(scene)), m_params(p), m_filter(p.filter_width), m_film(width, height) {
+    : m_scene(std::move(scene)), m_params(p), m_filter(p.filter_width, p.filter_type), m_film(width, height) {
     if (!m_scene || !m_scene->committed()) throw std::invalid_argument("ReferenceRenderer needs a committed Scene");
     if (width == 0 || height == 0) throw std::invalid_argument("image size must be at least 1x1");
     m_tiles_x = (width + k_tile_size - 1) / k_tile_size;

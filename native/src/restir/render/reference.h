@@ -20,8 +20,9 @@ struct ReferenceParams {
     uint32_t seed = 0;
     // Worker threads, 0 = all cores. The image does not depend on it.
     int threads = 0;
-    // Total width of the Blackman-Harris pixel filter in pixels (Blender's filter_size, 1.5).
+    // Pixel filter width in pixels (Blender's filter_size, 1.5) and type (Cycles' semantics).
     float filter_width = 1.5f;
+    FilterType filter_type = FilterType::BlackmanHarris;
     // Background pixels get alpha 0 and no world radiance (Blender's Film > Transparent).
     bool film_transparent = false;
     // Per-sample clamp of the combined radiance (max component), 0 = off (Cycles' direct clamp).

@@ -54,7 +54,7 @@ struct RestirSession::LightKeyMap {
 };
 
 RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams& params)
-    : m_width(width), m_height(height), m_params(params), m_filter(params.frame.filter_width) {
+    : m_width(width), m_height(height), m_params(params), m_filter(params.frame.filter_width, params.frame.filter_type) {
     if (width == 0 || height == 0) throw std::invalid_argument("image size must be at least 1x1");
     if (uint64_t(width) * height > (uint64_t(1) << 31)) throw std::invalid_argument("resolution too large");
     sanitize_params(m_params);
@@ -81,9 +81,11 @@ RestirSession::~RestirSession() = default;
 
 void RestirSession::set_params(const RestirParams& params) {
     const float old_filter = m_params.frame.filter_width;
+    const FilterType old_type = m_params.frame.filter_type;
     m_params = params;
     sanitize_params(m_params);
-    if (m_params.frame.filter_width != old_filter) m_filter = FilterSampler(m_params.frame.filter_width);
+    if (m_params.frame.filter_width != old_filter || m_params.frame.filter_type != old_type)
+        m_filter = FilterSampler(m_params.frame.filter_width, m_params.frame.filter_type);
     if (m_params.frame.mode == RenderMode::Reference) m_reference.reset();
 }
 
@@ -855,6 +857,7 @@ void RestirSession::pass_reference(Counters* counters) {
         rp.seed = m_params.frame.seed;
         rp.threads = m_params.frame.threads;
         rp.filter_width = m_params.frame.filter_width;
+        rp.filter_type = m_params.frame.filter_type;
         rp.film_transparent = m_params.frame.film_transparent;
         m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp);
     }

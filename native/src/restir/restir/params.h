@@ -6,6 +6,8 @@
 
 #include <cstdint>
 
+#include "restir/core/sampling.h"
+
 namespace restir {
 
 enum class RenderMode : uint32_t {
@@ -42,8 +44,9 @@ struct FrameParams {
     uint32_t seed = 0;
     // Worker threads, 0 = all cores. The image does not depend on it.
     int threads = 0;
-    // Blackman-Harris pixel filter width in pixels (Blender's filter_size); per-frame jitter.
+    // Pixel filter width in pixels (Blender's filter_size) and type; used for per-frame jitter.
     float filter_width = 1.5f;
+    FilterType filter_type = FilterType::BlackmanHarris;
     // Background gets alpha 0 and no world radiance.
     bool film_transparent = false;
     RenderMode mode = RenderMode::Restir;

@@ -161,9 +161,9 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             if (!(d2 > 1e-20f)) return false;
             const float d = std::sqrt(d2);
             const Vec3 w = to_c / d;
-            const float atten = shape_attenuation(l, -w);
-            if (atten <= 0.f) return false;
             if (l.radius <= 0.f) {
+                const float atten = shape_attenuation(l, -w);
+                if (atten <= 0.f) return false;
                 out.wi = w;
                 out.dist = d;
                 out.position = l.position;
@@ -178,8 +178,9 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
                 const Vec2 dd = sample_concentric_disk(u);
                 const Vec3 q = l.position + (f.t * dd.x + f.b * dd.y) * l.radius;
                 if (!finish_area_sample(ctx, q, l.area, -w, false, out)) return false;
-                out.radiance = l.radiance * atten;
-                return true;
+                // Cycles evaluates the spot cone from the sampled point, softening its edge.
+                out.radiance = l.radiance * shape_attenuation(l, -out.wi);
+                return !is_black(out.radiance);
             }
             // Sphere: uniform cone of directions subtended by the sphere.
             if (d <= l.radius * 1.00001f) return false;  // receiver inside the sphere light
@@ -192,7 +193,7 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             out.wi = wi;
             out.dist = std::max(d * local.z - safe_sqrt(disc), 0.f);
             out.position = ctx.p + wi * out.dist;
-            out.radiance = l.radiance * atten;
+            out.radiance = l.radiance * shape_attenuation(l, -wi);
             out.pdf_sa = cone_pdf_sa_1mc(omc_max);
             out.delta = false;
             return out.pdf_sa > 0.f && is_finite(out.pdf_sa);
@@ -297,7 +298,8 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist) {
         case LightType::Point:
         case LightType::Spot:
             if (l.radius <= 0.f) return Vec3(0.f);
-            return l.radiance * shape_attenuation(l, origin - l.position);
+            // Attenuation from the hit point on the light, as in sample_light().
+            return l.radiance * shape_attenuation(l, -wi);
         case LightType::Rect:
         case LightType::Disk:
             return dot(l.direction, wi) < 0.f ? l.radiance : Vec3(0.f);
