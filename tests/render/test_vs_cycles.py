@@ -22,8 +22,9 @@ from tests.scenes import SCENE_INFO, SCENES
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 K = 8                                        # renders per side (docs/testing.md)
-SEEDS_CYCLES = tuple(range(1, 1 + K))        # same as test_harness_selfcheck.SEEDS_A (cache)
-SEEDS_RESTIR = tuple(range(1001, 1001 + K))
+_OFFSET = int(os.environ.get("RESTIR_VS_CYCLES_SEED_OFFSET", "0"))
+SEEDS_CYCLES = tuple(range(1 + _OFFSET, 1 + K + _OFFSET))  # = selfcheck SEEDS_A (shared cache)
+SEEDS_RESTIR = tuple(range(1001 + _OFFSET, 1001 + K + _OFFSET))
 REL_TOL = 5e-3
 ANALYTIC_REL_TOL = 1e-3
 WORKER_TIMEOUT = 300
@@ -32,11 +33,12 @@ WORKER_TIMEOUT = 300
 # and report (non-strict xfail: XPASS once fixed); delete the entry when fixed.
 KNOWN_MISMATCH = {}
 
-# While the engine is under construction (2026-12-13: pixel-filter widths differ from Cycles,
-# see docs/testing.md) a mismatch is reported as XFAIL with the full statistics instead of
-# turning `make test` red for everyone. RESTIR_VS_CYCLES_STRICT=1 makes every scene a hard gate;
-# flip the default to strict once the engine passes.
-STRICT = os.environ.get("RESTIR_VS_CYCLES_STRICT", "0") not in ("", "0")
+# Hard gate by default (since 2026-12-13 08:40 every scene passes). Both engines are
+# deterministic per seed, so a failure is reproducible; to tell a real mismatch from an unlucky
+# draw (each scene has a <= 0.4 % false-positive rate), re-run with other seeds:
+#   RESTIR_VS_CYCLES_SEED_OFFSET=5000 pytest tests/render/test_vs_cycles.py
+# RESTIR_VS_CYCLES_STRICT=0 turns mismatches into XFAIL (with the full statistics) instead.
+STRICT = os.environ.get("RESTIR_VS_CYCLES_STRICT", "1") not in ("", "0")
 
 
 def _params(names):
@@ -55,7 +57,7 @@ def _verdict(ok, msg):
         return
     if STRICT:
         pytest.fail(msg)
-    pytest.xfail("non-strict vs-Cycles mismatch: " + msg)
+    pytest.xfail("non-strict vs-Cycles mismatch: " + msg)  # RESTIR_VS_CYCLES_STRICT=0
 
 
 def _restir_registrable():
