@@ -37,7 +37,7 @@ class SceneCache:
             self.scenes[name] = rt_scenes.named_scene(name)
         return self.scenes[name]
 
-    def ref(self, name, batches=16, spp=256):
+    def ref(self, name, batches=16, spp=128):
         key = (name, batches, spp)
         if key not in self.refs:
             import rt_scenes

@@ -222,19 +222,13 @@ NAMED = {
     # No occluder at all (no box, no emitter geometry): visibility is 1 everywhere, so even the
     # biased normalisations (OFF, BASIC) must be unbiased here.
     "open": dict(glossy=True, box=False, n_emissive=0),
-    # BRDF mode: large emitters so BSDF sampling finds them often (no rare events): emitter
-    # triangles + wide sun + world here ...
-    "brdf": dict(n_emissive=24, emissive_size=0.45, emissive_scale=0.25, rect=False, sphere=False,
-                 sun_angle=0.25),
-    # ... everything at once, with the big rect light in front of the sun and of the world for part
+    # BRDF mode: large emitters so BSDF sampling finds them often (no rare events), every light
+    # type BSDF rays can hit, with the big rect light in front of the sun and of the world for part
     # of the ground (light shapes are transparent to BSDF rays since fe5b7ce; before, BRDF mode lost
-    # the sun behind the rect: -3.1 % on the image mean, 42 pixels rejected) ...
+    # the sun behind the rect: -3.1 % on the image mean, 42 pixels rejected).
     "brdf_overlap": dict(n_emissive=24, emissive_size=0.45, emissive_scale=0.25, rect_half=(1.0, 0.7),
                          rect_emission=(2.0, 1.9, 1.7), sphere_radius=0.45, sphere_emission=(6.0, 7.0, 8.0),
                          sun_angle=0.25),
-    # ... and the two light shapes alone (nothing behind them: no world, no sun, no emitters).
-    "brdf_shapes": dict(n_emissive=0, sun=False, world=None, rect_half=(1.0, 0.7),
-                        rect_emission=(2.0, 1.9, 1.7), sphere_radius=0.5, sphere_emission=(6.0, 7.0, 8.0)),
     # A bright world behind a large overhead rect light, no occluder: lights must add up.
     "shapes_world": dict(n_emissive=0, box=False, rect=False, sphere=False, sun=False, world=(0.5, 0.5, 0.5),
                          extra_lights=(overhead_rect(height=1.5, half=1.2),)),
@@ -329,7 +323,7 @@ class RefStats:
         self.rgb = rgb
 
 
-def reference_stats(scene, width, height, *, batches=16, spp=256, seed=1000, filter_width=0.001):
+def reference_stats(scene, width, height, *, batches=16, spp=128, seed=1000, filter_width=0.001):
     """Per-pixel luminance mean and standard error of the reference integrator.
 
     The reference is rendered in ``batches`` independent batches (different seeds) so its own

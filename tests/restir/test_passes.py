@@ -363,11 +363,11 @@ def test_checkerboard_halves_the_work(field):
 
 
 @pytest.mark.parametrize("count,size", [(1, 1), (1, 1024), (128, 1), (4, 16)])
-def test_light_tiles_any_size_unbiased(count, size):
+def test_light_tiles_any_size_unbiased(scenes, count, size):
     """tile_count 1 / tile_size 1 (every pixel block draws all its candidates from one light):
     correlated but still unbiased; RIS against the reference."""
-    s, w, h = S.named_scene("standard")
-    ref = S.reference_stats(s, w, h, batches=16, spp=128)
+    s, w, h = scenes.scene("standard")
+    ref = scenes.ref("standard")
     kw = dict(mode="RIS", resampling="NONE", **{"presampling.tile_size": size})
     x = S.seed_sweep(s, w, h, kw, seeds=range(1, 129), frames=1, tile_count=count)
     c = T.Comparison(x, ref, w, h)

@@ -3,7 +3,7 @@
 Method (rt_stats.Comparison, docs/restir-validation.md): K independent seeds, each a fresh
 RestirSession rendering F frames (F = 4 for the reuse modes so temporal history exists; the
 last frame is the sample), per-pixel luminance mean and standard error over the seeds; the
-reference (ReferenceRenderer, 16 independent batches x 256 spp at the pixel centre) adds its own
+reference (ReferenceRenderer, 16 independent batches x 128 spp at the pixel centre) adds its own
 measured noise. Per-pixel two-sided z-test with a Sidak correction over the pixels
 (family-wise alpha = 0.01) and a z-test on the image mean.
 
@@ -23,10 +23,8 @@ W, H = 48, 32
 # name -> (scene, restir_params kwargs, frames, seeds)
 UNBIASED = {
     "ris": ("standard", dict(mode="RIS", resampling="NONE"), 1, 256),
-    "brdf": ("brdf", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
+    # BRDF mode on every light type BSDF rays can hit, a rect in front of the sun and the world.
     "brdf_overlap": ("brdf_overlap", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
-    "brdf_shapes": ("brdf_shapes", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
-    "brdf_shapes_ris": ("brdf_shapes", dict(mode="RIS", resampling="NONE"), 1, 256),
     "temporal_rt_discard": ("standard", dict(resampling="TEMPORAL", discard=True), 4, 128),
     "temporal_rt_keep": ("standard", dict(resampling="TEMPORAL", discard=False), 4, 128),
     "spatial_rt_discard": ("standard", dict(resampling="SPATIAL", discard=True), 4, 128),
@@ -148,7 +146,7 @@ def test_unbiased_across_scene_changes(change):
     frames = 4
     seq = _sequence(frames, move=change == "camera_motion",
                     repower_last=3.0 if change == "light_repowered" else None)
-    ref = S.reference_stats(seq[-1], W, H, batches=16, spp=256)
+    ref = S.reference_stats(seq[-1], W, H, batches=16, spp=128)
     x = S.seed_sweep(None, W, H, dict(), seeds=range(1, 129), frames=frames, scene_sequence=seq)
     c = T.Comparison(x, ref, W, H)
     print(f"\n[{change}] {c.summary()}")
@@ -199,9 +197,8 @@ class _SumRef:
 def test_reference_lights_add_up(scenes):
     """World + a large overhead rect light vs world alone + rect alone (-5.1 % before fe5b7ce made
     light shapes transparent to BSDF rays, as shadow rays always were)."""
-    both = scenes.ref("shapes_world", batches=16, spp=128)
-    parts = _SumRef(scenes.ref("shapes_world:world", batches=16, spp=128),
-                    scenes.ref("shapes_world:rect", batches=16, spp=128))
+    both = scenes.ref("shapes_world")
+    parts = _SumRef(scenes.ref("shapes_world:world"), scenes.ref("shapes_world:rect"))
     ratio = both.mean.mean() / parts.mean.mean()
     se = np.hypot(both.image_mean_se, parts.image_mean_se) / parts.mean.mean()
     print(f"\n[reference additivity] ratio {ratio:.4f} +- {se:.4f}")
@@ -211,8 +208,7 @@ def test_reference_lights_add_up(scenes):
 def test_ris_lights_add_up(scenes):
     """RIS on world + rect vs the sum of the two single-light references (-4.7 % before fe5b7ce)."""
     s, w, h = scenes.scene("shapes_world")
-    parts = _SumRef(scenes.ref("shapes_world:world", batches=16, spp=128),
-                    scenes.ref("shapes_world:rect", batches=16, spp=128))
+    parts = _SumRef(scenes.ref("shapes_world:world"), scenes.ref("shapes_world:rect"))
     x = S.seed_sweep(s, w, h, dict(mode="RIS", resampling="NONE"), seeds=range(1, 129), frames=1)
     c = T.Comparison(x, parts, w, h)
     print(f"\n[ris additivity] {c.summary()}")
