@@ -86,11 +86,12 @@ def test_reset_history_restarts_convergence(scenes):
 
 
 PERMUTATION_DEFECT = (
-    "Permutation sampling (default on) makes temporal reuse diverge: the permuted previous pixel is another "
-    "surface, and the Basic/RayTraced MIS-like normalisation (pi / sum_j p_j M_j applied after selection, "
-    "restir_session.cpp pass_temporal) gives a current-frame sample that the history domain cannot produce "
-    "(e.g. occluded there) the whole weight sum ~(1 + M_prev) with selection probability ~1 / (1 + M_prev): "
-    "variance grows with M. Measured relMSE f1 0.14 -> f16 2-4 (RIS 0.15); unbiased, but far noisier than no reuse.")
+    "Permutation sampling (SDK default on) reuses the history of a mirrored neighbour pixel, another "
+    "surface, with the full history confidence M (up to 20). Since pass_temporal weights every "
+    "candidate with the generalized balance heuristic (instead of RTXDI's pi/piSum after selection) "
+    "the growth is much smaller (relMSE f1 0.14 -> f16 0.47, was 3.0) and the image is unbiased, but "
+    "the per-frame noise still rises with M instead of falling; with permutation off it falls as "
+    "1/M (f16 0.01). Falcor ships it off; High turns it off.")
 
 
 @pytest.mark.xfail(strict=True, reason=PERMUTATION_DEFECT)

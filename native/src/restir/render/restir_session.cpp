@@ -595,6 +595,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                 }
                 const uint64_t q = uint64_t(qy) * m_width + qx;
                 Reservoir prev = m_res_prev[q];
+                const int64_t prev_light_before = prev.light == k_invalid_light ? -1 : int64_t(prev.light);
                 if (prev.light != k_invalid_light) {
                     const int64_t t = translate_light(prev.light, true);
                     if (t < 0) {
@@ -616,42 +617,61 @@ void RestirSession::pass_temporal(Counters* counters) {
                 const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
                 const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
-                ReservoirBuilder b;
-                b.combine(cur, cur.target_pdf, 0.5f);
                 Target t;
-                float prev_here = 0.f;
+                float prev_here = 0.f;  // p-hat of the previous sample at the current surface
                 if (prev.light != k_invalid_light && eval_target(sc.light(prev.light), bsdf, ctx, prev.uv, t))
                     prev_here = t.p_hat;
-                const bool chose_prev = b.combine(prev, prev_here, rng.uniform());
+                ReservoirBuilder b;
                 Reservoir out;
-                if (tp.bias_correction == BiasCorrection::Off || b.r.light == k_invalid_light) {
+                if (tp.bias_correction == BiasCorrection::Off) {
+                    b.combine(cur, cur.target_pdf, 0.5f);
+                    b.combine(prev, prev_here, rng.uniform());
                     out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
                 } else {
-                    // p-hat of the selected sample in the previous domain: previous surface,
-                    // previous light data (rtxdi.md §4.4).
+                    // Generalized balance heuristic per candidate (two domains): the target of a
+                    // sample in the previous domain is evaluated on the previous surface with the
+                    // previous frame's light data (rtxdi.md §4.4), times its visibility for Ray
+                    // traced. RTXDI applies the MIS weight only to the selected sample
+                    // (pi / piSum); that is unbiased too, but where the previous domain cannot
+                    // produce the current sample (shadowed there, common with permutation
+                    // sampling) it picks it with probability ~1/(1+M) and weights it ~(1+M):
+                    // variance that grows with the history. Weighting every candidate costs one
+                    // more target evaluation (and ray) and keeps the noise falling with M.
                     const GPixel& pg = m_g_prev[q];
-                    float p_prev = 0.f;
-                    const int64_t lp = translate_light(b.r.light, false);
-                    if (lp >= 0) {
-                        const Material& pmat = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
-                        const Bsdf pbsdf(pmat, pg.wo, pg.ns, pg.ng);
-                        const LightSampleContext pctx{pg.p, pbsdf.normal()};
-                        const LightDesc& pl = psc.light(uint32_t(lp));
-                        if (eval_target(pl, pbsdf, pctx, b.r.uv, t)) {
-                            p_prev = t.p_hat;
-                            if (tp.bias_correction == BiasCorrection::RayTraced && pl.cast_shadow) {
-                                SurfacePoint sp;
-                                sp.p = pg.p; sp.ng = pg.ng; sp.ns = pg.ns; sp.offset = pg.offset;
-                                ++st.temporal_bias_rays;
-                                if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist))) p_prev = 0.f;
-                            }
+                    const Material& pmat = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
+                    const Bsdf pbsdf(pmat, pg.wo, pg.ns, pg.ng);
+                    const LightSampleContext pctx{pg.p, pbsdf.normal()};
+                    auto prev_domain_target = [&](int64_t prev_light, Vec2 uv) -> float {
+                        if (prev_light < 0) return 0.f;
+                        const LightDesc& pl = psc.light(uint32_t(prev_light));
+                        Target pt;
+                        if (!eval_target(pl, pbsdf, pctx, uv, pt)) return 0.f;
+                        if (tp.bias_correction == BiasCorrection::RayTraced && pl.cast_shadow) {
+                            SurfacePoint sp;
+                            sp.p = pg.p; sp.ng = pg.ng; sp.ns = pg.ns; sp.offset = pg.offset;
+                            ++st.temporal_bias_rays;
+                            if (sc.accel().occluded(spawn_shadow_ray(sp, pt.ls.wi, pt.ls.dist))) return 0.f;
                         }
+                        return pt.p_hat;
+                    };
+                    const double mc = cur.m, mp = prev.m;
+                    // Current sample: m_c = M_c p_c / (M_c p_c + M_p p_p).
+                    double mis_c = 0.0;
+                    if (cur.light != k_invalid_light) {
+                        const double pc = cur.target_pdf;
+                        const double pp = prev_domain_target(translate_light(cur.light, false), cur.uv);
+                        mis_c = (mc * pc + mp * pp) > 0.0 ? mc * pc / (mc * pc + mp * pp) : 0.0;
                     }
-                    // combine() stored the selected sample's p-hat at the current surface.
-                    const float p_cur_domain = b.r.target_pdf;
-                    const double pi = chose_prev ? p_prev : p_cur_domain;
-                    const double pi_sum = double(p_cur_domain) * cur.m + double(p_prev) * prev.m;
-                    out = b.finalize(pi, pi_sum);
+                    // Previous sample: m_p = M_p p_p / (M_c p_c + M_p p_p), p_c = its target here.
+                    double mis_p = 0.0;
+                    if (prev.light != k_invalid_light && prev_here > 0.f) {
+                        const double pp = prev_domain_target(prev_light_before, prev.uv);
+                        const double pc = prev_here;
+                        mis_p = (mc * pc + mp * pp) > 0.0 ? mp * pp / (mc * pc + mp * pp) : 0.0;
+                    }
+                    b.combine_mis(cur, cur.target_pdf, mis_c, 0.5f);
+                    b.combine_mis(prev, prev_here, mis_p, rng.uniform());
+                    out = b.finalize(1.0, 1.0);
                 }
                 m_res_a[pix] = sanitized(out);
             }

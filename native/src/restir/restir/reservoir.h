@@ -88,6 +88,23 @@ struct ReservoirBuilder {
         return false;
     }
 
+    // Combines `in` with an explicit MIS weight: weight = mis * target_here * W_in (the
+    // generalized balance heuristic applied per candidate, Lin et al. 2022 GRIS); finalize(1, 1).
+    bool combine_mis(const Reservoir& in, float target_here, double mis, float u) {
+        const double w = mis * double(target_here) * double(in.ucw);
+        r.m += in.m;
+        if (!(w > 0.0) || !is_finite(w) || in.light == k_invalid_light) return false;
+        weight_sum += w;
+        if (double(u) * weight_sum < w) {
+            const float m = r.m;
+            r = in;
+            r.m = m;
+            r.target_pdf = target_here;
+            return true;
+        }
+        return false;
+    }
+
     // W = weight_sum * numerator / (target_pdf * denominator); zero denominators give W = 0.
     // 1/M normalisation: (1, M). MIS-like: (p_i(y), sum_j p_j(y) M_j). Plain MIS-RIS: (1, 1).
     Reservoir finalize(double numerator, double denominator) {
