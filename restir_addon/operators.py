@@ -65,6 +65,9 @@ QUALITY_PRESETS = {
         "initial.num_brdf_samples": 1,
         "temporal.bias_correction": "RAY_TRACED",
         "temporal.enable_boiling_filter": False,
+        # Permutation sampling only decorrelates noise for denoisers; with averaged frames it
+        # raises the error (docs/settings.md, measured effect).
+        "temporal.enable_permutation_sampling": False,
         "spatial.bias_correction": "RAY_TRACED",
         "spatial.num_samples": 4,
         "spatial.num_disocclusion_boost_samples": 16,

@@ -1,0 +1,148 @@
+"""Measured effect of every ReSTIR setting and quality preset on the benchmark scene.
+
+Part of `make bench`. Starting from the defaults (= the Medium preset), each setting is changed alone
+to one or two other values; every configuration renders warm-up frames, then measured frames of the
+park scene (bench/scene.py, 10k emitters, 640x360), and the result is written into the generated
+section of docs/settings.md: cost (ms per frame, rays per pixel) and error (relMSE of one frame
+against the converged reference, and the accumulated mean over the reference mean: the bias).
+
+Usage: .venv/bin/python bench/settings_effect.py [--lights 10000] [--quick]
+"""
+
+import argparse
+import os
+import re
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import _restir_native as rn  # noqa: E402
+
+from bench import run as br  # noqa: E402
+from bench.scene import build_arrays, to_native  # noqa: E402
+
+# Quality presets, read from the add-on's single source of truth without importing bpy.
+sys.path.insert(0, os.path.join(ROOT, "restir_addon"))
+
+_ENUMS = {"local_light_sampling": "LocalLightSampling", "bias_correction": "BiasCorrection",
+          "checkerboard": "CheckerboardMode"}
+_TOP = {"render_mode": ("mode", "RenderMode"), "resampling_mode": ("resampling", "ResamplingMode"),
+        "checkerboard": ("checkerboard", "CheckerboardMode"), "pixel_jitter": ("pixel_jitter", None)}
+
+
+def quality_presets():
+    """QUALITY_PRESETS from restir_addon/operators.py, parsed without importing bpy."""
+    import ast
+
+    src = open(os.path.join(ROOT, "restir_addon", "operators.py")).read()
+    tree = ast.parse(src)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "QUALITY_PRESETS" for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise RuntimeError("QUALITY_PRESETS not found")
+
+
+def apply(p, path, value):
+    """Sets a scene.restir property path (as the add-on names it) on native RestirParams."""
+    if path in _TOP:
+        field, enum = _TOP[path]
+        if path == "render_mode" and value == "BRDF":
+            value = "BRDF"
+        setattr(p.frame, field, getattr(getattr(rn, enum), value) if enum else value)
+        return
+    group, field = path.split(".")
+    target = getattr(p, group)
+    if field in _ENUMS:
+        value = getattr(getattr(rn, _ENUMS[field]), value)
+    setattr(target, field, value)
+    setattr(p, group, target)
+
+
+def variations():
+    v = [("(defaults = Medium)", {})]
+    def add(path, *values):
+        for x in values:
+            v.append((f"`{path}` = {x}", {path: x}))
+    add("presampling.local_light_sampling", "UNIFORM", "POWER")
+    add("presampling.tile_count", 16)
+    add("presampling.tile_size", 128)
+    add("presampling.tile_block_size", 8)
+    add("initial.num_local_light_samples", 4, 16, 32)
+    add("initial.num_brdf_samples", 0, 2)
+    add("initial.brdf_cutoff", 0.0)
+    add("initial.enable_initial_visibility", False)
+    add("temporal.max_history_length", 5, 50)
+    add("temporal.enable_permutation_sampling", False)
+    add("temporal.bias_correction", "OFF", "RAY_TRACED")
+    add("temporal.enable_boiling_filter", False)
+    add("temporal.boiling_filter_strength", 0.5)
+    add("temporal.depth_threshold", 0.01)
+    add("temporal.normal_threshold", 0.9)
+    add("spatial.num_samples", 2, 4)
+    add("spatial.num_disocclusion_boost_samples", 1, 16)
+    add("spatial.sampling_radius", 8.0, 16.0)
+    add("spatial.bias_correction", "OFF", "RAY_TRACED")
+    add("spatial.enable_material_similarity_test", False)
+    add("spatial.depth_threshold", 0.01)
+    add("spatial.normal_threshold", 0.9)
+    add("shading.enable_final_visibility", False)
+    add("shading.discard_invisible_samples", False)
+    add("shading.reuse_final_visibility", False)
+    add("shading.final_visibility_max_distance", 4.0)
+    add("shading.final_visibility_max_age", 1)
+    add("shading.decoupled_shading", True)
+    add("checkerboard", "BLACK")
+    add("resampling_mode", "NONE", "TEMPORAL", "SPATIAL")
+    add("render_mode", "RIS", "BRDF")
+    for name, values in quality_presets().items():
+        if name == "REFERENCE":
+            continue
+        v.append((f"**preset {name.title()}**", dict(values)))
+    return v
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--lights", type=int, default=10000)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "settings.md"))
+    args = ap.parse_args()
+    warmup, frames = (3, 2) if args.quick else (6, 4)
+    t0 = time.perf_counter()
+    scene = to_native(rn, build_arrays(args.lights))
+    ref, ref_frames, _, ref_noise = br.reference(scene, 8.0 if args.quick else 20.0, 8)
+    rows = []
+    for label, changes in variations():
+        p = br.session_params(rn.RenderMode.RESTIR)
+        for path, value in changes.items():
+            apply(p, path, value)
+        med, rays, err = br.bench_mode(scene, p, ref, warmup, frames)
+        rows.append((label, med["ms_total"], sum(rays.values()), err, med["bias_ratio"]))
+        print(f"{label:60s} {med['ms_total']:7.1f} ms  relMSE {err:.4f}  mean/ref {med['bias_ratio']:.3f}", flush=True)
+    base = rows[0]
+    lines = [f"Measured by `bench/settings_effect.py` on {time.strftime('%Y-%m-%d %H:%M')} "
+             f"({time.perf_counter() - t0:.0f} s): park scene, {args.lights:,} emissive triangles, "
+             f"{br.WIDTH}x{br.HEIGHT}, {warmup} warm-up + {frames} measured frames per row, reference "
+             f"{ref_frames} RIS-32 frames (residual relMSE {ref_noise:.4f}). Error over lit-surface pixels, "
+             "primary rays through pixel centres (see docs/benchmarks.md). Each row changes one setting "
+             "from the defaults; the machine is shared, so compare within this table.", "",
+             "| setting | ms/frame | vs default | rays/px | relMSE (1 frame) | vs default | mean/ref (bias) |",
+             "|---|---|---|---|---|---|---|"]
+    for label, ms, rp, err, bias in rows:
+        lines.append(f"| {label} | {ms:.0f} | {ms / base[1]:.2f}x | {rp:.2f} | {err:.4f} | {err / base[3]:.2f}x | "
+                     f"{bias:.3f} |")
+    text = open(args.doc).read()
+    new = "<!-- BEGIN bench/settings_effect.py -->\n" + "\n".join(lines) + "\n<!-- END bench/settings_effect.py -->"
+    text = re.sub(r"<!-- BEGIN bench/settings_effect.py -->.*?<!-- END bench/settings_effect.py -->", lambda m: new,
+                  text, flags=re.S)
+    with open(args.doc, "w") as fh:
+        fh.write(text)
+    print(f"wrote {args.doc}")
+
+
+if __name__ == "__main__":
+    main()
