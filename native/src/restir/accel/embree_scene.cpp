@@ -63,6 +63,11 @@ void init_rayhit(PaddedRayHit& p, const Ray& ray) {
     for (unsigned l = 0; l < RTC_MAX_INSTANCE_LEVEL_COUNT; ++l) p.rh.hit.instID[l] = RTC_INVALID_GEOMETRY_ID;
 }
 
+struct alignas(32) PaddedRayHit8 {
+    RTCRayHit8 rh;
+    unsigned pad[8 * 8];  // room for more instance levels in the library's RTCHit8 (SoA, appended)
+};
+
 struct alignas(16) PaddedRay {
     RTCRay r;
     unsigned pad[16];
@@ -246,6 +251,49 @@ bool EmbreeScene::intersect(const Ray& ray, Hit& hit) const {
     hit.u = p.rh.hit.u;
     hit.v = p.rh.hit.v;
     return hit.instance != RTC_INVALID_GEOMETRY_ID;
+}
+
+void EmbreeScene::intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* hit_out) const {
+    count = std::min(count, 8u);
+    alignas(32) int valid[8];
+    PaddedRayHit8 p;
+    std::memset(&p, 0xff, sizeof(p));  // instance ids and padding: RTC_INVALID_GEOMETRY_ID
+    bool any = false;
+    for (uint32_t i = 0; i < 8; ++i) {
+        const bool ok = i < count && ray_valid(rays[i].org, rays[i].dir, rays[i].tnear, rays[i].tfar);
+        if (i < count && !ok) m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
+        valid[i] = ok ? -1 : 0;
+        const Ray& r = ok ? rays[i] : rays[0];
+        RTCRay8& R = p.rh.ray;
+        R.org_x[i] = r.org.x; R.org_y[i] = r.org.y; R.org_z[i] = r.org.z;
+        R.dir_x[i] = ok ? r.dir.x : 0.f; R.dir_y[i] = ok ? r.dir.y : 0.f; R.dir_z[i] = ok ? r.dir.z : 1.f;
+        R.tnear[i] = ok ? r.tnear : 0.f;
+        R.tfar[i] = ok ? r.tfar : 0.f;
+        R.time[i] = 0.f;
+        R.mask[i] = 0xffffffffu;
+        R.id[i] = i;
+        R.flags[i] = 0;
+        p.rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+        p.rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
+        any = any || ok;
+    }
+    if (any) {
+        RTCIntersectArguments args;
+        rtcInitIntersectArguments(&args);
+        args.flags = RTC_RAY_QUERY_FLAG_COHERENT;  // primary rays of one pixel row
+        rtcIntersect8(valid, m_impl->top, &p.rh, &args);
+    }
+    for (uint32_t i = 0; i < count; ++i) {
+        const bool h = valid[i] == -1 && p.rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID &&
+                       p.rh.hit.instID[0][i] != RTC_INVALID_GEOMETRY_ID;
+        hit_out[i] = h;
+        if (!h) continue;
+        hits[i].t = p.rh.ray.tfar[i];
+        hits[i].instance = p.rh.hit.instID[0][i];
+        hits[i].prim = p.rh.hit.primID[i];
+        hits[i].u = p.rh.hit.u[i];
+        hits[i].v = p.rh.hit.v[i];
+    }
 }
 
 bool EmbreeScene::occluded(const Ray& ray) const {

@@ -49,6 +49,9 @@ class EmbreeScene {
 
     // Closest hit against the triangle geometry. False on miss or invalid ray.
     bool intersect(const Ray& ray, Hit& hit) const;
+    // Closest hits of up to 8 coherent rays (a row of primary rays) as one Embree packet; invalid
+    // rays are masked off. hit_out[i] is false on a miss or an invalid ray.
+    void intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* hit_out) const;
     // Any hit against the triangle geometry in (tnear, tfar).
     bool occluded(const Ray& ray) const;
     // Closest analytic light shape hit in (tnear, tfar): returns the light index or -1.

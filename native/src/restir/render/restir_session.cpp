@@ -262,23 +262,38 @@ void RestirSession::pass_gbuffer(Counters* counters) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        const uint32_t xe = std::min(x0 + k_block, m_width);
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
-            for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
-                const uint64_t pix = uint64_t(y) * m_width + x;
+          // Primary rays of 8 neighbouring pixels go to Embree as one coherent packet.
+          for (uint32_t xg = x0; xg < xe; xg += 8) {
+            const uint32_t ng = std::min(8u, xe - xg);
+            CameraRay crs[8];
+            Ray rays[8];
+            Hit hits[8];
+            bool hit_ok[8];
+            for (uint32_t k = 0; k < ng; ++k) {
+                const uint32_t x = xg + k;
                 Vec2 j{0.f, 0.f};
                 if (jitter) {
-                    Rng rng(m_params.frame.seed, pix, m_frame, kPassJitter);
+                    Rng rng(m_params.frame.seed, uint64_t(y) * m_width + x, m_frame, kPassJitter);
                     j = m_filter.sample(rng.uniform2());
                 }
-                const CameraRay cr = generate_camera_ray(cam, x + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height);
+                crs[k] = generate_camera_ray(cam, x + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height);
+                rays[k] = crs[k].ray;
+            }
+            sc.accel().intersect8(rays, ng, hits, hit_ok);
+            for (uint32_t k = 0; k < ng; ++k) {
+                const uint32_t x = xg + k;
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                const CameraRay& cr = crs[k];
                 GPixel g;
                 Vec3 emission(0.f), albedo(0.f), normal(0.f);
                 float alpha = 1.f, depth = k_background_depth;
                 Vec2 motion{x + 0.5f, y + 0.5f};
                 float prev_depth = 0.f;
                 ++st.camera_rays;
-                Hit hit;
-                const bool hit_geo = sc.accel().intersect(cr.ray, hit);
+                const Hit& hit = hits[k];
+                const bool hit_geo = hit_ok[k];
                 // Light shapes in front are transparent: they add emission, the ray goes on.
                 Ray lr = cr.ray;
                 if (hit_geo) lr.tfar = hit.t;
@@ -338,6 +353,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 m_motion[pix] = motion;
                 m_prev_depth[pix] = prev_depth;
             }
+          }
         }
     });
 }
