@@ -97,7 +97,7 @@ def build_demo_scene(n_emitters=4000, width=640, height=360, seed=1, point_light
     et = np.arange(3 * n, dtype=np.int32).reshape(n, 3)
     emitters = _mesh_from_arrays("Emitters", ev, et)
     palette = [(1.0, 0.55, 0.2), (0.3, 0.6, 1.0), (1.0, 0.3, 0.5), (0.6, 1.0, 0.4)]
-    total_strength = 4.0e6 / max(n, 1)  # keeps the total emitted power independent of n
+    total_strength = 8.0e5 / max(n, 1)  # keeps the total emitted power independent of n
     for i, col in enumerate(palette):
         emitters.materials.append(_material(f"Emit{i}", (0.0, 0.0, 0.0), emission=col, strength=total_strength))
     emitters.polygons.foreach_set("material_index", (strand % len(palette)).astype(np.int32))
