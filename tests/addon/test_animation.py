@@ -163,15 +163,15 @@ def test_temporal_reuse_lowers_mean_absolute_error(runs):
     assert np.mean(runs["no temporal"]["mae"][1:]) < np.mean(runs["RIS only"]["mae"][1:])
 
 
-@pytest.mark.xfail(strict=True, reason="native core: temporal reuse adds fireflies and a darkening "
-                   "that grows with the history (mean ratio 0.92 by frame 4), so the per-frame RMSE "
-                   "with reuse is higher than without (docs/viewport.md)")
+# Passes since pass_temporal weights every candidate with the balance heuristic (measured mean
+# relative RMSE over frames 2..5: 0.478 with reuse, 0.539 without, 0.593 RIS only).
 def test_temporal_reuse_lowers_rmse(runs):
     assert np.mean(runs["reuse"]["rmse"][1:]) < np.mean(runs["no temporal"]["rmse"][1:])
 
 
-@pytest.mark.xfail(strict=True, reason="native core: BASIC bias correction darkening compounds "
-                   "through the temporal history (docs/viewport.md)")
+@pytest.mark.xfail(strict=True, reason="BASIC bias correction (the SDK default) assumes visibility: "
+                   "its darkening near shadows compounds through the history (mean ratio 0.92 by "
+                   "frame 4; RAY_TRACED is unbiased, docs/restir-validation.md)")
 def test_temporal_reuse_keeps_brightness(runs):
     assert all(abs(b - 1.0) < 0.04 for b in runs["reuse"]["bias"])
 
