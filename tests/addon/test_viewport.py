@@ -401,9 +401,10 @@ def test_settings_change_sets_params(scene, rec, count_mesh_exports):
 
 # ---- known core problems, visible in the viewport (xfail until the core is fixed) ------------------
 
-@pytest.mark.xfail(strict=True, reason="native core: temporal reuse darkens the floor beside an "
-                   "occluder in a static scene (0.107 instead of 0.184 after 64 frames; RIS and "
-                   "REFERENCE agree with the closed form; docs/viewport.md)")
+@pytest.mark.xfail(strict=True, reason="BASIC bias correction (the SDK default) with permutation "
+                   "sampling darkens the floor beside an occluder: the mirrored previous pixel is "
+                   "shadowed and Basic assumes it could see the sample (0.107 instead of 0.184); "
+                   "RAY_TRACED matches, see the test below")
 def test_temporal_reuse_static_scene_matches_closed_form(scene, rec):
     _, lamp, cam = build_scene()
     lamp.location = (-2, 0, 3)
@@ -412,6 +413,18 @@ def test_temporal_reuse_static_scene_matches_closed_form(scene, rec):
     d.frames(32)
     got, expected = d.pixel((2, 0, 0)), floor_radiance((-2, 0, 3), (2, 0, 0))
     print(f"\nTEMPORAL, 32 frames, floor at (2,0,0): {got:.3f}, closed form {expected:.3f}")
+    assert got == pytest.approx(expected, rel=0.1)
+
+
+def test_temporal_reuse_ray_traced_static_scene_matches_closed_form(scene, rec):
+    _, lamp, cam = build_scene()
+    lamp.location = (-2, 0, 3)
+    bpy.context.scene.restir.resampling_mode = "TEMPORAL"
+    bpy.context.scene.restir.temporal.bias_correction = "RAY_TRACED"
+    d = Driver(rec, cam)
+    d.frames(32)
+    got, expected = d.pixel((2, 0, 0)), floor_radiance((-2, 0, 3), (2, 0, 0))
+    print(f"\nTEMPORAL ray-traced, 32 frames, floor at (2,0,0): {got:.3f}, closed form {expected:.3f}")
     assert got == pytest.approx(expected, rel=0.1)
 
 
