@@ -315,6 +315,30 @@ bool EmbreeScene::occluded(const Ray& ray) const {
     return p.r.tfar < 0.f;  // Embree sets tfar = -inf on a hit
 }
 
+void EmbreeScene::occluded8(const Ray* rays, uint32_t count, bool* occluded_out) const {
+    count = std::min(count, 8u);
+    alignas(32) int valid[8];
+    alignas(32) RTCRay8 R;
+    bool any = false;
+    for (uint32_t i = 0; i < 8; ++i) {
+        const bool ok = i < count && ray_valid(rays[i].org, rays[i].dir, rays[i].tnear, rays[i].tfar);
+        if (i < count && !ok) m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
+        valid[i] = ok ? -1 : 0;
+        const Ray& r = ok ? rays[i] : rays[0];
+        R.org_x[i] = r.org.x; R.org_y[i] = r.org.y; R.org_z[i] = r.org.z;
+        R.dir_x[i] = ok ? r.dir.x : 0.f; R.dir_y[i] = ok ? r.dir.y : 0.f; R.dir_z[i] = ok ? r.dir.z : 1.f;
+        R.tnear[i] = ok ? r.tnear : 0.f;
+        R.tfar[i] = ok ? r.tfar : 0.f;
+        R.time[i] = 0.f;
+        R.mask[i] = 0xffffffffu;
+        R.id[i] = i;
+        R.flags[i] = 0;
+        any = any || ok;
+    }
+    if (any) rtcOccluded8(valid, m_impl->top, &R, nullptr);
+    for (uint32_t i = 0; i < count; ++i) occluded_out[i] = valid[i] == -1 && R.tfar[i] < 0.f;
+}
+
 int EmbreeScene::intersect_lights(const Ray& ray, float* t) const {
     if (!m_impl->has_lights) return -1;
     if (!ray_valid(ray.org, ray.dir, ray.tnear, ray.tfar)) {

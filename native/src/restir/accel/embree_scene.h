@@ -54,6 +54,9 @@ class EmbreeScene {
     void intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* hit_out) const;
     // Any hit against the triangle geometry in (tnear, tfar).
     bool occluded(const Ray& ray) const;
+    // Occlusion of up to 8 rays as one Embree packet (shadow rays of neighbouring pixels).
+    // Invalid rays report "not occluded", as occluded() does.
+    void occluded8(const Ray* rays, uint32_t count, bool* occluded_out) const;
     // Closest analytic light shape hit in (tnear, tfar): returns the light index or -1.
     int intersect_lights(const Ray& ray, float* t) const;
     // Every analytic light shape along the ray in (tnear, tfar), nearest first, at most `max`.

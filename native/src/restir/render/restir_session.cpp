@@ -815,6 +815,19 @@ void RestirSession::pass_shading(Counters* counters) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        // Three steps per block: re-create each pixel's sample, trace the final visibility rays of
+        // the block as 8-ray packets (pixel order), then shade and write back.
+        struct Shade {
+            uint64_t pix;
+            Reservoir r;
+            Vec3 L;        // emission seen directly
+            Vec3 g;        // the sample's contribution before W and visibility
+            int8_t state;  // 0 no light, 1 visible, 2 occluded, 3 ray pending
+        };
+        Shade items[k_block * k_block];
+        Ray rays[k_block * k_block];
+        uint32_t ray_item[k_block * k_block];
+        uint32_t n = 0, nr = 0;
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
             for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -822,49 +835,65 @@ void RestirSession::pass_shading(Counters* counters) {
                     next[pix] = m_res_prev[pix];  // inactive field keeps its history
                     continue;
                 }
-                Reservoir r = in[pix];
-                Vec3 L = m_emission[pix];
+                Shade& it = items[n++];
+                it.pix = pix;
+                it.r = in[pix];
+                it.L = m_emission[pix];
+                it.state = 0;
                 const GPixel& g = m_g[pix];
-                if (g.valid && r.valid()) {
-                    const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                    const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
-                    const LightSampleContext ctx{g.p, bsdf.normal()};
-                    const LightDesc& l = sc.light(r.light);
-                    Target t;
-                    if (eval_target(l, bsdf, ctx, r.uv, t)) {
-                        bool visible = true;
-                        if (sh.enable_final_visibility && l.cast_shadow) {
-                            const float dist = std::sqrt(float(r.dist_x) * r.dist_x + float(r.dist_y) * r.dist_y);
-                            if (sh.reuse_final_visibility && r.age > 0 && r.age <= sh.final_visibility_max_age &&
-                                dist < sh.final_visibility_max_distance) {
-                                visible = r.visible != 0;
-                                ++st.visibility_reused;
-                            } else {
-                                SurfacePoint sp;
-                                sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
-                                ++st.final_visibility_rays;
-                                visible = !sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist));
-                                r.visible = visible ? 1 : 0;
-                                r.age = 0;
-                                r.dist_x = r.dist_y = 0;
-                            }
-                        }
-                        if (visible) L += t.g * r.ucw;
-                        Reservoir keep = r;
-                        if (!visible && sh.discard_invisible_samples && !sh.decoupled_shading) {
-                            keep.light = k_invalid_light;  // keep M for correct resampling (RTXDI)
-                            keep.ucw = 0.f;
-                            keep.target_pdf = 0.f;
-                        }
-                        r = keep;
+                if (!(g.valid && it.r.valid())) continue;
+                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                const LightDesc& l = sc.light(it.r.light);
+                Target t;
+                if (!eval_target(l, bsdf, ctx, it.r.uv, t)) continue;
+                it.g = t.g;
+                it.state = 1;
+                if (sh.enable_final_visibility && l.cast_shadow) {
+                    const Reservoir& r = it.r;
+                    const float dist = std::sqrt(float(r.dist_x) * r.dist_x + float(r.dist_y) * r.dist_y);
+                    if (sh.reuse_final_visibility && r.age > 0 && r.age <= sh.final_visibility_max_age &&
+                        dist < sh.final_visibility_max_distance) {
+                        it.state = r.visible ? 1 : 2;
+                        ++st.visibility_reused;
+                    } else {
+                        SurfacePoint sp;
+                        sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+                        rays[nr] = spawn_shadow_ray(sp, t.ls.wi, t.ls.dist);
+                        ray_item[nr++] = n - 1;
+                        it.state = 3;
                     }
                 }
-                if (!is_finite(L)) ++st.nonfinite;
-                L = ensure_finite(L);
-                float* c = &m_color[4 * pix];
-                c[0] = L.x; c[1] = L.y; c[2] = L.z; c[3] = m_alpha[pix];
-                next[pix] = sanitized(r);
             }
+        }
+        for (uint32_t k = 0; k < nr; k += 8) {
+            bool occ[8];
+            const uint32_t c = std::min(8u, nr - k);
+            sc.accel().occluded8(rays + k, c, occ);
+            for (uint32_t i = 0; i < c; ++i) {
+                Shade& it = items[ray_item[k + i]];
+                it.state = occ[i] ? 2 : 1;
+                it.r.visible = occ[i] ? 0 : 1;
+                it.r.age = 0;
+                it.r.dist_x = it.r.dist_y = 0;
+            }
+        }
+        st.final_visibility_rays += nr;
+        for (uint32_t i = 0; i < n; ++i) {
+            Shade& it = items[i];
+            Vec3 L = it.L;
+            if (it.state == 1) L += it.g * it.r.ucw;
+            if (it.state == 2 && sh.discard_invisible_samples && !sh.decoupled_shading) {
+                it.r.light = k_invalid_light;  // keep M for correct resampling (RTXDI)
+                it.r.ucw = 0.f;
+                it.r.target_pdf = 0.f;
+            }
+            if (!is_finite(L)) ++st.nonfinite;
+            L = ensure_finite(L);
+            float* c = &m_color[4 * it.pix];
+            c[0] = L.x; c[1] = L.y; c[2] = L.z; c[3] = m_alpha[it.pix];
+            next[it.pix] = sanitized(it.r);
         }
     });
     m_res_prev.swap(next);
