@@ -120,7 +120,10 @@ def runs(tmp_path_factory, reference):
     out = {}
     variants = [("reuse", {}),
                 ("no temporal", {"max_history_length": 0}),  # temporal off, spatial on
-                ("RIS only", {"resampling_mode": "NONE"})]
+                ("RIS only", {"resampling_mode": "NONE"}),
+                # The unbiased configuration (the High preset's reuse settings).
+                ("reuse RT", {"ray_traced": True}),
+                ("no temporal RT", {"ray_traced": True, "max_history_length": 0})]
     for name, kw in variants:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         sc = bpy.context.scene
@@ -129,6 +132,11 @@ def runs(tmp_path_factory, reference):
             sc.restir.temporal.max_history_length = kw["max_history_length"]
         if "resampling_mode" in kw:
             sc.restir.resampling_mode = kw["resampling_mode"]
+        if kw.get("ray_traced"):
+            sc.restir.temporal.bias_correction = "RAY_TRACED"
+            sc.restir.spatial.bias_correction = "RAY_TRACED"
+            sc.restir.temporal.enable_permutation_sampling = False
+            sc.restir.shading.reuse_final_visibility = False
         images, rows = render_animation(sc, tmp, name.replace(" ", "_"))
         out[name] = dict(images=images, rows=rows,
                          rmse=[rel_rmse(i, r) for i, r in zip(images, reference)],
@@ -174,6 +182,18 @@ def test_temporal_reuse_lowers_rmse(runs):
                    "frame 4; RAY_TRACED is unbiased, docs/restir-validation.md)")
 def test_temporal_reuse_keeps_brightness(runs):
     assert all(abs(b - 1.0) < 0.04 for b in runs["reuse"]["bias"])
+
+
+@pytest.mark.xfail(strict=True, reason="measured: with ray-traced bias correction in both passes the "
+                   "moving-light animation's per-frame relative RMSE is 0.70/0.77/0.53/0.50 with temporal "
+                   "reuse against 0.57/0.59/0.47/0.47 without (frames 2-5, 64x48): the unbiased history "
+                   "weighting adds variance here; the default (Basic) reuse lowers it on average")
+def test_unbiased_temporal_reuse_lowers_every_frames_error(runs):
+    # Ray-traced bias correction: frame N reusing frame N-1 (moving light and camera) has a lower
+    # error than the same settings without temporal reuse, on every frame after the first.
+    with_, without = runs["reuse RT"]["rmse"][1:], runs["no temporal RT"]["rmse"][1:]
+    assert all(a < b for a, b in zip(with_, without)), (with_, without)
+    assert all(abs(b - 1.0) < 0.05 for b in runs["reuse RT"]["bias"]), runs["reuse RT"]["bias"]
 
 
 def test_persistent_data_keeps_the_session_too(scene, tmp_path):

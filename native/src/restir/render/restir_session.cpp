@@ -735,10 +735,11 @@ void RestirSession::pass_spatial(Counters* counters) {
                 const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 ReservoirBuilder b;
-                b.combine(center, center.target_pdf, 0.5f);
                 int selected = -1;  // -1 = centre, else index into accepted
                 uint64_t accepted[32];
                 float accepted_m[32];
+                Reservoir accepted_res[32];
+                float accepted_here[32];
                 uint32_t na = 0;
                 const uint32_t start = uint32_t(rng.uniform() * float(mask));
                 Target t;
@@ -760,13 +761,73 @@ void RestirSession::pass_spatial(Counters* counters) {
                     nr.dist_y = int8_t(std::clamp(int(nr.dist_y) + (qy - int(y)), -127, 127));
                     float here = 0.f;
                     if (nr.light != k_invalid_light && eval_target(sc.light(nr.light), bsdf, ctx, nr.uv, t)) here = t.p_hat;
-                    if (b.combine(nr, here, rng.uniform())) selected = int(na);
                     accepted[na] = q;
                     accepted_m[na] = nr.m;
+                    accepted_res[na] = nr;
+                    accepted_here[na] = here;
                     ++na;
                 }
                 st.spatial_neighbors += na;
                 Reservoir out;
+                // Few neighbours (the default 1): the generalized balance heuristic per candidate,
+                // as in pass_temporal; it needs (1 + n)^2 target evaluations, so the disocclusion
+                // boost (up to 32 neighbours) keeps RTXDI's MIS-after-selection (pi / piSum).
+                const bool per_candidate = sp_params.bias_correction != BiasCorrection::Off && na <= 3;
+                if (per_candidate) {
+                    const uint32_t nd = na + 1;  // domain 0 = centre
+                    const Bsdf* bsdfs[4];
+                    LightSampleContext ctxs[4];
+                    const GPixel* gs[4];
+                    alignas(Bsdf) unsigned char storage[3][sizeof(Bsdf)];
+                    bsdfs[0] = &bsdf;
+                    ctxs[0] = ctx;
+                    gs[0] = &g;
+                    for (uint32_t k = 0; k < na; ++k) {
+                        const GPixel& ng = m_g[accepted[k]];
+                        const Material& nm = ng.material < sc.materials().size() ? sc.materials()[ng.material] : default_material();
+                        bsdfs[k + 1] = new (storage[k]) Bsdf(nm, ng.wo, ng.ns, ng.ng);
+                        ctxs[k + 1] = LightSampleContext{ng.p, bsdfs[k + 1]->normal()};
+                        gs[k + 1] = &ng;
+                    }
+                    // Target of sample (light, uv) in domain j, with the domain's visibility for
+                    // Ray traced (neighbours only: the centre's own target is unshadowed).
+                    auto q_of = [&](uint32_t j, uint32_t light, Vec2 uv) -> double {
+                        Target tt;
+                        const LightDesc& l = sc.light(light);
+                        if (!eval_target(l, *bsdfs[j], ctxs[j], uv, tt)) return 0.0;
+                        if (j > 0 && sp_params.bias_correction == BiasCorrection::RayTraced && l.cast_shadow) {
+                            SurfacePoint sp;
+                            sp.p = gs[j]->p; sp.ng = gs[j]->ng; sp.ns = gs[j]->ns; sp.offset = gs[j]->offset;
+                            ++st.spatial_bias_rays;
+                            if (sc.accel().occluded(spawn_shadow_ray(sp, tt.ls.wi, tt.ls.dist))) return 0.0;
+                        }
+                        return tt.p_hat;
+                    };
+                    const float ms[4] = {center.m, na > 0 ? accepted_m[0] : 0.f, na > 1 ? accepted_m[1] : 0.f,
+                                         na > 2 ? accepted_m[2] : 0.f};
+                    for (uint32_t i = 0; i < nd; ++i) {
+                        const Reservoir& ri = i == 0 ? center : accepted_res[i - 1];
+                        const float here_i = i == 0 ? center.target_pdf : accepted_here[i - 1];
+                        double mis = 0.0;
+                        if (ri.light != k_invalid_light && here_i > 0.f) {
+                            double den = 0.0, own = 0.0;
+                            for (uint32_t j = 0; j < nd; ++j) {
+                                const double qj = (j == 0) ? double(here_i) : q_of(j, ri.light, ri.uv);
+                                den += double(ms[j]) * qj;
+                                if (j == i) own = double(ms[j]) * qj;
+                            }
+                            mis = den > 0.0 ? own / den : 0.0;
+                        }
+                        b.combine_mis(ri, here_i, mis, i == 0 ? 0.5f : rng.uniform());
+                    }
+                    for (uint32_t k = 0; k < na; ++k) bsdfs[k + 1]->~Bsdf();
+                    out = b.finalize(1.0, 1.0);
+                    m_res_b[pix] = sanitized(out);
+                    continue;
+                }
+                b.combine(center, center.target_pdf, 0.5f);
+                for (uint32_t k = 0; k < na; ++k)
+                    if (b.combine(accepted_res[k], accepted_here[k], rng.uniform())) selected = int(k);
                 if (sp_params.bias_correction == BiasCorrection::Off || b.r.light == k_invalid_light) {
                     out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
                 } else {
