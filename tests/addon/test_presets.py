@@ -171,3 +171,20 @@ def test_f12_with_each_preset_writes_finite_image(scene, tmp_path, preset):
     assert np.isfinite(px).all()
     assert px[..., :3].mean() > 0.05, preset
     assert (px[..., :3].reshape(-1, 3).max(axis=1) > 0).mean() > 0.9, preset  # not black
+
+
+@requires_native
+@pytest.mark.parametrize("preset", PRESETS)
+def test_animation_with_each_preset_writes_every_frame(scene, tmp_path, preset):
+    _small_scene(scene, tmp_path)
+    bpy.ops.restir.apply_preset(preset=preset)
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.render.filepath = str(tmp_path / "anim_####")
+    bpy.ops.render.render(animation=True)
+    for f in (1, 2):
+        path = tmp_path / f"anim_{f:04d}.exr"
+        assert path.exists(), (preset, f)
+        px = read_exr(path)["RGBA"]
+        assert px.shape == (16, 24, 4)
+        assert np.isfinite(px).all()
+        assert px[..., :3].mean() > 0.05, (preset, f)
