@@ -386,6 +386,10 @@ void RestirSession::pass_initial(Counters* counters) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        // Initial-visibility rays of the block are collected and traced as 8-ray packets.
+        Ray vis_rays[k_block * k_block];
+        uint64_t vis_pix[k_block * k_block];
+        uint32_t n_vis = 0;
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
             for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -539,17 +543,26 @@ void RestirSession::pass_initial(Counters* counters) {
                     if (eval_target(sc.light(out.light), bsdf, ctx, out.uv, t) && sc.light(out.light).cast_shadow) {
                         SurfacePoint sp;
                         sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
-                        ++st.initial_visibility_rays;
-                        if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist))) {
-                            out.light = k_invalid_light;  // RTXDI: drop the sample, keep M = 1
-                            out.ucw = 0.f;
-                            out.target_pdf = 0.f;
-                        }
+                        vis_rays[n_vis] = spawn_shadow_ray(sp, t.ls.wi, t.ls.dist);
+                        vis_pix[n_vis++] = pix;
                     }
                 }
                 m_res_a[pix] = sanitized(out);
             }
         }
+        for (uint32_t k = 0; k < n_vis; k += 8) {
+            bool occ[8];
+            const uint32_t c = std::min(8u, n_vis - k);
+            sc.accel().occluded8(vis_rays + k, c, occ);
+            for (uint32_t i = 0; i < c; ++i) {
+                if (!occ[i]) continue;
+                Reservoir& r = m_res_a[vis_pix[k + i]];
+                r.light = k_invalid_light;  // RTXDI: drop the sample, keep M = 1
+                r.ucw = 0.f;
+                r.target_pdf = 0.f;
+            }
+        }
+        st.initial_visibility_rays += n_vis;
     });
 }
 
