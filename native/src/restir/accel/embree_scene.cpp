@@ -125,6 +125,28 @@ void light_intersect(const RTCIntersectFunctionNArguments* args) {
     }
 }
 
+// Packs up to 8 rays into an Embree SoA packet; invalid rays (and unused lanes) are masked off
+// and counted. Returns true if any lane is active.
+bool pack_ray8(const Ray* rays, uint32_t count, RTCRay8& R, int* valid, std::atomic<uint64_t>& invalid) {
+    bool any = false;
+    for (uint32_t i = 0; i < 8; ++i) {
+        const bool ok = i < count && ray_valid(rays[i].org, rays[i].dir, rays[i].tnear, rays[i].tfar);
+        if (i < count && !ok) invalid.fetch_add(1, std::memory_order_relaxed);
+        valid[i] = ok ? -1 : 0;
+        const Ray& r = ok ? rays[i] : rays[0];
+        R.org_x[i] = r.org.x; R.org_y[i] = r.org.y; R.org_z[i] = r.org.z;
+        R.dir_x[i] = ok ? r.dir.x : 0.f; R.dir_y[i] = ok ? r.dir.y : 0.f; R.dir_z[i] = ok ? r.dir.z : 1.f;
+        R.tnear[i] = ok ? r.tnear : 0.f;
+        R.tfar[i] = ok ? r.tfar : 0.f;
+        R.time[i] = 0.f;
+        R.mask[i] = 0xffffffffu;
+        R.id[i] = i;
+        R.flags[i] = 0;
+        any = any || ok;
+    }
+    return any;
+}
+
 }  // namespace
 
 EmbreeInfo embree_info() {
@@ -258,24 +280,10 @@ void EmbreeScene::intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* h
     alignas(32) int valid[8];
     PaddedRayHit8 p;
     std::memset(&p, 0xff, sizeof(p));  // instance ids and padding: RTC_INVALID_GEOMETRY_ID
-    bool any = false;
+    const bool any = pack_ray8(rays, count, p.rh.ray, valid, m_invalid_rays);
     for (uint32_t i = 0; i < 8; ++i) {
-        const bool ok = i < count && ray_valid(rays[i].org, rays[i].dir, rays[i].tnear, rays[i].tfar);
-        if (i < count && !ok) m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
-        valid[i] = ok ? -1 : 0;
-        const Ray& r = ok ? rays[i] : rays[0];
-        RTCRay8& R = p.rh.ray;
-        R.org_x[i] = r.org.x; R.org_y[i] = r.org.y; R.org_z[i] = r.org.z;
-        R.dir_x[i] = ok ? r.dir.x : 0.f; R.dir_y[i] = ok ? r.dir.y : 0.f; R.dir_z[i] = ok ? r.dir.z : 1.f;
-        R.tnear[i] = ok ? r.tnear : 0.f;
-        R.tfar[i] = ok ? r.tfar : 0.f;
-        R.time[i] = 0.f;
-        R.mask[i] = 0xffffffffu;
-        R.id[i] = i;
-        R.flags[i] = 0;
         p.rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
         p.rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
-        any = any || ok;
     }
     if (any) {
         RTCIntersectArguments args;
@@ -319,22 +327,7 @@ void EmbreeScene::occluded8(const Ray* rays, uint32_t count, bool* occluded_out)
     count = std::min(count, 8u);
     alignas(32) int valid[8];
     alignas(32) RTCRay8 R;
-    bool any = false;
-    for (uint32_t i = 0; i < 8; ++i) {
-        const bool ok = i < count && ray_valid(rays[i].org, rays[i].dir, rays[i].tnear, rays[i].tfar);
-        if (i < count && !ok) m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
-        valid[i] = ok ? -1 : 0;
-        const Ray& r = ok ? rays[i] : rays[0];
-        R.org_x[i] = r.org.x; R.org_y[i] = r.org.y; R.org_z[i] = r.org.z;
-        R.dir_x[i] = ok ? r.dir.x : 0.f; R.dir_y[i] = ok ? r.dir.y : 0.f; R.dir_z[i] = ok ? r.dir.z : 1.f;
-        R.tnear[i] = ok ? r.tnear : 0.f;
-        R.tfar[i] = ok ? r.tfar : 0.f;
-        R.time[i] = 0.f;
-        R.mask[i] = 0xffffffffu;
-        R.id[i] = i;
-        R.flags[i] = 0;
-        any = any || ok;
-    }
+    const bool any = pack_ray8(rays, count, R, valid, m_invalid_rays);
     if (any) rtcOccluded8(valid, m_impl->top, &R, nullptr);
     for (uint32_t i = 0; i < count; ++i) occluded_out[i] = valid[i] == -1 && R.tfar[i] < 0.f;
 }

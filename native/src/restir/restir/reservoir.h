@@ -73,20 +73,7 @@ struct ReservoirBuilder {
     // Combines an existing reservoir `in` whose sample has target pdf `target_here` at this
     // builder's surface. Weight = target_here * W_in * M_in (RTXDI_CombineDIReservoirs). The
     // first reservoir of a pass is combined with u = 0.5, as in the SDK.
-    bool combine(const Reservoir& in, float target_here, float u) {
-        const double w = double(target_here) * double(in.ucw) * double(in.m);
-        r.m += in.m;
-        if (!(w > 0.0) || !is_finite(w) || in.light == k_invalid_light) return false;
-        weight_sum += w;
-        if (double(u) * weight_sum < w) {
-            const float m = r.m;
-            r = in;
-            r.m = m;
-            r.target_pdf = target_here;
-            return true;
-        }
-        return false;
-    }
+    bool combine(const Reservoir& in, float target_here, float u) { return combine_mis(in, target_here, in.m, u); }
 
     // Combines `in` with an explicit MIS weight: weight = mis * target_here * W_in (the
     // generalized balance heuristic applied per candidate, Lin et al. 2022 GRIS); finalize(1, 1).
