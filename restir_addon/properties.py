@@ -90,7 +90,8 @@ DEBUG_VIEW_ITEMS = (
 # property that feeds them (restir_addon.native.restir_params does the mapping).
 MAPPED_FRAME_FIELDS = {
     "filter_width": "scene.render.filter_size",
-    "filter_type": "scene.cycles.pixel_filter_type (Blender keeps the filter type on the Cycles settings)",
+    # Blender keeps the pixel filter type on the Cycles settings (shown in our Film panel).
+    "filter_type": "scene.cycles.pixel_filter_type",
     "film_transparent": "scene.render.film_transparent",
     "mode": "scene.restir.render_mode",
     "resampling": "scene.restir.resampling_mode",

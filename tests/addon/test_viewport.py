@@ -336,6 +336,10 @@ def test_material_edit_reconverts_materials_only(scene, rec, count_mesh_exports)
 
 def test_camera_move_keeps_history_and_shows_new_view(scene, rec, count_mesh_exports):
     _, _, cam = build_scene()
+    # Unbiased reuse, so the kept-history image and a fresh session agree in expectation (Basic's
+    # darkening grows with the history length and would differ between the two).
+    bpy.context.scene.restir.temporal.bias_correction = "RAY_TRACED"
+    bpy.context.scene.restir.spatial.bias_correction = "RAY_TRACED"
     d = Driver(rec, cam)
     d.frames(6)
     old = d.image()
