@@ -24,7 +24,10 @@ constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
 
 // Pass identifiers for the random streams (rtxdi.md §3.5).
 enum Pass : uint64_t { kPassJitter = 0, kPassInitial = 1, kPassTile = 2, kPassTemporal = 3, kPassSpatial = 4,
-                       kPassShade = 5 };
+                       kPassShade = 5, kPassBrdf = 6 };
+// BSDF candidates per pixel whose rays are traced as 8-ray packets before candidate streaming
+// (more are traced one by one).
+constexpr uint32_t k_packet_brdf = 2;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -390,6 +393,62 @@ void RestirSession::pass_initial(Counters* counters) {
         Ray vis_rays[k_block * k_block];
         uint64_t vis_pix[k_block * k_block];
         uint32_t n_vis = 0;
+        // BSDF candidates: directions drawn from their own random stream and their rays traced for
+        // the whole block as 8-ray packets first; the per-pixel loop below then streams them.
+        struct BrdfPre {
+            BsdfSample bs;
+            Ray ray;
+            Hit hit;
+            float u_sel = 0.f;
+            bool sampled = false;
+            bool hit_ok = false;
+        };
+        BrdfPre pre[k_block * k_block][k_packet_brdf];
+        Rng brdf_rng[k_block * k_block];
+        {
+            Ray prays[k_block * k_block * k_packet_brdf];
+            BrdfPre* pdst[k_block * k_block * k_packet_brdf];
+            uint32_t np = 0;
+            const uint32_t npk = std::min(n_brdf, k_packet_brdf);
+            for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
+                for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
+                    const uint64_t pix = uint64_t(y) * m_width + x;
+                    const uint32_t lp = (y - y0) * k_block + (x - x0);
+                    brdf_rng[lp] = Rng(m_params.frame.seed, pix, m_frame, kPassBrdf);
+                    if (n_brdf == 0 || !checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y)))
+                        continue;
+                    const GPixel& g = m_g[pix];
+                    if (!g.valid) continue;
+                    const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                    const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                    Rng& br = brdf_rng[lp];
+                    for (uint32_t i = 0; i < npk; ++i) {
+                        BrdfPre& e = pre[lp][i];
+                        const Vec3 u3{br.uniform(), br.uniform(), br.uniform()};  // braces: left-to-right order
+                        e.u_sel = br.uniform();
+                        e.sampled = bsdf.sample(u3, e.bs);
+                        e.hit_ok = false;
+                        if (!e.sampled) continue;
+                        SurfacePoint sp;
+                        sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+                        e.ray = spawn_ray(sp, e.bs.wi);
+                        prays[np] = e.ray;
+                        pdst[np++] = &e;
+                    }
+                }
+            }
+            for (uint32_t k = 0; k < np; k += 8) {
+                const uint32_t c = std::min(8u, np - k);
+                Hit hits[8];
+                bool ok[8];
+                sc.accel().intersect8(prays + k, c, hits, ok);
+                for (uint32_t i = 0; i < c; ++i) {
+                    pdst[k + i]->hit = hits[i];
+                    pdst[k + i]->hit_ok = ok[i];
+                }
+            }
+            st.brdf_rays += np;
+        }
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
             for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -465,17 +524,32 @@ void RestirSession::pass_initial(Counters* counters) {
                 }
                 // BSDF candidates: a ray; whatever light it reaches becomes a candidate in that
                 // light's uv domain (several infinite lights can share one direction).
+                const uint32_t lp = (y - y0) * k_block + (x - x0);
                 for (uint32_t i = 0; i < n_brdf; ++i) {
-                    const Vec3 u3{rng.uniform(), rng.uniform(), rng.uniform()};  // braces: left-to-right order
-                    const float u_sel = rng.uniform();
                     BsdfSample bs;
-                    if (!bsdf.sample(u3, bs)) { b.r.m += 1.f; continue; }
-                    SurfacePoint sp;
-                    sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
-                    const Ray br = spawn_ray(sp, bs.wi);
-                    ++st.brdf_rays;
+                    Ray br;
                     Hit bh;
-                    const bool bhit = sc.accel().intersect(br, bh);
+                    bool bhit = false;
+                    float u_sel = 0.f;
+                    if (i < k_packet_brdf) {
+                        const BrdfPre& e = pre[lp][i];  // traced above as part of a packet
+                        if (!e.sampled) { b.r.m += 1.f; continue; }
+                        bs = e.bs;
+                        br = e.ray;
+                        bh = e.hit;
+                        bhit = e.hit_ok;
+                        u_sel = e.u_sel;
+                    } else {
+                        Rng& brng = brdf_rng[lp];
+                        const Vec3 u3{brng.uniform(), brng.uniform(), brng.uniform()};  // left-to-right
+                        u_sel = brng.uniform();
+                        if (!bsdf.sample(u3, bs)) { b.r.m += 1.f; continue; }
+                        SurfacePoint sp;
+                        sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+                        br = spawn_ray(sp, bs.wi);
+                        ++st.brdf_rays;
+                        bhit = sc.accel().intersect(br, bh);
+                    }
                     Ray lr = br;
                     if (bhit) lr.tfar = bh.t;
                     uint32_t cand[8];
