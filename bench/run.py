@@ -243,7 +243,9 @@ def main():
         res["tiles_ms"] = candidate_cost(scene, rn.LocalLightSampling.POWER_TILES, frames)
         res["full_ms"] = candidate_cost(scene, rn.LocalLightSampling.POWER, frames)
         if n in cycles_at:
-            res["cycles"] = cycles_equal_time(arrays, ref, [1, 4])
+            # 1 and 8 spp: the per-sample cost is the slope between them, so the (large, at 1M
+            # emitters) sync + BVH + light-tree overhead of each render cancels out.
+            res["cycles"] = cycles_equal_time(arrays, ref, [1, 8])
             print(f"   cycles {res['cycles']}", flush=True)
         rows.append(res)
         del scene
@@ -317,7 +319,7 @@ def write_report(path, rows, started, total_s, args):
         if "cycles" not in r:
             continue
         first, runs = r["cycles"]
-        # Per-spp cost from the two runs (removes the first-render overhead), relMSE*spp constant.
+        # Per-spp cost from the two runs (removes the per-render overhead), relMSE*spp constant.
         (s1, t1, e1), (s4, t4, e4) = runs[0], runs[-1]
         per_spp = max((t4 - t1) / max(s4 - s1, 1), 1e-6)
         k = e4 * s4
