@@ -8,7 +8,7 @@
 //     coordinates d(omega) = dt dphi exactly, so a cell's probability is a plain 2-D integral of the
 //     solid-angle pdf, and t is computed from the tangential components so that cones of 1e-7 sr
 //     are still resolved in float.
-// The other test files declare the few functions they use from here (see chi2_decl in each file).
+// Declarations: core/chi2_test.h.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "restir/core/chi2_test.h"
 #include "restir/core/math.h"
 #include "restir/core/rng.h"
 
@@ -69,20 +70,12 @@ double gamma_q(double a, double x) {
 
 double chi2_upper_tail(double stat, int dof) { return gamma_q(0.5 * dof, 0.5 * stat); }
 
-struct Chi2Outcome {
-    bool pass = false;
-    double p_value = 0.0;
-    double stat = 0.0;
-    int dof = 0;
-    std::string message;
-};
-
 // observed[i] samples fell in cell i whose expected count is expected[i]. Cells with expected count
 // below 5 are pooled (smallest first) until each pooled cell reaches 5. Fails on samples in cells
 // whose expected count is 0 (beyond `zero_cell_allowance` of them), on too few degrees of freedom,
 // and when the p-value is below the Sidak-corrected level.
 Chi2Outcome chi2_gof(const std::vector<double>& observed, const std::vector<double>& expected,
-                     double zero_cell_allowance = 0.0) {
+                     double zero_cell_allowance) {
     ++g_chi2_tests_run;
     Chi2Outcome out;
     const size_t n = observed.size();
@@ -143,15 +136,7 @@ Chi2Outcome chi2_gof(const std::vector<double>& observed, const std::vector<doub
 
 // Cells are laid out around frame.n; t = 1 - cos(theta) in [0, t_max], rows uniform in s with
 // t = t_max s^t_power (t_power > 1 refines near the axis, for glossy peaks); sub x sub midpoint
-// quadrature per cell. (Declared with the same tokens in the other test files.)
-struct SphericalGrid {
-    restir::Frame frame;
-    double t_max = 2.0;
-    int n_t = 32;
-    int n_phi = 64;
-    int sub = 8;
-    double t_power = 1.0;
-};
+// quadrature per cell (SphericalGrid is declared in core/chi2_test.h).
 
 // t = 1 - cos(theta) and phi of direction d (any length) in the grid's frame, accurate for tiny t.
 void direction_to_tphi(const SphericalGrid& g, Vec3 d, double& t, double& phi) {
@@ -225,7 +210,7 @@ std::vector<double> spherical_cell_probabilities(const SphericalGrid& g, const s
 // the grid) and one for "outside the grid" (expected 0).
 Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(Rng&, Vec3&)>& sample,
                            const std::function<double(Vec3)>& pdf, uint64_t n_samples, uint64_t seed,
-                           double* pdf_integral = nullptr, double zero_cell_allowance = 0.0) {
+                           double* pdf_integral, double zero_cell_allowance) {
     const std::vector<double> prob = spherical_cell_probabilities(g, pdf);
     const double integral = std::accumulate(prob.begin(), prob.end(), 0.0);
     if (pdf_integral) *pdf_integral = integral;

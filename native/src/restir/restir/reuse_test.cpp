@@ -10,19 +10,7 @@
 
 #include "restir/restir/reuse.h"
 
-// ---- chi2_decl: defined in core/chi2_test.cpp ------------------------------------------------------
-namespace restir::test {
-struct Chi2Outcome {
-    bool pass = false;
-    double p_value = 0.0;
-    double stat = 0.0;
-    int dof = 0;
-    std::string message;
-};
-Chi2Outcome chi2_gof(const std::vector<double>& observed, const std::vector<double>& expected,
-                     double zero_cell_allowance = 0.0);
-}  // namespace restir::test
-// ----------------------------------------------------------------------------------------------------
+#include "restir/core/chi2_test.h"
 
 namespace restir {
 namespace {

@@ -17,29 +17,7 @@
 #include "restir/core/sanitize.h"
 #include "restir/scene/light.h"
 
-// ---- chi2_decl: defined in core/chi2_test.cpp ------------------------------------------------------
-namespace restir::test {
-struct Chi2Outcome {
-    bool pass = false;
-    double p_value = 0.0;
-    double stat = 0.0;
-    int dof = 0;
-    std::string message;
-};
-struct SphericalGrid {
-    restir::Frame frame;
-    double t_max = 2.0;
-    int n_t = 32;
-    int n_phi = 64;
-    int sub = 8;
-    double t_power = 1.0;
-};
-Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(restir::Rng&, restir::Vec3&)>& sample,
-                           const std::function<double(restir::Vec3)>& pdf, uint64_t n_samples, uint64_t seed,
-                           double* pdf_integral = nullptr, double zero_cell_allowance = 0.0);
-std::vector<double> spherical_cell_probabilities(const SphericalGrid& g, const std::function<double(restir::Vec3)>& pdf);
-}  // namespace restir::test
-// ----------------------------------------------------------------------------------------------------
+#include "restir/core/chi2_test.h"
 
 namespace restir {
 namespace {
