@@ -176,6 +176,13 @@ class RestirTemporalSettings(bpy.types.PropertyGroup):
         name="Boiling Filter Strength", default=0.2, min=0.0, max=1.0,
         description="Threshold = (10 / strength - 9) x the group mean: 0.2 removes reservoirs above 41x "
                     "the mean, 1 anything above it. Higher buys fewer flashes; costs more bias")
+    light_change_sensitivity: FloatProperty(
+        name="Light Change Sensitivity", default=12.0, min=0.0, max=1000.0, soft_max=50.0,
+        description="Not in RTXDI (0 = its behaviour). Where lights moved or changed since the last frame, "
+                    "the history's confidence is lowered by how much the local lighting changed, so a "
+                    "moving light leaves no trail of growing noise. Costs one light evaluation per "
+                    "changed light (at most 32) per pixel, only in frames where lights changed; higher "
+                    "drops history sooner near changing lights")
 
 
 class RestirSpatialSettings(bpy.types.PropertyGroup):

@@ -133,6 +133,7 @@ class RESTIR_PT_temporal(_RestirPanel, bpy.types.Panel):
         sub = row.row()
         sub.active = t.enable_boiling_filter
         sub.prop(t, "boiling_filter_strength", text="Strength")
+        col.prop(t, "light_change_sensitivity")
         col.separator()
         col.prop(t, "depth_threshold")
         col.prop(t, "normal_threshold")

@@ -112,10 +112,14 @@ def reference(tmp_path_factory):
     return images
 
 
+SEEDS = tuple(range(3, 11))  # 8 seeds; the whole module takes ~20 s
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory, reference):
-    """The animation rendered with temporal reuse, without it (spatial still on) and RIS only;
-    per-frame errors against the reference, printed once."""
+    """The animation rendered with temporal reuse, without it (spatial still on) and RIS only,
+    once per seed; per-frame errors against the reference (root of the mean squared error over
+    the seeds: one 64x48 frame is a noisy estimate of a frame's error), printed once."""
     tmp = tmp_path_factory.mktemp("anim_runs")
     out = {}
     variants = [("reuse", {}),
@@ -125,24 +129,30 @@ def runs(tmp_path_factory, reference):
                 ("reuse RT", {"ray_traced": True}),
                 ("no temporal RT", {"ray_traced": True, "max_history_length": 0})]
     for name, kw in variants:
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        sc = bpy.context.scene
-        build_animation(sc)
-        if "max_history_length" in kw:
-            sc.restir.temporal.max_history_length = kw["max_history_length"]
-        if "resampling_mode" in kw:
-            sc.restir.resampling_mode = kw["resampling_mode"]
-        if kw.get("ray_traced"):
-            sc.restir.temporal.bias_correction = "RAY_TRACED"
-            sc.restir.spatial.bias_correction = "RAY_TRACED"
-            sc.restir.temporal.enable_permutation_sampling = False
-            sc.restir.shading.reuse_final_visibility = False
-        images, rows = render_animation(sc, tmp, name.replace(" ", "_"))
-        out[name] = dict(images=images, rows=rows,
-                         rmse=[rel_rmse(i, r) for i, r in zip(images, reference)],
-                         mae=[rel_mae(i, r) for i, r in zip(images, reference)],
-                         bias=[float(i.mean() / r.mean()) for i, r in zip(images, reference)])
-    print("\nper-frame error vs. 256 spp reference (frames=1, warm-up 2): "
+        mse, mae, bias, first = np.zeros(N), np.zeros(N), np.zeros(N), None
+        for seed in SEEDS:
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            sc = bpy.context.scene
+            build_animation(sc)
+            sc.restir.seed = seed
+            if "max_history_length" in kw:
+                sc.restir.temporal.max_history_length = kw["max_history_length"]
+            if "resampling_mode" in kw:
+                sc.restir.resampling_mode = kw["resampling_mode"]
+            if kw.get("ray_traced"):
+                sc.restir.temporal.bias_correction = "RAY_TRACED"
+                sc.restir.spatial.bias_correction = "RAY_TRACED"
+                sc.restir.temporal.enable_permutation_sampling = False
+                sc.restir.shading.reuse_final_visibility = False
+            images, rows = render_animation(sc, tmp, f"{name.replace(' ', '_')}_{seed}")
+            if first is None:
+                first = dict(images=images, rows=rows)
+            for f, (i, r) in enumerate(zip(images, reference)):
+                mse[f] += ((i - r) ** 2).mean() / r.mean() ** 2 / len(SEEDS)
+                mae[f] += rel_mae(i, r) / len(SEEDS)
+                bias[f] += float(i.mean() / r.mean()) / len(SEEDS)
+        out[name] = dict(first, rmse=list(np.sqrt(mse)), mae=list(mae), bias=list(bias))
+    print(f"\nper-frame error vs. 256 spp reference (frames=1, warm-up 2, seeds {SEEDS}): "
           "relative RMSE / relative MAE / mean ratio")
     print("frame " + "".join(f"{k:>26}" for k in out))
     for f in range(N):
@@ -171,29 +181,29 @@ def test_temporal_reuse_lowers_mean_absolute_error(runs):
     assert np.mean(runs["no temporal"]["mae"][1:]) < np.mean(runs["RIS only"]["mae"][1:])
 
 
-# Passes since pass_temporal weights every candidate with the balance heuristic (measured mean
-# relative RMSE over frames 2..5: 0.478 with reuse, 0.539 without, 0.593 RIS only).
-def test_temporal_reuse_lowers_rmse(runs):
-    assert np.mean(runs["reuse"]["rmse"][1:]) < np.mean(runs["no temporal"]["rmse"][1:])
-
-
-@pytest.mark.xfail(strict=True, reason="BASIC bias correction (the SDK default) assumes visibility: "
-                   "its darkening near shadows compounds through the history (mean ratio 0.92 by "
-                   "frame 4; RAY_TRACED is unbiased, docs/restir-validation.md)")
-def test_temporal_reuse_keeps_brightness(runs):
-    assert all(abs(b - 1.0) < 0.04 for b in runs["reuse"]["bias"])
-
-
-@pytest.mark.xfail(strict=True, reason="measured: with ray-traced bias correction in both passes the "
-                   "moving-light animation's per-frame relative RMSE is 0.70/0.77/0.53/0.50 with temporal "
-                   "reuse against 0.57/0.59/0.47/0.47 without (frames 2-5, 64x48): the unbiased history "
-                   "weighting adds variance here; the default (Basic) reuse lowers it on average")
-def test_unbiased_temporal_reuse_lowers_every_frames_error(runs):
-    # Ray-traced bias correction: frame N reusing frame N-1 (moving light and camera) has a lower
-    # error than the same settings without temporal reuse, on every frame after the first.
-    with_, without = runs["reuse RT"]["rmse"][1:], runs["no temporal RT"]["rmse"][1:]
+# Frames 2..5 each reuse the previous frame while the light flies 1.2 m per frame and the
+# camera pans. Measured (4 seeds): default reuse 0.47/0.46/0.37/0.35 against 0.54/0.55/0.46/0.45
+# without temporal reuse. Before the history confidence (temporal.light_change_sensitivity,
+# 0 = RTXDI) frames 4-5 were worse with reuse and the ray-traced variant on every frame.
+@pytest.mark.parametrize("variant", ["", " RT"])
+def test_temporal_reuse_lowers_every_frames_error(runs, variant):
+    with_, without = runs["reuse" + variant]["rmse"][1:], runs["no temporal" + variant]["rmse"][1:]
     assert all(a < b for a, b in zip(with_, without)), (with_, without)
-    assert all(abs(b - 1.0) < 0.05 for b in runs["reuse RT"]["bias"]), runs["reuse RT"]["bias"]
+    # The RMSE is dominated by the box top the light passes 0.5 m above (no history helps
+    # there); the mean absolute error shows the gain everywhere else.
+    with_, without = runs["reuse" + variant]["mae"][1:], runs["no temporal" + variant]["mae"][1:]
+    assert all(a < 0.9 * b for a, b in zip(with_, without)), (with_, without)
+
+
+def test_unbiased_temporal_reuse_keeps_brightness(runs):
+    assert all(abs(b - 1.0) < 0.03 for b in runs["reuse RT"]["bias"]), runs["reuse RT"]["bias"]
+
+
+def test_basic_bias_correction_darkening_is_bounded(runs):
+    # BASIC (the SDK default) assumes visibility in its MIS weights: darker near shadows, a bias
+    # that compounds through the history. Measured mean ratio 0.97-0.99 here (0.92 by frame 4
+    # before the history confidence); RAY_TRACED is unbiased (docs/restir-validation.md).
+    assert all(0.95 < b < 1.01 for b in runs["reuse"]["bias"]), runs["reuse"]["bias"]
 
 
 def test_persistent_data_keeps_the_session_too(scene, tmp_path):

@@ -100,6 +100,7 @@ nb::dict frame_stats_to_dict(const FrameStats& s) {
     d["disoccluded"] = s.disoccluded;
     d["reservoirs_invalidated"] = s.reservoirs_invalidated;
     d["reservoirs_boiled"] = s.reservoirs_boiled;
+    d["history_reduced"] = s.history_reduced;
     d["spatial_neighbors"] = s.spatial_neighbors;
     d["nonfinite"] = s.nonfinite;
     d["invalid_rays"] = s.invalid_rays;
@@ -388,7 +389,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("enable_permutation_sampling", &TemporalResamplingParams::enable_permutation_sampling)
         .def_rw("bias_correction", &TemporalResamplingParams::bias_correction)
         .def_rw("enable_boiling_filter", &TemporalResamplingParams::enable_boiling_filter)
-        .def_rw("boiling_filter_strength", &TemporalResamplingParams::boiling_filter_strength);
+        .def_rw("boiling_filter_strength", &TemporalResamplingParams::boiling_filter_strength)
+        .def_rw("light_change_sensitivity", &TemporalResamplingParams::light_change_sensitivity);
     nb::class_<SpatialResamplingParams>(m, "SpatialResamplingParams")
         .def(nb::init<>())
         .def_rw("num_samples", &SpatialResamplingParams::num_samples)

@@ -182,6 +182,26 @@ int64_t RestirSession::translate_light(uint32_t index, bool prev_to_cur) const {
     return it == to_keys->analytic.end() ? -1 : int64_t(it->second);
 }
 
+// Lights that changed between the previous and the current scene (new, moved, re-powered).
+void RestirSession::update_light_changes() {
+    const Scene* prev = m_prev_scene.get();
+    const Scene* cur = m_scene.get();
+    if (prev == cur) {  // same scene object: nothing changed
+        m_changed_lights.clear();
+        m_changes_for[0] = m_changes_for[1] = nullptr;
+        return;
+    }
+    if (m_changes_for[0] == prev && m_changes_for[1] == cur) return;
+    m_changes_for[0] = prev;
+    m_changes_for[1] = cur;
+    m_changed_lights.clear();
+    for (uint32_t i = 0; i < uint32_t(cur->lights().size()); ++i) {
+        if (!cur->light(i).enabled) continue;
+        const int64_t j = translate_light(i, false);
+        if (j < 0 || !same_emitter(cur->light(i), prev->light(uint32_t(j)))) m_changed_lights.emplace_back(i, j);
+    }
+}
+
 // ---- Light tiles (rtxdi.md §2.4) -----------------------------------------------------------------
 
 void RestirSession::presample_tiles(Counters& c) {
@@ -452,9 +472,14 @@ void RestirSession::pass_initial(Counters* counters) {
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
             for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
-                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
-                const GPixel& g = m_g[pix];
                 Reservoir out = empty_reservoir();
+                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) {
+                    // The inactive field has no samples this frame (its history lives in
+                    // m_res_prev); never leave an older frame's light index here.
+                    m_res_a[pix] = out;
+                    continue;
+                }
+                const GPixel& g = m_g[pix];
                 if (!g.valid) {
                     m_res_a[pix] = out;
                     continue;
@@ -657,11 +682,44 @@ void RestirSession::pass_temporal(Counters* counters) {
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
     const int search_radius = m_params.frame.checkerboard != CheckerboardMode::Off ? 8 : 4;
+    // History confidence under changing lights (deviation from RTXDI, which reuses the history
+    // at full confidence). A pixel's history was drawn for the lights' earlier placements. When
+    // a light moves every frame, the generalized balance heuristic below, which models the
+    // previous domain by last frame's target, credits the history with samples of the moved
+    // light that it does not have; the resulting uneven weights carry the reservoir's whole
+    // estimate at random scales and the variance compounds through the history: the error of
+    // a moving-light animation grew frame after frame, above that of no temporal reuse
+    // (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So the
+    // history's M is scaled by g = (1 - min(1, k D / Z))^2: D = sum over changed lights of
+    // |target now - target last frame| at the light centre (current vs. previous surface), Z =
+    // mean unshadowed target integral of this frame's initial reservoirs over the pixel's 16x16
+    // block, k = light_change_sensitivity (0 = RTXDI). g is one factor for the whole reservoir, so the MIS
+    // weights stay a partition of unity (unbiased); D is deterministic and Z averages 256
+    // pixels, so g hardly depends on the samples it weights. Unchanged scenes get g = 1.
+    // At most 32 changed lights are evaluated per pixel (an even stride, scaled up).
+    constexpr uint32_t k_max_change_lights = 32;
+    const uint32_t n_changed = uint32_t(m_changed_lights.size());
+    const uint32_t change_stride = (n_changed + k_max_change_lights - 1) / k_max_change_lights;
+    const double change_scale = n_changed > 0 ? double(n_changed) / double((n_changed + change_stride - 1) / change_stride) : 0.0;
+    const double sensitivity = tp.light_change_sensitivity;
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
+        double block_z = 0.0;
+        if (n_changed > 0 && sensitivity > 0.0) {
+            uint32_t nz = 0;
+            for (uint32_t y = y0; y < y1; ++y)
+                for (uint32_t x = x0; x < x1; ++x) {
+                    const uint64_t pix = uint64_t(y) * m_width + x;
+                    if (!m_g[pix].valid) continue;
+                    const Reservoir& r = m_res_a[pix];
+                    if (r.light != k_invalid_light) block_z += double(r.target_pdf) * double(r.ucw);
+                    ++nz;
+                }
+            block_z = nz > 0 ? block_z / nz : 0.0;
+        }
         for (uint32_t y = y0; y < y1; ++y) {
             for (uint32_t x = x0; x < x1; ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -711,15 +769,33 @@ void RestirSession::pass_temporal(Counters* counters) {
                 }
                 const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
                 prev.m = std::min(prev.m, history_limit);
+                const GPixel& pg = m_g_prev[q];
+                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                const Material& pmat = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
+                const Bsdf pbsdf(pmat, pg.wo, pg.ns, pg.ng);
+                const LightSampleContext pctx{pg.p, pbsdf.normal()};
+                if (n_changed > 0 && sensitivity > 0.0) {
+                    double change = 0.0;
+                    Target tc, tq;
+                    for (uint32_t k = 0; k < n_changed; k += change_stride) {
+                        const auto [ci, pi] = m_changed_lights[k];
+                        const double now = eval_target(sc.light(ci), bsdf, ctx, Vec2{0.5f, 0.5f}, tc) ? tc.p_hat : 0.0;
+                        const double before = (pi >= 0 && eval_target(psc.light(uint32_t(pi)), pbsdf, pctx, Vec2{0.5f, 0.5f}, tq)) ? tq.p_hat : 0.0;
+                        change += std::fabs(now - before);
+                    }
+                    change *= change_scale;
+                    const double keep = change > 0.0 ? 1.0 - std::min(1.0, sensitivity * change / std::max(block_z, 1e-30)) : 1.0;
+                    prev.m = float(double(prev.m) * keep * keep);
+                    if (keep < 1.0) ++st.history_reduced;
+                }
                 prev.age = uint8_t(std::min(255, int(prev.age) + 1));
                 prev.dist_x = int8_t(std::clamp(int(prev.dist_x) + (qx - int(x)), -127, 127));
                 prev.dist_y = int8_t(std::clamp(int(prev.dist_y) + (qy - int(y)), -127, 127));
                 ++st.temporal_reused;
                 m_from_history[pix] = 1;
 
-                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
-                const LightSampleContext ctx{g.p, bsdf.normal()};
                 Target t;
                 float prev_here = 0.f;  // p-hat of the previous sample at the current surface
                 if (prev.light != k_invalid_light && eval_target(sc.light(prev.light), bsdf, ctx, prev.uv, t))
@@ -740,10 +816,6 @@ void RestirSession::pass_temporal(Counters* counters) {
                     // sampling) it picks it with probability ~1/(1+M) and weights it ~(1+M):
                     // variance that grows with the history. Weighting every candidate costs one
                     // more target evaluation (and ray) and keeps the noise falling with M.
-                    const GPixel& pg = m_g_prev[q];
-                    const Material& pmat = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
-                    const Bsdf pbsdf(pmat, pg.wo, pg.ns, pg.ng);
-                    const LightSampleContext pctx{pg.p, pbsdf.normal()};
                     auto prev_domain_target = [&](int64_t prev_light, Vec2 uv) -> float {
                         if (prev_light < 0) return 0.f;
                         const LightDesc& pl = psc.light(uint32_t(prev_light));
@@ -835,6 +907,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                     const int ox = int(o.x * sp_params.sampling_radius), oy = int(o.y * sp_params.sampling_radius);
                     const int qx = mirror_coord(int(x) + ox, int(m_width)), qy = mirror_coord(int(y) + oy, int(m_height));
                     if (qx == int(x) && qy == int(y)) continue;
+                    if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), qx, qy)) continue;
                     const uint64_t q = uint64_t(qy) * m_width + qx;
                     const GPixel& ng = m_g[q];
                     if (!ng.valid) continue;
@@ -1095,6 +1168,7 @@ FrameStats RestirSession::render_frame() {
         m_prev_camera_from_world = m_camera_from_world;
     }
     ensure_scene_tables();
+    update_light_changes();
     const unsigned threads = resolve_thread_count(m_params.frame.threads);
     std::vector<Counters> counters(threads);
     FrameStats total;
@@ -1166,6 +1240,7 @@ FrameStats RestirSession::render_frame() {
         total.disoccluded += s.disoccluded;
         total.reservoirs_invalidated += s.reservoirs_invalidated;
         total.reservoirs_boiled += s.reservoirs_boiled;
+        total.history_reduced += s.history_reduced;
         total.spatial_neighbors += s.spatial_neighbors;
         total.nonfinite += s.nonfinite;
     }

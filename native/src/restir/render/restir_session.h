@@ -48,6 +48,7 @@ struct FrameStats {
     uint64_t disoccluded = 0;           // pixels with a surface but no usable history
     uint64_t reservoirs_invalidated = 0;  // previous samples whose light disappeared
     uint64_t reservoirs_boiled = 0;
+    uint64_t history_reduced = 0;   // pixels whose history confidence was lowered (changed lights)
     uint64_t spatial_neighbors = 0;     // accepted neighbours
     uint64_t nonfinite = 0;
     uint64_t invalid_rays = 0;
@@ -108,6 +109,7 @@ class RestirSession {
     void pass_spatial(Counters* c);
     void pass_shading(Counters* c);
     int64_t translate_light(uint32_t index, bool prev_to_cur) const;
+    void update_light_changes();
 
     uint32_t m_width, m_height;
     RestirParams m_params;
@@ -126,6 +128,10 @@ class RestirSession {
     // next frame.
     std::vector<Reservoir> m_res_a, m_res_b, m_res_prev, m_res_next;
     std::vector<uint8_t> m_from_history;  // debug: pixel reused temporal history this frame
+    // Lights that are new or emit differently than in the previous frame (moved, re-powered):
+    // (current index, previous index or -1). Drives the history confidence (pass_temporal).
+    std::vector<std::pair<uint32_t, int64_t>> m_changed_lights;
+    const Scene* m_changes_for[2] = {nullptr, nullptr};  // (previous, current) scene of the list
     // Light sampling structures, rebuilt when the scene changes.
     std::vector<uint32_t> m_local_lights, m_suns;
     int64_t m_world_light = -1;

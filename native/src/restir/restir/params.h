@@ -106,6 +106,12 @@ struct TemporalResamplingParams {
     // removes "boiling" flashes).
     bool enable_boiling_filter = true;
     float boiling_filter_strength = 0.2f;
+    // Not in RTXDI (0 = its behaviour): where lights moved or changed since the last frame, the
+    // history's M is scaled by (1 - min(1, k * change / local lighting))^2, so a moving light
+    // does not leave a trail of noise that grows with the history. Cost: one light evaluation
+    // per changed light (at most 32) per pixel, only in frames where lights changed. Higher =
+    // history dropped sooner near changing lights (noisier there, like no temporal reuse).
+    float light_change_sensitivity = 12.f;
 };
 
 // Spatial reuse (rtxdi.md §5).

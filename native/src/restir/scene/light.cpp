@@ -436,6 +436,16 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
     return false;
 }
 
+bool same_emitter(const LightDesc& a, const LightDesc& b) {
+    auto eq = [](const Vec3& u, const Vec3& v) { return u.x == v.x && u.y == v.y && u.z == v.z; };
+    return a.type == b.type && a.enabled == b.enabled && eq(a.position, b.position) && eq(a.direction, b.direction) &&
+           eq(a.axis_u, b.axis_u) && eq(a.axis_v, b.axis_v) && eq(a.emission, b.emission) && a.radius == b.radius &&
+           a.soft_falloff == b.soft_falloff && a.spot_half_angle == b.spot_half_angle &&
+           a.spot_blend == b.spot_blend && a.spot_square == b.spot_square && a.sun_half_angle == b.sun_half_angle &&
+           a.cast_shadow == b.cast_shadow && a.diffuse_factor == b.diffuse_factor &&
+           a.specular_factor == b.specular_factor;
+}
+
 double light_power(const LightDesc& l, float scene_radius) {
     if (!l.enabled) return 0.0;
     const double pi = 3.14159265358979323846;

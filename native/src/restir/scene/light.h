@@ -106,6 +106,11 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
 // keeps the estimator unbiased; closer to the true flux is lower variance.
 double light_power(const LightDesc& l, float scene_radius);
 
+// True if two lights emit identically (same shape, placement, emission and shadow settings):
+// a sample (light, uv) has the same target on either, so reuse across frames keeps its meaning.
+// Exact comparison; the identity fields (key, instance, prim) are ignored.
+bool same_emitter(const LightDesc& a, const LightDesc& b);
+
 inline bool light_is_infinite(const LightDesc& l) { return l.type == LightType::Sun || l.type == LightType::World; }
 inline bool light_is_intersectable(const LightDesc& l) {
     return (l.type == LightType::Point || l.type == LightType::Spot) ? l.radius > 0.f
