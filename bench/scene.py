@@ -67,7 +67,9 @@ def camera_matrix():
     return m
 
 
-def to_native(rn, arrays, width=WIDTH, height=HEIGHT):
+def to_native(rn, arrays, width=WIDTH, height=HEIGHT, emitter_offset=(0.0, 0.0, 0.0), point_lights=()):
+    """The native scene. emitter_offset translates the emitter strings (animation: swaying in
+    the wind); point_lights: (position, intensity W/sr RGB, key) tuples, radius 0.1 m."""
     s = rn.Scene()
     diffuse = rn.Material()
     diffuse.kind = rn.MaterialKind.DIFFUSE
@@ -78,9 +80,19 @@ def to_native(rn, arrays, width=WIDTH, height=HEIGHT):
     emit.emission = tuple(float(x) for x in arrays["emission"])
     emat = s.add_material(emit)
     eye = np.eye(4, dtype=np.float32)
+    moved = eye.copy()
+    moved[:3, 3] = emitter_offset
     for key, name, m in ((1, "ground", mat), (2, "boxes", mat), (3, "emitters", emat)):
         v, t = arrays[name]
-        s.add_instance(s.add_mesh(v, t), eye, np.array([m], np.int32), key)
+        s.add_instance(s.add_mesh(v, t), moved if name == "emitters" else eye, np.array([m], np.int32), key)
+    for pos, intensity, key in point_lights:
+        light = rn.Light()
+        light.type = rn.LightType.POINT
+        light.position = tuple(float(x) for x in pos)
+        light.emission = tuple(float(x) for x in intensity)
+        light.radius = 0.1
+        light.key = int(key)
+        s.add_light(light)
     cam = rn.Camera()
     cam.type = rn.CameraType.PERSPECTIVE
     cam.world_from_camera = camera_matrix().astype(np.float32)

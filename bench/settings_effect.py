@@ -82,6 +82,7 @@ def variations():
     add("temporal.boiling_filter_strength", 0.5)
     add("temporal.depth_threshold", 0.01)
     add("temporal.normal_threshold", 0.9)
+    add("temporal.light_change_sensitivity", 0.0)
     add("spatial.num_samples", 2, 4)
     add("spatial.num_disocclusion_boost_samples", 1, 16)
     add("spatial.sampling_radius", 8.0, 16.0)
@@ -103,6 +104,65 @@ def variations():
             continue
         v.append((f"**preset {name.title()}**", dict(values)))
     return v
+
+
+# Moving lights (temporal.light_change_sensitivity acts only when lights change between frames).
+MOVING_FRAMES = 4
+MOVING_VARIANTS = [
+    ("`temporal.light_change_sensitivity` = 0 (RTXDI)", {"temporal.light_change_sensitivity": 0.0}),
+    ("(defaults: sensitivity 12)", {}),
+    ("`temporal.light_change_sensitivity` = 50", {"temporal.light_change_sensitivity": 50.0}),
+    ("no temporal reuse (`temporal.max_history_length` = 0)", {"temporal.max_history_length": 0}),
+    ("sensitivity 0, Ray Traced bias correction", {"temporal.light_change_sensitivity": 0.0,
+                                                    "temporal.bias_correction": "RAY_TRACED",
+                                                    "spatial.bias_correction": "RAY_TRACED"}),
+    ("sensitivity 12, Ray Traced bias correction", {"temporal.bias_correction": "RAY_TRACED",
+                                                     "spatial.bias_correction": "RAY_TRACED"}),
+]
+
+
+def moving_scenarios(arrays):
+    """(name, [native scene per frame 0..MOVING_FRAMES]): frame 0 is the warm-up pose."""
+    # A lamp carried along the street in front of the camera, 2 m up, 1.5 m per frame; its
+    # intensity gives it about the power of 1,500 of the 10k string emitters.
+    lamp = lambda f: [((-4.0 + 1.5 * f, -80.0, 2.0), (120.0, 110.0, 90.0), 77)]
+    return [
+        ("a lamp carried along the street (1.5 m per frame)",
+         [to_native(rn, arrays, point_lights=lamp(f)) for f in range(MOVING_FRAMES + 1)]),
+        ("all strings swaying in the wind (0.15 m per frame)",
+         [to_native(rn, arrays, emitter_offset=(0.15 * (f % 2), 0.0, 0.0)) for f in range(MOVING_FRAMES + 1)]),
+    ]
+
+
+def moving_light_rows(arrays, warmup, ref_budget):
+    """Per scenario and variant: mean relMSE of the moving frames (each against its own
+    reference), mean/ref, and the ms per frame."""
+    out = []
+    for name, scenes in moving_scenarios(arrays):
+        refs = [br.reference(sc, ref_budget, 8)[0] for sc in scenes[1:]]
+        rows = []
+        for label, changes in MOVING_VARIANTS:
+            p = br.session_params(rn.RenderMode.RESTIR)
+            for path, value in changes.items():
+                apply(p, path, value)
+            sess = rn.RestirSession(br.WIDTH, br.HEIGHT, p)
+            sess.set_scene(scenes[0])
+            for _ in range(warmup):
+                sess.render_frame()
+            errs, ratios, ms, reduced = [], [], [], []
+            for sc, ref in zip(scenes[1:], refs):
+                sess.set_scene(sc)
+                st = sess.render_frame()
+                img = br.read(sess)
+                errs.append(br.relmse(img, ref))
+                ratios.append(float(img[br.MASK].mean() / max(ref[br.MASK].mean(), 1e-12)))
+                ms.append(st["ms_total"])
+                reduced.append(st["history_reduced"] / (br.WIDTH * br.HEIGHT))
+            rows.append((label, float(np.median(ms)), errs, float(np.mean(ratios)), float(np.mean(reduced))))
+            print(f"{name[:30]:30s} {label:55s} {np.median(ms):7.1f} ms  relMSE "
+                  + " ".join(f"{e:.4f}" for e in errs) + f"  mean/ref {np.mean(ratios):.3f}", flush=True)
+        out.append((name, rows))
+    return out
 
 
 def main():
@@ -135,6 +195,21 @@ def main():
     for label, ms, rp, err, bias in rows:
         lines.append(f"| {label} | {ms:.0f} | {ms / base[1]:.2f}x | {rp:.2f} | {err:.4f} | {err / base[3]:.2f}x | "
                      f"{bias:.3f} |")
+    moving = moving_light_rows(build_arrays(args.lights), warmup, 4.0 if args.quick else 8.0)
+    lines += ["", f"**Moving lights** (only `temporal.light_change_sensitivity` acts here; it has no effect "
+              f"on the static rows above). Same park scene; {warmup} warm-up frames of the first pose, then "
+              f"{MOVING_FRAMES} frames that each reuse the previous one while the lights move. relMSE of each "
+              "moving frame against its own reference; \"history lowered\" = share of pixels whose history "
+              "confidence the core lowered.", ""]
+    for name, rows in moving:
+        base = next(r for r in rows if r[0].startswith("(defaults"))
+        lines += [f"*{name}*", "",
+                  "| variant | ms/frame | relMSE per moving frame | mean relMSE | vs default | mean/ref | history lowered |",
+                  "|---|---|---|---|---|---|---|"]
+        for label, ms, errs, ratio, reduced in rows:
+            lines.append(f"| {label} | {ms:.0f} | {' / '.join(f'{e:.4f}' for e in errs)} | {np.mean(errs):.4f} | "
+                         f"{np.mean(errs) / np.mean(base[2]):.2f}x | {ratio:.3f} | {100 * reduced:.0f} % |")
+        lines.append("")
     text = open(args.doc).read()
     new = "<!-- BEGIN bench/settings_effect.py -->\n" + "\n".join(lines) + "\n<!-- END bench/settings_effect.py -->"
     text = re.sub(r"<!-- BEGIN bench/settings_effect.py -->.*?<!-- END bench/settings_effect.py -->", lambda m: new,
