@@ -180,9 +180,14 @@ class RestirTemporalSettings(bpy.types.PropertyGroup):
         name="Light Change Sensitivity", default=12.0, min=0.0, max=1000.0, soft_max=50.0,
         description="Not in RTXDI (0 = its behaviour). Where lights moved or changed since the last frame, "
                     "the history's confidence is lowered by how much the local lighting changed, so a "
-                    "moving light leaves no trail of growing noise. Costs one light evaluation per "
-                    "changed light (at most 32) per pixel, only in frames where lights changed; higher "
-                    "drops history sooner near changing lights")
+                    "moving light leaves no trail of growing noise. Costs two light evaluations per "
+                    "changed light (at most 8) per pixel, only in frames where lights changed; higher "
+                    "shortens the history sooner near changing lights")
+    changed_light_history_length: IntProperty(
+        name="Changed Light History", default=3, min=0, max=16383, soft_max=20,
+        description="Not in RTXDI. The history cap near changed lights (x current M) that Light Change "
+                    "Sensitivity lowers it to at most. Shorter buys less compounding noise from moving "
+                    "lights; costs noisier lighting from the other lights there")
 
 
 class RestirSpatialSettings(bpy.types.PropertyGroup):

@@ -134,6 +134,9 @@ class RESTIR_PT_temporal(_RestirPanel, bpy.types.Panel):
         sub.active = t.enable_boiling_filter
         sub.prop(t, "boiling_filter_strength", text="Strength")
         col.prop(t, "light_change_sensitivity")
+        sub = col.column()
+        sub.active = t.light_change_sensitivity > 0.0
+        sub.prop(t, "changed_light_history_length")
         col.separator()
         col.prop(t, "depth_threshold")
         col.prop(t, "normal_threshold")

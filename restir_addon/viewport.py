@@ -32,12 +32,10 @@ from .utils import Warnings, matrix_to_numpy, pixel_filter_type
 VIEWPORT_MAX_FRAMES = 1024
 # RGBA16F turns anything above this into Inf (a black viewport after the view transform).
 HALF_MAX = 65504.0
-# Edits of geometry, materials or the world reset the temporal history; camera moves, settings
-# changes and light edits (move, strength, colour, add, delete) keep it. With the history kept
-# through a geometry edit the core converges slowly to a wrong value (a deleted occluder's shadow
-# is still at 50 % after 12 frames; docs/viewport.md), so correctness wins there. Light edits are
-# safe: the core lowers the history's confidence where lights changed
-# (temporal.light_change_sensitivity; tests/addon/test_viewport.py measures the moved light).
+# Scene edits (geometry, lights, materials, world) reset the temporal history; camera moves and
+# settings changes never do. With the history kept, the current core converges slowly to a wrong
+# value after an edit (a deleted occluder's shadow is still at 50 % after 12 frames, a moved
+# light's new spot 30 % too dark after 24 frames; docs/viewport.md), so correctness wins here.
 KEEP_HISTORY_ON_EDIT = False
 # ID types whose updates mean "re-convert the materials" (node trees carry the shader values).
 _MATERIAL_UPDATE_TYPES = ("Material", "ShaderNodeTree", "Image", "Texture")
@@ -330,11 +328,6 @@ def _scene_signature(sd, cache):
     return (inst, mats, lights, tuple(float(c) for c in sd.world))
 
 
-def _same_except_lights(a, b):
-    """Two _scene_signature values that differ at most in their lights."""
-    return a[0] == b[0] and a[1] == b[1] and a[3] == b[3]
-
-
 class _FrameWorker:
     """Runs session.render_frame() on a worker thread (the GIL is released inside).
 
@@ -409,10 +402,10 @@ class ViewportSession:
     pixels() is a snapshot of the accumulated image after the last finished frame (float32
     RGBA, scene-linear, premultiplied, row 0 = bottom).
 
-    Any change resets the accumulation. Camera moves, settings changes and light edits keep the
-    temporal history (the native session reprojects through motion vectors and matches lights
-    by key); other scene edits reset it unless keep_history_on_edit (then instances are matched
-    by key too). A resolution change creates a new native session."""
+    Any change resets the accumulation. Camera moves and settings changes keep the temporal
+    history (the native session reprojects through motion vectors); scene edits reset it unless
+    keep_history_on_edit (then lights and instances are matched by key inside the native
+    session). A resolution change creates a new native session."""
 
     def __init__(self, max_frames=VIEWPORT_MAX_FRAMES, keep_history_on_edit=KEEP_HISTORY_ON_EDIT):
         self.max_frames = int(max_frames)
@@ -468,12 +461,11 @@ class ViewportSession:
         self.warnings = sd.warnings
         changed = sig != self._scene_sig
         if changed:
-            old_sig, self._scene_sig = self._scene_sig, sig
+            self._scene_sig = sig
             self._scene_data = sd
             self._pending_scene = True
             self.counters["scene_changes"] += 1
-            lights_only = old_sig is not None and _same_except_lights(sig, old_sig)
-            if self.session is not None and not self.keep_history_on_edit and not lights_only:
+            if self.session is not None and not self.keep_history_on_edit:
                 self._pending_history_reset = True
         self.timings["ms_sync"] = 1e3 * (time.perf_counter() - t0)
         # Settings from the original scene: a script assigning scene.restir.* does not tag the

@@ -174,11 +174,10 @@ def test_move_light_updates_only_light_data(scene, rec, count_mesh_exports):
     s = d.frames(6)
     assert count_mesh_exports == [] and d.vs.counters["mesh_exports"] == exports
     assert d.vs.counters["scene_builds"] == 2 and d.vs.counters["sessions"] == 1
-    # Accumulation restarted; the history is kept through a light edit, with its confidence
-    # lowered by the core where the light's contribution changed.
-    assert s[0]["accumulated_frames"] == 1 and d.vs.counters["history_resets"] == 0
-    assert s[0]["temporal_reused"] > 0.9 * W * H and s[0]["history_reduced"] > 0
-    assert s[1]["history_reduced"] == 0
+    # Accumulation restarted; a scene edit restarts the history too (KEEP_HISTORY_ON_EDIT), and
+    # reuse resumes on the next frame.
+    assert s[0]["accumulated_frames"] == 1 and d.vs.counters["history_resets"] == 1
+    assert s[0]["temporal_reused"] == 0 and s[1]["temporal_reused"] > 0.9 * W * H
     after = d.image()
     # The bright spot follows the lamp.
     assert d.pixel((2, 0, 0), before) > 3 * d.pixel((-2, 0, 0), before)
@@ -445,14 +444,14 @@ def _edit_move_light(box, lamp):
     return (-2, 0, 0)
 
 
-@pytest.mark.parametrize("edit", [
-    pytest.param(_edit_delete_box, id="delete-occluder", marks=pytest.mark.xfail(
-        strict=True, reason="native core: with the temporal history kept through a geometry "
-        "edit, the image converges slowly to a wrong value (docs/viewport.md); the viewport "
-        "therefore resets the history on geometry edits (KEEP_HISTORY_ON_EDIT)")),
-    # Passes since the core lowers the history's confidence where lights changed (it read
-    # 0.55 / 0.69 / 0.70 against 0.84 before); the viewport keeps the history on light edits.
-    pytest.param(_edit_move_light, id="move-light")])
+@pytest.mark.xfail(strict=True, reason="native core: with the temporal history kept through a "
+                   "scene edit, the image converges slowly to a wrong value (docs/viewport.md); "
+                   "the viewport therefore resets the history on edits (KEEP_HISTORY_ON_EDIT). "
+                   "Moved light: 0.73 / 0.71 / 0.73 after 1 / 6 / 12 frames against 0.84; with "
+                   "RAY_TRACED bias correction 0.855 / 0.848 / 0.847 (Basic's bias on a history "
+                   "drawn for the old light position)")
+@pytest.mark.parametrize("edit", [_edit_delete_box, _edit_move_light], ids=["delete-occluder",
+                                                                             "move-light"])
 def test_kept_history_after_edit_matches_fresh_session(scene, rec, edit):
     box, lamp, cam = build_scene()
     d = Driver(rec, cam, keep_history_on_edit=True)
@@ -583,23 +582,14 @@ def test_engine_view_update_and_draw_headless(scene, monkeypatch):
     _draw_until(eng, ctx2, dg, vs, lambda: vs.last_stats.get("accumulated_frames") == 1)
     assert vs.last_stats["temporal_reused"] > 0 and vs.counters["history_resets"] == 0
     # A scene edit while a frame runs: synced at once, applied when the next frame starts.
-    index_before = vs.last_stats["frame_index"]
     assert vs.start_frame() or vs.busy
     lamp.location.x = -2
     dg = bpy.context.evaluated_depsgraph_get()
     engine_mod.RestirRenderEngine.view_update(eng, ctx2, dg)
     assert vs.pending and vs.error is None
-    seen = []
-    finished = vs._finished
-    vs._finished = lambda st: (seen.append(dict(st)), finished(st))[1]
-    _draw_until(eng, ctx2, dg, vs, lambda: any(st["frame_index"] >= index_before + 2 for st in seen))
-    vs._finished = finished
-    # The first frame of the edited scene (after the one that was running during the edit):
-    # accumulation restarted, the history kept (the core lowers its confidence near the moved
-    # light).
-    first = next(st for st in seen if st["frame_index"] == index_before + 2)
-    assert vs.counters["history_resets"] == 0 and vs.counters["scene_changes"] == 2
-    assert first["temporal_reused"] > 0 and first["history_reduced"] > 0
+    _draw_until(eng, ctx2, dg, vs, lambda: vs.counters["history_resets"] == 1 and
+                vs.last_stats.get("accumulated_frames") == 1)
+    assert vs.last_stats["temporal_reused"] == 0  # the edit restarted the history
     # Errors never escape into Blender's draw loop; they become status text.
     engine_mod.RestirRenderEngine.view_draw(eng, _FakeContext(None, None), dg)
     assert vs.error and eng.stats[-1].startswith("RESTIR viewport: ")

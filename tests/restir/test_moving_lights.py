@@ -136,9 +136,9 @@ def test_temporal_reuse_beats_no_reuse_on_every_frame(results):
     e, _, stats = results["temporal"]
     none, _, _ = results["none"]
     assert all(a < 0.97 * b for a, b in zip(e, none)), (e, none)
-    # The confidence was lowered only in frames after a move (the first frame follows static
-    # warm-up frames of the same scene content).
-    assert all(s["history_reduced"] > 0 for s in stats[1:])
+    # The confidence was lowered near the moving light once the history is longer than
+    # changed_light_history_length (3 x M) there.
+    assert stats[-1]["history_reduced"] > 0
     assert all(s["temporal_reused"] > 0.9 * W * H for s in stats)
 
 

@@ -390,7 +390,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("bias_correction", &TemporalResamplingParams::bias_correction)
         .def_rw("enable_boiling_filter", &TemporalResamplingParams::enable_boiling_filter)
         .def_rw("boiling_filter_strength", &TemporalResamplingParams::boiling_filter_strength)
-        .def_rw("light_change_sensitivity", &TemporalResamplingParams::light_change_sensitivity);
+        .def_rw("light_change_sensitivity", &TemporalResamplingParams::light_change_sensitivity)
+        .def_rw("changed_light_history_length", &TemporalResamplingParams::changed_light_history_length);
     nb::class_<SpatialResamplingParams>(m, "SpatialResamplingParams")
         .def(nb::init<>())
         .def_rw("num_samples", &SpatialResamplingParams::num_samples)

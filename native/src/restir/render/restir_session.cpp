@@ -188,6 +188,7 @@ void RestirSession::update_light_changes() {
     const Scene* cur = m_scene.get();
     if (prev == cur) {  // same scene object: nothing changed
         m_changed_lights.clear();
+        m_light_changed.clear();
         m_changes_for[0] = m_changes_for[1] = nullptr;
         return;
     }
@@ -195,10 +196,14 @@ void RestirSession::update_light_changes() {
     m_changes_for[0] = prev;
     m_changes_for[1] = cur;
     m_changed_lights.clear();
+    m_light_changed.assign(cur->lights().size(), 0);
     for (uint32_t i = 0; i < uint32_t(cur->lights().size()); ++i) {
         if (!cur->light(i).enabled) continue;
         const int64_t j = translate_light(i, false);
-        if (j < 0 || !same_emitter(cur->light(i), prev->light(uint32_t(j)))) m_changed_lights.emplace_back(i, j);
+        if (j < 0 || !same_emitter(cur->light(i), prev->light(uint32_t(j)))) {
+            m_changed_lights.emplace_back(i, j);
+            m_light_changed[i] = 1;
+        }
     }
 }
 
@@ -689,15 +694,18 @@ void RestirSession::pass_temporal(Counters* counters) {
     // light that it does not have; the resulting uneven weights carry the reservoir's whole
     // estimate at random scales and the variance compounds through the history: the error of
     // a moving-light animation grew frame after frame, above that of no temporal reuse
-    // (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So the
-    // history's M is scaled by g = (1 - min(1, k D / Z))^2: D = sum over changed lights of
-    // |target now - target last frame| at the light centre (current vs. previous surface), Z =
-    // mean unshadowed target integral of this frame's initial reservoirs over the pixel's 16x16
-    // block, k = light_change_sensitivity (0 = RTXDI). g is one factor for the whole reservoir, so the MIS
-    // weights stay a partition of unity (unbiased); D is deterministic and Z averages 256
-    // pixels, so g hardly depends on the samples it weights. Unchanged scenes get g = 1.
-    // At most 32 changed lights are evaluated per pixel (an even stride, scaled up).
-    constexpr uint32_t k_max_change_lights = 32;
+    // (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So near
+    // changed lights the history's M is scaled by g = (1 - min(1, k D / Z))^2, but not below
+    // changed_light_history_length x M_current (a short history still pays where the other
+    // lights need it: dropping it entirely cost 30-60 % more error in the many-light benchmark,
+    // docs/settings.md). D = sum over changed lights of |target now - target last frame| at the
+    // light centre (current vs. previous surface), Z = mean unshadowed target integral of this
+    // frame's initial reservoirs over the pixel's 16x16 block, k = light_change_sensitivity
+    // (0 = RTXDI). The factor is one for the whole reservoir, so the MIS weights stay a
+    // partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
+    // depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
+    // lights are evaluated per pixel (an even stride, scaled up).
+    constexpr uint32_t k_max_change_lights = 8;
     const uint32_t n_changed = uint32_t(m_changed_lights.size());
     const uint32_t change_stride = (n_changed + k_max_change_lights - 1) / k_max_change_lights;
     const double change_scale = n_changed > 0 ? double(n_changed) / double((n_changed + change_stride - 1) / change_stride) : 0.0;
@@ -765,6 +773,8 @@ void RestirSession::pass_temporal(Counters* counters) {
                         prev.ucw = 0.f;
                     } else {
                         prev.light = uint32_t(t);
+                        // Its stored visibility was traced to where the light was: not reusable.
+                        if (prev.light < m_light_changed.size() && m_light_changed[prev.light]) prev.age = 255;
                     }
                 }
                 const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
@@ -787,8 +797,10 @@ void RestirSession::pass_temporal(Counters* counters) {
                     }
                     change *= change_scale;
                     const double keep = change > 0.0 ? 1.0 - std::min(1.0, sensitivity * change / std::max(block_z, 1e-30)) : 1.0;
-                    prev.m = float(double(prev.m) * keep * keep);
-                    if (keep < 1.0) ++st.history_reduced;
+                    const double floor_m = std::min(double(prev.m), double(tp.changed_light_history_length) * std::max(cur.m, 1.f));
+                    const double m = std::max(double(prev.m) * keep * keep, floor_m);
+                    if (m < double(prev.m)) ++st.history_reduced;
+                    prev.m = float(m);
                 }
                 prev.age = uint8_t(std::min(255, int(prev.age) + 1));
                 prev.dist_x = int8_t(std::clamp(int(prev.dist_x) + (qx - int(x)), -127, 127));

@@ -131,6 +131,7 @@ class RestirSession {
     // Lights that are new or emit differently than in the previous frame (moved, re-powered):
     // (current index, previous index or -1). Drives the history confidence (pass_temporal).
     std::vector<std::pair<uint32_t, int64_t>> m_changed_lights;
+    std::vector<uint8_t> m_light_changed;  // per current light: 1 = in m_changed_lights
     const Scene* m_changes_for[2] = {nullptr, nullptr};  // (previous, current) scene of the list
     // Light sampling structures, rebuilt when the scene changes.
     std::vector<uint32_t> m_local_lights, m_suns;

@@ -31,6 +31,7 @@ void sanitize_params(RestirParams& p) {
     p.temporal.max_history_length = clamp_u(p.temporal.max_history_length, 0, 16383);
     p.temporal.boiling_filter_strength = clamp_f(p.temporal.boiling_filter_strength, 0.f, 1.f);
     p.temporal.light_change_sensitivity = clamp_f(p.temporal.light_change_sensitivity, 0.f, 1000.f);
+    p.temporal.changed_light_history_length = clamp_u(p.temporal.changed_light_history_length, 0, 16383);
     p.spatial.num_samples = clamp_u(p.spatial.num_samples, 0, 32);
     p.spatial.num_disocclusion_boost_samples = clamp_u(p.spatial.num_disocclusion_boost_samples, 0, 32);
     p.spatial.sampling_radius = clamp_f(p.spatial.sampling_radius, 0.f, 4096.f);

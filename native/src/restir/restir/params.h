@@ -108,10 +108,14 @@ struct TemporalResamplingParams {
     float boiling_filter_strength = 0.2f;
     // Not in RTXDI (0 = its behaviour): where lights moved or changed since the last frame, the
     // history's M is scaled by (1 - min(1, k * change / local lighting))^2, so a moving light
-    // does not leave a trail of noise that grows with the history. Cost: one light evaluation
-    // per changed light (at most 32) per pixel, only in frames where lights changed. Higher =
-    // history dropped sooner near changing lights (noisier there, like no temporal reuse).
+    // does not leave a trail of noise that grows with the history. Cost: two light evaluations
+    // per changed light (at most 8) per pixel, only in frames where lights changed. Higher =
+    // history shortened sooner near changing lights.
     float light_change_sensitivity = 12.f;
+    // Not in RTXDI: the history cap near changed lights (x current M) that the sensitivity
+    // lowers it to at most. Shorter = less compounding noise from moving lights, noisier lighting
+    // from the other lights there.
+    uint32_t changed_light_history_length = 3;
 };
 
 // Spatial reuse (rtxdi.md §5).
