@@ -83,6 +83,7 @@ def variations():
     add("temporal.depth_threshold", 0.01)
     add("temporal.normal_threshold", 0.9)
     add("temporal.light_change_sensitivity", 0.0)
+    add("temporal.changed_light_history_length", 0)
     add("spatial.num_samples", 2, 4)
     add("spatial.num_disocclusion_boost_samples", 1, 16)
     add("spatial.sampling_radius", 8.0, 16.0)
@@ -110,8 +111,10 @@ def variations():
 MOVING_FRAMES = 4
 MOVING_VARIANTS = [
     ("`temporal.light_change_sensitivity` = 0 (RTXDI)", {"temporal.light_change_sensitivity": 0.0}),
-    ("(defaults: sensitivity 12)", {}),
+    ("(defaults: sensitivity 12, changed-light history 3)", {}),
     ("`temporal.light_change_sensitivity` = 50", {"temporal.light_change_sensitivity": 50.0}),
+    ("`temporal.changed_light_history_length` = 0", {"temporal.changed_light_history_length": 0}),
+    ("`temporal.changed_light_history_length` = 10", {"temporal.changed_light_history_length": 10}),
     ("no temporal reuse (`temporal.max_history_length` = 0)", {"temporal.max_history_length": 0}),
     ("sensitivity 0, Ray Traced bias correction", {"temporal.light_change_sensitivity": 0.0,
                                                     "temporal.bias_correction": "RAY_TRACED",
@@ -196,8 +199,8 @@ def main():
         lines.append(f"| {label} | {ms:.0f} | {ms / base[1]:.2f}x | {rp:.2f} | {err:.4f} | {err / base[3]:.2f}x | "
                      f"{bias:.3f} |")
     moving = moving_light_rows(build_arrays(args.lights), warmup, 4.0 if args.quick else 8.0)
-    lines += ["", f"**Moving lights** (only `temporal.light_change_sensitivity` acts here; it has no effect "
-              f"on the static rows above). Same park scene; {warmup} warm-up frames of the first pose, then "
+    lines += ["", f"**Moving lights** (`temporal.light_change_sensitivity` and `temporal.changed_light_history_length` "
+              f"act only here; they have no effect on the static rows above). Same park scene; {warmup} warm-up frames of the first pose, then "
               f"{MOVING_FRAMES} frames that each reuse the previous one while the lights move. relMSE of each "
               "moving frame against its own reference; \"history lowered\" = share of pixels whose history "
               "confidence the core lowered.", ""]
