@@ -87,7 +87,7 @@ def variations():
     add("spatial.num_samples", 2, 4)
     add("spatial.num_disocclusion_boost_samples", 1, 16)
     add("spatial.sampling_radius", 8.0, 16.0)
-    add("spatial.bias_correction", "OFF", "RAY_TRACED")
+    add("spatial.bias_correction", "OFF", "PAIRWISE", "RAY_TRACED")
     add("spatial.enable_material_similarity_test", False)
     add("spatial.depth_threshold", 0.01)
     add("spatial.normal_threshold", 0.9)

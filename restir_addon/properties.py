@@ -65,6 +65,9 @@ BIAS_ITEMS = (
     ("BASIC", "Basic",
      "MIS-like normalisation with target pdfs, assuming visibility: a target evaluation per reused domain; "
      "little bias, slight darkening in shadows", 1),
+    ("PAIRWISE", "Pairwise",
+     "Spatial: pairwise MIS of each neighbour against the pixel (4 target evaluations per neighbour "
+     "instead of Basic's all-pairs), assuming visibility like Basic; temporal: the same as Basic", 2),
     ("RAY_TRACED", "Ray Traced",
      "Basic plus one visibility ray per reused domain: unbiased; costs one extra ray per reuse", 3),
 )

@@ -43,6 +43,10 @@ UNBIASED = {
     # can produce every sample (identical supports), i.e. their bias is purely a visibility bias.
     "open_off": ("open", dict(bias="OFF"), 4, 128),
     "open_basic": ("open", dict(bias="BASIC"), 4, 128),
+    # Pairwise MIS in spatial reuse (temporal: Basic), alone and after temporal reuse; the
+    # disocclusion boost makes these 8 neighbours (the per-candidate Basic path takes <= 3).
+    "open_pairwise_spatial": ("open", dict(bias="PAIRWISE", resampling="SPATIAL"), 4, 128),
+    "open_pairwise": ("open", dict(bias="PAIRWISE"), 4, 128),
 }
 
 
@@ -87,16 +91,17 @@ def test_ris_with_large_brdf_cutoff_is_unbiased(scenes):
 
 # ---- Power: the deliberately biased modes must fail the same test -------------------------------
 
-@pytest.mark.parametrize("bias", ["OFF", "BASIC"])
+@pytest.mark.parametrize("bias", ["OFF", "BASIC", "PAIRWISE"])
 def test_biased_normalisation_fails(scenes, bias):
-    """OFF (1/M) and BASIC (MIS without visibility) with discard on, on the standard scene whose
-    box and emitter cloud shadow every light: the same procedure must reject them."""
+    """OFF (1/M), BASIC and PAIRWISE (MIS without visibility) with discard on, on the standard
+    scene whose box and emitter cloud shadow every light: the same procedure must reject them."""
     c = run(scenes, "standard", dict(bias=bias), 4, 128)
     print(f"\n[{bias}] {c.summary()}")
     assert not c.per_pixel_ok, f"{bias} not detected per pixel: {c.summary()}"
     assert not c.global_ok, f"{bias} not detected on the image mean: {c.summary()}"
     # Known direction and size (docs/restir-validation.md): darkening at shadow boundaries;
-    # measured -13.8 % (OFF) and -12.4 % (BASIC). The bound only rejects a different failure.
+    # measured -13.8 % (OFF), -12.4 % (BASIC), -13.6 % (PAIRWISE).
+    # The bound only rejects a different failure.
     assert -0.25 < c.rel_bias < -0.03, c.summary()
 
 

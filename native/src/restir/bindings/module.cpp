@@ -336,6 +336,7 @@ NB_MODULE(_restir_native, m) {
     nb::enum_<BiasCorrection>(m, "BiasCorrection")
         .value("OFF", BiasCorrection::Off)
         .value("BASIC", BiasCorrection::Basic)
+        .value("PAIRWISE", BiasCorrection::Pairwise)
         .value("RAY_TRACED", BiasCorrection::RayTraced);
     nb::enum_<LocalLightSampling>(m, "LocalLightSampling")
         .value("UNIFORM", LocalLightSampling::Uniform)

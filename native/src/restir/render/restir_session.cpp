@@ -878,6 +878,56 @@ void RestirSession::pass_temporal(Counters* counters) {
     });
 }
 
+// Pairwise MIS (Bitterli 2022, ch. 9; RTXDI_DISpatialResamplingWithPairwiseMIS, rtxdi.md §5.4):
+// each neighbour i is weighed against the centre c alone, with k = neighbours requested:
+//   m_i(x) = (1/j) k M_i p_i(x) / (k M_i p_i(x) + M_c p_c(x)),   m_c(x) = (1/j) sum_i (1 - that at x),
+// j = neighbours used, so the weights of any x sum to one over the domains (an unbiased
+// partition of unity where every domain can produce every sample; like Basic it assumes
+// visibility). 4 target evaluations per neighbour instead of Basic's (1 + n)^2. Deviation: the
+// output M is the sum of the M used, where RTXDI scales each neighbour's M by its MFactor
+// min(q1/q0, 1)^8 of the two samples. That confidence depends on the samples it later weights
+// (next frame's temporal MIS) and measured +0.9 % bias (z = 7.7) after temporal + spatial reuse
+// on the occlusion-free scene of tests/restir/test_unbiased.py; the plain sum is unbiased there.
+Reservoir RestirSession::spatial_pairwise(const Scene& sc, const Bsdf& bsdf, const LightSampleContext& ctx,
+                                          const Reservoir& center, const uint64_t* accepted, const Reservoir* accepted_res,
+                                          const float* accepted_here, uint32_t na, uint32_t requested, Rng& rng) const {
+    const double k = std::max(1u, requested);
+    const double mc = center.m;
+    Target t;
+    const bool center_ok = center.light != k_invalid_light;
+    // Centre sample at the centre surface (re-evaluated, as RTXDI does).
+    const double pc_yc = center_ok && eval_target(sc.light(center.light), bsdf, ctx, center.uv, t) ? t.p_hat : 0.0;
+    ReservoirBuilder b;
+    double canonical = 0.0, m_out = center.m;
+    uint32_t used = 0;
+    for (uint32_t a = 0; a < na; ++a) {
+        const Reservoir& nr = accepted_res[a];
+        if (!(nr.m > 0.f)) continue;
+        const GPixel& ng = m_g[accepted[a]];
+        const Material& nm = ng.material < sc.materials().size() ? sc.materials()[ng.material] : default_material();
+        const Bsdf nb(nm, ng.wo, ng.ns, ng.ng);
+        const LightSampleContext nctx{ng.p, nb.normal()};
+        const bool n_ok = nr.light != k_invalid_light;
+        const double pn_yn = n_ok && eval_target(sc.light(nr.light), nb, nctx, nr.uv, t) ? t.p_hat : 0.0;
+        const double pc_yn = n_ok ? double(accepted_here[a]) : 0.0;
+        const double pn_yc = center_ok && eval_target(sc.light(center.light), nb, nctx, center.uv, t) ? t.p_hat : 0.0;
+        const double mn = nr.m;
+        const double d0 = k * mn * pn_yn + mc * pc_yn;
+        const double w0 = d0 > 0.0 ? k * mn * pn_yn / d0 : 0.0;
+        const double d1 = k * mn * pn_yc + mc * pc_yc;
+        const double w1 = d1 > 0.0 ? k * mn * pn_yc / d1 : 0.0;
+        canonical += 1.0 - w1;
+        m_out += mn;
+        ++used;
+        b.combine_mis(nr, float(pc_yn), w0, rng.uniform());
+    }
+    if (used == 0) canonical = 1.0;
+    b.combine_mis(center, float(pc_yc), canonical, rng.uniform());
+    Reservoir out = b.finalize(1.0, std::max(1u, used));
+    out.m = float(std::min(m_out, double(k_max_m)));
+    return sanitized(out);
+}
+
 void RestirSession::pass_spatial(Counters* counters) {
     const Scene& sc = *m_scene;
     const SpatialResamplingParams& sp_params = m_params.spatial;
@@ -941,6 +991,10 @@ void RestirSession::pass_spatial(Counters* counters) {
                 }
                 st.spatial_neighbors += na;
                 Reservoir out;
+                if (sp_params.bias_correction == BiasCorrection::Pairwise) {
+                    m_res_b[pix] = spatial_pairwise(sc, bsdf, ctx, center, accepted, accepted_res, accepted_here, na, n, rng);
+                    continue;
+                }
                 // Few neighbours (the default 1): the generalized balance heuristic per candidate,
                 // as in pass_temporal; it needs (1 + n)^2 target evaluations, so the disocclusion
                 // boost (up to 32 neighbours) keeps RTXDI's MIS-after-selection (pi / piSum).

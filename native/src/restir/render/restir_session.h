@@ -25,6 +25,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "restir/core/rng.h"
 #include "restir/core/sampling.h"
 #include "restir/render/reference.h"
 #include "restir/restir/params.h"
@@ -107,6 +108,9 @@ class RestirSession {
     void pass_initial(Counters* c);
     void pass_temporal(Counters* c);
     void pass_spatial(Counters* c);
+    Reservoir spatial_pairwise(const Scene& sc, const Bsdf& bsdf, const LightSampleContext& ctx,
+                               const Reservoir& center, const uint64_t* accepted, const Reservoir* accepted_res,
+                               const float* accepted_here, uint32_t na, uint32_t requested, Rng& rng) const;
     void pass_shading(Counters* c);
     int64_t translate_light(uint32_t index, bool prev_to_cur) const;
     void update_light_changes();

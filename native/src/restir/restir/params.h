@@ -27,6 +27,8 @@ enum class ResamplingMode : uint32_t {
 enum class BiasCorrection : uint32_t {
     Off = 0,        // 1/M normalisation: fast, biased (darkening/brightening at discontinuities)
     Basic = 1,      // MIS-like normalisation with target pdfs, assumes visibility: biased in shadows
+    Pairwise = 2,   // spatial: pairwise MIS against the centre (O(k) targets), assumes visibility;
+                    // temporal: Basic (two domains), as in RTXDI
     RayTraced = 3,  // Basic plus a visibility ray per reused domain: unbiased
 };
 
