@@ -89,6 +89,7 @@ def variations():
     add("spatial.sampling_radius", 8.0, 16.0)
     add("spatial.bias_correction", "OFF", "PAIRWISE", "RAY_TRACED")
     add("spatial.enable_material_similarity_test", False)
+    add("spatial.discount_naive_samples", True)
     add("spatial.depth_threshold", 0.01)
     add("spatial.normal_threshold", 0.9)
     add("shading.enable_final_visibility", False)

@@ -223,6 +223,11 @@ class RestirSpatialSettings(bpy.types.PropertyGroup):
         name="Material Similarity Test", default=True,
         description="Also reject neighbours with a different roughness or albedo. Buys no lighting bleeding "
                     "across material boundaries; costs more rejected neighbours there")
+    discount_naive_samples: BoolProperty(
+        name="Discount Naive Samples", default=False,
+        description="Skip neighbours whose reservoir holds 2 or fewer candidates (M <= 2). Buys a little less "
+                    "work where history is long; costs spatial reuse wherever history is short (first "
+                    "frames, disocclusions). Off by default (the SDK 3.0 turns it on)")
 
 
 class RestirShadingSettings(bpy.types.PropertyGroup):

@@ -159,6 +159,7 @@ class RESTIR_PT_spatial(_RestirPanel, bpy.types.Panel):
         col.prop(sp, "depth_threshold")
         col.prop(sp, "normal_threshold")
         col.prop(sp, "enable_material_similarity_test")
+        col.prop(sp, "discount_naive_samples")
 
 
 class RESTIR_PT_shading(_RestirPanel, bpy.types.Panel):

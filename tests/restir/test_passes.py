@@ -148,6 +148,30 @@ def test_depth_threshold_zero_disables_the_depth_test():
     assert st1["spatial_neighbors"] < 0.1 * st0["spatial_neighbors"]
 
 
+def test_discount_naive_samples_skips_short_histories():
+    """discount_naive_samples: neighbours with M <= 2 are skipped. Spatial-only reservoirs have
+    M = 1 (no neighbour used); after temporal reuse builds history they are used again."""
+    s = S.build_scene()
+    _, _, st = finite_frames(s, defaults("RESTIR", "SPATIAL", spatial__discount_naive_samples=True), 3)
+    assert st["spatial_neighbors"] == 0
+    _, _, st_off = finite_frames(s, defaults("RESTIR", "SPATIAL"), 3)
+    assert st_off["spatial_neighbors"] > 0
+    sess, _, _ = finite_frames(s, defaults("RESTIR", "TEMPORAL_SPATIAL", spatial__discount_naive_samples=True), 1)
+    assert sess.render_frame()["spatial_neighbors"] == 0  # first frames: M <= 2 everywhere
+    for _ in range(3):
+        st = sess.render_frame()
+    assert st["spatial_neighbors"] > 0
+
+
+def test_discount_naive_samples_unbiased(scenes):
+    """Skipping a neighbour removes its domain from the MIS as well: still unbiased."""
+    kw = dict(resampling="TEMPORAL_SPATIAL", **{"spatial.discount_naive_samples": True})
+    x = S.seed_sweep(*scenes.scene("standard"), kw, seeds=range(1, 129), frames=4)
+    c = T.Comparison(x, scenes.ref("standard"), *scenes.scene("standard")[1:])
+    print(f"\n[discount naive] {c.summary()}")
+    assert c.per_pixel_ok and c.global_ok, c.summary()
+
+
 # ---- Temporal pass --------------------------------------------------------------------------------
 
 def test_max_history_zero_equals_ris():

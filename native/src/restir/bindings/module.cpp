@@ -401,7 +401,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("depth_threshold", &SpatialResamplingParams::depth_threshold)
         .def_rw("normal_threshold", &SpatialResamplingParams::normal_threshold)
         .def_rw("bias_correction", &SpatialResamplingParams::bias_correction)
-        .def_rw("enable_material_similarity_test", &SpatialResamplingParams::enable_material_similarity_test);
+        .def_rw("enable_material_similarity_test", &SpatialResamplingParams::enable_material_similarity_test)
+        .def_rw("discount_naive_samples", &SpatialResamplingParams::discount_naive_samples);
     nb::class_<ShadingParams>(m, "ShadingParams")
         .def(nb::init<>())
         .def_rw("enable_final_visibility", &ShadingParams::enable_final_visibility)

@@ -19,6 +19,7 @@ namespace restir {
 
 namespace {
 
+constexpr float k_naive_m = 2.f;            // RTXDI_NAIVE_SAMPLING_M_THRESHOLD
 constexpr uint32_t k_block = 16;          // parallel work unit and boiling-filter super-group
 constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
 
@@ -979,6 +980,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                         if (std::fabs(ng.albedo_lum - g.albedo_lum) > 0.25f) continue;
                     }
                     Reservoir nr = m_res_a[q];
+                    if (sp_params.discount_naive_samples && nr.m <= k_naive_m) continue;
                     nr.dist_x = int8_t(std::clamp(int(nr.dist_x) + (qx - int(x)), -127, 127));
                     nr.dist_y = int8_t(std::clamp(int(nr.dist_y) + (qy - int(y)), -127, 127));
                     float here = 0.f;

@@ -133,6 +133,11 @@ struct SpatialResamplingParams {
     BiasCorrection bias_correction = BiasCorrection::Basic;
     // Also reject neighbours whose material differs (roughness, albedo).
     bool enable_material_similarity_test = true;
+    // Skip neighbours with M <= 2 (RTXDI_NAIVE_SAMPLING_M_THRESHOLD): they add little beyond
+    // the pixel's own candidates. Deviation: off by default (SDK 3.0: on), because it also turns
+    // spatial reuse off wherever history is short (first frames, disocclusions); and a skipped
+    // neighbour leaves the MIS entirely (the SDK keeps it in piSum, which darkens).
+    bool discount_naive_samples = false;
 };
 
 // Final shading (rtxdi.md §6).
