@@ -105,6 +105,8 @@ nb::dict frame_stats_to_dict(const FrameStats& s) {
     d["nonfinite"] = s.nonfinite;
     d["invalid_rays"] = s.invalid_rays;
     d["cancelled"] = s.cancelled;
+    d["ms_tables"] = s.ms_tables;
+    d["ms_light_changes"] = s.ms_light_changes;
     d["ms_presample"] = s.ms_presample;
     d["ms_gbuffer"] = s.ms_gbuffer;
     d["ms_initial"] = s.ms_initial;

@@ -197,15 +197,40 @@ void RestirSession::update_light_changes() {
     m_changes_for[0] = prev;
     m_changes_for[1] = cur;
     m_changed_lights.clear();
-    m_light_changed.assign(cur->lights().size(), 0);
-    for (uint32_t i = 0; i < uint32_t(cur->lights().size()); ++i) {
-        if (!cur->light(i).enabled) continue;
-        const int64_t j = translate_light(i, false);
-        if (j < 0 || !same_emitter(cur->light(i), prev->light(uint32_t(j)))) {
-            m_changed_lights.emplace_back(i, j);
-            m_light_changed[i] = 1;
+    const uint32_t nl = uint32_t(cur->lights().size());
+    // prev_index[i]: the light's index last frame, -1 if new. Emissive triangles are matched per
+    // instance (one key lookup per instance, not per triangle: millions of emitters).
+    std::vector<int64_t> prev_index(nl, -1);
+    for (uint32_t i = 0; i < nl; ++i)
+        if (cur->light(i).type != LightType::Triangle) prev_index[i] = translate_light(i, false);
+    if (m_prev_keys) {
+        for (const Instance& inst : cur->instances()) {
+            if (inst.prim_light.empty()) continue;
+            const auto it = m_prev_keys->instance.find(inst.key);
+            if (it == m_prev_keys->instance.end()) continue;
+            const Instance& pinst = prev->instances()[it->second];
+            const size_t np = std::min(inst.prim_light.size(), pinst.prim_light.size());
+            for (size_t k = 0; k < np; ++k)
+                if (inst.prim_light[k] >= 0) prev_index[uint32_t(inst.prim_light[k])] = pinst.prim_light[k];
         }
     }
+    m_light_changed.assign(nl, 0);
+    const uint64_t np = prev->lights().size();
+    constexpr uint32_t chunk = 1u << 16;
+    parallel_for((uint64_t(nl) + chunk - 1) / chunk, resolve_thread_count(m_params.frame.threads), [&](uint64_t c, unsigned) {
+        for (uint32_t i = uint32_t(c * chunk); i < std::min(nl, uint32_t(c * chunk + chunk)); ++i) {
+            if (!cur->light(i).enabled) continue;
+            const int64_t j = prev_index[i];
+            if (j < 0 || uint64_t(j) >= np) {
+                prev_index[i] = -1;
+                m_light_changed[i] = 1;
+            } else if (!same_emitter(cur->light(i), prev->light(uint32_t(j)))) {
+                m_light_changed[i] = 1;
+            }
+        }
+    });
+    for (uint32_t i = 0; i < nl; ++i)
+        if (m_light_changed[i]) m_changed_lights.emplace_back(i, prev_index[i]);
 }
 
 // ---- Light tiles (rtxdi.md §2.4) -----------------------------------------------------------------
@@ -1235,11 +1260,17 @@ FrameStats RestirSession::render_frame() {
         m_prev_scene = m_scene;
         m_prev_camera_from_world = m_camera_from_world;
     }
+    auto t_tables = std::chrono::steady_clock::now();
     ensure_scene_tables();
+    const double ms_tables = ms_since(t_tables);
+    t_tables = std::chrono::steady_clock::now();
     update_light_changes();
+    const double ms_light_changes = ms_since(t_tables);
     const unsigned threads = resolve_thread_count(m_params.frame.threads);
     std::vector<Counters> counters(threads);
     FrameStats total;
+    total.ms_tables = ms_tables;
+    total.ms_light_changes = ms_light_changes;
     total.frame_index = m_frame;
     const uint64_t invalid_before = m_scene->accel().invalid_rays();
     const RenderMode mode = m_params.frame.mode;

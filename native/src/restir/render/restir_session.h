@@ -54,7 +54,7 @@ struct FrameStats {
     uint64_t nonfinite = 0;
     uint64_t invalid_rays = 0;
     bool cancelled = false;
-    double ms_presample = 0, ms_gbuffer = 0, ms_initial = 0, ms_temporal = 0, ms_spatial = 0, ms_shading = 0,
+    double ms_tables = 0, ms_light_changes = 0, ms_presample = 0, ms_gbuffer = 0, ms_initial = 0, ms_temporal = 0, ms_spatial = 0, ms_shading = 0,
            ms_total = 0;
 };
 
