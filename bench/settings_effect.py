@@ -99,7 +99,7 @@ def variations():
     add("shading.final_visibility_max_age", 1)
     add("shading.decoupled_shading", True)
     add("checkerboard", "BLACK")
-    add("resampling_mode", "NONE", "TEMPORAL", "SPATIAL")
+    add("resampling_mode", "NONE", "TEMPORAL", "SPATIAL", "FUSED")
     add("render_mode", "RIS", "BRDF")
     for name, values in quality_presets().items():
         if name == "REFERENCE":

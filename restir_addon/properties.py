@@ -40,6 +40,9 @@ RESAMPLING_ITEMS = (
      "neighbour and blurs lighting detail", 2),
     ("TEMPORAL_SPATIAL", "Temporal + Spatial",
      "Both, temporal first (RTXDI default): spatial reuse dithers out temporal-only artefacts", 3),
+    ("FUSED", "Fused Spatiotemporal",
+     "One pass: the temporal candidate and spatial neighbours, all from the previous frame's reservoirs. "
+     "Cheaper than Temporal + Spatial; every reused sample is a frame old (more lag and bias with motion)", 4),
 )
 CHECKERBOARD_ITEMS = (
     ("OFF", "Off", "Every pixel every frame", 0),

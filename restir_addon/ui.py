@@ -55,7 +55,7 @@ def _uses_session(settings):
 
 
 def _uses_reuse(settings, kind):
-    return settings.render_mode == "RESTIR" and settings.resampling_mode in {kind, "TEMPORAL_SPATIAL"}
+    return settings.render_mode == "RESTIR" and settings.resampling_mode in {kind, "TEMPORAL_SPATIAL", "FUSED"}
 
 
 # The render-context panels follow the RTXDI sample app's settings panel: Render Mode and

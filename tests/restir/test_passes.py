@@ -13,7 +13,7 @@ import rt_stats as T
 
 W, H = 48, 32
 ALL_MODES = [("REFERENCE", "NONE"), ("BRDF", "NONE"), ("RIS", "NONE"), ("RESTIR", "NONE"), ("RESTIR", "TEMPORAL"),
-             ("RESTIR", "SPATIAL"), ("RESTIR", "TEMPORAL_SPATIAL")]
+             ("RESTIR", "SPATIAL"), ("RESTIR", "TEMPORAL_SPATIAL"), ("RESTIR", "FUSED")]
 
 
 def session(scene, P, w=W, h=H):

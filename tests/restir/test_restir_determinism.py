@@ -44,6 +44,8 @@ CASES = {
     "temporal": dict(resampling="TEMPORAL"),
     "spatial": dict(resampling="SPATIAL"),
     "temporal_spatial": dict(resampling="TEMPORAL_SPATIAL"),
+    "fused": dict(resampling="FUSED"),
+    "pairwise": dict(**{"spatial.bias_correction": rn.BiasCorrection.PAIRWISE}),
     "checkerboard_black": dict(checkerboard="BLACK"),
     "checkerboard_white": dict(checkerboard="WHITE"),
     "uniform_lights": dict(**{"presampling.local_light_sampling": rn.LocalLightSampling.UNIFORM}),

@@ -47,6 +47,9 @@ UNBIASED = {
     # disocclusion boost makes these 8 neighbours (the per-candidate Basic path takes <= 3).
     "open_pairwise_spatial": ("open", dict(bias="PAIRWISE", resampling="SPATIAL"), 4, 128),
     "open_pairwise": ("open", dict(bias="PAIRWISE"), 4, 128),
+    # Fused spatiotemporal: temporal and spatial candidates from the previous frame in one pass.
+    "fused_rt_keep": ("standard", dict(resampling="FUSED", discard=False), 4, 128),
+    "open_fused_basic": ("open", dict(resampling="FUSED", bias="BASIC"), 4, 128),
 }
 
 

@@ -334,7 +334,8 @@ NB_MODULE(_restir_native, m) {
         .value("NONE", ResamplingMode::None)
         .value("TEMPORAL", ResamplingMode::Temporal)
         .value("SPATIAL", ResamplingMode::Spatial)
-        .value("TEMPORAL_SPATIAL", ResamplingMode::TemporalAndSpatial);
+        .value("TEMPORAL_SPATIAL", ResamplingMode::TemporalAndSpatial)
+        .value("FUSED", ResamplingMode::FusedSpatiotemporal);
     nb::enum_<BiasCorrection>(m, "BiasCorrection")
         .value("OFF", BiasCorrection::Off)
         .value("BASIC", BiasCorrection::Basic)

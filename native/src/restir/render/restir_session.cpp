@@ -25,7 +25,7 @@ constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
 
 // Pass identifiers for the random streams (rtxdi.md §3.5).
 enum Pass : uint64_t { kPassJitter = 0, kPassInitial = 1, kPassTile = 2, kPassTemporal = 3, kPassSpatial = 4,
-                       kPassShade = 5, kPassBrdf = 6 };
+                       kPassShade = 5, kPassBrdf = 6, kPassFused = 7 };
 // BSDF candidates per pixel whose rays are traced as 8-ray packets before candidate streaming
 // (more are traced one by one).
 constexpr uint32_t k_packet_brdf = 2;
@@ -712,7 +712,6 @@ void RestirSession::pass_temporal(Counters* counters) {
     const TemporalResamplingParams& tp = m_params.temporal;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
-    const int search_radius = m_params.frame.checkerboard != CheckerboardMode::Off ? 8 : 4;
     // History confidence under changing lights (deviation from RTXDI, which reuses the history
     // at full confidence). A pixel's history was drawn for the lights' earlier placements. When
     // a light moves every frame, the generalized balance heuristic below, which models the
@@ -763,48 +762,15 @@ void RestirSession::pass_temporal(Counters* counters) {
                 if (!g.valid) continue;
                 const Reservoir cur = m_res_a[pix];
                 Rng rng(m_params.frame.seed, pix, m_frame, kPassTemporal);
-                // Reproject and search (RTXDI: 9 tries, radius 4).
-                const Vec2 mv = m_motion[pix];
-                int found = -1;
                 int qx = 0, qy = 0;
-                const int bx0 = int(std::floor(mv.x)), by0 = int(std::floor(mv.y));
-                for (int tr = 0; tr < 9 && found < 0; ++tr) {
-                    int cx = bx0, cy = by0;
-                    if (tr == 0) {
-                        if (tp.enable_permutation_sampling) apply_permutation(cx, cy, frame_random);
-                    } else {
-                        cx += int((rng.uniform() - 0.5f) * float(search_radius));
-                        cy += int((rng.uniform() - 0.5f) * float(search_radius));
-                    }
-                    if (cx < 0 || cy < 0 || cx >= int(m_width) || cy >= int(m_height)) continue;
-                    const GPixel& pg = m_g_prev[uint64_t(cy) * m_width + cx];
-                    if (!pg.valid) continue;
-                    if (!similar(g.ns, m_prev_depth[pix], pg.ns, pg.depth, tp.normal_threshold, tp.depth_threshold)) continue;
-                    found = tr;
-                    qx = cx;
-                    qy = cy;
-                }
-                if (found < 0) {
+                if (!find_history(x, y, g, rng, frame_random, qx, qy)) {
                     ++st.disoccluded;
                     continue;
                 }
                 const uint64_t q = uint64_t(qy) * m_width + qx;
-                Reservoir prev = m_res_prev[q];
-                const int64_t prev_light_before = prev.light == k_invalid_light ? -1 : int64_t(prev.light);
-                if (prev.light != k_invalid_light) {
-                    const int64_t t = translate_light(prev.light, true);
-                    if (t < 0) {
-                        ++st.reservoirs_invalidated;
-                        prev.light = k_invalid_light;
-                        prev.ucw = 0.f;
-                    } else {
-                        prev.light = uint32_t(t);
-                        // Its stored visibility was traced to where the light was: not reusable.
-                        if (prev.light < m_light_changed.size() && m_light_changed[prev.light]) prev.age = 255;
-                    }
-                }
+                int64_t prev_light_before = -1;
                 const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
-                prev.m = std::min(prev.m, history_limit);
+                Reservoir prev = load_history(q, int(x), int(y), history_limit, st, prev_light_before);
                 const GPixel& pg = m_g_prev[q];
                 const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
                 const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
@@ -828,9 +794,6 @@ void RestirSession::pass_temporal(Counters* counters) {
                     if (m < double(prev.m)) ++st.history_reduced;
                     prev.m = float(m);
                 }
-                prev.age = uint8_t(std::min(255, int(prev.age) + 1));
-                prev.dist_x = int8_t(std::clamp(int(prev.dist_x) + (qx - int(x)), -127, 127));
-                prev.dist_y = int8_t(std::clamp(int(prev.dist_y) + (qy - int(y)), -127, 127));
                 ++st.temporal_reused;
                 m_from_history[pix] = 1;
 
@@ -889,18 +852,211 @@ void RestirSession::pass_temporal(Counters* counters) {
                 m_res_a[pix] = sanitized(out);
             }
         }
-        if (tp.enable_boiling_filter && tp.boiling_filter_strength > 0.f) {
-            for (uint32_t gy = y0; gy < y1; gy += k_boil_group) {
-                for (uint32_t gx = x0; gx < x1; gx += k_boil_group) {
-                    Reservoir* grp[k_boil_group * k_boil_group];
-                    uint32_t n = 0;
-                    for (uint32_t y = gy; y < std::min(gy + k_boil_group, y1); ++y)
-                        for (uint32_t x = gx; x < std::min(gx + k_boil_group, x1); ++x)
-                            grp[n++] = &m_res_a[uint64_t(y) * m_width + x];
-                    st.reservoirs_boiled += boiling_filter(grp, n, tp.boiling_filter_strength);
+        boil_block(m_res_a, x0, y0, x1, y1, st);
+    });
+}
+
+// ---- Shared by the temporal and the fused pass -----------------------------------------------------
+
+// Reprojection and search for a previous pixel like this one (RTXDI: 9 tries, radius 4; the
+// first try through the motion vector, permuted if enabled). qx, qy: the hit, or the clamped
+// reprojected position when none is found.
+bool RestirSession::find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& rng, uint32_t frame_random, int& qx,
+                                 int& qy) const {
+    const TemporalResamplingParams& tp = m_params.temporal;
+    const uint64_t pix = uint64_t(y) * m_width + x;
+    const int search_radius = m_params.frame.checkerboard != CheckerboardMode::Off ? 8 : 4;
+    const Vec2 mv = m_motion[pix];
+    const int bx0 = int(std::floor(mv.x)), by0 = int(std::floor(mv.y));
+    qx = std::clamp(bx0, 0, int(m_width) - 1);
+    qy = std::clamp(by0, 0, int(m_height) - 1);
+    for (int tr = 0; tr < 9; ++tr) {
+        int cx = bx0, cy = by0;
+        if (tr == 0) {
+            if (tp.enable_permutation_sampling) apply_permutation(cx, cy, frame_random);
+        } else {
+            cx += int((rng.uniform() - 0.5f) * float(search_radius));
+            cy += int((rng.uniform() - 0.5f) * float(search_radius));
+        }
+        if (cx < 0 || cy < 0 || cx >= int(m_width) || cy >= int(m_height)) continue;
+        const GPixel& pg = m_g_prev[uint64_t(cy) * m_width + cx];
+        if (!pg.valid) continue;
+        if (!similar(g.ns, m_prev_depth[pix], pg.ns, pg.depth, tp.normal_threshold, tp.depth_threshold)) continue;
+        qx = cx;
+        qy = cy;
+        return true;
+    }
+    return false;
+}
+
+// The previous frame's reservoir of pixel q as a candidate for pixel (x, y): light index
+// translated to this frame (dropped, M kept, if the light is gone), M capped, one frame older.
+Reservoir RestirSession::load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st,
+                                      int64_t& prev_light_before) const {
+    Reservoir prev = m_res_prev[q];
+    prev_light_before = prev.light == k_invalid_light ? -1 : int64_t(prev.light);
+    if (prev.light != k_invalid_light) {
+        const int64_t t = translate_light(prev.light, true);
+        if (t < 0) {
+            ++st.reservoirs_invalidated;
+            prev.light = k_invalid_light;
+            prev.ucw = 0.f;
+        } else {
+            prev.light = uint32_t(t);
+            // Its stored visibility was traced to where the light was: not reusable.
+            if (prev.light < m_light_changed.size() && m_light_changed[prev.light]) prev.age = 255;
+        }
+    }
+    prev.m = std::min(prev.m, history_limit);
+    prev.age = uint8_t(std::min(255, int(prev.age) + 1));
+    const int qx = int(q % m_width), qy = int(q / m_width);
+    prev.dist_x = int8_t(std::clamp(int(prev.dist_x) + (qx - x), -127, 127));
+    prev.dist_y = int8_t(std::clamp(int(prev.dist_y) + (qy - y), -127, 127));
+    return prev;
+}
+
+// Boiling filter over the 8x8 groups of one 16x16 block (rtxdi.md §4.6).
+void RestirSession::boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1,
+                               FrameStats& st) const {
+    const TemporalResamplingParams& tp = m_params.temporal;
+    if (!tp.enable_boiling_filter || !(tp.boiling_filter_strength > 0.f)) return;
+    for (uint32_t gy = y0; gy < y1; gy += k_boil_group) {
+        for (uint32_t gx = x0; gx < x1; gx += k_boil_group) {
+            Reservoir* grp[k_boil_group * k_boil_group];
+            uint32_t n = 0;
+            for (uint32_t y = gy; y < std::min(gy + k_boil_group, y1); ++y)
+                for (uint32_t x = gx; x < std::min(gx + k_boil_group, x1); ++x)
+                    grp[n++] = &res[uint64_t(y) * m_width + x];
+            st.reservoirs_boiled += boiling_filter(grp, n, tp.boiling_filter_strength);
+        }
+    }
+}
+
+// Fused spatiotemporal resampling (RTXDI_DISpatioTemporalResampling, rtxdi.md §5.5): one
+// resampling of the pixel's initial reservoir with the temporal candidate and spatial
+// neighbours, all taken from the previous frame's reservoirs around the reprojected position
+// (M capped, lights translated, one frame older; disocclusion boost where no temporal surface
+// is found). Off: 1/M. Basic / Pairwise / Ray Traced: RTXDI's MIS after selection,
+// pi / sum_i M_i p_i(y), each previous domain's p_i evaluated on its previous surface with the
+// previous frame's light data (Ray Traced: times its visibility). One pass instead of two,
+// but every reused sample is a frame old. Deviation: the history confidence under changing
+// lights of pass_temporal is not applied here.
+void RestirSession::pass_fused(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const Scene& psc = *m_prev_scene;
+    const TemporalResamplingParams& tp = m_params.temporal;
+    const SpatialResamplingParams& sp_params = m_params.spatial;
+    const bool history = m_history_valid && tp.max_history_length > 0;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
+    const std::vector<Vec2>& offsets = neighbor_offsets();
+    const uint32_t mask = uint32_t(offsets.size() - 1);
+    const BiasCorrection bc = tp.bias_correction;
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
+        for (uint32_t y = y0; y < y1; ++y) {
+            for (uint32_t x = x0; x < x1; ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                const Reservoir cur = m_res_a[pix];
+                m_res_b[pix] = cur;
+                m_from_history[pix] = 0;
+                if (!history || !checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y)))
+                    continue;
+                const GPixel& g = m_g[pix];
+                if (!g.valid) continue;
+                Rng rng(m_params.frame.seed, pix, m_frame, kPassFused);
+                int qx = 0, qy = 0;
+                const bool found = find_history(x, y, g, rng, frame_random, qx, qy);
+                const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
+                uint64_t dom_q[33];
+                Reservoir dom_r[33];
+                uint32_t nd = 0;
+                int64_t unused = -1;
+                if (found) {
+                    dom_q[nd] = uint64_t(qy) * m_width + qx;
+                    dom_r[nd] = load_history(dom_q[nd], int(x), int(y), history_limit, st, unused);
+                    ++nd;
+                    ++st.temporal_reused;
+                    m_from_history[pix] = 1;
+                } else {
+                    ++st.disoccluded;
                 }
+                uint32_t n = sp_params.num_samples;
+                if (!found) n = std::max(n, sp_params.num_disocclusion_boost_samples);
+                n = std::min(n, 32u);
+                const uint32_t start = uint32_t(rng.uniform() * float(mask));
+                for (uint32_t i = 0; i < n && sp_params.sampling_radius > 0.f; ++i) {
+                    const Vec2 o = offsets[(start + i) & mask];
+                    const int nx = mirror_coord(qx + int(o.x * sp_params.sampling_radius), int(m_width));
+                    const int ny = mirror_coord(qy + int(o.y * sp_params.sampling_radius), int(m_height));
+                    if (found && nx == qx && ny == qy) continue;
+                    const uint64_t nq = uint64_t(ny) * m_width + nx;
+                    const GPixel& pg = m_g_prev[nq];
+                    if (!pg.valid) continue;
+                    if (!similar(g.ns, m_prev_depth[pix], pg.ns, pg.depth, sp_params.normal_threshold,
+                                 sp_params.depth_threshold))
+                        continue;
+                    if (sp_params.enable_material_similarity_test) {
+                        if (std::fabs(pg.roughness - g.roughness) > 0.5f * std::max(g.roughness, pg.roughness) + 1e-3f) continue;
+                        if (std::fabs(pg.albedo_lum - g.albedo_lum) > 0.25f) continue;
+                    }
+                    const Reservoir r = load_history(nq, int(x), int(y), history_limit, st, unused);
+                    if (sp_params.discount_naive_samples && r.m <= k_naive_m) continue;
+                    dom_q[nd] = nq;
+                    dom_r[nd++] = r;
+                    ++st.spatial_neighbors;
+                }
+                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                ReservoirBuilder b;
+                b.combine(cur, cur.target_pdf, 0.5f);
+                int selected = -1;
+                Target t;
+                for (uint32_t k = 0; k < nd; ++k) {
+                    float here = 0.f;
+                    if (dom_r[k].light != k_invalid_light && eval_target(sc.light(dom_r[k].light), bsdf, ctx, dom_r[k].uv, t))
+                        here = t.p_hat;
+                    if (b.combine(dom_r[k], here, rng.uniform())) selected = int(k);
+                }
+                Reservoir out;
+                if (bc == BiasCorrection::Off || b.r.light == k_invalid_light) {
+                    out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
+                } else {
+                    const double p_center = b.r.target_pdf;
+                    double pi_sum = p_center * cur.m;
+                    double pi = selected < 0 ? p_center : 0.0;
+                    const int64_t prev_light = translate_light(b.r.light, false);
+                    for (uint32_t k = 0; k < nd; ++k) {
+                        double ps = 0.0;
+                        if (prev_light >= 0) {
+                            const GPixel& pg = m_g_prev[dom_q[k]];
+                            const Material& pm = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
+                            const Bsdf pb(pm, pg.wo, pg.ns, pg.ng);
+                            const LightSampleContext pctx{pg.p, pb.normal()};
+                            const LightDesc& pl = psc.light(uint32_t(prev_light));
+                            if (eval_target(pl, pb, pctx, b.r.uv, t)) {
+                                ps = t.p_hat;
+                                if (bc == BiasCorrection::RayTraced && pl.cast_shadow) {
+                                    SurfacePoint spt;
+                                    spt.p = pg.p; spt.ng = pg.ng; spt.ns = pg.ns; spt.offset = pg.offset;
+                                    ++st.temporal_bias_rays;
+                                    if (sc.accel().occluded(spawn_shadow_ray(spt, t.ls.wi, t.ls.dist))) ps = 0.0;
+                                }
+                            }
+                        }
+                        pi_sum += ps * dom_r[k].m;
+                        if (int(k) == selected) pi = ps;
+                    }
+                    out = b.finalize(pi, pi_sum);
+                }
+                m_res_b[pix] = sanitized(out);
             }
         }
+        boil_block(m_res_b, x0, y0, x1, y1, st);
     });
 }
 
@@ -1118,9 +1274,10 @@ void RestirSession::pass_spatial(Counters* counters) {
 void RestirSession::pass_shading(Counters* counters) {
     const Scene& sc = *m_scene;
     const ShadingParams& sh = m_params.shading;
+    const ResamplingMode rm = m_params.frame.resampling;
     const bool spatial = m_params.frame.mode == RenderMode::Restir &&
-                         (m_params.frame.resampling == ResamplingMode::Spatial ||
-                          m_params.frame.resampling == ResamplingMode::TemporalAndSpatial);
+                         (rm == ResamplingMode::Spatial || rm == ResamplingMode::TemporalAndSpatial ||
+                          rm == ResamplingMode::FusedSpatiotemporal);
     const std::vector<Reservoir>& in = spatial ? m_res_b : m_res_a;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     std::vector<Reservoir>& next = m_res_next;  // reused every frame: no per-frame allocation
@@ -1300,6 +1457,7 @@ FrameStats RestirSession::render_frame() {
         const bool temporal = restir && m_history_valid && m_params.temporal.max_history_length > 0 &&
                               (rm == ResamplingMode::Temporal || rm == ResamplingMode::TemporalAndSpatial);
         const bool spatial = restir && (rm == ResamplingMode::Spatial || rm == ResamplingMode::TemporalAndSpatial);
+        const bool fused = restir && rm == ResamplingMode::FusedSpatiotemporal;
         if (temporal) {
             t0 = std::chrono::steady_clock::now();
             pass_temporal(counters.data());
@@ -1311,6 +1469,11 @@ FrameStats RestirSession::render_frame() {
             t0 = std::chrono::steady_clock::now();
             pass_spatial(counters.data());
             total.ms_spatial = ms_since(t0);
+        }
+        if (fused) {
+            t0 = std::chrono::steady_clock::now();
+            pass_fused(counters.data());
+            total.ms_temporal = ms_since(t0);
         }
         t0 = std::chrono::steady_clock::now();
         pass_shading(counters.data());

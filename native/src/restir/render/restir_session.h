@@ -108,6 +108,10 @@ class RestirSession {
     void pass_initial(Counters* c);
     void pass_temporal(Counters* c);
     void pass_spatial(Counters* c);
+    void pass_fused(Counters* c);
+    bool find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& rng, uint32_t frame_random, int& qx, int& qy) const;
+    Reservoir load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st, int64_t& prev_light_before) const;
+    void boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1, FrameStats& st) const;
     Reservoir spatial_pairwise(const Scene& sc, const Bsdf& bsdf, const LightSampleContext& ctx,
                                const Reservoir& center, const uint64_t* accepted, const Reservoir* accepted_res,
                                const float* accepted_here, uint32_t na, uint32_t requested, Rng& rng) const;

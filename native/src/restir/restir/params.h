@@ -22,6 +22,7 @@ enum class ResamplingMode : uint32_t {
     Temporal = 1,
     Spatial = 2,
     TemporalAndSpatial = 3,  // RTXDI default
+    FusedSpatiotemporal = 4, // one pass: temporal + spatial candidates from the previous frame
 };
 
 enum class BiasCorrection : uint32_t {
