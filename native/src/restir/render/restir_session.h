@@ -17,6 +17,17 @@
 // 4. Neighbours rejected by the similarity tests never enter the MIS denominator; discarded or
 //    translated-away samples keep their M only where the SDK's "keep M" rule demands it.
 // 5. Reservoir weight sums are streamed in double precision (restir/reservoir.h).
+// 6. Temporal reuse lowers the history's M near lights that changed since the last frame
+//    (temporal.light_change_sensitivity, changed_light_history_length; pass_temporal), and a
+//    changed light's stored visibility is never reused. RTXDI keeps full confidence, and the
+//    error of a moving-light animation then grows frame after frame (tests/restir/
+//    test_moving_lights.py). Not applied in the fused pass.
+// 7. Pairwise spatial MIS keeps the output M = sum of the M used (RTXDI scales it by MFactor,
+//    which biased temporal + spatial reuse by +0.9 % in our test).
+// 8. discount_naive_samples defaults to off and removes the skipped neighbour from the MIS
+//    (the SDK 3.0 turns it on and keeps it in piSum, which darkens).
+// Pipeline variants: RTXDI's fused spatiotemporal pass (pass_fused) replaces temporal + spatial
+// when ResamplingMode::FusedSpatiotemporal is selected.
 #pragma once
 
 #include <atomic>
