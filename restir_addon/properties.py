@@ -187,8 +187,9 @@ class RestirTemporalSettings(bpy.types.PropertyGroup):
         description="Not in RTXDI (0 = its behaviour). Where lights moved or changed since the last frame, "
                     "the history's confidence is lowered by how much the local lighting changed, so a "
                     "moving light leaves no trail of growing noise. Costs two light evaluations per "
-                    "changed light (at most 8) per pixel, only in frames where lights changed; higher "
-                    "shortens the history sooner near changing lights")
+                    "changed light (at most 8) per pixel, only in frames where lights changed, and the "
+                    "spatial disocclusion boost where the history gets short; higher shortens the "
+                    "history sooner near changing lights")
     changed_light_history_length: IntProperty(
         name="Changed Light History", default=3, min=0, max=16383, soft_max=20,
         description="Not in RTXDI. The history cap near changed lights (x current M) that Light Change "

@@ -112,8 +112,9 @@ struct TemporalResamplingParams {
     // Not in RTXDI (0 = its behaviour): where lights moved or changed since the last frame, the
     // history's M is scaled by (1 - min(1, k * change / local lighting))^2, so a moving light
     // does not leave a trail of noise that grows with the history. Cost: two light evaluations
-    // per changed light (at most 8) per pixel, only in frames where lights changed. Higher =
-    // history shortened sooner near changing lights.
+    // per changed light (at most 8) per pixel, only in frames where lights changed, and the
+    // spatial disocclusion boost where the history gets short. Higher = history shortened
+    // sooner near changing lights.
     float light_change_sensitivity = 12.f;
     // Not in RTXDI: the history cap near changed lights (x current M) that the sensitivity
     // lowers it to at most. Shorter = less compounding noise from moving lights, noisier lighting
