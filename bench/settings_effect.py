@@ -31,7 +31,8 @@ sys.path.insert(0, os.path.join(ROOT, "restir_addon"))
 _ENUMS = {"local_light_sampling": "LocalLightSampling", "bias_correction": "BiasCorrection",
           "checkerboard": "CheckerboardMode"}
 _TOP = {"render_mode": ("mode", "RenderMode"), "resampling_mode": ("resampling", "ResamplingMode"),
-        "checkerboard": ("checkerboard", "CheckerboardMode"), "pixel_jitter": ("pixel_jitter", None)}
+        "checkerboard": ("checkerboard", "CheckerboardMode"), "pixel_jitter": ("pixel_jitter", None),
+        "seed": ("seed", None)}
 
 
 def quality_presets():
@@ -99,6 +100,8 @@ def variations():
     add("shading.final_visibility_max_age", 1)
     add("shading.decoupled_shading", True)
     add("checkerboard", "BLACK")
+    add("seed", 1)
+    add("pixel_jitter", True)
     add("resampling_mode", "NONE", "TEMPORAL", "SPATIAL", "FUSED")
     add("render_mode", "RIS", "BRDF")
     for name, values in quality_presets().items():
@@ -169,6 +172,55 @@ def moving_light_rows(arrays, warmup, ref_budget):
     return out
 
 
+def accumulation_rows(scene, ref):
+    """frames / warmup_frames of a render and samples of Reference mode, at their defaults and
+    around them: relMSE of the image the render would write (the accumulated mean)."""
+    rows = []
+    for warm, frames in ((4, 1), (4, 4), (4, 16), (0, 16), (16, 16)):
+        p = br.session_params(rn.RenderMode.RESTIR)
+        sess = rn.RestirSession(br.WIDTH, br.HEIGHT, p)
+        sess.set_scene(scene)
+        t0 = time.perf_counter()
+        for _ in range(warm):
+            sess.render_frame()
+        sess.reset_accumulation()
+        for _ in range(frames):
+            sess.render_frame()
+        ms = 1e3 * (time.perf_counter() - t0)
+        rows.append((f"`warmup_frames` = {warm}, `frames` = {frames}", ms, br.relmse(br.read(sess, accumulated=True), ref)))
+        print(f"{rows[-1][0]:60s} {ms:8.0f} ms  relMSE {rows[-1][2]:.4f}", flush=True)
+    rp = rn.ReferenceParams()
+    rp.filter_width = br.FILTER_PX
+    for spp in (4, 16):
+        r = rn.ReferenceRenderer(scene, br.WIDTH, br.HEIGHT, rp)
+        t0 = time.perf_counter()
+        r.render(0, spp, 0, r.num_tiles)
+        ms = 1e3 * (time.perf_counter() - t0)
+        out = np.zeros(br.WIDTH * br.HEIGHT * 4, np.float32)
+        r.read_combined(out)
+        img = out.reshape(br.HEIGHT, br.WIDTH, 4)[..., :3]
+        rows.append((f"`render_mode` = REFERENCE, `samples` = {spp}", ms, br.relmse(img, ref)))
+        print(f"{rows[-1][0]:60s} {ms:8.0f} ms  relMSE {rows[-1][2]:.4f}", flush=True)
+    return rows
+
+
+# Properties with no row above, and why (checked against the property list by
+# tests/addon/test_params_sync.py::test_docs_list_every_setting via the paths in this text).
+NOT_VARIED = [
+    ("initial.num_infinite_light_samples", "the park scene has no sun: no candidates are drawn (0 cost, no effect)"),
+    ("initial.num_environment_samples", "the park's world is black, so the core builds no world light (0 cost, no effect)"),
+    ("threads", "the image does not depend on it (tests/restir/test_restir_determinism.py); time scales with cores"),
+    ("use_denoising_passes", "adds the Denoising Normal/Albedo passes; no effect on the Combined error (docs/settings.md, Denoising)"),
+    ("debug_view", "replaces the image by a view of the reservoirs or G-buffer"),
+    ("enable_textures", "applied at export; the park scene has no textures"),
+    ("use_roughness_override", "applied at export (tests/addon/test_scene_overrides.py); the park's materials are diffuse"),
+    ("roughness_override", "see Roughness Override"),
+    ("use_metalness_override", "applied at export; the park's materials are diffuse"),
+    ("metalness_override", "see Metalness Override"),
+    ("normal_map_scale", "applied at export; the park scene has no normal maps"),
+]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--lights", type=int, default=10000)
@@ -199,6 +251,12 @@ def main():
     for label, ms, rp, err, bias in rows:
         lines.append(f"| {label} | {ms:.0f} | {ms / base[1]:.2f}x | {rp:.2f} | {err:.4f} | {err / base[3]:.2f}x | "
                      f"{bias:.3f} |")
+    acc = accumulation_rows(scene, ref)
+    lines += ["", "**Frames, warm-up and Reference samples** (the image a render writes: the accumulated "
+              "mean of `frames` frames after `warmup_frames`, defaults 16 and 4; wall time of the whole render):", "",
+              "| setting | ms per render | relMSE (accumulated) |", "|---|---|---|"]
+    lines += [f"| {label} | {ms:.0f} | {err:.4f} |" for label, ms, err in acc]
+    lines += ["", "**Not varied here**, and why: " + "; ".join(f"`{path}`: {why}" for path, why in NOT_VARIED) + "."]
     moving = moving_light_rows(build_arrays(args.lights), warmup, 4.0 if args.quick else 8.0)
     lines += ["", f"**Moving lights** (`temporal.light_change_sensitivity` and `temporal.changed_light_history_length` "
               f"act only here; they have no effect on the static rows above). Same park scene; {warmup} warm-up frames of the first pose, then "

@@ -181,6 +181,12 @@ def test_docs_list_every_setting(scene):
             assert owner.bl_rna.properties[name].description in text, path
     for field in properties.MAPPED_FRAME_FIELDS:
         assert f"`{field}`" in text, field
-    # The benchmark fills the marked section.
+    # The benchmark fills the marked section: a measured row for every property, or the reason
+    # it is not varied on the benchmark scene.
     assert "## Measured effect" in text and "bench/settings_effect.py" in text
     assert "<!-- BEGIN bench/settings_effect.py -->" in text
+    generated = text.split("<!-- BEGIN bench/settings_effect.py -->")[1].split("<!-- END")[0]
+    for attr in ("", "presampling", "initial", "temporal", "spatial", "shading"):
+        for name in _prop_names(_group(s, attr)) - GROUP_POINTERS:
+            path = f"{attr}.{name}" if attr else name
+            assert f"`{path}`" in generated, f"no measured effect for {path}"
