@@ -118,6 +118,8 @@ def results(animation):
         ("temporal, sensitivity 0", params(RM.TEMPORAL, 0.0)),
         ("spatial", params(RM.SPATIAL)),
         ("temporal+spatial", params(RM.TEMPORAL_SPATIAL)),
+        ("fused", params(RM.FUSED)),
+        ("fused, sensitivity 0", params(RM.FUSED, 0.0)),
     ]}
     print("\nper-frame relative RMSE (mean over seeds) | mean/ref")
     for name, (e, b, _) in out.items():
@@ -149,7 +151,17 @@ def test_spatiotemporal_reuse_not_worse_than_spatial(results):
     assert e.mean() < s.mean(), (e, s)
 
 
-@pytest.mark.parametrize("name", ["temporal", "temporal+spatial"])
+def test_fused_reuse_gets_the_same_history_confidence(results):
+    # The fused pass scales every previous-frame domain the same way (measured 0.33-0.39 against
+    # 0.33-0.51 at sensitivity 0 and 0.40-0.41 without reuse).
+    e, _, _ = results["fused"]
+    e0, _, _ = results["fused, sensitivity 0"]
+    none, _, _ = results["none"]
+    assert all(a < b for a, b in zip(e, none)), (e, none)
+    assert all(a < 0.9 * b for a, b in zip(e[3:], e0[3:])), (e, e0)
+
+
+@pytest.mark.parametrize("name", ["temporal", "temporal+spatial", "fused"])
 def test_history_confidence_keeps_ray_traced_reuse_unbiased(results, name):
     _, ratio, _ = results[name]
     assert np.all(np.abs(ratio - 1.0) < 0.025), ratio

@@ -712,47 +712,12 @@ void RestirSession::pass_temporal(Counters* counters) {
     const TemporalResamplingParams& tp = m_params.temporal;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
-    // History confidence under changing lights (deviation from RTXDI, which reuses the history
-    // at full confidence). A pixel's history was drawn for the lights' earlier placements. When
-    // a light moves every frame, the generalized balance heuristic below, which models the
-    // previous domain by last frame's target, credits the history with samples of the moved
-    // light that it does not have; the resulting uneven weights carry the reservoir's whole
-    // estimate at random scales and the variance compounds through the history: the error of
-    // a moving-light animation grew frame after frame, above that of no temporal reuse
-    // (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So near
-    // changed lights the history's M is scaled by g = (1 - min(1, k D / Z))^2, but not below
-    // changed_light_history_length x M_current (a short history still pays where the other
-    // lights need it: dropping it entirely cost 30-60 % more error in the many-light benchmark,
-    // docs/settings.md). D = sum over changed lights of |target now - target last frame| at the
-    // light centre (current vs. previous surface), Z = mean unshadowed target integral of this
-    // frame's initial reservoirs over the pixel's 16x16 block, k = light_change_sensitivity
-    // (0 = RTXDI). The factor is one for the whole reservoir, so the MIS weights stay a
-    // partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
-    // depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
-    // lights are evaluated per pixel (an even stride, scaled up).
-    constexpr uint32_t k_max_change_lights = 8;
-    const uint32_t n_changed = uint32_t(m_changed_lights.size());
-    const uint32_t change_stride = (n_changed + k_max_change_lights - 1) / k_max_change_lights;
-    const double change_scale = n_changed > 0 ? double(n_changed) / double((n_changed + change_stride - 1) / change_stride) : 0.0;
-    const double sensitivity = tp.light_change_sensitivity;
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
-        double block_z = 0.0;
-        if (n_changed > 0 && sensitivity > 0.0) {
-            uint32_t nz = 0;
-            for (uint32_t y = y0; y < y1; ++y)
-                for (uint32_t x = x0; x < x1; ++x) {
-                    const uint64_t pix = uint64_t(y) * m_width + x;
-                    if (!m_g[pix].valid) continue;
-                    const Reservoir& r = m_res_a[pix];
-                    if (r.light != k_invalid_light) block_z += double(r.target_pdf) * double(r.ucw);
-                    ++nz;
-                }
-            block_z = nz > 0 ? block_z / nz : 0.0;
-        }
+        const double block_z = block_initial_z(x0, y0, x1, y1);
         for (uint32_t y = y0; y < y1; ++y) {
             for (uint32_t x = x0; x < x1; ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -778,22 +743,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                 const Material& pmat = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
                 const Bsdf pbsdf(pmat, pg.wo, pg.ns, pg.ng);
                 const LightSampleContext pctx{pg.p, pbsdf.normal()};
-                if (n_changed > 0 && sensitivity > 0.0) {
-                    double change = 0.0;
-                    Target tc, tq;
-                    for (uint32_t k = 0; k < n_changed; k += change_stride) {
-                        const auto [ci, pi] = m_changed_lights[k];
-                        const double now = eval_target(sc.light(ci), bsdf, ctx, Vec2{0.5f, 0.5f}, tc) ? tc.p_hat : 0.0;
-                        const double before = (pi >= 0 && eval_target(psc.light(uint32_t(pi)), pbsdf, pctx, Vec2{0.5f, 0.5f}, tq)) ? tq.p_hat : 0.0;
-                        change += std::fabs(now - before);
-                    }
-                    change *= change_scale;
-                    const double keep = change > 0.0 ? 1.0 - std::min(1.0, sensitivity * change / std::max(block_z, 1e-30)) : 1.0;
-                    const double floor_m = std::min(double(prev.m), double(tp.changed_light_history_length) * std::max(cur.m, 1.f));
-                    const double m = std::max(double(prev.m) * keep * keep, floor_m);
-                    if (m < double(prev.m)) ++st.history_reduced;
-                    prev.m = float(m);
-                }
+                prev.m = history_confidence(prev.m, cur.m, bsdf, ctx, pbsdf, pctx, block_z, st);
                 ++st.temporal_reused;
                 m_from_history[pix] = 1;
 
@@ -915,6 +865,68 @@ Reservoir RestirSession::load_history(uint64_t q, int x, int y, float history_li
     return prev;
 }
 
+    // History confidence under changing lights (deviation from RTXDI, which reuses the history
+    // at full confidence). A pixel's history was drawn for the lights' earlier placements. When
+    // a light moves every frame, the generalized balance heuristic below, which models the
+    // previous domain by last frame's target, credits the history with samples of the moved
+    // light that it does not have; the resulting uneven weights carry the reservoir's whole
+    // estimate at random scales and the variance compounds through the history: the error of
+    // a moving-light animation grew frame after frame, above that of no temporal reuse
+    // (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So near
+    // changed lights the history's M is scaled by g = (1 - min(1, k D / Z))^2, but not below
+    // changed_light_history_length x M_current (a short history still pays where the other
+    // lights need it: dropping it entirely cost 30-60 % more error in the many-light benchmark,
+    // docs/settings.md). D = sum over changed lights of |target now - target last frame| at the
+    // light centre (current vs. previous surface), Z = mean unshadowed target integral of this
+    // frame's initial reservoirs over the pixel's 16x16 block, k = light_change_sensitivity
+    // (0 = RTXDI). The factor is one for the whole reservoir, so the MIS weights stay a
+    // partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
+    // depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
+    // lights are evaluated per pixel (an even stride, scaled up).
+double RestirSession::block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const {
+    if (m_changed_lights.empty() || !(m_params.temporal.light_change_sensitivity > 0.f)) return 0.0;
+    double z = 0.0;
+    uint32_t nz = 0;
+    for (uint32_t y = y0; y < y1; ++y)
+        for (uint32_t x = x0; x < x1; ++x) {
+            const uint64_t pix = uint64_t(y) * m_width + x;
+            if (!m_g[pix].valid) continue;
+            const Reservoir& r = m_res_a[pix];
+            if (r.light != k_invalid_light) z += double(r.target_pdf) * double(r.ucw);
+            ++nz;
+        }
+    return nz > 0 ? z / nz : 0.0;
+}
+
+float RestirSession::history_confidence(float m_prev, float m_cur, const Bsdf& bsdf, const LightSampleContext& ctx,
+                                        const Bsdf& pbsdf, const LightSampleContext& pctx, double block_z,
+                                        FrameStats& st) const {
+    const TemporalResamplingParams& tp = m_params.temporal;
+    const double sensitivity = tp.light_change_sensitivity;
+    const uint32_t n_changed = uint32_t(m_changed_lights.size());
+    if (n_changed == 0 || !(sensitivity > 0.0)) return m_prev;
+    constexpr uint32_t k_max_change_lights = 8;
+    const uint32_t stride = (n_changed + k_max_change_lights - 1) / k_max_change_lights;
+    const double scale = double(n_changed) / double((n_changed + stride - 1) / stride);
+    const Scene& sc = *m_scene;
+    const Scene& psc = *m_prev_scene;
+    double change = 0.0;
+    Target tc, tq;
+    for (uint32_t k = 0; k < n_changed; k += stride) {
+        const auto [ci, pi] = m_changed_lights[k];
+        const double now = eval_target(sc.light(ci), bsdf, ctx, Vec2{0.5f, 0.5f}, tc) ? tc.p_hat : 0.0;
+        const double before =
+            (pi >= 0 && eval_target(psc.light(uint32_t(pi)), pbsdf, pctx, Vec2{0.5f, 0.5f}, tq)) ? tq.p_hat : 0.0;
+        change += std::fabs(now - before);
+    }
+    change *= scale;
+    const double keep = change > 0.0 ? 1.0 - std::min(1.0, sensitivity * change / std::max(block_z, 1e-30)) : 1.0;
+    const double floor_m = std::min(double(m_prev), double(tp.changed_light_history_length) * std::max(m_cur, 1.f));
+    const double m = std::max(double(m_prev) * keep * keep, floor_m);
+    if (m < double(m_prev)) ++st.history_reduced;
+    return float(m);
+}
+
 // Boiling filter over the 8x8 groups of one 16x16 block (rtxdi.md §4.6).
 void RestirSession::boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1,
                                FrameStats& st) const {
@@ -939,8 +951,8 @@ void RestirSession::boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_
 // is found). Off: 1/M. Basic / Pairwise / Ray Traced: RTXDI's MIS after selection,
 // pi / sum_i M_i p_i(y), each previous domain's p_i evaluated on its previous surface with the
 // previous frame's light data (Ray Traced: times its visibility). One pass instead of two,
-// but every reused sample is a frame old. Deviation: the history confidence under changing
-// lights of pass_temporal is not applied here.
+// but every reused sample is a frame old. The history confidence under changing lights of
+// pass_temporal (history_confidence) scales every previous-frame domain.
 void RestirSession::pass_fused(Counters* counters) {
     const Scene& sc = *m_scene;
     const Scene& psc = *m_prev_scene;
@@ -957,6 +969,7 @@ void RestirSession::pass_fused(Counters* counters) {
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
+        const double block_z = history ? block_initial_z(x0, y0, x1, y1) : 0.0;
         for (uint32_t y = y0; y < y1; ++y) {
             for (uint32_t x = x0; x < x1; ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -1012,6 +1025,16 @@ void RestirSession::pass_fused(Counters* counters) {
                 const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
                 const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
+                // History confidence under changing lights (as in pass_temporal), one factor for
+                // every previous-frame domain, from the surface the history was found at.
+                if (nd > 0 && !m_changed_lights.empty()) {
+                    const GPixel& pg = m_g_prev[dom_q[0]];
+                    const Material& pm = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
+                    const Bsdf pb(pm, pg.wo, pg.ns, pg.ng);
+                    const LightSampleContext pctx{pg.p, pb.normal()};
+                    for (uint32_t k = 0; k < nd; ++k)
+                        dom_r[k].m = history_confidence(dom_r[k].m, cur.m, bsdf, ctx, pb, pctx, block_z, st);
+                }
                 ReservoirBuilder b;
                 b.combine(cur, cur.target_pdf, 0.5f);
                 int selected = -1;

@@ -21,7 +21,7 @@
 //    (temporal.light_change_sensitivity, changed_light_history_length; pass_temporal), and a
 //    changed light's stored visibility is never reused. RTXDI keeps full confidence, and the
 //    error of a moving-light animation then grows frame after frame (tests/restir/
-//    test_moving_lights.py). Not applied in the fused pass.
+//    test_moving_lights.py). The fused pass applies it to every previous-frame domain.
 // 7. Pairwise spatial MIS keeps the output M = sum of the M used (RTXDI scales it by MFactor,
 //    which biased temporal + spatial reuse by +0.9 % in our test).
 // 8. discount_naive_samples defaults to off and removes the skipped neighbour from the MIS
@@ -122,6 +122,9 @@ class RestirSession {
     void pass_fused(Counters* c);
     bool find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& rng, uint32_t frame_random, int& qx, int& qy) const;
     Reservoir load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st, int64_t& prev_light_before) const;
+    double block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const;
+    float history_confidence(float m_prev, float m_cur, const Bsdf& bsdf, const LightSampleContext& ctx,
+                             const Bsdf& pbsdf, const LightSampleContext& pctx, double block_z, FrameStats& st) const;
     void boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1, FrameStats& st) const;
     Reservoir spatial_pairwise(const Scene& sc, const Bsdf& bsdf, const LightSampleContext& ctx,
                                const Reservoir& center, const uint64_t* accepted, const Reservoir* accepted_res,
