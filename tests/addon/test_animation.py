@@ -170,6 +170,10 @@ def rel_mae(img, ref):
 
 def test_animation_keeps_one_session(runs):
     _check_one_session(runs["reuse"]["rows"])
+    # The core saw the moved light in every reused frame (and nothing changed within frame 1).
+    rows = runs["reuse"]["rows"]
+    assert rows[0]["stats"]["history_reduced"] == 0
+    assert all(r["stats"]["history_reduced"] > 0 for r in rows[1:])
     assert all(r["stats"]["temporal_reused"] == 0 for r in runs["no temporal"]["rows"])
     for v in runs.values():
         assert all(np.isfinite(i).all() for i in v["images"])
