@@ -230,6 +230,41 @@ def _standard(rect=True, rect_scale=1.0, emitters=True):
                          rect_emission=tuple(rect_scale * c for c in (14.0, 13.0, 11.0)))
 
 
+def test_rebuilt_identical_scene_renders_the_same_frames():
+    """A new Scene object per frame with the same content (an animation frame where nothing
+    moved) matches feeding the same object: the power table is reused, no light counts as
+    changed, the history is matched by key."""
+    P = defaults("RESTIR", "TEMPORAL_SPATIAL")
+    a, b = session(_standard(), P), session(_standard(), P)
+    for f in range(4):
+        st_b = b.render_frame()
+        a.set_scene(_standard())
+        st_a = a.render_frame()
+        assert st_a["history_reduced"] == 0
+        assert np.array_equal(frame(a), frame(b)), f"frame {f}"
+    assert st_a["temporal_reused"] == st_b["temporal_reused"] > 0
+
+
+def test_light_count_changes_without_local_lights():
+    """Suns only (no local lights): going from one sun to two rebuilds the light tables (their
+    size changes even though there is no power table)."""
+    second = rn.Light()
+    second.type = rn.LightType.SUN
+    second.direction = (0.3, -0.2, -0.93)
+    second.emission = (1.0, 0.9, 0.8)
+    second.sun_half_angle = 0.05
+    second.key = 77
+    kw = dict(n_emissive=0, rect=False, sphere=False, world=None)
+    one = S.build_scene(**kw)
+    two = S.build_scene(**kw, extra_lights=(second,))
+    assert two.num_lights == one.num_lights + 1
+    sess = session(one, defaults("RESTIR", "TEMPORAL_SPATIAL"))
+    for sc in (one, two, one, two):
+        sess.set_scene(sc)
+        sess.render_frame()
+        assert np.all(np.isfinite(frame(sess)))
+
+
 @pytest.mark.parametrize("removed", ["rect", "emitter_instance"])
 def test_light_removed_between_frames(removed):
     """Frame 1..3 with all lights, then a new Scene without the rect (key 101) or without the

@@ -138,12 +138,24 @@ void RestirSession::ensure_scene_tables() {
             m_brdf_hittable[i] = (l.type == LightType::Triangle) || light_is_intersectable(l);
         }
     }
-    m_local_distribution = DiscreteDistribution(power);
     const LocalLightSampling mode = m_params.presampling.local_light_sampling;
-    for (uint32_t k = 0; k < m_local_lights.size(); ++k) {
-        m_local_pmf[m_local_lights[k]] = (mode == LocalLightSampling::Uniform)
-                                             ? 1.f / float(m_local_lights.size())
-                                             : m_local_distribution.pmf(k);
+    // A new scene whose local lights have the same indices and powers (an animation that moves
+    // the camera, geometry or lights without re-powering them) keeps the power table: building
+    // the alias table is most of this function at millions of emitters.
+    const bool same_table = m_local_pmf_cache.size() == nl && nl > 0 && m_tables_mode == mode &&
+                            power == m_local_power && m_local_lights == m_local_lights_cache;
+    if (same_table) {
+        m_local_pmf = m_local_pmf_cache;
+    } else {
+        m_local_distribution = DiscreteDistribution(power);
+        for (uint32_t k = 0; k < m_local_lights.size(); ++k) {
+            m_local_pmf[m_local_lights[k]] = (mode == LocalLightSampling::Uniform)
+                                                 ? 1.f / float(m_local_lights.size())
+                                                 : m_local_distribution.pmf(k);
+        }
+        m_local_power = std::move(power);
+        m_local_lights_cache = m_local_lights;
+        m_local_pmf_cache = m_local_pmf;
     }
     m_tables_mode = mode;
     if (!new_scene) return;

@@ -161,6 +161,11 @@ class RestirSession {
     DiscreteDistribution m_local_distribution;
     std::vector<float> m_local_pmf;       // indexed by global light index (0 for non-local)
     std::vector<uint8_t> m_brdf_hittable; // indexed by global light index
+    // What the power table was built from (reused when a new scene has the same local lights
+    // and powers).
+    std::vector<double> m_local_power;
+    std::vector<uint32_t> m_local_lights_cache;
+    std::vector<float> m_local_pmf_cache;
     std::vector<uint32_t> m_tile_light;
     std::vector<float> m_tile_inv_pmf;
     std::vector<LightDesc> m_tile_copy;
