@@ -435,11 +435,13 @@ def test_light_tiles_any_size_unbiased(scenes, count, size):
 
 
 @pytest.mark.parametrize("w,h", [(1, 1), (1, 7), (7, 1), (17, 1)])
-@pytest.mark.parametrize("mode,resampling", ALL_MODES)
-def test_tiny_images(w, h, mode, resampling):
+@pytest.mark.parametrize("mode,resampling,bias", [m + ("BASIC",) for m in ALL_MODES] + [
+    ("RESTIR", r, b) for r in ("TEMPORAL_SPATIAL", "FUSED") for b in ("PAIRWISE", "RAY_TRACED")])
+def test_tiny_images(w, h, mode, resampling, bias):
     cam = S.make_camera(width=max(w, 2), height=max(h, 2))
     s = S.build_scene(width=w, height=h, camera=cam)
-    P = defaults(mode, resampling)
+    P = defaults(mode, resampling, **{"temporal.bias_correction": getattr(rn.BiasCorrection, bias),
+                                      "spatial.bias_correction": getattr(rn.BiasCorrection, bias)})
     P.presampling.tile_count = 4
     sess = session(s, P, w, h)
     for _ in range(3):
