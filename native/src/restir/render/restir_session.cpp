@@ -116,11 +116,10 @@ void RestirSession::ensure_scene_tables() {
     const bool new_scene = m_tables_for != m_scene.get();
     if (!new_scene && m_tables_mode == m_params.presampling.local_light_sampling) return;
     const Scene& sc = *m_scene;
-    m_local_lights.clear();
+    std::vector<uint32_t> local;
     m_suns.clear();
     m_world_light = -1;
     const uint32_t nl = uint32_t(sc.lights().size());
-    m_local_pmf.assign(nl, 0.f);
     m_brdf_hittable.assign(nl, 0);
     std::vector<double> power;
     for (uint32_t i = 0; i < nl; ++i) {
@@ -133,7 +132,7 @@ void RestirSession::ensure_scene_tables() {
             m_world_light = i;
             m_brdf_hittable[i] = 1;
         } else {
-            m_local_lights.push_back(i);
+            local.push_back(i);
             power.push_back(light_power(l, sc.scene_radius()));
             m_brdf_hittable[i] = (l.type == LightType::Triangle) || light_is_intersectable(l);
         }
@@ -142,20 +141,18 @@ void RestirSession::ensure_scene_tables() {
     // A new scene whose local lights have the same indices and powers (an animation that moves
     // the camera, geometry or lights without re-powering them) keeps the power table: building
     // the alias table is most of this function at millions of emitters.
-    const bool same_table = m_local_pmf_cache.size() == nl && nl > 0 && m_tables_mode == mode &&
-                            power == m_local_power && m_local_lights == m_local_lights_cache;
-    if (same_table) {
-        m_local_pmf = m_local_pmf_cache;
-    } else {
+    const bool same_table = m_local_pmf.size() == nl && m_tables_mode == mode && power == m_local_power &&
+                            local == m_local_lights;
+    if (!same_table) {
+        m_local_lights = std::move(local);
         m_local_distribution = DiscreteDistribution(power);
+        m_local_pmf.assign(nl, 0.f);
         for (uint32_t k = 0; k < m_local_lights.size(); ++k) {
             m_local_pmf[m_local_lights[k]] = (mode == LocalLightSampling::Uniform)
                                                  ? 1.f / float(m_local_lights.size())
                                                  : m_local_distribution.pmf(k);
         }
         m_local_power = std::move(power);
-        m_local_lights_cache = m_local_lights;
-        m_local_pmf_cache = m_local_pmf;
     }
     m_tables_mode = mode;
     if (!new_scene) return;
@@ -286,6 +283,13 @@ struct Target {
     Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
     LightSample ls;
 };
+
+// BSDF of a G-buffer surface (its material, or the default one for an out-of-range id).
+template <class GBufferPixel>
+Bsdf gpixel_bsdf(const Scene& sc, const GBufferPixel& g) {
+    const Material& m = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+    return Bsdf(m, g.wo, g.ns, g.ng);
+}
 
 // RTXDI's target: luminance of the unshadowed contribution, in the light's own sample space.
 bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext& ctx, Vec2 uv, Target& t) {
@@ -482,8 +486,7 @@ void RestirSession::pass_initial(Counters* counters) {
                         continue;
                     const GPixel& g = m_g[pix];
                     if (!g.valid) continue;
-                    const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                    const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                    const Bsdf bsdf = gpixel_bsdf(sc, g);
                     Rng& br = brdf_rng[lp];
                     for (uint32_t i = 0; i < npk; ++i) {
                         BrdfPre& e = pre[lp][i];
@@ -527,8 +530,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     m_res_a[pix] = out;
                     continue;
                 }
-                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 Rng rng(m_params.frame.seed, pix, m_frame, kPassInitial);
                 ReservoirBuilder b;
@@ -749,13 +751,11 @@ void RestirSession::pass_temporal(Counters* counters) {
                 const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
                 Reservoir prev = load_history(q, int(x), int(y), history_limit, st, prev_light_before);
                 const GPixel& pg = m_g_prev[q];
-                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
-                const Material& pmat = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
-                const Bsdf pbsdf(pmat, pg.wo, pg.ns, pg.ng);
+                const Bsdf pbsdf = gpixel_bsdf(psc, pg);
                 const LightSampleContext pctx{pg.p, pbsdf.normal()};
-                prev.m = history_confidence(prev.m, cur.m, bsdf, ctx, pbsdf, pctx, block_z, st);
+                prev.m = history_confidence(prev.m, cur.m, history_keep(bsdf, ctx, pbsdf, pctx, block_z), st);
                 ++st.temporal_reused;
                 m_from_history[pix] = 1;
 
@@ -910,13 +910,11 @@ double RestirSession::block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uin
     return nz > 0 ? z / nz : 0.0;
 }
 
-float RestirSession::history_confidence(float m_prev, float m_cur, const Bsdf& bsdf, const LightSampleContext& ctx,
-                                        const Bsdf& pbsdf, const LightSampleContext& pctx, double block_z,
-                                        FrameStats& st) const {
-    const TemporalResamplingParams& tp = m_params.temporal;
-    const double sensitivity = tp.light_change_sensitivity;
+double RestirSession::history_keep(const Bsdf& bsdf, const LightSampleContext& ctx, const Bsdf& pbsdf,
+                                   const LightSampleContext& pctx, double block_z) const {
+    const double sensitivity = m_params.temporal.light_change_sensitivity;
     const uint32_t n_changed = uint32_t(m_changed_lights.size());
-    if (n_changed == 0 || !(sensitivity > 0.0)) return m_prev;
+    if (n_changed == 0 || !(sensitivity > 0.0)) return 1.0;
     constexpr uint32_t k_max_change_lights = 8;
     const uint32_t stride = (n_changed + k_max_change_lights - 1) / k_max_change_lights;
     const double scale = double(n_changed) / double((n_changed + stride - 1) / stride);
@@ -933,8 +931,14 @@ float RestirSession::history_confidence(float m_prev, float m_cur, const Bsdf& b
     }
     change *= scale;
     const double keep = change > 0.0 ? 1.0 - std::min(1.0, sensitivity * change / std::max(block_z, 1e-30)) : 1.0;
-    const double floor_m = std::min(double(m_prev), double(tp.changed_light_history_length) * std::max(m_cur, 1.f));
-    const double m = std::max(double(m_prev) * keep * keep, floor_m);
+    return keep * keep;
+}
+
+float RestirSession::history_confidence(float m_prev, float m_cur, double keep, FrameStats& st) const {
+    if (keep >= 1.0) return m_prev;
+    const double floor_m =
+        std::min(double(m_prev), double(m_params.temporal.changed_light_history_length) * std::max(m_cur, 1.f));
+    const double m = std::max(double(m_prev) * keep, floor_m);
     if (m < double(m_prev)) ++st.history_reduced;
     return float(m);
 }
@@ -1034,18 +1038,16 @@ void RestirSession::pass_fused(Counters* counters) {
                     dom_r[nd++] = r;
                     ++st.spatial_neighbors;
                 }
-                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 // History confidence under changing lights (as in pass_temporal), one factor for
                 // every previous-frame domain, from the surface the history was found at.
                 if (nd > 0 && !m_changed_lights.empty()) {
                     const GPixel& pg = m_g_prev[dom_q[0]];
-                    const Material& pm = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
-                    const Bsdf pb(pm, pg.wo, pg.ns, pg.ng);
+                    const Bsdf pb = gpixel_bsdf(psc, pg);
                     const LightSampleContext pctx{pg.p, pb.normal()};
-                    for (uint32_t k = 0; k < nd; ++k)
-                        dom_r[k].m = history_confidence(dom_r[k].m, cur.m, bsdf, ctx, pb, pctx, block_z, st);
+                    const double keep = history_keep(bsdf, ctx, pb, pctx, block_z);
+                    for (uint32_t k = 0; k < nd; ++k) dom_r[k].m = history_confidence(dom_r[k].m, cur.m, keep, st);
                 }
                 ReservoirBuilder b;
                 b.combine(cur, cur.target_pdf, 0.5f);
@@ -1069,8 +1071,7 @@ void RestirSession::pass_fused(Counters* counters) {
                         double ps = 0.0;
                         if (prev_light >= 0) {
                             const GPixel& pg = m_g_prev[dom_q[k]];
-                            const Material& pm = pg.material < psc.materials().size() ? psc.materials()[pg.material] : default_material();
-                            const Bsdf pb(pm, pg.wo, pg.ns, pg.ng);
+                            const Bsdf pb = gpixel_bsdf(psc, pg);
                             const LightSampleContext pctx{pg.p, pb.normal()};
                             const LightDesc& pl = psc.light(uint32_t(prev_light));
                             if (eval_target(pl, pb, pctx, b.r.uv, t)) {
@@ -1121,8 +1122,7 @@ Reservoir RestirSession::spatial_pairwise(const Scene& sc, const Bsdf& bsdf, con
         const Reservoir& nr = accepted_res[a];
         if (!(nr.m > 0.f)) continue;
         const GPixel& ng = m_g[accepted[a]];
-        const Material& nm = ng.material < sc.materials().size() ? sc.materials()[ng.material] : default_material();
-        const Bsdf nb(nm, ng.wo, ng.ns, ng.ng);
+        const Bsdf nb = gpixel_bsdf(sc, ng);
         const LightSampleContext nctx{ng.p, nb.normal()};
         const bool n_ok = nr.light != k_invalid_light;
         const double pn_yn = n_ok && eval_target(sc.light(nr.light), nb, nctx, nr.uv, t) ? t.p_hat : 0.0;
@@ -1169,8 +1169,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                 n = std::min(n, 32u);
                 if (n == 0) continue;
                 Rng rng(m_params.frame.seed, pix, m_frame, kPassSpatial);
-                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 ReservoirBuilder b;
                 int selected = -1;  // -1 = centre, else index into accepted
@@ -1282,8 +1281,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                     const LightDesc& l = sc.light(b.r.light);
                     for (uint32_t k = 0; k < na; ++k) {
                         const GPixel& ng = m_g[accepted[k]];
-                        const Material& nm = ng.material < sc.materials().size() ? sc.materials()[ng.material] : default_material();
-                        const Bsdf nb(nm, ng.wo, ng.ns, ng.ng);
+                        const Bsdf nb = gpixel_bsdf(sc, ng);
                         const LightSampleContext nctx{ng.p, nb.normal()};
                         float ps = 0.f;
                         if (eval_target(l, nb, nctx, b.r.uv, t)) {
@@ -1348,8 +1346,7 @@ void RestirSession::pass_shading(Counters* counters) {
                 it.state = 0;
                 const GPixel& g = m_g[pix];
                 if (!(g.valid && it.r.valid())) continue;
-                const Material& mat = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-                const Bsdf bsdf(mat, g.wo, g.ns, g.ng);
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 const LightDesc& l = sc.light(it.r.light);
                 Target t;

@@ -123,8 +123,10 @@ class RestirSession {
     bool find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& rng, uint32_t frame_random, int& qx, int& qy) const;
     Reservoir load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st, int64_t& prev_light_before) const;
     double block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const;
-    float history_confidence(float m_prev, float m_cur, const Bsdf& bsdf, const LightSampleContext& ctx,
-                             const Bsdf& pbsdf, const LightSampleContext& pctx, double block_z, FrameStats& st) const;
+    // keep^2 factor for the history's M at a surface (1 when no light changed), and its use.
+    double history_keep(const Bsdf& bsdf, const LightSampleContext& ctx, const Bsdf& pbsdf,
+                        const LightSampleContext& pctx, double block_z) const;
+    float history_confidence(float m_prev, float m_cur, double keep, FrameStats& st) const;
     void boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1, FrameStats& st) const;
     Reservoir spatial_pairwise(const Scene& sc, const Bsdf& bsdf, const LightSampleContext& ctx,
                                const Reservoir& center, const uint64_t* accepted, const Reservoir* accepted_res,
@@ -161,11 +163,9 @@ class RestirSession {
     DiscreteDistribution m_local_distribution;
     std::vector<float> m_local_pmf;       // indexed by global light index (0 for non-local)
     std::vector<uint8_t> m_brdf_hittable; // indexed by global light index
-    // What the power table was built from (reused when a new scene has the same local lights
-    // and powers).
+    // Powers the table was built from (kept when a new scene has the same local lights and
+    // powers).
     std::vector<double> m_local_power;
-    std::vector<uint32_t> m_local_lights_cache;
-    std::vector<float> m_local_pmf_cache;
     std::vector<uint32_t> m_tile_light;
     std::vector<float> m_tile_inv_pmf;
     std::vector<LightDesc> m_tile_copy;
