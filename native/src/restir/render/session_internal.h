@@ -1,0 +1,103 @@
+// Private to the ReSTIR session's passes: the G-buffer pixel, per-worker counters, light identity
+// keys, the random-stream ids, and the target function shared by every pass. Not installed, not
+// included outside render/.
+#pragma once
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <unordered_map>
+
+#include "restir/core/parallel.h"
+#include "restir/core/rng.h"
+#include "restir/core/sanitize.h"
+#include "restir/render/restir_session.h"
+#include "restir/render/surface.h"
+#include "restir/restir/reuse.h"
+#include "restir/scene/bsdf.h"
+#include "restir/scene/light.h"
+
+namespace restir {
+namespace session_detail {
+
+constexpr float k_naive_m = 2.f;            // RTXDI_NAIVE_SAMPLING_M_THRESHOLD
+constexpr uint32_t k_block = 16;          // parallel work unit and boiling-filter super-group
+constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
+
+// Pass identifiers for the random streams (docs/architecture.md, "Random numbers").
+enum Pass : uint64_t { kPassJitter = 0, kPassInitial = 1, kPassTile = 2, kPassTemporal = 3, kPassSpatial = 4,
+                       kPassShade = 5, kPassBrdf = 6, kPassFused = 7 };
+// BSDF candidates per pixel whose rays are traced as 8-ray packets before candidate streaming
+// (more are traced one by one).
+constexpr uint32_t k_packet_brdf = 2;
+
+inline double ms_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+struct Target {
+    float p_hat = 0.f;   // luminance of g
+    float pdf_brdf = 0.f;  // BSDF sampling density of the sample's direction (for MIS)
+    Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
+    LightSample ls;
+};
+
+// BSDF of a G-buffer surface (its material, or the default one for an out-of-range id).
+template <class GBufferPixel>
+Bsdf gpixel_bsdf(const Scene& sc, const GBufferPixel& g) {
+    const Material& m = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
+    return Bsdf(m, g.wo, g.ns, g.ng);
+}
+
+// The ray-spawning surface of a G-buffer pixel (position, normals, origin offset).
+template <class GBufferPixel>
+SurfacePoint gpixel_surface(const GBufferPixel& g) {
+    SurfacePoint sp;
+    sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+    return sp;
+}
+
+// RTXDI's target: luminance of the unshadowed contribution, in the light's own sample space.
+inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext& ctx, Vec2 uv, Target& t) {
+    t.p_hat = 0.f;
+    if (!sample_light(l, ctx, uv, t.ls)) return false;
+    const BsdfEval e = bsdf.eval(t.ls.wi);
+    t.pdf_brdf = e.pdf_sa;
+    const Vec3 c = t.ls.radiance * (e.diffuse * l.diffuse_factor + e.specular * l.specular_factor);
+    t.g = c * (1.f / t.ls.pdf_sa);
+    if (!is_finite(t.g)) return false;
+    t.p_hat = std::max(0.f, luminance(t.g));
+    return t.p_hat > 0.f;
+}
+
+// Normal and relative-depth similarity of two surfaces (temporal and spatial neighbour tests).
+inline bool similar(const Vec3& n_a, float depth_a, const Vec3& n_b, float depth_b, float normal_th, float depth_th) {
+    if (dot(n_a, n_b) < normal_th) return false;
+    if (depth_th > 0.f && std::fabs(depth_a - depth_b) > depth_th * std::max(depth_a, depth_b)) return false;
+    return true;
+}
+
+}  // namespace session_detail
+
+struct RestirSession::GPixel {
+    Vec3 p, ng, ns, wo;
+    uint32_t material = 0;
+    uint32_t instance = 0;
+    float depth = 0.f;      // view-axis depth
+    float offset = 0.f;     // ray origin offset
+    float roughness = 0.f;  // for the material similarity test
+    float albedo_lum = 0.f;
+    bool valid = false;     // a shadable surface
+};
+
+struct RestirSession::Counters {
+    FrameStats s;
+};
+
+// Identity keys of lights and instances of one scene (rtxdi.md §4.5).
+struct RestirSession::LightKeyMap {
+    std::unordered_map<int64_t, uint32_t> analytic;  // light key -> index
+    std::unordered_map<int64_t, uint32_t> instance;  // instance key -> index
+};
+
+}  // namespace restir

@@ -1,0 +1,144 @@
+// Final shading (RTXDI_ShadeSurface and the visibility reuse of the talk, sec. "Final visibility"):
+// visibility rays as 8-ray packets, visibility reuse, discard of occluded samples, write-back for
+// the next frame and the checkerboard fill. Also the Reference-mode frame.
+#include "restir/render/session_internal.h"
+
+namespace restir {
+
+using namespace session_detail;
+
+void RestirSession::pass_shading(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const ShadingParams& sh = m_params.shading;
+    const ResamplingMode rm = m_params.frame.resampling;
+    const bool spatial = m_params.frame.mode == RenderMode::Restir &&
+                         (rm == ResamplingMode::Spatial || rm == ResamplingMode::TemporalAndSpatial ||
+                          rm == ResamplingMode::FusedSpatiotemporal);
+    const std::vector<Reservoir>& in = spatial ? m_res_b : m_res_a;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    std::vector<Reservoir>& next = m_res_next;  // reused every frame: no per-frame allocation
+    next.resize(m_res_prev.size());
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        // Three steps per block: re-create each pixel's sample, trace the final visibility rays of
+        // the block as 8-ray packets (pixel order), then shade and write back.
+        struct Shade {
+            uint64_t pix;
+            Reservoir r;
+            Vec3 L;        // emission seen directly
+            Vec3 g;        // the sample's contribution before W and visibility
+            int8_t state;  // 0 no light, 1 visible, 2 occluded, 3 ray pending
+        };
+        Shade items[k_block * k_block];
+        Ray rays[k_block * k_block];
+        uint32_t ray_item[k_block * k_block];
+        uint32_t n = 0, nr = 0;
+        for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
+            for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) {
+                    next[pix] = m_res_prev[pix];  // inactive field keeps its history
+                    continue;
+                }
+                Shade& it = items[n++];
+                it.pix = pix;
+                it.r = in[pix];
+                it.L = m_emission[pix];
+                it.state = 0;
+                const GPixel& g = m_g[pix];
+                if (!(g.valid && it.r.valid())) continue;
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                const LightDesc& l = sc.light(it.r.light);
+                Target t;
+                if (!eval_target(l, bsdf, ctx, it.r.uv, t)) continue;
+                it.g = t.g;
+                it.state = 1;
+                if (sh.enable_final_visibility && l.cast_shadow) {
+                    const Reservoir& r = it.r;
+                    const float dist = std::sqrt(float(r.dist_x) * r.dist_x + float(r.dist_y) * r.dist_y);
+                    if (sh.reuse_final_visibility && r.age > 0 && r.age <= sh.final_visibility_max_age &&
+                        dist < sh.final_visibility_max_distance) {
+                        it.state = r.visible ? 1 : 2;
+                        ++st.visibility_reused;
+                    } else {
+                        const SurfacePoint sp = gpixel_surface(g);
+                        rays[nr] = spawn_shadow_ray(sp, t.ls.wi, t.ls.dist);
+                        ray_item[nr++] = n - 1;
+                        it.state = 3;
+                    }
+                }
+            }
+        }
+        for (uint32_t k = 0; k < nr; k += 8) {
+            bool occ[8];
+            const uint32_t c = std::min(8u, nr - k);
+            sc.accel().occluded8(rays + k, c, occ);
+            for (uint32_t i = 0; i < c; ++i) {
+                Shade& it = items[ray_item[k + i]];
+                it.state = occ[i] ? 2 : 1;
+                it.r.visible = occ[i] ? 0 : 1;
+                it.r.age = 0;
+                it.r.dist_x = it.r.dist_y = 0;
+            }
+        }
+        st.final_visibility_rays += nr;
+        for (uint32_t i = 0; i < n; ++i) {
+            Shade& it = items[i];
+            Vec3 L = it.L;
+            if (it.state == 1) L += it.g * it.r.ucw;
+            if (it.state == 2 && sh.discard_invisible_samples && !sh.decoupled_shading) {
+                it.r.light = k_invalid_light;  // keep M for correct resampling (RTXDI)
+                it.r.ucw = 0.f;
+                it.r.target_pdf = 0.f;
+            }
+            if (!is_finite(L)) ++st.nonfinite;
+            L = ensure_finite(L);
+            float* c = &m_color[4 * it.pix];
+            c[0] = L.x; c[1] = L.y; c[2] = L.z; c[3] = m_alpha[it.pix];
+            next[it.pix] = sanitized(it.r);
+        }
+    });
+    m_res_prev.swap(next);
+    // Checkerboard: inactive pixels take the reflected light of their active horizontal neighbour
+    // (RTXDI copies the result into the inactive pixel) but keep their own directly seen emission.
+    if (m_params.frame.checkerboard != CheckerboardMode::Off) {
+        for (uint32_t y = 0; y < m_height; ++y) {
+            for (uint32_t x = 0; x < m_width; ++x) {
+                if (checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
+                const uint32_t nx = (x + 1 < m_width) ? x + 1 : (x > 0 ? x - 1 : x);
+                const uint64_t pix = uint64_t(y) * m_width + x, src = uint64_t(y) * m_width + nx;
+                const bool lit = m_g[pix].valid && m_g[src].valid;
+                const Vec3 e = m_emission[pix], es = m_emission[src];
+                const float own[3] = {e.x, e.y, e.z}, other[3] = {es.x, es.y, es.z};
+                for (int k = 0; k < 3; ++k)
+                    m_color[4 * pix + k] = own[k] + (lit ? std::max(0.f, m_color[4 * src + k] - other[k]) : 0.f);
+                m_color[4 * pix + 3] = m_alpha[pix];
+            }
+        }
+    }
+}
+
+void RestirSession::pass_reference(Counters* counters) {
+    if (!m_reference) {
+        ReferenceParams rp;
+        rp.seed = m_params.frame.seed;
+        rp.threads = m_params.frame.threads;
+        rp.filter_width = m_params.frame.filter_width;
+        rp.filter_type = m_params.frame.filter_type;
+        rp.film_transparent = m_params.frame.film_transparent;
+        m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp);
+    }
+    const uint32_t s = m_reference->film().min_samples();
+    const RenderStats rs = m_reference->render(s, s + 1, 0, m_reference->num_tiles());
+    counters[0].s.camera_rays += rs.camera_rays;
+    counters[0].s.final_visibility_rays += rs.shadow_rays;
+    counters[0].s.brdf_rays += rs.bsdf_rays;
+    // The frame is this sample alone: difference of running means would be noisy, so re-render
+    // the per-pixel average and treat it as the frame (Reference mode is meant for accumulation).
+    m_reference->film().read_combined(m_color.data());
+}
+
+}  // namespace restir

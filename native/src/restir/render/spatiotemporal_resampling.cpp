@@ -1,0 +1,144 @@
+// Fused spatiotemporal resampling (RTXDI_DISpatioTemporalResampling): the temporal candidate and
+// spatial neighbours of the previous frame in one resampling step.
+#include "restir/render/session_internal.h"
+
+namespace restir {
+
+using namespace session_detail;
+
+// Fused spatiotemporal resampling (RTXDI_DISpatioTemporalResampling, rtxdi.md §5.5): one
+// resampling of the pixel's initial reservoir with the temporal candidate and spatial
+// neighbours, all taken from the previous frame's reservoirs around the reprojected position
+// (M capped, lights translated, one frame older; disocclusion boost where no temporal surface
+// is found). Off: 1/M. Basic / Pairwise / Ray Traced: RTXDI's MIS after selection,
+// pi / sum_i M_i p_i(y), each previous domain's p_i evaluated on its previous surface with the
+// previous frame's light data (Ray Traced: times its visibility). One pass instead of two,
+// but every reused sample is a frame old. The history confidence under changing lights of
+// pass_temporal (history_confidence) scales every previous-frame domain.
+void RestirSession::pass_fused(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const Scene& psc = *m_prev_scene;
+    const TemporalResamplingParams& tp = m_params.temporal;
+    const SpatialResamplingParams& sp_params = m_params.spatial;
+    const bool history = m_history_valid && tp.max_history_length > 0;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
+    const std::vector<Vec2>& offsets = neighbor_offsets();
+    const uint32_t mask = uint32_t(offsets.size() - 1);
+    const BiasCorrection bc = tp.bias_correction;
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
+        const double block_z = history ? block_initial_z(x0, y0, x1, y1) : 0.0;
+        for (uint32_t y = y0; y < y1; ++y) {
+            for (uint32_t x = x0; x < x1; ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                const Reservoir cur = m_res_a[pix];
+                m_res_b[pix] = cur;
+                m_from_history[pix] = 0;
+                if (!history || !checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y)))
+                    continue;
+                const GPixel& g = m_g[pix];
+                if (!g.valid) continue;
+                Rng rng(m_params.frame.seed, pix, m_frame, kPassFused);
+                int qx = 0, qy = 0;
+                const bool found = find_history(x, y, g, rng, frame_random, qx, qy);
+                const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
+                uint64_t dom_q[33];
+                Reservoir dom_r[33];
+                uint32_t nd = 0;
+                int64_t unused = -1;
+                if (found) {
+                    dom_q[nd] = uint64_t(qy) * m_width + qx;
+                    dom_r[nd] = load_history(dom_q[nd], int(x), int(y), history_limit, st, unused);
+                    ++nd;
+                    ++st.temporal_reused;
+                    m_from_history[pix] = 1;
+                } else {
+                    ++st.disoccluded;
+                }
+                uint32_t n = sp_params.num_samples;
+                if (!found) n = std::max(n, sp_params.num_disocclusion_boost_samples);
+                n = std::min(n, 32u);
+                const uint32_t start = uint32_t(rng.uniform() * float(mask));
+                for (uint32_t i = 0; i < n && sp_params.sampling_radius > 0.f; ++i) {
+                    const Vec2 o = offsets[(start + i) & mask];
+                    const int nx = mirror_coord(qx + int(o.x * sp_params.sampling_radius), int(m_width));
+                    const int ny = mirror_coord(qy + int(o.y * sp_params.sampling_radius), int(m_height));
+                    if (found && nx == qx && ny == qy) continue;
+                    const uint64_t nq = uint64_t(ny) * m_width + nx;
+                    const GPixel& pg = m_g_prev[nq];
+                    if (!pg.valid) continue;
+                    if (!similar(g.ns, m_prev_depth[pix], pg.ns, pg.depth, sp_params.normal_threshold,
+                                 sp_params.depth_threshold))
+                        continue;
+                    if (sp_params.enable_material_similarity_test) {
+                        if (std::fabs(pg.roughness - g.roughness) > 0.5f * std::max(g.roughness, pg.roughness) + 1e-3f) continue;
+                        if (std::fabs(pg.albedo_lum - g.albedo_lum) > 0.25f) continue;
+                    }
+                    const Reservoir r = load_history(nq, int(x), int(y), history_limit, st, unused);
+                    if (sp_params.discount_naive_samples && r.m <= k_naive_m) continue;
+                    dom_q[nd] = nq;
+                    dom_r[nd++] = r;
+                    ++st.spatial_neighbors;
+                }
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                // History confidence under changing lights (as in pass_temporal), one factor for
+                // every previous-frame domain, from the surface the history was found at.
+                if (nd > 0 && !m_changed_lights.empty()) {
+                    const GPixel& pg = m_g_prev[dom_q[0]];
+                    const Bsdf pb = gpixel_bsdf(psc, pg);
+                    const LightSampleContext pctx{pg.p, pb.normal()};
+                    const double keep = history_keep(bsdf, ctx, pb, pctx, block_z);
+                    for (uint32_t k = 0; k < nd; ++k) dom_r[k].m = history_confidence(dom_r[k].m, cur.m, keep, st);
+                }
+                ReservoirBuilder b;
+                b.combine(cur, cur.target_pdf, 0.5f);
+                int selected = -1;
+                Target t;
+                for (uint32_t k = 0; k < nd; ++k) {
+                    float here = 0.f;
+                    if (dom_r[k].light != k_invalid_light && eval_target(sc.light(dom_r[k].light), bsdf, ctx, dom_r[k].uv, t))
+                        here = t.p_hat;
+                    if (b.combine(dom_r[k], here, rng.uniform())) selected = int(k);
+                }
+                Reservoir out;
+                if (bc == BiasCorrection::Off || b.r.light == k_invalid_light) {
+                    out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
+                } else {
+                    const double p_center = b.r.target_pdf;
+                    double pi_sum = p_center * cur.m;
+                    double pi = selected < 0 ? p_center : 0.0;
+                    const int64_t prev_light = translate_light(b.r.light, false);
+                    for (uint32_t k = 0; k < nd; ++k) {
+                        double ps = 0.0;
+                        if (prev_light >= 0) {
+                            const GPixel& pg = m_g_prev[dom_q[k]];
+                            const Bsdf pb = gpixel_bsdf(psc, pg);
+                            const LightSampleContext pctx{pg.p, pb.normal()};
+                            const LightDesc& pl = psc.light(uint32_t(prev_light));
+                            if (eval_target(pl, pb, pctx, b.r.uv, t)) {
+                                ps = t.p_hat;
+                                if (bc == BiasCorrection::RayTraced && pl.cast_shadow) {
+                                    const SurfacePoint spt = gpixel_surface(pg);
+                                    ++st.temporal_bias_rays;
+                                    if (sc.accel().occluded(spawn_shadow_ray(spt, t.ls.wi, t.ls.dist))) ps = 0.0;
+                                }
+                            }
+                        }
+                        pi_sum += ps * dom_r[k].m;
+                        if (int(k) == selected) pi = ps;
+                    }
+                    out = b.finalize(pi, pi_sum);
+                }
+                m_res_b[pix] = sanitized(out);
+            }
+        }
+        boil_block(m_res_b, x0, y0, x1, y1, st);
+    });
+}
+
+}  // namespace restir

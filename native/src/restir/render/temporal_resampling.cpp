@@ -1,0 +1,249 @@
+// Temporal resampling (RTXDI_DITemporalResampling; Bitterli et al. 2020, sec. 4): reprojection,
+// history search and loading, the history confidence under changing lights, per-candidate
+// generalized balance heuristic, and the boiling filter. Deviations: restir_session.h, items 1, 6.
+#include "restir/render/session_internal.h"
+
+namespace restir {
+
+using namespace session_detail;
+
+void RestirSession::pass_temporal(Counters* counters) {
+    const Scene& sc = *m_scene;
+    const Scene& psc = *m_prev_scene;
+    const TemporalResamplingParams& tp = m_params.temporal;
+    const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
+    const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
+    parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
+        if (m_cancel.load(std::memory_order_relaxed)) return;
+        FrameStats& st = counters[wk].s;
+        const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
+        const double block_z = block_initial_z(x0, y0, x1, y1);
+        for (uint32_t y = y0; y < y1; ++y) {
+            for (uint32_t x = x0; x < x1; ++x) {
+                const uint64_t pix = uint64_t(y) * m_width + x;
+                m_from_history[pix] = 0;
+                if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
+                const GPixel& g = m_g[pix];
+                if (!g.valid) continue;
+                const Reservoir cur = m_res_a[pix];
+                Rng rng(m_params.frame.seed, pix, m_frame, kPassTemporal);
+                int qx = 0, qy = 0;
+                if (!find_history(x, y, g, rng, frame_random, qx, qy)) {
+                    ++st.disoccluded;
+                    continue;
+                }
+                const uint64_t q = uint64_t(qy) * m_width + qx;
+                int64_t prev_light_before = -1;
+                const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
+                Reservoir prev = load_history(q, int(x), int(y), history_limit, st, prev_light_before);
+                const GPixel& pg = m_g_prev[q];
+                const Bsdf bsdf = gpixel_bsdf(sc, g);
+                const LightSampleContext ctx{g.p, bsdf.normal()};
+                const Bsdf pbsdf = gpixel_bsdf(psc, pg);
+                const LightSampleContext pctx{pg.p, pbsdf.normal()};
+                prev.m = history_confidence(prev.m, cur.m, history_keep(bsdf, ctx, pbsdf, pctx, block_z), st);
+                ++st.temporal_reused;
+                m_from_history[pix] = 1;
+
+                Target t;
+                float prev_here = 0.f;  // p-hat of the previous sample at the current surface
+                if (prev.light != k_invalid_light && eval_target(sc.light(prev.light), bsdf, ctx, prev.uv, t))
+                    prev_here = t.p_hat;
+                ReservoirBuilder b;
+                Reservoir out;
+                if (tp.bias_correction == BiasCorrection::Off) {
+                    b.combine(cur, cur.target_pdf, 0.5f);
+                    b.combine(prev, prev_here, rng.uniform());
+                    out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
+                } else {
+                    // Generalized balance heuristic per candidate (two domains): the target of a
+                    // sample in the previous domain is evaluated on the previous surface with the
+                    // previous frame's light data (rtxdi.md §4.4), times its visibility for Ray
+                    // traced. RTXDI applies the MIS weight only to the selected sample
+                    // (pi / piSum); that is unbiased too, but where the previous domain cannot
+                    // produce the current sample (shadowed there, common with permutation
+                    // sampling) it picks it with probability ~1/(1+M) and weights it ~(1+M):
+                    // variance that grows with the history. Weighting every candidate costs one
+                    // more target evaluation (and ray) and keeps the noise falling with M.
+                    auto prev_domain_target = [&](int64_t prev_light, Vec2 uv) -> float {
+                        if (prev_light < 0) return 0.f;
+                        const LightDesc& pl = psc.light(uint32_t(prev_light));
+                        Target pt;
+                        if (!eval_target(pl, pbsdf, pctx, uv, pt)) return 0.f;
+                        if (tp.bias_correction == BiasCorrection::RayTraced && pl.cast_shadow) {
+                            const SurfacePoint sp = gpixel_surface(pg);
+                            ++st.temporal_bias_rays;
+                            if (sc.accel().occluded(spawn_shadow_ray(sp, pt.ls.wi, pt.ls.dist))) return 0.f;
+                        }
+                        return pt.p_hat;
+                    };
+                    const double mc = cur.m, mp = prev.m;
+                    // Current sample: m_c = M_c p_c / (M_c p_c + M_p p_p).
+                    double mis_c = 0.0;
+                    if (cur.light != k_invalid_light) {
+                        const double pc = cur.target_pdf;
+                        const double pp = prev_domain_target(translate_light(cur.light, false), cur.uv);
+                        mis_c = (mc * pc + mp * pp) > 0.0 ? mc * pc / (mc * pc + mp * pp) : 0.0;
+                    }
+                    // Previous sample: m_p = M_p p_p / (M_c p_c + M_p p_p), p_c = its target here.
+                    double mis_p = 0.0;
+                    if (prev.light != k_invalid_light && prev_here > 0.f) {
+                        const double pp = prev_domain_target(prev_light_before, prev.uv);
+                        const double pc = prev_here;
+                        mis_p = (mc * pc + mp * pp) > 0.0 ? mp * pp / (mc * pc + mp * pp) : 0.0;
+                    }
+                    b.combine_mis(cur, cur.target_pdf, mis_c, 0.5f);
+                    b.combine_mis(prev, prev_here, mis_p, rng.uniform());
+                    out = b.finalize(1.0, 1.0);
+                }
+                m_res_a[pix] = sanitized(out);
+            }
+        }
+        boil_block(m_res_a, x0, y0, x1, y1, st);
+    });
+}
+
+// ---- Shared by the temporal and the fused pass -----------------------------------------------------
+
+// Reprojection and search for a previous pixel like this one (RTXDI: 9 tries, radius 4; the
+// first try through the motion vector, permuted if enabled). qx, qy: the hit, or the clamped
+// reprojected position when none is found.
+bool RestirSession::find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& rng, uint32_t frame_random, int& qx,
+                                 int& qy) const {
+    const TemporalResamplingParams& tp = m_params.temporal;
+    const uint64_t pix = uint64_t(y) * m_width + x;
+    const int search_radius = m_params.frame.checkerboard != CheckerboardMode::Off ? 8 : 4;
+    const Vec2 mv = m_motion[pix];
+    const int bx0 = int(std::floor(mv.x)), by0 = int(std::floor(mv.y));
+    qx = std::clamp(bx0, 0, int(m_width) - 1);
+    qy = std::clamp(by0, 0, int(m_height) - 1);
+    for (int tr = 0; tr < 9; ++tr) {
+        int cx = bx0, cy = by0;
+        if (tr == 0) {
+            if (tp.enable_permutation_sampling) apply_permutation(cx, cy, frame_random);
+        } else {
+            cx += int((rng.uniform() - 0.5f) * float(search_radius));
+            cy += int((rng.uniform() - 0.5f) * float(search_radius));
+        }
+        if (cx < 0 || cy < 0 || cx >= int(m_width) || cy >= int(m_height)) continue;
+        const GPixel& pg = m_g_prev[uint64_t(cy) * m_width + cx];
+        if (!pg.valid) continue;
+        if (!similar(g.ns, m_prev_depth[pix], pg.ns, pg.depth, tp.normal_threshold, tp.depth_threshold)) continue;
+        qx = cx;
+        qy = cy;
+        return true;
+    }
+    return false;
+}
+
+// The previous frame's reservoir of pixel q as a candidate for pixel (x, y): light index
+// translated to this frame (dropped, M kept, if the light is gone), M capped, one frame older.
+Reservoir RestirSession::load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st,
+                                      int64_t& prev_light_before) const {
+    Reservoir prev = m_res_prev[q];
+    prev_light_before = prev.light == k_invalid_light ? -1 : int64_t(prev.light);
+    if (prev.light != k_invalid_light) {
+        const int64_t t = translate_light(prev.light, true);
+        if (t < 0) {
+            ++st.reservoirs_invalidated;
+            prev.light = k_invalid_light;
+            prev.ucw = 0.f;
+        } else {
+            prev.light = uint32_t(t);
+            // Its stored visibility was traced to where the light was: not reusable.
+            if (prev.light < m_light_changed.size() && m_light_changed[prev.light]) prev.age = 255;
+        }
+    }
+    prev.m = std::min(prev.m, history_limit);
+    prev.age = uint8_t(std::min(255, int(prev.age) + 1));
+    const int qx = int(q % m_width), qy = int(q / m_width);
+    prev.dist_x = int8_t(std::clamp(int(prev.dist_x) + (qx - x), -127, 127));
+    prev.dist_y = int8_t(std::clamp(int(prev.dist_y) + (qy - y), -127, 127));
+    return prev;
+}
+
+    // History confidence under changing lights (deviation from RTXDI, which reuses the history
+    // at full confidence). A pixel's history was drawn for the lights' earlier placements. When
+    // a light moves every frame, the generalized balance heuristic below, which models the
+    // previous domain by last frame's target, credits the history with samples of the moved
+    // light that it does not have; the resulting uneven weights carry the reservoir's whole
+    // estimate at random scales and the variance compounds through the history: the error of
+    // a moving-light animation grew frame after frame, above that of no temporal reuse
+    // (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So near
+    // changed lights the history's M is scaled by g = (1 - min(1, k D / Z))^2, but not below
+    // changed_light_history_length x M_current (a short history still pays where the other
+    // lights need it: dropping it entirely cost 30-60 % more error in the many-light benchmark,
+    // docs/settings.md). D = sum over changed lights of |target now - target last frame| at the
+    // light centre (current vs. previous surface), Z = mean unshadowed target integral of this
+    // frame's initial reservoirs over the pixel's 16x16 block, k = light_change_sensitivity
+    // (0 = RTXDI). The factor is one for the whole reservoir, so the MIS weights stay a
+    // partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
+    // depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
+    // lights are evaluated per pixel (an even stride, scaled up).
+double RestirSession::block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const {
+    if (m_changed_lights.empty() || !(m_params.temporal.light_change_sensitivity > 0.f)) return 0.0;
+    double z = 0.0;
+    uint32_t nz = 0;
+    for (uint32_t y = y0; y < y1; ++y)
+        for (uint32_t x = x0; x < x1; ++x) {
+            const uint64_t pix = uint64_t(y) * m_width + x;
+            if (!m_g[pix].valid) continue;
+            const Reservoir& r = m_res_a[pix];
+            if (r.light != k_invalid_light) z += double(r.target_pdf) * double(r.ucw);
+            ++nz;
+        }
+    return nz > 0 ? z / nz : 0.0;
+}
+
+double RestirSession::history_keep(const Bsdf& bsdf, const LightSampleContext& ctx, const Bsdf& pbsdf,
+                                   const LightSampleContext& pctx, double block_z) const {
+    const double sensitivity = m_params.temporal.light_change_sensitivity;
+    const uint32_t n_changed = uint32_t(m_changed_lights.size());
+    if (n_changed == 0 || !(sensitivity > 0.0)) return 1.0;
+    constexpr uint32_t k_max_change_lights = 8;
+    const uint32_t stride = (n_changed + k_max_change_lights - 1) / k_max_change_lights;
+    const double scale = double(n_changed) / double((n_changed + stride - 1) / stride);
+    const Scene& sc = *m_scene;
+    const Scene& psc = *m_prev_scene;
+    double change = 0.0;
+    Target tc, tq;
+    for (uint32_t k = 0; k < n_changed; k += stride) {
+        const auto [ci, pi] = m_changed_lights[k];
+        const double now = eval_target(sc.light(ci), bsdf, ctx, Vec2{0.5f, 0.5f}, tc) ? tc.p_hat : 0.0;
+        const double before =
+            (pi >= 0 && eval_target(psc.light(uint32_t(pi)), pbsdf, pctx, Vec2{0.5f, 0.5f}, tq)) ? tq.p_hat : 0.0;
+        change += std::fabs(now - before);
+    }
+    change *= scale;
+    const double keep = change > 0.0 ? 1.0 - std::min(1.0, sensitivity * change / std::max(block_z, 1e-30)) : 1.0;
+    return keep * keep;
+}
+
+float RestirSession::history_confidence(float m_prev, float m_cur, double keep, FrameStats& st) const {
+    if (keep >= 1.0) return m_prev;
+    const double floor_m =
+        std::min(double(m_prev), double(m_params.temporal.changed_light_history_length) * std::max(m_cur, 1.f));
+    const double m = std::max(double(m_prev) * keep, floor_m);
+    if (m < double(m_prev)) ++st.history_reduced;
+    return float(m);
+}
+
+// Boiling filter over the 8x8 groups of one 16x16 block (rtxdi.md §4.6).
+void RestirSession::boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1,
+                               FrameStats& st) const {
+    const TemporalResamplingParams& tp = m_params.temporal;
+    if (!tp.enable_boiling_filter || !(tp.boiling_filter_strength > 0.f)) return;
+    for (uint32_t gy = y0; gy < y1; gy += k_boil_group) {
+        for (uint32_t gx = x0; gx < x1; gx += k_boil_group) {
+            Reservoir* grp[k_boil_group * k_boil_group];
+            uint32_t n = 0;
+            for (uint32_t y = gy; y < std::min(gy + k_boil_group, y1); ++y)
+                for (uint32_t x = gx; x < std::min(gx + k_boil_group, x1); ++x)
+                    grp[n++] = &res[uint64_t(y) * m_width + x];
+            st.reservoirs_boiled += boiling_filter(grp, n, tp.boiling_filter_strength);
+        }
+    }
+}
+
+}  // namespace restir
