@@ -50,6 +50,14 @@ def _count(n, word):
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
+def _user_lights(report, world):
+    """Lights as the user counts them: the core's light count includes the world light (built
+    when the world colour is finite and not black), which the status line must not call a light."""
+    w = np.asarray(world, dtype=np.float64)
+    has_world = bool(np.isfinite(w).all() and (w > 0).any())
+    return max(0, int(report.get("lights", 0)) - int(has_world))
+
+
 def _find_layer(result, name):
     for layer in result.layers:
         if layer.name == name:
@@ -208,7 +216,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
 
         writer = _PassWriter(_find_layer(result, layer_name), rw, rh)
         suffix = f" | {_count(report.get('triangles', 0), 'triangle')}, " \
-            f"{_count(report.get('lights', 0), 'light')}"
+            f"{_count(_user_lights(report, sd.world), 'light')}"
         if warnings:
             suffix += f" | {_count(len(warnings), 'warning')}"
         if settings.render_mode == "REFERENCE":
@@ -279,10 +287,11 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 break
             rays += sum(int(v) for k, v in stats.items() if k.endswith("_rays") and k != "invalid_rays")
             self.update_progress((i + 1) / total)
-            label = "Warm-up" if i < warmup else "Frame"
+            # "Pass", not "Frame": Blender's status bar already shows the animation frame.
+            label = "Warm-up" if i < warmup else "Pass"
             n = i + 1 if i < warmup else i + 1 - warmup
             of = warmup if i < warmup else frames
-            self._stats(f"{prefix} | {label} {n}/{of} | {stats.get('ms_total', 0.0):.0f} ms/frame{suffix}")
+            self._stats(f"{prefix} | {label} {n}/{of} | {stats.get('ms_total', 0.0):.0f} ms/pass{suffix}")
             now = time.perf_counter()
             if i >= warmup and now - last_display >= DISPLAY_INTERVAL and i + 1 < total:
                 writer.write(_result_view(session, settings), ("Combined",))
@@ -298,7 +307,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         _LAST_STATS["frames"] = int(session.accumulated_frames)
         _LAST_STATS["total_rays"] = rays
         state = "Cancelled" if cancelled else "Finished"
-        self._stats(f"{prefix} | {state}, {session.accumulated_frames}/{frames} frames{suffix}", force=True)
+        self._stats(f"{prefix} | {state}, {session.accumulated_frames}/{frames} passes{suffix}", force=True)
         if self.is_animation and not cancelled:
             _SESSIONS.keep(key, frame, session)
         if not cancelled:

@@ -93,14 +93,14 @@ QUALITY_PRESETS = {
 }
 PRESET_LABELS = {"FAST": "Fast", "MEDIUM": "Medium", "HIGH": "High", "REFERENCE": "Reference"}
 PRESET_ITEMS = (
-    ("FAST", "Fast", "Checkerboard, 4 light candidates, no BRDF candidates, bias correction off "
-     "(the sample's Fast): about half the time per frame, more noise and bias", 0),
-    ("MEDIUM", "Medium", "The RTXDI SDK defaults (Basic bias correction, 8 light + 1 BRDF candidates, "
-     "boiling filter, visibility reuse)", 1),
-    ("HIGH", "High", "Ray-traced bias correction, 16 light candidates, 4 spatial neighbours, no boiling "
-     "filter or visibility reuse (the sample's Unbiased/Ultra): unbiased, ~2x the rays", 2),
-    ("REFERENCE", "Reference", "The brute-force reference integrator (Mode = Reference): ground truth, "
-     "slowest", 3),
+    ("FAST", "Fast", "Half the pixels per pass, 4 light candidates, no BSDF candidates, no bias "
+     "correction: about half the time per pass, more noise and bias", 0),
+    ("MEDIUM", "Medium", "RTXDI's default settings: Basic bias correction, 8 light + 1 BSDF "
+     "candidates, boiling filter, shadow reuse", 1),
+    ("HIGH", "High", "Ray Traced bias correction, 16 light candidates, 4 spatial neighbours, no "
+     "boiling filter or shadow reuse: unbiased, about twice the rays", 2),
+    ("REFERENCE", "Reference", "The brute-force reference integrator (Mode = Reference): ground "
+     "truth, slowest", 3),
 )
 
 

@@ -6,9 +6,10 @@
 # has are mapped instead of duplicated (MAPPED_FRAME_FIELDS); settings of the RTXDI sample app that
 # have no meaning here are listed with the reason in docs/settings.md.
 #
-# Every tooltip says what the setting costs and what it buys. The panel order (ui.py) follows the
-# RTXDI sample app: Render Mode and Sampling, Initial Sampling, Temporal, Spatial, Final Visibility
-# and Shading, Rendering, Debug.
+# Every tooltip says in plain words what the setting does, costs and buys, in under 200 characters
+# (tests/addon/test_ui.py). The panels (ui.py) follow Cycles' Render tab; the RTXDI internals are in
+# closed Advanced sub-panels, in the RTXDI sample app's order. "Pass" is one ReSTIR frame: the word
+# "frame" is kept for Blender's animation frames (the Python names keep `frames` for compatibility).
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
@@ -18,77 +19,78 @@ MAX_SAMPLES = 1 << 24
 # Explicit indices = the C++ enum values, so saved .blend files survive reordering.
 RENDER_MODE_ITEMS = (
     ("REFERENCE", "Reference",
-     "Ground truth: light and BSDF sampling with MIS, accumulated sample by sample. Cost: the slowest to a "
-     "clean image with many lights; buys an unbiased image to compare against", 0),
+     "Ground truth: light and BSDF sampling, accumulated sample by sample. Unbiased, but the slowest "
+     "to a clean image with many lights", 0),
     ("BRDF", "BRDF Only",
-     "BSDF-sampled candidates only, no reuse. Cost: one ray per candidate, very noisy; cannot find point "
-     "lights or a sharp sun. Buys a baseline for comparisons", 1),
+     "Only candidates found by BSDF rays, no reuse. Very noisy and cannot find point lights or a sharp "
+     "sun; a baseline for comparisons", 1),
     ("RIS", "RIS (No Reuse)",
-     "Resampled importance sampling of light and BSDF candidates per pixel, no reuse. Cost: as ReSTIR "
-     "minus reuse; buys an unbiased, uncorrelated (but noisier) image", 2),
+     "Picks one of several light and BSDF candidates per pixel, no reuse. Unbiased and uncorrelated, "
+     "but far noisier than ReSTIR", 2),
     ("RESTIR", "ReSTIR",
-     "RIS plus temporal and/or spatial reservoir reuse. Buys far less noise for the same time; cost: "
-     "correlated noise between frames and, without Ray Traced bias correction, some bias", 3),
+     "RIS plus reuse of samples across passes and neighbouring pixels: far less noise for the same "
+     "time; noise correlated between passes, some bias unless bias correction is Ray Traced", 3),
 )
 RESAMPLING_ITEMS = (
-    ("NONE", "None", "RIS only: no reuse cost, most noise", 0),
+    ("NONE", "None", "No reuse: no extra cost, the most noise", 0),
     ("TEMPORAL", "Temporal",
-     "Reuse the previous frame's reservoirs through motion vectors: the biggest noise reduction for the "
+     "Reuse the previous pass's samples (through motion vectors): the biggest noise reduction for the "
      "least work; lags behind lighting changes", 1),
     ("SPATIAL", "Spatial",
-     "Reuse neighbouring pixels' reservoirs: works from the first frame; costs a target evaluation per "
+     "Reuse neighbouring pixels' samples: helps from the first pass; costs a light evaluation per "
      "neighbour and blurs lighting detail", 2),
     ("TEMPORAL_SPATIAL", "Temporal + Spatial",
-     "Both, temporal first (RTXDI default): spatial reuse dithers out temporal-only artefacts", 3),
+     "Both, temporal first (the default): the spatial step breaks up the blotches that temporal reuse "
+     "alone leaves", 3),
     ("FUSED", "Fused Spatiotemporal",
-     "One pass: the temporal candidate and spatial neighbours, all from the previous frame's reservoirs. "
-     "Cheaper than Temporal + Spatial; every reused sample is a frame old (more lag and bias with motion)", 4),
+     "Temporal and spatial reuse in one step, all from the previous pass's samples. Cheaper than "
+     "Temporal + Spatial; more lag and bias with motion", 4),
 )
 CHECKERBOARD_ITEMS = (
-    ("OFF", "Off", "Every pixel every frame", 0),
+    ("OFF", "Off", "Every pixel every pass", 0),
     ("BLACK", "Black",
-     "Half the pixels per frame, alternating fields; the others reuse a neighbour. Buys about half the "
-     "cost per frame; costs softer edges and a doubled temporal search radius", 1),
-    ("WHITE", "White", "As Black with the other field first", 2),
+     "Half the pixels per pass, alternating; the others reuse a neighbour. About half the time per "
+     "pass; softer edges", 1),
+    ("WHITE", "White", "As Black, the other half first", 2),
 )
 LOCAL_SAMPLING_ITEMS = (
     ("UNIFORM", "Uniform",
-     "Candidates uniform over the light list: no setup cost; poor when light powers differ a lot", 0),
+     "Every light equally likely: no setup cost; poor when light powers differ a lot", 0),
     ("POWER", "Power (Full List)",
-     "Power-proportional candidates from the whole list (alias table): better candidates; random memory "
-     "access, slow with millions of lights", 1),
+     "Brighter lights more likely, picked from the whole list: better candidates; slow with millions "
+     "of lights (scattered memory access)", 1),
     ("POWER_TILES", "Power (Light Tiles)",
-     "Power-proportional candidates from pre-randomized light tiles shared by pixel blocks (RTXDI \"Power "
-     "RIS\"): cache-friendly, flat cost from thousands to millions of lights; costs a small "
-     "presampling pass", 2),
+     "Brighter lights more likely, picked from small pre-shuffled tiles shared by pixel blocks: fast, "
+     "flat cost up to millions of lights; a small setup step per pass", 2),
 )
 BIAS_ITEMS = (
     ("OFF", "Off",
-     "1/M normalisation: fastest; biased (darkening and brightening at geometry and shadow edges)", 0),
+     "Plain averaging: fastest; darkens and brightens at geometry and shadow edges (biased)", 0),
     ("BASIC", "Basic",
-     "MIS-like normalisation with target pdfs, assuming visibility: a target evaluation per reused domain; "
-     "little bias, slight darkening in shadows", 1),
+     "Weighs reused samples by how well they suit each pixel, ignoring shadows: a light evaluation per "
+     "reused sample; slight darkening in shadows", 1),
     ("PAIRWISE", "Pairwise",
-     "Spatial: pairwise MIS of each neighbour against the pixel (4 target evaluations per neighbour "
-     "instead of Basic's all-pairs), assuming visibility like Basic; temporal: the same as Basic", 2),
+     "Spatial: weighs each neighbour against this pixel only (cheaper than Basic with many "
+     "neighbours), ignoring shadows like Basic. Temporal: the same as Basic", 2),
     ("RAY_TRACED", "Ray Traced",
-     "Basic plus one visibility ray per reused domain: unbiased; costs one extra ray per reuse", 3),
+     "Basic plus a shadow ray per reused sample: unbiased; costs one extra ray per reuse", 3),
 )
 # Native rn.DebugView has the same names and values; NONE (-1) means normal shading.
 DEBUG_VIEW_ITEMS = (
     ("NONE", "None", "Normal shading", -1),
     ("RESERVOIR_WEIGHT", "Reservoir Weight",
-     "Target pdf x unbiased contribution weight of each pixel's reservoir (its one-sample estimate of the "
-     "unshadowed light); isolated bright pixels are samples about to spread", 0),
+     "Each pixel's sample weight, its estimate of the unshadowed light; isolated bright pixels are "
+     "samples about to spread", 0),
     ("RESERVOIR_M", "Reservoir M",
-     "Confidence M / Max History Length: dark = short history (disocclusions, rejected reuse)", 1),
-    ("AGE", "Age", "Frames since the sample was created / 16", 2),
+     "Length of each pixel's sample history / Max History Length: dark = short history (newly "
+     "visible areas, rejected reuse)", 1),
+    ("AGE", "Age", "Passes since the sample was found / 16", 2),
     ("VISIBILITY", "Visibility", "Stored visibility of each pixel's sample (white = visible)", 3),
     ("LIGHT_INDEX", "Light Index", "A random colour per selected light (black = no sample)", 4),
     ("ALBEDO", "Albedo", "Denoising albedo of the primary hit", 5),
     ("NORMAL", "Normal", "World-space shading normal, 0.5 + 0.5 x N", 6),
     ("MOTION_VECTORS", "Motion Vectors",
-     "Screen motion to the previous frame: 0.5 + pixels / 32 in R and G", 7),
+     "Screen motion to the previous pass: 0.5 + pixels / 32 in R and G", 7),
     ("DEPTH", "Depth", "1 / (1 + view depth); black = background", 8),
 )
 
@@ -107,233 +109,220 @@ MAPPED_FRAME_FIELDS = {
 class RestirPresamplingSettings(bpy.types.PropertyGroup):
     local_light_sampling: EnumProperty(
         name="Local Light Sampling", items=LOCAL_SAMPLING_ITEMS, default="POWER_TILES",
-        description="How local-light candidates are drawn (RTXDI's local light mode; \"Use CDF Sampling\" in "
-                    "the talk's panel)")
+        description="How candidates from lamps and emissive meshes are picked")
     tile_count: IntProperty(
         name="Tile Count", default=128, min=1, max=4096,
-        description="Light tiles redrawn every frame (rounded down to a power of two). More tiles buy less "
-                    "correlation between pixel blocks; presampling cost grows linearly with tiles x size")
+        description="Light tiles redrawn every pass (rounded down to a power of two). More tiles: less "
+                    "blocky noise; the setup time grows with tile count x tile size")
     tile_size: IntProperty(
         name="Tile Size", default=1024, min=1, max=65536,
-        description="Lights per tile (rounded down to a power of two). Larger buys more variety per pixel "
-                    "block; costs presampling time and cache footprint")
+        description="Lights per tile (rounded down to a power of two). Larger: more variety per pixel "
+                    "block; more setup time and memory traffic")
     tile_block_size: IntProperty(
         name="Tile Block Size", default=16, min=1, max=256, subtype="PIXEL",
-        description="Pixel block that shares one tile (SDK 16, talk 8). Larger buys more coherent memory "
-                    "access; costs visible block-shaped correlation in the noise")
+        description="Width of the square pixel block that shares one light tile. Larger: faster memory "
+                    "access; more visible block-shaped noise")
 
 
 class RestirInitialSettings(bpy.types.PropertyGroup):
     num_local_light_samples: IntProperty(
         name="Local Light Samples", default=8, min=0, max=256, soft_max=32,
-        description="Light candidates per pixel from emissive triangles, point, spot and area lights (the "
-                    "talk's triangle and primitive samples). Cost: one light evaluation each; buys better "
-                    "initial samples, the main lever against noise with many lights")
+        description="Candidates per pixel from lamps and emissive meshes. Cost: a light evaluation "
+                    "each; the main lever against noise with many lights")
     num_infinite_light_samples: IntProperty(
         name="Infinite Light Samples", default=1, min=0, max=64, soft_max=32,
-        description="Candidates from sun lights, uniform among suns. Cost: one light evaluation each (only "
-                    "when the scene has a sun); buys less noise with several suns")
+        description="Candidates per pixel from sun lights. Cost: a light evaluation each, only when the "
+                    "scene has a sun; less noise with several suns")
     num_environment_samples: IntProperty(
         name="Environment Samples", default=1, min=0, max=64, soft_max=32,
-        description="Candidates from the world light (only when the world is not black). Cost: one light "
-                    "evaluation each; buys less noise under sky light")
+        description="Candidates per pixel from the world light (when the world is not black). Cost: a "
+                    "light evaluation each; less noise under sky light")
     num_brdf_samples: IntProperty(
         name="BRDF Samples", default=1, min=0, max=64, soft_max=8,
-        description="BSDF-sampled candidates, MIS-weighted with the light candidates. Cost: one ray each; "
-                    "buys clean highlights on glossy surfaces and near large emitters")
+        description="Candidates found by tracing a ray where the surface reflects most. Cost: a ray "
+                    "each; cleaner highlights on glossy surfaces and near large lights")
     brdf_cutoff: FloatProperty(
         name="BRDF Sample Cutoff", default=0.0001, min=0.0, max=0.5, precision=5,
-        description="BSDF rays stop where the BSDF pdf falls below this fraction of its peak (0 = never). "
-                    "Buys shorter, cheaper BSDF rays; costs a few useful far-away BSDF candidates")
+        description="BSDF rays end where the surface reflects less than this fraction of its peak (0 = "
+                    "never). Shorter, cheaper rays; misses a few far-away candidates")
     enable_initial_visibility: BoolProperty(
         name="Initial Visibility", default=True,
-        description="Trace a shadow ray to the chosen candidate and drop it if occluded (keeps M). Cost: "
-                    "+1 ray per pixel; buys much less noise in shadowed areas, since occluded samples are "
-                    "not reused")
+        description="Trace a shadow ray to the chosen candidate and drop it if blocked. Cost: a ray per "
+                    "pixel; much less noise in shadows, since blocked samples are not reused")
 
 
 class RestirTemporalSettings(bpy.types.PropertyGroup):
     depth_threshold: FloatProperty(
         name="Depth Threshold", default=0.1, min=0.0, max=10.0,
-        description="Reject the previous pixel when the relative view-depth difference exceeds this. "
-                    "Lower buys fewer ghosting/leaking artefacts; costs more rejected history (noise)")
+        description="Ignore the previous pass's sample where the depth changed by more than this "
+                    "fraction. Lower: less ghosting and light leaking; more rejected history (noise)")
     normal_threshold: FloatProperty(
         name="Normal Threshold", default=0.5, min=-1.0, max=1.0,
-        description="Reject the previous pixel when the dot product of the normals is below this. Higher "
-                    "buys sharper lighting on curved surfaces; costs more rejected history (noise)")
+        description="Ignore the previous pass's sample where the normals differ more (dot product below "
+                    "this). Higher: sharper lighting on curved surfaces; more rejected history (noise)")
     max_history_length: IntProperty(
         name="Max History Length", default=20, min=0, max=16383, soft_max=100,
-        description="Cap of the previous frame's confidence M (x current M). Longer buys less noise; "
-                    "costs slower reaction to lighting changes and more correlated noise. 0 disables "
-                    "temporal reuse")
+        description="How many passes' worth of weight the reused history may carry. Longer: less noise; "
+                    "slower reaction to lighting changes, blotchier noise. 0 turns temporal reuse off")
     enable_permutation_sampling: BoolProperty(
         name="Permutation Sampling", default=True,
-        description="Mirror the reprojected position inside 4x4 groups each frame. Buys decorrelated noise "
-                    "(better for denoisers and accumulation); costs slight blur")
+        description="Shuffle which previous pixel is reused within 4x4 groups every pass. Decorrelated "
+                    "noise for denoisers; slight blur, and more error when passes are averaged")
     bias_correction: EnumProperty(
         name="Bias Correction", items=BIAS_ITEMS, default="BASIC",
-        description="Normalisation of temporal reuse: Off is fastest and most biased, Ray Traced costs a "
+        description="How reused history is weighted: Off is fastest and most biased, Ray Traced costs a "
                     "ray per pixel and is unbiased")
     enable_boiling_filter: BoolProperty(
         name="Boiling Filter", default=True,
-        description="Remove reservoirs far brighter than their 8x8 neighbourhood. Buys no spreading "
-                    "flashes (\"boiling\"); costs a little energy (biased) and a pass over the reservoirs")
+        description="Remove samples far brighter than their 8x8 pixel neighbourhood. Stops spreading "
+                    "bright blotches (boiling); loses a little light (biased), costs a pass over the image")
     boiling_filter_strength: FloatProperty(
         name="Boiling Filter Strength", default=0.2, min=0.0, max=1.0,
-        description="Threshold = (10 / strength - 9) x the group mean: 0.2 removes reservoirs above 41x "
-                    "the mean, 1 anything above it. Higher buys fewer flashes; costs more bias")
+        description="Higher removes more: 0.2 removes samples above 41x the local mean, 1 anything above "
+                    "the mean. Fewer blotches; more lost light (bias)")
     light_change_sensitivity: FloatProperty(
         name="Light Change Sensitivity", default=12.0, min=0.0, max=1000.0, soft_max=50.0,
-        description="Not in RTXDI (0 = its behaviour). Where lights moved or changed since the last frame, "
-                    "the history's confidence is lowered by how much the local lighting changed, so a "
-                    "moving light leaves no trail of growing noise. Costs two light evaluations per "
-                    "changed light (at most 8) per pixel, only in frames where lights changed, and the "
-                    "spatial disocclusion boost where the history gets short; higher shortens the "
-                    "history sooner near changing lights")
+        description="Where lights moved or changed, trust the history less, the more the lighting there "
+                    "changed (0 = off, as in RTXDI). No noisy trails behind moving lights; costs time then")
     changed_light_history_length: IntProperty(
         name="Changed Light History", default=3, min=0, max=16383, soft_max=20,
-        description="Not in RTXDI. The history cap near changed lights (x current M) that Light Change "
-                    "Sensitivity lowers it to at most. Shorter buys less compounding noise from moving "
-                    "lights; costs noisier lighting from the other lights there")
+        description="History cap (in passes) near lights that changed, with Light Change Sensitivity. "
+                    "Shorter: less noise building up from moving lights; noisier light from the others")
 
 
 class RestirSpatialSettings(bpy.types.PropertyGroup):
     num_samples: IntProperty(
         name="Spatial Samples", default=1, min=0, max=32, soft_max=8,
-        description="Neighbours reused per pixel. Cost: a target evaluation each (Ray Traced: and a ray); "
-                    "buys less noise, with diminishing returns past 2-3 when temporal reuse is on")
+        description="Neighbouring pixels reused per pixel. Cost: a light evaluation each (Ray Traced: "
+                    "and a ray); less noise, little gain past 2-3 when temporal reuse is on")
     num_disocclusion_boost_samples: IntProperty(
         name="Disocclusion Boost Samples", default=8, min=0, max=32,
-        description="Neighbours used where the temporal history is short (M < Max History Length). Cost: "
-                    "as Spatial Samples, only in disocclusions; buys faster clean-up behind moving objects "
-                    "and in the first frames")
+        description="Neighbours reused where a pixel's history is short (newly visible areas, first "
+                    "passes). Cost: as Spatial Samples, only there; faster clean-up behind moving objects")
     sampling_radius: FloatProperty(
         name="Sampling Radius", default=32.0, min=0.0, max=4096.0, soft_max=64.0, subtype="PIXEL",
-        description="Neighbourhood radius in pixels (0 disables spatial reuse). Larger buys less "
-                    "correlated noise; costs cache locality and more rejected neighbours")
+        description="Radius in pixels within which neighbours are picked (0 = no spatial reuse). "
+                    "Larger: less blotchy noise; slower memory access, more rejected neighbours")
     depth_threshold: FloatProperty(
         name="Depth Threshold", default=0.1, min=0.0, max=10.0,
-        description="Reject neighbours whose relative depth difference exceeds this. Lower buys less "
-                    "light leaking across edges; costs more rejected neighbours")
+        description="Ignore neighbours whose depth differs by more than this fraction. Lower: less light "
+                    "leaking across edges; more rejected neighbours")
     normal_threshold: FloatProperty(
         name="Normal Threshold", default=0.5, min=-1.0, max=1.0,
-        description="Reject neighbours whose normals differ more (dot product below this). Higher buys "
-                    "sharper lighting on curved surfaces; costs more rejected neighbours")
+        description="Ignore neighbours whose normals differ more (dot product below this). Higher: "
+                    "sharper lighting on curved surfaces; more rejected neighbours")
     bias_correction: EnumProperty(
         name="Bias Correction", items=BIAS_ITEMS, default="BASIC",
-        description="Normalisation of spatial reuse: Off is fastest and most biased, Ray Traced costs a "
-                    "ray per neighbour and is unbiased")
+        description="How reused neighbours are weighted: Off is fastest and most biased, Ray Traced costs "
+                    "a ray per neighbour and is unbiased")
     enable_material_similarity_test: BoolProperty(
         name="Material Similarity Test", default=True,
-        description="Also reject neighbours with a different roughness or albedo. Buys no lighting bleeding "
-                    "across material boundaries; costs more rejected neighbours there")
+        description="Also ignore neighbours with a different roughness or colour. No light bleeding "
+                    "across material edges; more rejected neighbours there")
     discount_naive_samples: BoolProperty(
         name="Discount Naive Samples", default=False,
-        description="Skip neighbours whose reservoir holds 2 or fewer candidates (M <= 2). Buys a little less "
-                    "work where history is long; costs spatial reuse wherever history is short (first "
-                    "frames, disocclusions). Off by default (the SDK 3.0 turns it on)")
+        description="Skip neighbours whose sample came from 2 or fewer candidates. A little less work "
+                    "where history is long; loses spatial reuse where history is short")
 
 
 class RestirShadingSettings(bpy.types.PropertyGroup):
     enable_final_visibility: BoolProperty(
         name="Final Visibility", default=True,
-        description="Trace the shadow ray of the shaded sample. Off saves ~1 ray per pixel but renders "
-                    "unshadowed lighting (debugging only)")
+        description="Trace the shadow ray of the shaded sample. Off saves about a ray per pixel but "
+                    "renders no shadows (for debugging)")
     discard_invisible_samples: BoolProperty(
         name="Discard Invisible Samples", default=True,
-        description="Drop samples found occluded by the final ray from the reservoir (keeping M). Buys less "
-                    "noise near penumbrae; costs a slight darkening bias")
+        description="Drop samples the final shadow ray finds blocked, so they are not reused. Less noise "
+                    "near soft shadow edges; slight darkening (biased)")
     reuse_final_visibility: BoolProperty(
         name="Reuse Final Visibility", default=True,
-        description="Reuse the stored visibility of young, nearby samples instead of tracing. Buys ~60-70% "
-                    "fewer final rays; costs slightly brighter shadow edges")
+        description="Reuse the shadow result of young, nearby samples instead of tracing again. About "
+                    "60-70% fewer shadow rays; slightly brighter shadow edges")
     final_visibility_max_distance: FloatProperty(
         name="Max Distance", default=16.0, min=0.0, max=127.0, subtype="PIXEL",
-        description="Visibility reuse only for samples that moved less than this many pixels. Larger buys "
-                    "more reuse (fewer rays); costs more shadow-edge error")
+        description="Reuse shadow results only for samples that moved less than this many pixels. "
+                    "Larger: fewer rays; more error at shadow edges")
     final_visibility_max_age: IntProperty(
         name="Max Age", default=4, min=0, max=255, soft_max=16,
-        description="Visibility reuse only for samples at most this many frames old. Larger buys more reuse "
-                    "(fewer rays); costs slower reaction to moving occluders")
+        description="Reuse shadow results only for samples at most this many passes old. Larger: fewer "
+                    "rays; slower reaction to moving objects")
     decoupled_shading: BoolProperty(
         name="Decoupled Shading", default=False,
-        description="The final visibility shades the image but is not written back to the reservoirs the "
-                    "next frame reuses (talk: \"decouple reuse and shading\"). Buys fewer darkening "
-                    "artefacts from approximate visibility; costs occluded samples lingering in reuse")
+        description="The final shadow ray shades the image but does not change the samples the next "
+                    "pass reuses. Fewer dark artefacts from approximate shadows; blocked samples linger")
 
 
 class RestirRenderSettings(bpy.types.PropertyGroup):
-    # ---- Render Mode and Sampling --------------------------------------------------------------
+    # ---- Sampling --------------------------------------------------------------------------------
     render_mode: EnumProperty(
         name="Mode", items=RENDER_MODE_ITEMS, default="RESTIR",
-        description="Rendering algorithm: Reference for ground truth, ReSTIR for the least noise per "
-                    "second (RTXDI's direct lighting mode)")
+        description="How direct light is computed: Reference for ground truth, ReSTIR for the least "
+                    "noise per second")
     resampling_mode: EnumProperty(
         name="Resampling", items=RESAMPLING_ITEMS, default="TEMPORAL_SPATIAL",
-        description="Which reuse ReSTIR performs (the talk's Enable Temporal / Enable Spatial Resampling)")
+        description="Which sample reuse ReSTIR performs: across passes (temporal), across neighbouring "
+                    "pixels (spatial), or both")
     samples: IntProperty(
         name="Samples", default=64, min=1, max=MAX_SAMPLES, soft_max=4096,
-        description="Reference mode: samples per pixel. Cost: linear; error falls as 1/sqrt(samples)")
+        description="Reference mode: samples per pixel. Time grows linearly; noise falls as "
+                    "1/sqrt(samples)")
     frames: IntProperty(
-        name="Frames", default=16, min=1, max=65536, soft_max=1024,
-        description="ReSTIR/RIS/BRDF modes: frames averaged into one final image (F12, and each frame of an "
-                    "animation; the sample app's Accumulation). Cost: linear; error falls roughly as "
-                    "1/sqrt(frames), slower with long temporal history (correlated frames)")
+        name="Passes", default=16, min=1, max=65536, soft_max=1024,
+        description="ReSTIR, RIS and BRDF modes: passes averaged into the image (per animation frame). "
+                    "Time grows linearly; noise falls about as 1/sqrt(passes), slower with long history")
     warmup_frames: IntProperty(
-        name="Warm-up Frames", default=4, min=0, max=1024,
-        description="Frames rendered and discarded before the first averaged frame of a render (or of an "
-                    "animation chunk, since farms split frame ranges). Cost: one frame each; buys temporal "
-                    "history, so the first averaged frames are not the noisiest")
+        name="Warm-up Passes", default=4, min=0, max=1024,
+        description="Passes rendered and thrown away before averaging starts (per render or animation "
+                    "chunk). Cost: one pass each; builds history, so the first averaged passes are cleaner")
     seed: IntProperty(
         name="Seed", default=0, min=0,
-        description="Random seed; the same seed, settings and scene give the same image. Free")
+        description="Random seed: the same seed, settings and scene give the same image. Free")
     checkerboard: EnumProperty(
         name="Checkerboard", items=CHECKERBOARD_ITEMS, default="OFF",
-        description="Render half the pixels per frame (about half the cost, softer edges)")
+        description="Render half the pixels per pass, alternating: about half the time per pass; "
+                    "softer edges")
 
-    # ---- Rendering -----------------------------------------------------------------------------
+    # ---- Film and Performance ----------------------------------------------------------------------
     threads: IntProperty(
         name="Threads", default=0, min=0, max=1024,
         description="Render threads (0 = automatic: all cores, or Blender's fixed thread count). The image "
                     "does not depend on it")
     pixel_jitter: BoolProperty(
         name="Pixel Jitter", default=True,
-        description="Move the primary ray within the pixel filter every frame. Buys anti-aliasing when "
-                    "frames are averaged; off keeps the G-buffer fixed (aliased edges, slightly less noise "
-                    "from temporal reuse)")
+        description="Move each pixel's ray within the pixel filter every pass: smooth edges when passes "
+                    "are averaged. Off: jagged edges, slightly less noise from reuse")
     enable_textures: BoolProperty(
         name="Enable Textures", default=True,
-        description="Off: texture-driven material inputs use the socket's own value without a warning (the "
-                    "sample app's untextured look). On: the same values (image textures are not supported "
-                    "yet) with a warning per material. Free")
+        description="Off: textured material inputs use the socket's own value, without a warning. On: "
+                    "the same (image textures are not supported yet), with a warning. Free")
     use_roughness_override: BoolProperty(
         name="Roughness Override", default=False,
-        description="Force the roughness of every Principled BSDF (applied at export). Free; buys a quick "
-                    "way to see how glossiness affects noise")
+        description="Force the roughness of every Principled BSDF. Free; a quick way to see how "
+                    "glossiness affects noise")
     roughness_override: FloatProperty(
         name="Roughness", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
         description="Roughness used by Roughness Override")
     use_metalness_override: BoolProperty(
         name="Metalness Override", default=False,
-        description="Force the metallic value of every Principled BSDF (applied at export). Free")
+        description="Force the metallic value of every Principled BSDF. Free")
     metalness_override: FloatProperty(
         name="Metalness", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
         description="Metallic value used by Metalness Override")
     normal_map_scale: FloatProperty(
         name="Normal Map Scale", default=1.0, min=0.0, max=10.0, soft_max=2.0,
-        description="Strength multiplier for normal and bump maps. Normal maps are not supported yet (they "
-                    "render flat, with a warning); 0 declares them off, which is then exact and not warned")
+        description="Strength of normal and bump maps. Normal maps are not supported yet (they render "
+                    "flat, with a warning); 0 turns them off exactly, without the warning")
     # The compositor's Denoise node needs both passes; they are cheap, so they default on.
     use_denoising_passes: BoolProperty(
         name="Denoising Data", default=True,
-        description="Store the Denoising Normal and Denoising Albedo passes (inputs for the compositor's "
-                    "Denoise node). Cost: two buffer copies per render; buys edge-preserving denoising")
+        description="Store the Denoising Normal and Albedo passes for the compositor's Denoise node. "
+                    "Cost: two buffer copies per render; enables edge-preserving denoising")
 
     # ---- Debug ---------------------------------------------------------------------------------
     debug_view: EnumProperty(
         name="Debug View", items=DEBUG_VIEW_ITEMS, default="NONE",
-        description="ReSTIR/RIS/BRDF modes: write a view of the last frame's reservoirs or G-buffer into the "
-                    "Combined pass instead of the image. Free (one read-back)")
+        description="Show the last pass's samples or surface data in the Combined pass instead of the "
+                    "image (ReSTIR, RIS, BRDF modes). Free")
 
     presampling: PointerProperty(type=RestirPresamplingSettings)
     initial: PointerProperty(type=RestirInitialSettings)

@@ -58,10 +58,14 @@ def _uses_reuse(settings, kind):
     return settings.render_mode == "RESTIR" and settings.resampling_mode in {kind, "TEMPORAL_SPATIAL", "FUSED"}
 
 
-# The render-context panels follow the RTXDI sample app's settings panel: Render Mode and
-# Sampling, Initial Sampling, Temporal, Spatial, Final Visibility and Shading, Rendering, Debug.
+# The Render tab in Cycles' shape: Sampling (with the quality presets in its header), Light Sampling,
+# Film, Performance, then Scene Overrides and Debug. Only Sampling and Light Sampling are open, as in
+# Cycles. The RTXDI internals sit under Light Sampling > Advanced, one closed sub-panel per native
+# pass struct in the RTXDI sample app's order: Presampling, Initial Sampling, Temporal Resampling,
+# Spatial Resampling, Final Shading. Colour settings (tone mapping, exposure) are Blender's own
+# Color Management panel, which _patch_panels enables, so they are not repeated here.
 class RESTIR_PT_sampling(_RestirPanel, bpy.types.Panel):
-    bl_label = "Render Mode and Sampling"
+    bl_label = "Sampling"
     bl_context = "render"
 
     def draw_header_preset(self, context):
@@ -71,28 +75,81 @@ class RESTIR_PT_sampling(_RestirPanel, bpy.types.Panel):
         s = context.scene.restir
         col = _split(self.layout)
         col.prop(s, "render_mode")
-        sub = col.column()
-        sub.active = s.render_mode == "RESTIR"
-        sub.prop(s, "resampling_mode")
         col.separator()
         if s.render_mode == "REFERENCE":
             col.prop(s, "samples")
         else:
             col.prop(s, "frames")
+        col.separator()
+        # No Denoise checkbox yet: denoising is Blender's compositor Denoise node, which this
+        # operator sets up (fed by the Denoising Data passes of View Layer > Passes).
+        col.operator("restir.setup_denoising", text="Set Up Denoising", icon="NODETREE")
+
+
+class RESTIR_PT_sampling_advanced(_RestirPanel, bpy.types.Panel):
+    bl_label = "Advanced"
+    bl_context = "render"
+    bl_parent_id = "RESTIR_PT_sampling"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        if s.render_mode != "REFERENCE":
             col.prop(s, "warmup_frames")
-            col.prop(s, "checkerboard")
         col.prop(s, "seed")
 
 
-class RESTIR_PT_initial(_RestirPanel, bpy.types.Panel):
-    bl_label = "Initial Sampling"
+class RESTIR_PT_light_sampling(_RestirPanel, bpy.types.Panel):
+    bl_label = "Light Sampling"
     bl_context = "render"
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        col.active = s.render_mode == "RESTIR"
+        col.prop(s, "resampling_mode")
+
+
+class RESTIR_PT_light_sampling_advanced(_RestirPanel, bpy.types.Panel):
+    """Holds the RTXDI sub-panels (RESTIR_PT_presampling ... RESTIR_PT_shading); no own settings."""
+    bl_label = "Advanced"
+    bl_context = "render"
+    bl_parent_id = "RESTIR_PT_light_sampling"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        pass
+
+
+class _AdvancedPanel(_RestirPanel):
+    bl_context = "render"
+    bl_parent_id = "RESTIR_PT_light_sampling_advanced"
+    bl_options = {"DEFAULT_CLOSED"}
+
+
+class RESTIR_PT_presampling(_AdvancedPanel, bpy.types.Panel):
+    bl_label = "Presampling"
 
     def draw(self, context):
         s = context.scene.restir
         col = _split(self.layout)
         col.active = _uses_session(s)
         col.prop(s.presampling, "local_light_sampling")
+        tiles = col.column()
+        tiles.active = s.presampling.local_light_sampling == "POWER_TILES"
+        tiles.prop(s.presampling, "tile_count")
+        tiles.prop(s.presampling, "tile_size")
+        tiles.prop(s.presampling, "tile_block_size")
+
+
+class RESTIR_PT_initial(_AdvancedPanel, bpy.types.Panel):
+    bl_label = "Initial Sampling"
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        col.active = _uses_session(s)
         col.prop(s.initial, "num_local_light_samples")
         col.prop(s.initial, "num_infinite_light_samples")
         col.prop(s.initial, "num_environment_samples")
@@ -101,24 +158,8 @@ class RESTIR_PT_initial(_RestirPanel, bpy.types.Panel):
         col.prop(s.initial, "enable_initial_visibility")
 
 
-class RESTIR_PT_light_tiles(_RestirPanel, bpy.types.Panel):
-    bl_label = "Light Tiles"
-    bl_context = "render"
-    bl_parent_id = "RESTIR_PT_initial"
-    bl_options = {"DEFAULT_CLOSED"}
-
-    def draw(self, context):
-        s = context.scene.restir
-        col = _split(self.layout)
-        col.active = _uses_session(s) and s.presampling.local_light_sampling == "POWER_TILES"
-        col.prop(s.presampling, "tile_count")
-        col.prop(s.presampling, "tile_size")
-        col.prop(s.presampling, "tile_block_size")
-
-
-class RESTIR_PT_temporal(_RestirPanel, bpy.types.Panel):
-    bl_label = "Temporal"
-    bl_context = "render"
+class RESTIR_PT_temporal(_AdvancedPanel, bpy.types.Panel):
+    bl_label = "Temporal Resampling"
 
     def draw(self, context):
         s = context.scene.restir
@@ -142,9 +183,8 @@ class RESTIR_PT_temporal(_RestirPanel, bpy.types.Panel):
         col.prop(t, "normal_threshold")
 
 
-class RESTIR_PT_spatial(_RestirPanel, bpy.types.Panel):
-    bl_label = "Spatial"
-    bl_context = "render"
+class RESTIR_PT_spatial(_AdvancedPanel, bpy.types.Panel):
+    bl_label = "Spatial Resampling"
 
     def draw(self, context):
         s = context.scene.restir
@@ -162,9 +202,8 @@ class RESTIR_PT_spatial(_RestirPanel, bpy.types.Panel):
         col.prop(sp, "discount_naive_samples")
 
 
-class RESTIR_PT_shading(_RestirPanel, bpy.types.Panel):
-    bl_label = "Final Visibility and Shading"
-    bl_context = "render"
+class RESTIR_PT_shading(_AdvancedPanel, bpy.types.Panel):
+    bl_label = "Final Shading"
 
     def draw(self, context):
         s = context.scene.restir
@@ -183,48 +222,49 @@ class RESTIR_PT_shading(_RestirPanel, bpy.types.Panel):
         col.prop(sh, "decoupled_shading")
 
 
-class RESTIR_PT_rendering(_RestirPanel, bpy.types.Panel):
-    bl_label = "Rendering"
+class RESTIR_PT_film(_RestirPanel, bpy.types.Panel):
+    bl_label = "Film"
     bl_context = "render"
+    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         scene = context.scene
         s = scene.restir
         rd = scene.render
         col = _split(self.layout)
-        # Blackman-Harris width in pixels, the same setting Cycles uses.
+        # Blender's filter width and Cycles' filter type, with Cycles' meaning.
         col.prop(rd, "filter_size", text="Pixel Filter")
-        cycles = getattr(context.scene, "cycles", None)
+        cycles = getattr(scene, "cycles", None)
         if cycles is not None and hasattr(cycles, "pixel_filter_type"):
             col.prop(cycles, "pixel_filter_type", text="Filter Type")
-        col.prop(rd, "film_transparent", text="Transparent")
         sub = col.column()
         sub.active = _uses_session(s)
         sub.prop(s, "pixel_jitter")
-        col.prop(s, "enable_textures")
-        col.prop(s, "threads")
-        # The sample app's tone mapping and exposure bias are Blender's Color Management.
-        col.separator()
-        vs = scene.view_settings
-        cm = col.column(heading="Color Management")
-        cm.prop(vs, "view_transform", text="Tone Mapping")
-        cm.prop(vs, "look")
-        cm.prop(vs, "exposure", text="Exposure Bias")
-        # Denoising: Blender's OIDN through the compositor, fed by our denoising passes.
-        col.separator()
-        col.prop(s, "use_denoising_passes")
-        col.operator("restir.setup_denoising", icon="NODETREE")
+        col.prop(rd, "film_transparent", text="Transparent")
 
 
-class RESTIR_PT_overrides(_RestirPanel, bpy.types.Panel):
-    bl_label = "Scene Overrides"
+class RESTIR_PT_performance(_RestirPanel, bpy.types.Panel):
+    bl_label = "Performance"
     bl_context = "render"
-    bl_parent_id = "RESTIR_PT_rendering"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         s = context.scene.restir
         col = _split(self.layout)
+        col.prop(s, "threads")
+        if s.render_mode != "REFERENCE":
+            col.prop(s, "checkerboard")
+
+
+class RESTIR_PT_overrides(_RestirPanel, bpy.types.Panel):
+    bl_label = "Scene Overrides"
+    bl_context = "render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        col.prop(s, "enable_textures")
         for use, value, label in (("use_roughness_override", "roughness_override", "Roughness Override"),
                                   ("use_metalness_override", "metalness_override", "Metalness Override")):
             row = col.row(heading=label)
@@ -356,12 +396,16 @@ class RESTIR_WORLD_PT_surface(_RestirPanel, bpy.types.Panel):
 classes = (
     RESTIR_PT_quality_presets,
     RESTIR_PT_sampling,
+    RESTIR_PT_sampling_advanced,
+    RESTIR_PT_light_sampling,
+    RESTIR_PT_light_sampling_advanced,
+    RESTIR_PT_presampling,
     RESTIR_PT_initial,
-    RESTIR_PT_light_tiles,
     RESTIR_PT_temporal,
     RESTIR_PT_spatial,
     RESTIR_PT_shading,
-    RESTIR_PT_rendering,
+    RESTIR_PT_film,
+    RESTIR_PT_performance,
     RESTIR_PT_overrides,
     RESTIR_PT_debug,
     RESTIR_PT_passes,

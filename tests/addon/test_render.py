@@ -309,10 +309,40 @@ def test_stats_text_restir(scene, tmp_path, monkeypatch):
     _render_still(path)
     head = f"{scene.name}, {scene.view_layers[0].name} | "
     assert texts[0] == head + "Exporting scene", texts
-    progress = [t.split(" | ")[1] for t in texts if " ms/frame" in t]
-    assert progress == ["Warm-up 1/2", "Warm-up 2/2", "Frame 1/3", "Frame 2/3", "Frame 3/3"], texts
-    assert all(t.endswith("ms/frame | 2 triangles, 1 light") for t in texts if " ms/frame" in t)
-    assert texts[-1] == head + "Finished, 3/3 frames | 2 triangles, 1 light", texts
+    # ReSTIR iterations are "passes": "Frame" is Blender's animation frame.
+    progress = [t.split(" | ")[1] for t in texts if " ms/pass" in t]
+    assert progress == ["Warm-up 1/2", "Warm-up 2/2", "Pass 1/3", "Pass 2/3", "Pass 3/3"], texts
+    assert all(t.endswith("ms/pass | 2 triangles, 1 light") for t in texts if " ms/pass" in t)
+    assert texts[-1] == head + "Finished, 3/3 passes | 2 triangles, 1 light", texts
+    assert not any("Frame" in t for t in texts), texts
+
+
+@pytest.mark.parametrize("mode", ["REFERENCE", "RESTIR"])
+def test_stats_do_not_count_the_world_as_a_light(scene, tmp_path, monkeypatch, mode):
+    # The core turns a non-black world into a light; the user has one sun and one emissive plane
+    # (2 emissive triangles, which the core counts as lights too).
+    texts = _record_stats(monkeypatch)
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    black_world(color=(0.2, 0.2, 0.2))
+    add_mesh("Glow", [(0, 0, 0.5), (0.01, 0, 0.5), (0.01, 0.01, 0.5), (0, 0.01, 0.5)], [(0, 1, 2, 3)],
+             materials=[_emission_material()])
+    s = scene.restir
+    s.render_mode, s.samples, s.frames, s.warmup_frames = mode, 1, 1, 0
+    _render_still(path)
+    assert texts[-1].endswith(" | 4 triangles, 3 lights"), texts
+    black_world()
+    _render_still(path)
+    assert texts[-1].endswith(" | 4 triangles, 3 lights"), texts
+
+
+def _emission_material(strength=1.0):
+    m = bpy.data.materials.new("Glow")
+    nt = m.node_tree
+    nt.nodes.clear()
+    e = nt.nodes.new("ShaderNodeEmission")
+    e.inputs["Strength"].default_value = strength
+    nt.links.new(e.outputs[0], nt.nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
+    return m
 
 
 @pytest.mark.parametrize("view,expected", [

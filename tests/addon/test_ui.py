@@ -1,4 +1,5 @@
-# Panel draw code against a recording layout: every drawn property must exist in RNA.
+# Panel draw code against a recording layout (records prop/label/operator/panel calls): every drawn
+# property exists in RNA and is drawn once, the Render tab has Cycles' shape, tooltips are short.
 from types import SimpleNamespace
 
 import bpy
@@ -28,7 +29,12 @@ class RecordingLayout:
     def _child(self, *a, **kw):
         return RecordingLayout(self.log)
 
-    row = column = split = box = _child
+    row = column = split = box = grid_flow = _child
+
+    def panel(self, idname, default_closed=False):
+        # Layout panels (UILayout.panel, Blender 4.1+): recorded like sub-panels.
+        self.log.append(("panel", idname, default_closed))
+        return RecordingLayout(self.log), RecordingLayout(self.log)
 
     def label(self, **kw):
         self.log.append(("label", kw.get("text")))
@@ -76,8 +82,9 @@ def test_render_panels_draw(scene):
     assert "samples" in _draw(ui.RESTIR_PT_sampling, ctx)
     scene.restir.render_mode = "RESTIR"
     log = _draw(ui.RESTIR_PT_sampling, ctx)
-    assert "frames" in log and "warmup_frames" in log and "samples" not in log
-    assert "filter_size" in _draw(ui.RESTIR_PT_rendering, ctx)
+    assert "frames" in log and "samples" not in log
+    assert "warmup_frames" in _draw(ui.RESTIR_PT_sampling_advanced, ctx)
+    assert "filter_size" in _draw(ui.RESTIR_PT_film, ctx)
     assert "use_denoising_passes" in _draw(ui.RESTIR_PT_passes, ctx)
     assert ui.RESTIR_PT_sampling.poll(ctx)
     assert not ui.RESTIR_PT_sampling.poll(SimpleNamespace(engine="CYCLES"))
@@ -86,29 +93,79 @@ def test_render_panels_draw(scene):
                                                             header_preset=True)
 
 
-# The RTXDI sample app's panel order (docs/settings.md); sub-panels follow their parent.
-SAMPLE_ORDER = ["Render Mode and Sampling", "Initial Sampling", "Temporal", "Spatial",
-                "Final Visibility and Shading", "Rendering", "Debug"]
-
-
 def _render_panels():
     return [c for c in ui.classes if issubclass(c, ui._RestirPanel) and
             getattr(c, "bl_context", None) == "render"]
 
 
-def test_render_panels_in_sample_order():
+def _children(panels, parent):
+    return [p for p in panels if getattr(p, "bl_parent_id", "") == parent]
+
+
+def _is_open(panel):
+    return "DEFAULT_CLOSED" not in getattr(panel, "bl_options", set())
+
+
+# Cycles' Render tab: Sampling first, then Light Sampling, Film, Performance (our two extra panels
+# after them). Blender lists panels, and sub-panels under their parent, in registration order.
+TOP_LEVEL = ["Sampling", "Light Sampling", "Film", "Performance", "Scene Overrides", "Debug"]
+OPEN_BY_DEFAULT = {"Sampling", "Light Sampling"}
+# The RTXDI internals: one closed sub-panel per native pass struct, in the sample app's order.
+ADVANCED = [("Presampling", "presampling"), ("Initial Sampling", "initial"),
+            ("Temporal Resampling", "temporal"), ("Spatial Resampling", "spatial"),
+            ("Final Shading", "shading")]
+
+
+def test_render_tab_in_cycles_order():
     panels = _render_panels()
-    top = [p.bl_label for p in panels if not getattr(p, "bl_parent_id", "")]
-    assert top == SAMPLE_ORDER
+    assert [p.bl_label for p in _children(panels, "")] == TOP_LEVEL
     names = [p.__name__ for p in panels]
     for p in panels:
         parent = getattr(p, "bl_parent_id", "")
         if parent:
             assert parent in names and names.index(parent) < names.index(p.__name__), p.__name__
-    registered = {p.__name__ for p in panels}
-    assert {"RESTIR_PT_light_tiles", "RESTIR_PT_overrides"} <= registered
-    for p in panels:
-        assert getattr(bpy.types, p.__name__, None) is not None, p.__name__
+        assert getattr(bpy.types, p.__name__, None) is not None, p.__name__  # registered
+    assert {p.bl_label for p in panels if _is_open(p)} == OPEN_BY_DEFAULT
+    # Both open panels have a closed Advanced sub-panel; the RTXDI one holds the struct panels.
+    assert [p.bl_label for p in _children(panels, "RESTIR_PT_sampling")] == ["Advanced"]
+    assert [p.bl_label for p in _children(panels, "RESTIR_PT_light_sampling")] == ["Advanced"]
+    advanced = _children(panels, "RESTIR_PT_light_sampling_advanced")
+    assert [p.bl_label for p in advanced] == [label for label, _ in ADVANCED]
+
+
+def test_advanced_panels_hold_their_native_struct(scene):
+    # Each RTXDI sub-panel draws exactly the fields of its property group (= its native struct),
+    # so users of the sample app find a struct's settings together.
+    from restir_addon import properties
+    ctx = _ctx(scene)
+    panels = {p.bl_label: p for p in _children(_render_panels(), "RESTIR_PT_light_sampling_advanced")}
+    groups = {"presampling": properties.RestirPresamplingSettings,
+              "initial": properties.RestirInitialSettings,
+              "temporal": properties.RestirTemporalSettings,
+              "spatial": properties.RestirSpatialSettings,
+              "shading": properties.RestirShadingSettings}
+    for label, group in ADVANCED:
+        drawn = _draw(panels[label], ctx).props
+        owner = getattr(scene.restir, group)
+        assert all(data == owner for data, _ in drawn), label
+        assert sorted(n for _, n in drawn) == sorted(properties.property_names(groups[group])), label
+
+
+def _drawn_everywhere(ctx):
+    drawn = []
+    for panel in list(_render_panels()) + [ui.RESTIR_PT_passes]:
+        for data, name in _draw(panel, ctx).props:
+            drawn.append((data.bl_rna.identifier, name))
+    return drawn
+
+
+def test_open_panels_show_few_controls(scene):
+    # Cycles shows about 10 controls with its default-open panels; so do we (the old tab: 48).
+    ctx = _ctx(scene)
+    shown = [name for p in _render_panels() if _is_open(p) and
+             all(_is_open(q) for q in _render_panels() if q.__name__ == getattr(p, "bl_parent_id", ""))
+             for name in _draw(p, ctx).props]
+    assert 3 <= len(shown) <= 10, shown
 
 
 def _all_properties(settings):
@@ -124,27 +181,66 @@ def _all_properties(settings):
 
 
 @pytest.mark.parametrize("mode", ["REFERENCE", "BRDF", "RIS", "RESTIR"])
-def test_every_setting_is_drawn(scene, mode):
-    # Every RESTIR property appears in some panel (samples only in Reference mode, frames and
-    # warm-up only in the others).
+def test_every_setting_is_drawn_once(scene, mode):
+    # Every RESTIR property appears in exactly one panel (samples only in Reference mode, the
+    # pass settings only in the others).
     scene.restir.render_mode = mode
-    ctx = _ctx(scene)
-    drawn = set()
-    for panel in list(_render_panels()) + [ui.RESTIR_PT_passes]:
-        for data, name in _draw(panel, ctx).props:
-            drawn.add((data.bl_rna.identifier, name))
+    drawn = _drawn_everywhere(_ctx(scene))
+    twice = {d for d in drawn if drawn.count(d) > 1}
+    assert twice == set(), twice
     want = set(_all_properties(scene.restir))
     if mode == "REFERENCE":
         want -= {("RestirRenderSettings", "frames"), ("RestirRenderSettings", "warmup_frames"),
                  ("RestirRenderSettings", "checkerboard")}
     else:
         want -= {("RestirRenderSettings", "samples")}
-    assert want - drawn == set()
+    assert want - set(drawn) == set()
     # Settings Blender already has are drawn from Blender's own properties.
-    for blender_prop in [("RenderSettings", "filter_size"), ("RenderSettings", "film_transparent"),
-                         ("ColorManagedViewSettings", "view_transform"),
-                         ("ColorManagedViewSettings", "exposure")]:
+    for blender_prop in [("RenderSettings", "filter_size"), ("RenderSettings", "film_transparent")]:
         assert blender_prop in drawn, blender_prop
+
+
+def test_colour_settings_are_named_once(scene):
+    # Tone mapping and exposure are Blender's Color Management panel (enabled for RESTIR), and
+    # none of our panels repeats them.
+    drawn = _drawn_everywhere(_ctx(scene))
+    assert not [d for d in drawn if d[0] in {"ColorManagedViewSettings", "ColorManagedDisplaySettings"}]
+    assert "RENDER_PT_color_management" in {p.__name__ for p in ui.compatible_panels()}
+    assert "RESTIR" in bpy.types.RENDER_PT_color_management.COMPAT_ENGINES
+
+
+# Words of the research papers and the RTXDI code a Cycles user should not need.
+JARGON = ("SDK", "the talk", "talk's", "confidence M", "RTXDI_", "pdf")
+
+
+def _tooltips():
+    from restir_addon import operators
+    s = bpy.context.scene.restir
+    out = []
+    for owner in (s, s.presampling, s.initial, s.temporal, s.spatial, s.shading):
+        for prop in owner.bl_rna.properties:
+            if prop.identifier in {"rna_type", "name"} or prop.type == "POINTER":
+                continue
+            out.append((prop.identifier, prop.description))
+            if prop.type == "ENUM":
+                out += [(f"{prop.identifier}.{i.identifier}", i.description) for i in prop.enum_items]
+    for op in operators.classes:
+        # Blender shows the class docstring as the operator's tooltip.
+        out.append((op.bl_idname, " ".join((op.__doc__ or "").split())))
+        for prop in op.bl_rna.properties:
+            if prop.type == "ENUM" and prop.identifier in getattr(op, "__annotations__", {}):
+                out += [(f"{op.bl_idname}.{i.identifier}", i.description) for i in prop.enum_items]
+    return out
+
+
+def test_tooltips_are_short_and_plain(scene):
+    tips = _tooltips()
+    assert len(tips) > 60
+    for name, text in tips:
+        assert text, name
+        assert len(text) < 200, (name, len(text), text)
+        for word in JARGON:
+            assert word not in text, (name, word, text)
 
 
 @pytest.mark.parametrize("kind", ["POINT", "SPOT", "AREA", "SUN"])
