@@ -1,37 +1,115 @@
 # The installable extension as users get it: tools/build_extension.sh bundles the native core as a
-# cp311 linux-x64 wheel; Blender's validator accepts the zip; installing it through bpy's extension
-# API, in a Python that can NOT see the developer's build of _restir_native, installs the bundled
-# wheel, enables the add-on and renders.
+# cp311 x86-64 wheel whose platform tag must match the glibc / libstdc++ symbol versions it really
+# needs (read from the ELF file here); installing the zip through bpy's extension API, in a Python
+# that can NOT see the developer's build of _restir_native, installs the bundled wheel, enables the
+# add-on and renders.
+import io
 import os
+import re
+import struct
 import subprocess
 import sys
-import tempfile
 import textwrap
 import zipfile
 from pathlib import Path
 
 import pytest
 
+from test_extension_package import built_extension
+
 ROOT = Path(__file__).resolve().parents[2]
+SHT_GNU_VERNEED = 0x6FFFFFFE
 
 
 @pytest.fixture(scope="module")
 def extension_zip():
-    proc = subprocess.run(["bash", str(ROOT / "tools/build_extension.sh")], capture_output=True, text=True,
-                          timeout=900, cwd=ROOT)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    zips = sorted((ROOT / "dist").glob("restir-*.zip"))
-    assert zips, "no zip built"
-    return zips[-1]
+    return built_extension()[0]
 
 
-def test_zip_bundles_the_native_wheel(extension_zip):
-    names = zipfile.ZipFile(extension_zip).namelist()
-    wheels = [n for n in names if n.startswith("wheels/") and n.endswith(".whl")]
-    assert len(wheels) == 1 and "cp311-cp311-linux_x86_64" in wheels[0], names
-    manifest = zipfile.ZipFile(extension_zip).read("blender_manifest.toml").decode()
-    assert wheels[0].split("/")[-1] in manifest
-    assert "__init__.py" in names and "engine.py" in names
+def _wheel(zip_path):
+    z = zipfile.ZipFile(zip_path)
+    wheels = [n for n in z.namelist() if n.startswith("wheels/") and n.endswith(".whl")]
+    assert len(wheels) == 1, z.namelist()
+    return wheels[0].split("/")[-1], zipfile.ZipFile(io.BytesIO(z.read(wheels[0])))
+
+
+def _module_bytes(zip_path):
+    _, whl = _wheel(zip_path)
+    sos = [n for n in whl.namelist() if n.endswith(".so")]
+    assert sos == ["_restir_native.cpython-311-x86_64-linux-gnu.so"], whl.namelist()
+    return whl.read(sos[0])
+
+
+def elf_version_needs(data):
+    """{needed file: [version names]} from an ELF64 little-endian file's .gnu.version_r section, i.e.
+    every symbol version the dynamic loader must find for the file to load."""
+    assert data[:4] == b"\x7fELF" and data[4] == 2 and data[5] == 1, "not an ELF64 LE file"
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)]
+    needs = {}
+    for _name, stype, _flags, _addr, offset, _size, link, info, _align, _entsize in sections:
+        if stype != SHT_GNU_VERNEED:
+            continue
+        strtab = sections[link][4]
+
+        def cstr(i):
+            return data[strtab + i:data.index(b"\0", strtab + i)].decode()
+        vn = offset
+        for _ in range(info):  # sh_info = number of Verneed entries
+            _ver, cnt, file_, aux, nxt = struct.unpack_from("<HHIII", data, vn)
+            names, va = [], vn + aux
+            for _ in range(cnt):
+                _hash, _vflags, _other, name, vnext = struct.unpack_from("<IHHII", data, va)
+                names.append(cstr(name))
+                va += vnext
+            needs[cstr(file_)] = names
+            vn += nxt
+            if not nxt:
+                break
+    return needs
+
+
+def max_version(needs, prefix):
+    vs = [tuple(int(x) for x in v[len(prefix) + 1:].split("."))
+          for names in needs.values() for v in names if re.fullmatch(prefix + r"_[0-9.]+", v)]
+    return ".".join(map(str, max(vs))) if vs else None
+
+
+def test_elf_parser_agrees_with_objdump(extension_zip, tmp_path):
+    so = tmp_path / "m.so"
+    so.write_bytes(_module_bytes(extension_zip))
+    needs = elf_version_needs(so.read_bytes())
+    out = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True, check=True).stdout
+    from_symbols = set(re.findall(r"\((GLIBC(?:XX)?_[0-9.]+|CXXABI_[0-9.]+|GCC_[0-9.]+)\)", out))
+    parsed = {v for names in needs.values() for v in names}
+    assert from_symbols == parsed, (sorted(from_symbols ^ parsed), needs)
+    assert "libc.so.6" in needs
+
+
+def test_platform_tag_and_docs_match_the_measured_glibc_requirement(extension_zip):
+    """The wheel must not claim more portability than its symbol versions allow, and docs/install.md
+    must state the measured requirement. manylinux_2_28 (RHEL 8, Blender's own baseline) allows
+    GLIBC <= 2.28, GLIBCXX <= 3.4.25 (GCC 8's libstdc++), CXXABI <= 1.3.11."""
+    name, whl = _wheel(extension_zip)
+    needs = elf_version_needs(_module_bytes(extension_zip))
+    glibc, glibcxx, cxxabi = (max_version(needs, p) for p in ("GLIBC", "GLIBCXX", "CXXABI"))
+    print(f"\nwheel {name} requires GLIBC {glibc}, GLIBCXX {glibcxx}, CXXABI {cxxabi}; needs {needs}")
+
+    def le(a, b):
+        return a is None or tuple(map(int, a.split("."))) <= tuple(map(int, b.split(".")))
+    fits_2_28 = le(glibc, "2.28") and le(glibcxx, "3.4.25") and le(cxxabi, "1.3.11")
+    tag = name[:-4].split("-")[-1]
+    wheel_meta = next(whl.read(n).decode() for n in whl.namelist() if n.endswith(".dist-info/WHEEL"))
+    assert f"Tag: cp311-cp311-{tag}" in wheel_meta, wheel_meta
+    assert tag == ("manylinux_2_28_x86_64" if fits_2_28 else "linux_x86_64"), (tag, glibc, glibcxx, cxxabi)
+
+    doc = (ROOT / "docs/install.md").read_text()
+    m = re.search(r"requires \*\*glibc ([0-9.]+)\*\* and \*\*GLIBCXX_([0-9.]+)\*\*", doc)
+    assert m, "docs/install.md must state the wheel's measured glibc / GLIBCXX requirement"
+    assert (m.group(1), m.group(2)) == (glibc, glibcxx or "none"), \
+        f"docs/install.md says glibc {m.group(1)} / GLIBCXX_{m.group(2)}, the wheel needs {glibc} / {glibcxx}"
+    assert f"platform tag `{tag}`" in doc
 
 
 def test_zip_installs_with_its_own_wheel_and_renders(extension_zip, tmp_path):
