@@ -13,16 +13,9 @@ ROOT = Path(__file__).resolve().parents[2]
 PYTHON = sys.executable
 
 
-def native_available():
-    try:
-        import _restir_native  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-requires_native = pytest.mark.skipif(not native_available(),
-                                     reason="_restir_native is not importable yet")
+# Marks the tests that render through the native core. A marker only: without the core these
+# tests fail (tests/conftest.py stops the session first), they are never skipped.
+requires_native = pytest.mark.native
 
 
 def link(obj, scene=None):

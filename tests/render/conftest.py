@@ -10,21 +10,8 @@ if str(ROOT) not in sys.path:
 # Keep Blender's user resources out of $HOME (same convention as tests/addon/conftest.py).
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="restir-blender-user-"))
 
+import bpy  # noqa: F401,E402  (required: without it these tests must fail, tests/conftest.py)
 import pytest  # noqa: E402
-
-try:
-    import bpy  # noqa: F401,E402
-except ImportError:  # pragma: no cover
-    bpy = None
-
-
-def pytest_collection_modifyitems(config, items):
-    if bpy is not None:
-        return
-    skip = pytest.mark.skip(reason="bpy is not importable")
-    for it in items:
-        if "tests/render" in str(it.fspath).replace(os.sep, "/"):
-            it.add_marker(skip)
 
 
 @pytest.fixture(scope="session")

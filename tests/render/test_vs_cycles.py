@@ -16,6 +16,7 @@ import sys
 import numpy as np
 import pytest
 
+import restir_addon  # noqa: F401  (required: an add-on that cannot load fails this module)
 from tests.harness.cycles import render_seeds
 from tests.harness.stats import Estimate, compare
 from tests.scenes import SCENE_INFO, SCENES
@@ -60,18 +61,6 @@ def _verdict(ok, msg):
     pytest.xfail("non-strict vs-Cycles mismatch: " + msg)  # RESTIR_VS_CYCLES_STRICT=0
 
 
-def _restir_registrable():
-    try:
-        import restir_addon  # noqa: F401
-    except Exception as exc:  # noqa: BLE001
-        return f"restir_addon not importable: {exc}"
-    return None
-
-
-_SKIP = _restir_registrable()
-pytestmark = pytest.mark.skipif(_SKIP is not None, reason=_SKIP or "")
-
-
 _RESTIR_CACHE = {}
 
 
@@ -83,8 +72,7 @@ def _restir_stack(name, spp, tmp_path):
            "RESTIR", "--spp", str(spp), "--seeds", ",".join(map(str, SEEDS_RESTIR)),
            "--out", str(out), "--mode", "REFERENCE"]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=WORKER_TIMEOUT)
-    if p.returncode == 3:
-        pytest.skip(f"RESTIR engine not available in a child process: {p.stderr.strip()[-300:]}")
+    # Exit 3 (engine not registrable in the child) is a failure like any other, never a skip.
     assert p.returncode == 0, (f"RESTIR render of {name} failed (exit {p.returncode}):\n"
                                f"{p.stderr[-2000:]}")
     d = np.load(out)

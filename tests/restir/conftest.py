@@ -9,19 +9,8 @@ if HERE not in sys.path:
 
 import pytest  # noqa: E402
 
-try:
-    import _restir_native  # noqa: F401,E402
-except ImportError:  # pragma: no cover
-    _restir_native = None
-
-
-def pytest_collection_modifyitems(config, items):
-    if _restir_native is not None:
-        return
-    skip = pytest.mark.skip(reason="_restir_native is not importable (run tools/setup.sh)")
-    for it in items:
-        if "tests/restir" in str(it.fspath).replace(os.sep, "/"):
-            it.add_marker(skip)
+# Required, not optional: without the native module these tests must fail (tests/conftest.py).
+import _restir_native  # noqa: F401,E402
 
 
 class SceneCache:
