@@ -1,0 +1,152 @@
+# The benchmark's arithmetic and plotting (bench/tools.py): metrics, interpolation, PNG writer.
+import math
+import struct
+import sys
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from bench import tools as T  # noqa: E402
+
+
+def _decode_png(data):
+    """Minimal decoder for the writer's own output (8-bit RGB, filter 0), checking every CRC."""
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, hdr = 8, b"", None
+    while pos < len(data):
+        n = struct.unpack(">I", data[pos:pos + 4])[0]
+        kind, body = data[pos + 4:pos + 8], data[pos + 8:pos + 8 + n]
+        crc = struct.unpack(">I", data[pos + 8 + n:pos + 12 + n])[0]
+        assert crc == zlib.crc32(kind + body) & 0xFFFFFFFF, kind
+        if kind == b"IHDR":
+            hdr = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    w, h, depth, ctype = hdr[:4]
+    assert (depth, ctype) == (8, 2)
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + 3 * w)
+    assert (raw[:, 0] == 0).all()
+    return raw[:, 1:].reshape(h, w, 3)
+
+
+def test_png_roundtrip(tmp_path):
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, size=(7, 11, 3), dtype=np.uint8)
+    p = tmp_path / "x.png"
+    T.write_png(p, img)
+    np.testing.assert_array_equal(_decode_png(p.read_bytes()), img)
+    with pytest.raises(ValueError):
+        T.png_bytes(np.zeros((4, 4), np.uint8))
+
+
+def test_relmse_is_scale_invariant_and_masked():
+    rng = np.random.default_rng(1)
+    ref = rng.uniform(0.2, 2.0, size=(16, 16, 3))
+    img = ref * (1 + 0.1 * rng.standard_normal(ref.shape))
+    mask = np.zeros((16, 16), bool)
+    mask[:8] = True
+    e = T.relmse(img, ref, T.surface_scale(ref, mask), mask)
+    e_bright = T.relmse(100 * img, 100 * ref, T.surface_scale(100 * ref, mask), mask)
+    assert e == pytest.approx(e_bright, rel=1e-12)
+    # Known value: one pixel off by +100 % of a reference of 1 (scale 1), eps 0.01.
+    ref1 = np.ones((2, 2, 3))
+    img1 = ref1.copy()
+    img1[0, 0] = 2.0
+    assert T.relmse(img1, ref1, 1.0) == pytest.approx(1.0 / 1.01 / 4)
+    m = np.array([[True, False], [False, False]])
+    assert T.relmse(img1, ref1, 1.0, m) == pytest.approx(1.0 / 1.01)
+    assert T.relmse(img1, ref1, 1.0, ~m) == 0.0
+
+
+def test_mean_ratio():
+    ref = np.ones((4, 4, 4))
+    img = np.full((4, 4, 4), 0.83)
+    img[..., 3] = 5.0          # alpha is ignored
+    assert T.mean_ratio(img, ref) == pytest.approx(0.83)
+    mask = np.zeros((4, 4), bool)
+    mask[0, 0] = True
+    img[0, 0, :3] = 1.0
+    assert T.mean_ratio(img, ref, mask) == pytest.approx(1.0)
+
+
+def test_reference_noise_floor_predicts_the_error_it_adds():
+    # Two independent halves of a noisy "reference": the floor must match the relMSE that a
+    # perfect image (the truth) gets against the combined reference.
+    rng = np.random.default_rng(7)
+    truth = np.ones((200, 200, 3))
+    sigma = 0.2
+    a = truth + sigma * rng.standard_normal(truth.shape)
+    b = truth + sigma * rng.standard_normal(truth.shape)
+    floor = T.reference_noise_floor(a, b, 1.0)
+    actual = T.relmse(truth, 0.5 * (a + b), 1.0)
+    assert floor == pytest.approx(actual, rel=0.05)
+    assert floor == pytest.approx(sigma ** 2 / 2 / 1.01, rel=0.1)
+
+
+def test_emitter_free_mask():
+    comb = np.ones((3, 3, 3))
+    em = np.zeros((3, 3, 3))
+    em[1, 1] = 0.5      # an emitter seen here
+    em[0, 0] = 1e-5     # negligible filter tail
+    comb[2, 2] = 0.0    # black pixel: no surface information
+    m = T.emitter_free_mask(em, comb)
+    assert not m[1, 1] and m[0, 0] and not m[2, 2] and m[0, 1]
+
+
+def test_interp_loglog_exact_on_power_law():
+    t = [0.5, 1.0, 2.0, 4.0]
+    e = [0.8 / x for x in t]           # error ~ 1/time
+    v, st = T.interp_loglog(t, e, 1.5)
+    assert st == "interpolated" and v == pytest.approx(0.8 / 1.5, rel=1e-12)
+    v, st = T.interp_loglog(t, e, 4.0)
+    assert st == "interpolated" and v == pytest.approx(0.2)
+
+
+def test_interp_loglog_never_extrapolates():
+    t, e = [0.5, 1.0, 2.0], [1.0, 0.5, 0.25]
+    assert T.interp_loglog(t, e, 0.4) == (None, "below")
+    assert T.interp_loglog(t, e, 2.1) == (None, "above")
+    with pytest.raises(ValueError):
+        T.interp_loglog([1.0, 2.0], [0.0, 1.0], 1.5)
+
+
+def test_interp_loglog_uses_the_pair_that_brackets_in_sample_order():
+    # Timing noise: the 2-spp render was slower than the 4-spp one. The first consecutive pair in
+    # sample order whose times bracket t is used.
+    t = [1.0, 3.0, 2.5, 5.0]
+    e = [1.0, 0.5, 0.25, 0.125]
+    v, st = T.interp_loglog(t, e, 2.0)
+    w = math.log(2.0) / math.log(3.0)
+    assert st == "interpolated" and v == pytest.approx(math.exp(w * math.log(0.5)))
+
+
+def test_median_spread():
+    assert T.median_spread([3.0, 1.0, 2.0]) == (2.0, 1.0, 3.0)
+    with pytest.raises(ValueError):
+        T.median_spread([])
+
+
+def test_canvas_draws_lines_text_and_axes(tmp_path):
+    c = T.Canvas(200, 120)
+    c.line(10, 10, 50, 10, (255, 0, 0))
+    assert tuple(c.px[10, 10]) == (255, 0, 0) and tuple(c.px[10, 50]) == (255, 0, 0)
+    assert tuple(c.px[11, 30]) == (255, 255, 255)
+    c.text(100, 50, "1", (0, 0, 255))
+    # The glyph "1" has its stem in column 2, rows 0-6.
+    assert all(tuple(c.px[50 + r, 102]) == (0, 0, 255) for r in range(7))
+    ax = T.LogLogAxes(c, (40, 20, 180, 100), (0.1, 10), (0.01, 1))
+    assert ax.map_x(0.1) == pytest.approx(40) and ax.map_x(10) == pytest.approx(180)
+    assert ax.map_x(1) == pytest.approx(110)
+    assert ax.map_y(0.01) == pytest.approx(100) and ax.map_y(1) == pytest.approx(20)
+    ax.polyline([0.2, 2.0], [0.5, 0.05], (0, 128, 0), marker=0)
+    x, y = int(round(ax.map_x(0.6))), int(round(ax.map_y(0.5 * (0.6 / 0.2) ** -1)))
+    assert tuple(c.px[y, x]) == (0, 128, 0)   # a straight line in log-log = a power law
+    T.write_png(tmp_path / "p.png", c.px)
+    assert _decode_png((tmp_path / "p.png").read_bytes()).shape == (120, 200, 3)
