@@ -55,7 +55,8 @@ def mean_ratio(img, ref, mask=None):
 
 def reference_noise_floor(half_a, half_b, scale, mask=None):
     """Expected relMSE that the noise of ref = (a + b) / 2 itself adds to every error measured
-    against it: per pixel Var(ref) = E[(a - b)^2] / 4 for two independent halves."""
+    against it: per pixel Var(ref) = E[(a - b)^2] / 4 for two independent halves. First order in
+    the reference's relative noise (it underestimates once that noise is 10 % or more)."""
     a = np.asarray(half_a, np.float64)[..., :3] * scale
     b = np.asarray(half_b, np.float64)[..., :3] * scale
     r = 0.5 * (a + b)

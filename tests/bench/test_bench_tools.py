@@ -78,16 +78,17 @@ def test_mean_ratio():
 
 def test_reference_noise_floor_predicts_the_error_it_adds():
     # Two independent halves of a noisy "reference": the floor must match the relMSE that a
-    # perfect image (the truth) gets against the combined reference.
+    # perfect image (the truth) gets against the combined reference. First order in the
+    # reference's relative noise (5 % per half here, a floor of ~0.001 as in the benchmark).
     rng = np.random.default_rng(7)
     truth = np.ones((200, 200, 3))
-    sigma = 0.2
+    sigma = 0.05
     a = truth + sigma * rng.standard_normal(truth.shape)
     b = truth + sigma * rng.standard_normal(truth.shape)
     floor = T.reference_noise_floor(a, b, 1.0)
     actual = T.relmse(truth, 0.5 * (a + b), 1.0)
     assert floor == pytest.approx(actual, rel=0.05)
-    assert floor == pytest.approx(sigma ** 2 / 2 / 1.01, rel=0.1)
+    assert floor == pytest.approx(sigma ** 2 / 2 / 1.01, rel=0.05)
 
 
 def test_emitter_free_mask():
