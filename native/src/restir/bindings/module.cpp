@@ -125,6 +125,11 @@ void check_out(const FloatOut& out, uint64_t expected, const char* what) {
 
 }  // namespace
 
+// Buffers are rewritten while a frame runs (the GIL is released): reading them then is refused.
+static void session_idle(const RestirSession& s, const char* what) {
+    if (s.busy()) throw std::logic_error(std::string(what) + ": the session is rendering a frame");
+}
+
 NB_MODULE(_restir_native, m) {
     m.doc() = "RESTIR native core: Embree 4 direct-lighting renderer (see native/API.md)";
 
@@ -438,41 +443,51 @@ NB_MODULE(_restir_native, m) {
                  return frame_stats_to_dict(st);
              })
         .def("reset_history", &RestirSession::reset_history)
-        .def("cancel", &RestirSession::cancel, "Thread-safe: a running render_frame() returns early")
+        .def("cancel", &RestirSession::cancel,
+             "Thread-safe: the running render_frame() (or, if none runs, the next one) returns early")
+        .def_prop_ro("busy", &RestirSession::busy, "True while render_frame() runs on some thread")
         .def("reset_accumulation", &RestirSession::reset_accumulation)
         .def_prop_ro("width", &RestirSession::width)
         .def_prop_ro("height", &RestirSession::height)
         .def_prop_ro("frame_index", &RestirSession::frame_index)
         .def_prop_ro("accumulated_frames", &RestirSession::accumulated_frames)
         .def("read_frame", [](const RestirSession& s, FloatOut out) {
+                 session_idle(s, "read_frame");
                  check_out(out, uint64_t(s.width()) * s.height() * 4, "read_frame");
                  s.read_frame(out.data());
              }, "out"_a.noconvert())
         .def("read_accumulated", [](const RestirSession& s, FloatOut out) {
+                 session_idle(s, "read_accumulated");
                  check_out(out, uint64_t(s.width()) * s.height() * 4, "read_accumulated");
                  s.read_accumulated(out.data());
              }, "out"_a.noconvert())
         .def("read_depth", [](const RestirSession& s, FloatOut out) {
+                 session_idle(s, "read_depth");
                  check_out(out, uint64_t(s.width()) * s.height(), "read_depth");
                  s.read_depth(out.data());
              }, "out"_a.noconvert())
         .def("read_normal", [](const RestirSession& s, FloatOut out) {
+                 session_idle(s, "read_normal");
                  check_out(out, uint64_t(s.width()) * s.height() * 3, "read_normal");
                  s.read_normal(out.data());
              }, "out"_a.noconvert())
         .def("read_albedo", [](const RestirSession& s, FloatOut out) {
+                 session_idle(s, "read_albedo");
                  check_out(out, uint64_t(s.width()) * s.height() * 3, "read_albedo");
                  s.read_albedo(out.data());
              }, "out"_a.noconvert())
         .def("read_motion", [](const RestirSession& s, FloatOut out) {
+                 session_idle(s, "read_motion");
                  check_out(out, uint64_t(s.width()) * s.height() * 2, "read_motion");
                  s.read_motion(out.data());
              }, "out"_a.noconvert())
         .def("read_debug", [](const RestirSession& s, DebugView v, FloatOut out) {
+                 session_idle(s, "read_debug");
                  check_out(out, uint64_t(s.width()) * s.height() * 4, "read_debug");
                  s.read_debug(v, out.data());
              }, "view"_a, "out"_a.noconvert())
         .def("reservoir_arrays", [](const RestirSession& s) {
+                 session_idle(s, "reservoir_arrays");
                  const auto& r = s.reservoirs();
                  const size_t n = r.size();
                  auto* light = new int64_t[n];

@@ -28,8 +28,11 @@ class Rng {
   public:
     Rng() = default;
     // Stream selected by (seed, a, b, c): e.g. (seed, pixel index, sample index, pass).
+    // Every bit of every coordinate reaches the state: each one passes its own mix before they
+    // are combined (an earlier b + (c << 48) dropped c's high bits and let streams collide).
     Rng(uint64_t seed, uint64_t a, uint64_t b, uint64_t c = 0) {
-        const uint64_t s = mix_u64(seed * 0x9e3779b97f4a7c15ull + mix_u64(a * 0xd1b54a32d192ed03ull + mix_u64(b + (c << 48))));
+        const uint64_t s = mix_u64(mix_u64(seed + 0x9e3779b97f4a7c15ull) ^ mix_u64(a * 0xd1b54a32d192ed03ull + 1u) ^
+                                   mix_u64(mix_u64(b + 0x632be59bd9b4e019ull) + c * 0x8cb92ba72f3d8dd7ull + 2u));
         m_inc = (mix_u64(s ^ 0x5851f42d4c957f2dull) << 1u) | 1u;
         m_state = 0;
         next_u32();

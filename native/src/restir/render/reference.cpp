@@ -186,12 +186,13 @@ RenderStats ReferenceRenderer::render(uint32_t sample_begin, uint32_t sample_end
     tile_end = std::min(tile_end, num_tiles());
     RenderStats stats;
     if (tile_begin >= tile_end || sample_begin >= sample_end) return stats;
-    m_cancel.store(false);
     const unsigned threads = resolve_thread_count(m_params.threads);
     std::vector<Counters> counters(threads);
     const uint64_t invalid_before = m_scene->accel().invalid_rays();
     parallel_for(tile_end - tile_begin, threads, [&](uint64_t item, unsigned worker) {
-        if (m_cancel.load(std::memory_order_relaxed)) return;
+        if (m_cancel.load(std::memory_order_relaxed) ||
+            (m_external_cancel && m_external_cancel->load(std::memory_order_relaxed)))
+            return;
         const uint32_t tile = tile_begin + uint32_t(item);
         const uint32_t tx = tile % m_tiles_x, ty = tile / m_tiles_x;
         const uint32_t x0 = tx * k_tile_size, y0 = ty * k_tile_size;
@@ -211,6 +212,8 @@ RenderStats ReferenceRenderer::render(uint32_t sample_begin, uint32_t sample_end
         stats.nonfinite_samples += c.nonfinite;
     }
     stats.invalid_rays = m_scene->accel().invalid_rays() - invalid_before;
+    // The call that saw the cancel consumes it (one issued before the call started is not lost).
+    m_cancel.store(false);
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     m_total.camera_rays += stats.camera_rays;
     m_total.shadow_rays += stats.shadow_rays;

@@ -57,7 +57,12 @@ class ReferenceRenderer {
     RenderStats render(uint32_t sample_begin, uint32_t sample_end, uint32_t tile_begin, uint32_t tile_end);
     const Film& film() const { return m_film; }
     const RenderStats& total_stats() const { return m_total; }
+    // Thread-safe: the running render() (or, if none runs, the next one) returns after its
+    // current tiles.
     void cancel() { m_cancel.store(true); }
+    // A second cancel flag that render() also obeys (not consumed here): the owning ReSTIR
+    // session's, so its cancel() reaches a Reference-mode frame without holding a pointer to us.
+    void set_external_cancel(const std::atomic<bool>* flag) { m_external_cancel = flag; }
 
   private:
     struct Counters;
@@ -72,6 +77,7 @@ class ReferenceRenderer {
     Transform m_camera_from_world;
     RenderStats m_total;
     std::atomic<bool> m_cancel{false};
+    const std::atomic<bool>* m_external_cancel = nullptr;
 };
 
 }  // namespace restir

@@ -34,7 +34,12 @@ RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams
 
 RestirSession::~RestirSession() = default;
 
+void RestirSession::check_idle(const char* what) const {
+    if (m_busy.load()) throw std::logic_error(std::string(what) + ": the session is rendering a frame");
+}
+
 void RestirSession::set_params(const RestirParams& params) {
+    check_idle("set_params");
     const float old_filter = m_params.frame.filter_width;
     const FilterType old_type = m_params.frame.filter_type;
     m_params = params;
@@ -45,6 +50,7 @@ void RestirSession::set_params(const RestirParams& params) {
 }
 
 void RestirSession::set_scene(std::shared_ptr<const Scene> scene) {
+    check_idle("set_scene");
     if (!scene || !scene->committed()) throw std::invalid_argument("set_scene needs a committed Scene");
     if (!scene->has_camera()) throw std::invalid_argument("scene has no camera");
     m_scene = std::move(scene);
@@ -52,11 +58,13 @@ void RestirSession::set_scene(std::shared_ptr<const Scene> scene) {
 }
 
 void RestirSession::reset_history() {
+    check_idle("reset_history");
     m_history_valid = false;
     std::fill(m_res_prev.begin(), m_res_prev.end(), empty_reservoir());
 }
 
 void RestirSession::reset_accumulation() {
+    check_idle("reset_accumulation");
     std::fill(m_accum.begin(), m_accum.end(), 0.0);
     m_accum_count = 0;
 }
@@ -64,6 +72,17 @@ void RestirSession::reset_accumulation() {
 // ---- Frame --------------------------------------------------------------------------------------
 
 FrameStats RestirSession::render_frame() {
+    if (m_busy.exchange(true)) throw std::logic_error("render_frame: the session is already rendering a frame");
+    struct Idle {
+        std::atomic<bool>& busy;
+        ~Idle() { busy.store(false); }
+    } idle{m_busy};
+    FrameStats st = render_frame_impl();
+    if (st.cancelled) m_cancel.store(false);  // the request is consumed by the frame it stopped
+    return st;
+}
+
+FrameStats RestirSession::render_frame_impl() {
     if (!m_scene) throw std::runtime_error("render_frame: no scene set");
     const auto t_frame = std::chrono::steady_clock::now();
     if (!m_scene->camera().world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
@@ -85,12 +104,19 @@ FrameStats RestirSession::render_frame() {
     total.frame_index = m_frame;
     const uint64_t invalid_before = m_scene->accel().invalid_rays();
     const RenderMode mode = m_params.frame.mode;
-    m_cancel.store(false);
+    // A cancel that arrived before the frame started (or while the tables were built) stops it
+    // here, before any buffer changes: the history stays as it was.
+    if (m_cancel.load()) {
+        total.cancelled = true;
+        total.ms_total = ms_since(t_frame);
+        return total;
+    }
 
     if (mode == RenderMode::Reference) {
         auto t0 = std::chrono::steady_clock::now();
         pass_reference(counters.data());
         total.ms_shading = ms_since(t0);
+        total.cancelled = m_cancel.load();
         // Reference mode accumulates internally; expose its running mean directly.
         m_accum_count = m_reference->film().min_samples();
         const uint64_t n = uint64_t(m_width) * m_height * 4;

@@ -87,9 +87,14 @@ class RestirSession {
     FrameStats render_frame();
     void reset_history();       // forget temporal history (next frame starts fresh)
     void reset_accumulation();  // restart the running mean
-    // Thread-safe: makes a render_frame() running on another thread return early. The partial
-    // frame is dropped (not accumulated) and temporal history restarts.
+    // Thread-safe: makes the render_frame() running on another thread (or, if none runs, the
+    // next one) return early. The partial frame is dropped (not accumulated) and temporal history
+    // restarts; the frame that returns cancelled consumes the request.
     void cancel() { m_cancel.store(true); }
+    // True while render_frame() runs. Every other member except cancel() and the getters throws
+    // std::logic_error then (render_frame releases the GIL: a set_scene from another Python
+    // thread would otherwise free the scene in use).
+    bool busy() const { return m_busy.load(); }
 
     uint32_t width() const { return m_width; }
     uint32_t height() const { return m_height; }
@@ -112,6 +117,7 @@ class RestirSession {
     struct Counters;
     struct LightKeyMap;
 
+    FrameStats render_frame_impl();
     void ensure_scene_tables();
     void presample_tiles(Counters& c);
     void pass_gbuffer(Counters* c);
@@ -179,6 +185,8 @@ class RestirSession {
     uint32_t m_accum_count = 0;
     std::unique_ptr<ReferenceRenderer> m_reference;
     std::atomic<bool> m_cancel{false};
+    std::atomic<bool> m_busy{false};
+    void check_idle(const char* what) const;
 };
 
 }  // namespace restir

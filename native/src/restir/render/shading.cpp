@@ -39,7 +39,19 @@ void RestirSession::pass_shading(Counters* counters) {
             for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
                 if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) {
-                    next[pix] = m_res_prev[pix];  // inactive field keeps its history
+                    // The inactive field keeps its history, re-indexed to this frame's lights:
+                    // next frame translates every stored light from this frame's scene.
+                    Reservoir kept = m_res_prev[pix];
+                    if (kept.light != k_invalid_light) {
+                        const int64_t t = translate_light(kept.light, true);
+                        if (t < 0) {
+                            kept.light = k_invalid_light;
+                            kept.ucw = 0.f;
+                        } else {
+                            kept.light = uint32_t(t);
+                        }
+                    }
+                    next[pix] = kept;
                     continue;
                 }
                 Shade& it = items[n++];
@@ -130,6 +142,7 @@ void RestirSession::pass_reference(Counters* counters) {
         rp.filter_type = m_params.frame.filter_type;
         rp.film_transparent = m_params.frame.film_transparent;
         m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp);
+        m_reference->set_external_cancel(&m_cancel);
     }
     const uint32_t s = m_reference->film().min_samples();
     const RenderStats rs = m_reference->render(s, s + 1, 0, m_reference->num_tiles());

@@ -125,7 +125,8 @@ void RestirSession::pass_fused(Counters* counters) {
                                 if (bc == BiasCorrection::RayTraced && pl.cast_shadow) {
                                     const SurfacePoint spt = gpixel_surface(pg);
                                     ++st.temporal_bias_rays;
-                                    if (sc.accel().occluded(spawn_shadow_ray(spt, t.ls.wi, t.ls.dist))) ps = 0.0;
+                                    // In the previous frame's BVH, as in pass_temporal.
+                                    if (psc.accel().occluded(spawn_shadow_ray(spt, t.ls.wi, t.ls.dist))) ps = 0.0;
                                 }
                             }
                         }

@@ -74,7 +74,9 @@ void RestirSession::pass_temporal(Counters* counters) {
                         if (tp.bias_correction == BiasCorrection::RayTraced && pl.cast_shadow) {
                             const SurfacePoint sp = gpixel_surface(pg);
                             ++st.temporal_bias_rays;
-                            if (sc.accel().occluded(spawn_shadow_ray(sp, pt.ls.wi, pt.ls.dist))) return 0.f;
+                            // Previous-frame visibility: traced in the previous frame's BVH (RTXDI
+                            // keeps the previous TLAS), so moving occluders do not bias it.
+                            if (psc.accel().occluded(spawn_shadow_ray(sp, pt.ls.wi, pt.ls.dist))) return 0.f;
                         }
                         return pt.p_hat;
                     };
@@ -115,7 +117,16 @@ bool RestirSession::find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& r
     const uint64_t pix = uint64_t(y) * m_width + x;
     const int search_radius = m_params.frame.checkerboard != CheckerboardMode::Off ? 8 : 4;
     const Vec2 mv = m_motion[pix];
-    const int bx0 = int(std::floor(mv.x)), by0 = int(std::floor(mv.y));
+    // Far off-screen (or invalid, -1e9) reprojections: clamp before the int conversion, which is
+    // undefined for floats beyond int's range. Off-screen candidates are rejected below.
+    if (!(std::isfinite(mv.x) && std::isfinite(mv.y))) {
+        qx = int(x);
+        qy = int(y);
+        return false;
+    }
+    constexpr float k_far = 1e7f;
+    const int bx0 = int(std::floor(std::clamp(mv.x, -k_far, k_far)));
+    const int by0 = int(std::floor(std::clamp(mv.y, -k_far, k_far)));
     qx = std::clamp(bx0, 0, int(m_width) - 1);
     qy = std::clamp(by0, 0, int(m_height) - 1);
     for (int tr = 0; tr < 9; ++tr) {

@@ -193,4 +193,22 @@ const SceneReport& Scene::commit() {
     return m_report;
 }
 
+void Scene::set_camera(const Camera& c) {
+    Transform inv;
+    const Transform& m = c.world_from_camera;
+    bool finite = true;
+    for (int r = 0; r < 3; ++r)
+        for (int k = 0; k < 4; ++k) finite = finite && std::isfinite(m.m[r][k]);
+    if (!finite) throw std::invalid_argument("camera matrix has non-finite entries");
+    if (!m.inverse(inv)) throw std::invalid_argument("camera matrix is singular (zero scale?)");
+    if (!(std::isfinite(c.half_width) && std::isfinite(c.half_height) && c.half_width > 0.f && c.half_height > 0.f))
+        throw std::invalid_argument("camera field of view / sensor extent is not a positive finite number");
+    if (!(std::isfinite(c.shift_x) && std::isfinite(c.shift_y)))
+        throw std::invalid_argument("camera shift is not finite");
+    if (!(std::isfinite(c.clip_start) && !std::isnan(c.clip_end)))
+        throw std::invalid_argument("camera clipping distances are not finite");
+    m_camera = c;
+    m_has_camera = true;
+}
+
 }  // namespace restir

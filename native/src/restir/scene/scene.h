@@ -77,7 +77,9 @@ class Scene {
     uint32_t add_material(const MaterialDesc& m);
     uint32_t add_light(const LightDesc& l);  // analytic lights (not emissive triangles)
     void set_world(Vec3 radiance) { m_world = radiance; }
-    void set_camera(const Camera& c) { m_camera = c; m_has_camera = true; }
+    // Throws std::invalid_argument for a camera that cannot make rays: a non-finite or singular
+    // matrix, non-finite or non-positive extents, non-finite shift or clipping planes.
+    void set_camera(const Camera& c);
 
     // Validates, builds emissive lights, the light distribution and the BVH.
     const SceneReport& commit();
