@@ -209,6 +209,7 @@ def accumulation_rows(scene, ref):
 NOT_VARIED = [
     ("initial.num_infinite_light_samples", "the park scene has no sun: no candidates are drawn (0 cost, no effect)"),
     ("initial.num_environment_samples", "the park's world is black, so the core builds no world light (0 cost, no effect)"),
+    ("time_limit", "a wall-clock budget that caps the number of frames; every row here renders a fixed frame count"),
     ("threads", "the image does not depend on it (tests/restir/test_restir_determinism.py); time scales with cores"),
     ("use_denoising_passes", "adds the Denoising Normal/Albedo passes; no effect on the Combined error (docs/settings.md, Denoising)"),
     ("debug_view", "replaces the image by a view of the reservoirs or G-buffer"),

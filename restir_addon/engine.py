@@ -1,4 +1,5 @@
 # The RESTIR RenderEngine: export -> native scene -> progressive tiled render -> Blender passes.
+import math
 import threading
 import time
 import traceback
@@ -56,6 +57,54 @@ def _user_lights(report, world):
     w = np.asarray(world, dtype=np.float64)
     has_world = bool(np.isfinite(w).all() and (w > 0).any())
     return max(0, int(report.get("lights", 0)) - int(has_world))
+
+
+def _clock(seconds):
+    """Blender's status-bar time format: MM:SS.hh, or HH:MM:SS.hh from one hour."""
+    cs = int(round(max(0.0, seconds) * 100))
+    h, rest = divmod(cs, 360000)
+    m, rest = divmod(rest, 6000)
+    s, hs = divmod(rest, 100)
+    return f"{h:02d}:{m:02d}:{s:02d}.{hs:02d}" if h else f"{m:02d}:{s:02d}.{hs:02d}"
+
+
+class _TimeBudget:
+    """scene.restir.time_limit, as Cycles' render.time_limit: the clock starts after export and the
+    BVH build (Cycles also leaves out synchronisation), 0 means no limit. The count setting
+    (passes or samples) stays the maximum. The next unit of work is started only if the mean
+    unit so far still fits, so the budget is not overrun by more than one unit's spread; the
+    caller always completes the first full pass or sample."""
+
+    def __init__(self, scene):
+        self.limit = max(0.0, float(scene.restir.time_limit))
+        self.start = time.perf_counter()
+
+    def elapsed(self):
+        return time.perf_counter() - self.start
+
+    def units_that_fit(self, units_done):
+        """How many more units (passes, samples) fit in the budget at the mean rate so far."""
+        if self.limit <= 0.0 or units_done <= 0:
+            return math.inf
+        t = self.elapsed()
+        return max(0, math.floor((self.limit - t) / (t / units_done)))
+
+    def exhausted(self, units_done):
+        return self.units_that_fit(units_done) < 1
+
+    def remaining(self, units_done, units_left):
+        t = self.elapsed()
+        est = units_left * t / units_done if units_done > 0 else 0.0
+        return min(est, max(0.0, self.limit - t)) if self.limit > 0.0 else est
+
+    def progress(self, units_done, units_total):
+        frac = units_done / max(1, units_total)
+        if self.limit > 0.0:
+            frac = max(frac, self.elapsed() / self.limit)
+        return min(1.0, frac)
+
+    def text(self, units_done, units_left):
+        return f"Time {_clock(self.elapsed())} | Remaining {_clock(self.remaining(units_done, units_left))}"
 
 
 def _find_layer(result, name):
@@ -225,7 +274,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent),
                 filter_type=pixel_filter_type(scene))
             renderer = native.reference_renderer(nscene, rw, rh, params)
-            self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix)
+            self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix,
+                              _TimeBudget(scene))
         else:
             self._render_restir(scene, nscene, writer, result, rw, rh, prefix, suffix,
                                 layer_name, win)
@@ -272,28 +322,41 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             session.set_params(params)
         session.set_scene(nscene)
         frames = int(settings.frames)
-        total = warmup + frames
+        budget = _TimeBudget(scene)
         stats = {}
         rays = 0
-        cancelled = False
-        t_start = time.perf_counter()
-        last_display = t_start
-        for i in range(total):
-            if i == warmup:
+        cancelled = out_of_time = False  # out_of_time: the budget ended the render early
+        warm_done = avg_done = 0
+        last_display = budget.start
+        while avg_done < frames:
+            done = warm_done + avg_done
+            if budget.exhausted(done):
+                if avg_done > 0:
+                    out_of_time = True
+                    break
+                # At least one averaged pass: the rest of the warm-up is skipped instead.
+                out_of_time = out_of_time or warm_done < warmup
+                warmup = warm_done
+            in_warmup = warm_done < warmup
+            if not in_warmup and avg_done == 0:
                 session.reset_accumulation()
             stats, cancelled = self._run_cancellable(session)
             if cancelled or stats.get("cancelled"):
                 cancelled = True
                 break
             rays += sum(int(v) for k, v in stats.items() if k.endswith("_rays") and k != "invalid_rays")
-            self.update_progress((i + 1) / total)
+            if in_warmup:
+                warm_done += 1
+            else:
+                avg_done += 1
+            done, left = warm_done + avg_done, (warmup - warm_done) + (frames - avg_done)
+            self.update_progress(budget.progress(done, done + left))
             # "Pass", not "Frame": Blender's status bar already shows the animation frame.
-            label = "Warm-up" if i < warmup else "Pass"
-            n = i + 1 if i < warmup else i + 1 - warmup
-            of = warmup if i < warmup else frames
-            self._stats(f"{prefix} | {label} {n}/{of} | {stats.get('ms_total', 0.0):.0f} ms/pass{suffix}")
+            label, n, of = ("Warm-up", warm_done, warmup) if in_warmup else ("Pass", avg_done, frames)
+            self._stats(f"{prefix} | {label} {n}/{of} | {budget.text(done, left)} | "
+                        f"{stats.get('ms_total', 0.0):.0f} ms/pass{suffix}")
             now = time.perf_counter()
-            if i >= warmup and now - last_display >= DISPLAY_INTERVAL and i + 1 < total:
+            if avg_done > 0 and now - last_display >= DISPLAY_INTERVAL and avg_done < frames:
                 writer.write(_result_view(session, settings), ("Combined",))
                 self.update_result(result)
                 last_display = now
@@ -303,17 +366,21 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         self.update_result(result)
         _LAST_STATS.clear()
         _LAST_STATS.update(stats)
-        _LAST_STATS["seconds"] = time.perf_counter() - t_start
+        _LAST_STATS["seconds"] = budget.elapsed()
         _LAST_STATS["frames"] = int(session.accumulated_frames)
+        _LAST_STATS["warmup_frames"] = warm_done
+        _LAST_STATS["time_limit"] = budget.limit
+        _LAST_STATS["time_limit_reached"] = out_of_time
         _LAST_STATS["total_rays"] = rays
-        state = "Cancelled" if cancelled else "Finished"
-        self._stats(f"{prefix} | {state}, {session.accumulated_frames}/{frames} passes{suffix}", force=True)
+        state = "Cancelled" if cancelled else "Time limit reached" if out_of_time else "Finished"
+        self._stats(f"{prefix} | {state}, {session.accumulated_frames}/{frames} passes | "
+                    f"Time {_clock(budget.elapsed())}{suffix}", force=True)
         if self.is_animation and not cancelled:
             _SESSIONS.keep(key, frame, session)
         if not cancelled:
             self.update_progress(1.0)
 
-    def _progressive(self, renderer, writer, result, samples, prefix, suffix):
+    def _progressive(self, renderer, writer, result, samples, prefix, suffix, budget):
         num_tiles = max(1, int(renderer.num_tiles))
         total = samples * num_tiles
         done_units = 0
@@ -322,8 +389,15 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         tile_chunk = 1
         sample = 0
         last_display = time.perf_counter()
-        cancelled = False
+        cancelled = out_of_time = False
         while sample < samples and not cancelled:
+            # The time limit is checked between whole samples (every pixel gets the same count);
+            # the first sample is always completed.
+            fits = budget.units_that_fit(sample)
+            if fits < 1:
+                out_of_time = True
+                break
+            batch = int(min(batch, fits))
             s_end = min(samples, sample + batch)
             n_s = s_end - sample
             tile = 0
@@ -339,8 +413,9 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 tile = t_end
                 # Size the next call to about TARGET_CALL_SECONDS.
                 tile_chunk = int(min(num_tiles, max(1, TARGET_CALL_SECONDS / (cost * n_s))))
-                self.update_progress(done_units / total)
-                self._stats(f"{prefix} | Sample {sample + 1}/{samples}{suffix}")
+                self.update_progress(max(done_units / total, budget.progress(sample, samples)))
+                self._stats(f"{prefix} | Sample {sample + 1}/{samples} | "
+                            f"{budget.text(sample, samples - sample)}{suffix}")
                 if self._cancel_requested():
                     cancelled = True
                     break
@@ -363,8 +438,12 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         writer.write(renderer, tuple(writer.PASSES))
         self.update_result(result)
         done = int(renderer.samples_done)
-        state = "Cancelled" if cancelled else "Finished"
-        self._stats(f"{prefix} | {state}, sample {done}/{samples}{suffix}", force=True)
+        _LAST_STATS.clear()
+        _LAST_STATS.update(samples=done, seconds=budget.elapsed(), time_limit=budget.limit,
+                           time_limit_reached=out_of_time)
+        state = "Cancelled" if cancelled else "Time limit reached" if out_of_time else "Finished"
+        self._stats(f"{prefix} | {state}, sample {done}/{samples} | Time {_clock(budget.elapsed())}"
+                    f"{suffix}", force=True)
         if not cancelled:
             self.update_progress(1.0)
 

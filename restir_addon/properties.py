@@ -274,6 +274,11 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
         name="Warm-up Passes", default=4, min=0, max=1024,
         description="Passes rendered and thrown away before averaging starts (per render or animation "
                     "chunk). Cost: one pass each; builds history, so the first averaged passes are cleaner")
+    # Engine-level, as Cycles' render.time_limit: the render loop's budget, not a native field.
+    time_limit: FloatProperty(
+        name="Time Limit", default=0.0, min=0.0, soft_max=3600.0, step=100, unit="TIME_ABSOLUTE",
+        description="Stop when this much render time is spent (0 = no limit), after at least one pass "
+                    "or sample; Passes or Samples is then the maximum. Scene export is not counted")
     seed: IntProperty(
         name="Seed", default=0, min=0,
         description="Random seed: the same seed, settings and scene give the same image. Free")

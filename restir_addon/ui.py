@@ -80,6 +80,7 @@ class RESTIR_PT_sampling(_RestirPanel, bpy.types.Panel):
             col.prop(s, "samples")
         else:
             col.prop(s, "frames")
+        col.prop(s, "time_limit")
         col.separator()
         # No Denoise checkbox yet: denoising is Blender's compositor Denoise node, which this
         # operator sets up (fed by the Denoising Data passes of View Layer > Passes).

@@ -17,6 +17,9 @@ UI_ONLY = {
     "samples": "Reference mode: samples per pixel (ReferenceRenderer.render range, not a param)",
     "frames": "ReSTIR modes: frames averaged per render (engine loop)",
     "warmup_frames": "ReSTIR modes: discarded frames before averaging (engine loop)",
+    "time_limit": "engine-level render budget in seconds, like Cycles' render.time_limit: the "
+                  "engine loop stops starting passes/samples (engine._TimeBudget); no native pass "
+                  "struct has a clock",
     "use_denoising_passes": "pass registration (engine.update_render_passes)",
     "debug_view": "which session.read_debug view goes into Combined (engine)",
     "enable_textures": "scene override applied at export (export/material.py)",

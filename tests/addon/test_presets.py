@@ -68,11 +68,11 @@ def test_apply_preset_operator_sets_expected_values(scene, preset):
 
 def test_presets_leave_budget_and_scene_settings_alone(scene):
     s = scene.restir
-    s.frames, s.warmup_frames, s.samples, s.seed = 7, 3, 99, 5
+    s.frames, s.warmup_frames, s.samples, s.seed, s.time_limit = 7, 3, 99, 5, 12.5
     s.debug_view, s.use_roughness_override = "AGE", True
     for preset in PRESETS:
         bpy.ops.restir.apply_preset(preset=preset)
-    assert (s.frames, s.warmup_frames, s.samples, s.seed) == (7, 3, 99, 5)
+    assert (s.frames, s.warmup_frames, s.samples, s.seed, s.time_limit) == (7, 3, 99, 5, 12.5)
     assert s.debug_view == "AGE" and s.use_roughness_override
 
 

@@ -1,5 +1,6 @@
 # End-to-end F12/animation renders through bpy.ops.render.render with the native core.
 import math
+import re
 
 import bpy
 import numpy as np
@@ -296,8 +297,9 @@ def test_stats_text(scene, tmp_path, monkeypatch):
     scene.restir.render_mode = "REFERENCE"
     scene.restir.samples = 4
     _render_still(path)
-    assert any("Sample 1/4" in t for t in texts), texts
-    assert texts[-1].endswith("Finished, sample 4/4 | 2 triangles, 1 light"), texts
+    assert any("Sample 1/4 | Time 00:" in t and " | Remaining 00:" in t for t in texts), texts
+    assert re.search(r"\| Finished, sample 4/4 \| Time \d\d:\d\d\.\d\d \| 2 triangles, 1 light$",
+                     texts[-1]), texts
     assert texts[0].startswith(f"{scene.name}, {scene.view_layers[0].name} | Exporting")
 
 
@@ -310,10 +312,16 @@ def test_stats_text_restir(scene, tmp_path, monkeypatch):
     head = f"{scene.name}, {scene.view_layers[0].name} | "
     assert texts[0] == head + "Exporting scene", texts
     # ReSTIR iterations are "passes": "Frame" is Blender's animation frame.
-    progress = [t.split(" | ")[1] for t in texts if " ms/pass" in t]
+    lines = [t for t in texts if " ms/pass" in t]
+    progress = [t.split(" | ")[1] for t in lines]
     assert progress == ["Warm-up 1/2", "Warm-up 2/2", "Pass 1/3", "Pass 2/3", "Pass 3/3"], texts
-    assert all(t.endswith("ms/pass | 2 triangles, 1 light") for t in texts if " ms/pass" in t)
-    assert texts[-1] == head + "Finished, 3/3 passes | 2 triangles, 1 light", texts
+    # Elapsed and remaining time, as Cycles shows them.
+    assert all(re.fullmatch(r"Time \d\d:\d\d\.\d\d", t.split(" | ")[2]) for t in lines), texts
+    assert all(re.fullmatch(r"Remaining \d\d:\d\d\.\d\d", t.split(" | ")[3]) for t in lines), texts
+    assert lines[-1].split(" | ")[3] == "Remaining 00:00.00", texts
+    assert all(t.endswith("ms/pass | 2 triangles, 1 light") for t in lines)
+    assert re.fullmatch(re.escape(head) + r"Finished, 3/3 passes \| Time \d\d:\d\d\.\d\d \| "
+                        r"2 triangles, 1 light", texts[-1]), texts
     assert not any("Frame" in t for t in texts), texts
 
 
@@ -333,6 +341,66 @@ def test_stats_do_not_count_the_world_as_a_light(scene, tmp_path, monkeypatch, m
     black_world()
     _render_still(path)
     assert texts[-1].endswith(" | 4 triangles, 3 lights"), texts
+
+
+def _restir_budget_scene(scene, tmp_path, frames, warmup, time_limit):
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    setup_render(scene, 16, 16, path=path)
+    s = scene.restir
+    s.render_mode, s.frames, s.warmup_frames, s.time_limit = "RESTIR", frames, warmup, time_limit
+    return path
+
+
+def test_time_limit_stops_before_max_passes(scene, tmp_path, monkeypatch):
+    texts = _record_stats(monkeypatch)
+    path = _restir_budget_scene(scene, tmp_path, frames=65536, warmup=1, time_limit=0.5)
+    px = _render_still(path)["RGBA"]
+    stats = engine_mod.last_render_stats()
+    # Counted from the render, not the clock: stopped early, after at least one averaged pass.
+    assert 1 <= stats["frames"] < 65536, stats
+    assert stats["time_limit_reached"] and stats["warmup_frames"] == 1, stats
+    assert re.search(rf"Time limit reached, {stats['frames']}/65536 passes \| Time ", texts[-1]), texts
+    assert np.isfinite(px).all()
+    assert px[..., 0].mean() == pytest.approx(1 / PI, rel=0.05)
+
+
+def test_time_limit_zero_renders_every_pass(scene, tmp_path):
+    path = _restir_budget_scene(scene, tmp_path, frames=5, warmup=2, time_limit=0.0)
+    _render_still(path)
+    stats = engine_mod.last_render_stats()
+    assert (stats["frames"], stats["warmup_frames"], stats["time_limit_reached"]) == (5, 2, False)
+
+
+def test_time_limit_a_generous_budget_renders_every_pass(scene, tmp_path):
+    path = _restir_budget_scene(scene, tmp_path, frames=3, warmup=1, time_limit=600.0)
+    _render_still(path)
+    stats = engine_mod.last_render_stats()
+    assert (stats["frames"], stats["warmup_frames"], stats["time_limit_reached"]) == (3, 1, False)
+
+
+def test_time_limit_smaller_than_one_pass_still_renders_one(scene, tmp_path):
+    # The budget runs out during the warm-up: the rest of it is skipped and exactly one pass is
+    # averaged, so the image is never empty.
+    path = _restir_budget_scene(scene, tmp_path, frames=50, warmup=3, time_limit=1e-6)
+    px = _render_still(path)["RGBA"]
+    stats = engine_mod.last_render_stats()
+    assert (stats["frames"], stats["warmup_frames"], stats["time_limit_reached"]) == (1, 1, True)
+    assert np.isfinite(px).all() and px[..., 0].mean() > 0
+
+
+def test_time_limit_reference_mode(scene, tmp_path, monkeypatch):
+    texts = _record_stats(monkeypatch)
+    path = _lit_plane(scene, tmp_path, kind="SUN", energy=1.0)
+    s = scene.restir
+    s.render_mode, s.samples, s.time_limit = "REFERENCE", 1 << 20, 0.3
+    px = _render_still(path)["RGBA"]
+    stats = engine_mod.last_render_stats()
+    assert 1 <= stats["samples"] < 1 << 20 and stats["time_limit_reached"], stats
+    assert f"Time limit reached, sample {stats['samples']}/{1 << 20} | Time " in texts[-1], texts
+    assert px[..., 0].mean() == pytest.approx(1 / PI, rel=0.02)
+    s.samples, s.time_limit = 3, 0.0
+    _render_still(path)
+    assert engine_mod.last_render_stats()["samples"] == 3
 
 
 def _emission_material(strength=1.0):
