@@ -87,7 +87,7 @@ class _TimeBudget:
         if self.limit <= 0.0 or units_done <= 0:
             return math.inf
         t = self.elapsed()
-        return max(0, math.floor((self.limit - t) / (t / units_done)))
+        return max(0, math.floor((self.limit - t) / max(t / units_done, 1e-9)))
 
     def exhausted(self, units_done):
         return self.units_that_fit(units_done) < 1
@@ -413,9 +413,11 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 tile = t_end
                 # Size the next call to about TARGET_CALL_SECONDS.
                 tile_chunk = int(min(num_tiles, max(1, TARGET_CALL_SECONDS / (cost * n_s))))
-                self.update_progress(max(done_units / total, budget.progress(sample, samples)))
+                # Samples done, counting the tiles of the current sweep as a fraction.
+                units = done_units / num_tiles
+                self.update_progress(budget.progress(units, samples))
                 self._stats(f"{prefix} | Sample {sample + 1}/{samples} | "
-                            f"{budget.text(sample, samples - sample)}{suffix}")
+                            f"{budget.text(units, samples - units)}{suffix}")
                 if self._cancel_requested():
                     cancelled = True
                     break
