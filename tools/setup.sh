@@ -212,8 +212,8 @@ done
   "Debian 12: apt-get install python3.11-dev python3.11-venv (its default python3 is 3.11)" \
   "Ubuntu 24.04 / other: install 3.11 (deadsnakes PPA: python3.11-dev python3.11-venv; Fedora: dnf install python3.11-devel;" \
   "  or 'uv python install 3.11' / pyenv), then: RESTIR_PYTHON=/path/to/python3.11 bash tools/setup.sh"
-"$PY" -c 'import ensurepip, venv' 2>/dev/null || die "$PY cannot create virtualenvs (no ensurepip)" \
-  "Debian/Ubuntu: apt-get install python3.11-venv"
+[ -x "$VENV/bin/python" ] || "$PY" -c 'import ensurepip, venv' 2>/dev/null \
+  || die "$PY cannot create virtualenvs (no ensurepip)" "Debian/Ubuntu: apt-get install python3.11-venv"
 "$PY" -c 'import os, sys, sysconfig; sys.exit(not os.path.isfile(os.path.join(sysconfig.get_paths()["include"], "Python.h")))' \
   || die "$PY has no C headers (Python.h), needed to build the native module" \
     "Debian/Ubuntu: apt-get install python3.11-dev; Fedora: dnf install python3.11-devel"
