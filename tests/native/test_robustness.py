@@ -197,15 +197,15 @@ def test_camera_with_bad_clipping(clip):
     check_image(render(s, 8, 8, spp=4))
 
 
-def test_degenerate_camera_matrix_and_fov():
+def test_degenerate_camera_matrix_and_fov_is_refused_with_a_message():
+    # It used to render black with no word; the export turns this error into a report message.
     c = rn.Camera()
     c.type = rn.CameraType.PERSPECTIVE
     c.world_from_camera = np.zeros((4, 4), np.float32)
     c.half_width = 0.0
     c.half_height = NAN
-    s = base_scene(camera=c)
-    s.commit()
-    check_image(render(s, 4, 4, spp=2))
+    with pytest.raises(ValueError, match="camera"):
+        base_scene(camera=c)
 
 
 def test_one_by_one_resolution():

@@ -95,8 +95,7 @@ def test_calls_while_rendering_are_refused_not_racing():
 
 
 @pytest.mark.parametrize("field,value", [("nan_matrix", None), ("singular", None), ("half_width", float("nan")),
-                                         ("half_width", 0.0), ("half_height", -1.0), ("shift_x", float("inf")),
-                                         ("clip_start", float("nan"))])
+                                         ("half_width", 0.0), ("half_height", -1.0), ("shift_x", float("inf"))])
 def test_camera_that_cannot_make_rays_is_rejected(field, value):
     cam = S.make_camera(width=W, height=H)
     if field in ("nan_matrix", "singular"):

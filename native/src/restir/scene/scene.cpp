@@ -205,8 +205,6 @@ void Scene::set_camera(const Camera& c) {
         throw std::invalid_argument("camera field of view / sensor extent is not a positive finite number");
     if (!(std::isfinite(c.shift_x) && std::isfinite(c.shift_y)))
         throw std::invalid_argument("camera shift is not finite");
-    if (!(std::isfinite(c.clip_start) && !std::isnan(c.clip_end)))
-        throw std::invalid_argument("camera clipping distances are not finite");
     m_camera = c;
     m_has_camera = true;
 }

@@ -78,7 +78,8 @@ class Scene {
     uint32_t add_light(const LightDesc& l);  // analytic lights (not emissive triangles)
     void set_world(Vec3 radiance) { m_world = radiance; }
     // Throws std::invalid_argument for a camera that cannot make rays: a non-finite or singular
-    // matrix, non-finite or non-positive extents, non-finite shift or clipping planes.
+    // matrix, non-finite or non-positive extents, a non-finite shift. (Bad clipping distances
+    // are repaired when rays are made: they do not stop the camera from working.)
     void set_camera(const Camera& c);
 
     // Validates, builds emissive lights, the light distribution and the BVH.
