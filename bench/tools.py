@@ -64,12 +64,23 @@ def reference_noise_floor(half_a, half_b, scale, mask=None):
     return float(np.mean(e[mask]) if mask is not None else np.mean(e))
 
 
-def emitter_free_mask(emission, combined, rel=1e-3):
+def emitter_free_mask(emission, combined, rel=1e-3, dilate=1):
     """Pixels that show no emitter: the emission (+ environment) pass of a converged render is
-    below `rel` of the pixel's value (exactly zero where no emitter is in the filter footprint)."""
+    below `rel` of the pixel's value, also in the `dilate` neighbouring pixels (an emitter much
+    smaller than a pixel can be missed by every sample of a finite render, and the pixel filter
+    reaches into the neighbours), and the pixel is not black (nothing to compare there)."""
     em = np.asarray(emission, np.float64)[..., :3].sum(-1)
     c = np.asarray(combined, np.float64)[..., :3].sum(-1)
-    return (em <= rel * c) & (c > 0)
+    seen = em > rel * c
+    grown = seen.copy()
+    for _ in range(int(dilate)):
+        g = grown.copy()
+        g[1:, :] |= grown[:-1, :]
+        g[:-1, :] |= grown[1:, :]
+        g[:, 1:] |= grown[:, :-1]
+        g[:, :-1] |= grown[:, 1:]
+        grown = g
+    return ~grown & (c > 0)
 
 
 # ---- curves ---------------------------------------------------------------------------------

@@ -92,13 +92,16 @@ def test_reference_noise_floor_predicts_the_error_it_adds():
 
 
 def test_emitter_free_mask():
-    comb = np.ones((3, 3, 3))
-    em = np.zeros((3, 3, 3))
+    comb = np.ones((5, 5, 3))
+    em = np.zeros((5, 5, 3))
     em[1, 1] = 0.5      # an emitter seen here
-    em[0, 0] = 1e-5     # negligible filter tail
-    comb[2, 2] = 0.0    # black pixel: no surface information
-    m = T.emitter_free_mask(em, comb)
-    assert not m[1, 1] and m[0, 0] and not m[2, 2] and m[0, 1]
+    em[4, 0] = 1e-5     # negligible filter tail
+    comb[4, 4] = 0.0    # black pixel: no surface information
+    m = T.emitter_free_mask(em, comb, dilate=0)
+    assert not m[1, 1] and m[4, 0] and not m[4, 4] and m[0, 1]
+    m = T.emitter_free_mask(em, comb)        # one pixel around the emitter goes too
+    assert not m[0, 1] and not m[1, 2] and not m[2, 1] and m[0, 0] and m[3, 3] and m[4, 0]
+    assert m.sum() == 25 - 5 - 1
 
 
 def test_interp_loglog_exact_on_power_law():
