@@ -312,3 +312,19 @@ class LogLogAxes:
         self.c.line(self.map_x(xlo), self.map_y(y), self.map_x(xhi), self.map_y(y), color, 2.0)
         self.c.line(self.map_x(x), self.map_y(ylo), self.map_x(x), self.map_y(yhi), color, 2.0)
         self.c.disc(self.map_x(x), self.map_y(y), r, color)
+
+
+def equal_time(cycles_times, cycles_errors, t, e):
+    """RESTIR's error e after wall time t against Cycles' measured ladder (sample-count order).
+
+    Returns {"cycles": error, "at": seconds, "status", "ratio" = Cycles error / RESTIR error}:
+    status "interpolated" (Cycles' error at exactly t, log-log between two real renders),
+    "cycles_cannot" (t is shorter than Cycles' 1-spp render: the comparison is with that render
+    at its own, longer time) or "beyond_ladder" (t is longer than every Cycles render: no number)."""
+    v, st = interp_loglog(cycles_times, cycles_errors, t)
+    if st == "interpolated":
+        return {"cycles": v, "at": float(t), "status": st, "ratio": v / e if e > 0 else float("inf")}
+    if st == "below":
+        return {"cycles": float(cycles_errors[0]), "at": float(cycles_times[0]), "status": "cycles_cannot",
+                "ratio": float(cycles_errors[0]) / e if e > 0 else float("inf")}
+    return {"cycles": None, "at": None, "status": "beyond_ladder", "ratio": None}

@@ -154,3 +154,13 @@ def test_canvas_draws_lines_text_and_axes(tmp_path):
     assert tuple(c.px[y, x]) == (0, 128, 0)   # a straight line in log-log = a power law
     T.write_png(tmp_path / "p.png", c.px)
     assert _decode_png((tmp_path / "p.png").read_bytes()).shape == (120, 200, 3)
+
+
+def test_equal_time():
+    t, e = [0.5, 1.0, 2.0], [1.0, 0.5, 0.25]
+    r = T.equal_time(t, e, 1.0, 0.05)
+    assert r["status"] == "interpolated" and r["cycles"] == pytest.approx(0.5) and r["ratio"] == pytest.approx(10)
+    r = T.equal_time(t, e, 0.2, 0.5)     # faster than Cycles' 1-spp render
+    assert r["status"] == "cycles_cannot" and r["at"] == 0.5 and r["ratio"] == pytest.approx(2.0)
+    r = T.equal_time(t, e, 3.0, 0.1)
+    assert r["status"] == "beyond_ladder" and r["ratio"] is None
