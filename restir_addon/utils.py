@@ -1,4 +1,6 @@
 # Small helpers shared by every layer: warning collection, matrices, keys, colours (no bpy state).
+import contextlib
+import gc
 import hashlib
 import math
 import struct
@@ -54,6 +56,20 @@ class Warnings:
         return f"{n} warning{'s' if n != 1 else ''}: {head}{more}"
 
 
+@contextlib.contextmanager
+def gc_paused():
+    """Suspend Python's cyclic garbage collector for a block that allocates many small acyclic
+    objects (the exporter: one tuple/LightData per light). With Blender's ~10^5 live objects every
+    generation-2 pass is slow; measured ~1 s of a 3 s export of 100k lights. Nests."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def matrix_to_numpy(matrix, dtype=np.float32):
     """mathutils.Matrix (or nested sequence) -> C-contiguous row-major 4x4 array."""
     return np.ascontiguousarray(np.array(matrix, dtype=np.float64).reshape(4, 4), dtype=dtype)
@@ -73,10 +89,21 @@ def is_finite(values):
     return bool(np.all(np.isfinite(np.asarray(values, dtype=np.float64))))
 
 
+def norm3(v):
+    """Euclidean length over a last axis of size 3, summed left to right in float64.
+
+    The per-light and the bulk light export both use this so that they round identically
+    (np.linalg.norm goes through BLAS and einsum pairs terms: either may differ in the last bit).
+    """
+    v = np.asarray(v, dtype=np.float64)
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    return np.sqrt(x * x + y * y + z * z)
+
+
 def normalize(v):
     """Unit vector and its length; (None, 0) for zero or non-finite input."""
     v = np.asarray(v, dtype=np.float64)
-    n = float(np.linalg.norm(v))
+    n = float(norm3(v))
     if not math.isfinite(n) or n <= 0.0:
         return None, 0.0
     return v / n, n
@@ -85,9 +112,37 @@ def normalize(v):
 def stable_key(*parts):
     """Deterministic 63-bit identity from ints (Python's hash() is salted for str)."""
     # Masking to 64 bits keeps any int (negative persistent ids, pointers) packable.
-    packed = b"".join(struct.pack("<Q", int(p) & 0xFFFFFFFFFFFFFFFF) for p in parts)
+    # One pack call for all parts (same bytes as packing each "<Q"): ~3x faster, which matters
+    # with one key per light instance.
+    packed = struct.pack(f"<{len(parts)}Q", *[int(p) & 0xFFFFFFFFFFFFFFFF for p in parts])
     digest = hashlib.blake2b(packed, digest_size=8).digest()
     return int.from_bytes(digest, "little") & KEY_MASK
+
+
+def stable_keys(rows):
+    """[stable_key(*row) for row in rows] for many rows at once: the parts are packed by numpy in
+    one pass and only the hash runs per row (one key per light instance, 10^5 and more)."""
+    keys = [0] * len(rows)
+    by_len = {}
+    for i, row in enumerate(rows):
+        by_len.setdefault(len(row), []).append(i)
+    for width, idx in by_len.items():
+        try:
+            # int64 -> uint64 wraps like "& 0xFFFF_FFFF_FFFF_FFFF" in stable_key.
+            packed = np.array([rows[i] for i in idx], dtype=np.int64).reshape(len(idx), width)
+        except OverflowError:  # a part beyond int64 (never seen): the scalar path masks it
+            for i in idx:
+                keys[i] = stable_key(*rows[i])
+            continue
+        buf = memoryview(packed.astype("<u8").tobytes())
+        step = 8 * width
+        blake2b = hashlib.blake2b
+        digests = b"".join(blake2b(buf[o:o + step], digest_size=8).digest()
+                           for o in range(0, len(buf), step))
+        values = (np.frombuffer(digests, dtype="<u8") & np.uint64(KEY_MASK)).tolist()
+        for i, v in zip(idx, values):
+            keys[i] = v
+    return keys
 
 
 def rgb(value):

@@ -1,9 +1,9 @@
 # Walk depsgraph.object_instances: dedupe geometry, collect instances, materials and lights.
 import numpy as np
 
-from ..utils import matrix_to_numpy, stable_key
+from ..utils import gc_paused, matrix_to_numpy, stable_key
 from .data import InstanceData, SceneData
-from .light import convert_light
+from .light import LightBatch, convert_light
 from .material import convert_material, default_material
 from .mesh import extract_mesh
 
@@ -75,14 +75,25 @@ class _Collector:
         return idx
 
 
-def collect_objects(depsgraph, sd: SceneData, cache=None):
+def collect_objects(depsgraph, sd: SceneData, cache=None, per_light=False):
     """Fill sd.meshes/instances/materials/lights from the evaluated depsgraph.
 
     cache (optional, used by the viewport) provides geometry(obj, num_slots) -> MeshData or None
     and material(mat, warnings) -> MaterialData, so unchanged meshes and materials are not
-    exported again; lights and instance transforms are always read afresh."""
+    exported again; lights and instance transforms are always read afresh.
+
+    Lights are gathered during the walk and converted in bulk afterwards (LightBatch);
+    per_light=True converts each one inside the walk with convert_light() instead, the
+    reference the bulk path is tested and benchmarked against."""
+    with gc_paused():
+        return _collect(depsgraph, sd, cache, per_light)
+
+
+def _collect(depsgraph, sd, cache, per_light):
     col = _Collector(sd, cache)
     warnings = sd.warnings
+    batch = None if per_light else LightBatch()
+    parents = {}  # instancer -> (session uid, name): one instancer often serves 10^5 instances
     for inst in depsgraph.object_instances:
         # The iterator item dies after this iteration: read everything needed right here.
         if not inst.show_self:
@@ -95,12 +106,26 @@ def collect_objects(depsgraph, sd: SceneData, cache=None):
                              key=("type", otype))
             continue
         is_instance = inst.is_instance
-        parent = inst.parent if is_instance else None
-        pid = tuple(inst.persistent_id) if is_instance else (0,)
-        key = instance_key(parent, pid, obj)
-        name = obj.name if not is_instance else f"{parent.name if parent else ''}/{obj.name}"
+        if is_instance:
+            parent = inst.parent
+            # Instancers are real evaluated objects (RNA wrappers hash by pointer); the instanced
+            # object is not cached: Blender serves every dupli through one temporary object.
+            pinfo = parents.get(parent)
+            if pinfo is None:
+                pinfo = parents[parent] = (_session_uid(parent), parent.name if parent else "")
+            parent_uid, pid = pinfo[0], tuple(inst.persistent_id)
+            name = f"{pinfo[1]}/{obj.name}"
+        else:
+            parent_uid, pid, name = 0, (0,), obj.name
+        obj_uid = _session_uid(obj)
+        # The parts of instance_key(parent, pid, obj); lights hash theirs in bulk.
+        key_parts = (parent_uid, *pid, obj_uid)
 
         if otype == "LIGHT":
+            if batch is not None:
+                batch.add(obj, obj_uid, inst.matrix_world, key_parts, name, warnings)
+                continue
+            key = stable_key(*key_parts)
             matrix64 = matrix_to_numpy(inst.matrix_world, dtype=np.float64)
             ld = convert_light(obj, matrix64, warnings, key=key, name=name)
             if ld is not None:
@@ -110,6 +135,7 @@ def collect_objects(depsgraph, sd: SceneData, cache=None):
         data = obj.data
         if data is None:
             continue
+        key = stable_key(*key_parts)
         matrix = matrix_to_numpy(inst.matrix_world)
         slot_mats = col.slot_materials(obj, data)
         # The evaluated mesh pointer already distinguishes modified objects (each has its own
@@ -126,4 +152,6 @@ def collect_objects(depsgraph, sd: SceneData, cache=None):
             mats += [col.material(None)] * (num_slots - len(mats))
         sd.instances.append(InstanceData(
             name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key))
+    if batch is not None:
+        sd.lights.extend(batch.convert(warnings))
     return sd

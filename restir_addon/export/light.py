@@ -9,11 +9,12 @@
 #   SUN         irradiance E = strength W/m^2 (normalize has no effect)
 # The point/spot radius (shadow_soft_size) is NOT scaled by the object transform in Cycles
 # (a scale-3 point light renders identically to scale 1), so it is passed through unscaled.
+import dataclasses
 import math
 
 import numpy as np
 
-from ..utils import finite_or, normalize, rgb
+from ..utils import finite_or, norm3, normalize, rgb, stable_keys
 from .data import LightData
 from .material import resolve_socket, socket_value
 
@@ -68,14 +69,26 @@ def _node_multiplier(light, warnings):
     return np.array(vals[0], dtype=np.float64) * float(vals[1])
 
 
+def _clamp32(values):
+    """(emission clamped into float32 range as a float tuple, whether it was clamped)."""
+    v = np.asarray(values, dtype=np.float64)
+    clamped = bool(np.any(v > _FLOAT32_SAFE_MAX))
+    if clamped:
+        v = np.minimum(v, _FLOAT32_SAFE_MAX)
+    return tuple(float(x) for x in v), clamped
+
+
+def _overflow_warning(warnings, name):
+    warnings.add(f"Light '{name}': strength overflows float32, clamped",
+                 key=("light-overflow", name))
+
+
 def _emission32(values, warnings, name):
     """Clamp an emission triple into float32 range (energy 3e38 with exposure +32 is legal)."""
-    v = np.asarray(values, dtype=np.float64)
-    if np.any(v > _FLOAT32_SAFE_MAX):
-        warnings.add(f"Light '{name}': strength overflows float32, clamped",
-                     key=("light-overflow", name))
-        v = np.minimum(v, _FLOAT32_SAFE_MAX)
-    return tuple(float(x) for x in v)
+    v, clamped = _clamp32(values)
+    if clamped:
+        _overflow_warning(warnings, name)
+    return v
 
 
 def _skip(warnings, name, reason):
@@ -148,8 +161,8 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
         shape = light.shape
         size_u = float(light.size)
         size_v = float(light.size_y) if shape in ("RECTANGLE", "ELLIPSE") else size_u
-        len_x = float(np.linalg.norm(x_axis))
-        len_y = float(np.linalg.norm(y_axis))
+        len_x = float(norm3(x_axis))
+        len_y = float(norm3(y_axis))
         area = len_x * size_u * len_y * size_v
         if shape in _AREA_SHAPES_ROUND:
             area *= math.pi / 4.0
@@ -184,3 +197,272 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
         return ld
 
     return _skip(warnings, name, f"light type {ltype} not supported")
+
+
+# ---- Bulk conversion --------------------------------------------------------------------------
+#
+# convert_light() above is the reference: one light at a time, ~100 small numpy and RNA calls
+# each (~0.3 ms per light, 30 s for 100k instanced lights). The bulk path splits the same
+# computation in two: everything that depends only on the light datablock and the object's
+# visibility flags is computed once per (datablock, flags) source; everything that depends on the
+# instance matrix is computed for all instances at once with numpy, with the same float64
+# operations in the same order, so both paths give bit-identical LightData (tested).
+
+_T_POINT, _T_SPOT, _T_AREA, _T_SUN, _T_OTHER = range(5)
+_TYPE_CODES = {"POINT": _T_POINT, "SPOT": _T_SPOT, "AREA": _T_AREA, "SUN": _T_SUN}
+_S_OK, _S_NONFINITE, _S_NEGATIVE, _S_ZERO = range(4)
+_LIGHT_FIELDS = ("name", "type", "position", "direction", "axis_u", "axis_v", "emission",
+                 "radius", "soft_falloff", "spot_half_angle", "spot_blend", "spot_square",
+                 "sun_half_angle", "visible_camera", "cast_shadow", "diffuse_factor",
+                 "specular_factor", "key")
+
+
+class _LightSource:
+    """Raw RNA values of one light datablock + its object's flags: everything convert_light()
+    reads that does not depend on the instance matrix. The arithmetic on them happens in
+    LightBatch.convert(), vectorised over all sources."""
+
+    def __init__(self, obj, warnings):
+        light = obj.data
+        self.ltype = light.type
+        self.code = _TYPE_CODES.get(self.ltype, _T_OTHER)
+        # The operands of light_strength() and _node_multiplier(), combined in the same order.
+        self.color = rgb(light.color)
+        self.temperature = rgb(light.temperature_color) if light.use_temperature else (1.0,) * 3
+        self.energy = float(light.energy)
+        self.exposure_scale = 2.0 ** float(light.exposure)  # Python pow, as light_strength()
+        self.multiplier = tuple(float(v) for v in _node_multiplier(light, warnings))
+        self.visible_camera = bool(getattr(obj, "visible_camera", True))
+        self.cast_shadow = bool(light.use_shadow) and bool(getattr(obj, "visible_shadow", True))
+        self.diffuse_factor = max(0.0, finite_or(light.diffuse_factor, 1.0)) * (
+            1.0 if getattr(obj, "visible_diffuse", True) else 0.0)
+        self.specular_factor = max(0.0, finite_or(light.specular_factor, 1.0)) * (
+            1.0 if getattr(obj, "visible_glossy", True) else 0.0)
+        self.normalize = bool(light.normalize)
+        # LightData defaults for the fields a type does not set.
+        self.radius, self.soft_falloff = 0.0, True
+        self.spot_half_angle, self.spot_blend, self.spot_square = 0.0, 0.0, False
+        self.sun_half_angle = 0.0
+        self.point_factor = 1.0
+        self.size_u = self.size_v = 0.0
+        self.round = self.spread = False
+        if self.code in (_T_POINT, _T_SPOT):
+            radius = max(0.0, finite_or(light.shadow_soft_size, 0.0))
+            self.radius = radius
+            self.point_factor = 4.0 * math.pi * radius * radius if radius > 0.0 else 4.0
+            self.soft_falloff = bool(getattr(light, "use_soft_falloff", True))
+            if self.code == _T_SPOT:
+                self.spot_half_angle = 0.5 * float(light.spot_size)
+                self.spot_blend = min(1.0, max(0.0, float(light.spot_blend)))
+                self.spot_square = bool(light.use_square)
+        elif self.code == _T_AREA:
+            shape = light.shape
+            self.size_u = float(light.size)
+            self.size_v = float(light.size_y) if shape in ("RECTANGLE", "ELLIPSE") else self.size_u
+            self.round = shape in _AREA_SHAPES_ROUND
+            self.spread = float(light.spread) < math.pi - _SPREAD_EPS
+        elif self.code == _T_SUN:
+            self.sun_half_angle = 0.5 * max(0.0, float(light.angle))
+
+
+def _source_emission(code, strength, energy, normalized, point_factor):
+    """Per source: (status, strength, emission of POINT/SPOT/SUN after the float32 clamp, whether
+    it was clamped), the vectorised form of convert_light()'s instance-independent steps."""
+    with np.errstate(all="ignore"):
+        nonfinite = ~np.isfinite(strength).all(axis=1)
+        negative = (energy < 0.0) | (strength < 0.0).any(axis=1)
+        zero = ~(strength > 0.0).any(axis=1)
+        status = np.select([nonfinite, negative, zero], [_S_NONFINITE, _S_NEGATIVE, _S_ZERO],
+                           _S_OK).astype(np.int8)
+        intensity = strength / (4.0 * math.pi)
+        intensity = np.where(normalized[:, None], intensity, intensity * point_factor[:, None])
+        point = (code == _T_POINT) | (code == _T_SPOT)
+        emission = np.where(point[:, None], intensity,
+                            np.where((code == _T_SUN)[:, None], strength, 0.0))
+        clamped = (emission > _FLOAT32_SAFE_MAX).any(axis=1)
+        emission = np.where(clamped[:, None], np.minimum(emission, _FLOAT32_SAFE_MAX), emission)
+    return status, emission, clamped
+
+
+class LightBatch:
+    """Light instances gathered during the depsgraph walk, converted together by convert()."""
+
+    def __init__(self):
+        self._source_index = {}
+        self.sources = []      # _LightSource per (datablock, visibility flags)
+        self.source = []       # per instance: index into sources
+        self.matrices = []     # per instance: float64 [4, 4] world matrix
+        self.keys = []         # per instance: key parts
+        self.names = []
+
+    def __len__(self):
+        return len(self.source)
+
+    def add(self, obj, obj_uid, matrix_world, key_parts, name, warnings):
+        """Record one light instance; reads everything it needs now (the depsgraph iterator item
+        dies after this iteration). obj_uid: session_uid of the original object; key_parts: the
+        ints whose stable_key() is the light's key (hashed in bulk by convert())."""
+        # Not obj.as_pointer(): Blender serves every dupli through one temporary object (a copy of
+        # the instanced object, same flags and data). The original object + the light data
+        # identify what convert_light() reads.
+        skey = (obj_uid, obj.data.as_pointer())
+        s = self._source_index.get(skey)
+        if s is None:
+            s = self._source_index[skey] = len(self.sources)
+            self.sources.append(_LightSource(obj, warnings))
+        self.source.append(s)
+        self.matrices.append(np.array(matrix_world, dtype=np.float64))
+        self.keys.append(key_parts)
+        self.names.append(name)
+
+    def _column(self, attr, dtype):
+        return np.array([getattr(s, attr) for s in self.sources], dtype=dtype)
+
+    def convert(self, warnings):
+        """LightData for every recorded instance that contributes, in recording order; the same
+        values and warnings as convert_light() per instance (warnings after those of the walk)."""
+        n = len(self.source)
+        if n == 0:
+            return []
+        g = np.array(self.source, dtype=np.intp)
+        m = np.stack(self.matrices).reshape(n, 4, 4)
+        src_code = self._column("code", np.int8)
+        energy = self._column("energy", np.float64)
+        with np.errstate(all="ignore"):
+            # light_strength() * _node_multiplier(): (color * temperature) * energy * 2**exposure
+            strength = (self._column("color", np.float64) * self._column("temperature", np.float64)
+                        * energy[:, None] * self._column("exposure_scale", np.float64)[:, None]
+                        * self._column("multiplier", np.float64))
+        src_status, src_emission, src_clamped = _source_emission(
+            src_code, strength, energy, self._column("normalize", bool),
+            self._column("point_factor", np.float64))
+        code, status = src_code[g], src_status[g]
+        names = self.names
+        notes = []  # (row, stage, message, key): replayed in per-light order at the end
+
+        def note(mask, stage, message, key):
+            """Queue message(name) with dedupe key(name) for every row of mask."""
+            for i in np.flatnonzero(mask).tolist():
+                name = names[i]
+                notes.append((i, stage, message(name), key(name)))
+
+        def skip(mask, stage, reason):
+            note(mask, stage, lambda name: f"Light '{name}' skipped: {reason}",
+                 lambda name: ("light-skip", name, reason))
+
+        def overflow(mask, stage):
+            note(mask, stage, lambda name: f"Light '{name}': strength overflows float32, clamped",
+                 lambda name: ("light-overflow", name))
+
+        skip(status == _S_NONFINITE, 0, "non-finite strength")
+        skip(status == _S_NEGATIVE, 0, "negative strength not supported")
+        ok = status == _S_OK
+        finite = np.isfinite(m).all(axis=(1, 2))
+        skip(ok & ~finite, 1, "non-finite transform")
+        live = ok & finite
+
+        with np.errstate(all="ignore"):
+            x_axis, y_axis = m[:, :3, 0], m[:, :3, 1]
+            position = m[:, :3, 3]
+            neg_z = -m[:, :3, 2]
+            len_z = norm3(neg_z)
+            dir_ok = np.isfinite(len_z) & (len_z > 0.0)
+            direction = neg_z / len_z[:, None]
+
+            out_type = np.full(n, "", dtype=object)
+            axis_u = np.zeros((n, 3))
+            axis_v = np.zeros((n, 3))
+            emission = src_emission[g]
+            keep = np.zeros(n, dtype=bool)
+
+            # POINT / SPOT
+            ps = live & ((code == _T_POINT) | (code == _T_SPOT))
+            clamped = src_clamped[g]
+            overflow(ps & clamped, 2)
+            direction[ps & ~dir_ok] = (0.0, 0.0, -1.0)
+            len_z = np.where(ps & ~dir_ok, 1.0, len_z)
+            point = ps & (code == _T_POINT)
+            axis_u[point], axis_v[point] = x_axis[point], y_axis[point]
+            out_type[point] = "POINT"
+            keep |= point
+            spot = ps & (code == _T_SPOT)
+            len_x, len_y = norm3(x_axis), norm3(y_axis)
+            scaled = (np.isfinite(len_x) & (len_x > 0.0) & np.isfinite(len_y) & (len_y > 0.0))
+            skip(spot & ~scaled, 3, "zero scale")
+            spot &= scaled
+            axis_u[spot] = x_axis[spot] / len_z[spot, None]
+            axis_v[spot] = y_axis[spot] / len_z[spot, None]
+            out_type[spot] = "SPOT"
+            keep |= spot
+
+            # AREA
+            area_rows = live & (code == _T_AREA)
+            size_u = self._column("size_u", np.float64)[g]
+            size_v = self._column("size_v", np.float64)[g]
+            rnd = self._column("round", bool)[g]
+            area = len_x * size_u * len_y * size_v
+            area = np.where(rnd, area * (math.pi / 4.0), area)
+            good = np.isfinite(area) & (area > 0.0) & dir_ok
+            skip(area_rows & ~good, 2, "zero area (size or scale is 0)")
+            area_rows &= good
+            strength_i = strength[g]
+            normalized = self._column("normalize", bool)[g]
+            radiance = np.where(normalized[:, None], strength_i / (math.pi * area)[:, None],
+                                strength_i / math.pi)
+            rad_ok = np.isfinite(radiance).all(axis=1)
+            skip(area_rows & ~rad_ok, 3, "non-finite radiance")
+            area_rows &= rad_ok
+            note(area_rows & self._column("spread", bool)[g], 4,
+                 lambda name: f"Light '{name}': area light spread not supported (using 180°)",
+                 lambda name: ("light-spread", name))
+            big = (radiance > _FLOAT32_SAFE_MAX).any(axis=1)
+            overflow(area_rows & big, 5)
+            radiance = np.where(big[:, None], np.minimum(radiance, _FLOAT32_SAFE_MAX), radiance)
+            emission[area_rows] = radiance[area_rows]
+            axis_u[area_rows] = x_axis[area_rows] * (0.5 * size_u[area_rows, None])
+            axis_v[area_rows] = y_axis[area_rows] * (0.5 * size_v[area_rows, None])
+            out_type[area_rows & rnd] = "DISK"
+            out_type[area_rows & ~rnd] = "RECT"
+            keep |= area_rows
+
+            # SUN
+            sun = live & (code == _T_SUN)
+            skip(sun & ~dir_ok, 2, "zero scale")
+            sun &= dir_ok
+            overflow(sun & clamped, 3)
+            axis_u[sun], axis_v[sun] = x_axis[sun], y_axis[sun]
+            out_type[sun] = "SUN"
+            keep |= sun
+
+        other = live & (code == _T_OTHER)
+        for i in np.flatnonzero(other).tolist():
+            reason = f"light type {self.sources[g[i]].ltype} not supported"
+            notes.append((i, 2, f"Light '{names[i]}' skipped: {reason}",
+                          ("light-skip", names[i], reason)))
+        for _, _, message, key in sorted(notes, key=lambda t: (t[0], t[1])):
+            warnings.add(message, key=key)
+
+        rows = np.flatnonzero(keep)
+        gk = g[rows]
+        rl = rows.tolist()
+        keys = stable_keys([self.keys[i] for i in rl])
+
+        def per_source(attr):
+            col = [getattr(s, attr) for s in self.sources]
+            return [col[i] for i in gk.tolist()]
+
+        def vec(a):
+            return map(tuple, a[rows].tolist())
+
+        columns = (
+            [names[i] for i in rl], out_type[rows].tolist(), vec(position), vec(direction),
+            vec(axis_u), vec(axis_v), vec(emission),
+            per_source("radius"), per_source("soft_falloff"), per_source("spot_half_angle"),
+            per_source("spot_blend"), per_source("spot_square"), per_source("sun_half_angle"),
+            per_source("visible_camera"), per_source("cast_shadow"), per_source("diffuse_factor"),
+            per_source("specular_factor"), keys)
+        return [LightData(*values) for values in zip(*columns)]
+
+
+# The positional LightData(*values) above relies on this order.
+assert tuple(f.name for f in dataclasses.fields(LightData)) == _LIGHT_FIELDS
