@@ -1,14 +1,24 @@
 """Unbiasedness of the ReSTIR DI core, measured against the reference integrator.
 
 Method (rt_stats.Comparison, docs/restir-validation.md): K independent seeds, each a fresh
-RestirSession rendering F frames (F = 4 for the reuse modes so temporal history exists; the
-last frame is the sample), per-pixel luminance mean and standard error over the seeds; the
-reference (ReferenceRenderer, 16 independent batches x 128 spp at the pixel centre) adds its own
-measured noise. Per-pixel two-sided z-test with a Sidak correction over the pixels
-(family-wise alpha = 0.01) and a z-test on the image mean.
+RestirSession rendering F frames (the last frame is the sample), per-pixel luminance mean and
+standard error over the seeds; the reference (ReferenceRenderer, 16 independent batches x 128 spp
+at the pixel centre) adds its own measured noise. Per-pixel two-sided z-test with a Sidak
+correction over the pixels (family-wise alpha = 0.01) and a z-test on the image mean.
+
+Frame counts: the runs with temporal reuse render long enough that the temporal history cap
+(temporal.max_history_length, default 20: the history's M is clamped to 20 x the current M) binds
+in the sampled frame, so the steady state a user renders in is what is tested, not the first few
+frames of a history. This is asserted, not assumed: every session's reservoir M is read before the
+last frame (the history that frame loads) and must exceed the cap on >= 90 % of the pixels
+(``_assert_history_capped``). Measured on the standard scene, one seed, 16 light tiles: with
+temporal reuse alone the history's M is the frame count (1, 2, ...) until it reaches 21 (20 + the
+current 1) at frame 21, so the cap first binds at frame 22; T+S spatial reuse adds the neighbours'
+M and the cap binds for 91 % of the pixels at frame 4 and 96 % from frame 5; the fused pass grows M
+slowly (95 % at frame 15).
 
 Every mode that claims to be unbiased must pass both; the biased modes must fail (the test has
-power) or stay within a justified bound; their measured bias is printed (run with -s) and
+power) or stay within a measured bound; their measured bias is printed (run with -s) and
 recorded in docs/restir-validation.md (tests/restir/validation_report.py regenerates it).
 """
 
@@ -20,42 +30,110 @@ import rt_stats as T
 
 W, H = 48, 32
 
+# Frames per session by resampling mode (module doc: the history cap must bind in the last frame).
+F_TEMPORAL = 24
+F_TS = 6
+F_FUSED = 16
+F_SPATIAL = 4      # no temporal history: the spatial pass reuses only this frame's reservoirs
+
 # name -> (scene, restir_params kwargs, frames, seeds)
 UNBIASED = {
     "ris": ("standard", dict(mode="RIS", resampling="NONE"), 1, 256),
     # BRDF mode on every light type BSDF rays can hit, a rect in front of the sun and the world.
     "brdf_overlap": ("brdf_overlap", dict(mode="BRDF", resampling="NONE", **{"initial.brdf_cutoff": 0.0}), 1, 1024),
-    "temporal_rt_discard": ("standard", dict(resampling="TEMPORAL", discard=True), 4, 128),
-    "temporal_rt_keep": ("standard", dict(resampling="TEMPORAL", discard=False), 4, 128),
-    "spatial_rt_discard": ("standard", dict(resampling="SPATIAL", discard=True), 4, 128),
-    "spatial_rt_keep": ("standard", dict(resampling="SPATIAL", discard=False), 4, 128),
-    "temporal_spatial_rt_discard": ("standard", dict(resampling="TEMPORAL_SPATIAL", discard=True), 4, 128),
-    "temporal_spatial_rt_keep": ("standard", dict(resampling="TEMPORAL_SPATIAL", discard=False), 4, 128),
+    "temporal_rt_discard": ("standard", dict(resampling="TEMPORAL", discard=True), F_TEMPORAL, 128),
+    "temporal_rt_keep": ("standard", dict(resampling="TEMPORAL", discard=False), F_TEMPORAL, 128),
+    "spatial_rt_discard": ("standard", dict(resampling="SPATIAL", discard=True), F_SPATIAL, 128),
+    "spatial_rt_keep": ("standard", dict(resampling="SPATIAL", discard=False), F_SPATIAL, 128),
+    "temporal_spatial_rt_discard": ("standard", dict(resampling="TEMPORAL_SPATIAL", discard=True), F_TS, 128),
+    "temporal_spatial_rt_keep": ("standard", dict(resampling="TEMPORAL_SPATIAL", discard=False), F_TS, 128),
     # Delta lights (point r = 0, sun angle 0) and a glossy ground: light sampling only.
     "glossy_delta_ris": ("glossy_delta", dict(mode="RIS", resampling="NONE"), 1, 256),
-    "glossy_delta_temporal_spatial_rt": ("glossy_delta", dict(resampling="TEMPORAL_SPATIAL"), 4, 128),
+    "glossy_delta_temporal_spatial_rt": ("glossy_delta", dict(resampling="TEMPORAL_SPATIAL"), F_TS, 128),
     # Uniform and power (alias table) local-light selection instead of the light tiles.
     "uniform_lights_temporal_spatial_rt": ("standard", dict(**{"presampling.local_light_sampling":
-                                                                 S.rn.LocalLightSampling.UNIFORM}), 4, 128),
+                                                                 S.rn.LocalLightSampling.UNIFORM}), F_TS, 128),
     "power_lights_ris": ("standard", dict(mode="RIS", resampling="NONE",
                                           **{"presampling.local_light_sampling": S.rn.LocalLightSampling.POWER}), 1, 256),
     # Occlusion-free scene: 1/M (OFF) and BASIC normalisations are unbiased when every domain
     # can produce every sample (identical supports), i.e. their bias is purely a visibility bias.
-    "open_off": ("open", dict(bias="OFF"), 4, 128),
-    "open_basic": ("open", dict(bias="BASIC"), 4, 128),
+    "open_off": ("open", dict(bias="OFF"), F_TS, 128),
+    "open_basic": ("open", dict(bias="BASIC"), F_TS, 128),
     # Pairwise MIS in spatial reuse (temporal: Basic), alone and after temporal reuse; the
     # disocclusion boost makes these 8 neighbours (the per-candidate Basic path takes <= 3).
-    "open_pairwise_spatial": ("open", dict(bias="PAIRWISE", resampling="SPATIAL"), 4, 128),
-    "open_pairwise": ("open", dict(bias="PAIRWISE"), 4, 128),
+    "open_pairwise_spatial": ("open", dict(bias="PAIRWISE", resampling="SPATIAL"), F_SPATIAL, 128),
+    "open_pairwise": ("open", dict(bias="PAIRWISE"), F_TS, 128),
     # Fused spatiotemporal: temporal and spatial candidates from the previous frame in one pass.
-    "fused_rt_keep": ("standard", dict(resampling="FUSED", discard=False), 4, 128),
-    "open_fused_basic": ("open", dict(resampling="FUSED", bias="BASIC"), 4, 128),
+    "fused_rt_keep": ("standard", dict(resampling="FUSED", discard=False), F_FUSED, 128),
+    "open_fused_basic": ("open", dict(resampling="FUSED", bias="BASIC"), F_FUSED, 128),
 }
 
+HISTORY_CAPPED_FRACTION = 0.9
 
-def run(scenes, name, kw, frames, k, seed0=1):
+
+def _uses_history(kw):
+    return kw.get("mode", "RESTIR") == "RESTIR" and kw.get("resampling", "TEMPORAL_SPATIAL") in (
+        "TEMPORAL", "TEMPORAL_SPATIAL", "FUSED")
+
+
+def sweep(scene, width, height, kw, *, seeds, frames, tile_count=16, scene_sequence=None):
+    """rt_scenes.seed_sweep (same sessions, same samples) that also reads every session's reservoir
+    M before the last frame (the history that frame's temporal pass loads) and after it.
+
+    Returns (luminance [K, H*W], m_history [K, H*W], m_last [K, H*W], max_history_length)."""
+    def one(seed):
+        P = S.restir_params(seed=seed, **kw)
+        P.presampling.tile_count = tile_count
+        P.frame.threads = 1
+        sess = S.rn.RestirSession(width, height, P)
+        buf = np.empty(width * height * 4, dtype=S.F32)
+        m_hist = None
+        for f in range(frames):
+            if scene_sequence is not None:
+                sess.set_scene(scene_sequence[f])
+            elif f == 0:
+                sess.set_scene(scene)
+            if f == frames - 1:
+                m_hist = np.array(sess.reservoir_arrays()["m"], dtype=np.float64)
+            sess.render_frame()
+        sess.read_frame(buf)
+        m_last = np.array(sess.reservoir_arrays()["m"], dtype=np.float64)
+        return S.luminance(buf), m_hist, m_last, int(P.temporal.max_history_length)
+
+    res = S.parallel_map(one, seeds)
+    return (np.array([r[0] for r in res]), np.array([r[1] for r in res]),
+            np.array([r[2] for r in res]), res[0][3])
+
+
+def _assert_history_capped(label, m_hist, m_last, cap, temporal_only):
+    """The temporal history cap bound in the sampled frame: the history M it loaded exceeded
+    cap x M_current (M_current = 1: an initial RIS reservoir counts as one sample) on >= 90 % of
+    the shaded pixels of every seed. With temporal reuse alone the clamp is also visible in the
+    result: where the history exceeded the cap, M after the last frame is at most cap + 1 (it
+    would be the frame count without the clamp), and cap + 1 on >= 90 % of those pixels (the rest
+    lost their history in the last frame: a failed reprojection test restarts at M = 1)."""
+    assert cap == 20, f"max_history_length is {cap}, the frame counts were chosen for 20"
+    valid = m_last > 0
+    frac = np.array([np.mean(h[v] > cap) for h, v in zip(m_hist, valid)])
+    print(f"[{label}] history M > {cap} before the last frame: {frac.min():.3f} .. {frac.max():.3f} "
+          f"of the pixels per seed; median M {np.median(m_hist[valid]):.0f}")
+    assert frac.min() >= HISTORY_CAPPED_FRACTION, (
+        f"{label}: the history cap did not bind: only {frac.min():.1%} of the pixels of the worst seed "
+        f"had a history M > {cap} (need {HISTORY_CAPPED_FRACTION:.0%}); render more frames")
+    if temporal_only:
+        after = m_last[valid & (m_hist > cap)]
+        assert after.max() <= cap + 1, f"{label}: M {after.max()} after the last frame: the cap did not clamp"
+        assert np.mean(after == cap + 1) >= HISTORY_CAPPED_FRACTION, (
+            f"{label}: only {np.mean(after == cap + 1):.1%} of the capped pixels ended at M = cap + 1")
+
+
+def run(scenes, name, kw, frames, k, seed0=1, check_history=None):
     s, w, h = scenes.scene(name)
-    x = S.seed_sweep(s, w, h, kw, seeds=range(seed0, seed0 + k), frames=frames)
+    x, m_hist, m_last, cap = sweep(s, w, h, kw, seeds=range(seed0, seed0 + k), frames=frames)
+    if check_history is None:
+        check_history = _uses_history(kw)
+    if check_history:
+        _assert_history_capped(name, m_hist, m_last, cap, kw.get("resampling") == "TEMPORAL")
     return T.Comparison(x, scenes.ref(name), w, h)
 
 
@@ -94,11 +172,14 @@ def test_ris_with_large_brdf_cutoff_is_unbiased(scenes):
 
 # ---- Power: the deliberately biased modes must fail the same test -------------------------------
 
+BIASED_FRAMES, BIASED_SEEDS = F_TS, 128
+
+
 @pytest.mark.parametrize("bias", ["OFF", "BASIC", "PAIRWISE"])
 def test_biased_normalisation_fails(scenes, bias):
     """OFF (1/M), BASIC and PAIRWISE (MIS without visibility) with discard on, on the standard
     scene whose box and emitter cloud shadow every light: the same procedure must reject them."""
-    c = run(scenes, "standard", dict(bias=bias), 4, 128)
+    c = run(scenes, "standard", dict(bias=bias), BIASED_FRAMES, BIASED_SEEDS)
     print(f"\n[{bias}] {c.summary()}")
     assert not c.per_pixel_ok, f"{bias} not detected per pixel: {c.summary()}"
     assert not c.global_ok, f"{bias} not detected on the image mean: {c.summary()}"
@@ -124,7 +205,8 @@ BIASED = {
 @pytest.mark.parametrize("case", list(BIASED))
 def test_biased_mode_bound(scenes, case):
     kw, bound, sign = BIASED[case]
-    c = run(scenes, "standard", kw, 4, 128)
+    # 4 frames as when the bounds were measured; a bound, not an unbiasedness run.
+    c = run(scenes, "standard", kw, 4, 128, check_history=False)
     print(f"\n[{case}] {c.summary()} bias {100 * c.rel_bias:+.2f}%")
     assert abs(c.rel_bias) < bound, c.summary()
     if sign:
@@ -151,11 +233,12 @@ def test_unbiased_across_scene_changes(change):
     (camera moving every frame: the previous-domain target uses the previous G-buffer) and when a
     light's power changes (the previous-domain target uses the previous light data). Every frame
     is a new Scene object: lights and instances are matched by key."""
-    frames = 4
+    frames = F_TS
     seq = _sequence(frames, move=change == "camera_motion",
                     repower_last=3.0 if change == "light_repowered" else None)
     ref = S.reference_stats(seq[-1], W, H, batches=16, spp=128)
-    x = S.seed_sweep(None, W, H, dict(), seeds=range(1, 129), frames=frames, scene_sequence=seq)
+    x, m_hist, m_last, cap = sweep(None, W, H, dict(), seeds=range(1, 129), frames=frames, scene_sequence=seq)
+    _assert_history_capped(change, m_hist, m_last, cap, temporal_only=False)
     c = T.Comparison(x, ref, W, H)
     print(f"\n[{change}] {c.summary()}")
     assert c.per_pixel_ok and c.global_ok, c.summary()
@@ -170,7 +253,7 @@ def test_false_positive_rate(scenes):
     ~ 0.6 % if the tests are calibrated)."""
     rejections = 0
     for rep in range(6):
-        c = run(scenes, "standard", dict(resampling="TEMPORAL_SPATIAL"), 4, 128, seed0=10_000 + 1000 * rep)
+        c = run(scenes, "standard", dict(resampling="TEMPORAL_SPATIAL"), F_TS, 128, seed0=10_000 + 1000 * rep)
         print(f"\n[fpr {rep}] {c.summary()}")
         rejections += (not c.per_pixel_ok) + (not c.global_ok)
     assert rejections <= 1
