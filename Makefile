@@ -12,5 +12,7 @@ demo: setup
 test: setup
 	bash tools/run_tests.sh
 
+# make bench: ~45 min on 2 cores, writes docs/benchmarks.md, docs/bench/*.png and docs/settings.md's
+# generated section. BENCH_ARGS e.g. "--quick" or "--scenes-dir DIR" (public .blend files).
 bench: setup
-	.venv/bin/python bench/run.py
+	.venv/bin/python bench/run.py $(BENCH_ARGS)

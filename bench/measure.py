@@ -25,14 +25,12 @@ sys.path.insert(0, ROOT)
 import bpy  # noqa: E402
 
 import restir_addon  # noqa: E402
-from bench import scenes  # noqa: E402
+from bench import PRESETS, REPEATS, scenes  # noqa: E402
 from bench import settings_effect  # noqa: E402
 from bench import tools as T  # noqa: E402
 from restir_addon import operators  # noqa: E402
 from tests.harness.cycles import configure_cycles, read_exr  # noqa: E402
 
-PRESETS = ("FAST", "MEDIUM", "HIGH")
-REPEATS = 3
 TMP = tempfile.mkdtemp(prefix="restir_bench_")
 
 
@@ -196,7 +194,8 @@ def measure_stills(bs, args, prog):
             max_t = max(max_t, dt)
             prog(f"RESTIR {preset.title()} curve {frames} frames", dt)
             restir_imgs.append((preset, "curve", {"wall": dt, "frames": frames}, img))
-    ladder = cycles_ladder(scene, max_t, max(8, args.ref_spp // 4), 1000, prog, "still")
+    # Up to a quarter of the reference's samples (in --quick runs 64 spp: tiny images, cheap).
+    ladder = cycles_ladder(scene, max_t, 64 if args.quick else max(8, args.ref_spp // 4), 1000, prog, "still")
     scorer, ref_info = reference(scene, args.ref_spp, 1, prog, "still")
     res["reference"] = ref_info
     res["cycles"] = [dict(spp=spp, wall=dt, **scorer(img)) for spp, dt, img in ladder]
@@ -271,7 +270,8 @@ def measure_animation(bs, args, prog, settings_rows=False):
     for f in evaluated:
         scene.frame_set(f)
         until = max(r["per_frame"][f - 1] for r in runs)
-        ladder = cycles_ladder(scene, until, max(8, args.ref_spp // 8), 5000 + 100 * f, prog, f"frame {f}",
+        ladder = cycles_ladder(scene, until, 64 if args.quick else max(8, args.ref_spp // 8), 5000 + 100 * f,
+                               prog, f"frame {f}",
                                min_points=3)
         scorer, info = reference(scene, max(2, args.ref_spp // 2), 7000 + 10 * f, prog, f"frame {f}")
         out["frames_eval"][f] = {"reference": info,

@@ -11,11 +11,12 @@ import dataclasses
 import math
 import os
 
+import bpy  # noqa: I001  (bmesh needs bpy imported first)
 import bmesh
-import bpy
 import mathutils
 import numpy as np
 
+from bench import ORDER, PUBLIC_FILES  # noqa: F401  (ORDER re-exported)
 from bench.scene import build_arrays, to_bpy
 
 
@@ -333,10 +334,10 @@ def build_lanterns(width, height, n_lights=10240, seed=5, instanced=False):
 # ---- public scenes ---------------------------------------------------------------------------
 
 PUBLIC = {
-    "city": ("city_night_procedural.blend", "City block at night (public file)",
+    "city": (PUBLIC_FILES["city"], "City block at night (public file)",
              "a generated city block at night: ~94k emissive window quads and 2,312 street point lights "
              "over 100k triangles, dark blue world"),
-    "cornell": ("rtsl_cornell_emissive.blend", "Emissive Cornell box (public file)",
+    "cornell": (PUBLIC_FILES["cornell"], "Emissive Cornell box (public file)",
                 "a Cornell box built of 12,140 emissive triangles in 13 emitting meshes (imported OBJ)"),
 }
 
@@ -374,7 +375,6 @@ def public_available(scenes_dir):
 
 SYNTHETIC = {"park": build_park, "fair": build_fair, "showroom": build_showroom, "interior": build_interior,
              "lanterns": build_lanterns}
-ORDER = ["park", "fair", "showroom", "interior", "lanterns", "city", "cornell"]
 
 
 def build(name, width, height, scenes_dir):
