@@ -3,7 +3,10 @@
 # Blender (BKE_camera_params_compute_viewplane): the sensor size applies to the "fitted"
 # axis: HORIZONTAL -> width, VERTICAL -> height, AUTO -> the larger of width*pixel_aspect_x and
 # height*pixel_aspect_y, still using sensor_width. Shifts are in units of that fitted extent.
+import math
 from dataclasses import replace
+
+import numpy as np
 
 from ..utils import matrix_clear_scale, matrix_to_numpy
 from .data import CameraData, ExportError
@@ -41,6 +44,29 @@ def camera_extents(cam, width, height, pixel_aspect_x=1.0, pixel_aspect_y=1.0):
     return half_w, half_h, shift_x, shift_y
 
 
+def _check_finite(cam_obj, matrix):
+    """ExportError naming every non-finite camera input: NaN or Inf there turns every primary
+    ray into NaN, which the core can only render as a silently black image."""
+    cam = cam_obj.data
+    fields = [("clip start", cam.clip_start), ("clip end", cam.clip_end),
+              ("shift X", cam.shift_x), ("shift Y", cam.shift_y)]
+    if cam.type == "ORTHO":
+        fields.insert(0, ("orthographic scale", cam.ortho_scale))
+    else:
+        sensor = "sensor height" if cam.sensor_fit == "VERTICAL" else "sensor width"
+        fields[:0] = [("focal length", cam.lens),
+                      (sensor, cam.sensor_height if cam.sensor_fit == "VERTICAL"
+                       else cam.sensor_width)]
+    bad = [f"{label} = {float(v)}" for label, v in fields if not math.isfinite(float(v))]
+    if not np.all(np.isfinite(matrix)):
+        bad.insert(0, "transform (location/rotation/scale or a parent's) contains NaN or Inf")
+    if bad:
+        raise ExportError(f"Camera '{cam_obj.name}' is not finite: {'; '.join(bad)}")
+    if np.any(np.linalg.norm(matrix[:3, :3], axis=0) == 0.0):
+        # No direction to normalise back to: the view is undefined (rays of length 0).
+        raise ExportError(f"Camera '{cam_obj.name}' has a zero scale on an axis")
+
+
 def export_camera(cam_obj, width, height, pixel_aspect_x=1.0, pixel_aspect_y=1.0,
                   warnings=None):
     if cam_obj is None:
@@ -53,9 +79,17 @@ def export_camera(cam_obj, width, height, pixel_aspect_x=1.0, pixel_aspect_y=1.0
     if warnings is not None and cam.dof.use_dof:
         warnings.add(f"Camera '{cam_obj.name}': depth of field not supported (ignored)",
                      key=("camera-dof", cam_obj.name))
+    m_world = matrix_to_numpy(cam_obj.matrix_world, dtype=float)
+    _check_finite(cam_obj, m_world)
     half_w, half_h, sx, sy = camera_extents(cam, width, height, pixel_aspect_x, pixel_aspect_y)
+    # Finite inputs can still overflow the core's float32 (a 3e38 mm sensor with a shift).
+    derived = np.array([half_w, half_h, sx, sy], dtype=np.float64)
+    with np.errstate(over="ignore"):
+        if not np.all(np.isfinite(derived.astype(np.float32))):
+            raise ExportError(f"Camera '{cam_obj.name}': sensor, lens or shift too large "
+                              f"(image plane {half_w:g} x {half_h:g}, shift {sx:g}, {sy:g})")
     # Cycles removes the object scale from the camera matrix; so do we.
-    m = matrix_clear_scale(matrix_to_numpy(cam_obj.matrix_world, dtype=float))
+    m = matrix_clear_scale(m_world)
     clip_start = max(0.0, float(cam.clip_start))
     clip_end = max(clip_start, float(cam.clip_end))
     return CameraData(

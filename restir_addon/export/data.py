@@ -22,10 +22,18 @@ class MeshData:
     corner_uvs: Optional[np.ndarray]       # float32 [T*3, 2] or None
     material_indices: Optional[np.ndarray]  # int32 [T] slot per triangle, or None (all 0)
     num_slots: int = 1                     # material slots the indices refer to (>= 1)
+    dropped_nonfinite: int = 0             # triangles dropped for a NaN/Inf vertex
 
     @property
     def num_triangles(self):
         return int(self.indices.shape[0])
+
+    @classmethod
+    def empty(cls, name, dropped_nonfinite=0):
+        """A mesh left with no triangles (all dropped): reported, never rendered."""
+        return cls(name=name, positions=np.zeros((0, 3), np.float32),
+                   indices=np.zeros((0, 3), np.int32), corner_normals=None, corner_uvs=None,
+                   material_indices=None, dropped_nonfinite=dropped_nonfinite)
 
 
 @dataclass

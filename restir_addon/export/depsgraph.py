@@ -66,7 +66,12 @@ class _Collector:
             md = self.cache.geometry(obj, num_slots)
         else:
             md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots)
-        if md is None:
+        if md is not None and md.dropped_nonfinite:
+            n = md.dropped_nonfinite
+            self.sd.warnings.add(
+                f"Mesh '{md.name}': {n} triangle{'s' if n != 1 else ''} with non-finite (NaN/Inf) "
+                "vertex positions dropped", key=("mesh-nonfinite", md.name))
+        if md is None or md.num_triangles == 0:
             idx = -1
         else:
             self.sd.meshes.append(md)
@@ -137,6 +142,11 @@ def _collect(depsgraph, sd, cache, per_light):
             continue
         key = stable_key(*key_parts)
         matrix = matrix_to_numpy(inst.matrix_world)
+        if not np.isfinite(matrix).all():
+            # NaN/Inf would reach every ray that hits the instance (a driver dividing by 0).
+            warnings.add(f"Object '{name}': non-finite transform (NaN/Inf), skipped",
+                         key=("object-nonfinite", name))
+            continue
         slot_mats = col.slot_materials(obj, data)
         # The evaluated mesh pointer already distinguishes modified objects (each has its own
         # evaluated mesh) from unmodified ones sharing a mesh datablock.

@@ -19,8 +19,10 @@ def _foreach(collection, prop, count, width, dtype):
 def extract_mesh(mesh, name=None, num_slots=None):
     """Triangles of an (evaluated) mesh, or None when it has no faces.
 
-    Coordinates are copied through unchanged, NaN/Inf included: the core drops such
-    triangles exactly as Embree would and reports the count.
+    Triangles with a NaN/Inf vertex are dropped here (MeshData.dropped_nonfinite counts them,
+    the exporter warns): the core would drop them too, but a non-finite vertex would still
+    reach every consumer of the positions array (bounds, offsets). Finite but huge coordinates
+    are left to the core's range check.
     """
     name = name or mesh.name
     num_verts = len(mesh.vertices)
@@ -82,6 +84,25 @@ def extract_mesh(mesh, name=None, num_slots=None):
         material_indices = np.ascontiguousarray(
             np.clip(face_mi[tri_poly], 0, num_slots - 1), dtype=np.int32)
 
+    dropped = 0
+    finite_v = np.isfinite(positions).all(axis=1)
+    if not finite_v.all():
+        keep = finite_v[indices].all(axis=1)
+        dropped = int(num_tris - np.count_nonzero(keep))
+        if not keep.any():
+            return MeshData.empty(name, dropped)
+        # Remove the non-finite vertices and renumber: no NaN stays in the arrays at all.
+        remap = np.cumsum(finite_v, dtype=np.int64) - 1
+        positions = positions[finite_v]
+        indices = np.ascontiguousarray(remap[indices[keep]], dtype=np.int32)
+        corners = np.repeat(keep, 3)
+        if corner_normals is not None:
+            corner_normals = np.ascontiguousarray(corner_normals[corners])
+        if corner_uvs is not None:
+            corner_uvs = np.ascontiguousarray(corner_uvs[corners])
+        if material_indices is not None:
+            material_indices = np.ascontiguousarray(material_indices[keep])
+
     return MeshData(
         name=name,
         positions=np.ascontiguousarray(positions, dtype=np.float32),
@@ -90,4 +111,5 @@ def extract_mesh(mesh, name=None, num_slots=None):
         corner_uvs=corner_uvs,
         material_indices=material_indices,
         num_slots=max(1, int(num_slots)),
+        dropped_nonfinite=dropped,
     )

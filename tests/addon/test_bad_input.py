@@ -7,30 +7,85 @@ import numpy as np
 import pytest
 
 from restir_addon.export import ExportError
-from restir_test_helpers import add_camera, add_cube, add_light, black_world, export
+from restir_test_helpers import (add_camera, add_cube, add_light, add_mesh, add_plane, black_world,
+                                 diffuse_material, export, read_exr, requires_native,
+                                 setup_render)
+
+NAN = float("nan")
 
 
-def test_nan_and_inf_vertices_pass_through(scene):
+def test_nonfinite_vertices_drop_their_faces_with_warning(scene):
     add_camera()
     ob = add_cube()
     co = np.zeros(len(ob.data.vertices) * 3, np.float32)
     ob.data.vertices.foreach_get("co", co)
-    co[0], co[4], co[8] = np.nan, np.inf, 1e30
+    co[0], co[4] = np.nan, np.inf  # vertices 0 and 1; 1e30 (finite) is left to the core
+    co[8] = 1e30
     ob.data.vertices.foreach_set("co", co)
     ob.data.update()
     sd = export()
-    # The core filters non-finite triangles (and counts them); the exporter must not.
-    p = sd.meshes[0].positions
-    assert np.isnan(p[0, 0]) and np.isinf(p[1, 1]) and p.shape == (8, 3)
+    md = sd.meshes[0]
+    # Vertices 0 and 1 share an edge and touch 4 of the 6 quads: 8 triangles dropped; the
+    # +X and +Y quads remain, on the old vertices 2..7 renumbered to 0..5.
+    assert md.num_triangles == 4 and md.dropped_nonfinite == 8
+    assert np.isfinite(md.positions).all() and md.positions.shape == (6, 3)
+    np.testing.assert_array_equal(np.unique(md.indices), np.arange(6))
+    np.testing.assert_array_equal(md.positions, co.reshape(-1, 3)[2:])
+    assert [w for w in sd.warnings if "non-finite" in w] == [
+        "Mesh 'Cube': 8 triangles with non-finite (NaN/Inf) vertex positions dropped"]
 
 
-def test_all_vertices_nan(scene):
+def test_dropped_faces_keep_corner_data_aligned(scene):
+    # Two quads with UVs, split normals and two material slots; a NaN in the first quad's
+    # own vertex drops it, and the second quad keeps its own UVs, normals and slot.
+    add_camera()
+    verts = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (2, 1, 0)]
+    me = bpy.data.meshes.new("Two")
+    me.from_pydata(verts, [], [(0, 1, 2, 3), (1, 4, 5, 2)])
+    uv = me.uv_layers.new(name="UV")
+    uv.data.foreach_set("uv", np.arange(16, dtype=np.float32) / 16.0)
+    me.polygons.foreach_set("material_index", np.array([0, 1], np.int32))
+    me.materials.append(bpy.data.materials.new("A"))
+    me.materials.append(bpy.data.materials.new("B"))
+    me.normals_split_custom_set([(0, 0, 1)] * 4 + [(0.6, 0, 0.8)] * 4)
+    me.update()
+    ob = bpy.data.objects.new("Two", me)
+    bpy.context.scene.collection.objects.link(ob)
+    ref = export().meshes[0]
+    co = np.array(verts, np.float32)
+    co[0, 2] = np.nan  # vertex 0 is used by the first quad only
+    me.vertices.foreach_set("co", co.ravel())
+    me.update()
+    md = export().meshes[0]
+    assert md.dropped_nonfinite == 2 and md.num_triangles == 2
+    second = ref.material_indices == 1
+    corners = np.repeat(second, 3)
+    np.testing.assert_array_equal(md.material_indices, [1, 1])
+    np.testing.assert_array_equal(md.corner_uvs, ref.corner_uvs[corners])
+    np.testing.assert_array_equal(md.corner_normals, ref.corner_normals[corners])
+    # Same triangles, vertex indices renumbered by one (vertex 0 removed).
+    np.testing.assert_array_equal(md.indices, ref.indices[second] - 1)
+
+
+def test_all_vertices_nan_exports_no_mesh(scene):
     add_camera()
     ob = add_cube()
     ob.data.vertices.foreach_set("co", np.full(24, np.nan, np.float32))
     ob.data.update()
     sd = export()
-    assert sd.meshes[0].num_triangles == 12 and np.isnan(sd.meshes[0].positions).all()
+    assert sd.meshes == [] and sd.instances == []
+    assert any("12 triangles with non-finite" in w for w in sd.warnings)
+
+
+def test_nonfinite_object_matrix_skips_object_with_warning(scene):
+    add_camera()
+    add_cube("Good")
+    bad = add_cube("Bad", location=(float("nan"), 0, 0))
+    sd = export()
+    assert not np.isfinite(np.array(bad.evaluated_get(
+        bpy.context.evaluated_depsgraph_get()).matrix_world)).all()
+    assert [i.name for i in sd.instances] == ["Good"]
+    assert "Object 'Bad': non-finite transform (NaN/Inf), skipped" in sd.warnings
 
 
 @pytest.mark.parametrize("field,value", [("energy", float("nan")), ("energy", float("inf")),
@@ -150,3 +205,120 @@ def test_unsupported_object_types_warn_once(scene):
         scene.collection.objects.link(bpy.data.objects.new(f"PC{k}", pc))
     sd = export()
     assert sum("Pointcloud" in w for w in sd.warnings) == 1
+
+
+# ---- Non-finite camera: a clear ExportError instead of a silently black image -------------------
+
+@pytest.mark.parametrize("kind,attr,value,needle", [
+    ("PERSP", "lens", NAN, "focal length = nan"),
+    ("PERSP", "sensor_width", NAN, "sensor width = nan"),
+    ("PERSP", "clip_start", NAN, "clip start = nan"),
+    ("PERSP", "clip_end", NAN, "clip end = nan"),
+    ("PERSP", "shift_x", NAN, "shift X = nan"),
+    ("PERSP", "shift_y", -float("inf"), "shift Y = -inf"),
+    ("ORTHO", "ortho_scale", NAN, "orthographic scale = nan"),
+])
+def test_nonfinite_camera_setting_is_an_export_error(scene, kind, attr, value, needle):
+    cam = add_camera()
+    cam.data.type = kind
+    setattr(cam.data, attr, value)
+    with pytest.raises(ExportError, match="Camera 'Camera' is not finite") as err:
+        export()
+    assert needle in str(err.value)
+
+
+def test_nonfinite_sensor_height_only_matters_when_fitted(scene):
+    cam = add_camera()
+    cam.data.sensor_height = NAN
+    export()  # AUTO fit uses the sensor width
+    cam.data.sensor_fit = "VERTICAL"
+    with pytest.raises(ExportError, match="sensor height = nan"):
+        export()
+
+
+@pytest.mark.parametrize("where", ["location", "rotation", "parent scale"])
+def test_nonfinite_camera_transform_is_an_export_error(scene, where):
+    cam = add_camera()
+    if where == "location":
+        cam.location = (0.0, NAN, 10.0)
+    elif where == "rotation":
+        cam.rotation_euler = (NAN, 0.0, 0.0)  # RNA turns an Inf angle into FLT_MAX
+    else:
+        parent = bpy.data.objects.new("Rig", None)
+        scene.collection.objects.link(parent)
+        parent.scale = (1.0, NAN, 1.0)
+        cam.parent = parent
+    with pytest.raises(ExportError, match=r"Camera 'Camera' is not finite: transform"):
+        export()
+
+
+def test_zero_scale_camera_is_an_export_error(scene):
+    cam = add_camera()
+    cam.scale = (1.0, 0.0, 1.0)
+    with pytest.raises(ExportError, match="zero scale"):
+        export()
+
+
+def test_camera_overflowing_float32_is_an_export_error(scene):
+    # RNA clamps an Inf sensor to FLT_MAX: finite, but with the shortest lens and a shift the
+    # image plane no longer fits the core's float32.
+    cam = add_camera()
+    cam.data.sensor_width = float("inf")
+    cam.data.lens = 1.0
+    cam.data.shift_x = 2.0
+    with pytest.raises(ExportError, match="too large"):
+        export()
+    cam.data.shift_x = 0.0
+    export()  # FLT_MAX / 2 still fits
+
+
+def _lit_plane(scene, tmp_path):
+    black_world()
+    add_plane(material=diffuse_material())
+    add_light(kind="SUN", energy=1.0)
+    cam = add_camera(location=(0, 0, 1), ortho_scale=0.05)
+    path = tmp_path / "img.exr"
+    setup_render(scene, 8, 8, samples=4, path=path)
+    return cam, path
+
+
+@requires_native
+def test_nonfinite_camera_render_reports_error_and_finite_pixels(scene, tmp_path):
+    cam, path = _lit_plane(scene, tmp_path)
+    cam.data.ortho_scale = NAN
+    with pytest.raises(RuntimeError, match=r"RESTIR: Camera 'Camera' is not finite: "
+                                           r"orthographic scale = nan"):
+        bpy.ops.render.render(write_still=True)
+    assert not path.exists()  # nothing written
+    saved = tmp_path / "result.exr"
+    bpy.data.images["Render Result"].save_render(str(saved), scene=scene)
+    px = read_exr(saved)["RGBA"]
+    assert px.shape == (8, 8, 4) and np.isfinite(px).all()
+
+
+@requires_native
+def test_nonfinite_object_render_warns_and_skips(scene, tmp_path, capfd):
+    _, path = _lit_plane(scene, tmp_path)
+    add_cube("Blocker", location=(0, 0, 0.5))
+    bpy.data.objects["Blocker"].scale = (NAN, 1, 1)
+    bpy.ops.render.render(write_still=True)
+    px = read_exr(path)["RGBA"]
+    assert np.isfinite(px).all()
+    assert px[..., 0].mean() == pytest.approx(1 / math.pi, rel=0.02)  # the blocker is gone
+    out = capfd.readouterr()
+    assert "Object 'Blocker': non-finite transform (NaN/Inf), skipped" in out.out + out.err
+
+
+@requires_native
+def test_nonfinite_vertices_render_warns_and_drops_faces(scene, tmp_path, capfd):
+    _, path = _lit_plane(scene, tmp_path)
+    # Both triangles use the NaN vertex; without the drop they would shadow the plane's centre.
+    add_mesh("Shade", [(-1, -1, 0.5), (NAN, 0, 0.5), (1, -1, 0.5), (1, 1, 0.5)],
+             [(0, 1, 2), (1, 2, 3)])
+    bpy.ops.render.render(write_still=True)
+    px = read_exr(path)["RGBA"]
+    assert np.isfinite(px).all()
+    assert px[..., 0].mean() == pytest.approx(1 / math.pi, rel=0.02)
+    out = capfd.readouterr()
+    assert "Mesh 'Shade': 2 triangles with non-finite (NaN/Inf) vertex positions dropped" in \
+        out.out + out.err
