@@ -102,12 +102,10 @@ def render_restir(scene, preset, seed, frames=None, changes=None):
     s = scene.restir
     operators.apply_preset(s, preset)
     s.seed = seed
-    defaults = settings_effect.budget_defaults()
-    s.frames = defaults["frames"] if frames is None else frames
-    s.warmup_frames = defaults["warmup_frames"]
-    s.samples = defaults["samples"]
-    s.threads = defaults["threads"]
-    s.use_denoising_passes = defaults["use_denoising_passes"]
+    for path, value in settings_effect.budget_defaults().items():
+        setattr(s, path, value)
+    if frames is not None:
+        s.frames = frames
     for path, value in (changes or {}).items():
         settings_effect.set_path(s, path, value)
     _passes(scene, False)
@@ -223,9 +221,9 @@ def render_restir_animation(scene, preset, frames_per_image, changes=None):
     scene.render.engine = "RESTIR"
     s = scene.restir
     operators.apply_preset(s, preset)
-    d = settings_effect.budget_defaults()
-    s.seed, s.frames, s.warmup_frames = 0, frames_per_image, d["warmup_frames"]
-    s.threads, s.use_denoising_passes = d["threads"], d["use_denoising_passes"]
+    for path, value in settings_effect.budget_defaults().items():
+        setattr(s, path, value)
+    s.seed, s.frames = 0, frames_per_image
     for path, value in (changes or {}).items():
         settings_effect.set_path(s, path, value)
     _passes(scene, False)

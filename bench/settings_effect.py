@@ -50,6 +50,7 @@ _VARIED = [
     ("warmup_frames", (0, 16)),
     ("threads", (1,)),
     ("use_denoising_passes", (False,)),
+    ("time_limit", (1.0,)),
 ]
 
 # Reference mode: `samples` is its budget (the ReSTIR modes ignore it).
@@ -80,13 +81,14 @@ NOT_VARIED = [
 ]
 
 # Render budget settings that the presets leave alone; a benchmark F12 uses their defaults.
-BUDGET = ("frames", "warmup_frames", "samples", "threads", "use_denoising_passes")
+BUDGET = ("frames", "warmup_frames", "samples", "threads", "use_denoising_passes", "time_limit")
 
 
 def budget_defaults():
+    """The shipped defaults of the render budget (a property the add-on does not have is left out)."""
     from restir_addon import properties
     props = properties.RestirRenderSettings.bl_rna.properties
-    return {k: props[k].default for k in BUDGET}
+    return {k: props[k].default for k in BUDGET if k in props}
 
 
 def set_path(settings, path, value):

@@ -164,3 +164,14 @@ def test_equal_time():
     assert r["status"] == "cycles_cannot" and r["at"] == 0.5 and r["ratio"] == pytest.approx(2.0)
     r = T.equal_time(t, e, 3.0, 0.1)
     assert r["status"] == "beyond_ladder" and r["ratio"] is None
+
+
+def test_settings_table_covers_every_property():
+    # docs/settings.md's generated section must name every property (tests/addon/test_params_sync.py):
+    # each one has a measured row in bench/settings_effect.py or a reason for not having one.
+    import bpy  # noqa: F401  (restir_addon.properties needs it)
+    from bench import settings_effect as S
+    missing = S.all_property_paths() - S.covered_paths()
+    assert not missing, sorted(missing)
+    varied = {p for _, ch, _ in S.still_variations() for p in ch}
+    assert not varied & {p for p, _ in S.NOT_VARIED}   # a reason never hides a measured row
