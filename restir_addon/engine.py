@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 
 from . import native, viewport
-from .export import ExportError, crop_camera, export_scene
+from .export import ExportCancelled, ExportError, crop_camera, export_scene
 from .utils import Warnings, pixel_filter_type
 
 # Each native render() call should take about this long so that cancel and the image editor
@@ -204,6 +204,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             self._render_frame(depsgraph, result, width, height, layer_name)
         except KeyboardInterrupt:
             self.report({"WARNING"}, "RESTIR: render interrupted")
+        except ExportCancelled:  # Esc during the export: a cancel, not a failure
+            self.update_stats("", "Cancelled during export")
         except Exception as exc:  # noqa: BLE001 - every failure must become a Blender error
             self._fail(exc)
         finally:
@@ -239,7 +241,9 @@ class RestirRenderEngine(bpy.types.RenderEngine):
 
         self._stats(f"{prefix} | Exporting scene", force=True)
         native.module()  # fail early and clearly if the core is missing
-        sd = export_scene(depsgraph, width, height, camera_object=self.camera_override)
+        # test_break itself, not _cancel_requested: tests count the polls of the render loops.
+        sd = export_scene(depsgraph, width, height, camera_object=self.camera_override,
+                          should_cancel=self.test_break)
 
         # Border: render only the window with a camera that images exactly those pixels.
         win = border_window(rd, width, height)

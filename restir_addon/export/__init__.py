@@ -1,14 +1,14 @@
 # Depsgraph -> SceneData (plain numpy data); nothing here touches the native core.
 from .camera import crop_camera, export_camera
-from .data import (CameraData, ExportError, InstanceData, LightData, MaterialData, MeshData,
-                   SceneData)
+from .data import (CameraData, ExportCancelled, ExportError, InstanceData, LightData,
+                   MaterialData, MeshData, SceneData)
 from .depsgraph import collect_objects
 from .material import MaterialOptions, apply_overrides, use_material_options
 from .world import export_world
 
 __all__ = [
-    "CameraData", "ExportError", "InstanceData", "LightData", "MaterialData", "MeshData",
-    "SceneData", "crop_camera", "export_camera", "export_scene",
+    "CameraData", "ExportCancelled", "ExportError", "InstanceData", "LightData", "MaterialData",
+    "MeshData", "SceneData", "crop_camera", "export_camera", "export_scene",
 ]
 
 
@@ -21,11 +21,13 @@ def _evaluated(obj, depsgraph):
         return obj
 
 
-def export_scene(depsgraph, width, height, camera_object=None):
+def export_scene(depsgraph, width, height, camera_object=None, should_cancel=None):
     """Export the evaluated depsgraph for a width x height render.
 
     camera_object overrides scene.camera (RenderEngine.camera_override). Raises ExportError
     for problems the user must fix; everything else becomes a warning in SceneData.warnings.
+    should_cancel: optional callable (RenderEngine.test_break) polled between objects and mesh
+    extraction phases; ExportCancelled (not an ExportError) is raised when it returns True.
     """
     scene = depsgraph.scene_eval
     if width < 1 or height < 1:
@@ -41,6 +43,6 @@ def export_scene(depsgraph, width, height, camera_object=None):
     # Scene overrides of the sample app's panel (scene.restir, docs/settings.md).
     options = MaterialOptions.from_settings(getattr(scene, "restir", None))
     with use_material_options(options):
-        collect_objects(depsgraph, sd)
+        collect_objects(depsgraph, sd, should_cancel=should_cancel)
     sd.materials = apply_overrides(sd.materials, options)
     return sd

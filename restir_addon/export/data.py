@@ -13,6 +13,38 @@ class ExportError(Exception):
     """A problem the user must fix before rendering (e.g. no camera)."""
 
 
+class ExportCancelled(Exception):
+    """The export stopped because should_cancel() said so (Esc): not a problem to report."""
+
+
+class CancelCheck:
+    """Polls a should_cancel() callable during the export and raises ExportCancelled.
+
+    tick() is called per object instance and polls every `every` ticks (an RNA test_break()
+    per light instance would cost more than the light); check() polls now, before and
+    between the phases of each mesh extraction (the slow part of an export).
+    """
+
+    def __init__(self, should_cancel=None, every=64):
+        self.should_cancel = should_cancel
+        self.every = int(every)
+        self.polls = 0
+        self._ticks = 0
+
+    def check(self):
+        if self.should_cancel is None:
+            return
+        self._ticks = 0
+        self.polls += 1
+        if self.should_cancel():
+            raise ExportCancelled("export cancelled")
+
+    def tick(self):
+        self._ticks += 1
+        if self._ticks >= self.every:
+            self.check()
+
+
 @dataclass
 class MeshData:
     name: str

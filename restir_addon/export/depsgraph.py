@@ -2,7 +2,7 @@
 import numpy as np
 
 from ..utils import gc_paused, matrix_to_numpy, stable_key
-from .data import InstanceData, SceneData
+from .data import CancelCheck, InstanceData, SceneData
 from .light import LightBatch, convert_light
 from .material import convert_material, default_material
 from .mesh import extract_mesh
@@ -28,9 +28,10 @@ def instance_key(inst_parent, persistent_id, obj):
 
 
 class _Collector:
-    def __init__(self, sd, cache=None):
+    def __init__(self, sd, cache=None, cancel=None):
         self.sd = sd
         self.cache = cache        # optional ExportCache (viewport): reuses meshes/materials
+        self.cancel = cancel or CancelCheck()
         self.mesh_index = {}      # geometry key -> index into sd.meshes, or -1 (no triangles)
         self.material_index = {}  # material key -> index into sd.materials
         self.default_material = None
@@ -62,10 +63,12 @@ class _Collector:
         idx = self.mesh_index.get(key)
         if idx is not None:
             return idx
+        self.cancel.check()
         if self.cache is not None:
             md = self.cache.geometry(obj, num_slots)
         else:
-            md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots)
+            md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots,
+                              check=self.cancel.check)
         if md is not None and md.dropped_nonfinite:
             n = md.dropped_nonfinite
             self.sd.warnings.add(
@@ -80,7 +83,7 @@ class _Collector:
         return idx
 
 
-def collect_objects(depsgraph, sd: SceneData, cache=None, per_light=False):
+def collect_objects(depsgraph, sd: SceneData, cache=None, per_light=False, should_cancel=None):
     """Fill sd.meshes/instances/materials/lights from the evaluated depsgraph.
 
     cache (optional, used by the viewport) provides geometry(obj, num_slots) -> MeshData or None
@@ -89,18 +92,22 @@ def collect_objects(depsgraph, sd: SceneData, cache=None, per_light=False):
 
     Lights are gathered during the walk and converted in bulk afterwards (LightBatch);
     per_light=True converts each one inside the walk with convert_light() instead, the
-    reference the bulk path is tested and benchmarked against."""
+    reference the bulk path is tested and benchmarked against.
+
+    should_cancel (optional callable, e.g. RenderEngine.test_break) is polled every 64 instances
+    and around every mesh extraction; when it returns True, ExportCancelled is raised."""
     with gc_paused():
-        return _collect(depsgraph, sd, cache, per_light)
+        return _collect(depsgraph, sd, cache, per_light, CancelCheck(should_cancel))
 
 
-def _collect(depsgraph, sd, cache, per_light):
-    col = _Collector(sd, cache)
+def _collect(depsgraph, sd, cache, per_light, cancel):
+    col = _Collector(sd, cache, cancel)
     warnings = sd.warnings
     batch = None if per_light else LightBatch()
     parents = {}  # instancer -> (session uid, name): one instancer often serves 10^5 instances
     for inst in depsgraph.object_instances:
         # The iterator item dies after this iteration: read everything needed right here.
+        cancel.tick()
         if not inst.show_self:
             continue  # "instancer only" emitters and similar, as Cycles skips them
         obj = inst.object
@@ -163,5 +170,6 @@ def _collect(depsgraph, sd, cache, per_light):
         sd.instances.append(InstanceData(
             name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key))
     if batch is not None:
-        sd.lights.extend(batch.convert(warnings))
+        cancel.check()
+        sd.lights.extend(batch.convert(warnings, check=cancel.check))
     return sd

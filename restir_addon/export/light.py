@@ -318,9 +318,11 @@ class LightBatch:
     def _column(self, attr, dtype):
         return np.array([getattr(s, attr) for s in self.sources], dtype=dtype)
 
-    def convert(self, warnings):
+    def convert(self, warnings, check=None):
         """LightData for every recorded instance that contributes, in recording order; the same
-        values and warnings as convert_light() per instance (warnings after those of the walk)."""
+        values and warnings as convert_light() per instance (warnings after those of the walk).
+        check() (optional) is called between the phases (~0.2 s each at 10^5 lights)."""
+        check = check or (lambda: None)
         n = len(self.source)
         if n == 0:
             return []
@@ -442,10 +444,12 @@ class LightBatch:
         for _, _, message, key in sorted(notes, key=lambda t: (t[0], t[1])):
             warnings.add(message, key=key)
 
+        check()
         rows = np.flatnonzero(keep)
         gk = g[rows]
         rl = rows.tolist()
         keys = stable_keys([self.keys[i] for i in rl])
+        check()
 
         def per_source(attr):
             col = [getattr(s, attr) for s in self.sources]

@@ -16,8 +16,15 @@ def _foreach(collection, prop, count, width, dtype):
     return buf.reshape(count, width) if width > 1 else buf
 
 
-def extract_mesh(mesh, name=None, num_slots=None):
+def _no_check():
+    pass
+
+
+def extract_mesh(mesh, name=None, num_slots=None, check=_no_check):
     """Triangles of an (evaluated) mesh, or None when it has no faces.
+
+    check() is called between the extraction phases (the export's cancellation point; it
+    raises to stop).
 
     Triangles with a NaN/Inf vertex are dropped here (MeshData.dropped_nonfinite counts them,
     the exporter warns): the core would drop them too, but a non-finite vertex would still
@@ -28,8 +35,9 @@ def extract_mesh(mesh, name=None, num_slots=None):
     num_verts = len(mesh.vertices)
     if num_verts == 0 or len(mesh.polygons) == 0:
         return None
-    tris = mesh.loop_triangles
+    tris = mesh.loop_triangles  # triangulates on first access: the slowest phase
     num_tris = len(tris)
+    check()
     if num_tris == 0:
         return None
 
@@ -48,6 +56,7 @@ def extract_mesh(mesh, name=None, num_slots=None):
         indices = np.ascontiguousarray(corner_vert[tri_loops], dtype=np.int32)
     else:
         indices = _foreach(tris, "vertices", num_tris, 3, np.int32)
+    check()
 
     flat_loops = tri_loops.reshape(-1)
 
@@ -61,6 +70,7 @@ def extract_mesh(mesh, name=None, num_slots=None):
         cn = _foreach(mesh.corner_normals, "vector", len(mesh.loops), 3, np.float32)
         corner_normals = np.ascontiguousarray(cn[flat_loops])
 
+    check()
     corner_uvs = None
     # The layer flagged "active render" (camera icon) is the one renderers use.
     uv_layer = next((u for u in mesh.uv_layers if u.active_render), None) or \

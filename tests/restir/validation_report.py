@@ -1,6 +1,12 @@
 """Measures bias per mode against the reference and prints the table of docs/restir-validation.md.
 
     .venv/bin/python tests/restir/validation_report.py [--seeds 256]
+    .venv/bin/python tests/restir/validation_report.py --bias-spread 16
+
+--bias-spread N measures the bounds of test_unbiased.py::test_biased_normalisation_fails: the
+image-mean ratio of OFF / BASIC / PAIRWISE on N disjoint sets of that test's seed count and frame
+count (set 0 = the test's own seeds), against the test's reference and against a finer one, and
+prints their mean and spread (docs/testing.md, "Bias bounds from measurement").
 
 Same procedure as test_unbiased.py (rt_stats.Comparison): K independent seeds x 4 frames (1 for
 RIS/BRDF), last frame, per-pixel Sidak z-test (alpha 0.01 family-wise) and image-mean z-test
@@ -56,10 +62,45 @@ ROWS = [
 ]
 
 
+def bias_spread(sets):
+    """Mean and spread of the biased normalisations' image-mean ratio over disjoint seed sets, with
+    exactly the configuration of test_biased_normalisation_fails."""
+    import numpy as np
+    sys.path.insert(0, os.path.dirname(HERE))
+    import test_unbiased as U
+    t0 = time.time()
+    s, w, h = S.named_scene("standard")
+    ref = S.reference_stats(s, w, h, batches=16, spp=128)       # = conftest.SceneCache.ref default
+    fine = S.reference_stats(s, w, h, batches=32, spp=512, seed=90_000)
+    k, frames = U.BIASED_SEEDS, U.BIASED_FRAMES
+    print(f"{sets} disjoint sets x {k} seeds x {frames} frames, 48x32; test reference 16 x 128 spp, "
+          f"fine reference 32 x 512 spp (fine / test reference = "
+          f"{fine.mean.mean() / ref.mean.mean():.4f})\n")
+    print("| bias correction | rel. bias, mean over sets | sd over sets | min .. max | set 0 (the test) "
+          "| rel. bias vs fine reference | per-run se (mean) |")
+    print("|---|---|---|---|---|---|---|")
+    for bias in ("OFF", "BASIC", "PAIRWISE"):
+        rb, rbf, se = [], [], []
+        for j in range(sets):
+            x = S.seed_sweep(s, w, h, dict(bias=bias), seeds=range(1 + j * k, 1 + (j + 1) * k), frames=frames)
+            c = T.Comparison(x, ref, w, h)
+            rb.append(c.rel_bias)
+            se.append(c.rel_bias_se)
+            rbf.append(T.Comparison(x, fine, w, h).rel_bias)
+        rb, rbf = np.array(rb), np.array(rbf)
+        print(f"| {bias} | {100 * rb.mean():+.2f} % | {100 * rb.std(ddof=1):.2f} % | "
+              f"{100 * rb.min():+.2f} .. {100 * rb.max():+.2f} % | {100 * rb[0]:+.2f} % | "
+              f"{100 * rbf.mean():+.2f} % | {100 * np.mean(se):.2f} % |", flush=True)
+    print(f"\n({time.time() - t0:.0f} s)")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=256)
+    ap.add_argument("--bias-spread", type=int, default=0, metavar="SETS")
     args = ap.parse_args()
+    if args.bias_spread:
+        return bias_spread(args.bias_spread)
     cache = {}
     t0 = time.time()
     print(f"K = {args.seeds} seeds (x4 for the 1-frame modes), 48x32, reference 16 x 256 spp\n")
