@@ -11,7 +11,8 @@ Tests (all run by `compare`; docs/testing.md justifies the thresholds):
    two tile means is divided by its standard error (Welch). Under "same expectation" it follows a
    Student t with Welch-Satterthwaite degrees of freedom; the two-sided p-values are tested with
    a Sidak correction over all m tiles x channels (family-wise false-positive rate alpha);
-3. omnibus: the same p-values converted to normal scores, sum of squares ~ chi^2(m): catches a
+3. omnibus: the same p-values converted to normal scores, sum of winsorised squares against its
+   exact null law (``winsor_sum_sf``): catches a
    small bias spread over the whole image that no single tile shows;
 4. global bias: the image mean per channel, |mean_a - mean_b| <= k sigma (k from alpha with a
    Bonferroni over channels);
@@ -28,6 +29,7 @@ variance="seed": tile means are computed per seed and their variance is taken ac
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -278,6 +280,49 @@ def _winsor_moments(c):
 _WINSOR_C = 9.0
 _WINSOR_MEAN, _WINSOR_VAR = _winsor_moments(_WINSOR_C)
 
+
+@functools.lru_cache(maxsize=64)
+def _winsor_sum_tail(m, c=_WINSOR_C):
+    """(h, sf): the null distribution of sum_{i<m} min(Z_i^2, c), Z_i ~ N(0, 1) iid, on a grid of
+    step h: sf[j] = P(sum >= j h).
+
+    Why not the normal approximation: the sum is right-skewed, so a normal tail is too thin
+    where it matters. Measured by Monte Carlo (200k draws), the normal cut-off for 1e-3 was
+    exceeded with probability 3.2e-3 at m = 42 tiles and 2.0e-3 at m = 192 (the omnibus'
+    false-positive rate at its nominal 1e-3, tests/harness/test_fpr_calibration.py). Here the
+    exact law of one term (density of chi^2_1 on [0, c), an atom of P(|Z| > sqrt c) at c) is put
+    on the grid with each bin's mass split between its two grid points so that the bin's mean is
+    kept, and convolved m times by FFT."""
+    h = max(0.01, c * m / 2 ** 21)
+    n1 = int(round(c / h))
+    edges = np.minimum(np.arange(n1 + 1) * h, c)
+    t = np.sqrt(edges)
+    # P(|Z| < t) and E[Z^2; |Z| < t] for each edge.
+    cdf = np.array([math.erf(x / math.sqrt(2.0)) for x in t])
+    part = cdf - 2.0 * t * np.exp(-0.5 * t * t) / math.sqrt(2.0 * math.pi)
+    mass = np.diff(cdf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(mass > 0, np.diff(part) / mass, edges[:-1])
+    w_up = np.clip((cond - edges[:-1]) / h, 0.0, 1.0)
+    pmf = np.zeros(n1 + 1)
+    pmf[:-1] += mass * (1.0 - w_up)
+    pmf[1:] += mass * w_up
+    pmf[n1] += 1.0 - cdf[-1]                      # the atom at c (winsorised scores)
+    size = 1 << int(math.ceil(math.log2(n1 * m + 1)))
+    f = np.fft.rfft(pmf, size)
+    dist = np.clip(np.fft.irfft(f ** m, size)[: n1 * m + 1], 0.0, None)
+    sf = np.cumsum(dist[::-1])[::-1]
+    return h, np.minimum(sf / max(sf[0], 1e-300), 1.0)
+
+
+def winsor_sum_sf(x, m):
+    """P(sum of m iid min(Z^2, 9) >= x) from the exact (gridded) null distribution."""
+    if m <= 0:
+        return 1.0
+    h, sf = _winsor_sum_tail(int(m))
+    j = int(math.ceil(x / h - 1e-9))
+    return float(sf[j]) if j < sf.size else 0.0
+
 @dataclass
 class Comparison:
     passed: bool
@@ -327,14 +372,12 @@ def _render_outliers(x: Estimate, y: Estimate, k, rel_tol, abs_tol, floor):
     kk = st.shape[0]
     tot = st.sum(axis=0)
     tot2 = (st * st).sum(axis=0)
-    worst = 0
-    for i in range(kk):
-        rest_m = (tot - st[i]) / (kk - 1)
-        rest_v = np.maximum((tot2 - st[i] ** 2 - (kk - 1) * rest_m ** 2) / (kk - 2), 0.0)
-        se = np.sqrt(_box3(rest_v) + y.var_mean + floor(y.mean))
-        excess = np.abs(st[i] - y.mean) - (rel_tol * np.abs(y.mean) + abs_tol)
-        worst = max(worst, int(np.any(excess > k * se, axis=-1).sum()))
-    return worst
+    # All K leave-one-out variances at once (K, H, W, C): same numbers as one render at a time.
+    rest_m = (tot - st) / (kk - 1)
+    rest_v = np.maximum((tot2 - st ** 2 - (kk - 1) * rest_m ** 2) / (kk - 2), 0.0)
+    se = np.sqrt(_box3(rest_v) + y.var_mean + floor(y.mean))
+    excess = np.abs(st - y.mean) - (rel_tol * np.abs(y.mean) + abs_tol)
+    return int(np.any(excess > k * se, axis=-1).sum(axis=(1, 2)).max())
 
 
 def hard_checks(image, max_value=1e4, channels=(0, 1, 2, 3)):
@@ -413,7 +456,8 @@ def compare(a: Estimate, b: Estimate, *, alpha=1e-3, tile=4, variance="pixel", r
     #    sum of squares over-dispersed ~3x). Only *informative* tiles count (real noise, not just
     #    the float floor: a black sky has nothing to say). Scores are winsorised at |z| = 3 so a
     #    few heavy-tailed tiles (a rare bright highlight sample) cannot dominate, and the sum is
-    #    compared with the exact mean/variance of min(Z^2, 9), Z ~ N(0, 1), over m_eff terms.
+    #    compared with the exact law of a sum of m_eff iid min(Z^2, 9), Z ~ N(0, 1)
+    #    (winsor_sum_sf: a normal approximation of it was 2-3x too permissive at 1e-3).
     sa, sb = _channel_sum(a), _channel_sum(b)
     sta, sva, sda, _ = tile_stats(sa, tile, variance)
     stb, svb, sdb, _ = tile_stats(sb, tile, variance)
@@ -428,8 +472,8 @@ def compare(a: Estimate, b: Estimate, *, alpha=1e-3, tile=4, variance="pixel", r
     info["chi2"], info["chi2_m"] = x2, m_eff
     if m_eff > 0:
         zs = (x2 - m_eff * _WINSOR_MEAN) / math.sqrt(m_eff * _WINSOR_VAR)
-        info["chi2_z"] = zs
-        info["chi2_p"] = float(norm_sf(zs))
+        info["chi2_z"] = zs                          # standardised sum, for reports
+        info["chi2_p"] = winsor_sum_sf(x2, m_eff)    # exact tail (the sum is skewed)
     else:
         info["chi2_z"], info["chi2_p"] = 0.0, 1.0
     checks["chi2"] = info["chi2_p"] >= alpha

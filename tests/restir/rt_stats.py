@@ -17,8 +17,9 @@ the per-pixel variance (estimator and reference) is floored by the mean variance
 neighbourhood (the probability of such events varies smoothly over a surface), and a relative
 floor of 1e-3 * R absorbs float round-off on deterministic pixels (directly visible emitters).
 The scenes keep the expected number of rare events per pixel well above one (lights of a few
-centimetres and more, K >= 128); tests/restir/test_unbiased.py::test_false_positive_rate checks
-the whole procedure on disjoint seed sets of an unbiased mode.
+centimetres and more, K >= 128). Calibration (tests/restir/test_unbiased.py): the false-positive
+rate is measured on synthetic samples of known expectation (``synthetic_samples``) and on
+disjoint seed sets of unbiased native renders.
 """
 
 from __future__ import annotations
@@ -125,6 +126,63 @@ def rel_mse(img, ref, eps=1e-3):
     img = np.asarray(img, dtype=np.float64)
     ref = np.asarray(ref, dtype=np.float64)
     return float(np.mean((img - ref) ** 2 / (ref ** 2 + eps)))
+
+
+# ---- Calibration on synthetic samples ---------------------------------------------------------
+
+# Per-sample noise models with a known per-pixel expectation (all unbiased), for measuring the
+# false-positive rate of Comparison without a renderer:
+#   gaussian    x = mu (1 + 0.5 Z);
+#   rare        x = mu B / q, B ~ Bernoulli(q), q = 0.05 (a light found by few samples: the case
+#               the neighbourhood variance guard is for; K = 128 gives ~6 events per pixel);
+#   lognormal   x = mu exp(0.8 Z - 0.32) (skewed, heavy upper tail);
+#   correlated  gaussian plus, per sample, a smooth random field (a 9x9 box blur of white noise,
+#               as spatial reuse correlates neighbouring pixels within one seed).
+SYNTHETIC_MODELS = ("gaussian", "rare", "lognormal", "correlated")
+
+
+def synthetic_expectation(width, height):
+    y, x = np.mgrid[0:height, 0:width]
+    mu = 0.2 + (x / (width - 1)) * (0.6 + 0.4 * y / (height - 1))
+    mu = np.where((x > width // 3) & (x < width // 2) & (y > height // 3), 0.1 * mu, mu)  # shadow
+    return mu.reshape(-1)
+
+
+def synthetic_samples(rng, model, k, width, height):
+    """[k, H*W] independent unbiased samples of synthetic_expectation under a noise model."""
+    mu = synthetic_expectation(width, height)
+    n = mu.size
+    if model == "gaussian":
+        return mu * (1.0 + 0.5 * rng.standard_normal((k, n)))
+    if model == "rare":
+        q = 0.05
+        return mu * (rng.random((k, n)) < q) / q
+    if model == "lognormal":
+        return mu * np.exp(0.8 * rng.standard_normal((k, n)) - 0.32)
+    if model == "correlated":
+        white = np.pad(rng.standard_normal((k, height + 8, width + 8)), ((0, 0), (1, 0), (1, 0)))
+        c = white.cumsum(axis=1).cumsum(axis=2)     # 9x9 box sums from a summed-area table
+        box = c[:, 9:, 9:] - c[:, :-9, 9:] - c[:, 9:, :-9] + c[:, :-9, :-9]
+        field = box / 9.0                            # unit variance
+        return mu * (1.0 + 0.3 * rng.standard_normal((k, n)) + 0.3 * field.reshape(k, n))
+    raise ValueError(model)
+
+
+class SyntheticReference:
+    """A reference like rt_scenes.RefStats: `batches` batch means of `per_batch` samples each."""
+
+    def __init__(self, rng, model, width, height, batches=16, per_batch=128):
+        means = np.stack([synthetic_samples(rng, model, per_batch, width, height).mean(axis=0)
+                          for _ in range(batches)])
+        self.mean = means.mean(axis=0)
+        self.se = means.std(axis=0, ddof=1) / math.sqrt(batches)
+        self.image_mean_se = float(means.mean(axis=1).std(ddof=1) / math.sqrt(batches))
+
+
+def rejections_at(c, alpha):
+    """(per-pixel, global) decisions of Comparison c at family-wise level alpha (from its z)."""
+    per_pixel = bool(np.any(np.abs(c.z[c.mask]) > sidak_z(c.n_tests, alpha)))
+    return per_pixel, abs(c.global_z) > norm_isf(alpha / 2.0)
 
 
 # ---- PNG output ------------------------------------------------------------------------------

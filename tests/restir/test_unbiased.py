@@ -244,13 +244,68 @@ def test_unbiased_across_scene_changes(change):
     assert c.per_pixel_ok and c.global_ok, c.summary()
 
 
-# ---- Self-check of the procedure ------------------------------------------------------------------
+# ---- Self-check of the procedure: its false-positive rate, measured -------------------------------
+
+def _binomial_upper(n, p, z=3.09):
+    """Most rejections consistent with a rate p in n runs: n p + 3.09 binomial sd + 1 (one-sided
+    1e-3 allowance for the finite number of runs)."""
+    return n * p + z * np.sqrt(n * p * (1 - p)) + 1.0
+
+
+SUITE_ALPHA, CAL_ALPHA = 0.01, 0.1   # the tests' family-wise level; a level with more events
+
+
+def test_false_positive_rate_synthetic():
+    """The procedure (rt_stats.Comparison, K = 128, 48x32) on synthetic samples whose expectation
+    is known (rt_stats.SYNTHETIC_MODELS: Gaussian, rare events, lognormal, spatially correlated),
+    each run against a reference of 16 batches x 128 samples drawn the same way (one reference per
+    4 runs): per-pixel (Sidak) and image-mean rejections must be at or below their nominal rate,
+    per model, within the binomial allowance (_binomial_upper), at alpha 0.01 and at 0.1."""
+    rng = np.random.default_rng(2024)
+    runs = 100
+    for model in T.SYNTHETIC_MODELS:
+        rej = {a: [0, 0] for a in (SUITE_ALPHA, CAL_ALPHA)}
+        for i in range(runs):
+            if i % 4 == 0:
+                ref = T.SyntheticReference(rng, model, W, H)
+            c = T.Comparison(T.synthetic_samples(rng, model, 128, W, H), ref, W, H)
+            for a in rej:
+                pp, g = T.rejections_at(c, a)
+                rej[a][0] += pp
+                rej[a][1] += g
+        print(f"\n[fpr synthetic {model}] rejections of {runs} runs (per pixel, image mean): {rej}")
+        for a, (pp, g) in rej.items():
+            assert pp <= _binomial_upper(runs, a), (model, a, rej)
+            assert g <= _binomial_upper(runs, a), (model, a, rej)
+
+
+def test_false_positive_rate_native(scenes):
+    """The whole procedure on real renders of an unbiased mode: RIS (1 frame) on the standard
+    scene, 24 disjoint sets of 128 seeds against the shared reference. Rejections per test (per
+    pixel, image mean) at alpha 0.01 and 0.1 must be at or below nominal within the binomial
+    allowance (at 0.01: at most 2 of 24; at 0.1: at most 7 of 24)."""
+    sets, k = 24, 128
+    s, w, h = scenes.scene("standard")
+    ref = scenes.ref("standard")
+    rej = {a: [0, 0] for a in (SUITE_ALPHA, CAL_ALPHA)}
+    for j in range(sets):
+        x = S.seed_sweep(s, w, h, dict(mode="RIS", resampling="NONE"), seeds=range(20_000 + j * k, 20_000 + (j + 1) * k),
+                         frames=1)
+        c = T.Comparison(x, ref, w, h)
+        for a in rej:
+            pp, g = T.rejections_at(c, a)
+            rej[a][0] += pp
+            rej[a][1] += g
+    print(f"\n[fpr native RIS] rejections of {sets} sets (per pixel, image mean): {rej}")
+    for a, (pp, g) in rej.items():
+        assert pp <= _binomial_upper(sets, a) and g <= _binomial_upper(sets, a), (a, rej)
+
 
 @pytest.mark.slow
 def test_false_positive_rate(scenes):
-    """Applies the whole procedure to an unbiased mode on 6 disjoint seed sets: at family-wise
-    alpha = 0.01 at most one rejection (per-pixel or global) may occur by chance (P(>=2 of 12)
-    ~ 0.6 % if the tests are calibrated)."""
+    """Applies the whole procedure to an unbiased mode with reuse on 6 disjoint seed sets: at
+    family-wise alpha = 0.01 at most one rejection (per-pixel or global) may occur by chance
+    (P(>=2 of 12) ~ 0.6 % if the tests are calibrated)."""
     rejections = 0
     for rep in range(6):
         c = run(scenes, "standard", dict(resampling="TEMPORAL_SPATIAL"), F_TS, 128, seed0=10_000 + 1000 * rep)
