@@ -4,6 +4,7 @@ from .data import (CameraData, ExportCancelled, ExportError, InstanceData, Light
                    MaterialData, MeshData, SceneData)
 from .depsgraph import collect_objects
 from .material import MaterialOptions, apply_overrides, use_material_options
+from .memory import check_pixel_memory, check_render_memory
 from .world import export_world
 
 __all__ = [
@@ -28,10 +29,14 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
     for problems the user must fix; everything else becomes a warning in SceneData.warnings.
     should_cancel: optional callable (RenderEngine.test_break) polled between objects and mesh
     extraction phases; ExportCancelled (not an ExportError) is raised when it returns True.
+    A render whose estimated memory (export/memory.py) exceeds the machine's available memory is
+    an ExportError, raised before the objects are exported when the pixels alone exceed it.
     """
     scene = depsgraph.scene_eval
     if width < 1 or height < 1:
         raise ExportError(f"Invalid resolution {width}x{height}")
+    settings = getattr(scene, "restir", None)
+    check_pixel_memory(int(width), int(height), settings)
     sd = SceneData(width=int(width), height=int(height))
     cam = camera_object if camera_object is not None else scene.camera
     rd = scene.render
@@ -41,8 +46,9 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
     if rd.use_motion_blur:
         sd.warnings.add("Motion blur not supported (ignored)", key="motion-blur")
     # Scene overrides of the sample app's panel (scene.restir, docs/settings.md).
-    options = MaterialOptions.from_settings(getattr(scene, "restir", None))
+    options = MaterialOptions.from_settings(settings)
     with use_material_options(options):
         collect_objects(depsgraph, sd, should_cancel=should_cancel)
     sd.materials = apply_overrides(sd.materials, options)
+    check_render_memory(sd, settings, sd.warnings)
     return sd
