@@ -103,7 +103,9 @@ METHOD = """\
   the Emission and Environment passes. The **noise floor** is the relMSE the reference's own noise adds to every
   error measured against it, estimated from the two halves; every error below includes it, so errors near the
   floor are upper bounds and ratios between two such errors are pulled towards 1.
-- **Metrics**: both images are scaled so that the reference's mean over surfaces is 1, then relMSE =
+- **Metrics**: both images are scaled so that the reference's mean over surfaces is 1 and clipped at 32 (five
+  stops above that mean: white on any display; otherwise the few pixels where a finite reference caught a lamp of
+  1e5 times the surface mean less often than the image did decide the all-pixel error alone), then relMSE =
   mean((x - ref)^2 / (ref^2 + 0.01)) over RGB and pixels. *All pixels* counts every pixel. *Surfaces* are the
   pixels with no visible emitter: the reference's emission + environment passes are below 0.1 % of the pixel
   there and in the 8 neighbouring pixels (an emitter smaller than a pixel can be missed by every sample, and the

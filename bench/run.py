@@ -32,7 +32,7 @@ from bench import ORDER, PUBLIC_FILES  # noqa: E402
 # (image width, converged-reference spp) per scene. Chosen so the whole run fits ~45 min on 2
 # cores: Cycles is the slow part (10k point lights cost it ~20x more per sample than the park).
 FULL = {"park": (240, 1024), "fair": (240, 1024), "showroom": (240, 1024), "interior": (240, 1024),
-        "lanterns": (128, 256), "city": (160, 512), "cornell": (192, 1024)}
+        "lanterns": (112, 256), "city": (160, 512), "cornell": (192, 1024)}
 QUICK = {k: (64, 32) for k in FULL}
 SETTINGS_SCENE = "park"
 

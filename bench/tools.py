@@ -19,6 +19,10 @@ import numpy as np
 # relMSE epsilon, applied after scaling both images so that the reference's mean over surfaces
 # is 1: the metric does not change when a scene is brighter or darker overall.
 REL_EPS = 1e-2
+# ... and after clipping both at 32x that mean (five stops above it, white on any display): a
+# visible lamp of 1e5 times the surface mean would otherwise decide the all-pixel error alone
+# through the few pixels where a finite reference caught it less often than the image did.
+REL_CLIP = 32.0
 
 
 # ---- metrics --------------------------------------------------------------------------------
@@ -33,8 +37,8 @@ def surface_scale(ref, mask):
 
 def relmse_map(img, ref, scale):
     """Per-pixel relMSE (mean over RGB) of img against ref, both multiplied by scale."""
-    x = np.asarray(img, np.float64)[..., :3] * scale
-    r = np.asarray(ref, np.float64)[..., :3] * scale
+    x = np.minimum(np.asarray(img, np.float64)[..., :3] * scale, REL_CLIP)
+    r = np.minimum(np.asarray(ref, np.float64)[..., :3] * scale, REL_CLIP)
     return np.mean((x - r) ** 2 / (r * r + REL_EPS), axis=-1)
 
 
@@ -57,8 +61,8 @@ def reference_noise_floor(half_a, half_b, scale, mask=None):
     """Expected relMSE that the noise of ref = (a + b) / 2 itself adds to every error measured
     against it: per pixel Var(ref) = E[(a - b)^2] / 4 for two independent halves. First order in
     the reference's relative noise (it underestimates once that noise is 10 % or more)."""
-    a = np.asarray(half_a, np.float64)[..., :3] * scale
-    b = np.asarray(half_b, np.float64)[..., :3] * scale
+    a = np.minimum(np.asarray(half_a, np.float64)[..., :3] * scale, REL_CLIP)
+    b = np.minimum(np.asarray(half_b, np.float64)[..., :3] * scale, REL_CLIP)
     r = 0.5 * (a + b)
     e = np.mean(0.25 * (a - b) ** 2 / (r * r + REL_EPS), axis=-1)
     return float(np.mean(e[mask]) if mask is not None else np.mean(e))

@@ -63,6 +63,9 @@ def test_relmse_is_scale_invariant_and_masked():
     m = np.array([[True, False], [False, False]])
     assert T.relmse(img1, ref1, 1.0, m) == pytest.approx(1.0 / 1.01)
     assert T.relmse(img1, ref1, 1.0, ~m) == 0.0
+    # Values are clipped at REL_CLIP x the surface mean: a lamp at 1e5 counts as one at the clip.
+    img1[0, 0] = 1e5
+    assert T.relmse(img1, ref1, 1.0, m) == pytest.approx((T.REL_CLIP - 1) ** 2 / 1.01)
 
 
 def test_mean_ratio():
