@@ -1,6 +1,10 @@
 // Sampling warps, alias table and pixel-filter sampler (see sampling.h for references).
 #include "restir/core/sampling.h"
 
+#include <map>
+#include <memory>
+#include <mutex>
+
 #include <algorithm>
 #include <cmath>
 
@@ -213,21 +217,48 @@ double FilterSampler::cdf(double t) const {
 FilterSampler::FilterSampler(float width_px, FilterType type) : m_type(type) {
     const float w = (is_finite(width_px) && width_px > 1e-3f) ? std::min(width_px, 64.f) : 1e-3f;
     m_width = w * (type == FilterType::BlackmanHarris ? 2.f : type == FilterType::Gaussian ? 3.f : 1.f);
-    // Coarse inverse-CDF table: only a starting point for Newton's method in sample_1d().
-    constexpr int k_table = 256;
-    m_inv_cdf.resize(k_table + 1);
+    if (type == FilterType::Box) return;
+    // Coarse inverse-CDF table: the starting point for Newton's method in invert().
+    constexpr int k_coarse = 256;
+    m_inv_cdf.resize(k_coarse + 1);
     int j = 0;
     constexpr int k_steps = 4096;
-    for (int k = 0; k <= k_table; ++k) {
-        const double target = double(k) / k_table;
+    for (int k = 0; k <= k_coarse; ++k) {
+        const double target = double(k) / k_coarse;
         while (j < k_steps && cdf(double(j + 1) / k_steps) < target) ++j;
         m_inv_cdf[k] = float((double(j) / k_steps - 0.5) * m_width);
     }
+    // Fine table of exact inversions, linearly interpolated when sampling (Cycles tabulates its
+    // filter the same way). Newton per sample cost ~0.6 us per axis: most of the G-buffer pass.
+    // Shared between samplers of the same filter (sessions are made per seed in tests and per
+    // resize in the viewport; one table costs ~5 ms).
+    static std::mutex cache_mutex;
+    static std::map<std::pair<int, float>, std::shared_ptr<const std::vector<float>>> cache;
+    const std::pair<int, float> key{int(type), m_width};
+    std::lock_guard<std::mutex> lock(cache_mutex);
+    auto& slot = cache[key];
+    if (!slot) {
+        auto fine = std::make_shared<std::vector<float>>(k_fine + 1);
+        for (int k = 0; k <= k_fine; ++k) (*fine)[k] = invert(double(k) / k_fine);
+        slot = std::move(fine);
+    }
+    m_fine = slot;
 }
 
 float FilterSampler::sample_1d(float u) const {
-    const double uu = std::clamp(double(u), 0.0, 1.0);
-    if (m_type == FilterType::Box) return float((uu - 0.5) * m_width);
+    const float uu = clampf(u, 0.f, 1.f);
+    if (m_type == FilterType::Box) return (uu - 0.5f) * m_width;
+    // Linear interpolation of the fine table; the outermost bins, where the Blackman-Harris CDF
+    // grows like t^3 and a straight line misplaces the tail, are inverted exactly (0.2 % of samples).
+    const float t = uu * float(k_fine);
+    const int i = std::min(int(t), k_fine - 1);
+    if (i < k_exact_bins || i >= k_fine - k_exact_bins) return invert(double(uu));
+    const float f = t - float(i);
+    const std::vector<float>& fine = *m_fine;
+    return fine[i] * (1.f - f) + fine[i + 1] * f;
+}
+
+float FilterSampler::invert(double uu) const {
     // Table lookup for a start, then safeguarded Newton on the closed-form CDF (a linear table
     // alone misplaces the tails, where the Blackman-Harris CDF grows like t^3).
     const float t_tab = clampf(float(uu) * float(m_inv_cdf.size() - 1), 0.f, float(m_inv_cdf.size() - 1));

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "restir/core/math.h"
@@ -93,12 +94,16 @@ class FilterSampler {
     FilterType type() const { return m_type; }
 
   private:
+    static constexpr int k_fine = 8192;       // fine inverse-CDF table entries - 1
+    static constexpr int k_exact_bins = 8;    // bins at each end inverted exactly
     float sample_1d(float u) const;
+    float invert(double u) const;  // exact inverse CDF (table start + safeguarded Newton)
     double window(double t) const;  // filter on t in [0, 1] across the support
     double cdf(double t) const;     // normalised integral of window over [0, t]
     FilterType m_type;
     float m_width;
-    std::vector<float> m_inv_cdf;  // uniform u -> offset, tabulated (Newton start)
+    std::vector<float> m_inv_cdf;  // coarse: uniform u -> offset, the Newton start
+    std::shared_ptr<const std::vector<float>> m_fine;  // fine: exact offsets at u = k / k_fine
 };
 
 }  // namespace restir

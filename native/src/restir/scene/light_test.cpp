@@ -199,6 +199,9 @@ LightSampleContext random_receiver(const Config& k, Rng& rng) {
     for (;;) {
         Vec3 d = sample_uniform_sphere(rng.uniform2());
         if (k.one_sided && dot(d, k.light.direction) < 0.25f) continue;
+        // Two-sided flat lights (triangles) seen edge-on subtend a sliver the test grids cannot
+        // resolve: keep receivers off the light's plane, as for the one-sided ones.
+        if (k.light.type == LightType::Triangle && std::fabs(dot(d, k.light.direction)) < 0.25f) continue;
         if (dot(d, k.light.direction) < k.cone_cos) continue;
         const float dist = k.bound * (1.3f + 3.f * rng.uniform());
         ctx.p = k.centre + d * dist;
