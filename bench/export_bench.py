@@ -129,7 +129,8 @@ def _export(depsgraph, per_light):
     if not per_light:
         return rexport.export_scene(depsgraph, 64, 64)
     real = rdepsgraph.collect_objects
-    rexport.collect_objects = lambda dg, sd, cache=None: real(dg, sd, cache, per_light=True)
+    rexport.collect_objects = lambda dg, sd, cache=None, **kw: real(dg, sd, cache, per_light=True,
+                                                                    **kw)
     try:
         return rexport.export_scene(depsgraph, 64, 64)
     finally:
