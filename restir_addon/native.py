@@ -201,6 +201,8 @@ def restir_params(settings, seed=0, threads=0, filter_width=1.5, film_transparen
     _assign(rn, f, "resampling", settings.resampling_mode)
     _assign(rn, f, "checkerboard", settings.checkerboard)
     f.pixel_jitter = bool(settings.pixel_jitter)
+    f.emission_samples = int(settings.emission_samples)
+    f.freeze_random = bool(settings.freeze_random)
     p.frame = f
     return p
 

@@ -36,7 +36,7 @@ def quality_paths():
     return paths
 
 
-# Differences from the SDK defaults (= the property defaults = Medium). rtxdi.md §9 table; ReGIR
+# Differences from the property defaults (= Medium). rtxdi.md §9 table; ReGIR
 # is not in the core, so the sample's "ReGIR RIS" rows use power-proportional light tiles.
 QUALITY_PRESETS = {
     # Half the pixels per frame, 4 light candidates, no BSDF candidates, fastest normalisation.
@@ -55,7 +55,8 @@ QUALITY_PRESETS = {
         "shading.discard_invisible_samples": True,
         "shading.reuse_final_visibility": True,
     },
-    # The RTXDI SDK defaults (GetDefaultReSTIRDI*Params), the properties' defaults.
+    # The properties' defaults: the RTXDI SDK's, except Ray traced bias correction (the sample app's
+    # Medium), no final-visibility reuse, and the settings RTXDI lacks (docs/settings.md).
     "MEDIUM": {},
     # The sample's Unbiased/Ultra: ray-traced bias correction, more candidates and neighbours, no
     # biased shortcuts (boiling filter, discard, visibility reuse).
@@ -95,8 +96,8 @@ PRESET_LABELS = {"FAST": "Fast", "MEDIUM": "Medium", "HIGH": "High", "REFERENCE"
 PRESET_ITEMS = (
     ("FAST", "Fast", "Half the pixels per pass, 4 light candidates, no BSDF candidates, no bias "
      "correction: about half the time per pass, more noise and bias", 0),
-    ("MEDIUM", "Medium", "RTXDI's default settings: Basic bias correction, 8 light + 1 BSDF "
-     "candidates, boiling filter, shadow reuse", 1),
+    ("MEDIUM", "Medium", "The defaults: Ray Traced bias correction, 8 light + 1 BSDF candidates, "
+     "boiling filter, short history while averaging, 4 emission samples", 1),
     ("HIGH", "High", "Ray Traced bias correction, 16 light candidates, 4 spatial neighbours, no "
      "boiling filter or shadow reuse: unbiased, about twice the rays", 2),
     ("REFERENCE", "Reference", "The brute-force reference integrator (Mode = Reference): ground "

@@ -164,12 +164,16 @@ class RestirTemporalSettings(bpy.types.PropertyGroup):
         name="Max History Length", default=20, min=0, max=16383, soft_max=100,
         description="How many passes' worth of weight the reused history may carry. Longer: less noise; "
                     "slower reaction to lighting changes, blotchier noise. 0 turns temporal reuse off")
+    accumulation_history_length: IntProperty(
+        name="Averaging History Length", default=4, min=0, max=16383, soft_max=100,
+        description="History cap while passes are averaged into one image (F12, a still viewport). "
+                    "Short: passes nearly independent, less noise in the average. 0 = Max History Length")
     enable_permutation_sampling: BoolProperty(
         name="Permutation Sampling", default=True,
         description="Shuffle which previous pixel is reused within 4x4 groups every pass. Decorrelated "
                     "noise for denoisers; slight blur, and more error when passes are averaged")
     bias_correction: EnumProperty(
-        name="Bias Correction", items=BIAS_ITEMS, default="BASIC",
+        name="Bias Correction", items=BIAS_ITEMS, default="RAY_TRACED",
         description="How reused history is weighted: Off is fastest and most biased, Ray Traced costs a "
                     "ray per pixel and is unbiased")
     enable_boiling_filter: BoolProperty(
@@ -212,7 +216,7 @@ class RestirSpatialSettings(bpy.types.PropertyGroup):
         description="Ignore neighbours whose normals differ more (dot product below this). Higher: "
                     "sharper lighting on curved surfaces; more rejected neighbours")
     bias_correction: EnumProperty(
-        name="Bias Correction", items=BIAS_ITEMS, default="BASIC",
+        name="Bias Correction", items=BIAS_ITEMS, default="RAY_TRACED",
         description="How reused neighbours are weighted: Off is fastest and most biased, Ray Traced costs "
                     "a ray per neighbour and is unbiased")
     enable_material_similarity_test: BoolProperty(
@@ -235,7 +239,7 @@ class RestirShadingSettings(bpy.types.PropertyGroup):
         description="Drop samples the final shadow ray finds blocked, so they are not reused. Less noise "
                     "near soft shadow edges; slight darkening (biased)")
     reuse_final_visibility: BoolProperty(
-        name="Reuse Final Visibility", default=True,
+        name="Reuse Final Visibility", default=False,
         description="Reuse the shadow result of young, nearby samples instead of tracing again. About "
                     "60-70% fewer shadow rays; slightly brighter shadow edges")
     final_visibility_max_distance: FloatProperty(
@@ -292,6 +296,14 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
         name="Threads", default=0, min=0, max=1024,
         description="Render threads (0 = automatic: all cores, or Blender's fixed thread count). The image "
                     "does not depend on it")
+    emission_samples: IntProperty(
+        name="Emission Samples", default=4, min=0, max=64, soft_max=16,
+        description="Extra camera rays per pixel and pass that only see lamps and emissive surfaces, "
+                    "near where they were seen. Smooth edges on visible lights; costs camera rays only")
+    freeze_random: BoolProperty(
+        name="Freeze Random", default=False,
+        description="Use the same random numbers every pass, to compare settings without the noise "
+                    "changing. Averaging passes then removes no noise")
     pixel_jitter: BoolProperty(
         name="Pixel Jitter", default=True,
         description="Move each pixel's ray within the pixel filter every pass: smooth edges when passes "

@@ -375,7 +375,9 @@ NB_MODULE(_restir_native, m) {
         .def_rw("mode", &FrameParams::mode)
         .def_rw("resampling", &FrameParams::resampling)
         .def_rw("checkerboard", &FrameParams::checkerboard)
-        .def_rw("pixel_jitter", &FrameParams::pixel_jitter);
+        .def_rw("pixel_jitter", &FrameParams::pixel_jitter)
+        .def_rw("emission_samples", &FrameParams::emission_samples)
+        .def_rw("freeze_random", &FrameParams::freeze_random);
     nb::class_<PresamplingParams>(m, "PresamplingParams")
         .def(nb::init<>())
         .def_rw("local_light_sampling", &PresamplingParams::local_light_sampling)
@@ -395,6 +397,7 @@ NB_MODULE(_restir_native, m) {
         .def_rw("depth_threshold", &TemporalResamplingParams::depth_threshold)
         .def_rw("normal_threshold", &TemporalResamplingParams::normal_threshold)
         .def_rw("max_history_length", &TemporalResamplingParams::max_history_length)
+        .def_rw("accumulation_history_length", &TemporalResamplingParams::accumulation_history_length)
         .def_rw("enable_permutation_sampling", &TemporalResamplingParams::enable_permutation_sampling)
         .def_rw("bias_correction", &TemporalResamplingParams::bias_correction)
         .def_rw("enable_boiling_filter", &TemporalResamplingParams::enable_boiling_filter)

@@ -28,6 +28,31 @@ void RestirSession::pass_gbuffer(Counters* counters) {
     for (uint32_t i = 0; i < sc.lights().size(); ++i)
         if (light_is_infinite(sc.light(i)) && sc.light(i).visible_camera) infinite.push_back(i);
 
+    // Emission-only primary samples need the jittered filter to mean anything (a fixed, unjittered
+    // G-buffer point-samples the pixel centre).
+    const uint32_t n_emission = jitter ? m_params.frame.emission_samples : 0;
+    // Emission seen along a primary ray: light shapes in front (transparent), then the surface's
+    // emission, or the visible infinite lights where nothing is hit.
+    auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit) -> Vec3 {
+        Vec3 e(0.f);
+        Ray lr = ray;
+        if (hit_geo) lr.tfar = hit.t;
+        int shapes[8];
+        float ts[8];
+        const uint32_t nsh = sc.accel().intersect_lights_all(lr, 8, shapes, ts);
+        for (uint32_t k = 0; k < nsh; ++k) {
+            const LightDesc& l = sc.light(uint32_t(shapes[k]));
+            if (l.visible_camera) e += light_eval(l, ray.org, ray.dir, ts[k]);
+        }
+        if (hit_geo) {
+            e += surface_material(sc, make_surface_point(sc, ray, hit)).desc.emission;
+        } else if (!m_params.frame.film_transparent) {
+            for (uint32_t il : infinite) e += light_eval(sc.light(il), ray.org, ray.dir, k_infinity);
+        }
+        return e;
+    };
+
+    std::swap(m_lamp_seen, m_lamp_seen_prev);
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
@@ -45,7 +70,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 const uint32_t x = xg + k;
                 Vec2 j{0.f, 0.f};
                 if (jitter) {
-                    Rng rng(m_params.frame.seed, uint64_t(y) * m_width + x, m_frame, kPassJitter);
+                    Rng rng(m_params.frame.seed, uint64_t(y) * m_width + x, rng_frame(), kPassJitter);
                     j = m_filter.sample(rng.uniform2());
                 }
                 crs[k] = generate_camera_ray(cam, x + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height);
@@ -74,6 +99,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     const LightDesc& l = sc.light(uint32_t(shapes[k]));
                     if (l.visible_camera) emission += light_eval(l, cr.ray.org, cr.ray.dir, ts[k]);
                 }
+                bool lamp = max_comp(emission) > 0.f;
                 if (!hit_geo) {
                     if (m_params.frame.film_transparent) {
                         alpha = 0.f;
@@ -84,6 +110,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
                     const Material& mat = surface_material(sc, sp);
                     emission += mat.desc.emission;
+                    lamp = lamp || max_comp(mat.desc.emission) > 0.f;
                     depth = -m_camera_from_world.point(sp.p).z;
                     normal = sp.ns;
                     const Bsdf bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
@@ -116,12 +143,43 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 }
                 m_g[pix] = g;
                 m_emission[pix] = emission;
+                m_lamp_seen[pix] = lamp;
                 m_albedo[pix] = albedo;
                 m_normal_pass[pix] = normal;
                 m_alpha[pix] = alpha;
                 m_depth[pix] = depth;
                 m_motion[pix] = motion;
                 m_prev_depth[pix] = prev_depth;
+            }
+            // Only near pixels that saw a lamp or emissive surface last frame (the previous
+            // frame's flags are independent of this frame's samples, so every pixel's estimate
+            // stays unbiased; a lamp first seen this frame gets its extra samples next frame).
+            bool near_lamp = false;
+            for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1) && !near_lamp; ++yy)
+                for (uint32_t xx = xg > 0 ? xg - 1 : 0; xx <= std::min(xg + ng, m_width - 1); ++xx)
+                    if (m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) { near_lamp = true; break; }
+            if (n_emission > 0 && near_lamp) {
+                // Extra primary samples for directly seen emission alone (frame.emission_samples):
+                // they anti-alias visible emitters for the cost of camera rays, with no shading.
+                // The pixel's emission is the mean of all its primary samples: an unbiased estimate
+                // of the filtered emission, independent of the one sample that is shaded.
+                Rng erng[8];
+                Vec3 extra[8];
+                for (uint32_t k = 0; k < ng; ++k) erng[k] = Rng(m_params.frame.seed, uint64_t(y) * m_width + xg + k, rng_frame(), kPassEmission);
+                for (uint32_t s = 0; s < n_emission; ++s) {
+                    for (uint32_t k = 0; k < ng; ++k) {
+                        const Vec2 j = m_filter.sample(erng[k].uniform2());
+                        rays[k] = generate_camera_ray(cam, xg + k + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height).ray;
+                    }
+                    sc.accel().intersect8(rays, ng, hits, hit_ok);
+                    for (uint32_t k = 0; k < ng; ++k) extra[k] += seen_emission(rays[k], hit_ok[k], hits[k]);
+                    st.camera_rays += ng;
+                }
+                const float inv = 1.f / float(1 + n_emission);
+                for (uint32_t k = 0; k < ng; ++k) {
+                    const uint64_t pix = uint64_t(y) * m_width + xg + k;
+                    m_emission[pix] = (m_emission[pix] + extra[k]) * inv;
+                }
             }
           }
         }

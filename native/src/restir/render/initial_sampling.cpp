@@ -60,7 +60,7 @@ void RestirSession::pass_initial(Counters* counters) {
                 for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
                     const uint64_t pix = uint64_t(y) * m_width + x;
                     const uint32_t lp = (y - y0) * k_block + (x - x0);
-                    brdf_rng[lp] = Rng(m_params.frame.seed, pix, m_frame, kPassBrdf);
+                    brdf_rng[lp] = Rng(m_params.frame.seed, pix, rng_frame(), kPassBrdf);
                     if (n_brdf == 0 || !checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y)))
                         continue;
                     const GPixel& g = m_g[pix];
@@ -110,7 +110,7 @@ void RestirSession::pass_initial(Counters* counters) {
                 }
                 const Bsdf bsdf = gpixel_bsdf(sc, g);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
-                Rng rng(m_params.frame.seed, pix, m_frame, kPassInitial);
+                Rng rng(m_params.frame.seed, pix, rng_frame(), kPassInitial);
                 ReservoirBuilder b;
                 Target t;
                 // Local lights: from this block's tile, from the full list, or uniformly.
@@ -118,7 +118,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     uint32_t tile = 0;
                     if (tiles) {
                         const uint64_t blk = uint64_t(y / block) * blocks_x + (x / block);
-                        Rng trng(m_params.frame.seed, blk, m_frame, kPassTile);
+                        Rng trng(m_params.frame.seed, blk, rng_frame(), kPassTile);
                         tile = std::min(uint32_t(trng.uniform() * pp.tile_count), pp.tile_count - 1);
                     }
                     for (uint32_t i = 0; i < n_local; ++i) {

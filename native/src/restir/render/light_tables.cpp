@@ -156,7 +156,7 @@ void RestirSession::presample_tiles(Counters& c) {
     m_tile_copy.resize(size_t(count) * size);
     const Scene& sc = *m_scene;
     parallel_for(count, resolve_thread_count(m_params.frame.threads), [&](uint64_t tile, unsigned) {
-        Rng rng(m_params.frame.seed, tile, m_frame, kPassPresample);
+        Rng rng(m_params.frame.seed, tile, rng_frame(), kPassPresample);
         for (uint32_t s = 0; s < size; ++s) {
             float pmf = 0.f;
             const float u = rng.uniform();

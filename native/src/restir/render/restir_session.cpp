@@ -17,6 +17,8 @@ RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams
     m_g.resize(n);
     m_g_prev.resize(n);
     m_emission.resize(n);
+    m_lamp_seen.assign(n, 1);
+    m_lamp_seen_prev.assign(n, 1);  // first frame: everywhere
     m_albedo.resize(n);
     m_normal_pass.resize(n);
     m_alpha.assign(n, 1.f);
@@ -70,6 +72,13 @@ void RestirSession::reset_accumulation() {
 }
 
 // ---- Frame --------------------------------------------------------------------------------------
+
+uint32_t RestirSession::history_cap() const {
+    const TemporalResamplingParams& tp = m_params.temporal;
+    if (m_accum_count > 0 && tp.accumulation_history_length > 0)
+        return std::min(tp.max_history_length, tp.accumulation_history_length);
+    return tp.max_history_length;
+}
 
 FrameStats RestirSession::render_frame() {
     if (m_busy.exchange(true)) throw std::logic_error("render_frame: the session is already rendering a frame");

@@ -118,6 +118,10 @@ class RestirSession {
     struct LightKeyMap;
 
     FrameStats render_frame_impl();
+    // The history cap of this frame: accumulation_history_length while averaging frames.
+    uint32_t history_cap() const;
+    // Frame index of the random streams: constant under frame.freeze_random.
+    uint64_t rng_frame() const { return m_params.frame.freeze_random ? 0 : m_frame; }
     void ensure_scene_tables();
     void presample_tiles(Counters& c);
     void pass_gbuffer(Counters* c);
@@ -151,6 +155,9 @@ class RestirSession {
     // G-buffers: current and previous frame.
     std::vector<GPixel> m_g, m_g_prev;
     std::vector<Vec3> m_emission, m_albedo, m_normal_pass;
+    // Pixel saw a lamp or an emissive surface (not the world): this and the previous frame. Picks
+    // the pixels that get frame.emission_samples.
+    std::vector<uint8_t> m_lamp_seen, m_lamp_seen_prev;
     std::vector<float> m_alpha, m_depth;
     std::vector<Vec2> m_motion;       // previous film position of this pixel's surface
     std::vector<float> m_prev_depth;  // expected previous view depth

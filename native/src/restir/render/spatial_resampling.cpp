@@ -62,7 +62,7 @@ void RestirSession::pass_spatial(Counters* counters) {
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     const std::vector<Vec2>& offsets = neighbor_offsets();
     const uint32_t mask = uint32_t(offsets.size() - 1);
-    const uint32_t target_history = std::max(1u, m_params.temporal.max_history_length);
+    const uint32_t target_history = std::max(1u, history_cap());
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
@@ -79,7 +79,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                 if (center.m < float(target_history)) n = std::max(n, sp_params.num_disocclusion_boost_samples);
                 n = std::min(n, 32u);
                 if (n == 0) continue;
-                Rng rng(m_params.frame.seed, pix, m_frame, kPassSpatial);
+                Rng rng(m_params.frame.seed, pix, rng_frame(), kPassSpatial);
                 const Bsdf bsdf = gpixel_bsdf(sc, g);
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 ReservoirBuilder b;

@@ -22,7 +22,7 @@ void RestirSession::pass_fused(Counters* counters) {
     const SpatialResamplingParams& sp_params = m_params.spatial;
     const bool history = m_history_valid && tp.max_history_length > 0;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
-    const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
+    const uint32_t frame_random = hash_u32(uint32_t(rng_frame()) ^ (m_params.frame.seed * 0x9e3779b9u));
     const std::vector<Vec2>& offsets = neighbor_offsets();
     const uint32_t mask = uint32_t(offsets.size() - 1);
     const BiasCorrection bc = tp.bias_correction;
@@ -42,10 +42,10 @@ void RestirSession::pass_fused(Counters* counters) {
                     continue;
                 const GPixel& g = m_g[pix];
                 if (!g.valid) continue;
-                Rng rng(m_params.frame.seed, pix, m_frame, kPassFused);
+                Rng rng(m_params.frame.seed, pix, rng_frame(), kPassFused);
                 int qx = 0, qy = 0;
                 const bool found = find_history(x, y, g, rng, frame_random, qx, qy);
-                const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
+                const float history_limit = std::min(k_max_m, float(history_cap()) * std::max(cur.m, 1.f));
                 uint64_t dom_q[33];
                 Reservoir dom_r[33];
                 uint32_t nd = 0;

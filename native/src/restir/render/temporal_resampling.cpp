@@ -12,7 +12,7 @@ void RestirSession::pass_temporal(Counters* counters) {
     const Scene& psc = *m_prev_scene;
     const TemporalResamplingParams& tp = m_params.temporal;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
-    const uint32_t frame_random = hash_u32(uint32_t(m_frame) ^ (m_params.frame.seed * 0x9e3779b9u));
+    const uint32_t frame_random = hash_u32(uint32_t(rng_frame()) ^ (m_params.frame.seed * 0x9e3779b9u));
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
@@ -27,7 +27,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                 const GPixel& g = m_g[pix];
                 if (!g.valid) continue;
                 const Reservoir cur = m_res_a[pix];
-                Rng rng(m_params.frame.seed, pix, m_frame, kPassTemporal);
+                Rng rng(m_params.frame.seed, pix, rng_frame(), kPassTemporal);
                 int qx = 0, qy = 0;
                 if (!find_history(x, y, g, rng, frame_random, qx, qy)) {
                     ++st.disoccluded;
@@ -35,7 +35,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                 }
                 const uint64_t q = uint64_t(qy) * m_width + qx;
                 int64_t prev_light_before = -1;
-                const float history_limit = std::min(k_max_m, float(tp.max_history_length) * std::max(cur.m, 1.f));
+                const float history_limit = std::min(k_max_m, float(history_cap()) * std::max(cur.m, 1.f));
                 Reservoir prev = load_history(q, int(x), int(y), history_limit, st, prev_light_before);
                 const GPixel& pg = m_g_prev[q];
                 const Bsdf bsdf = gpixel_bsdf(sc, g);

@@ -18,6 +18,7 @@ uint32_t pow2_floor(uint32_t v) {
 
 void sanitize_params(RestirParams& p) {
     p.frame.filter_width = clamp_f(p.frame.filter_width, 0.01f, 16.f);
+    p.frame.emission_samples = clamp_u(p.frame.emission_samples, 0, 64);
     p.presampling.tile_count = pow2_floor(clamp_u(p.presampling.tile_count, 1, 4096));
     p.presampling.tile_size = pow2_floor(clamp_u(p.presampling.tile_size, 1, 1u << 16));
     p.presampling.tile_block_size = clamp_u(p.presampling.tile_block_size, 1, 256);
@@ -29,6 +30,7 @@ void sanitize_params(RestirParams& p) {
     p.temporal.depth_threshold = clamp_f(p.temporal.depth_threshold, 0.f, 10.f);
     p.temporal.normal_threshold = clamp_f(p.temporal.normal_threshold, -1.f, 1.f);
     p.temporal.max_history_length = clamp_u(p.temporal.max_history_length, 0, 16383);
+    p.temporal.accumulation_history_length = clamp_u(p.temporal.accumulation_history_length, 0, 16383);
     p.temporal.boiling_filter_strength = clamp_f(p.temporal.boiling_filter_strength, 0.f, 1.f);
     p.temporal.light_change_sensitivity = clamp_f(p.temporal.light_change_sensitivity, 0.f, 1000.f);
     p.temporal.changed_light_history_length = clamp_u(p.temporal.changed_light_history_length, 0, 16383);

@@ -60,6 +60,13 @@ struct FrameParams {
     // Jitter the primary ray within the pixel filter every frame (anti-aliasing under
     // accumulation); off keeps the G-buffer fixed for a static view.
     bool pixel_jitter = true;
+    // Extra primary rays per pixel and frame that only collect directly seen emission (lamps,
+    // emissive surfaces, the world background): anti-aliases visible emitters without shading
+    // more samples. Cost: that many camera rays per pixel. Needs pixel_jitter. Not in RTXDI.
+    uint32_t emission_samples = 4;
+    // The same random numbers every frame (the sample app's Freeze Random): for comparing settings
+    // without the noise pattern changing between frames. Averaging frames then cuts no noise.
+    bool freeze_random = false;
 };
 
 // Pre-randomized light tiles (rtxdi.md §2.1, §2.4, §2.5).
@@ -101,10 +108,18 @@ struct TemporalResamplingParams {
     float normal_threshold = 0.5f;
     // History cap: previous M is clamped to max_history_length * M_current (max 16383).
     uint32_t max_history_length = 20;
+    // Not in RTXDI: the history cap while frames are being averaged into one image (an F12 still,
+    // a resting viewport: every frame after the first since reset_accumulation). Averaged frames
+    // that share a long history are strongly correlated, so averaging them cuts little noise; a
+    // short history keeps them nearly independent (measured on the many-light fair scene, 16
+    // frames: relMSE 0.091 at 4 vs 0.114 at 20). 0 = max_history_length everywhere.
+    uint32_t accumulation_history_length = 4;
     // Mirror permutation of the reprojected position in 4x4 groups: decorrelates for denoisers,
     // slight blur.
     bool enable_permutation_sampling = true;
-    BiasCorrection bias_correction = BiasCorrection::Basic;
+    // Ray traced by default (the sample app's Medium; the SDK's default is Basic, which darkened
+    // the many-light fair scene by 15 %: docs/settings.md, "Defaults that differ from RTXDI").
+    BiasCorrection bias_correction = BiasCorrection::RayTraced;
     // Drop reservoirs whose weight exceeds (10/strength - 9) x the 8x8-group mean (biased,
     // removes "boiling" flashes).
     bool enable_boiling_filter = true;
@@ -132,7 +147,8 @@ struct SpatialResamplingParams {
     float sampling_radius = 32.f;
     float depth_threshold = 0.1f;
     float normal_threshold = 0.5f;
-    BiasCorrection bias_correction = BiasCorrection::Basic;
+    // Ray traced by default (SDK: Basic, which leaks light into shadows and darkens the image).
+    BiasCorrection bias_correction = BiasCorrection::RayTraced;
     // Also reject neighbours whose material differs (roughness, albedo).
     bool enable_material_similarity_test = true;
     // Skip neighbours with M <= 2 (RTXDI_NAIVE_SAMPLING_M_THRESHOLD): they add little beyond
@@ -150,7 +166,9 @@ struct ShadingParams {
     // at penumbrae, slight darkening bias.
     bool discard_invisible_samples = true;
     // Reuse the visibility stored with a sample inherited from earlier frames instead of tracing.
-    bool reuse_final_visibility = true;
+    // Off by default (SDK: on): a neighbour's stored visibility brightened shadows by ~4 % in the
+    // many-light fair scene. Saves up to one ray per pixel.
+    bool reuse_final_visibility = false;
     // Visibility reuse only if the sample moved less than this (pixels) ...
     float final_visibility_max_distance = 16.f;
     // ... and is at most this many frames old.
@@ -169,7 +187,9 @@ struct RestirParams {
     ShadingParams shading;
 };
 
-// The single place where defaults live (the SDK's defaults; the "Medium" preset).
+// The single place where defaults live (the "Medium" preset): the SDK's defaults except where
+// they broke the 2 % mean check (bias corrections, final-visibility reuse) and the settings RTXDI
+// does not have (docs/settings.md, "Defaults that differ from RTXDI").
 inline RestirParams default_restir_params() { return RestirParams{}; }
 
 // Clamps every field to a safe range (reliability.md §1.6 C3-C6): counts, radii, history.
