@@ -140,3 +140,26 @@ def test_accumulation_cap_binds_only_while_accumulating():
     # 0 disables it; the smaller of the two always wins.
     assert _m_after(False, max_history_length=8, accumulation_history_length=0) == 9
     assert _m_after(False, max_history_length=3, accumulation_history_length=4) == 4
+
+
+def test_freeze_random_repeats_the_random_numbers():
+    scene = S.build_scene(width=W, height=H)
+    frames = {}
+    for freeze in (False, True):
+        P = S.restir_params(mode="RIS", resampling="NONE", jitter=True)
+        P.frame.freeze_random = freeze
+        sess = rn.RestirSession(W, H, P)
+        sess.set_scene(scene)
+        out = []
+        for _ in range(3):
+            sess.render_frame()
+            buf = np.empty(W * H * 4, np.float32)
+            sess.read_frame(buf)
+            out.append(buf)
+        frames[freeze] = out
+    # From the second pass on (the first traces emission samples everywhere, later passes only
+    # near lamps seen before) a frozen pass repeats exactly.
+    assert np.array_equal(frames[True][1], frames[True][2])
+    assert not np.array_equal(frames[False][1], frames[False][2])
+    # Pass 0 is the same either way: freezing pins the streams to the first pass's.
+    assert np.array_equal(frames[True][0], frames[False][0])
