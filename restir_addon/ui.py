@@ -99,6 +99,10 @@ class RESTIR_PT_sampling_advanced(_RestirPanel, bpy.types.Panel):
         if s.render_mode != "REFERENCE":
             col.prop(s, "warmup_frames")
         col.prop(s, "seed")
+        # The sample app's Freeze Random: the same random numbers every pass (comparing settings).
+        sub = col.column()
+        sub.active = _uses_session(s)
+        sub.prop(s, "freeze_random")
 
 
 class RESTIR_PT_light_sampling(_RestirPanel, bpy.types.Panel):
@@ -169,6 +173,7 @@ class RESTIR_PT_temporal(_AdvancedPanel, bpy.types.Panel):
         col.active = _uses_reuse(s, "TEMPORAL")
         col.prop(t, "bias_correction")
         col.prop(t, "max_history_length")
+        col.prop(t, "accumulation_history_length")
         col.prop(t, "enable_permutation_sampling")
         row = col.row(heading="Boiling Filter")
         row.prop(t, "enable_boiling_filter", text="")
@@ -241,6 +246,10 @@ class RESTIR_PT_film(_RestirPanel, bpy.types.Panel):
         sub = col.column()
         sub.active = _uses_session(s)
         sub.prop(s, "pixel_jitter")
+        # Anti-aliasing of directly seen lights; the core needs pixel jitter for it.
+        emit = sub.column()
+        emit.active = s.pixel_jitter
+        emit.prop(s, "emission_samples")
         col.prop(rd, "film_transparent", text="Transparent")
 
 

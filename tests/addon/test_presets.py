@@ -38,9 +38,12 @@ EXPECTED = {
              "temporal.enable_boiling_filter": True, "spatial.num_disocclusion_boost_samples": 2,
              "shading.discard_invisible_samples": True, "shading.reuse_final_visibility": True,
              "render_mode": "RESTIR"},
+    # The defaults: RTXDI's, except Ray Traced bias correction and no final-visibility reuse
+    # (docs/settings.md lists the departures and why).
     "MEDIUM": {"checkerboard": "OFF", "initial.num_local_light_samples": 8,
-               "initial.num_brdf_samples": 1, "temporal.bias_correction": "BASIC",
-               "spatial.bias_correction": "BASIC", "temporal.enable_boiling_filter": True,
+               "initial.num_brdf_samples": 1, "temporal.bias_correction": "RAY_TRACED",
+               "spatial.bias_correction": "RAY_TRACED", "temporal.enable_boiling_filter": True,
+               "shading.reuse_final_visibility": False,
                "render_mode": "RESTIR", "resampling_mode": "TEMPORAL_SPATIAL"},
     "HIGH": {"checkerboard": "OFF", "temporal.bias_correction": "RAY_TRACED",
              "spatial.bias_correction": "RAY_TRACED", "temporal.enable_boiling_filter": False,
@@ -77,7 +80,7 @@ def test_presets_leave_budget_and_scene_settings_alone(scene):
 
 
 @requires_native
-def test_medium_is_the_sdk_default(scene):
+def test_medium_is_the_native_default(scene):
     # Medium = the property defaults = the native defaults (rn.RestirParams()).
     s = scene.restir
     _same(_state(s), operators.preset_values("MEDIUM"))  # a fresh scene is at Medium

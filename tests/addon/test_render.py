@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from restir_addon import engine as engine_mod
+from restir_addon import native
 from restir_test_helpers import (add_camera, add_light, add_mesh, add_plane, black_world,
                                  diffuse_material, read_exr, requires_native, setup_render)
 
@@ -401,6 +402,29 @@ def test_time_limit_reference_mode(scene, tmp_path, monkeypatch):
     s.samples, s.time_limit = 3, 0.0
     _render_still(path)
     assert engine_mod.last_render_stats()["samples"] == 3
+
+
+@pytest.mark.parametrize("jitter", [False, True], ids=["fixed-pixels", "jittered"])
+def test_freeze_random_repeats_every_pass(scene, tmp_path, jitter):
+    # Freeze Random (sample app): the same random numbers every pass. Without reuse (RIS) every
+    # pass is then the same image, so the average of 4 passes equals a 1-pass render; without it
+    # they differ. A soft area light over a plane gives per-pixel noise to compare.
+    path = _lit_plane(scene, tmp_path, kind="AREA", energy=200.0, size=1.0, location=(0.02, 0, 0.3))
+    setup_render(scene, 16, 16, path=path)
+    s = scene.restir
+    s.render_mode, s.warmup_frames, s.pixel_jitter, s.freeze_random = "RIS", 0, jitter, True
+    p = native.restir_params(s)
+    assert p.frame.freeze_random is True
+    s.frames = 1
+    one = _render_still(path)["RGBA"]
+    s.frames = 4
+    four = _render_still(path)["RGBA"]
+    assert one[..., :3].std() > 0 and np.isfinite(four).all()
+    np.testing.assert_allclose(four, one, rtol=1e-5, atol=1e-7)
+    s.freeze_random = False
+    unfrozen = _render_still(path)["RGBA"]
+    assert np.abs(unfrozen[..., :3] - one[..., :3]).max() > 1e-3
+    assert unfrozen[..., 0].mean() == pytest.approx(one[..., 0].mean(), rel=0.25)
 
 
 def _emission_material(strength=1.0):
