@@ -88,8 +88,23 @@ def configure_cycles(scene, samples, seed, light_tree=True, threads=None):
         scene.render.threads = int(threads)
 
 
-def configure_restir(scene, samples, seed, mode="REFERENCE", threads=None, **_ignored):
-    """RESTIR add-on adapter: settings live in scene.restir (samples, seed, render_mode)."""
+def set_restir_setting(scene, dotted, value):
+    """scene.restir.<dotted> = value ("frames", "temporal.bias_correction"); a missing property
+    raises instead of being ignored, so a renamed setting cannot silently leave a default."""
+    obj = scene.restir
+    *groups, name = dotted.split(".")
+    for g in groups:
+        obj = getattr(obj, g)
+    if name not in obj.bl_rna.properties:
+        raise AttributeError(f"scene.restir.{dotted} does not exist")
+    setattr(obj, name, value)
+    if getattr(obj, name) != value and not isinstance(value, float):
+        raise ValueError(f"scene.restir.{dotted} = {value!r} did not stick ({getattr(obj, name)!r})")
+
+
+def configure_restir(scene, samples, seed, mode="REFERENCE", threads=None, settings=None, **_ignored):
+    """RESTIR add-on adapter: settings live in scene.restir (samples, seed, render_mode, and
+    any other scene.restir property by dotted name in `settings`)."""
     s = scene.restir
     s.samples = int(samples)
     s.seed = int(seed)
@@ -97,6 +112,8 @@ def configure_restir(scene, samples, seed, mode="REFERENCE", threads=None, **_ig
         s.render_mode = mode
     if threads is not None and hasattr(s, "threads"):
         s.threads = int(threads)
+    for k, v in (settings or {}).items():
+        set_restir_setting(scene, k, v)
 
 
 ENGINE_ADAPTERS = {

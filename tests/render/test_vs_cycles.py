@@ -75,20 +75,23 @@ def _verdict(ok, msg):
 _RESTIR_CACHE = {}
 
 
-def _restir_stack(name, spp, tmp_path):
-    if (name, spp) in _RESTIR_CACHE:
-        return _RESTIR_CACHE[(name, spp)]
-    out = tmp_path / f"{name}.npz"
+def _restir_stack(name, spp, tmp_path, mode="REFERENCE", settings=None):
+    key = (name, spp, mode, tuple(sorted((settings or {}).items())))
+    if key in _RESTIR_CACHE:
+        return _RESTIR_CACHE[key]
+    out = tmp_path / f"{name}_{mode}.npz"
     cmd = [sys.executable, "-m", "tests.harness.render_worker", "--scene", name, "--engine",
            "RESTIR", "--spp", str(spp), "--seeds", ",".join(map(str, SEEDS_RESTIR)),
-           "--out", str(out), "--mode", "REFERENCE"]
+           "--out", str(out), "--mode", mode]
+    for k, v in (settings or {}).items():
+        cmd += ["--set", f"{k}={v}"]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=WORKER_TIMEOUT)
     # Exit 3 (engine not registrable in the child) is a failure like any other, never a skip.
-    assert p.returncode == 0, (f"RESTIR render of {name} failed (exit {p.returncode}):\n"
+    assert p.returncode == 0, (f"RESTIR {mode} render of {name} failed (exit {p.returncode}):\n"
                                f"{p.stderr[-2000:]}")
     d = np.load(out)
-    _RESTIR_CACHE[(name, spp)] = (d["stack"], d["seconds"])
-    return _RESTIR_CACHE[(name, spp)]
+    _RESTIR_CACHE[key] = (d["stack"], d["seconds"])
+    return _RESTIR_CACHE[key]
 
 
 def _cycles_stack(cache, name, spp):
@@ -98,11 +101,29 @@ def _cycles_stack(cache, name, spp):
     return cache[key]
 
 
+# ReSTIR mode (not only the Reference integrator) against Cycles, in its unbiased configuration:
+# ray-traced bias correction in both reuse passes, the biased extras off (boiling filter, final
+# visibility reuse, checkerboard), pixel jitter on (each pass samples the pixel filter, so the
+# averaged passes converge to Cycles' filtered image), RESTIR_FRAMES passes averaged after 4
+# warm-up passes. Every setting that matters is set here, so a change of the shipped defaults
+# does not change what is tested. Spatial reuse correlates neighbouring pixels within one render,
+# so tile and image-mean variances come from the spread across the K seeds (variance="seed").
+# Scenes: instanced boxes with point lights and emissive caps (several light types, shadows), and
+# an emissive quad seen directly (triangle lights, ReSTIR's main case).
+RESTIR_FRAMES = 16
+RESTIR_UNBIASED = {
+    "render_mode": "RESTIR", "resampling_mode": "TEMPORAL_SPATIAL", "frames": RESTIR_FRAMES,
+    "warmup_frames": 4, "temporal.bias_correction": "RAY_TRACED",
+    "spatial.bias_correction": "RAY_TRACED", "temporal.enable_boiling_filter": False,
+    "shading.reuse_final_visibility": False, "checkerboard": "OFF", "pixel_jitter": True,
+}
+RESTIR_MODE = ["inst_collection", "light_mesh_emission"]
+
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).
 VS_CYCLES = list(SCENES)
 ANALYTIC = [n for n in SCENES if SCENE_INFO[n].expected is not None]
-N_COMPARISONS = len(VS_CYCLES) + len(ANALYTIC)
+N_COMPARISONS = len(VS_CYCLES) + len(ANALYTIC) + len(RESTIR_MODE)
 ALPHA = FAMILY_ALPHA / (LEVELLED_TESTS * N_COMPARISONS)
 
 
@@ -129,3 +150,37 @@ def test_restir_reference_matches_closed_form(name, tmp_path):
     exact = Estimate.exact(np.repeat(exp[..., None], 3, axis=2))
     r = compare(Estimate.from_stack(rs), exact, rel_tol=ANALYTIC_REL_TOL, alpha=ALPHA)
     _verdict(r.passed, f"{name}: RESTIR vs closed form: {r.summary()}")
+
+
+def _restir_mode_stack(name, tmp_path, **overrides):
+    return _restir_stack(name, 1, tmp_path, mode="RESTIR", settings={**RESTIR_UNBIASED, **overrides})
+
+
+@pytest.mark.parametrize("name", _params(RESTIR_MODE))
+def test_restir_mode_matches_cycles(name, cycles_cache, tmp_path):
+    rs, secs = _restir_mode_stack(name, tmp_path)
+    cs = _cycles_stack(cycles_cache, name, SCENE_INFO[name].spp)
+    assert rs.shape == cs.shape, f"shape {rs.shape} vs Cycles {cs.shape}"
+    ch = SCENE_INFO[name].channels
+    a, b = Estimate.from_stack(rs, ch), Estimate.from_stack(cs, ch)
+    r = compare(a, b, rel_tol=REL_TOL, alpha=ALPHA, variance="seed")
+    _verdict(r.passed, f"{name}: ReSTIR mode ({RESTIR_FRAMES} passes, ray traced) vs Cycles at "
+                       f"alpha {ALPHA:.2g}: {r.summary()} (RESTIR {np.median(secs):.2f} s)")
+    # Power at this noise level: the same ReSTIR images 5 % too bright must be told apart.
+    assert not compare(a.scaled(1.05), b, rel_tol=REL_TOL, alpha=ALPHA, variance="seed").passed, (
+        f"{name}: the ReSTIR-mode comparison cannot see a 5 % error")
+
+
+@pytest.mark.slow
+def test_restir_mode_basic_bias_is_detected(cycles_cache, tmp_path):
+    """Power against a real ReSTIR bias: Basic bias correction (MIS without visibility) darkens
+    shadow boundaries (docs/restir-validation.md); the same comparison must reject it."""
+    name = "inst_collection"
+    rs, _ = _restir_mode_stack(name, tmp_path, **{"temporal.bias_correction": "BASIC",
+                                                  "spatial.bias_correction": "BASIC"})
+    cs = _cycles_stack(cycles_cache, name, SCENE_INFO[name].spp)
+    ch = SCENE_INFO[name].channels
+    r = compare(Estimate.from_stack(rs, ch), Estimate.from_stack(cs, ch), rel_tol=REL_TOL,
+                alpha=ALPHA, variance="seed")
+    print(f"\n[{name} BASIC] {r.summary()}")
+    assert not r.passed, r.summary()
