@@ -80,11 +80,17 @@ def sweep(scene, width, height, kw, *, seeds, frames, tile_count=16, scene_seque
     """rt_scenes.seed_sweep (same sessions, same samples) that also reads every session's reservoir
     M before the last frame (the history that frame's temporal pass loads) and after it.
 
-    Returns (luminance [K, H*W], m_history [K, H*W], m_last [K, H*W], max_history_length)."""
+    Returns (luminance [K, H*W], m_history [K, H*W], m_last [K, H*W], the history cap in force
+    for the last frame: max_history_length unless an accumulation_history_length is asked for)."""
     def one(seed):
         P = S.restir_params(seed=seed, **kw)
         P.presampling.tile_count = tile_count
         P.frame.threads = 1
+        if "temporal.accumulation_history_length" not in kw:
+            # The short cap the session applies while frames are averaged (an F12 still) would
+            # replace max_history_length from the second frame on: these runs test the long
+            # history of the viewport and animations (test_f12_accumulation.py tests the short one).
+            P.temporal.accumulation_history_length = 0
         sess = S.rn.RestirSession(width, height, P)
         buf = np.empty(width * height * 4, dtype=S.F32)
         m_hist = None
@@ -98,7 +104,9 @@ def sweep(scene, width, height, kw, *, seeds, frames, tile_count=16, scene_seque
             sess.render_frame()
         sess.read_frame(buf)
         m_last = np.array(sess.reservoir_arrays()["m"], dtype=np.float64)
-        return S.luminance(buf), m_hist, m_last, int(P.temporal.max_history_length)
+        acc = int(P.temporal.accumulation_history_length)
+        cap = int(P.temporal.max_history_length)
+        return S.luminance(buf), m_hist, m_last, min(cap, acc) if acc > 0 else cap
 
     res = S.parallel_map(one, seeds)
     return (np.array([r[0] for r in res]), np.array([r[1] for r in res]),
@@ -112,7 +120,7 @@ def _assert_history_capped(label, m_hist, m_last, cap, temporal_only):
     result: where the history exceeded the cap, M after the last frame is at most cap + 1 (it
     would be the frame count without the clamp), and cap + 1 on >= 90 % of those pixels (the rest
     lost their history in the last frame: a failed reprojection test restarts at M = 1)."""
-    assert cap == 20, f"max_history_length is {cap}, the frame counts were chosen for 20"
+    assert cap == 20, f"the history cap is {cap}: the frame counts were chosen for max_history_length 20"
     valid = m_last > 0
     frac = np.array([np.mean(h[v] > cap) for h, v in zip(m_hist, valid)])
     print(f"[{label}] history M > {cap} before the last frame: {frac.min():.3f} .. {frac.max():.3f} "
