@@ -182,19 +182,37 @@ def test_ris_with_large_brdf_cutoff_is_unbiased(scenes):
 
 BIASED_FRAMES, BIASED_SEEDS = F_TS, 128
 
+# Measured image-mean bias (ratio - 1) of the biased normalisations in exactly this test's
+# configuration (standard scene, T+S, discard on, 6 frames, 128 seeds, the session reference):
+# mean and standard deviation over 16 disjoint sets of 128 seeds (set 0 = this test's seeds),
+#   .venv/bin/python tests/restir/validation_report.py --bias-spread 16      (~8-12 min)
+# OFF -16.69 % (sd 0.07 %, sets -16.84 .. -16.53 %), BASIC -15.28 % (sd 0.07 %, -15.40 .. -15.15 %),
+# PAIRWISE -16.29 % (sd 0.07 %, -16.40 .. -16.16 %); the same against a 4x finer reference
+# (32 x 512 spp) to 0.02 %, so the reference adds no offset. The test's own rel_bias_se (estimator
+# and reference noise): 0.11-0.13 %. The native build of an hour earlier gave -16.72 / -15.26 /
+# -16.34 % with sd 0.16 / 0.16 / 0.09 %.
+# Bound: measured mean +- 4 sigma, sigma = the largest of those spreads and the per-run se
+# (OFF, BASIC 0.16 %, PAIRWISE 0.11 %): a redraw of the seeds falls outside with probability
+# < 1e-4, while a change of the normalisation's bias by more than ~0.5 points fails (the run
+# length alone moves BASIC from -12.4 % at 4 frames to -15.3 % at 6). A deliberate change to these
+# passes must re-measure (command above) and update the numbers here and in docs/testing.md.
+BIAS_MEASURED = {"OFF": (-0.1669, 0.0016), "BASIC": (-0.1528, 0.0016), "PAIRWISE": (-0.1629, 0.0011)}
+BIAS_MARGIN_SIGMAS = 4.0
+
 
 @pytest.mark.parametrize("bias", ["OFF", "BASIC", "PAIRWISE"])
 def test_biased_normalisation_fails(scenes, bias):
     """OFF (1/M), BASIC and PAIRWISE (MIS without visibility) with discard on, on the standard
-    scene whose box and emitter cloud shadow every light: the same procedure must reject them."""
+    scene whose box and emitter cloud shadow every light: the same procedure must reject them,
+    and their darkening (at shadow boundaries) must be the measured one (BIAS_MEASURED)."""
     c = run(scenes, "standard", dict(bias=bias), BIASED_FRAMES, BIASED_SEEDS)
-    print(f"\n[{bias}] {c.summary()}")
+    mean, sigma = BIAS_MEASURED[bias]
+    lo, hi = mean - BIAS_MARGIN_SIGMAS * sigma, mean + BIAS_MARGIN_SIGMAS * sigma
+    print(f"\n[{bias}] {c.summary()} bias {100 * c.rel_bias:+.2f}% (bound {100 * lo:+.2f} .. {100 * hi:+.2f}%)")
     assert not c.per_pixel_ok, f"{bias} not detected per pixel: {c.summary()}"
     assert not c.global_ok, f"{bias} not detected on the image mean: {c.summary()}"
-    # Known direction and size (docs/restir-validation.md): darkening at shadow boundaries;
-    # measured -13.8 % (OFF), -12.4 % (BASIC), -13.6 % (PAIRWISE).
-    # The bound only rejects a different failure.
-    assert -0.25 < c.rel_bias < -0.03, c.summary()
+    assert lo < c.rel_bias < hi, (f"{bias}: bias {100 * c.rel_bias:+.2f} % outside the measured "
+                                  f"{100 * lo:+.2f} .. {100 * hi:+.2f} %: {c.summary()}")
 
 
 # name -> (restir_params kwargs, bound on |image-mean ratio - 1|, expected sign or 0)
