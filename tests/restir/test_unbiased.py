@@ -70,6 +70,20 @@ UNBIASED = {
 
 HISTORY_CAPPED_FRACTION = 0.9
 
+# Significance: one Bonferroni level over the module's unbiasedness comparisons (each a per-pixel
+# Sidak test and an image-mean test): test_unbiased x len(UNBIASED), the two BRDF-cutoff tests,
+# the two scene-change tests, RIS additivity and the two slow 512-seed runs. A per-test 0.01 made
+# a false failure somewhere in the module likely whenever the core's random streams change
+# (~0.5 expected over these ~50 tests): measured after a core change on this day, two tests
+# failed at image-mean z = 2.68 / 2.69 (crit 2.58) and passed with other seeds
+# (z -0.54; -0.97 and +0.56). With FAMILY_ALPHA = 0.01 over the module the per-test level is
+# 0.01 / (2 x 25) = 2e-4: image-mean crit 3.72 instead of 2.58, per-pixel 5.3 instead of 4.51.
+# The biased modes stay far beyond it (z ~ -130); the calibration tests below measure the
+# procedure at 0.01 and 0.1, where false positives are frequent enough to count.
+FAMILY_ALPHA = 0.01
+N_UNBIASED_COMPARISONS = len(UNBIASED) + 7
+ALPHA = FAMILY_ALPHA / (2 * N_UNBIASED_COMPARISONS)
+
 
 def _uses_history(kw):
     return kw.get("mode", "RESTIR") == "RESTIR" and kw.get("resampling", "TEMPORAL_SPATIAL") in (
@@ -142,7 +156,7 @@ def run(scenes, name, kw, frames, k, seed0=1, check_history=None):
         check_history = _uses_history(kw)
     if check_history:
         _assert_history_capped(name, m_hist, m_last, cap, kw.get("resampling") == "TEMPORAL")
-    return T.Comparison(x, scenes.ref(name), w, h)
+    return T.Comparison(x, scenes.ref(name), w, h, alpha=ALPHA)
 
 
 @pytest.mark.parametrize("case", list(UNBIASED))
@@ -265,7 +279,7 @@ def test_unbiased_across_scene_changes(change):
     ref = S.reference_stats(seq[-1], W, H, batches=16, spp=128)
     x, m_hist, m_last, cap = sweep(None, W, H, dict(), seeds=range(1, 129), frames=frames, scene_sequence=seq)
     _assert_history_capped(change, m_hist, m_last, cap, temporal_only=False)
-    c = T.Comparison(x, ref, W, H)
+    c = T.Comparison(x, ref, W, H, alpha=ALPHA)
     print(f"\n[{change}] {c.summary()}")
     assert c.per_pixel_ok and c.global_ok, c.summary()
 
@@ -336,7 +350,7 @@ def test_false_positive_rate(scenes):
     for rep in range(6):
         c = run(scenes, "standard", dict(resampling="TEMPORAL_SPATIAL"), F_TS, 128, seed0=10_000 + 1000 * rep)
         print(f"\n[fpr {rep}] {c.summary()}")
-        rejections += (not c.per_pixel_ok) + (not c.global_ok)
+        rejections += sum(T.rejections_at(c, SUITE_ALPHA))
     assert rejections <= 1
 
 
@@ -347,7 +361,7 @@ def test_unbiased_big(scenes, case):
     name, kw, _, _ = UNBIASED[case]
     s, w, h = scenes.scene(name)
     x = S.seed_sweep(s, w, h, kw, seeds=range(50_000, 50_512), frames=8, tile_count=128)
-    c = T.Comparison(x, scenes.ref(name, batches=32, spp=512), w, h)
+    c = T.Comparison(x, scenes.ref(name, batches=32, spp=512), w, h, alpha=ALPHA)
     print(f"\n[{case} big] {c.summary()}")
     assert c.per_pixel_ok and c.global_ok, c.summary()
 
@@ -382,6 +396,6 @@ def test_ris_lights_add_up(scenes):
     s, w, h = scenes.scene("shapes_world")
     parts = _SumRef(scenes.ref("shapes_world:world"), scenes.ref("shapes_world:rect"))
     x = S.seed_sweep(s, w, h, dict(mode="RIS", resampling="NONE"), seeds=range(1, 129), frames=1)
-    c = T.Comparison(x, parts, w, h)
+    c = T.Comparison(x, parts, w, h, alpha=ALPHA)
     print(f"\n[ris additivity] {c.summary()}")
     assert c.per_pixel_ok and c.global_ok, c.summary()
