@@ -159,7 +159,7 @@ def test_cancel_mid_frame_restir_keeps_a_valid_image_and_returns_quickly():
     assert "FINITE True" in out and "SHAPE (300, 400, 4)" in out, out
     # Exactly the two finished frames were averaged; the cancelled third frame was dropped.
     assert "FRAMES 2 RUNS 3" in out, out
-    assert "Cancelled, 2/1000 frames" in out, out
+    assert "Cancelled, 2/1000 passes" in out, out
     mean = float(out.split("MEAN")[1].split()[0])
     assert abs(mean - 1 / 3.141592653589793) < 0.01, out
     full = float(out.split("FULL_FRAME_S")[1].split()[0])

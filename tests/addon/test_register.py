@@ -96,6 +96,6 @@ def test_manifest_fields():
     with open(ROOT / "blender_manifest.toml", "rb") as f:
         m = tomllib.load(f)
     assert m["schema_version"] == "1.0.0" and m["id"] == "restir" and m["type"] == "add-on"
-    assert m["version"] == "0.1.0" and m["blender_version_min"] == "4.2.0"
+    assert m["version"] == "0.1.0" and m["blender_version_min"] == "5.0.0" and m["blender_version_max"] == "5.1.0"
     assert m["license"] == ["SPDX:GPL-3.0-or-later"] and m["platforms"] == ["linux-x64"]
     assert m["tagline"] and not m["tagline"].endswith(".")

@@ -33,6 +33,23 @@ def floor_radiance(light, p, power=LIGHT_P):
     return power / (4 * PI) * (d[2] / math.sqrt(d2)) / d2 / PI
 
 
+QUAD = [(-3, 1.5, 1.5), (-3, 2.0, 1.5), (-2.5, 2.0, 1.5), (-2.5, 1.5, 1.5)]
+QUAD_L = 2.0  # Emission strength 2 = radiance 2 W/(m^2 sr) at colour 1
+
+
+def quad_radiance(p):
+    """Radiance of the white diffuse floor at p lit by the emissive quad (Lambert's formula)."""
+    s = 0.0
+    for i in range(4):
+        a = np.subtract(QUAD[i], p).astype(float)
+        b = np.subtract(QUAD[(i + 1) % 4], p).astype(float)
+        a /= np.linalg.norm(a)
+        b /= np.linalg.norm(b)
+        c = np.cross(a, b)
+        s += math.acos(max(-1.0, min(1.0, float(a @ b)))) * float(c[2] / np.linalg.norm(c))
+    return QUAD_L * 0.5 * abs(s) / PI
+
+
 def build_scene():
     black_world()
     white = diffuse_material()
@@ -46,8 +63,7 @@ def build_scene():
     e.inputs["Strength"].default_value = 2.0
     nt.links.new(e.outputs[0], nt.nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
     # Faces down (-Z) over the far corner: a second, dim light source (emissive triangles).
-    add_mesh("Quad", [(-3, 1.5, 1.5), (-3, 2.0, 1.5), (-2.5, 2.0, 1.5), (-2.5, 1.5, 1.5)],
-             [(0, 1, 2, 3)], materials=[glow])
+    add_mesh("Quad", QUAD, [(0, 1, 2, 3)], materials=[glow])
     light = add_light("POINT", energy=LIGHT_P, location=(2, 0, 3), shadow_soft_size=0.02,
                       name="Lamp")
     cam = add_camera(location=(0, 0, 10))
@@ -241,7 +257,8 @@ def test_mesh_edit_reexports_only_that_mesh(scene, rec, count_mesh_exports):
     d.frames(6)
     probe = (-2.2, 0, 0)  # lit now; inside the shadow of a 2 m box
     lit = d.pixel(probe)
-    assert lit == pytest.approx(floor_radiance((2, 0, 3), probe), rel=0.1)
+    # The lamp and the dim emissive quad both light the probe (the quad adds ~9 %).
+    assert lit == pytest.approx(floor_radiance((2, 0, 3), probe) + quad_radiance(probe), rel=0.1)
     count_mesh_exports.clear()
     for v in box.data.vertices:
         if v.co.z > 0.5:
@@ -413,6 +430,7 @@ def test_temporal_reuse_static_scene_matches_closed_form(scene, rec):
     _, lamp, cam = build_scene()
     lamp.location = (-2, 0, 3)
     bpy.context.scene.restir.resampling_mode = "TEMPORAL"
+    bpy.context.scene.restir.temporal.bias_correction = "BASIC"  # the SDK default; ours is Ray traced
     d = Driver(rec, cam)
     d.frames(32)
     got, expected = d.pixel((2, 0, 0)), floor_radiance((-2, 0, 3), (2, 0, 0))
@@ -444,15 +462,22 @@ def _edit_move_light(box, lamp):
     return (-2, 0, 0)
 
 
-@pytest.mark.xfail(strict=True, reason="native core: with the temporal history kept through a "
-                   "scene edit, the image converges slowly to a wrong value (docs/viewport.md); "
-                   "the viewport therefore resets the history on edits (KEEP_HISTORY_ON_EDIT). "
-                   "Moved light: 0.73 / 0.71 / 0.73 after 1 / 6 / 12 frames against 0.84; with "
-                   "RAY_TRACED bias correction 0.855 / 0.848 / 0.847 (Basic's bias on a history "
-                   "drawn for the old light position)")
-@pytest.mark.parametrize("edit", [_edit_delete_box, _edit_move_light], ids=["delete-occluder",
-                                                                             "move-light"])
-def test_kept_history_after_edit_matches_fresh_session(scene, rec, edit):
+_BASIC_KEPT_HISTORY = pytest.mark.xfail(
+    strict=True, reason="with Basic bias correction (the SDK default) and the temporal history kept "
+    "through deleting an occluder, the image converges slowly to a wrong value (docs/viewport.md): "
+    "Basic's bias on a history drawn for the old geometry. The Ray traced default matches")
+
+
+@pytest.mark.parametrize("edit,bias", [
+    (_edit_delete_box, "RAY_TRACED"), (_edit_move_light, "RAY_TRACED"),
+    pytest.param(_edit_delete_box, "BASIC", marks=_BASIC_KEPT_HISTORY),
+    # Moved light with Basic: 0.734 / 0.773 / 0.803 against 0.847 now that the history is
+    # capped at 4 passes while averaging (it was 0.73 / 0.71 / 0.73 at 20): within 10 %.
+    (_edit_move_light, "BASIC")],
+    ids=["delete-occluder", "move-light", "delete-occluder-basic", "move-light-basic"])
+def test_kept_history_after_edit_matches_fresh_session(scene, rec, edit, bias):
+    bpy.context.scene.restir.temporal.bias_correction = bias
+    bpy.context.scene.restir.spatial.bias_correction = bias
     box, lamp, cam = build_scene()
     d = Driver(rec, cam, keep_history_on_edit=True)
     d.frames(6)

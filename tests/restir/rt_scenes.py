@@ -274,6 +274,9 @@ def restir_params(mode="RESTIR", resampling="TEMPORAL_SPATIAL", *, bias="RAY_TRA
     P.shading.reuse_final_visibility = bool(reuse_vis)
     P.shading.discard_invisible_samples = bool(discard)
     P.initial.enable_initial_visibility = True
+    # These tests study reuse with the history cap max_history_length; the shorter cap while
+    # passes are averaged (accumulation_history_length) has its own tests (test_f12_accumulation).
+    P.temporal.accumulation_history_length = 0
     for key, value in overrides.items():
         group, field = key.split("__") if "__" in key else key.split(".")
         setattr(getattr(P, group), field, value)

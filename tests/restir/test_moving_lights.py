@@ -97,6 +97,9 @@ def run(animation, p):
             sess.render_frame()
         for f in range(FRAMES):
             sess.set_scene(scenes[f])
+            # One pass per animation frame, each shown on its own: the engine restarts the
+            # average per frame, so max_history_length (not the averaging cap) applies.
+            sess.reset_accumulation()
             st = sess.render_frame()
             if seed == 0:
                 stats.append(st)

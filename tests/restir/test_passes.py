@@ -187,7 +187,8 @@ def test_huge_history_m_is_clamped():
     """max_history_length 16383 over 40 frames with spatial reuse (M adds up over neighbours):
     M never exceeds the 14-bit cap 16383 and reaches it; images stay finite."""
     s = S.build_scene()
-    P = defaults("RESTIR", "TEMPORAL_SPATIAL", temporal__max_history_length=16383)
+    P = defaults("RESTIR", "TEMPORAL_SPATIAL", temporal__max_history_length=16383,
+                 temporal__accumulation_history_length=0)
     sess = session(s, P)
     max_m = 0.0
     for _ in range(40):
