@@ -57,3 +57,26 @@ if _MISSING:
     _WHAT = "; ".join(f"required module '{n}' cannot be imported ({e})" for n, e in _MISSING)
     raise pytest.UsageError(f"RESTIR test suite: {_WHAT}. The suite fails instead of skipping "
                             f"without it: {HINT}.")
+
+
+# A skipped test is a failed run: nothing in this suite may pass by skipping (a skip marker or
+# pytest.skip() added later, an importorskip). xfail is not a skip (it reports as one internally,
+# with `wasxfail` set) and deselection (-m "not slow", -k) never reaches the reports.
+_SKIPPED = []
+
+
+def pytest_runtest_logreport(report):
+    if report.skipped and not hasattr(report, "wasxfail"):
+        _SKIPPED.append(report.nodeid)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if _SKIPPED and exitstatus == 0:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _SKIPPED:
+        terminalreporter.write_line(
+            f"RESTIR test suite: {len(_SKIPPED)} test(s) skipped, which fails the run (the suite "
+            f"must not pass by skipping): " + ", ".join(_SKIPPED[:10]), red=True)

@@ -78,3 +78,30 @@ def test_missing_module_fails_the_run(case, tmp_path):
     else:
         # ImportError while loading the directory's conftest: names the module in the traceback.
         assert "while loading conftest" in out and f"import {blocked}" in out, out[-3000:]
+
+
+def test_a_skipped_test_fails_the_run(tmp_path):
+    """tests/conftest.py turns any skip into a failed run (xfail stays allowed)."""
+    (tmp_path / "test_tiny.py").write_text(
+        "import pytest\n"
+        "def test_ok():\n    pass\n"
+        "def test_skips():\n    pytest.skip('some reason')\n"
+        "@pytest.mark.xfail(reason='known', strict=False)\n"
+        "def test_xfails():\n    assert False\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    env["BLENDER_USER_RESOURCES"] = str(tmp_path / "blender-user")
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "tests.conftest",
+           "--rootdir", str(tmp_path), str(tmp_path / "test_tiny.py")]
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    out = p.stdout + p.stderr
+    assert p.returncode == pytest.ExitCode.TESTS_FAILED, f"exit {p.returncode}:\n{out[-3000:]}"
+    assert "1 passed, 1 skipped, 1 xfailed" in out, out[-3000:]
+    assert "test(s) skipped, which fails the run" in out and "test_skips" in out, out[-3000:]
+    # Without the skip the same file passes: the xfail alone does not fail the run.
+    (tmp_path / "test_tiny.py").write_text(
+        "import pytest\n"
+        "def test_ok():\n    pass\n"
+        "@pytest.mark.xfail(reason='known', strict=False)\n"
+        "def test_xfails():\n    assert False\n")
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
