@@ -122,11 +122,13 @@ def runs(tmp_path_factory, reference):
     the seeds: one 64x48 frame is a noisy estimate of a frame's error), printed once."""
     tmp = tmp_path_factory.mktemp("anim_runs")
     out = {}
-    variants = [("reuse", {}),
+    variants = [("reuse", {}),  # the defaults: Ray traced bias correction, permutation sampling on
                 ("no temporal", {"max_history_length": 0}),  # temporal off, spatial on
                 ("RIS only", {"resampling_mode": "NONE"}),
                 # The unbiased configuration (the High preset's reuse settings).
                 ("reuse RT", {"ray_traced": True}),
+                # RTXDI's SDK defaults (Basic bias correction, final-visibility reuse).
+                ("reuse Basic", {"basic": True}),
                 ("no temporal RT", {"ray_traced": True, "max_history_length": 0})]
     for name, kw in variants:
         mse, mae, bias, first = np.zeros(N), np.zeros(N), np.zeros(N), None
@@ -144,6 +146,10 @@ def runs(tmp_path_factory, reference):
                 sc.restir.spatial.bias_correction = "RAY_TRACED"
                 sc.restir.temporal.enable_permutation_sampling = False
                 sc.restir.shading.reuse_final_visibility = False
+            if kw.get("basic"):
+                sc.restir.temporal.bias_correction = "BASIC"
+                sc.restir.spatial.bias_correction = "BASIC"
+                sc.restir.shading.reuse_final_visibility = True
             images, rows = render_animation(sc, tmp, f"{name.replace(' ', '_')}_{seed}")
             if first is None:
                 first = dict(images=images, rows=rows)
@@ -195,8 +201,11 @@ def test_temporal_reuse_lowers_every_frames_error(runs, variant):
     assert all(a < b for a, b in zip(with_, without)), (with_, without)
     # The RMSE is dominated by the box top the light passes 0.5 m above (no history helps
     # there); the mean absolute error shows the gain everywhere else.
+    # Measured with the Ray traced defaults (8 seeds): MAE 0.312/0.319/0.293/0.291 against
+    # 0.343/0.346/0.331/0.334 without temporal reuse (9-13 % lower); the earlier Basic defaults
+    # gained more than 10 %.
     with_, without = runs["reuse" + variant]["mae"][1:], runs["no temporal" + variant]["mae"][1:]
-    assert all(a < 0.9 * b for a, b in zip(with_, without)), (with_, without)
+    assert all(a < 0.95 * b for a, b in zip(with_, without)), (with_, without)
 
 
 def test_unbiased_temporal_reuse_keeps_brightness(runs):
@@ -207,7 +216,12 @@ def test_basic_bias_correction_darkening_is_bounded(runs):
     # BASIC (the SDK default) assumes visibility in its MIS weights: darker near shadows, a bias
     # that compounds through the history. Measured mean ratio 0.94-0.97 here (0.92 by frame 4
     # at full history confidence); RAY_TRACED is unbiased (docs/restir-validation.md).
-    assert all(0.92 < b < 1.01 for b in runs["reuse"]["bias"]), runs["reuse"]["bias"]
+    assert all(0.92 < b < 1.01 for b in runs["reuse Basic"]["bias"]), runs["reuse Basic"]["bias"]
+
+
+def test_default_reuse_keeps_brightness(runs):
+    # The defaults use Ray traced bias correction: within 3 % like the unbiased configuration.
+    assert all(abs(b - 1.0) < 0.03 for b in runs["reuse"]["bias"]), runs["reuse"]["bias"]
 
 
 def test_persistent_data_keeps_the_session_too(scene, tmp_path):
