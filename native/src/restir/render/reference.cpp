@@ -30,6 +30,7 @@ ReferenceRenderer::ReferenceRenderer(std::shared_ptr<const Scene> scene, uint32_
     for (uint32_t i = 0; i < m_scene->lights().size(); ++i)
         if (light_is_infinite(m_scene->light(i))) m_infinite_lights.push_back(i);
     if (!m_scene->camera().world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
+    if (p.light_selection == LightSelection::Tree) m_tree = light_tree_for(m_scene);
 }
 
 namespace {
@@ -103,9 +104,20 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     const float u_sel = rng.uniform();
     const float u_sel_accept = rng.uniform();
     const Vec2 u_light = rng.uniform2();
+    // The selection pmf of the strategy in use, for the MIS weights of both techniques.
+    const LightTree* tree = m_tree.get();
+    auto selection_pmf = [&](uint32_t li) { return tree ? tree->pmf(ctx, li) : dist.pmf(li); };
     if (m_params.use_light_sampling && !dist.empty()) {
         float pmf = 0.f;
-        const uint32_t li = dist.sample(u_sel, u_sel_accept, &pmf);
+        uint32_t li = 0;
+        if (tree) {
+            // 48 bits for the descent: each level rescales u, 24 would run out at 1M lights.
+            const LightTree::Selection s = tree->sample(ctx, double(u_sel) + double(u_sel_accept) * 0x1p-24);
+            li = s.light >= 0 ? uint32_t(s.light) : 0u;
+            pmf = s.light >= 0 ? s.pmf : 0.f;
+        } else {
+            li = dist.sample(u_sel, u_sel_accept, &pmf);
+        }
         const LightDesc& l = scene.light(li);
         LightSample ls;
         if (pmf > 0.f && sample_light(l, ctx, u_light, ls)) {
@@ -146,7 +158,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             if (is_black(le)) return;
             float w = 1.f;
             if (m_params.use_light_sampling) {
-                const float light_pdf = dist.pmf(li) * light_pdf_sa(l, ctx, bs.wi, d);
+                const float light_pdf = selection_pmf(li) * light_pdf_sa(l, ctx, bs.wi, d);
                 w = power_heuristic(bs.eval.pdf_sa, light_pdf);
             }
             L += shade_with(bs.eval, l, le) * (w / bs.eval.pdf_sa);

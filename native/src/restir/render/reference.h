@@ -1,8 +1,9 @@
 // Reference direct-lighting integrator: the project's ground truth.
 // Per pixel sample: a camera ray through a Blackman-Harris-filtered film position; emission seen
 // directly (emissive surfaces, visible light shapes, the world); at the first surface one
-// next-event-estimation sample (power-based light selection, then the light's own sampling) and
-// one BSDF sample, combined with the power heuristic (Veach 1997). This is what Cycles computes
+// next-event-estimation sample (light selection by the light tree, scene/light_tree.h, or by
+// power; then the light's own sampling) and one BSDF sample, combined with the power heuristic
+// (Veach 1997), whose light pdf includes the selection pmf of the same strategy. This is what Cycles computes
 // with max bounces 0 (docs/testing.md), so the two must agree to within noise.
 #pragma once
 
@@ -11,9 +12,16 @@
 #include <memory>
 
 #include "restir/render/film.h"
+#include "restir/scene/light_tree.h"
 #include "restir/scene/scene.h"
 
 namespace restir {
+
+// How next-event estimation picks a light.
+enum class LightSelection : uint32_t {
+    Power = 0,  // proportional to emitted power, the same for every receiver
+    Tree = 1,   // light tree: power, distance and orientation for this receiver
+};
 
 struct ReferenceParams {
     // Seed of every random stream; the image is a function of (scene, params, sample range).
@@ -31,6 +39,10 @@ struct ReferenceParams {
     bool use_light_sampling = true;
     // BSDF sampling on/off (off = light sampling only).
     bool use_bsdf_sampling = true;
+    // Light selection for next-event estimation. POWER by default: the tree wins where power
+    // selection fails (a near dim light among far bright ones) but loses at equal time on the
+    // standard and many-light scenes (docs/light-tree.md has the measurements).
+    LightSelection light_selection = LightSelection::Power;
 };
 
 ReferenceParams default_reference_params();
@@ -74,6 +86,7 @@ class ReferenceRenderer {
     Film m_film;
     uint32_t m_tiles_x, m_tiles_y;
     std::vector<uint32_t> m_infinite_lights;
+    std::shared_ptr<const LightTree> m_tree;  // LightSelection::Tree only
     Transform m_camera_from_world;
     RenderStats m_total;
     std::atomic<bool> m_cancel{false};
