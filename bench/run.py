@@ -8,8 +8,8 @@ frame, and (on the park) the settings table. Plus memory per emitter and per pix
 (bench/memory.py). Targets are reported, never asserted.
 
 Usage: .venv/bin/python bench/run.py [--quick] [--scenes park,fair,...] [--scenes-dir DIR]
-  --scenes-dir (or $RESTIR_BENCH_SCENES): the public .blend files; default ../shared/scenes next
-  to the repository. Missing files are reported and their scenes skipped.
+  --scenes-dir (or $RESTIR_BENCH_SCENES): the public .blend files; default shared/scenes in the
+  repository's parent directory. Missing files are reported and their scenes skipped.
   --quick: tiny images and sample counts (a smoke run of a few minutes); writes to
   build/bench_quick/ unless --out-dir is given.
 """

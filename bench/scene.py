@@ -1,4 +1,4 @@
-"""Benchmark scene ("park", after performance.md §C1): a 200 m ground, box occluders and L small
+"""Benchmark scene ("park", docs/benchmarks.md, Scenes): a 200 m ground, box occluders and L small
 emissive triangles on sagging strings 3-12 m up, seen from street level. Generated with numpy
 (deterministic for a seed) and turned into either a native scene or a bpy scene for Cycles, so
 both renderers see exactly the same triangles, materials and camera."""

@@ -197,7 +197,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             width, height = int(self.resolution_x), int(self.resolution_y)
             layer_name = depsgraph.view_layer.name
             # Begin the result first: bpy 5.0.1 segfaults on write_still if a render ends
-            # without one (reliability.md §0.4), so every path below must reach end_result.
+            # without one (docs/robustness-notes.md, Render results), so every path below must
+            # reach end_result.
             result = self.begin_result(0, 0, width, height, layer=layer_name)
             if result is None:
                 raise RuntimeError("Blender returned no render result")

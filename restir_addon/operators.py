@@ -36,8 +36,9 @@ def quality_paths():
     return paths
 
 
-# Differences from the property defaults (= Medium). rtxdi.md §9 table; ReGIR
-# is not in the core, so the sample's "ReGIR RIS" rows use power-proportional light tiles.
+# Differences from the property defaults (= Medium), after the RTXDI sample app's presets
+# (docs/rtxdi-notes.md, Sample app presets); ReGIR is not in the core, so the sample's ReGIR rows
+# use power-proportional light tiles.
 QUALITY_PRESETS = {
     # Half the pixels per frame, 4 light candidates, no BSDF candidates, fastest normalisation.
     "FAST": {
@@ -199,7 +200,7 @@ class RESTIR_OT_quality_preset_add(AddPresetBase, bpy.types.Operator):
 
 DENOISE_TREE_NAME = "RESTIR Denoising"
 DENOISE_NODE_NAME = "RESTIR Denoise"
-# OIDN gives meaningless values on tiny images (reliability.md C7): below this many pixels in
+# OIDN gives meaningless values on tiny images (docs/settings.md, Denoising): below this many pixels in
 # either direction the tree passes the image through unchanged.
 MIN_DENOISE_SIZE = 8
 _TREE_TAG = "restir_denoising"

@@ -83,7 +83,7 @@ def _m4(m):
 def view_from_matrices(view_matrix, window_matrix, width, height, is_perspective=True):
     """ViewParams from RegionView3D matrices (view = world->view, window = projection).
 
-    Inverts Blender's perspective_m4 / orthographic_m4 (blender-addon.md §1.5):
+    Inverts Blender's perspective_m4 / orthographic_m4:
       perspective: W00 = 2n/(r-l), W02 = (r+l)/(r-l), W22 = -(f+n)/(f-n), W23 = -2fn/(f-n)
       ortho:       W00 = 2/(r-l),  W03 = -(r+l)/(r-l), W22 = -2/(f-n),    W23 = -(f+n)/(f-n)
     An ortho viewport has a negative near plane (the view origin sits inside the scene); the
@@ -223,7 +223,7 @@ class ExportCache:
     re-evaluated, and keeps it through transform, material and light edits (verified, see
     docs/viewport.md). Objects sharing a mesh share the key. A geometry update reported by
     depsgraph.updates for the object also forces a re-export (belt and braces). Pointers are never
-    cached (they go stale after undo, reliability.md R18). Unused entries are swept after
+    cached (they go stale after undo: docs/robustness-notes.md). Unused entries are swept after
     each sync (deleted / hidden objects)."""
 
     def __init__(self, counters):
@@ -681,7 +681,7 @@ class ViewportSession:
 
 @atexit.register
 def _shutdown():
-    # Join worker threads before the interpreter goes away (reliability.md R6, R17).
+    # Join worker threads before the interpreter goes away (docs/robustness-notes.md, Shutdown).
     for vs in list(_LIVE):
         vs.cancel()
 

@@ -1,6 +1,6 @@
 # Blender lights -> physical units exactly as Cycles converts them (docs/units.md).
 #
-# Verified against Cycles 5.0.1 renders (blender-addon.md §3.2 and our own checks):
+# Verified against Cycles 5.0.1 renders (docs/units.md, How the factors were checked):
 #   strength = color * (temperature_color if use_temperature) * energy * 2**exposure
 #   POINT/SPOT  intensity I = strength / (4*pi) W/sr; normalize=False multiplies by the
 #               sphere area 4*pi*r^2 (Cycles uses the placeholder area 4 when r = 0)

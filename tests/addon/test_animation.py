@@ -237,7 +237,7 @@ def test_persistent_data_keeps_the_session_too(scene, tmp_path):
 
 def test_command_line_animation_equivalent(scene, tmp_path):
     """`blender -b anim.blend -E RESTIR -o //out/f_#### -F OPEN_EXR -s 1 -e N -a`, written with
-    the bpy module as blender-addon.md §7 does: a fresh process registers the add-on, opens the
+    the bpy module (docs/viewport.md, section 6): a fresh process registers the add-on, opens the
     file and renders the range."""
     build_animation(scene)
     blend = tmp_path / "anim.blend"

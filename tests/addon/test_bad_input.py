@@ -1,4 +1,4 @@
-# Bad input (reliability.md §1.6): never an exception from the exporter except for a missing
+# Bad input (docs/robustness-notes.md, Bad input): never an exception from the exporter except for a missing
 # camera; lights that contribute nothing are skipped, with a warning when it is not obvious.
 import math
 

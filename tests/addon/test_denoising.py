@@ -1,5 +1,5 @@
 # restir.setup_denoising: Blender's OIDN Denoise node in the 5.0 compositor, fed by the
-# Denoising Normal / Denoising Albedo passes (reliability.md §2.3).
+# Denoising Normal / Denoising Albedo passes (docs/settings.md, Denoising).
 import bpy
 import numpy as np
 import pytest
@@ -107,7 +107,7 @@ def test_denoised_restir_frame_is_closer_to_the_reference(scene, tmp_path):
 
 @requires_native
 def test_tiny_images_bypass_the_denoiser(scene, tmp_path):
-    # OIDN is meaningless below ~8 px (reliability.md C7): the tree passes such images through.
+    # OIDN is meaningless below ~8 px (docs/settings.md, Denoising): the tree passes them through.
     path = _noisy_scene(scene, tmp_path, operators.MIN_DENOISE_SIZE - 4)
     raw = _render(scene, path, compositing=False)
     den = _render(scene, path, compositing=True)

@@ -30,7 +30,7 @@ def _same(a, b):
             assert a[k] == b[k], k
 
 
-# What each preset must set (rtxdi.md §9 table, mapped onto the core).
+# What each preset must set (the sample app's presets, docs/rtxdi-notes.md, mapped onto the core).
 EXPECTED = {
     "FAST": {"checkerboard": "BLACK", "presampling.local_light_sampling": "POWER_TILES",
              "initial.num_local_light_samples": 4, "initial.num_brdf_samples": 0,

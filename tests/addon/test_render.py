@@ -32,7 +32,7 @@ def _render_still(path):
 
 
 @pytest.mark.parametrize("light,expected", [
-    # White diffuse plane seen head-on: pixel = E / pi (blender-addon.md §3.2).
+    # White diffuse plane seen head-on: pixel = E / pi (docs/units.md).
     (dict(kind="POINT", energy=1000.0, location=(0, 0, 2), shadow_soft_size=0.0),
      1000 / (4 * PI ** 2 * 4)),
     (dict(kind="SPOT", energy=1000.0, location=(0, 0, 2), shadow_soft_size=0.0,

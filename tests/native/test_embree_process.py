@@ -1,4 +1,4 @@
-"""The native core inside Blender's process (reliability.md §0.8, R11).
+"""The native core inside Blender's process (docs/embree.md, Symbol interposition).
 
 Blender's binary has its own libembree4.so.4 (4.4.0) and libtbb.so.12 in the global symbol scope; the
 PyPI embreex module brings a second, renamed Embree + TBB. Each case renders a fixed scene in a

@@ -1,4 +1,4 @@
-"""Bad input and extreme cases through the native API (reliability.md §1.6): every scene must commit,
+"""Bad input and extreme cases through the native API (docs/robustness-notes.md): every scene must commit,
 render a finite image with bounded values, and report what it dropped; wrongly typed buffers must raise
 TypeError instead of being silently copied (.noconvert())."""
 import math
@@ -272,7 +272,7 @@ def closed_box(s, mat, half=1.0, centre=(0.0, 0.0, 0.0)):
 
 
 def test_dim_light_in_a_closed_box_next_to_a_bright_one():
-    """reliability.md S11: a 1e-9 light alone inside a closed box, a 1e9 light outside. The defensive
+    """A 1e-9 light alone inside a closed box, a 1e9 light outside (docs/robustness-notes.md). The defensive
     mixture keeps the dim light selectable, so the inside of the box is lit (and correctly so)."""
     rho, i_dim = 0.5, 1e-9
     s = rn.Scene()

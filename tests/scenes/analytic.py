@@ -2,7 +2,7 @@
 """Analytic (or accurately integrated) irradiance at points of a receiving plane.
 
 All functions are pure numpy (no bpy) and vectorised over the receiver position(s). Units follow
-Blender/Cycles 5.0 as measured (docs/testing.md, and shared reference blender-addon.md §3.2):
+Blender/Cycles 5.0 as measured (docs/units.md, docs/testing.md):
 
 - point / spot of power P [W]: radiant intensity I = P / (4 pi)           [W/sr]
 - sphere light (point with radius R, soft falloff off): radiance L = P / (4 pi^2 R^2)
@@ -91,7 +91,7 @@ def irradiance_soft_point(power, radius, height, x, y, center=(0.0, 0.0)):
     the shading point. That disk subtends a circular cone with tan(alpha) = R/D, i.e.
     sin^2(alpha) = R^2/(R^2 + D^2), so
         E = pi L sin^2(alpha) cos(theta) = P cos(theta) / (4 pi (R^2 + D^2)).
-    (On axis this is the 'disk law' r^2/(r^2+d^2) measured in blender-addon.md §3.2.)
+    (On axis this is the 'disk law' r^2/(r^2+d^2) measured in Cycles: docs/units.md.)
     """
     dx, dy = np.asarray(x) - center[0], np.asarray(y) - center[1]
     d2 = dx * dx + dy * dy + height * height
