@@ -1,6 +1,6 @@
 // nanobind module `_restir_native`: the only code that includes nanobind. API: native/API.md.
 // Buffers are taken with .noconvert(): a wrongly typed or strided array raises TypeError instead
-// of being silently copied (reliability.md §0.9).
+// of being silently copied (docs/robustness-notes.md, Array arguments).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
@@ -529,5 +529,5 @@ NB_MODULE(_restir_native, m) {
             return d;
         },
         "scene"_a, "width"_a, "height"_a, "shadow_per_pixel"_a = 1, "seed"_a = 0, "threads"_a = 0, "repetitions"_a = 3,
-        "Times Embree alone on primary + ReSTIR-like shadow rays (performance.md §B)");
+        "Times Embree alone on primary + ReSTIR-like shadow rays");
 }

@@ -1,5 +1,5 @@
 // Minimal deterministic parallel loop: std::thread workers pull item indices from an atomic
-// counter (reliability.md §2.4: no new runtime in Blender's process, deterministic tiles).
+// counter: no new runtime in Blender's process, deterministic tiles (docs/robustness-notes.md).
 // Results must depend only on the item index, never on which thread ran it.
 #pragma once
 

@@ -51,7 +51,7 @@ float power_heuristic(float pdf_a, float pdf_b);
 
 // Alias table over non-negative weights, built in double precision. A defensive mixture
 // pmf_i = (1 - eps) w_i / W + eps / N_positive over entries with w_i > 0 keeps every light with
-// non-zero power selectable even at power ratios of 1e18 (reliability.md §0.5, S11).
+// non-zero power selectable even at power ratios of 1e18 (docs/robustness-notes.md).
 // Entries with weight 0, NaN or Inf are never selected (pmf 0).
 class DiscreteDistribution {
   public:

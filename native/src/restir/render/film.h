@@ -1,6 +1,6 @@
 // Accumulation film: per-pixel sums of combined RGBA and the auxiliary passes, plus a sample
 // count. Rows are stored bottom-first (Blender's render-result order). Every value entering the
-// film has passed ensure_finite (reliability.md §0.7).
+// film has passed ensure_finite (docs/robustness-notes.md, Non-finite values).
 #pragma once
 
 #include <cstdint>

@@ -140,7 +140,7 @@ void RestirSession::update_light_changes() {
         if (m_light_changed[i]) m_changed_lights.emplace_back(i, prev_index[i]);
 }
 
-// ---- Light tiles (rtxdi.md §2.4) -----------------------------------------------------------------
+// ---- Light tiles (docs/rtxdi-notes.md, Light tiles) -----------------------------------------------
 
 void RestirSession::presample_tiles(Counters& c) {
     const PresamplingParams& pp = m_params.presampling;

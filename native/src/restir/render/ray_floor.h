@@ -1,4 +1,4 @@
-// Embree ray-floor measurement (performance.md §B): the cost of the rays a frame traces, with
+// Embree ray-floor measurement: the cost of the rays a frame traces, with
 // nothing else. Primary rays through pixel centres, and "ReSTIR-like" shadow rays from each
 // primary hit to a point on a power-sampled light, traced in pixel order with the same
 // single-ray API the renderer uses. Frame time / floor time tells how much the rest costs.

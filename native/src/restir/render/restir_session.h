@@ -2,15 +2,15 @@
 // light tiles between frames. One object serves the viewport, animation renders (frame N reuses
 // frame N-1 through motion vectors) and F12 accumulation of K frames.
 //
-// Pipeline per frame (RTXDI's pass order, rtxdi.md §5.6): presample light tiles -> primary
+// Pipeline per frame (RTXDI's pass order, docs/rtxdi-notes.md): presample light tiles -> primary
 // G-buffer with motion vectors -> initial sampling -> temporal resampling (+ boiling filter) ->
 // spatial resampling -> final shading (visibility, reuse, discard) -> write-back for the next
 // frame. Passes run over 16x16 pixel blocks on all cores; every random number is a function of
 // (seed, pixel or block, frame, pass), so images do not depend on the thread count.
 //
-// Deviations from the SDK, each on purpose (the SDK quirks listed in rtxdi.md):
+// Deviations from the SDK, each on purpose (docs/rtxdi-notes.md, SDK quirks and our deviations):
 // 1. BSDF-hit MIS uses the pdf of the local strategy actually in use (uniform / power / tiles),
-//    not always the power pdf, so the MIS weights sum to one in every mode (rtxdi.md §3.3).
+//    not always the power pdf, so the MIS weights sum to one in every mode.
 // 2. Every light that a BSDF ray can hit (triangles, rect/disk/sphere shapes, the world, suns
 //    with an angle) takes part in BSDF MIS; delta lights only through light sampling.
 // 3. Disk lights use one area (pi r^2) for power, sampling and radiance (the SDK mixes 2 pi r^2).

@@ -94,7 +94,7 @@ struct RestirSession::Counters {
     FrameStats s;
 };
 
-// Identity keys of lights and instances of one scene (rtxdi.md §4.5).
+// Identity keys of lights and instances of one scene (docs/rtxdi-notes.md, Light identity).
 struct RestirSession::LightKeyMap {
     std::unordered_map<int64_t, uint32_t> analytic;  // light key -> index
     std::unordered_map<int64_t, uint32_t> instance;  // instance key -> index

@@ -7,7 +7,7 @@ namespace restir {
 
 using namespace session_detail;
 
-// Pairwise MIS (Bitterli 2022, ch. 9; RTXDI_DISpatialResamplingWithPairwiseMIS, rtxdi.md §5.4):
+// Pairwise MIS (Bitterli 2022, ch. 9; RTXDI_DISpatialResamplingWithPairwiseMIS, docs/rtxdi-notes.md):
 // each neighbour i is weighed against the centre c alone, with k = neighbours requested:
 //   m_i(x) = (1/j) k M_i p_i(x) / (k M_i p_i(x) + M_c p_c(x)),   m_c(x) = (1/j) sum_i (1 - that at x),
 // j = neighbours used, so the weights of any x sum to one over the domains (an unbiased

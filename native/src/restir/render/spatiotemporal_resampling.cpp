@@ -6,7 +6,7 @@ namespace restir {
 
 using namespace session_detail;
 
-// Fused spatiotemporal resampling (RTXDI_DISpatioTemporalResampling, rtxdi.md §5.5): one
+// Fused spatiotemporal resampling (RTXDI_DISpatioTemporalResampling, docs/rtxdi-notes.md): one
 // resampling of the pixel's initial reservoir with the temporal candidate and spatial
 // neighbours, all taken from the previous frame's reservoirs around the reprojected position
 // (M capped, lights translated, one frame older; disocclusion boost where no temporal surface

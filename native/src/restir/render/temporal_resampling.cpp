@@ -59,7 +59,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                 } else {
                     // Generalized balance heuristic per candidate (two domains): the target of a
                     // sample in the previous domain is evaluated on the previous surface with the
-                    // previous frame's light data (rtxdi.md §4.4), times its visibility for Ray
+                    // previous frame's light data (docs/rtxdi-notes.md), times its visibility for Ray
                     // traced. RTXDI applies the MIS weight only to the selected sample
                     // (pi / piSum); that is unbiased too, but where the previous domain cannot
                     // produce the current sample (shadowed there, common with permutation
@@ -240,7 +240,7 @@ float RestirSession::history_confidence(float m_prev, float m_cur, double keep, 
     return float(m);
 }
 
-// Boiling filter over the 8x8 groups of one 16x16 block (rtxdi.md §4.6).
+// Boiling filter over the 8x8 groups of one 16x16 block (docs/rtxdi-notes.md, Boiling filter).
 void RestirSession::boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1,
                                FrameStats& st) const {
     const TemporalResamplingParams& tp = m_params.temporal;

@@ -1,4 +1,4 @@
-// Parameter sanitising (reliability.md §1.6, settings side C3-C6).
+// Parameter sanitising (docs/robustness-notes.md, Bad input).
 #include "restir/restir/params.h"
 
 #include <algorithm>

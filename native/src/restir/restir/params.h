@@ -1,7 +1,7 @@
 // ReSTIR DI parameters: one POD struct per pass, every field documented, defaults in one place
-// (the default_*() functions, mirroring RTXDI's GetDefaultReSTIRDI*Params, rtxdi.md §3.1, §4.1,
-// §5.1, §6). The Blender properties (restir_addon/properties.py) mirror these structs field for
-// field; tests/addon/test_params_sync.py keeps them in sync.
+// (the default_*() functions, mirroring RTXDI's GetDefaultReSTIRDI*Params, whose values
+// docs/rtxdi-notes.md lists). The Blender properties (restir_addon/properties.py) mirror these
+// structs field for field; tests/addon/test_params_sync.py keeps them in sync.
 #pragma once
 
 #include <cstdint>
@@ -69,7 +69,7 @@ struct FrameParams {
     bool freeze_random = false;
 };
 
-// Pre-randomized light tiles (rtxdi.md §2.1, §2.4, §2.5).
+// Pre-randomized light tiles (docs/rtxdi-notes.md, Light tiles).
 struct PresamplingParams {
     // How local-light candidates are drawn.
     LocalLightSampling local_light_sampling = LocalLightSampling::PowerTiles;
@@ -82,7 +82,7 @@ struct PresamplingParams {
     uint32_t tile_block_size = 16;
 };
 
-// Initial candidate generation (RTXDI_SampleLightsForSurface, rtxdi.md §3).
+// Initial candidate generation (RTXDI_SampleLightsForSurface; docs/rtxdi-notes.md, Initial sampling).
 struct InitialSamplingParams {
     // Candidates from local lights (emissive triangles, points, spots, areas). Cost: one light
     // evaluation each; more = better initial samples.
@@ -100,7 +100,7 @@ struct InitialSamplingParams {
     bool enable_initial_visibility = true;
 };
 
-// Temporal reuse (rtxdi.md §4).
+// Temporal reuse (docs/rtxdi-notes.md, Temporal resampling).
 struct TemporalResamplingParams {
     // Relative view-depth difference above which the previous pixel is rejected.
     float depth_threshold = 0.1f;
@@ -137,7 +137,7 @@ struct TemporalResamplingParams {
     uint32_t changed_light_history_length = 3;
 };
 
-// Spatial reuse (rtxdi.md §5).
+// Spatial reuse (docs/rtxdi-notes.md, Spatial resampling).
 struct SpatialResamplingParams {
     // Neighbours per pixel (each one costs a target evaluation; Ray traced adds a ray each).
     uint32_t num_samples = 1;
@@ -158,7 +158,7 @@ struct SpatialResamplingParams {
     bool discount_naive_samples = false;
 };
 
-// Final shading (rtxdi.md §6).
+// Final shading (docs/rtxdi-notes.md, Final shading and visibility reuse).
 struct ShadingParams {
     // Trace a visibility ray for the shaded sample (off = unshadowed, for debugging).
     bool enable_final_visibility = true;
@@ -192,7 +192,7 @@ struct RestirParams {
 // does not have (docs/settings.md, "Defaults that differ from RTXDI").
 inline RestirParams default_restir_params() { return RestirParams{}; }
 
-// Clamps every field to a safe range (reliability.md §1.6 C3-C6): counts, radii, history.
+// Clamps every field to a safe range (docs/robustness-notes.md, Bad input): counts, radii, history.
 void sanitize_params(RestirParams& p);
 
 }  // namespace restir

@@ -1,11 +1,11 @@
 // DI reservoirs: streaming weighted reservoir sampling (Alg. 3 of Bitterli et al. 2020),
-// combination and finalisation, in RTXDI's formulation (rtxdi.md §1): a reservoir stores a
+// combination and finalisation, in RTXDI's formulation (docs/rtxdi-notes.md): a reservoir stores a
 // *reference* to its sample (light index + primary-sample uv), the unbiased contribution weight
 // W (`ucw`), the target pdf at the owning surface and the confidence M.
 //
 // Deviations from the SDK, on purpose:
 // - The running weight sum is a double while streaming (ReservoirBuilder); float32 saturates at
-//   2^24 unit weights and loses dim lights next to bright ones (reliability.md §0.5).
+//   2^24 unit weights and loses dim lights next to bright ones (docs/robustness-notes.md).
 // - uv is kept in float32, not 16-bit fixed point, so a sample re-created at another receiver
 //   is exactly the same point.
 // - A candidate's weight is rejected (treated as 0) if it is NaN, Inf or negative, instead of

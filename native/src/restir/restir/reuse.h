@@ -1,4 +1,4 @@
-// Screen-space helpers of the reuse passes (rtxdi.md §4.3, §4.6, §5.2, §7): the low-discrepancy
+// Screen-space helpers of the reuse passes (docs/rtxdi-notes.md): the low-discrepancy
 // neighbour offset table, permutation sampling, border mirroring, checkerboard fields and the
 // boiling filter. Pure functions, unit-tested in reuse_test.cpp.
 #pragma once

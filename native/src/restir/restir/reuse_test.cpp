@@ -1,5 +1,5 @@
 // Tests of restir/reuse.h: the neighbour offset table, border mirroring, permutation sampling,
-// checkerboard fields and the boiling filter (rtxdi.md §4.3, §4.6, §5.2, §7).
+// checkerboard fields and the boiling filter (docs/rtxdi-notes.md).
 #include <gtest/gtest.h>
 
 #include <cmath>

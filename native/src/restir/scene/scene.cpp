@@ -1,6 +1,6 @@
 // Scene assembly and validation (see scene.h). The geometry filter here mirrors what Embree drops
-// silently (reliability.md §0.2), so the light builder never turns discarded triangles into NaN
-// light power.
+// silently (docs/embree.md, Dropped primitives), so the light builder never turns discarded
+// triangles into NaN light power.
 #include "restir/scene/scene.h"
 
 #include <algorithm>
