@@ -155,3 +155,54 @@ def test_checkerboard_history_is_reindexed_when_the_light_list_changes():
     buf = np.empty(W * H * 4, np.float32)
     sess.read_frame(buf)
     assert np.isfinite(buf).all()
+
+
+def test_tile_settings_at_their_maxima_fit_in_memory():
+    # 4096 tiles x 65536 lights asked for 45 GB in one allocation; the slots are now capped.
+    P = _params()
+    P.presampling.tile_count = 4096
+    P.presampling.tile_size = 65536
+    sess = rn.RestirSession(W, H, P)
+    p = sess.params.presampling
+    assert p.tile_count * p.tile_size <= 1 << 20 and p.tile_count >= 1 and p.tile_size >= 1
+    sess.set_scene(S.build_scene(width=W, height=H))
+    sess.render_frame()
+    buf = np.empty(W * H * 4, np.float32)
+    sess.read_frame(buf)
+    assert np.isfinite(buf).all()
+
+
+def test_a_session_too_large_for_memory_is_refused_before_allocating():
+    per_px = rn.RestirSession.bytes_per_pixel()
+    assert 300 < per_px < 1000
+    w, h = 46000, 46000  # ~2.1e9 pixels: hundreds of GB
+    with pytest.raises(ValueError, match="GB available"):
+        rn.RestirSession(w, h, _params())
+
+
+def test_lights_without_shadows_are_not_bsdf_candidates():
+    """A light that casts no shadow lights the floor through an occluder by light sampling; BSDF
+    rays are stopped by the occluder, so counting them in the MIS weights darkened it there."""
+    import math
+
+    def scene(cast_shadow):
+        rect = S.overhead_rect(height=1.3, half=2.0)
+        rect.cast_shadow = cast_shadow
+        return S.build_scene(width=W, height=H, n_emissive=0, rect=False, sphere=False, sun=False, world=None,
+                             extra_lights=(rect,), box=True)
+
+    light_only = dict(mode="RIS", resampling="NONE", **{"initial.num_brdf_samples": 0})
+    shadowed = S.seed_sweep(scene(True), W, H, light_only, seeds=range(1, 9), frames=1).mean(axis=0)
+    open_ = scene(False)
+    x0 = S.seed_sweep(open_, W, H, light_only, seeds=range(1, 257), frames=1)
+    # Where the box shadows the floor when shadows are on: lit only through the occluder now.
+    under = (shadowed < 0.6 * x0.mean(axis=0)) & (x0.mean(axis=0) > 0)
+    assert under.sum() >= 10
+    x1 = S.seed_sweep(open_, W, H, dict(mode="RIS", resampling="NONE", **{"initial.num_brdf_samples": 1}),
+                      seeds=range(1, 257), frames=1)
+    # Paired by seed: the light candidates use the same random stream with and without the BSDF
+    # candidate (it has its own), so the difference isolates the BSDF technique's MIS share.
+    d = x1[:, under].mean(axis=1) - x0[:, under].mean(axis=1)
+    se = d.std(ddof=1) / math.sqrt(len(d))
+    # Before: -2.1 % of the lit value there (z = -8.5 over 256 seeds); now the same estimate exactly.
+    assert abs(d.mean()) <= 4.0 * se + 1e-7 * x0[:, under].mean(), (d.mean(), se)

@@ -433,6 +433,8 @@ NB_MODULE(_restir_native, m) {
 
     nb::class_<RestirSession>(m, "RestirSession")
         .def(nb::init<uint32_t, uint32_t, const RestirParams&>(), "width"_a, "height"_a, "params"_a)
+        .def_static("bytes_per_pixel", &RestirSession::bytes_per_pixel,
+                    "Bytes of per-pixel buffers a session allocates (checked against MemAvailable)")
         .def("set_params", &RestirSession::set_params)
         .def_prop_ro("params", [](const RestirSession& s) { return s.params(); })
         .def("set_scene", [](RestirSession& s, const PyScene& sc) { s.set_scene(sc.scene); })

@@ -209,7 +209,8 @@ void RestirSession::pass_initial(Counters* counters) {
                     float ts[4];
                     const uint32_t nsh = sc.accel().intersect_lights_all(lr, 4, shapes, ts);
                     for (uint32_t k = 0; k < nsh; ++k) {
-                        if (light_invert(sc.light(uint32_t(shapes[k])), ctx, bs.wi, br.org + bs.wi * ts[k], {0, 0}, uv)) {
+                        if (m_brdf_hittable[uint32_t(shapes[k])] &&
+                            light_invert(sc.light(uint32_t(shapes[k])), ctx, bs.wi, br.org + bs.wi * ts[k], {0, 0}, uv)) {
                             cand[nc] = uint32_t(shapes[k]); cand_uv[nc++] = uv;
                         }
                     }
@@ -217,7 +218,8 @@ void RestirSession::pass_initial(Counters* counters) {
                         const Instance& inst = sc.instances()[bh.instance];
                         if (!inst.prim_light.empty() && inst.prim_light[bh.prim] >= 0) {
                             const uint32_t li = uint32_t(inst.prim_light[bh.prim]);
-                            if (light_invert(sc.light(li), ctx, bs.wi, br.org + bs.wi * bh.t, {bh.u, bh.v}, uv)) {
+                            if (m_brdf_hittable[li] &&
+                                light_invert(sc.light(li), ctx, bs.wi, br.org + bs.wi * bh.t, {bh.u, bh.v}, uv)) {
                                 cand[nc] = li; cand_uv[nc++] = uv;
                             }
                         }

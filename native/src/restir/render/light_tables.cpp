@@ -32,7 +32,10 @@ void RestirSession::ensure_scene_tables() {
         } else {
             local.push_back(i);
             power.push_back(light_power(l, sc.scene_radius()));
-            m_brdf_hittable[i] = (l.type == LightType::Triangle) || light_is_intersectable(l);
+            // A light that casts no shadow is lit through geometry by light sampling, which BSDF
+            // rays (stopped by that geometry) cannot match: it leaves the BSDF technique, so the
+            // MIS weights of its light samples are 1 everywhere instead of summing below 1.
+            m_brdf_hittable[i] = ((l.type == LightType::Triangle) || light_is_intersectable(l)) && l.cast_shadow;
         }
     }
     const LocalLightSampling mode = m_params.presampling.local_light_sampling;

@@ -1,8 +1,11 @@
 // ReSTIR DI render session (see restir_session.h for the pipeline and the deviations from RTXDI).
 #include "restir/render/session_internal.h"
 
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
+
+#include "restir/core/memory.h"
 
 namespace restir {
 
@@ -14,6 +17,16 @@ RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams
     if (uint64_t(width) * height > (uint64_t(1) << 31)) throw std::invalid_argument("resolution too large");
     sanitize_params(m_params);
     const uint64_t n = uint64_t(width) * height;
+    // Everything below is allocated now, before the first byte: refuse what cannot fit.
+    const uint64_t need = n * bytes_per_pixel();
+    const uint64_t have = available_memory_bytes();
+    if (have > 0 && need > have) {
+        char msg[200];
+        std::snprintf(msg, sizeof msg, "%ux%u needs %.1f GB for the ReSTIR buffers (%llu B per pixel); %.1f GB available",
+                      width, height, double(need) / 1e9, static_cast<unsigned long long>(bytes_per_pixel()),
+                      double(have) / 1e9);
+        throw std::length_error(msg);
+    }
     m_g.resize(n);
     m_g_prev.resize(n);
     m_emission.resize(n);
@@ -35,6 +48,11 @@ RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams
 }
 
 RestirSession::~RestirSession() = default;
+
+uint64_t RestirSession::bytes_per_pixel() {
+    return 2 * sizeof(GPixel) + 3 * sizeof(Vec3) + 3 * sizeof(float) + sizeof(Vec2) + 4 * sizeof(Reservoir) +
+           3 * sizeof(uint8_t) + 4 * sizeof(float) + 4 * sizeof(double);
+}
 
 void RestirSession::check_idle(const char* what) const {
     if (m_busy.load()) throw std::logic_error(std::string(what) + ": the session is rendering a frame");

@@ -96,6 +96,9 @@ class RestirSession {
     // thread would otherwise free the scene in use).
     bool busy() const { return m_busy.load(); }
 
+    // Bytes the per-pixel buffers take (checked against the available memory before allocating).
+    static uint64_t bytes_per_pixel();
+
     uint32_t width() const { return m_width; }
     uint32_t height() const { return m_height; }
     uint64_t frame_index() const { return m_frame; }
@@ -132,7 +135,15 @@ class RestirSession {
     void pass_fused(Counters* c);
     bool find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& rng, uint32_t frame_random, int& qx, int& qy) const;
     Reservoir load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st, int64_t& prev_light_before) const;
-    double block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const;
+    // Sum and count of this frame's unshadowed initial estimates over a 16x16 block (the local
+    // lighting level the history confidence compares light changes with).
+    struct BlockZ {
+        double sum = 0.0;
+        uint32_t n = 0;
+        double without(double own) const;
+    };
+    BlockZ block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const;
+    double pixel_initial_z(uint64_t pix) const;
     // keep^2 factor for the history's M at a surface (1 when no light changed), and its use.
     double history_keep(const Bsdf& bsdf, const LightSampleContext& ctx, const Bsdf& pbsdf,
                         const LightSampleContext& pctx, double block_z) const;

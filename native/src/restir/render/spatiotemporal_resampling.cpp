@@ -31,7 +31,7 @@ void RestirSession::pass_fused(Counters* counters) {
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
-        const double block_z = history ? block_initial_z(x0, y0, x1, y1) : 0.0;
+        const BlockZ block_z = history ? block_initial_z(x0, y0, x1, y1) : BlockZ{};
         for (uint32_t y = y0; y < y1; ++y) {
             for (uint32_t x = x0; x < x1; ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -92,7 +92,7 @@ void RestirSession::pass_fused(Counters* counters) {
                     const GPixel& pg = m_g_prev[dom_q[0]];
                     const Bsdf pb = gpixel_bsdf(psc, pg);
                     const LightSampleContext pctx{pg.p, pb.normal()};
-                    const double keep = history_keep(bsdf, ctx, pb, pctx, block_z);
+                    const double keep = history_keep(bsdf, ctx, pb, pctx, block_z.without(pixel_initial_z(pix)));
                     for (uint32_t k = 0; k < nd; ++k) dom_r[k].m = history_confidence(dom_r[k].m, cur.m, keep, st);
                 }
                 ReservoirBuilder b;

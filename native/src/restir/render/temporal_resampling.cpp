@@ -18,7 +18,7 @@ void RestirSession::pass_temporal(Counters* counters) {
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
-        const double block_z = block_initial_z(x0, y0, x1, y1);
+        const BlockZ block_z = block_initial_z(x0, y0, x1, y1);
         for (uint32_t y = y0; y < y1; ++y) {
             for (uint32_t x = x0; x < x1; ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -42,7 +42,8 @@ void RestirSession::pass_temporal(Counters* counters) {
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 const Bsdf pbsdf = gpixel_bsdf(psc, pg);
                 const LightSampleContext pctx{pg.p, pbsdf.normal()};
-                prev.m = history_confidence(prev.m, cur.m, history_keep(bsdf, ctx, pbsdf, pctx, block_z), st);
+                prev.m = history_confidence(prev.m, cur.m,
+                                            history_keep(bsdf, ctx, pbsdf, pctx, block_z.without(pixel_initial_z(pix))), st);
                 ++st.temporal_reused;
                 m_from_history[pix] = 1;
 
@@ -192,19 +193,29 @@ Reservoir RestirSession::load_history(uint64_t q, int x, int y, float history_li
     // partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
     // depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
     // lights are evaluated per pixel (an even stride, scaled up).
-double RestirSession::block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const {
-    if (m_changed_lights.empty() || !(m_params.temporal.light_change_sensitivity > 0.f)) return 0.0;
-    double z = 0.0;
-    uint32_t nz = 0;
+RestirSession::BlockZ RestirSession::block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const {
+    BlockZ bz;
+    if (m_changed_lights.empty() || !(m_params.temporal.light_change_sensitivity > 0.f)) return bz;
     for (uint32_t y = y0; y < y1; ++y)
         for (uint32_t x = x0; x < x1; ++x) {
             const uint64_t pix = uint64_t(y) * m_width + x;
             if (!m_g[pix].valid) continue;
-            const Reservoir& r = m_res_a[pix];
-            if (r.light != k_invalid_light) z += double(r.target_pdf) * double(r.ucw);
-            ++nz;
+            bz.sum += pixel_initial_z(pix);
+            ++bz.n;
         }
-    return nz > 0 ? z / nz : 0.0;
+    return bz;
+}
+
+double RestirSession::pixel_initial_z(uint64_t pix) const {
+    const Reservoir& r = m_res_a[pix];
+    return r.light != k_invalid_light ? double(r.target_pdf) * double(r.ucw) : 0.0;
+}
+
+// Z for one pixel: the block mean without the pixel's own initial estimate, so the history
+// confidence does not depend on the samples it then weighs (the MIS weights stay a partition of
+// unity for every sample of this pixel).
+double RestirSession::BlockZ::without(double own) const {
+    return n > 1 ? std::max(0.0, sum - own) / double(n - 1) : 0.0;
 }
 
 double RestirSession::history_keep(const Bsdf& bsdf, const LightSampleContext& ctx, const Bsdf& pbsdf,

@@ -22,6 +22,13 @@ void sanitize_params(RestirParams& p) {
     p.presampling.tile_count = pow2_floor(clamp_u(p.presampling.tile_count, 1, 4096));
     p.presampling.tile_size = pow2_floor(clamp_u(p.presampling.tile_size, 1, 1u << 16));
     p.presampling.tile_block_size = clamp_u(p.presampling.tile_block_size, 1, 256);
+    // Tile slots hold a light copy each (~170 B): count x size is capped at 2^20 slots (~180 MB;
+    // the two maxima together asked for 45 GB in one allocation). The size gives way first.
+    while (uint64_t(p.presampling.tile_count) * p.presampling.tile_size > k_max_tile_slots &&
+           p.presampling.tile_size > 1)
+        p.presampling.tile_size /= 2;
+    while (uint64_t(p.presampling.tile_count) * p.presampling.tile_size > k_max_tile_slots)
+        p.presampling.tile_count /= 2;
     p.initial.num_local_light_samples = clamp_u(p.initial.num_local_light_samples, 0, 256);
     p.initial.num_infinite_light_samples = clamp_u(p.initial.num_infinite_light_samples, 0, 64);
     p.initial.num_environment_samples = clamp_u(p.initial.num_environment_samples, 0, 64);

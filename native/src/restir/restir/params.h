@@ -192,6 +192,9 @@ struct RestirParams {
 // does not have (docs/settings.md, "Defaults that differ from RTXDI").
 inline RestirParams default_restir_params() { return RestirParams{}; }
 
+// Upper bound of presampling.tile_count x tile_size (light slots redrawn every frame).
+constexpr uint64_t k_max_tile_slots = uint64_t(1) << 20;
+
 // Clamps every field to a safe range (docs/robustness-notes.md, Bad input): counts, radii, history.
 void sanitize_params(RestirParams& p);
 
