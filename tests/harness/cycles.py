@@ -16,7 +16,7 @@ How the image gets out (measured, bpy 5.0.1, see docs/testing.md):
 - EXR is written in scene-linear regardless of the view transform (checked: world colour 0.3 is
   0.3 in the file under AgX as well as under Standard).
 
-Persistent-data gotcha (shared reference performance.md §C1): with
+Persistent-data gotcha (docs/testing.md, section 1): with
 ``render.use_persistent_data = True`` Cycles silently re-renders with the *previous* sample count.
 We force ``use_persistent_data = False`` (unless asked) AND touch an RNA property with an update
 callback plus update the depsgraph before every render, so changed settings are always picked up.
@@ -206,7 +206,7 @@ def _tempdir(keep_dir=None):
 
 
 def _force_sync(scene):
-    """Work around the persistent-data stale-settings bug (performance.md §C1)."""
+    """Work around the persistent-data stale-settings bug (docs/testing.md, section 1)."""
     r = scene.render
     r.resolution_percentage = r.resolution_percentage  # RNA update callback -> tag for re-sync
     bpy.context.view_layer.update()

@@ -7,7 +7,7 @@ temporal.bias_correction=RAY_TRACED); VALUE is parsed as a Python literal when i
 (16, 0.5, True), else taken as a string (an enum item).
 
 Writes stack (K, H, W, 4) float32 and seconds (K,) to --out. A segfault of bpy/our engine
-(reliability.md §0.4: bpy 5.0.1 crashes when a render with write_still produces no result) then
+(docs/robustness-notes.md, "Render results": bpy 5.0.1 crashes when a render with write_still produces no result) then
 fails one test instead of the whole pytest session. Exit code 3: engine not available.
 """
 

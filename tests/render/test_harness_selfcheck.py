@@ -7,7 +7,7 @@
   +25 % defect on one 8x8 block, a NaN pixel, and a handful of fireflies;
 * analytic scenes match their closed forms with zero tolerance;
 * EXR read-back orientation (row 0 = bottom), determinism per seed, and that a changed sample
-  count is honoured even with persistent data on (the performance.md C1 gotcha).
+  count is honoured even with persistent data on (the gotcha of docs/testing.md, section 1).
 """
 
 import numpy as np
@@ -126,7 +126,7 @@ def test_same_seed_is_deterministic_and_seeds_differ():
 
 @pytest.mark.parametrize("persistent", [False, True])
 def test_samples_are_honoured(persistent):
-    """performance.md C1: with persistent data a changed sample count used to be ignored."""
+    """With persistent data a changed sample count used to be ignored (docs/testing.md, section 1)."""
     sc = SCENES["light_area_square"]()
     ref = render_cycles(sc, 512, 99, persistent_data=persistent)["Combined"][..., :3]
     e1 = [np.mean((render_cycles(sc, 1, s, persistent_data=persistent)["Combined"][..., :3]
