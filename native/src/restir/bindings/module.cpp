@@ -271,6 +271,9 @@ NB_MODULE(_restir_native, m) {
         .def_prop_ro("num_lights", [](const PyScene& s) { return s.scene->lights().size(); })
         .def("light_pmf", [](const PyScene& s, uint32_t i) { return s.scene->light_distribution().pmf(i); });
 
+    nb::enum_<LightSelection>(m, "LightSelection")
+        .value("POWER", LightSelection::Power)
+        .value("TREE", LightSelection::Tree);
     nb::class_<ReferenceParams>(m, "ReferenceParams")
         .def(nb::init<>())
         .def_rw("seed", &ReferenceParams::seed, "Seed of every random stream")
@@ -280,7 +283,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("film_transparent", &ReferenceParams::film_transparent, "Alpha 0 and no world behind geometry")
         .def_rw("clamp", &ReferenceParams::clamp, "Per-sample radiance clamp, 0 = off")
         .def_rw("use_light_sampling", &ReferenceParams::use_light_sampling, "Next-event estimation on/off")
-        .def_rw("use_bsdf_sampling", &ReferenceParams::use_bsdf_sampling, "BSDF sampling on/off");
+        .def_rw("use_bsdf_sampling", &ReferenceParams::use_bsdf_sampling, "BSDF sampling on/off")
+        .def_rw("light_selection", &ReferenceParams::light_selection, "Light selection: POWER (default) or TREE (light tree)");
 
     nb::class_<ReferenceRenderer>(m, "ReferenceRenderer")
         .def(
