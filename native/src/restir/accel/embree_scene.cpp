@@ -5,6 +5,14 @@
 // in a padded struct with the extra instance-ID slots pre-set to RTC_INVALID_GEOMETRY_ID, and we
 // never allocate an RTCRayQueryContext ourselves (Embree creates its own when args->context is
 // NULL). See docs/embree.md.
+//
+// Self-hit rejection: triangle geometries enable argument filters
+// (rtcSetGeometryEnableFilterFunctionFromArguments; scenes carry
+// RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS). A query whose rays name triangles to skip passes
+// skip_filter in RTCIntersectArguments/RTCOccludedArguments. The filter finds its ray's skip list
+// through a thread-local pointer and the ray id (the lane index), because the per-query data
+// could otherwise only travel in an RTCRayQueryContext, whose layout depends on the library's
+// instance-level count (see above). Embree runs the filter on the calling thread.
 #include "restir/accel/embree_scene.h"
 
 #include <embree4/rtcore.h>
@@ -72,6 +80,63 @@ struct alignas(16) PaddedRay {
     RTCRay r;
     unsigned pad[16];
 };
+
+// Arguments structs may be larger in the library (RTC_MIN_WIDTH builds append a field).
+struct PaddedIntersectArgs {
+    RTCIntersectArguments a;
+    unsigned pad[8];
+    PaddedIntersectArgs() {
+        std::memset(this, 0, sizeof(*this));
+        rtcInitIntersectArguments(&a);
+    }
+};
+struct PaddedOccludedArgs {
+    RTCOccludedArguments a;
+    unsigned pad[8];
+    PaddedOccludedArgs() {
+        std::memset(this, 0, sizeof(*this));
+        rtcInitOccludedArguments(&a);
+    }
+};
+
+// Rays of the query running on this thread, indexed by RTCRay::id.
+thread_local const Ray* t_filter_rays = nullptr;
+thread_local uint32_t t_filter_count = 0;
+
+void skip_filter(const RTCFilterFunctionNArguments* args) {
+    const Ray* rays = t_filter_rays;
+    if (!rays) return;
+    RTCRayN* ray = args->ray;
+    RTCHitN* hit = args->hit;
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] != -1) continue;
+        const unsigned id = RTCRayN_id(ray, args->N, i);
+        if (id >= t_filter_count) continue;
+        const Ray& r = rays[id];
+        const unsigned inst = RTCHitN_instID(hit, args->N, i, 0);
+        const unsigned prim = RTCHitN_primID(hit, args->N, i);
+        for (int k = 0; k < 2; ++k)
+            if (r.skip_instance[k] == inst && r.skip_prim[k] == prim) args->valid[i] = 0;
+    }
+}
+
+// Installs the thread's filter rays for the lifetime of one query.
+struct FilterScope {
+    FilterScope(const Ray* rays, uint32_t count) {
+        t_filter_rays = rays;
+        t_filter_count = count;
+    }
+    ~FilterScope() {
+        t_filter_rays = nullptr;
+        t_filter_count = 0;
+    }
+};
+
+bool any_skip(const Ray* rays, uint32_t count, const int* valid) {
+    for (uint32_t i = 0; i < count; ++i)
+        if (valid[i] == -1 && rays[i].has_skip()) return true;
+    return false;
+}
 
 // ---- Analytic light shapes as user geometry ----------------------------------------------------
 
@@ -184,7 +249,7 @@ EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) 
     for (size_t mi = 0; mi < meshes.size(); ++mi) {
         const Mesh& mesh = meshes[mi];
         RTCScene s = rtcNewScene(device);
-        rtcSetSceneFlags(s, RTC_SCENE_FLAG_ROBUST);
+        rtcSetSceneFlags(s, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
         rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
         const uint32_t nt = mesh.num_triangles();
         if (nt > 0 && !mesh.positions.empty()) {
@@ -207,6 +272,7 @@ EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) 
                 const bool ok = mesh.tri_valid.empty() || mesh.tri_valid[t];
                 for (int k = 0; k < 3; ++k) ib[3 * t + k] = ok ? mesh.indices[3 * t + k] : 0u;
             }
+            rtcSetGeometryEnableFilterFunctionFromArguments(g, true);
             rtcCommitGeometry(g);
             rtcAttachGeometryByID(s, g, 0);
             rtcReleaseGeometry(g);
@@ -215,7 +281,7 @@ EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) 
         m_impl->blas[mi] = s;
     }
     m_impl->top = rtcNewScene(device);
-    rtcSetSceneFlags(m_impl->top, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneFlags(m_impl->top, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
     const auto& instances = scene.instances();
     for (size_t ii = 0; ii < instances.size(); ++ii) {
         const Instance& inst = instances[ii];
@@ -265,7 +331,14 @@ bool EmbreeScene::intersect(const Ray& ray, Hit& hit) const {
     }
     PaddedRayHit p;
     init_rayhit(p, ray);
-    rtcIntersect1(m_impl->top, &p.rh, nullptr);
+    if (ray.has_skip()) {
+        PaddedIntersectArgs args;
+        args.a.filter = skip_filter;
+        FilterScope scope(&ray, 1);
+        rtcIntersect1(m_impl->top, &p.rh, &args.a);
+    } else {
+        rtcIntersect1(m_impl->top, &p.rh, nullptr);
+    }
     if (p.rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
     hit.t = p.rh.ray.tfar;
     hit.instance = p.rh.hit.instID[0];
@@ -286,10 +359,13 @@ void EmbreeScene::intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* h
         p.rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
     }
     if (any) {
-        RTCIntersectArguments args;
-        rtcInitIntersectArguments(&args);
-        args.flags = RTC_RAY_QUERY_FLAG_COHERENT;  // primary rays of one pixel row
-        rtcIntersect8(valid, m_impl->top, &p.rh, &args);
+        PaddedIntersectArgs args;
+        const bool skip = any_skip(rays, count, valid);
+        // Primary rays of one pixel row are coherent; spawned rays (which skip their origin) are not.
+        args.a.flags = skip ? RTC_RAY_QUERY_FLAG_INCOHERENT : RTC_RAY_QUERY_FLAG_COHERENT;
+        if (skip) args.a.filter = skip_filter;
+        FilterScope scope(rays, count);
+        rtcIntersect8(valid, m_impl->top, &p.rh, &args.a);
     }
     for (uint32_t i = 0; i < count; ++i) {
         const bool h = valid[i] == -1 && p.rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID &&
@@ -319,7 +395,14 @@ bool EmbreeScene::occluded(const Ray& ray) const {
     p.r.mask = 0xffffffffu;
     p.r.id = 0;
     p.r.flags = 0;
-    rtcOccluded1(m_impl->top, &p.r, nullptr);
+    if (ray.has_skip()) {
+        PaddedOccludedArgs args;
+        args.a.filter = skip_filter;
+        FilterScope scope(&ray, 1);
+        rtcOccluded1(m_impl->top, &p.r, &args.a);
+    } else {
+        rtcOccluded1(m_impl->top, &p.r, nullptr);
+    }
     return p.r.tfar < 0.f;  // Embree sets tfar = -inf on a hit
 }
 
@@ -328,7 +411,16 @@ void EmbreeScene::occluded8(const Ray* rays, uint32_t count, bool* occluded_out)
     alignas(32) int valid[8];
     alignas(32) RTCRay8 R;
     const bool any = pack_ray8(rays, count, R, valid, m_invalid_rays);
-    if (any) rtcOccluded8(valid, m_impl->top, &R, nullptr);
+    if (any) {
+        if (any_skip(rays, count, valid)) {
+            PaddedOccludedArgs args;
+            args.a.filter = skip_filter;
+            FilterScope scope(rays, count);
+            rtcOccluded8(valid, m_impl->top, &R, &args.a);
+        } else {
+            rtcOccluded8(valid, m_impl->top, &R, nullptr);
+        }
+    }
     for (uint32_t i = 0; i < count; ++i) occluded_out[i] = valid[i] == -1 && R.tfar[i] < 0.f;
 }
 

@@ -2,6 +2,9 @@
 // One shared RTCDevice (error callback, created on first use), one BLAS per mesh, instances in a
 // top-level scene, and a separate scene of user-geometry primitives for the analytic light
 // shapes (spheres, disks, rectangles) so BSDF rays can hit lights without an O(#lights) loop.
+// Self-hit rejection by primitive (as Cycles does): a ray may name up to two triangles (the one it
+// leaves, and for a shadow ray the emissive triangle it aims at) that its queries ignore, through
+// an Embree argument filter. Rays naming none are traced without a filter.
 // Every ray is validated (core/sanitize.h ray_valid) before it reaches Embree; an invalid ray
 // reports a miss / unoccluded and is counted.
 #pragma once
@@ -18,11 +21,18 @@ namespace restir {
 
 class Scene;
 
+// "No primitive": the instance/primitive id of a ray that skips nothing.
+constexpr uint32_t k_no_prim = 0xffffffffu;
+
 struct Ray {
     Vec3 org;
     Vec3 dir;
     float tnear = 0.f;
     float tfar = 3.0e38f;
+    // Triangles (instance index, primitive index) this ray never hits; k_no_prim = unused slot.
+    uint32_t skip_instance[2] = {k_no_prim, k_no_prim};
+    uint32_t skip_prim[2] = {k_no_prim, k_no_prim};
+    bool has_skip() const { return skip_instance[0] != k_no_prim || skip_instance[1] != k_no_prim; }
 };
 
 struct Hit {

@@ -40,4 +40,31 @@ inline bool ray_valid(Vec3 org, Vec3 dir, float tnear, float tfar) {
     return true;
 }
 
+// ---- Floating-point error bounds (pbrt-v4 §6.8, "Managing Rounding Error") -------------------
+// Half an ulp of 1: the relative rounding error of one float32 operation.
+constexpr float k_float_eps = 5.9604645e-08f;  // 2^-24
+// gamma(n) = n eps / (1 - n eps) bounds the relative error of n chained float operations.
+constexpr float float_gamma(int n) { return float(n) * k_float_eps / (1.f - float(n) * k_float_eps); }
+
+// Neighbouring floats (pbrt-v4 NextFloatUp/Down): step a value by one ulp, so that a point pushed
+// off a surface is not rounded back onto it. Infinities and NaN pass through.
+inline float next_float_up(float v) {
+    if (!is_finite(v) || v == 3.40282347e+38f) return v;
+    if (v == -0.f) v = 0.f;
+    uint32_t u;
+    std::memcpy(&u, &v, 4);
+    u = v >= 0.f ? u + 1 : u - 1;
+    std::memcpy(&v, &u, 4);
+    return v;
+}
+inline float next_float_down(float v) {
+    if (!is_finite(v) || v == -3.40282347e+38f) return v;
+    if (v == 0.f) v = -0.f;
+    uint32_t u;
+    std::memcpy(&u, &v, 4);
+    u = v > 0.f ? u - 1 : u + 1;
+    std::memcpy(&v, &u, 4);
+    return v;
+}
+
 }  // namespace restir

@@ -265,7 +265,7 @@ void RestirSession::pass_initial(Counters* counters) {
                 if (out.valid() && ip.enable_initial_visibility && mode != RenderMode::BrdfOnly) {
                     if (eval_target(sc.light(out.light), bsdf, ctx, out.uv, t) && sc.light(out.light).cast_shadow) {
                         const SurfacePoint sp = gpixel_surface(g);
-                        vis_rays[n_vis] = spawn_shadow_ray(sp, t.ls.wi, t.ls.dist);
+                        vis_rays[n_vis] = spawn_shadow_ray(sp, t.ls);
                         vis_pix[n_vis++] = pix;
                     }
                 }

@@ -58,7 +58,7 @@ RayFloor measure_ray_floor(const Scene& scene, uint32_t width, uint32_t height, 
                         LightSample ls;
                         const LightSampleContext ctx{sp[i].p, sp[i].ns};
                         if (!sample_light(l, ctx, rng.uniform2(), ls)) continue;
-                        (void)scene.accel().occluded(spawn_shadow_ray(sp[i], ls.wi, ls.dist));
+                        (void)scene.accel().occluded(spawn_shadow_ray(sp[i], ls));
                         ++local;
                     }
                 }

@@ -127,7 +127,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                 bool visible = true;
                 if (l.cast_shadow) {
                     ++c.shadow;
-                    visible = !scene.accel().occluded(spawn_shadow_ray(sp, ls.wi, ls.dist));
+                    visible = !scene.accel().occluded(spawn_shadow_ray(sp, ls));
                 }
                 if (visible) {
                     const float light_pdf = pmf * ls.pdf_sa;

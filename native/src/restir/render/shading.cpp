@@ -77,7 +77,7 @@ void RestirSession::pass_shading(Counters* counters) {
                         ++st.visibility_reused;
                     } else {
                         const SurfacePoint sp = gpixel_surface(g);
-                        rays[nr] = spawn_shadow_ray(sp, t.ls.wi, t.ls.dist);
+                        rays[nr] = spawn_shadow_ray(sp, t.ls);
                         ray_item[nr++] = n - 1;
                         it.state = 3;
                     }

@@ -152,7 +152,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                         if (j > 0 && sp_params.bias_correction == BiasCorrection::RayTraced && l.cast_shadow) {
                             const SurfacePoint sp = gpixel_surface(*gs[j]);
                             ++st.spatial_bias_rays;
-                            if (sc.accel().occluded(spawn_shadow_ray(sp, tt.ls.wi, tt.ls.dist))) return 0.0;
+                            if (sc.accel().occluded(spawn_shadow_ray(sp, tt.ls))) return 0.0;
                         }
                         return tt.p_hat;
                     };
@@ -199,7 +199,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                             if (sp_params.bias_correction == BiasCorrection::RayTraced && l.cast_shadow) {
                                 const SurfacePoint sp = gpixel_surface(ng);
                                 ++st.spatial_bias_rays;
-                                if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls.wi, t.ls.dist))) ps = 0.f;
+                                if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls))) ps = 0.f;
                             }
                         }
                         pi_sum += double(ps) * accepted_m[k];

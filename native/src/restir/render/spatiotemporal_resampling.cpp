@@ -126,7 +126,7 @@ void RestirSession::pass_fused(Counters* counters) {
                                     const SurfacePoint spt = gpixel_surface(pg);
                                     ++st.temporal_bias_rays;
                                     // In the previous frame's BVH, as in pass_temporal.
-                                    if (psc.accel().occluded(spawn_shadow_ray(spt, t.ls.wi, t.ls.dist))) ps = 0.0;
+                                    if (psc.accel().occluded(spawn_shadow_ray(spt, t.ls))) ps = 0.0;
                                 }
                             }
                         }

@@ -67,17 +67,48 @@ const Material& default_material() {
     return m;
 }
 
+namespace {
+
+// |A| x for the 3x3 part of a transform (error propagation through a linear map).
+Vec3 abs_linear(const Transform& t, Vec3 e) {
+    return {std::fabs(t.m[0][0]) * e.x + std::fabs(t.m[0][1]) * e.y + std::fabs(t.m[0][2]) * e.z,
+            std::fabs(t.m[1][0]) * e.x + std::fabs(t.m[1][1]) * e.y + std::fabs(t.m[1][2]) * e.z,
+            std::fabs(t.m[2][0]) * e.x + std::fabs(t.m[2][1]) * e.y + std::fabs(t.m[2][2]) * e.z};
+}
+
+bool linear_is_identity(const Transform& t) {
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            if (t.m[i][j] != (i == j ? 1.f : 0.f)) return false;
+    return true;
+}
+
+Vec3 vabs(Vec3 v) { return {std::fabs(v.x), std::fabs(v.y), std::fabs(v.z)}; }
+
+}  // namespace
+
 SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& hit) {
     SurfacePoint sp;
     const Instance& inst = scene.instances()[hit.instance];
     const Mesh& mesh = scene.meshes()[inst.mesh];
     const uint32_t t = hit.prim;
     const uint32_t i0 = mesh.indices[3 * t], i1 = mesh.indices[3 * t + 1], i2 = mesh.indices[3 * t + 2];
-    const Vec3 a = inst.world_from_object.point(mesh.positions[i0]);
-    const Vec3 b = inst.world_from_object.point(mesh.positions[i1]);
-    const Vec3 c = inst.world_from_object.point(mesh.positions[i2]);
+    const Vec3 ao = mesh.positions[i0], bo = mesh.positions[i1], co = mesh.positions[i2];
+    const Vec3 a = inst.world_from_object.point(ao);
+    const Vec3 b = inst.world_from_object.point(bo);
+    const Vec3 c = inst.world_from_object.point(co);
     const float u = hit.u, v = hit.v, w = 1.f - u - v;
-    sp.p = a * w + b * u + c * v;
+    // The hit point on the object-space triangle, interpolated and transformed in double and
+    // rounded once: its only error is that rounding (half an ulp per component), whatever |p|.
+    const double ud = u, vd = v, wd = 1.0 - ud - vd;
+    const double po[3] = {wd * ao.x + ud * bo.x + vd * co.x, wd * ao.y + ud * bo.y + vd * co.y,
+                          wd * ao.z + ud * bo.z + vd * co.z};
+    const Transform& m = inst.world_from_object;
+    double pw[3];
+    for (int k = 0; k < 3; ++k)
+        pw[k] = double(m.m[k][0]) * po[0] + double(m.m[k][1]) * po[1] + double(m.m[k][2]) * po[2] + double(m.m[k][3]);
+    sp.p = Vec3(float(pw[0]), float(pw[1]), float(pw[2]));
+    const Vec3 p_obj{float(po[0]), float(po[1]), float(po[2])};
     if (!coord_valid(sp.p)) sp.p = ray.org + ray.dir * hit.t;
     Vec3 ng = safe_normalize(cross(b - a, c - a));
     bool flipped = false;
@@ -116,27 +147,120 @@ SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& h
     sp.material = inst.material_ids[std::min<size_t>(slot, inst.material_ids.size() - 1)];
     sp.instance = hit.instance;
     sp.prim = t;
-    sp.offset = 1e-5f * std::max(max_abs(sp.p), 1e-3f * scene.scene_radius()) + 1e-7f * scene.scene_radius();
+    sp.offset = surface_error_offset(inst, sp.p, pw, p_obj, sp.ng,
+                                     std::max(max_abs(ao - p_obj), std::max(max_abs(bo - p_obj), max_abs(co - p_obj))));
     return sp;
+}
+
+float surface_error_offset(const Instance& inst, Vec3 p, const double p_exact[3], Vec3 p_obj, Vec3 ng,
+                           float extent_obj) {
+    // How far p may lie on the wrong side of the triangle as Embree tests it (pbrt-v4 §6.8), along ng:
+    // 1. rounding p to float: known exactly, since p_exact is the double-precision point on the
+    //    triangle (error ~1e-16 |p|);
+    // 2. Embree's float transform of the ray origin into object space, mapped back to world: none
+    //    for an identity instance, one rounding (half an ulp of the object-space point) for a
+    //    translation-only one, else gamma(3) (|M^-1| |p| + |t^-1|);
+    // 3. the plane-side test of Embree's triangle intersector, a few roundings of quantities of
+    //    the triangle's size: gamma(8) times its extent around p (object space), mapped to world.
+    // Parts 2 and 3 are first-order estimates and are doubled.
+    const Transform& m = inst.world_from_object;
+    const Transform& mi = inst.object_from_world;
+    const Vec3 t_inv(std::fabs(mi.m[0][3]), std::fabs(mi.m[1][3]), std::fabs(mi.m[2][3]));
+    Vec3 e_obj(0.f);
+    if (linear_is_identity(m)) {
+        if (!is_black(t_inv)) e_obj = vabs(p_obj) * k_float_eps;
+    } else {
+        e_obj = (abs_linear(mi, vabs(p)) + t_inv) * float_gamma(3);
+    }
+    e_obj += Vec3(float_gamma(8) * extent_obj);
+    const double rounding = std::fabs(double(ng.x) * (p_exact[0] - double(p.x)) + double(ng.y) * (p_exact[1] - double(p.y)) +
+                                      double(ng.z) * (p_exact[2] - double(p.z)));
+    const double d = rounding * (1.0 + 1e-6) + 2.0 * double(dot(vabs(ng), abs_linear(m, e_obj)));
+    return is_finite(d) ? float(d) : 0.f;
 }
 
 const Material& surface_material(const Scene& scene, const SurfacePoint& sp) {
     return sp.material < scene.materials().size() ? scene.materials()[sp.material] : default_material();
 }
 
+namespace {
+
+// x rounded to a float on the side `s` points to (pbrt-v4 OffsetRayOrigin's NextFloatUp/Down, but
+// only where rounding went the wrong way: the origin is the nearest float beyond the bound).
+float round_outward(double x, float s) {
+    float f = float(x);
+    if (s > 0.f && double(f) < x) f = next_float_up(f);
+    if (s < 0.f && double(f) > x) f = next_float_down(f);
+    return f;
+}
+
+}  // namespace
+
 Ray spawn_ray(const SurfacePoint& sp, Vec3 d, float tfar) {
     Ray r;
     const Vec3 n = dot(d, sp.ng) >= 0.f ? sp.ng : -sp.ng;
-    r.org = sp.p + n * sp.offset;
-    r.dir = d;
+    // The origin must clear the error bound sp.offset along the normal. Far from the origin a float
+    // step is much larger than the bound (1/16 at 1e6), so we first round p + n offset to nearest
+    // and cover what rounding lost with tnear along the ray (the ray's first stretch lies inside
+    // the bound, so nothing it could hit there is resolvable anyway). Only when that stretch would
+    // be long (grazing directions) do we round outwards instead (pbrt-v4 OffsetRayOrigin).
+    const double o = double(sp.offset);
+    const double want[3] = {double(sp.p.x) + double(n.x) * o, double(sp.p.y) + double(n.y) * o,
+                            double(sp.p.z) + double(n.z) * o};
+    const Vec3 near{float(want[0]), float(want[1]), float(want[2])};
+    const double h = double(n.x) * (double(near.x) - double(sp.p.x)) + double(n.y) * (double(near.y) - double(sp.p.y)) +
+                     double(n.z) * (double(near.z) - double(sp.p.z));
+    const double shortfall = o - h;
+    const double cos_d = std::fabs(double(dot(n, d)));
+    const float pa = max_abs(near);
+    const double ulp = double(next_float_up(pa) - pa);
     r.tnear = 0.f;
-    r.tfar = tfar;
+    if (shortfall <= 0.0) {
+        r.org = near;
+    } else if (shortfall < 4.0 * ulp * cos_d) {
+        r.org = near;
+        r.tnear = float(shortfall / cos_d) * (1.f + 4.f * k_float_eps);
+    } else {
+        r.org = Vec3(round_outward(want[0], n.x), round_outward(want[1], n.y), round_outward(want[2], n.z));
+    }
+    r.dir = d;
+    r.tfar = std::max(tfar, r.tnear);
+    // And the triangle the ray leaves is never hit (Cycles' self-intersection rule).
+    r.skip_instance[0] = sp.instance;
+    r.skip_prim[0] = sp.prim;
     return r;
 }
 
-Ray spawn_shadow_ray(const SurfacePoint& sp, Vec3 d, float dist) {
+namespace {
+
+// Shadow ray ending just before `target` (sp + d dist), the end pulled in by the error bounds of
+// the two end points and of the ray's direction, divided by cos_light so that a surface through
+// the target (the light's own mesh, a ceiling it lies on) is not reached even at a slant.
+Ray shadow_ray_to(const SurfacePoint& sp, Vec3 d, float dist, Vec3 target, float cos_light) {
     Ray r = spawn_ray(sp, d, dist);
-    if (dist < 1e37f) r.tfar = std::max(0.f, dist * (1.f - 1e-4f) - 2.f * sp.offset);
+    if (!(dist < 1e37f)) return r;  // distant light: the whole ray
+    // The sampled point is a few float operations away from its surface (two ulps of its largest
+    // coordinate), the ray's direction a few roundings off (gamma(3) dist sideways).
+    const float qa = max_abs(target);
+    const float e_points = 2.f * (next_float_up(qa) - qa);
+    const float e_dir = float_gamma(3) * dist;
+    const float c = std::max(cos_light, 1e-6f);
+    const float shorten = (2.f * (e_points + e_dir) + sp.offset) / c;
+    r.tfar = std::max(r.tnear, dist - shorten);
+    return r;
+}
+
+}  // namespace
+
+Ray spawn_shadow_ray(const SurfacePoint& sp, Vec3 d, float dist) {
+    return shadow_ray_to(sp, d, dist, sp.p + d * dist, 1.f);
+}
+
+Ray spawn_shadow_ray(const SurfacePoint& sp, const LightSample& ls) {
+    Ray r = shadow_ray_to(sp, ls.wi, ls.dist, ls.position, ls.cos_light);
+    // The emissive triangle sampled is not its own occluder.
+    r.skip_instance[1] = ls.instance;
+    r.skip_prim[1] = ls.prim;
     return r;
 }
 

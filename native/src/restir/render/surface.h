@@ -6,6 +6,7 @@
 
 #include "restir/accel/embree_scene.h"
 #include "restir/core/math.h"
+#include "restir/scene/light.h"
 #include "restir/scene/scene.h"
 
 namespace restir {
@@ -29,9 +30,9 @@ struct SurfacePoint {
     Vec3 ns;           // unit shading normal on the same side as ng
     Vec2 uv;
     uint32_t material = 0;
-    uint32_t instance = 0;
-    uint32_t prim = 0;
-    float offset = 0.f;  // ray-origin offset scaled to |p| (S18/S19)
+    uint32_t instance = k_no_prim;  // the triangle hit (k_no_prim when rebuilt from a G-buffer)
+    uint32_t prim = k_no_prim;
+    float offset = 0.f;  // floating-point error bound of p along ng (surface_error_offset)
 };
 
 // Material used for triangles whose slot points nowhere (grey diffuse, like Blender's default).
@@ -41,10 +42,21 @@ SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& h
 
 const Material& surface_material(const Scene& scene, const SurfacePoint& sp);
 
-// Ray leaving sp towards direction d (unit), offset along the geometric normal on d's side.
+// Distance along ng that certainly clears the triangle's plane as Embree tests it: the rounding
+// of the float hit point p (p_exact: the same point in double) plus a bound of Embree's own error
+// (instance transform, triangle test; object-space p_obj, triangle extent around it), in the
+// manner of pbrt-v4's error bounds. At most a few ulps of |p|; no absolute epsilon.
+float surface_error_offset(const Instance& inst, Vec3 p, const double p_exact[3], Vec3 p_obj, Vec3 ng,
+                           float extent_obj);
+
+// Ray leaving sp towards direction d (unit): origin pushed past the error bound along the
+// geometric normal on d's side (pbrt-v4 OffsetRayOrigin), and skipping sp's own triangle.
 Ray spawn_ray(const SurfacePoint& sp, Vec3 d, float tfar = 3.0e38f);
-// Shadow ray from sp to a point at distance `dist` along d, shortened so it does not hit the
-// light's own surface.
+// Shadow ray from sp towards a light sample: ends short of the sampled point by the points' error
+// bounds (divided by the cosine at the light), never by a relative epsilon, and skips the sampled
+// emissive triangle.
+Ray spawn_shadow_ray(const SurfacePoint& sp, const LightSample& ls);
+// The same for a target at `dist` along d of unknown orientation (cosine 1, no emitter triangle).
 Ray spawn_shadow_ray(const SurfacePoint& sp, Vec3 d, float dist);
 
 }  // namespace restir

@@ -77,7 +77,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                             ++st.temporal_bias_rays;
                             // Previous-frame visibility: traced in the previous frame's BVH (RTXDI
                             // keeps the previous TLAS), so moving occluders do not bias it.
-                            if (psc.accel().occluded(spawn_shadow_ray(sp, pt.ls.wi, pt.ls.dist))) return 0.f;
+                            if (psc.accel().occluded(spawn_shadow_ray(sp, pt.ls))) return 0.f;
                         }
                         return pt.p_hat;
                     };

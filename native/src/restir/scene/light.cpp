@@ -85,6 +85,7 @@ bool finish_area_sample(const LightSampleContext& ctx, Vec3 q, float area, Vec3 
     out.position = q;
     out.pdf_sa = dist2 / (area * cos_l);
     out.delta = false;
+    out.cos_light = cos_l;
     return is_finite(out.pdf_sa) && out.pdf_sa > 0.f;
 }
 
@@ -216,6 +217,8 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             const Vec3 q = l.position + l.axis_u * b.x + l.axis_v * b.y;
             if (!finish_area_sample(ctx, q, l.area, l.direction, true, out)) return false;
             out.radiance = l.radiance;
+            out.instance = l.instance;
+            out.prim = l.prim;
             return true;
         }
         case LightType::Sun: {

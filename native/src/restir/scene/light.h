@@ -76,6 +76,9 @@ struct LightSample {
     Vec3 radiance;       // emitted radiance towards the receiver (delta: I/d^2 or E)
     float pdf_sa = 0.f;  // solid-angle density of wi given u; 1 for delta lights
     bool delta = false;
+    float cos_light = 1.f;       // |cos| between wi and the light's surface normal (1 if none)
+    uint32_t instance = 0xffffffffu;  // TRIANGLE: the emissive triangle sampled (shadow rays skip
+    uint32_t prim = 0xffffffffu;      //   it); 0xffffffff otherwise
 };
 
 constexpr float k_infinity = 3.0e38f;
