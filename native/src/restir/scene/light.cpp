@@ -89,6 +89,39 @@ bool finish_area_sample(const LightSampleContext& ctx, Vec3 q, float area, Vec3 
     return is_finite(out.pdf_sa) && out.pdf_sa > 0.f;
 }
 
+// ---- Inside a sphere light --------------------------------------------------------------------
+// Cycles lights a receiver inside a sphere light from the whole sphere: directions from the cosine
+// hemisphere of the receiver's normal (uniform over the sphere of directions when there is none),
+// each reaching the sphere at its far intersection with the sphere's radiance.
+
+// One predicate for sampling, pdf, inversion: receiver at or inside the radius.
+bool sphere_contains(const LightDesc& l, float d2_to_centre) { return d2_to_centre <= l.radius * l.radius; }
+
+Vec3 sample_inside_sphere_dir(const LightSampleContext& ctx, Vec2 u, float* pdf_sa) {
+    if (length_sq(ctx.n) > 0.f) {
+        const Frame f = Frame::from_normal(ctx.n);
+        const Vec3 local = sample_cosine_hemisphere(u);
+        *pdf_sa = cosine_hemisphere_pdf_sa(local.z);
+        return safe_normalize(f.to_world(local), ctx.n);
+    }
+    *pdf_sa = 1.f / k_four_pi;
+    return sample_uniform_sphere(u);
+}
+
+float inside_sphere_pdf_sa(const LightSampleContext& ctx, Vec3 wi) {
+    if (length_sq(ctx.n) > 0.f) return cosine_hemisphere_pdf_sa(dot(wi, ctx.n));
+    return 1.f / k_four_pi;
+}
+
+
+// Distance from p (inside) along unit wi to the sphere: the far root of |p + t wi - c| = r.
+float sphere_exit_distance(const LightDesc& l, Vec3 p, Vec3 wi) {
+    const Vec3 oc = p - l.position;
+    const float b = dot(oc, wi);
+    const float c = length_sq(oc) - l.radius * l.radius;
+    return -b + safe_sqrt(b * b - c);
+}
+
 }  // namespace
 
 bool finalize_light(LightDesc& l) {
@@ -159,6 +192,22 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
         case LightType::Spot: {
             const Vec3 to_c = l.position - ctx.p;
             const float d2 = length_sq(to_c);
+            if (l.radius > 0.f && !l.soft_falloff && sphere_contains(l, d2)) {
+                // Receiver inside a sphere light (Cycles point_light_sample): every direction sees the
+                // sphere, so sample the cosine hemisphere of the receiver's normal (the whole sphere
+                // of directions without one) and find the far intersection.
+                float pdf_sa;
+                const Vec3 wi = sample_inside_sphere_dir(ctx, u, &pdf_sa);
+                const float t = sphere_exit_distance(l, ctx.p, wi);
+                if (!(pdf_sa > 0.f) || !(t > 0.f)) return false;
+                out.wi = wi;
+                out.dist = t;
+                out.position = ctx.p + wi * t;
+                out.radiance = l.radiance * shape_attenuation(l, -wi);
+                out.pdf_sa = pdf_sa;
+                out.delta = false;
+                return !is_black(out.radiance) && is_finite(out.pdf_sa);
+            }
             if (!(d2 > 1e-20f)) return false;
             const float d = std::sqrt(d2);
             const Vec3 w = to_c / d;
@@ -183,8 +232,7 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
                 out.radiance = l.radiance * shape_attenuation(l, -out.wi);
                 return !is_black(out.radiance);
             }
-            // Sphere: uniform cone of directions subtended by the sphere.
-            if (d <= l.radius * 1.00001f) return false;  // receiver inside the sphere light
+            // Sphere seen from outside: uniform cone of directions subtended by the sphere.
             const float omc_max = sphere_one_minus_cos(l.radius, d2);
             const Frame f = Frame::from_normal(w);
             const Vec3 local = sample_cone_1mc(u, omc_max);
@@ -266,6 +314,7 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
             if (l.radius <= 0.f) return 0.f;
             const Vec3 to_c = l.position - ctx.p;
             const float d2 = length_sq(to_c);
+            if (!l.soft_falloff && sphere_contains(l, d2)) return inside_sphere_pdf_sa(ctx, wi);
             if (!(d2 > 1e-20f)) return 0.f;
             if (l.soft_falloff) {
                 const Vec3 nd = -(to_c / std::sqrt(d2));  // disk normal, facing the receiver
@@ -273,7 +322,6 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
                 if (!(cos_l > 1e-7f)) return 0.f;
                 return dist * dist / (l.area * cos_l);
             }
-            if (d2 <= l.radius * l.radius * 1.00002f) return 0.f;
             return cone_pdf_sa_1mc(sphere_one_minus_cos(l.radius, d2));
         }
         case LightType::Rect:
@@ -325,9 +373,10 @@ float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float 
             if (l.radius <= 0.f) return -1.f;
             const Vec3 oc = org - l.position;
             if (l.soft_falloff) {
-                // Disk through the centre facing the ray origin.
+                // Disk through the centre facing the ray origin; also from inside the radius, as
+                // Cycles' point_light_intersect, so BSDF rays find what light sampling samples.
                 const float d = length(oc);
-                if (!(d > l.radius)) return -1.f;
+                if (!(d > 0.f)) return -1.f;
                 const Vec3 n = oc / d;
                 const float denom = dot(dir, n);
                 if (!(denom < -1e-12f)) return -1.f;
@@ -338,10 +387,10 @@ float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float 
             }
             const float b = dot(oc, dir);
             const float c = length_sq(oc) - l.radius * l.radius;
-            if (c <= 0.f) return -1.f;  // origin inside: sphere lights are not seen from inside
             const float disc = b * b - c;
             if (disc < 0.f) return -1.f;
-            const float t = -b - std::sqrt(disc);
+            // From inside (c <= 0) the far root: the sphere is seen, and lights, from inside (Cycles).
+            const float t = c <= 0.f ? -b + std::sqrt(disc) : -b - std::sqrt(disc);
             return (t > tmin && t < tmax) ? t : -1.f;
         }
         case LightType::Rect:
@@ -375,6 +424,21 @@ Vec2 invert_uniform_cone(Vec3 d, float one_minus_cos_max) {
 Vec2 clamp_uv(Vec2 uv) { return {clampf(uv.x, 0.f, 0.99999994f), clampf(uv.y, 0.f, 0.99999994f)}; }
 }  // namespace
 
+namespace {
+// Inverse of sample_inside_sphere_dir (the same mappings as the World light's).
+bool invert_inside_sphere_dir(const LightSampleContext& ctx, Vec3 wi, Vec2& uv) {
+    if (length_sq(ctx.n) > 0.f) {
+        const Frame f = Frame::from_normal(ctx.n);
+        const Vec3 local = f.to_local(wi);
+        if (!(local.z > 0.f)) return false;
+        uv = clamp_uv(invert_concentric_disk({local.x, local.y}));
+    } else {
+        uv = clamp_uv({0.5f * (1.f - wi.z), wrap_phi01(wi.y, wi.x)});
+    }
+    return true;
+}
+}  // namespace
+
 bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Vec3 hit, Vec2 bary, Vec2& uv) {
     if (!l.enabled) return false;
     switch (l.type) {
@@ -383,6 +447,7 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
             if (l.radius <= 0.f) return false;
             const Vec3 to_c = l.position - ctx.p;
             const float d2 = length_sq(to_c);
+            if (!l.soft_falloff && sphere_contains(l, d2)) return invert_inside_sphere_dir(ctx, wi, uv);
             if (!(d2 > 1e-20f)) return false;
             const Vec3 w = to_c / std::sqrt(d2);
             if (l.soft_falloff) {
@@ -393,7 +458,6 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
                 uv = clamp_uv(invert_concentric_disk(dd));
                 return true;
             }
-            if (d2 <= l.radius * l.radius * 1.00002f) return false;
             const float omc_max = sphere_one_minus_cos(l.radius, d2);
             const Frame f = Frame::from_normal(w);
             const Vec3 local = f.to_local(wi);

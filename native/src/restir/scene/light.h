@@ -6,6 +6,11 @@
 // WORLD emission = radiance L [W/(m^2 sr)]; SUN emission = irradiance E [W/m^2] at normal
 // incidence. These reproduce Cycles' conversions (blender-addon.md §3.2).
 //
+// Inside a light's radius, as in Cycles (kernel/light/point.h): a soft-falloff point light stays the
+// disk through its centre facing the receiver (sampled and hit alike); a receiver inside a sphere
+// light is lit from every direction (cosine-hemisphere directions to the sphere's far side) and
+// a camera inside sees its emission.
+//
 // Deviations from Cycles, on purpose:
 // - Area, disk and triangle lights are sampled uniformly by area (as RTXDI does), not with
 //   spherical-rectangle sampling; MIS with the BSDF keeps the reference integrator's variance low.

@@ -762,5 +762,56 @@ TEST(LightSampling, ReceiverOnOrInsideTheLightIsRejectedNotNaN) {
     EXPECT_FALSE(sample_light(l, {Vec3(1.f, 2.f, 3.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}, ls));
 }
 
+// ---- receivers inside a light's radius (Cycles: lit from inside) -----------------------------------
+
+// Light sampling and BSDF sampling must agree inside the radius: every sampled direction is hit by a
+// ray along it at the sampled distance, light_pdf_sa returns the sample's pdf, and light_invert
+// returns the uv it came from.
+TEST(LightSampling, InsideTheRadiusSampleHitPdfAndInverseAgree) {
+    Rng rng(51, 52, 53);
+    for (bool soft : {false, true}) {
+        const LightDesc l = point_light(1.5f, soft, Vec3(0.f, 0.f, 1.f));
+        for (const Vec3& p : {Vec3(0.f, 0.f, 0.f), Vec3(0.3f, -0.4f, 0.2f), Vec3(0.f, 0.f, 1.f)}) {
+            for (const Vec3& n : {Vec3(0.f, 0.f, 1.f), Vec3(0.f)}) {
+                const LightSampleContext ctx{p, n};
+                int ok = 0;
+                for (int s = 0; s < 300; ++s) {
+                    const Vec2 u = rng.uniform2();
+                    LightSample ls;
+                    if (!sample_light(l, ctx, u, ls)) continue;
+                    ++ok;
+                    const float t = intersect_light(l, p, ls.wi, 0.f, 3e38f);
+                    ASSERT_GT(t, 0.f) << "soft=" << soft;
+                    EXPECT_NEAR(t, ls.dist, 1e-4f * ls.dist) << "soft=" << soft;
+                    EXPECT_NEAR(light_pdf_sa(l, ctx, ls.wi, t), ls.pdf_sa, 1e-3f * ls.pdf_sa) << "soft=" << soft;
+                    Vec2 uv;
+                    ASSERT_TRUE(light_invert(l, ctx, ls.wi, p + ls.wi * t, Vec2{0.f, 0.f}, uv)) << "soft=" << soft;
+                    LightSample back;
+                    ASSERT_TRUE(sample_light(l, ctx, uv, back));
+                    EXPECT_GT(dot(back.wi, ls.wi), 0.9999f) << "soft=" << soft;
+                }
+                // The centre itself has no disk orientation for the soft light; elsewhere most samples land.
+                if (!(soft && p.x == 0.f && p.y == 0.f && p.z == 1.f)) EXPECT_GT(ok, 100) << "soft=" << soft;
+            }
+        }
+    }
+}
+
+// Inside a sphere of radiance L, the cosine-weighted estimate of irradiance is exactly pi L: every
+// direction of the hemisphere reaches the sphere.
+TEST(LightSampling, InsideASphereLightIrradianceIsPiL) {
+    const LightDesc l = point_light(2.f, false, Vec3(0.f, 0.f, 0.5f));
+    const LightSampleContext ctx{Vec3(0.f, 0.f, 0.f), Vec3(0.f, 0.f, 1.f)};
+    Rng rng(61, 62, 63);
+    double e = 0.0;
+    const int n = 20000;
+    for (int s = 0; s < n; ++s) {
+        LightSample ls;
+        if (!sample_light(l, ctx, rng.uniform2(), ls)) continue;
+        e += double(ls.radiance.x) * std::max(0.f, dot(ls.wi, ctx.n)) / double(ls.pdf_sa);
+    }
+    EXPECT_NEAR(e / n, k_pi * l.radiance.x, 1e-3 * k_pi * l.radiance.x);
+}
+
 }  // namespace
 }  // namespace restir
