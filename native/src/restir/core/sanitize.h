@@ -1,5 +1,6 @@
 // Fast-math-safe finiteness tests and the ray/value guards every film write and every Embree call
-// goes through (reliability.md §0 items 1, 2, 7, 12; Cycles util/math_base.h isfinite_safe idea).
+// goes through (docs/embree.md, Traps; docs/robustness-notes.md, Non-finite values and fast math;
+// Cycles util/math_base.h isfinite_safe idea).
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
 // Per-type light sampling, pdfs, evaluation and power: the one place that switches on LightType.
 // Formulas: pbrt-v4 §12 (sphere cone sampling), RTXDI PolymorphicLight.hlsli (uniform-area
-// sampling of triangles/rects/disks in the uv domain), Cycles' light units (blender-addon.md §3.2).
+// sampling of triangles/rects/disks in the uv domain), Cycles' light units (docs/units.md).
 #include "restir/scene/light.h"
 
 #include <cmath>

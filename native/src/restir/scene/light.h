@@ -1,10 +1,11 @@
 // Light descriptions and per-type sampling. Every light is sampled from a 2-D uniform number
-// u in [0,1)^2 ("primary sample space", RTXDI's uv domain, rtxdi.md §1.8): the same (light, u)
-// pair can be re-created at any receiver, which is what reservoir reuse stores.
+// u in [0,1)^2 ("primary sample space", RTXDI's uv domain: docs/rtxdi-notes.md, Primary sample
+// space): the same (light, u) pair can be re-created at any receiver, which is what reservoir
+// reuse stores.
 //
 // Units (docs/units.md): POINT/SPOT emission = radiant intensity I [W/sr]; RECT/DISK/TRIANGLE/
 // WORLD emission = radiance L [W/(m^2 sr)]; SUN emission = irradiance E [W/m^2] at normal
-// incidence. These reproduce Cycles' conversions (blender-addon.md §3.2).
+// incidence. These reproduce Cycles' conversions.
 //
 // Inside a light's radius, as in Cycles (kernel/light/point.h): a soft-falloff point light stays the
 // disk through its centre facing the receiver (sampled and hit alike); a receiver inside a sphere
