@@ -33,7 +33,8 @@ void RestirSession::pass_gbuffer(Counters* counters) {
     const uint32_t n_emission = jitter ? m_params.frame.emission_samples : 0;
     // Emission seen along a primary ray: light shapes in front (transparent), then the surface's
     // emission, or the visible infinite lights where nothing is hit.
-    auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit) -> Vec3 {
+    // Light shapes in front of the surface are transparent: they add emission, the ray goes on.
+    auto shape_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit) -> Vec3 {
         Vec3 e(0.f);
         Ray lr = ray;
         if (hit_geo) lr.tfar = hit.t;
@@ -44,6 +45,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
             const LightDesc& l = sc.light(uint32_t(shapes[k]));
             if (l.visible_camera) e += light_eval(l, ray.org, ray.dir, ts[k]);
         }
+        return e;
+    };
+    auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit) -> Vec3 {
+        Vec3 e = shape_emission(ray, hit_geo, hit);
         if (hit_geo) {
             e += surface_material(sc, make_surface_point(sc, ray, hit)).desc.emission;
         } else if (!m_params.frame.film_transparent) {
@@ -89,16 +94,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 ++st.camera_rays;
                 const Hit& hit = hits[k];
                 const bool hit_geo = hit_ok[k];
-                // Light shapes in front are transparent: they add emission, the ray goes on.
-                Ray lr = cr.ray;
-                if (hit_geo) lr.tfar = hit.t;
-                int shapes[8];
-                float ts[8];
-                const uint32_t nsh = sc.accel().intersect_lights_all(lr, 8, shapes, ts);
-                for (uint32_t k = 0; k < nsh; ++k) {
-                    const LightDesc& l = sc.light(uint32_t(shapes[k]));
-                    if (l.visible_camera) emission += light_eval(l, cr.ray.org, cr.ray.dir, ts[k]);
-                }
+                emission += shape_emission(cr.ray, hit_geo, hit);
                 bool lamp = max_comp(emission) > 0.f;
                 if (!hit_geo) {
                     if (m_params.frame.film_transparent) {
