@@ -119,7 +119,7 @@ def build_scene(*, width=48, height=32, glossy=False, n_emissive=240, rect=True,
                 sun=True, world=(0.04, 0.045, 0.06), delta=False, box=True, camera=None,
                 rect_emission=(14.0, 13.0, 11.0), emissive_scale=0.6, sphere_emission=(3.0, 3.5, 4.0),
                 emissive_size=0.12, rect_half=(0.3, 0.2), sphere_radius=0.15, sun_angle=0.06,
-                bumpy=False, extra_lights=(), commit=True):
+                bumpy=False, extra_lights=(), commit=True, box_offset=(0.0, 0.0, 0.0)):
     """The standard test scene; every ingredient can be switched off. Returns a committed Scene."""
     s = rn.Scene()
     ground = rn.Material()
@@ -141,7 +141,8 @@ def build_scene(*, width=48, height=32, glossy=False, n_emissive=240, rect=True,
         bm.kind = rn.MaterialKind.DIFFUSE
         bm.base_color = (0.7, 0.35, 0.25)
         b_id = s.add_material(bm)
-        _box(s, b_id, (-0.35, -0.3, 0.0), (0.35, 0.3, 0.9), key=2)
+        ox, oy, oz = box_offset
+        _box(s, b_id, (-0.35 + ox, -0.3 + oy, 0.0 + oz), (0.35 + ox, 0.3 + oy, 0.9 + oz), key=2)
     if n_emissive > 0:
         mats = []
         for k, strength in enumerate((0.5, 1.5, 4.0, 12.0)):

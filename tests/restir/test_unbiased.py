@@ -255,27 +255,33 @@ def test_biased_mode_bound(scenes, case):
 
 # ---- Changing scenes: history across camera motion and a re-powered light ------------------------
 
-def _sequence(frames, *, move=False, repower_last=None, width=W, height=H):
+def _sequence(frames, *, move=False, repower_last=None, move_box=False, width=W, height=H):
     seq = []
     for f in range(frames):
         eye = (0.3 + (0.06 * f if move else 0.0), -3.0 + (0.05 * f if move else 0.0), 4.4)
         cam = S.make_camera(eye=eye, width=width, height=height)
         kw = {}
+        if move_box:  # the occluder slides 40 cm per frame: its shadow moves under the history
+            kw["box_offset"] = (0.4 * f - 1.0, 0.0, 0.0)
         if repower_last is not None and f == frames - 1:
             kw["rect_emission"] = tuple(repower_last * c for c in (14.0, 13.0, 11.0))
         seq.append(S.build_scene(width=width, height=height, camera=cam, **kw))
     return seq
 
 
-@pytest.mark.parametrize("change", ["camera_motion", "light_repowered"])
+@pytest.mark.parametrize("change", ["camera_motion", "light_repowered", "occluder_moved"])
 def test_unbiased_across_scene_changes(change):
     """Ray-traced temporal+spatial reuse stays unbiased when the previous frame's surfaces differ
     (camera moving every frame: the previous-domain target uses the previous G-buffer) and when a
     light's power changes (the previous-domain target uses the previous light data). Every frame
     is a new Scene object: lights and instances are matched by key."""
     frames = F_TS
+    # occluder_moved: Ray traced correction must test previous-frame visibility in the previous
+    # frame's BVH (RTXDI keeps the previous TLAS); testing it in the current one was biased
+    # (measured with that build: image-mean ratio 0.980, global z = -13.6).
     seq = _sequence(frames, move=change == "camera_motion",
-                    repower_last=3.0 if change == "light_repowered" else None)
+                    repower_last=3.0 if change == "light_repowered" else None,
+                    move_box=change == "occluder_moved")
     ref = S.reference_stats(seq[-1], W, H, batches=16, spp=128)
     x, m_hist, m_last, cap = sweep(None, W, H, dict(), seeds=range(1, 129), frames=frames, scene_sequence=seq)
     _assert_history_capped(change, m_hist, m_last, cap, temporal_only=False)
