@@ -754,8 +754,8 @@ def view_draw(engine, context, depsgraph):
         rgba = vs.pixels()
         if stats is not None:
             w, h = vs.display_size
-            _status(engine, f"Frame {stats['accumulated_frames']}/{vs.max_frames} | "
-                            f"{w}x{h} | {stats.get('ms_total', 0.0):.0f} ms/frame")
+            _status(engine, f"Pass {stats['accumulated_frames']}/{vs.max_frames} | "
+                            f"{w}x{h} | {stats.get('ms_total', 0.0):.0f} ms/pass")
         if rgba is not None:
             if stats is not None:
                 display_pixels(rgba)  # once per snapshot, in place

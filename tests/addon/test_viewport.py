@@ -597,7 +597,7 @@ def test_engine_view_update_and_draw_headless(scene, monkeypatch):
     _draw_until(eng, ctx, dg, vs, lambda: vs.converged)
     assert vs.error is None and vs.accumulated_frames == 3 and vs.view.size == (W, H)
     assert vs.display_size == (W, H) and vs.display_draw_size == (W, H)
-    assert any(t.startswith("Frame 3/3 | 64x48") for t in eng.stats)
+    assert any(t.startswith("Pass 3/3 | 64x48") for t in eng.stats)
     redraws = eng.redraws
     engine_mod.RestirRenderEngine.view_draw(eng, ctx, dg)  # converged: no more redraw requests
     assert eng.redraws == redraws
