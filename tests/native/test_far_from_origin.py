@@ -293,3 +293,41 @@ def test_grazing_plane_no_acne():
     expected = 0.8 / math.pi * 5.0 * math.sin(el)
     assert hit.sum() > 100
     assert (y[hit] > 0.5 * expected).all(), int((y[hit] <= 0.5 * expected).sum())
+
+
+class _SessionImage:
+    def __init__(self, rgba):
+        self.rgba = rgba
+
+    def rgb(self):
+        return self.rgba[..., :3]
+
+
+def restir_render(scene, passes=64):
+    """ReSTIR's own rays (initial and final visibility, BSDF candidates) leave G-buffer surfaces,
+    which keep no triangle id: they rely on the error-bound offset alone (no origin-triangle skip).
+    RIS mode averages independent passes, so it is unbiased and comparable with the reference."""
+    P = rn.RestirParams()
+    P.frame.mode = rn.RenderMode.RIS
+    P.frame.resampling = rn.ResamplingMode.NONE
+    P.frame.threads = 2
+    sess = rn.RestirSession(W, H, P)
+    sess.set_scene(scene)
+    for _ in range(passes):
+        sess.render_frame()
+    out = np.empty(W * H * 4, np.float32)
+    sess.read_accumulated(out)
+    return _SessionImage(out.reshape(H, W, 4))
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0, 0.0), (1e6, 5e5, 2.5e5)], ids=["origin", "1e6"])
+def test_restir_rays_far_from_origin_match_the_reference(room_reference, offset):
+    ref_m, ref_v = tile_stats(room_reference)
+    img = restir_render(room_scene(offset))
+    assert np.isfinite(img.rgba).all()
+    m, v = tile_stats(img)
+    sigma = np.sqrt(ref_v + v)
+    bad = np.abs(m - ref_m) > 4.0 * sigma + 0.06 * ref_m + 1e-4
+    assert not bad.any(), (offset, np.round(ref_m[bad], 4), np.round(m[bad], 4))
+    sh = shadow_tiles(ref_m)
+    assert m[sh].mean() < 0.35 * np.median(ref_m), (m[sh], ref_m[sh])

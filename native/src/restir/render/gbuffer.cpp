@@ -117,7 +117,6 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     g.wo = -cr.ray.dir;
                     g.material = sp.material;
                     g.instance = hit.instance;
-                    g.prim = sp.prim;
                     g.depth = depth;
                     g.offset = sp.offset;
                     g.roughness = mat.desc.roughness;

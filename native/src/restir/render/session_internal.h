@@ -54,8 +54,6 @@ template <class GBufferPixel>
 SurfacePoint gpixel_surface(const GBufferPixel& g) {
     SurfacePoint sp;
     sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
-    sp.instance = g.instance;
-    sp.prim = g.prim;
     return sp;
 }
 
@@ -85,7 +83,6 @@ struct RestirSession::GPixel {
     Vec3 p, ng, ns, wo;
     uint32_t material = 0;
     uint32_t instance = 0;
-    uint32_t prim = k_no_prim;  // the triangle hit: rays leaving the surface skip it
     float depth = 0.f;      // view-axis depth
     float offset = 0.f;     // ray origin offset
     float roughness = 0.f;  // for the material similarity test

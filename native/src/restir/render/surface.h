@@ -30,7 +30,7 @@ struct SurfacePoint {
     Vec3 ns;           // unit shading normal on the same side as ng
     Vec2 uv;
     uint32_t material = 0;
-    uint32_t instance = k_no_prim;  // the triangle hit (the G-buffer keeps it for its rays)
+    uint32_t instance = k_no_prim;  // the triangle hit (k_no_prim when rebuilt from a G-buffer)
     uint32_t prim = k_no_prim;
     float offset = 0.f;  // floating-point error bound of p along ng (surface_error_offset)
 };
