@@ -488,17 +488,8 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
             uv = invert_uniform_cone(local, l.sun_one_minus_cos);
             return true;
         }
-        case LightType::World: {
-            if (length_sq(ctx.n) > 0.f) {
-                const Frame f = Frame::from_normal(ctx.n);
-                const Vec3 local = f.to_local(wi);
-                if (!(local.z > 0.f)) return false;
-                uv = clamp_uv(invert_concentric_disk({local.x, local.y}));
-            } else {
-                uv = clamp_uv({0.5f * (1.f - wi.z), wrap_phi01(wi.y, wi.x)});
-            }
-            return true;
-        }
+        case LightType::World:
+            return invert_inside_sphere_dir(ctx, wi, uv);  // the same direction mappings
     }
     return false;
 }
