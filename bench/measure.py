@@ -29,7 +29,7 @@ from bench import PRESETS, REPEATS, scenes  # noqa: E402
 from bench import settings_effect  # noqa: E402
 from bench import tools as T  # noqa: E402
 from restir_addon import operators  # noqa: E402
-from tests.harness.cycles import configure_cycles, read_exr  # noqa: E402
+from tests.harness.cycles import _configure_output, configure_cycles, read_exr  # noqa: E402
 
 TMP = tempfile.mkdtemp(prefix="restir_bench_")
 
@@ -45,24 +45,9 @@ class Progress:
 
 
 def _output(scene, path, multilayer=False):
-    ims = scene.render.image_settings
-    if hasattr(ims, "media_type"):  # Blender >= 5.0
-        ims.media_type = "MULTI_LAYER_IMAGE" if multilayer else "IMAGE"
-    ims.file_format = "OPEN_EXR_MULTILAYER" if multilayer else "OPEN_EXR"
-    if not multilayer:
-        ims.color_mode = "RGBA"
-    ims.color_depth = "32"
-    ims.exr_codec = "ZIP"
-    r = scene.render
-    r.filepath = path
-    r.use_file_extension = False
-    r.use_overwrite = True
-    r.use_placeholder = False
-    r.use_compositing = False
-    r.use_sequencer = False
-    r.use_stamp = False
-    r.use_persistent_data = False
-    scene.view_settings.view_transform = "Standard"
+    """32-bit EXR output as the render tests write it, and no persistent data (every F12 exports)."""
+    _configure_output(scene, path, multilayer)
+    scene.render.use_persistent_data = False
 
 
 def _passes(scene, emission):
