@@ -8,8 +8,8 @@ import bpy
 import numpy as np
 
 from . import native, viewport
-from .export import ExportCancelled, ExportError, crop_camera, export_scene
-from .utils import Warnings, pixel_filter_type
+from .export import ExportCancelled, ExportError, crop_camera, export_scene, support
+from .utils import Warnings, apply_film_exposure, film_exposure, pixel_filter_type
 
 # Each native render() call should take about this long so that cancel and the image editor
 # stay responsive without the per-call overhead mattering.
@@ -126,9 +126,10 @@ class _PassWriter:
         "Denoising Albedo": (3, "read_albedo"),
     }
 
-    def __init__(self, layer, width, height):
+    def __init__(self, layer, width, height, exposure=1.0):
         self.layer = layer
         self.width, self.height = width, height
+        self.exposure = exposure  # Cycles' film exposure: scales Combined's RGB only
         self.buffers = {}
         passes = {p.name: p for p in layer.passes}
         self.passes = {n: passes[n] for n in self.PASSES if n in passes}
@@ -151,6 +152,8 @@ class _PassWriter:
             buf = self._buffer(reader, channels)
             if reader not in fresh:
                 getattr(renderer, reader)(buf)
+                if reader == "read_combined" and getattr(renderer, "film_exposure_applies", True):
+                    apply_film_exposure(buf, self.exposure)
                 # The core guarantees finite output; isfinite().all() is cheap insurance.
                 if not np.isfinite(buf).all():
                     np.nan_to_num(buf, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
@@ -265,10 +268,13 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         nonfinite = int(report.get("dropped_nonfinite", 0))
         if nonfinite and not any("non-finite" in w for w in report.get("warnings", ())):
             warnings.add(f"{nonfinite} triangles with non-finite vertices skipped")
+        # Every warning, none dropped: the report (Info editor, console), the stats count below
+        # and the Scene Support panel (export/support.py) all get the full list.
+        support.record(scene.name, support.F12, warnings, view_layer=layer_name)
         if warnings:
-            self.report({"WARNING"}, "RESTIR " + warnings.summary())
+            self.report({"WARNING"}, support.report_lines(warnings))
 
-        writer = _PassWriter(_find_layer(result, layer_name), rw, rh)
+        writer = _PassWriter(_find_layer(result, layer_name), rw, rh, film_exposure(scene))
         suffix = f" | {_count(report.get('triangles', 0), 'triangle')}, " \
             f"{_count(_user_lights(report, sd.world), 'light')}"
         if warnings:
@@ -476,6 +482,8 @@ class _AccumulatedView:
 
 class _DebugView(_AccumulatedView):
     """Combined = a debug view of the last frame (scene.restir.debug_view, rn.DebugView)."""
+
+    film_exposure_applies = False  # a debug view shows values (normals, history length), not light
 
     def __init__(self, session, view):
         super().__init__(session)

@@ -2,6 +2,8 @@
 import bpy
 from bl_ui.utils import PresetPanel
 
+from .export import support
+
 ENGINE = "RESTIR"
 
 # Built-in BLENDER_RENDER panels we do not want: we draw our own light panel, and there is
@@ -146,6 +148,12 @@ class RESTIR_PT_presampling(_AdvancedPanel, bpy.types.Panel):
         tiles.prop(s.presampling, "tile_count")
         tiles.prop(s.presampling, "tile_size")
         tiles.prop(s.presampling, "tile_block_size")
+        cells = col.column()
+        cells.active = s.presampling.local_light_sampling == "CELLS"
+        cells.prop(s.presampling, "cell_size")
+        cells.prop(s.presampling, "cell_min_lights")
+        cells.prop(s.presampling, "cell_max_lights")
+        cells.prop(s.presampling, "cell_share")
 
 
 class RESTIR_PT_initial(_AdvancedPanel, bpy.types.Panel):
@@ -238,9 +246,13 @@ class RESTIR_PT_film(_RestirPanel, bpy.types.Panel):
         s = scene.restir
         rd = scene.render
         col = _split(self.layout)
+        cycles = getattr(scene, "cycles", None)
+        if cycles is not None and hasattr(cycles, "film_exposure"):
+            # Cycles' own property (a linear multiplier, first as in Cycles' Film panel), so a
+            # file renders equally bright in both engines.
+            col.prop(cycles, "film_exposure", text="Exposure")
         # Blender's filter width and Cycles' filter type, with Cycles' meaning.
         col.prop(rd, "filter_size", text="Pixel Filter")
-        cycles = getattr(scene, "cycles", None)
         if cycles is not None and hasattr(cycles, "pixel_filter_type"):
             col.prop(cycles, "pixel_filter_type", text="Filter Type")
         sub = col.column()
@@ -283,6 +295,52 @@ class RESTIR_PT_overrides(_RestirPanel, bpy.types.Panel):
             sub.active = getattr(s, use)
             sub.prop(s, value, text="")
         col.prop(s, "normal_map_scale")
+
+
+def split_warning(message):
+    """("Material 'M'", ["issue 1", "issue 2"]) from "Material 'M': issue 1; issue 2": one label
+    per issue (Blender cuts long labels off instead of wrapping them)."""
+    subject, sep, rest = str(message).partition(": ")
+    if not sep:
+        return subject, []
+    return subject, [part for part in rest.split("; ") if part]
+
+
+class RESTIR_PT_scene_support(_RestirPanel, bpy.types.Panel):
+    """What the last export ignored or approximated, and the value used instead (the warnings of
+    the last F12 render and of the Rendered viewport, export/support.py)."""
+    bl_label = "Scene Support"
+    bl_context = "render"
+    bl_parent_id = "RESTIR_PT_overrides"
+    # Closed like its parent; the header shows the warning count, so it is seen without opening.
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        rep = support.last_report(context.scene.name)
+        if rep is not None and rep.warnings:
+            self.layout.label(text=str(len(rep.warnings)), icon="ERROR")
+
+    def draw(self, context):
+        layout = self.layout
+        reps = support.reports(context.scene.name)
+        if not reps:
+            layout.label(text="Not exported yet: render (F12) or use the Rendered viewport",
+                         icon="INFO")
+            return
+        for rep in reps:
+            col = layout.column(align=True)
+            n = len(rep.warnings)
+            layer = f", {rep.view_layer}" if rep.view_layer else ""
+            col.label(text=f"{rep.source}{layer} ({rep.clock()}): "
+                           f"{n} warning{'' if n == 1 else 's'}")
+            if not rep.warnings:
+                col.label(text="Everything exported is supported", icon="CHECKMARK")
+            for message in rep.warnings:
+                subject, details = split_warning(message)
+                col.label(text=subject, icon="ERROR")
+                for d in details:
+                    col.label(text=f"    {d}")
+            layout.separator()
 
 
 class RESTIR_PT_debug(_RestirPanel, bpy.types.Panel):
@@ -417,6 +475,7 @@ classes = (
     RESTIR_PT_film,
     RESTIR_PT_performance,
     RESTIR_PT_overrides,
+    RESTIR_PT_scene_support,
     RESTIR_PT_debug,
     RESTIR_PT_passes,
     RESTIR_PT_light,

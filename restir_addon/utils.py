@@ -46,15 +46,6 @@ class Warnings:
     def __iter__(self):
         return iter(list(self._messages))
 
-    def summary(self, limit=3):
-        """One line for report()/stats: the count plus the first few messages."""
-        n = len(self._messages)
-        if n == 0:
-            return ""
-        head = "; ".join(self._messages[:limit])
-        more = f" (+{n - limit} more)" if n > limit else ""
-        return f"{n} warning{'s' if n != 1 else ''}: {head}{more}"
-
 
 @contextlib.contextmanager
 def gc_paused():
@@ -181,6 +172,39 @@ def finite_or(value, fallback):
 
 def clamp(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
+
+
+# Largest finite float32: film exposure scales finite pixels up to here, never to Inf.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def film_exposure(scene):
+    """Cycles' Film > Exposure (scene.cycles.film_exposure): a linear multiplier of the Combined
+    pass, baked into the pixels (unlike Color Management's exposure, in stops, which only changes
+    the display and 8-bit saves). One setting for both engines, so a file lit for Cycles renders
+    as bright. Without the Cycles add-on the value is read from the ID properties it left in the
+    file; 1 if there is none. Non-finite -> 1, negative -> 0 (RNA's range is 0 .. 2^32)."""
+    cycles = getattr(scene, "cycles", None)
+    value = getattr(cycles, "film_exposure", None) if cycles is not None else None
+    if value is None:
+        try:
+            value = scene.get("cycles", {}).get("film_exposure", 1.0)
+        except (AttributeError, TypeError):
+            value = 1.0
+    return max(0.0, finite_or(value, 1.0))
+
+
+def apply_film_exposure(rgba, exposure):
+    """Scale the RGB of a flat float32 RGBA buffer in place by `exposure`, as Cycles scales its
+    Combined pass: alpha is not scaled, and finite pixels stay finite (clamped to float32 max)."""
+    e = float(exposure)
+    if e == 1.0:
+        return rgba
+    rgb = rgba.reshape(-1, 4)[:, :3]
+    with np.errstate(over="ignore"):
+        np.multiply(rgb, np.float32(e), out=rgb)
+    np.minimum(rgb, np.float32(_FLOAT32_MAX), out=rgb)
+    return rgba
 
 
 def pixel_filter_type(scene):

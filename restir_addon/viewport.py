@@ -22,11 +22,13 @@ import numpy as np
 from . import native
 from .export import CameraData, SceneData
 from .export import mesh as _mesh
+from .export import support
 from .export.camera import export_camera
 from .export.depsgraph import collect_objects
 from .export.material import convert_material
 from .export.world import export_world
-from .utils import Warnings, matrix_to_numpy, pixel_filter_type
+from .utils import (Warnings, apply_film_exposure, film_exposure, matrix_to_numpy,
+                    pixel_filter_type)
 
 # Frames accumulated before the viewport stops rendering (and stops requesting redraws).
 VIEWPORT_MAX_FRAMES = 1024
@@ -417,6 +419,8 @@ class ViewportSession:
         self.view = None
         self.params = None
         self.warnings = Warnings()
+        self._support_key = None    # (scene, view layer) the warnings are recorded under
+        self.film_exposure = 1.0    # Cycles' film exposure, applied to every snapshot
         self.last_stats = {}
         self.error = None
         self.us_per_pixel = None    # measured frame cost (running mean), for the scale choice
@@ -459,6 +463,8 @@ class ViewportSession:
         self.cache.sweep()
         self._synced = True
         self.warnings = sd.warnings
+        self._support_key = (scene.name, depsgraph.view_layer.name)
+        support.record(scene.name, support.VIEWPORT, self.warnings, view_layer=self._support_key[1])
         changed = sig != self._scene_sig
         if changed:
             self._scene_sig = sig
@@ -483,10 +489,14 @@ class ViewportSession:
                                  filter_width=float(rd.filter_size),
                                  film_transparent=bool(rd.film_transparent),
                                  filter_type=pixel_filter_type(scene))
-        sig = _params_signature(p)
+        # Film exposure scales the accumulated image (_finished); a change restarts it like any
+        # other setting, so the next snapshot has the new value.
+        exposure = film_exposure(scene)
+        sig = (_params_signature(p), exposure)
         if sig == self._params_sig:
             return False
         self._params_sig = sig
+        self.film_exposure = exposure
         self.params = p
         self._pending_params = True
         return True
@@ -585,6 +595,9 @@ class ViewportSession:
             self.counters["scene_builds"] += 1
             if report.get("warnings"):
                 self.warnings.extend(report["warnings"])
+                if self._support_key is not None:
+                    support.record(self._support_key[0], support.VIEWPORT, self.warnings,
+                                   view_layer=self._support_key[1])
             self.session.set_scene(nscene)
             self._native_scene = nscene
             self._pending_scene = False
@@ -643,6 +656,7 @@ class ViewportSession:
         if self._display is None or self._display.size != n:
             self._display = np.zeros(n, dtype=np.float32)
         self.session.read_accumulated(self._display)
+        apply_film_exposure(self._display, self.film_exposure)
         self.display_size = (self.session.width, self.session.height)
         self.display_draw_size = self._frame_draw_size
         self.display_version += 1

@@ -3,8 +3,9 @@ import numpy as np
 
 from ..utils import gc_paused, matrix_to_numpy, stable_key
 from .data import CancelCheck, InstanceData, SceneData
-from .light import LightBatch, convert_light
-from .material import convert_material, default_material
+from .light import LightBatch, convert_light, linking_warnings
+from .material import (convert_material, default_material, holdout_material,
+                       is_volume_only)
 from .mesh import extract_mesh
 
 # Curve, text, surface and metaball objects need no to_mesh(): in Blender 5.0 their evaluated
@@ -35,6 +36,9 @@ class _Collector:
         self.mesh_index = {}      # geometry key -> index into sd.meshes, or -1 (no triangles)
         self.material_index = {}  # material key -> index into sd.materials
         self.default_material = None
+        self.holdout_material = None
+        self.volume_only = set()  # indices of materials with only a Volume output
+        self.object_flags = {}    # object uid -> (holdout, shadow catcher), read once per object
 
     def material(self, mat):
         if mat is None:
@@ -50,7 +54,41 @@ class _Collector:
             else:
                 self.sd.materials.append(convert_material(mat, self.sd.warnings))
             idx = self.material_index[key] = len(self.sd.materials) - 1
+            if is_volume_only(mat):
+                self.volume_only.add(idx)
         return idx
+
+    def holdout(self):
+        if self.holdout_material is None:
+            self.sd.materials.append(holdout_material())
+            self.holdout_material = len(self.sd.materials) - 1
+        return self.holdout_material
+
+    def flags(self, obj, obj_uid, name, view_layer, emissive):
+        """(holdout, shadow catcher) of a mesh object, with its warnings, once per object.
+        emissive: the object emits light, so its light and shadow linking would matter."""
+        f = self.object_flags.get(obj_uid)
+        if f is not None:
+            return f
+        orig = getattr(obj, "original", None) or obj
+        holdout = bool(getattr(obj, "is_holdout", False))
+        if not holdout and view_layer is not None:
+            try:  # the view layer's collection holdout, as Cycles reads it
+                holdout = bool(orig.holdout_get(view_layer=view_layer))
+            except (AttributeError, RuntimeError, TypeError):
+                pass
+        catcher = bool(getattr(obj, "is_shadow_catcher", False))
+        w = self.sd.warnings
+        if holdout:
+            w.add(f"Object '{orig.name}': holdout rendered as opaque black (RGB 0 as in Cycles, "
+                  "but alpha 1 where Cycles cuts a hole with alpha 0)", key=("holdout", orig.name))
+        if catcher:
+            w.add(f"Object '{orig.name}': shadow catcher not supported (rendered as a regular "
+                  "object with its own material)", key=("shadow-catcher", orig.name))
+        if emissive:
+            linking_warnings(orig, orig.name, w, kind="Object")
+        f = self.object_flags[obj_uid] = (holdout, catcher)
+        return f
 
     def slot_materials(self, obj, mesh):
         mats = [slot.material for slot in obj.material_slots]
@@ -103,6 +141,7 @@ def collect_objects(depsgraph, sd: SceneData, cache=None, per_light=False, shoul
 def _collect(depsgraph, sd, cache, per_light, cancel):
     col = _Collector(sd, cache, cancel)
     warnings = sd.warnings
+    view_layer = getattr(depsgraph, "view_layer", None)
     batch = None if per_light else LightBatch()
     parents = {}  # instancer -> (session uid, name): one instancer often serves 10^5 instances
     for inst in depsgraph.object_instances:
@@ -160,13 +199,21 @@ def _collect(depsgraph, sd, cache, per_light, cancel):
         gidx = col.geometry(obj, data.as_pointer(), len(slot_mats))
         if gidx < 0:
             continue  # no faces: its materials are not converted (no spurious warnings)
-        if not (obj.visible_camera and obj.visible_shadow):
-            warnings.add(f"Object '{obj.name}': ray visibility settings not supported (ignored)",
-                         key=("visibility", obj.name))
         num_slots = sd.meshes[gidx].num_slots
         mats = [col.material(m) for m in slot_mats[:num_slots]]
         if len(mats) < num_slots:
             mats += [col.material(None)] * (num_slots - len(mats))
+        if all(m in col.volume_only for m in mats):
+            # Cycles: a volume-only material has a transparent surface; without volumes the
+            # object is not there at all (its warning says so). Mixed slots render black.
+            continue
+        if not (obj.visible_camera and obj.visible_shadow):
+            warnings.add(f"Object '{obj.name}': ray visibility settings not supported (ignored: "
+                         "visible to camera and shadow rays)", key=("visibility", obj.name))
+        holdout, _ = col.flags(obj, obj_uid, name, view_layer,
+                               any(max(sd.materials[m].emission) > 0.0 for m in mats))
+        if holdout:
+            mats = [col.holdout()] * len(mats)
         sd.instances.append(InstanceData(
             name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key))
     if batch is not None:

@@ -91,6 +91,23 @@ def _emission32(values, warnings, name):
     return v
 
 
+def linking_warnings(obj, name, warnings, kind="Light"):
+    """Cycles' light and shadow linking (Object > Shading > Light Linking, Blender 4.0+) of an
+    emitter: not supported by the core, so every object is lit by it and shadows it; said so."""
+    ll = getattr(obj, "light_linking", None)
+    if ll is None:
+        return
+    receivers = getattr(ll, "receiver_collection", None)
+    blockers = getattr(ll, "blocker_collection", None)
+    if receivers is not None:
+        warnings.add(f"{kind} '{name}': light linking (receivers '{receivers.name}') not "
+                     "supported (ignored: it lights every object)", key=("light-linking", name))
+    if blockers is not None:
+        warnings.add(f"{kind} '{name}': shadow linking (blockers '{blockers.name}') not "
+                     "supported (ignored: every object casts its shadow)",
+                     key=("shadow-linking", name))
+
+
 def _skip(warnings, name, reason):
     warnings.add(f"Light '{name}' skipped: {reason}", key=("light-skip", name, reason))
     return None
@@ -104,6 +121,7 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
     ltype = light.type
 
     strength = light_strength(light) * _node_multiplier(light, warnings)
+    linking_warnings(obj, obj.name, warnings)
     if not np.all(np.isfinite(strength)):
         return _skip(warnings, name, "non-finite strength")
     if float(light.energy) < 0.0 or np.any(strength < 0.0):
@@ -232,6 +250,7 @@ class _LightSource:
         self.energy = float(light.energy)
         self.exposure_scale = 2.0 ** float(light.exposure)  # Python pow, as light_strength()
         self.multiplier = tuple(float(v) for v in _node_multiplier(light, warnings))
+        linking_warnings(obj, obj.name, warnings)
         self.visible_camera = bool(getattr(obj, "visible_camera", True))
         self.cast_shadow = bool(light.use_shadow) and bool(getattr(obj, "visible_shadow", True))
         self.diffuse_factor = max(0.0, finite_or(light.diffuse_factor, 1.0)) * (

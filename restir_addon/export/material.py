@@ -9,7 +9,11 @@ from ..utils import clamp, finite_or, luminance, rgb
 from .data import MaterialData
 
 DEFAULT_NAME = "(default)"
-# Cycles renders objects without a material with a 0.8 grey diffuse.
+# Cycles' default surface, used for objects and slots without a material: since Blender 4.x a
+# Principled BSDF with the node's own defaults (Cycles' ShaderManager::add_default and
+# PrincipledBsdfNode: base colour 0.8, metallic 0, roughness 0.5, IOR 1.5, Specular IOR Level 0.5,
+# specular tint 1, Multiscatter GGX, no emission), not the 0.8 Diffuse of Cycles 3.x and older.
+# MaterialData's defaults are those values.
 DEFAULT_COLOR = (0.8, 0.8, 0.8)
 
 # Constant-producing nodes whose output value can be read directly.
@@ -80,7 +84,36 @@ def apply_overrides(materials, options):
 
 
 def default_material(name=DEFAULT_NAME):
-    return MaterialData(name=name, kind="DIFFUSE", base_color=DEFAULT_COLOR)
+    """Cycles' default surface (see DEFAULT_COLOR)."""
+    return MaterialData(name=name, kind="PRINCIPLED", base_color=DEFAULT_COLOR, metallic=0.0,
+                        roughness=0.5, ior=1.5, specular_ior_level=0.5,
+                        specular_tint=(1.0, 1.0, 1.0), emission=(0.0, 0.0, 0.0))
+
+
+HOLDOUT_NAME = "(holdout)"
+
+
+def holdout_material(name=HOLDOUT_NAME):
+    """What a holdout renders as: black and non-emissive, so its pixels get Cycles' RGB 0 (and
+    its shadows stay); the alpha stays 1 where Cycles writes 0 (the warning says so)."""
+    return MaterialData(name=name, kind="DIFFUSE", base_color=(0.0, 0.0, 0.0), roughness=1.0)
+
+
+def is_volume_only(material):
+    """True for a node material whose Material Output has a Volume input linked and nothing on
+    Surface: Cycles then gives the surface no closure and treats it as transparent."""
+    tree = getattr(material, "node_tree", None)
+    if tree is None:
+        return False
+    try:
+        out = tree.get_output_node("CYCLES")
+        if out is None:
+            return False
+        surface, volume = out.inputs.get("Surface"), out.inputs.get("Volume")
+        return volume is not None and resolve_socket(volume) is not None and (
+            surface is None or resolve_socket(surface) is None)
+    except Exception:  # noqa: BLE001 - a malformed tree is convert_material's warning, not ours
+        return False
 
 
 class _Issues:
@@ -314,6 +347,10 @@ def _shader(socket, issues, groups=(), depth=0):
         return _diffuse(node, issues, groups)
     if idn == "ShaderNodeEmission":
         return _emission_shader(node, issues, groups)
+    if idn == "ShaderNodeHoldout":
+        issues.add("Holdout rendered as opaque black (RGB 0 as in Cycles, but alpha 1 where "
+                   "Cycles cuts a hole with alpha 0)")
+        return holdout_material("")
     if idn == "ShaderNodeMixShader":
         fac = clamp(finite_or(_input_value(node, "Fac", False, issues, groups, "Mix Shader Fac"),
                               0.5), 0.0, 1.0)
@@ -360,8 +397,13 @@ def convert_material(material, warnings):
                 result = _black()
             else:
                 surface = out.inputs.get("Surface")
-                if out.inputs.get("Volume") is not None and out.inputs["Volume"].is_linked:
-                    issues.add("volume shaders not supported")
+                if is_volume_only(material):
+                    issues.add("volume-only material (Volume output, no Surface) rendered as "
+                               "nothing: objects with only such materials are left out (no "
+                               "scattering, absorption or shadow); faces of a mesh with other "
+                               "materials render black")
+                elif out.inputs.get("Volume") is not None and out.inputs["Volume"].is_linked:
+                    issues.add("volume shader not supported (ignored: the surface only)")
                 if out.inputs.get("Displacement") is not None and \
                         out.inputs["Displacement"].is_linked:
                     issues.add("displacement not supported")

@@ -34,6 +34,10 @@ def export_world(world, warnings):
     else:
         out = tree.get_output_node("CYCLES")
         surface = out.inputs.get("Surface") if out is not None else None
+        volume = out.inputs.get("Volume") if out is not None else None
+        if volume is not None and resolve_socket(volume) is not None:
+            issues.append("world volume not supported (ignored: no fog, scattering or "
+                          "absorption between surfaces)")
         res = resolve_socket(surface) if surface is not None else None
         if res is not None and res[0] == "node":
             node = res[1]

@@ -1,4 +1,6 @@
 # Material and world node-tree extraction, including the warned fallbacks.
+import dataclasses
+
 import bpy
 import pytest
 
@@ -177,8 +179,22 @@ def test_unconnected_surface_is_black_and_missing_material_default():
     m.node_tree.nodes.remove(m.node_tree.nodes["Principled BSDF"])
     md, w = _convert(m)
     assert md.base_color == (0, 0, 0) and md.emission == (0, 0, 0) and not w
-    md, _ = _convert(None)
-    assert md.kind == "DIFFUSE" and md.base_color == pytest.approx((0.8, 0.8, 0.8))
+    # No material: Cycles' default surface, a Principled BSDF with the node's defaults (the same
+    # values as a new material's Principled node; the image is compared with Cycles in
+    # tests/render, scene mat_none_default_surface).
+    md, w = _convert(None)
+    fresh, _ = _convert(bpy.data.materials.new("Fresh"))
+    assert md.kind == "PRINCIPLED" and not w
+    def flat(m):
+        out = []
+        for f in dataclasses.fields(m):
+            v = getattr(m, f.name)
+            if f.name != "name":
+                out += list(v) if isinstance(v, tuple) else [v]
+        return out
+    assert flat(md)[1:] == pytest.approx(flat(fresh)[1:]) and flat(md)[0] == flat(fresh)[0]
+    assert (*md.base_color, md.metallic, md.roughness, md.ior, md.specular_ior_level) == \
+        pytest.approx((0.8, 0.8, 0.8, 0.0, 0.5, 1.5, 0.5))
 
 
 def test_unsupported_principled_features_warn():

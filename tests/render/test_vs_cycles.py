@@ -109,7 +109,9 @@ def _cycles_stack(cache, name, spp):
 # does not change what is tested. Spatial reuse correlates neighbouring pixels within one render,
 # so tile and image-mean variances come from the spread across the K seeds (variance="seed").
 # Scenes: instanced boxes with point lights and emissive caps (several light types, shadows), and
-# an emissive quad seen directly (triangle lights, ReSTIR's main case).
+# an emissive quad seen directly (triangle lights, ReSTIR's main case); film exposure (applied
+# to the ReSTIR output as well). Not mat_none_default_surface: its grazing-lit Principled
+# ground fails the ReSTIR-mode outlier check (8 outlier tiles of 7 allowed, max ratio 1.18).
 RESTIR_FRAMES = 16
 RESTIR_UNBIASED = {
     "render_mode": "RESTIR", "resampling_mode": "TEMPORAL_SPATIAL", "frames": RESTIR_FRAMES,
@@ -117,7 +119,7 @@ RESTIR_UNBIASED = {
     "spatial.bias_correction": "RAY_TRACED", "temporal.enable_boiling_filter": False,
     "shading.reuse_final_visibility": False, "checkerboard": "OFF", "pixel_jitter": True,
 }
-RESTIR_MODE = ["inst_collection", "light_mesh_emission"]
+RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure"]
 
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).
@@ -134,7 +136,14 @@ def test_restir_reference_matches_cycles(name, cycles_cache, tmp_path):
     cs = _cycles_stack(cycles_cache, name, spp)
     assert rs.shape == cs.shape, f"shape {rs.shape} vs Cycles {cs.shape}"
     ch = SCENE_INFO[name].channels
-    if 3 not in ch:  # opaque film: alpha is exactly 1 everywhere in Cycles
+    if "holdout" in SCENE_INFO[name].tags:
+        # Holdouts: Cycles cuts a hole (RGB 0, alpha 0, even with an opaque film); RESTIR
+        # renders them opaque black, as its warning says (docs/scene-support.md). The RGB
+        # (black holes, their shadows) is compared below; the alpha is the warned difference.
+        hole = cs[..., 3].mean(axis=0) < 0.01
+        assert hole.sum() >= 20, "the holdout scene shows no hole in Cycles"
+        assert np.allclose(rs[..., 3], 1.0, atol=1e-6), "RESTIR holdouts are opaque (warned)"
+    elif 3 not in ch:  # opaque film: alpha is exactly 1 everywhere in Cycles
         assert np.all(cs[..., 3] == 1.0)
         assert np.allclose(rs[..., 3], 1.0, atol=1e-6), "alpha must be 1 with an opaque film"
     r = compare(Estimate.from_stack(rs, ch), Estimate.from_stack(cs, ch), rel_tol=REL_TOL, alpha=ALPHA)

@@ -16,5 +16,6 @@ except ImportError:  # pragma: no cover - analytic formulas usable without Blend
     SCENES, SCENE_INFO = {}, {}
 else:
     from .library import SCENE_INFO, SCENES, SceneInfo  # noqa: F401
+    from . import semantics  # noqa: F401,E402  (registers its scenes in SCENES)
 
 __all__ = ["SCENES", "SCENE_INFO", "SceneInfo", "analytic"]
