@@ -170,6 +170,15 @@ def finite_or(value, fallback):
     return f if math.isfinite(f) else fallback
 
 
+def format_value(value):
+    """A socket value for a warning ("0.5", "(0.8, 0.8, 0.8)"): what is used in its place."""
+    try:
+        seq = tuple(value)
+    except TypeError:
+        return f"{float(value):.4g}"
+    return "(" + ", ".join(f"{float(x):.4g}" for x in seq) + ")"
+
+
 def clamp(x, lo, hi):
     return lo if x < lo else hi if x > hi else x
 

@@ -44,7 +44,8 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
                               float(rd.pixel_aspect_x), float(rd.pixel_aspect_y), sd.warnings)
     sd.world = export_world(scene.world, sd.warnings)
     if rd.use_motion_blur:
-        sd.warnings.add("Motion blur not supported (ignored)", key="motion-blur")
+        sd.warnings.add("Motion blur not supported (ignored: the frame's instant, no blur)",
+                        key="motion-blur")
     # Scene overrides of the sample app's panel (scene.restir, docs/settings.md).
     options = MaterialOptions.from_settings(settings)
     with use_material_options(options):

@@ -77,8 +77,8 @@ def export_camera(cam_obj, width, height, pixel_aspect_x=1.0, pixel_aspect_y=1.0
     if cam.type == "PANO":
         raise ExportError(f"Camera '{cam_obj.name}': panoramic cameras are not supported")
     if warnings is not None and cam.dof.use_dof:
-        warnings.add(f"Camera '{cam_obj.name}': depth of field not supported (ignored)",
-                     key=("camera-dof", cam_obj.name))
+        warnings.add(f"Camera '{cam_obj.name}': depth of field not supported (ignored: "
+                     "everything in focus)", key=("camera-dof", cam_obj.name))
     m_world = matrix_to_numpy(cam_obj.matrix_world, dtype=float)
     _check_finite(cam_obj, m_world)
     half_w, half_h, sx, sy = camera_extents(cam, width, height, pixel_aspect_x, pixel_aspect_y)

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..utils import finite_or, norm3, normalize, rgb, stable_keys
+from ..utils import finite_or, format_value, norm3, normalize, rgb, stable_keys
 from .data import LightData
 from .material import resolve_socket, socket_value
 
@@ -50,7 +50,7 @@ def _node_multiplier(light, warnings):
     node = res[1]
     if node.bl_idname != "ShaderNodeEmission":
         warnings.add(f"Light '{light.name}': {node.bl_label} in the light node tree not "
-                     "supported (ignored)", key=("light-nodes", light.name))
+                     "supported (ignored: strength multiplier 1)", key=("light-nodes", light.name))
         return np.ones(3)
     vals = []
     for name, want_color in (("Color", True), ("Strength", False)):
@@ -58,9 +58,11 @@ def _node_multiplier(light, warnings):
         r = resolve_socket(sock)
         if r is not None and r[0] == "node" and r[1].bl_idname not in ("ShaderNodeRGB",
                                                                        "ShaderNodeValue"):
+            value = socket_value(sock.default_value, want_color)
             warnings.add(f"Light '{light.name}': {r[1].bl_label} in the light node tree not "
-                         "supported (using the socket value)", key=("light-nodes", light.name))
-            vals.append(socket_value(sock.default_value, want_color))
+                         f"supported (using the socket value {format_value(value)})",
+                         key=("light-nodes", light.name))
+            vals.append(value)
         elif r is not None and r[0] == "node":
             vals.append(socket_value(r[2].default_value, want_color))
         else:
@@ -79,7 +81,7 @@ def _clamp32(values):
 
 
 def _overflow_warning(warnings, name):
-    warnings.add(f"Light '{name}': strength overflows float32, clamped",
+    warnings.add(f"Light '{name}': strength overflows float32, clamped to 1e38",
                  key=("light-overflow", name))
 
 
@@ -372,7 +374,8 @@ class LightBatch:
                  lambda name: ("light-skip", name, reason))
 
         def overflow(mask, stage):
-            note(mask, stage, lambda name: f"Light '{name}': strength overflows float32, clamped",
+            note(mask, stage,
+                 lambda name: f"Light '{name}': strength overflows float32, clamped to 1e38",
                  lambda name: ("light-overflow", name))
 
         skip(status == _S_NONFINITE, 0, "non-finite strength")

@@ -5,7 +5,7 @@ import dataclasses
 import math
 from typing import Optional
 
-from ..utils import clamp, finite_or, luminance, rgb
+from ..utils import clamp, finite_or, format_value, luminance, rgb
 from .data import MaterialData
 
 DEFAULT_NAME = "(default)"
@@ -223,9 +223,10 @@ def _input_value(node, name, want_color, issues, groups=(), label=None):
     if src.bl_idname.startswith("ShaderNodeTex") and not _OPTIONS.get().enable_textures:
         # Textures off (scene.restir.enable_textures): the socket value is the intended look.
         return socket_value(sock.default_value, want_color)
+    value = socket_value(sock.default_value, want_color)
     issues.add(f"{src.bl_label or src.bl_idname} on '{label or name}' not supported "
-               "(using its value)")
-    return socket_value(sock.default_value, want_color)
+               f"(using the socket value {format_value(value)})")
+    return value
 
 
 def _principled(node, issues, groups):
@@ -251,13 +252,13 @@ def _principled(node, issues, groups):
         if sock is None:
             continue
         if sock.is_linked or abs(finite_or(sock.default_value, inactive) - inactive) > 1e-6:
-            issues.add(f"Principled '{name}' not supported")
+            issues.add(f"Principled '{name}' not supported (using {format_value(inactive)})")
     alpha = node.inputs.get("Alpha")
     if alpha is not None and (alpha.is_linked or finite_or(alpha.default_value, 1.0) < 1.0):
-        issues.add("Principled 'Alpha' not supported (opaque)")
+        issues.add("Principled 'Alpha' not supported (using 1: opaque)")
     normal = node.inputs.get("Normal")
     if normal is not None and normal.is_linked and _OPTIONS.get().normal_map_scale > 0.0:
-        issues.add("normal/bump mapping not supported")
+        issues.add("normal/bump mapping not supported (using the mesh's shading normal)")
     return m
 
 
@@ -308,13 +309,15 @@ def _mix(a, b, fac, issues):
         out.base_color = tuple(w * x for x in surf.base_color)
         out.emission = emission
         if surf.kind != "DIFFUSE" and w < 1.0:
-            issues.add("Mix Shader of emission and BSDF approximated")
+            issues.add("Mix Shader of emission and BSDF approximated (the BSDF's colour "
+                       f"scaled by {format_value(w)})")
         return out
     dominant = a if fac < 0.5 else b
     out = MaterialData(**{**dominant.__dict__})
     out.emission = emission
     if 0.0 < fac < 1.0:
-        issues.add("Mix Shader approximated by its dominant input")
+        issues.add(f"Mix Shader approximated by its dominant input (input "
+                   f"{1 if fac < 0.5 else 2} of Fac {format_value(fac)})")
     return out
 
 
@@ -325,7 +328,8 @@ def _add(a, b, issues):
                             emission=emission)
     surf = b if _is_pure_emission(a) else a
     if not _is_pure_emission(a) and not _is_pure_emission(b):
-        issues.add("Add Shader of two BSDFs approximated by its first input")
+        issues.add("Add Shader of two BSDFs approximated by its first input (the second "
+                   "BSDF ignored, emissions added)")
     out = MaterialData(**{**surf.__dict__})
     out.emission = emission
     return out
@@ -334,7 +338,7 @@ def _add(a, b, issues):
 def _shader(socket, issues, groups=(), depth=0):
     """MaterialData for whatever is connected to a shader socket."""
     if depth > 32:
-        issues.add("shader tree too deep")
+        issues.add("shader tree too deep (using the default surface below depth 32)")
         return default_material("")
     res = resolve_socket(socket, groups)
     if res is None or res[0] == "value":
@@ -364,7 +368,6 @@ def _shader(socket, issues, groups=(), depth=0):
             return a or b
         return _add(a, b, issues)
     # Anything else (Glossy, Glass, Toon, ...): keep its colour on a grey-default Principled.
-    issues.add(f"{node.bl_label or idn} shader not supported (approximated as Principled)")
     m = MaterialData(name="", kind="PRINCIPLED")
     for name in ("Color", "Base Color"):
         if node.inputs.get(name) is not None:
@@ -372,6 +375,9 @@ def _shader(socket, issues, groups=(), depth=0):
             break
     else:
         m.base_color = DEFAULT_COLOR
+    issues.add(f"{node.bl_label or idn} shader not supported (approximated as a Principled "
+               f"BSDF, base colour {format_value(m.base_color)}, roughness "
+               f"{format_value(m.roughness)})")
     return m
 
 
@@ -393,7 +399,7 @@ def convert_material(material, warnings):
         try:
             out = tree.get_output_node("CYCLES")
             if out is None:
-                issues.add("no Material Output node")
+                issues.add("no Material Output node (rendered black)")
                 result = _black()
             else:
                 surface = out.inputs.get("Surface")
@@ -406,12 +412,13 @@ def convert_material(material, warnings):
                     issues.add("volume shader not supported (ignored: the surface only)")
                 if out.inputs.get("Displacement") is not None and \
                         out.inputs["Displacement"].is_linked:
-                    issues.add("displacement not supported")
+                    issues.add("displacement not supported (rendered undisplaced)")
                 result = _shader(surface, issues) if surface is not None else None
                 if result is None:
                     result = _black()  # Cycles: an unconnected surface renders black
         except Exception as exc:  # a malformed tree must never stop the render
-            issues.add(f"node tree could not be read ({type(exc).__name__}: {exc})")
+            issues.add(f"node tree could not be read ({type(exc).__name__}: {exc}; using the "
+                       "default surface)")
             result = default_material()
     result.name = name
     if issues.items:

@@ -1,7 +1,7 @@
 # Blender World -> constant world radiance (Background colour x strength, like Cycles).
 import math
 
-from ..utils import finite_or, rgb
+from ..utils import finite_or, format_value, rgb
 from .material import resolve_socket, socket_value
 
 _CONSTANTS = ("ShaderNodeRGB", "ShaderNodeValue")
@@ -18,8 +18,10 @@ def _value(node, name, want_color, issues):
         return socket_value(res[1].default_value, want_color)
     if res[1].bl_idname in _CONSTANTS:
         return socket_value(res[2].default_value, want_color)
-    issues.append(f"{res[1].bl_label} on '{name}' not supported (using its value)")
-    return socket_value(sock.default_value, want_color)
+    value = socket_value(sock.default_value, want_color)
+    issues.append(f"{res[1].bl_label} on '{name}' not supported (using the socket value "
+                  f"{format_value(value)})")
+    return value
 
 
 def export_world(world, warnings):
@@ -46,8 +48,9 @@ def export_world(world, warnings):
                 strength = finite_or(_value(node, "Strength", False, issues), 0.0)
                 radiance = tuple(c * strength for c in color)
             else:
-                issues.append(f"{node.bl_label} not supported (using the world viewport colour)")
                 radiance = rgb(world.color)
+                issues.append(f"{node.bl_label} not supported (using the world viewport colour "
+                              f"{format_value(radiance)})")
     radiance = tuple(finite_or(c, 0.0) for c in radiance)
     if any(c < 0.0 for c in radiance) or not all(math.isfinite(c) for c in radiance):
         issues.append("negative or non-finite colour (using black)")
