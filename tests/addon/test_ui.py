@@ -196,7 +196,8 @@ def test_every_setting_is_drawn_once(scene, mode):
         want -= {("RestirRenderSettings", "samples")}
     assert want - set(drawn) == set()
     # Settings Blender already has are drawn from Blender's own properties.
-    for blender_prop in [("RenderSettings", "filter_size"), ("RenderSettings", "film_transparent")]:
+    for blender_prop in [("RenderSettings", "filter_size"), ("RenderSettings", "film_transparent"),
+                         ("CyclesRenderSettings", "film_exposure")]:
         assert blender_prop in drawn, blender_prop
 
 
@@ -267,3 +268,57 @@ def test_material_and_world_panels(scene):
     assert ("node_view", "ShaderNodeOutputWorld", "Surface") in _draw(
         ui.RESTIR_WORLD_PT_surface, ctx)
     assert not ui.RESTIR_PT_light.poll(ctx)  # no light in context
+
+
+def test_film_panel_draws_cycles_exposure_first(scene):
+    # One exposure control for both engines: Cycles' own linear Film > Exposure, first in the
+    # panel as in Cycles' Film panel (Color Management's exposure, in stops, is display only).
+    drawn = _draw(ui.RESTIR_PT_film, _ctx(scene)).props
+    assert (drawn[0][0].bl_rna.identifier, drawn[0][1]) == ("CyclesRenderSettings", "film_exposure")
+
+
+def _labels(log):
+    return [e[1] for e in log if isinstance(e, tuple) and e[0] == "label"]
+
+
+def test_scene_support_panel_lists_every_warning(scene):
+    from restir_addon.export import support
+    panel = ui.RESTIR_PT_scene_support
+    assert panel.bl_parent_id == "RESTIR_PT_overrides" and panel.bl_context == "render"
+    ctx = _ctx(scene)
+    support.clear()
+    assert _labels(_draw(panel, ctx)) == [
+        "Not exported yet: render (F12) or use the Rendered viewport"]
+    warnings = [f"Object 'Hold{i}': holdout rendered as opaque black (alpha 1)" for i in range(5)]
+    warnings.append("Material 'M': Noise Texture on 'Base Color' not supported (using the socket "
+                    "value (0.8, 0.8, 0.8)); Principled 'Coat Weight' not supported (using 0)")
+    support.record(scene.name, support.F12, warnings, view_layer="ViewLayer")
+    labels = _labels(_draw(panel, ctx))
+    assert labels[0].startswith("F12 render, ViewLayer (") and labels[0].endswith("6 warnings")
+    # Every warning (none dropped), one label for the subject and one per issue.
+    assert labels[1:] == [x for i in range(5) for x in
+                          (f"Object 'Hold{i}'", "    holdout rendered as opaque black (alpha 1)")] + [
+        "Material 'M'", "    Noise Texture on 'Base Color' not supported (using the socket value "
+        "(0.8, 0.8, 0.8))", "    Principled 'Coat Weight' not supported (using 0)"]
+    # The header shows the count, so a closed panel still tells there is something.
+    header = _Log()
+    panel.draw_header(SimpleNamespace(layout=RecordingLayout(header)), ctx)
+    assert _labels(header) == ["6"]
+    # A later viewport sync is listed first; a clean export says so.
+    support.record(scene.name, support.VIEWPORT, [])
+    labels = _labels(_draw(panel, ctx))
+    assert labels[0].startswith("Viewport") and labels[1] == "Everything exported is supported"
+    assert any(lab.startswith("F12 render") for lab in labels[2:])
+    header = _Log()
+    panel.draw_header(SimpleNamespace(layout=RecordingLayout(header)), ctx)
+    assert _labels(header) == []
+    # Another scene's exports are not shown.
+    other = bpy.data.scenes.new("Other")
+    assert len(_labels(_draw(panel, _ctx(other)))) == 1
+    support.clear()
+
+
+def test_split_warning():
+    assert ui.split_warning("Motion blur not supported (ignored)") == (
+        "Motion blur not supported (ignored)", [])
+    assert ui.split_warning("World 'W': a; b") == ("World 'W'", ["a", "b"])
