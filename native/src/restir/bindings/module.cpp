@@ -353,7 +353,8 @@ NB_MODULE(_restir_native, m) {
     nb::enum_<LocalLightSampling>(m, "LocalLightSampling")
         .value("UNIFORM", LocalLightSampling::Uniform)
         .value("POWER", LocalLightSampling::Power)
-        .value("POWER_TILES", LocalLightSampling::PowerTiles);
+        .value("POWER_TILES", LocalLightSampling::PowerTiles)
+        .value("CELLS", LocalLightSampling::Cells);
     nb::enum_<CheckerboardMode>(m, "CheckerboardMode")
         .value("OFF", CheckerboardMode::Off)
         .value("BLACK", CheckerboardMode::Black)
@@ -387,7 +388,11 @@ NB_MODULE(_restir_native, m) {
         .def_rw("local_light_sampling", &PresamplingParams::local_light_sampling)
         .def_rw("tile_count", &PresamplingParams::tile_count)
         .def_rw("tile_size", &PresamplingParams::tile_size)
-        .def_rw("tile_block_size", &PresamplingParams::tile_block_size);
+        .def_rw("tile_block_size", &PresamplingParams::tile_block_size)
+        .def_rw("cell_size", &PresamplingParams::cell_size)
+        .def_rw("cell_min_lights", &PresamplingParams::cell_min_lights)
+        .def_rw("cell_max_lights", &PresamplingParams::cell_max_lights)
+        .def_rw("cell_share", &PresamplingParams::cell_share);
     nb::class_<InitialSamplingParams>(m, "InitialSamplingParams")
         .def(nb::init<>())
         .def_rw("num_local_light_samples", &InitialSamplingParams::num_local_light_samples)

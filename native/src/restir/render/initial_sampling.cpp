@@ -18,6 +18,7 @@ void RestirSession::pass_initial(Counters* counters) {
     const uint32_t n_env = (brdf_only || m_world_light < 0) ? 0 : ip.num_environment_samples;
     const uint32_t n_brdf = brdf_only ? std::max(1u, ip.num_brdf_samples) : ip.num_brdf_samples;
     const bool tiles = !m_tile_light.empty();
+    const bool cells = !m_light_cells.empty();
     const uint32_t block = pp.tile_block_size;
     const uint32_t blocks_x = (m_width + block - 1) / block;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
@@ -113,8 +114,41 @@ void RestirSession::pass_initial(Counters* counters) {
                 Rng rng(m_params.frame.seed, pix, rng_frame(), kPassInitial);
                 ReservoirBuilder b;
                 Target t;
-                // Local lights: from this block's tile, from the full list, or uniformly.
-                if (n_local > 0) {
+                // Light cells: the pixel's cell, from a position jittered by up to half a cell (as
+                // the SDK's ReGIR sampling jitter: hides cell borders). The jitter is drawn before
+                // any light, so given it the cell is one fixed technique, whose exact pmf also
+                // enters the BSDF candidates' MIS weights below.
+                const LightCells::Cell* cell = nullptr;
+                if (cells && n_local > 0) {
+                    const uint32_t csz = pp.cell_size;
+                    const int jx = std::clamp(int(float(x) + (rng.uniform() - 0.5f) * float(csz)), 0, int(m_width) - 1);
+                    const int jy = std::clamp(int(float(y) + (rng.uniform() - 0.5f) * float(csz)), 0, int(m_height) - 1);
+                    uint64_t c = uint64_t(uint32_t(jy) / csz) * m_light_cells.cells_x() + uint32_t(jx) / csz;
+                    if (!m_light_cells.cell(c).valid) c = uint64_t(y / csz) * m_light_cells.cells_x() + x / csz;
+                    cell = &m_light_cells.cell(c);
+                }
+                // Local lights: from the pixel's cell, this block's tile, the full list, or uniformly.
+                if (n_local > 0 && cell) {
+                    const float share = cell->count > 0 ? pp.cell_share : 0.f;
+                    for (uint32_t i = 0; i < n_local; ++i) {
+                        const float us = (rng.uniform() + float(i)) / float(n_local);  // stratified
+                        const float u_tech = rng.uniform(), v = rng.uniform();
+                        uint32_t li;
+                        if (u_tech < share) {
+                            li = m_light_cells.sample(*cell, us);
+                        } else {
+                            float pmf_k = 0.f;
+                            li = m_local_lights[m_local_distribution.sample(us, v, &pmf_k)];
+                        }
+                        const Vec2 uv = rng.uniform2();
+                        ++st.light_candidates;
+                        if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
+                        const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
+                        const double denom = double(n_local) * cell_light_pmf(*cell, li) +
+                                             double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
+                        b.stream(li, uv, t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0, rng.uniform());
+                    }
+                } else if (n_local > 0) {
                     uint32_t tile = 0;
                     if (tiles) {
                         const uint64_t blk = uint64_t(y / block) * blocks_x + (x / block);
@@ -248,7 +282,7 @@ void RestirSession::pass_initial(Counters* counters) {
                         double denom = double(n_brdf) * p_brdf_uv;
                         if (l.type == LightType::Sun) denom += double(n_sun) / double(m_suns.size());
                         else if (l.type == LightType::World) denom += double(n_env);
-                        else denom += double(n_local) * m_local_pmf[li];
+                        else denom += double(n_local) * (cell ? cell_light_pmf(*cell, li) : double(m_local_pmf[li]));
                         // One ray, one M: extra infinite-light candidates from the same ray do not add M.
                         const float m_before = b.r.m;
                         b.stream(li, cand_uv[k], t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0,

@@ -13,6 +13,7 @@ using namespace session_detail;
 void RestirSession::ensure_scene_tables() {
     const bool new_scene = m_tables_for != m_scene.get();
     if (!new_scene && m_tables_mode == m_params.presampling.local_light_sampling) return;
+    m_cell_lights_for = nullptr;  // the light cells' per-light bounds follow these tables
     const Scene& sc = *m_scene;
     std::vector<uint32_t> local;
     m_suns.clear();

@@ -119,6 +119,7 @@ FrameStats RestirSession::render_frame_impl() {
     }
     auto t_tables = std::chrono::steady_clock::now();
     ensure_scene_tables();
+    ensure_cell_lights();
     const double ms_tables = ms_since(t_tables);
     t_tables = std::chrono::steady_clock::now();
     update_light_changes();
@@ -156,6 +157,9 @@ FrameStats RestirSession::render_frame_impl() {
         std::swap(m_g, m_g_prev);
         pass_gbuffer(counters.data());
         total.ms_gbuffer = ms_since(t0);
+        t0 = std::chrono::steady_clock::now();
+        build_light_cells();
+        total.ms_presample += ms_since(t0);
         t0 = std::chrono::steady_clock::now();
         pass_initial(counters.data());
         total.ms_initial = ms_since(t0);

@@ -38,6 +38,7 @@
 
 #include "restir/core/rng.h"
 #include "restir/core/sampling.h"
+#include "restir/render/light_cells.h"
 #include "restir/render/reference.h"
 #include "restir/restir/params.h"
 #include "restir/restir/reservoir.h"
@@ -127,6 +128,10 @@ class RestirSession {
     uint64_t rng_frame() const { return m_params.frame.freeze_random ? 0 : m_frame; }
     void ensure_scene_tables();
     void presample_tiles(Counters& c);
+    // ReGIR light cells (light_cells.cpp): per-light bounds and the Morton order of the local
+    // lights (per scene), then every screen block's cell (per frame, after the G-buffer).
+    void ensure_cell_lights();
+    void build_light_cells();
     void pass_gbuffer(Counters* c);
     void pass_reference(Counters* c);
     void pass_initial(Counters* c);
@@ -193,6 +198,11 @@ class RestirSession {
     std::vector<uint32_t> m_tile_light;
     std::vector<float> m_tile_inv_pmf;
     std::vector<LightDesc> m_tile_copy;
+    // Light cells (light_cells.h), their lights set per scene, their cells per frame.
+    LightCells m_light_cells;
+    const Scene* m_cell_lights_for = nullptr;
+    // Probability that a local-light candidate drawn for `cell` (cell share + power share) is `light`.
+    double cell_light_pmf(const LightCells::Cell& cell, uint32_t light) const;
     std::unique_ptr<LightKeyMap> m_keys, m_prev_keys;
     const Scene* m_tables_for = nullptr;
     LocalLightSampling m_tables_mode = LocalLightSampling::PowerTiles;

@@ -26,7 +26,8 @@ constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
 
 // Pass identifiers for the random streams (docs/architecture.md, "Random numbers").
 enum Pass : uint64_t { kPassJitter = 0, kPassInitial = 1, kPassTile = 2, kPassTemporal = 3, kPassSpatial = 4,
-                       kPassShade = 5, kPassBrdf = 6, kPassFused = 7, kPassPresample = 8, kPassEmission = 9 };
+                       kPassShade = 5, kPassBrdf = 6, kPassFused = 7, kPassPresample = 8, kPassEmission = 9,
+                       kPassCells = 10 };
 // BSDF candidates per pixel whose rays are traced as 8-ray packets before candidate streaming
 // (more are traced one by one).
 constexpr uint32_t k_packet_brdf = 2;

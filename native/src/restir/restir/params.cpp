@@ -22,6 +22,11 @@ void sanitize_params(RestirParams& p) {
     p.presampling.tile_count = pow2_floor(clamp_u(p.presampling.tile_count, 1, 4096));
     p.presampling.tile_size = pow2_floor(clamp_u(p.presampling.tile_size, 1, 1u << 16));
     p.presampling.tile_block_size = clamp_u(p.presampling.tile_block_size, 1, 256);
+    p.presampling.cell_size = clamp_u(p.presampling.cell_size, 1, 256);
+    p.presampling.cell_min_lights = clamp_u(p.presampling.cell_min_lights, 1, 4096);
+    p.presampling.cell_max_lights = clamp_u(p.presampling.cell_max_lights, p.presampling.cell_min_lights, 4096);
+    // A share of 1 would leave lights outside every neighbourhood unreachable: keep power's part.
+    p.presampling.cell_share = clamp_f(p.presampling.cell_share, 0.f, 0.99f);
     // Tile slots hold a light copy each (~170 B): count x size is capped at 2^20 slots (~180 MB;
     // the two maxima together asked for 45 GB in one allocation). The size gives way first.
     while (uint64_t(p.presampling.tile_count) * p.presampling.tile_size > k_max_tile_slots &&

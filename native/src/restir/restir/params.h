@@ -37,6 +37,8 @@ enum class LocalLightSampling : uint32_t {
     Uniform = 0,     // uniform over the light list (RTXDI "Uniform")
     Power = 1,       // power-proportional, straight from the full light list (alias table)
     PowerTiles = 2,  // power-proportional, from pre-randomized light tiles (RTXDI "Power RIS")
+    Cells = 3,       // from per-screen-block light distributions of the lights near the block's
+                     // surfaces, mixed with power (after RTXDI's ReGIR: docs/light-cells.md)
 };
 
 enum class CheckerboardMode : uint32_t { Off = 0, Black = 1, White = 2 };
@@ -72,7 +74,8 @@ struct FrameParams {
 // Pre-randomized light tiles (docs/rtxdi-notes.md, Light tiles).
 struct PresamplingParams {
     // How local-light candidates are drawn.
-    LocalLightSampling local_light_sampling = LocalLightSampling::PowerTiles;
+    // Default Cells (the SDK: Power RIS tiles): docs/settings.md, "Defaults that differ from RTXDI".
+    LocalLightSampling local_light_sampling = LocalLightSampling::Cells;
     // Number of tiles redrawn every frame (power of two). More tiles = less correlation between
     // pixel blocks, more presampling work.
     uint32_t tile_count = 128;
@@ -80,6 +83,19 @@ struct PresamplingParams {
     uint32_t tile_size = 1024;
     // Pixel block that shares one tile (the SDK uses 16, the talk 8). Larger = more coherent.
     uint32_t tile_block_size = 16;
+    // Light cells (local_light_sampling = Cells; docs/light-cells.md). Side of the square pixel
+    // block whose surfaces share one cell. Smaller: the cell fits each surface better; more cells.
+    uint32_t cell_size = 16;
+    // Fewest lights a cell's neighbourhood holds: it widens (by octree levels) until it has this
+    // many. More: each cell sees farther; its distribution is flatter.
+    uint32_t cell_min_lights = 256;
+    // Most lights a cell weighs one by one (power x orientation / distance^2); a neighbourhood
+    // that holds more is scanned with a stride and its strongest lights kept. Memory: 8 bytes per
+    // light per cell (all cells together at most 32 MB: fewer lights per cell at high resolution).
+    uint32_t cell_max_lights = 512;
+    // Share of the local-light candidates drawn from the cell; the rest come from the power
+    // distribution, which keeps distant bright lights reachable.
+    float cell_share = 0.5f;
 };
 
 // Initial candidate generation (RTXDI_SampleLightsForSurface; docs/rtxdi-notes.md, Initial sampling).

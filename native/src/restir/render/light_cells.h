@@ -1,0 +1,99 @@
+// Light cells: a light distribution for each screen block's surfaces (docs/light-cells.md; after
+// RTXDI's ReGIR, Boksansky, Jukarainen and Wyman 2021, Ray Tracing Gems II ch. 23).
+//
+// Per scene, set_lights() records each local light's bounds (light_tree.h EmitterBounds) and
+// sorts the lights by the Morton code of their centres: an implicit octree whose voxels are
+// ranges of that order. Per frame, build() turns each cell's surface bounds into a sphere and
+// finds its neighbourhood: the 3x3x3 voxels around the centre at the finest level that holds
+// min_lights lights. Of those it keeps at most max_lights (the largest cell targets), and weighs
+// them: each octree level from that neighbourhood down to the finest one that still holds a
+// light gets an equal part, shared by its lights in proportion to the cell target (power x
+// orientation / distance^2). Nearest lights so keep a fair share however bright the farther
+// ones are (the walls between them are not seen).
+//
+// sample() and pmf() are exact inverses: pmf(cell, light) is the probability that sample() with
+// a uniform u returns the light (to float rounding of the stored CDF), and 0 for every light the
+// cell does not hold. The session mixes this with the power distribution, which covers the rest.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "restir/core/math.h"
+#include "restir/restir/params.h"
+#include "restir/scene/light.h"
+
+namespace restir {
+
+class LightCells {
+  public:
+    // Surfaces of one cell: the bounding box of its valid G-buffer positions.
+    struct Bounds {
+        Vec3 lo{3e38f}, hi{-3e38f};
+        bool valid = false;
+        void add(Vec3 p) {
+            lo = vmin(lo, p);
+            hi = vmax(hi, p);
+            valid = true;
+        }
+    };
+    struct Cell {
+        Vec3 center;                    // centre of the surfaces' bounding box
+        float radius = 0.f;             // its half diagonal
+        uint32_t q[3] = {0, 0, 0};      // the centre, quantised as the lights' centres
+        uint32_t level = 0, level_fine = 0;  // widest and finest neighbourhood levels
+        uint32_t first = 0, count = 0;  // its lights in entries() / the CDF
+        // Weight of a light = cell target x level_weight[finest level of the light - level].
+        double level_weight[22] = {};
+        double inv_sum = 0.0;           // 1 / sum of the weights (0: uniform over the lights)
+        bool valid = false;             // the cell has surfaces and lights
+    };
+
+    // Per scene: the local lights (scene indices) and their power pmf; a light with pmf 0 or
+    // unbounded extent enters no cell.
+    void set_lights(const std::vector<LightDesc>& lights, float scene_radius, const std::vector<uint32_t>& local,
+                    const std::vector<float>& local_pmf);
+    // Per frame: one cell per entry of `bounds` (cells_x x cells_y of them).
+    void build(uint32_t cells_x, uint32_t cells_y, const std::vector<Bounds>& bounds, const PresamplingParams& pp,
+               unsigned threads);
+    void clear();
+
+    bool empty() const { return m_cells.empty(); }
+    uint32_t cells_x() const { return m_cells_x; }
+    uint32_t cells_y() const { return m_cells_y; }
+    const Cell& cell(uint64_t c) const { return m_cells[c]; }
+    size_t num_lights() const { return m_morton_light.size(); }
+    const uint32_t* entries(const Cell& c) const { return m_entry.data() + c.first; }
+
+    // A light of the cell for u in [0, 1) (cell.count > 0).
+    uint32_t sample(const Cell& c, float u) const;
+    // Probability that sample() returns `light`; 0 for a light the cell does not hold.
+    double pmf(const Cell& c, uint32_t light) const;
+    // The cell target of a light: power x orientation factor / (distance^2 + radii^2), positive
+    // for every light with power (a light facing away keeps 1e-3 of it).
+    float target(const Cell& c, uint32_t light) const;
+
+  private:
+    struct Emitter {
+        Vec3 center;
+        float radius = 0.f;
+        Vec3 axis{0.f, 0.f, 1.f};
+        float theta_o = 0.f, theta_e = 0.f;
+        float energy = 0.f;          // 0 = in no cell
+        uint32_t q[3] = {0, 0, 0};   // centre quantised to 21 bits per axis
+    };
+    uint32_t light_level(const Cell& c, uint32_t light) const;
+    void build_cell(Cell& cell, const Bounds& b, uint32_t room, uint32_t want);
+
+    std::vector<Emitter> m_emitter;        // by scene light index
+    std::vector<uint64_t> m_morton_code;   // sorted
+    std::vector<uint32_t> m_morton_light;  // scene light index, in Morton order
+    Vec3 m_lo;
+    float m_scale = 0.f;
+    std::vector<Cell> m_cells;
+    std::vector<uint32_t> m_entry;  // per cell: its lights, ascending scene index
+    std::vector<float> m_cdf;       // and their cumulative weight, normalised
+    uint32_t m_cells_x = 0, m_cells_y = 0;
+};
+
+}  // namespace restir
