@@ -83,6 +83,17 @@ def variants():
         "accumulation_history_8": field("temporal.accumulation_history_length", 8),
         "emission_samples_0": field("frame.emission_samples", 0),
         "emission_samples_8": field("frame.emission_samples", 8),
+        "cells": field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS),
+        "cells_size8": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
+                                  field("presampling.cell_size", 8)(P)),
+        "cells_share75": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
+                                    field("presampling.cell_share", 0.75)(P)),
+        "cells_min256": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
+                                   field("presampling.cell_min_lights", 256)(P), field("presampling.cell_max_lights", 1024)(P)),
+        "cells_share30": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
+                                    field("presampling.cell_share", 0.3)(P)),
+        "cells_min64": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
+                                  field("presampling.cell_min_lights", 64)(P)),
     }
 
 
@@ -93,14 +104,22 @@ def main():
     ap.add_argument("--width", type=int, default=192)
     ap.add_argument("--ref-spp", type=int, default=1024)
     ap.add_argument("--only", default="")
+    ap.add_argument("--scene", default="fair", choices=("fair", "points10k"),
+                    help="points10k: 10k sphere lights over a 200 m ground (bench/light_tree_noise.py)")
     a = ap.parse_args()
     W, H = a.width, a.width * 9 // 16
-    scene = fair_scene(W, H)
-    cache = os.path.join(HERE, "..", "build", "bench", f"fair_ref_{W}x{H}_{a.ref_spp}.npy")
+    if a.scene == "fair":
+        scene = fair_scene(W, H)
+    else:
+        sys.path.insert(0, HERE)
+        from light_tree_noise import many_light_scene
+        scene = many_light_scene(width=W, height=H)
+    cache = os.path.join(HERE, "..", "build", "bench", f"{a.scene}_ref_{W}x{H}_{a.ref_spp}.npy")
     if os.path.exists(cache):
         ref = np.load(cache)
     else:
         rp = rn.ReferenceParams(); rp.seed = 1000
+        rp.light_selection = rn.LightSelection.TREE  # not the power selection ReSTIR's tiles use
         r = rn.ReferenceRenderer(scene, W, H, rp)
         r.render(0, a.ref_spp, 0, r.num_tiles)
         ref = np.empty(W * H * 4, F32); r.read_combined(ref)

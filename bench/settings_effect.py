@@ -12,10 +12,11 @@ settings the scene cannot exercise are listed in NOT_VARIED with the reason, nev
 # Variations of one setting each, from the defaults (= the Medium preset). (label, {path: value});
 # paths are below scene.restir, as the add-on names them.
 _VARIED = [
-    ("presampling.local_light_sampling", ("UNIFORM", "POWER")),
-    ("presampling.tile_count", (16,)),
-    ("presampling.tile_size", (128,)),
-    ("presampling.tile_block_size", (8,)),
+    ("presampling.local_light_sampling", ("UNIFORM", "POWER", "POWER_TILES")),
+    ("presampling.cell_size", (8, 32)),
+    ("presampling.cell_min_lights", (32,)),
+    ("presampling.cell_max_lights", (256,)),
+    ("presampling.cell_share", (0.25, 0.75)),
     ("initial.num_local_light_samples", (4, 16, 32)),
     ("initial.num_brdf_samples", (0, 2)),
     ("initial.brdf_cutoff", (0.0,)),
@@ -57,6 +58,12 @@ _VARIED = [
 ]
 
 # Reference mode: `samples` is its budget (the ReSTIR modes ignore it).
+# The light-tile settings act only with Power (Light Tiles) sampling: varied with it.
+_TILE_ROWS = [(f"`presampling.local_light_sampling` = POWER_TILES, `{path}` = {v}",
+               {"presampling.local_light_sampling": "POWER_TILES", path: v})
+              for path, v in (("presampling.tile_count", 16), ("presampling.tile_size", 128),
+                              ("presampling.tile_block_size", 8))]
+
 _REFERENCE_ROWS = [("`render_mode` = REFERENCE, `samples` = 16", {"render_mode": "REFERENCE", "samples": 16}),
                    ("`render_mode` = REFERENCE, `samples` = 64", {"render_mode": "REFERENCE", "samples": 64})]
 
@@ -108,13 +115,14 @@ def still_variations():
     for path, values in _VARIED:
         for v in values:
             out.append((f"`{path}` = {v}", {path: v}, "setting"))
-    out += [(label, dict(ch), "setting") for label, ch in _REFERENCE_ROWS]
+    out += [(label, dict(ch), "setting") for label, ch in _TILE_ROWS + _REFERENCE_ROWS]
     return out
 
 
 def covered_paths():
     """Every path that has a row or a reason (the docs test wants each property in the section)."""
     paths = {p for p, _ in _VARIED} | {"samples", "render_mode"}
+    paths |= {p for _, ch in _TILE_ROWS for p in ch}
     paths |= {p for _, ch in MOVING_VARIANTS for p in ch}
     paths |= {p for p, _ in NOT_VARIED}
     return paths

@@ -37,8 +37,8 @@ def quality_paths():
 
 
 # Differences from the property defaults (= Medium), after the RTXDI sample app's presets
-# (docs/rtxdi-notes.md, Sample app presets); ReGIR is not in the core, so the sample's ReGIR rows
-# use power-proportional light tiles.
+# (docs/rtxdi-notes.md, Sample app presets); the sample's ReGIR rows use light cells (the default,
+# docs/light-cells.md), its Power RIS rows power light tiles.
 QUALITY_PRESETS = {
     # Half the pixels per frame, 4 light candidates, no BSDF candidates, fastest normalisation.
     "FAST": {

@@ -62,6 +62,10 @@ LOCAL_SAMPLING_ITEMS = (
     ("POWER_TILES", "Power (Light Tiles)",
      "Brighter lights more likely, picked from small pre-shuffled tiles shared by pixel blocks: fast, "
      "flat cost up to millions of lights; a small setup step per pass", 2),
+    ("CELLS", "Light Cells",
+     "Half the candidates from the lights near each 16x16 pixel block's surfaces (weighted by power, "
+     "distance and facing), half by power: finds the lamps that light each surface; a setup step per "
+     "pass", 3),
 )
 BIAS_ITEMS = (
     ("OFF", "Off",
@@ -108,7 +112,7 @@ MAPPED_FRAME_FIELDS = {
 
 class RestirPresamplingSettings(bpy.types.PropertyGroup):
     local_light_sampling: EnumProperty(
-        name="Local Light Sampling", items=LOCAL_SAMPLING_ITEMS, default="POWER_TILES",
+        name="Local Light Sampling", items=LOCAL_SAMPLING_ITEMS, default="CELLS",
         description="How candidates from lamps and emissive meshes are picked")
     tile_count: IntProperty(
         name="Tile Count", default=128, min=1, max=4096,
@@ -122,6 +126,22 @@ class RestirPresamplingSettings(bpy.types.PropertyGroup):
         name="Tile Block Size", default=16, min=1, max=256, subtype="PIXEL",
         description="Width of the square pixel block that shares one light tile. Larger: faster memory "
                     "access; more visible block-shaped noise")
+    cell_size: IntProperty(
+        name="Cell Size", default=16, min=1, max=256, subtype="PIXEL",
+        description="Width of the square pixel block whose surfaces share one light cell. Smaller: the "
+                    "cell fits each surface better; more cells to build per pass")
+    cell_min_lights: IntProperty(
+        name="Cell Min Lights", default=256, min=1, max=4096,
+        description="Fewest lights a cell looks at: it widens around its surfaces until it holds this "
+                    "many. More: each cell sees farther lights; more setup time")
+    cell_max_lights: IntProperty(
+        name="Cell Max Lights", default=512, min=1, max=4096,
+        description="Most lights a cell weighs one by one (a crowded neighbourhood keeps its strongest). "
+                    "Memory: 8 bytes per light per cell, 32 MB at most")
+    cell_share: FloatProperty(
+        name="Cell Share", default=0.5, min=0.0, max=0.99, subtype="FACTOR",
+        description="Share of the light candidates drawn from the cell; the rest are picked by power, "
+                    "which keeps distant bright lights reachable")
 
 
 class RestirInitialSettings(bpy.types.PropertyGroup):

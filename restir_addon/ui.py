@@ -148,6 +148,12 @@ class RESTIR_PT_presampling(_AdvancedPanel, bpy.types.Panel):
         tiles.prop(s.presampling, "tile_count")
         tiles.prop(s.presampling, "tile_size")
         tiles.prop(s.presampling, "tile_block_size")
+        cells = col.column()
+        cells.active = s.presampling.local_light_sampling == "CELLS"
+        cells.prop(s.presampling, "cell_size")
+        cells.prop(s.presampling, "cell_min_lights")
+        cells.prop(s.presampling, "cell_max_lights")
+        cells.prop(s.presampling, "cell_share")
 
 
 class RESTIR_PT_initial(_AdvancedPanel, bpy.types.Panel):

@@ -33,6 +33,11 @@ PASS_BYTES_PER_PIXEL = 11 * 4
 BLENDER_RESULT_BYTES_PER_PIXEL = 14 * 4
 # Light tiles (presample_tiles): per slot a light index, an inverse pmf and a LightDesc copy.
 TILE_SLOT_BYTES = 4 + 4 + 160
+# Light cells (render/light_cells.h): per kept light an index and a float CDF entry, all cells
+# together at most 2^22 of them; per cell its LightCells::Cell (~240 B).
+CELL_ENTRY_BYTES = 4 + 4
+CELL_MAX_ENTRIES = 1 << 22
+CELL_BYTES = 240
 
 # Native scene (measured, rounded up): a triangle with its BVH share and index/vertex copies;
 # corner normals and UVs; an emissive triangle's light; an analytic light with its Embree shape,
@@ -146,14 +151,22 @@ def has_local_lights(sd):
     return any(emissive[m] for inst in sd.instances for m in inst.materials)
 
 
-def estimate_tiles(settings, est=None):
-    """Adds the light tiles of ReSTIR's power-tile presampling (tile_count x tile_size slots),
-    which the core allocates when the scene has local lights."""
+def estimate_tiles(settings, est=None, width=0, height=0):
+    """Adds the light tiles of ReSTIR's power-tile presampling (tile_count x tile_size slots) or the
+    light cells of cells mode (for a width x height image), which the core allocates when the
+    scene has local lights."""
     est = est or MemoryEstimate()
     pre = getattr(settings, "presampling", None)
     if pre is None or getattr(settings, "render_mode", "RESTIR") == "REFERENCE":
         return est
-    if getattr(pre, "local_light_sampling", "POWER_TILES") != "POWER_TILES":
+    mode = getattr(pre, "local_light_sampling", "CELLS")
+    if mode == "CELLS" and width > 0 and height > 0:
+        cs = max(1, int(getattr(pre, "cell_size", 16)))
+        cells = -(-width // cs) * -(-height // cs)
+        entries = min(cells * max(1, int(getattr(pre, "cell_max_lights", 512))), CELL_MAX_ENTRIES)
+        est.add("light cells", entries * CELL_ENTRY_BYTES + cells * CELL_BYTES)
+        return est
+    if mode != "POWER_TILES":
         return est
     # The core floors both to powers of two (params.cpp sanitize_params).
     slots = _pow2_floor(pre.tile_count, 4096) * _pow2_floor(pre.tile_size, 1 << 16)
@@ -184,7 +197,7 @@ def check_render_memory(sd, settings, warnings=None, available=None):
     est = estimate_pixels(sd.width, sd.height, mode)
     estimate_scene(sd, est)
     if has_local_lights(sd):
-        estimate_tiles(settings, est)
+        estimate_tiles(settings, est, sd.width, sd.height)
     check_memory(est, f"this {sd.width}x{sd.height} render", warnings, available)
     return est
 

@@ -69,7 +69,8 @@ def test_10000_squared_is_refused_before_the_export(scene, meminfo, monkeypatch)
 def test_fitting_render_passes_and_near_limit_warns(scene, meminfo):
     add_camera()
     add_plane()
-    add_light("POINT")  # a local light: the light tiles (22 MB by default) count
+    scene.restir.presampling.local_light_sampling = "POWER_TILES"
+    add_light("POINT")  # a local light: the light tiles (22 MB) count
     small = export(64, 48)  # the real machine
     assert not any("memory" in w for w in small.warnings)
     need = memory.check_render_memory(small, scene.restir, available=10 ** 15).total
@@ -88,6 +89,7 @@ def test_tile_maxima_are_refused(scene, meminfo):
     sun = add_light("SUN")
     meminfo(24 * GB)
     pre = scene.restir.presampling
+    pre.local_light_sampling = "POWER_TILES"
     pre.tile_count, pre.tile_size = 4096, 65536
     export(8, 8)  # a sun is not a local light: the core builds no tiles
     add_light("POINT")
@@ -141,3 +143,17 @@ def test_f12_refused_with_a_report_and_no_session(scene, tmp_path, meminfo, monk
                                            r"it needs about 30\.9 MB"):
         bpy.ops.render.render(write_still=True)
     assert not made
+
+
+def test_light_cells_are_counted_and_capped(scene):
+    # Cells mode (the default): 8 bytes per kept light per cell plus the cell, at most 2^22 kept
+    # lights over all cells (the core's k_max_cell_entries).
+    pre = scene.restir.presampling
+    assert pre.local_light_sampling == "CELLS"
+    small = memory.estimate_tiles(scene.restir, None, 64, 48)  # 4 x 3 cells of 16 px
+    assert small.total == 12 * (512 * memory.CELL_ENTRY_BYTES + memory.CELL_BYTES)
+    pre.cell_size, pre.cell_max_lights = 1, 4096
+    big = memory.estimate_tiles(scene.restir, None, 3840, 2160)
+    assert big.total == memory.CELL_MAX_ENTRIES * memory.CELL_ENTRY_BYTES + 3840 * 2160 * memory.CELL_BYTES
+    pre.local_light_sampling = "POWER"
+    assert memory.estimate_tiles(scene.restir, None, 64, 48).total == 0

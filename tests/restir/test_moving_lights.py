@@ -80,6 +80,11 @@ def params(resampling, sensitivity=None):
     p.shading.discard_invisible_samples = False
     p.shading.reuse_final_visibility = False
     p.spatial.sampling_radius = 4.0
+    # Power light tiles, as when these figures were set: with light cells (the default) the
+    # initial samples are good enough that no reuse beats temporal reuse of this fast light from
+    # frame 3 on (relative RMSE 0.31 against 0.34-0.38; docs/light-cells.md), which is what the
+    # history confidence below is not about.
+    p.presampling.local_light_sampling = rn.LocalLightSampling.POWER_TILES
     if sensitivity is not None:
         p.temporal.light_change_sensitivity = sensitivity
     return p

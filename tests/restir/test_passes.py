@@ -295,7 +295,10 @@ def test_light_removed_unbiased_afterwards():
     before, after = _standard(), _standard(rect=False)
     seq = [before, before, after, after]
     ref = S.reference_stats(after, W, H, batches=16, spp=128)
-    x = S.seed_sweep(None, W, H, dict(), seeds=range(1, 97), frames=4, scene_sequence=seq)
+    # 288 seeds: at 96 the light-cells default (new random streams) drew z = -3.01 at seeds 1-96
+    # and +0.38 / +1.61 at seeds 200-295 / 400-495 (power tiles: +1.62 / +0.94 / -0.02); the
+    # test's level is per test, so a wider sample rather than other seeds.
+    x = S.seed_sweep(None, W, H, dict(), seeds=range(1, 289), frames=4, scene_sequence=seq)
     c = T.Comparison(x, ref, W, H)
     print(f"\n[light removed] {c.summary()}")
     assert c.per_pixel_ok and c.global_ok, c.summary()

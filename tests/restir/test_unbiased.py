@@ -55,6 +55,14 @@ UNBIASED = {
                                                                  S.rn.LocalLightSampling.UNIFORM}), F_TS, 128),
     "power_lights_ris": ("standard", dict(mode="RIS", resampling="NONE",
                                           **{"presampling.local_light_sampling": S.rn.LocalLightSampling.POWER}), 1, 256),
+    # Light cells: RIS alone with 8 px cells (pixels jitter into neighbouring cells) and tables of
+    # 4..6 lights (most lights outside them: the power share must cover them), and the default
+    # resampling with the default cells.
+    "cells_ris": ("standard", dict(mode="RIS", resampling="NONE", **{
+        "presampling.local_light_sampling": S.rn.LocalLightSampling.CELLS, "presampling.cell_size": 8,
+        "presampling.cell_min_lights": 4, "presampling.cell_max_lights": 6}), 1, 256),
+    "cells_temporal_spatial_rt": ("standard", dict(**{"presampling.local_light_sampling":
+                                                      S.rn.LocalLightSampling.CELLS}), F_TS, 128),
     # Occlusion-free scene: 1/M (OFF) and BASIC normalisations are unbiased when every domain
     # can produce every sample (identical supports), i.e. their bias is purely a visibility bias.
     "open_off": ("open", dict(bias="OFF"), F_TS, 128),

@@ -1,0 +1,87 @@
+"""Light cells (native/src/restir/render/light_cells.h, docs/light-cells.md) in the session.
+
+- The issue-10 room: a dim lamp inside a closed room, 1000 emitters 100x brighter outside. With
+  power light tiles the default ReSTIR settings leave most pixels black; the cells find the lamp.
+- Many point lights over a ground: the cells beat power tiles at equal frames.
+- Extreme cell settings (1 px cells, 4096 lights per cell) stay finite and within the memory cap.
+Unbiasedness of the cells is tested with the other modes in test_unbiased.py (cells_*).
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import _restir_native as rn
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "native"))
+from test_light_tree import H, W, render_batches, room_scene  # noqa: E402
+
+CELLS, TILES = rn.LocalLightSampling.CELLS, rn.LocalLightSampling.POWER_TILES
+
+
+def restir(scene, mode, frames, seed, w=W, h=H, **fields):
+    P = rn.RestirParams()
+    P.frame.seed = seed
+    P.frame.threads = 2
+    P.presampling.local_light_sampling = mode
+    for path, v in fields.items():
+        g, n = path.split(".")
+        setattr(getattr(P, g), n, v)
+    s = rn.RestirSession(w, h, P)
+    s.set_scene(scene)
+    stats = [s.render_frame() for _ in range(frames)]
+    out = np.empty(w * h * 4, np.float32)
+    s.read_accumulated(out)
+    return out.reshape(h, w, 4), stats
+
+
+def test_cells_find_the_dim_lamp_in_the_room():
+    truth = render_batches(room_scene(0), range(100, 108), 64,
+                           light_selection=rn.LightSelection.POWER).mean(0)  # one light: exact
+    crowded = room_scene(1000)
+    res = {}
+    for name, mode in (("tiles", TILES), ("cells", CELLS)):
+        imgs = np.array([restir(crowded, mode, 16, seed)[0][..., :3].mean(-1) for seed in range(4)])
+        assert np.isfinite(imgs).all()
+        res[name] = ((imgs == 0).mean(), ((imgs - truth) ** 2).mean() / (truth ** 2).mean())
+    print(res)
+    # Measured: tiles 82 % black, relMSE 7.5; cells 22 % black, relMSE 3.3.
+    assert res["tiles"][0] > 0.6 and res["cells"][0] < 0.4, res
+    assert res["cells"][1] < 0.7 * res["tiles"][1], res
+
+
+def test_cells_beat_power_tiles_among_many_lights():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
+    from light_tree_noise import many_light_scene
+    w, h = 64, 36
+    scene = many_light_scene(n=4000, width=w, height=h)
+    rp = rn.ReferenceParams()
+    rp.seed = 1000
+    rp.light_selection = rn.LightSelection.TREE
+    r = rn.ReferenceRenderer(scene, w, h, rp)
+    r.render(0, 256, 0, r.num_tiles)
+    ref = np.empty(w * h * 4, np.float32)
+    r.read_combined(ref)
+    ref = ref.reshape(h, w, 4)[..., :3].mean(-1)
+    err = {}
+    for name, mode in (("tiles", TILES), ("cells", CELLS)):
+        e = []
+        for seed in range(3):
+            img, stats = restir(scene, mode, 8, seed, w, h)
+            lum = img[..., :3].mean(-1)
+            assert np.isfinite(lum).all()
+            e.append(((lum - ref) ** 2 / (ref ** 2 + 1e-2)).mean())
+        err[name] = float(np.mean(e))
+    print(err)
+    assert err["cells"] < 0.8 * err["tiles"], err
+
+
+def test_extreme_cell_settings_stay_finite():
+    scene = room_scene(300)
+    for fields in ({"presampling.cell_size": 1, "presampling.cell_max_lights": 4096, "presampling.cell_min_lights": 4096},
+                   {"presampling.cell_size": 256, "presampling.cell_min_lights": 1, "presampling.cell_max_lights": 1},
+                   {"presampling.cell_share": 0.0}, {"presampling.cell_share": 1.0},
+                   {"presampling.cell_share": float("nan")}):
+        img, stats = restir(scene, CELLS, 2, 0, **fields)
+        assert np.isfinite(img).all() and img.min() >= 0.0, fields
+        assert img.max() < 1e6, fields
