@@ -28,6 +28,8 @@ using FloatN3 = nb::ndarray<const float, nb::shape<-1, 3>, nb::c_contig, nb::dev
 using FloatN2 = nb::ndarray<const float, nb::shape<-1, 2>, nb::c_contig, nb::device::cpu>;
 using IntN3 = nb::ndarray<const int32_t, nb::shape<-1, 3>, nb::c_contig, nb::device::cpu>;
 using IntN = nb::ndarray<const int32_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using U8N = nb::ndarray<const uint8_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using FloatN = nb::ndarray<const float, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
 using Float44 = nb::ndarray<const float, nb::shape<4, 4>, nb::c_contig, nb::device::cpu>;
 using FloatOut = nb::ndarray<float, nb::c_contig, nb::device::cpu>;
 
@@ -69,6 +71,8 @@ nb::dict report_to_dict(const SceneReport& r) {
     d["dropped_nonfinite"] = r.dropped_nonfinite;
     d["dropped_degenerate"] = r.dropped_degenerate;
     d["disabled_lights"] = r.disabled_lights;
+    d["textures"] = r.textures;
+    d["texture_bytes"] = r.texture_bytes;
     d["warnings"] = r.warnings;
     return d;
 }
@@ -164,6 +168,42 @@ NB_MODULE(_restir_native, m) {
         .value("PERSPECTIVE", CameraType::Perspective)
         .value("ORTHOGRAPHIC", CameraType::Orthographic);
 
+    nb::enum_<TexExtension>(m, "TexExtension")
+        .value("REPEAT", TexExtension::Repeat)
+        .value("EXTEND", TexExtension::Extend)
+        .value("CLIP", TexExtension::Clip)
+        .value("MIRROR", TexExtension::Mirror);
+    nb::enum_<TexInterpolation>(m, "TexInterpolation")
+        .value("CLOSEST", TexInterpolation::Closest)
+        .value("LINEAR", TexInterpolation::Linear)
+        .value("CUBIC", TexInterpolation::Cubic);
+    nb::class_<TextureRef>(m, "TextureRef")
+        .def(nb::init<>())
+        .def_rw("texture", &TextureRef::texture, "Index into the scene's texture table, -1 = none")
+        .def_rw("extension", &TextureRef::extension)
+        .def_rw("interpolation", &TextureRef::interpolation)
+        .def_rw("channel", &TextureRef::channel, "Scalar inputs: -1 luminance, 0/1/2 = R/G/B")
+        .def_prop_rw(
+            "uv_map",
+            [](const TextureRef& r) { return std::vector<float>(r.uv_map, r.uv_map + 6); },
+            [](TextureRef& r, const std::vector<float>& v) {
+                if (v.size() != 6) throw std::invalid_argument("uv_map must hold 6 floats (2x3 affine map)");
+                std::copy(v.begin(), v.end(), r.uv_map);
+            },
+            "(s, t) = (m0 u + m1 v + m2, m3 u + m4 v + m5)");
+    m.def(
+        "texture_sample",
+        [](uint32_t w, uint32_t h, const FloatN& texels, TexExtension ext, TexInterpolation interp, float s, float t) {
+            // For the tests: one lookup in a float RGBA texture (no Scene needed).
+            Texture tex;
+            tex.width = w;
+            tex.height = h;
+            tex.format = TexelFormat::F32;
+            tex.f32.assign(texels.data(), texels.data() + texels.size());
+            return to_tuple(texture_sample(tex, ext, interp, Vec2{s, t}));
+        },
+        "width"_a, "height"_a, "texels"_a.noconvert(), "extension"_a, "interpolation"_a, "s"_a, "t"_a);
+
     nb::class_<MaterialDesc>(m, "Material")
         .def(nb::init<>())
         .def_rw("kind", &MaterialDesc::kind)
@@ -174,7 +214,10 @@ NB_MODULE(_restir_native, m) {
         .def_rw("ior", &MaterialDesc::ior)
         .def_rw("specular_ior_level", &MaterialDesc::specular_ior_level)
         .RESTIR_VEC3_PROP(MaterialDesc, specular_tint)
-        .RESTIR_VEC3_PROP(MaterialDesc, emission);
+        .RESTIR_VEC3_PROP(MaterialDesc, emission)
+        .def_rw("base_color_tex", &MaterialDesc::base_color_tex)
+        .def_rw("roughness_tex", &MaterialDesc::roughness_tex)
+        .def_rw("metallic_tex", &MaterialDesc::metallic_tex);
 
     nb::class_<LightDesc>(m, "Light")
         .def(nb::init<>())
@@ -255,6 +298,31 @@ NB_MODULE(_restir_native, m) {
             },
             "mesh_id"_a, "world_from_object"_a.noconvert(), "material_ids"_a.noconvert(), "key"_a = 0)
         .def("add_material", [](PyScene& s, const MaterialDesc& m) { return s.scene->add_material(m); })
+        .def(
+            "add_texture_u8",
+            [](PyScene& s, uint32_t w, uint32_t h, const U8N& texels, bool srgb) {
+                Texture tex;
+                tex.width = w;
+                tex.height = h;
+                tex.format = TexelFormat::U8;
+                tex.srgb = srgb;
+                tex.u8.assign(texels.data(), texels.data() + texels.size());
+                return s.scene->add_texture(std::move(tex));
+            },
+            "width"_a, "height"_a, "texels"_a.noconvert(), "srgb"_a,
+            "8-bit RGBA texels (width*height*4, rows bottom to top); srgb: decode with the sRGB transfer")
+        .def(
+            "add_texture_f32",
+            [](PyScene& s, uint32_t w, uint32_t h, const FloatN& texels) {
+                Texture tex;
+                tex.width = w;
+                tex.height = h;
+                tex.format = TexelFormat::F32;
+                tex.f32.assign(texels.data(), texels.data() + texels.size());
+                nb::gil_scoped_release release;
+                return s.scene->add_texture(std::move(tex));
+            },
+            "width"_a, "height"_a, "texels"_a.noconvert(), "Linear float RGBA texels (width*height*4)")
         .def("add_light", [](PyScene& s, const LightDesc& l) { return s.scene->add_light(l); })
         .def("set_world", [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_world(from_tuple(c)); })
         .def("set_camera", [](PyScene& s, const Camera& c) { s.scene->set_camera(c); })

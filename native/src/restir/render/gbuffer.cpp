@@ -109,7 +109,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     lamp = lamp || max_comp(mat.desc.emission) > 0.f;
                     depth = -m_camera_from_world.point(sp.p).z;
                     normal = sp.ns;
-                    const Bsdf bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
+                    ShadingInputs in{mat.desc.base_color, mat.desc.roughness, mat.desc.metallic};
+                    if (mat.textured) in = surface_inputs(sc, mat, sp.uv);
+                    const Bsdf bsdf = mat.textured ? Bsdf(mat, in, -cr.ray.dir, sp.ns, sp.ng)
+                                                   : Bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
                     albedo = bsdf.albedo();
                     g.p = sp.p;
                     g.ng = sp.ng;
@@ -119,8 +122,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     g.instance = hit.instance;
                     g.depth = depth;
                     g.offset = sp.offset;
-                    g.roughness = mat.desc.roughness;
-                    g.albedo_lum = luminance(mat.desc.base_color);
+                    g.roughness = in.roughness;
+                    g.albedo_lum = luminance(in.base_color);
+                    g.base_color = in.base_color;
+                    g.metallic = in.metallic;
                     g.valid = !bsdf.is_black();
                     // Motion: where this surface point was in the previous frame.
                     Vec3 p_prev = sp.p;

@@ -91,7 +91,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     out.depth = -m_camera_from_world.point(sp.p).z;  // view-axis depth, both camera types
     out.normal = sp.ns;
     Vec3 L = out.rgb + mat.desc.emission;  // light shapes in front + two-sided emission seen directly
-    const Bsdf bsdf(mat, wo, sp.ns, sp.ng);
+    const Bsdf bsdf = surface_bsdf(scene, mat, sp, wo);
     out.albedo = bsdf.albedo();
     if (bsdf.is_black()) {
         out.rgb = ensure_finite(L);

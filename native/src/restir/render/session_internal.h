@@ -43,11 +43,13 @@ struct Target {
     LightSample ls;
 };
 
-// BSDF of a G-buffer surface (its material, or the default one for an out-of-range id).
+// BSDF of a G-buffer surface (its material, or the default one for an out-of-range id; a
+// textured material with the inputs the G-buffer pass looked up).
 template <class GBufferPixel>
 Bsdf gpixel_bsdf(const Scene& sc, const GBufferPixel& g) {
     const Material& m = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-    return Bsdf(m, g.wo, g.ns, g.ng);
+    if (!m.textured) return Bsdf(m, g.wo, g.ns, g.ng);
+    return Bsdf(m, ShadingInputs{g.base_color, g.roughness, g.metallic}, g.wo, g.ns, g.ng);
 }
 
 // The ray-spawning surface of a G-buffer pixel (position, normals, origin offset).
@@ -86,8 +88,10 @@ struct RestirSession::GPixel {
     uint32_t instance = 0;
     float depth = 0.f;      // view-axis depth
     float offset = 0.f;     // ray origin offset
-    float roughness = 0.f;  // for the material similarity test
+    float roughness = 0.f;  // for the material similarity test (and the BSDF when textured)
     float albedo_lum = 0.f;
+    Vec3 base_color;        // textured materials: the looked-up inputs (else unused)
+    float metallic = 0.f;
     bool valid = false;     // a shadable surface
 };
 

@@ -138,8 +138,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                     gs[0] = &g;
                     for (uint32_t k = 0; k < na; ++k) {
                         const GPixel& ng = m_g[accepted[k]];
-                        const Material& nm = ng.material < sc.materials().size() ? sc.materials()[ng.material] : default_material();
-                        bsdfs[k + 1] = new (storage[k]) Bsdf(nm, ng.wo, ng.ns, ng.ng);
+                        bsdfs[k + 1] = new (storage[k]) Bsdf(gpixel_bsdf(sc, ng));
                         ctxs[k + 1] = LightSampleContext{ng.p, bsdfs[k + 1]->normal()};
                         gs[k + 1] = &ng;
                     }

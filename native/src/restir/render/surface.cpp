@@ -183,6 +183,20 @@ const Material& surface_material(const Scene& scene, const SurfacePoint& sp) {
     return sp.material < scene.materials().size() ? scene.materials()[sp.material] : default_material();
 }
 
+ShadingInputs surface_inputs(const Scene& scene, const Material& m, Vec2 uv) {
+    const MaterialDesc& d = m.desc;
+    ShadingInputs in{d.base_color, d.roughness, d.metallic};
+    const std::vector<Texture>& tex = scene.textures();
+    // Scene::commit() has checked every active reference against the table.
+    if (d.base_color_tex.active())
+        in.base_color = texture_lookup(tex[size_t(d.base_color_tex.texture)], d.base_color_tex, uv);
+    if (d.roughness_tex.active())
+        in.roughness = texture_scalar(d.roughness_tex, texture_lookup(tex[size_t(d.roughness_tex.texture)], d.roughness_tex, uv));
+    if (d.metallic_tex.active())
+        in.metallic = texture_scalar(d.metallic_tex, texture_lookup(tex[size_t(d.metallic_tex.texture)], d.metallic_tex, uv));
+    return in;
+}
+
 namespace {
 
 // x rounded to a float on the side `s` points to (pbrt-v4 OffsetRayOrigin's NextFloatUp/Down, but

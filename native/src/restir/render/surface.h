@@ -42,6 +42,16 @@ SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& h
 
 const Material& surface_material(const Scene& scene, const SurfacePoint& sp);
 
+// Base colour, roughness and metallic of a textured material at mesh UV `uv` (the material's
+// constants for the inputs that are not textured).
+ShadingInputs surface_inputs(const Scene& scene, const Material& m, Vec2 uv);
+
+// The BSDF at sp seen from wo: untextured materials cost one branch more than Bsdf(m, ...).
+inline Bsdf surface_bsdf(const Scene& scene, const Material& m, const SurfacePoint& sp, Vec3 wo) {
+    if (!m.textured) return Bsdf(m, wo, sp.ns, sp.ng);
+    return Bsdf(m, surface_inputs(scene, m, sp.uv), wo, sp.ns, sp.ng);
+}
+
 // Distance along ng that certainly clears the triangle's plane as Embree tests it: the rounding
 // of the float hit point p (p_exact: the same point in double) plus a bound of Embree's own error
 // (instance transform, triangle test; object-space p_obj, triangle extent around it), in the

@@ -122,6 +122,14 @@ float table_lookup(const float* t, float cos_o) {
     return t[i0] * (1.f - f) + t[i1] * f;
 }
 
+void fill_albedo_tables(float alpha, float eta, float* dielectric, float* ggx) {
+    for (int i = 0; i < k_albedo_table_size; ++i) {
+        const float cos_o = table_coord(i);
+        dielectric[i] = lobe_albedo(alpha, cos_o, [eta](float c) { return fresnel_dielectric(c, eta); });
+        ggx[i] = lobe_albedo(alpha, cos_o, [](float) { return 1.f; });
+    }
+}
+
 float sanitize_unit(float v, float fallback) { return is_finite(v) ? clampf(v, 0.f, 1.f) : fallback; }
 Vec3 sanitize_color(Vec3 c) {
     auto f = [](float v) { return is_finite(v) ? std::max(v, 0.f) : 0.f; };
@@ -153,13 +161,21 @@ Material make_material(const MaterialDesc& in) {
     const float sf0 = std::sqrt(f0);
     m.eta = (1.f + sf0) / (1.f - sf0);
 
+    // Textured inputs: the texture ids are checked against the scene's table by Scene::commit().
+    if (d.kind == MaterialKind::Diffuse) d.metallic_tex.texture = -1;  // no such input
+    if (d.kind == MaterialKind::Emission) d.base_color_tex = d.roughness_tex = d.metallic_tex = TextureRef();
+    m.textured = d.base_color_tex.active() || d.roughness_tex.active() || d.metallic_tex.active();
+
     if (m.has_bsdf && d.kind == MaterialKind::Principled) {
         const float eta = m.eta;
-        const float alpha = m.alpha;
-        for (int i = 0; i < k_albedo_table_size; ++i) {
-            const float cos_o = table_coord(i);
-            m.dielectric_albedo[i] = lobe_albedo(alpha, cos_o, [eta](float c) { return fresnel_dielectric(c, eta); });
-            m.ggx_albedo[i] = lobe_albedo(alpha, cos_o, [](float) { return 1.f; });
+        fill_albedo_tables(m.alpha, eta, m.dielectric_albedo, m.ggx_albedo);
+        if (d.roughness_tex.active()) {
+            m.rough_tables.resize(size_t(2 * k_albedo_table_size * k_rough_nodes));
+            for (int r = 0; r < k_rough_nodes; ++r) {
+                const float rough = float(r) / float(k_rough_nodes - 1);
+                float* row = m.rough_tables.data() + size_t(r) * 2 * k_albedo_table_size;
+                fill_albedo_tables(std::max(rough * rough, k_min_alpha), eta, row, row + k_albedo_table_size);
+            }
         }
         // Cosine-weighted averages 2 int E(mu) mu dmu; with mu = x^2 this is 4 int E x^3 dx.
         double avg = 0.0, favg = 0.0;
@@ -176,19 +192,58 @@ Material make_material(const MaterialDesc& in) {
     return m;
 }
 
-Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom) : m_mat(&m), m_ng(n_geom) {
-    if (!m.has_bsdf) return;
+Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
+    : m_mat(&m), m_base(m.desc.base_color), m_alpha(m.alpha), m_metallic(m.desc.metallic), m_ng(n_geom) {
+    if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
+    if (m.desc.kind == MaterialKind::Principled) {
+        m_e_ggx = table_lookup(m.ggx_albedo, m_wo_local.z);
+        m_e_diel = table_lookup(m.dielectric_albedo, m_wo_local.z);
+    }
+    init_weights();
+}
+
+Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
+    : m_mat(&m), m_ng(n_geom) {
+    const MaterialDesc& d = m.desc;
+    m_base = vmin(sanitize_color(in.base_color), Vec3(1.f));
+    const float rough = sanitize_unit(in.roughness, d.roughness);
+    m_metallic = d.kind == MaterialKind::Diffuse ? 0.f : sanitize_unit(in.metallic, d.metallic);
+    m_alpha = std::max(rough * rough, k_min_alpha);
+    if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
+    if (d.kind == MaterialKind::Principled) {
+        const float cos_o = m_wo_local.z;
+        if (m.rough_tables.size() == size_t(2 * k_albedo_table_size * k_rough_nodes)) {
+            // Linear in roughness between the two nearest tabulated roughness values.
+            const float x = rough * float(k_rough_nodes - 1);
+            const int i0 = std::clamp(int(x), 0, k_rough_nodes - 2);
+            const float f = clampf(x - float(i0), 0.f, 1.f);
+            const float* r0 = m.rough_tables.data() + size_t(i0) * 2 * k_albedo_table_size;
+            const float* r1 = r0 + 2 * k_albedo_table_size;
+            m_e_diel = table_lookup(r0, cos_o) * (1.f - f) + table_lookup(r1, cos_o) * f;
+            m_e_ggx = table_lookup(r0 + k_albedo_table_size, cos_o) * (1.f - f) +
+                      table_lookup(r1 + k_albedo_table_size, cos_o) * f;
+        } else {
+            m_e_ggx = table_lookup(m.ggx_albedo, cos_o);
+            m_e_diel = table_lookup(m.dielectric_albedo, cos_o);
+        }
+    }
+    init_weights();
+}
+
+bool Bsdf::init_frame(Vec3 wo, Vec3 n_shading) {
     // Shading normals can face away from the viewer at silhouettes; fall back to the geometric
     // normal there instead of producing black or negative cosines (S24).
     Vec3 ns = n_shading;
-    if (!(dot(ns, wo) > 1e-4f)) ns = n_geom;
+    if (!(dot(ns, wo) > 1e-4f)) ns = m_ng;
     m_frame = Frame::from_normal(ns);
     m_wo_local = m_frame.to_local(wo);
-    if (!(m_wo_local.z > 1e-6f)) return;
-    const MaterialDesc& d = m.desc;
-    const float cos_o = m_wo_local.z;
+    return m_wo_local.z > 1e-6f;
+}
+
+void Bsdf::init_weights() {
+    const MaterialDesc& d = m_mat->desc;
     if (d.kind == MaterialKind::Diffuse) {
-        m_w_diffuse = d.base_color;
+        m_w_diffuse = m_base;
         m_w_dielectric = 0.f;
         m_w_metal = 0.f;
         m_p_diffuse = 1.f;
@@ -196,18 +251,17 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom) : m_mat(&m),
         return;
     }
     float comp_diel = 1.f, comp_metal = 1.f;
+    const Vec3 f_metal_avg = m_base + (Vec3(1.f) - m_base) * (1.f / 21.f);
     if (d.microfacet == MicrofacetModel::MultiGGX) {
-        const float e = std::max(table_lookup(m.ggx_albedo, cos_o), 1e-3f);
-        const float f_avg_metal = luminance(d.base_color + (Vec3(1.f) - d.base_color) * (1.f / 21.f));
-        comp_metal = 1.f + f_avg_metal * (1.f - e) / e;
-        comp_diel = 1.f + m.dielectric_fresnel_avg * luminance(d.specular_tint) * (1.f - e) / e;
+        const float e = std::max(m_e_ggx, 1e-3f);
+        comp_metal = 1.f + luminance(f_metal_avg) * (1.f - e) / e;
+        comp_diel = 1.f + m_mat->dielectric_fresnel_avg * luminance(d.specular_tint) * (1.f - e) / e;
     }
-    const float e_diel = table_lookup(m.dielectric_albedo, cos_o) * luminance(d.specular_tint) * comp_diel;
-    m_w_dielectric = (1.f - d.metallic) * comp_diel;
-    m_w_metal = d.metallic * comp_metal;
-    m_w_diffuse = d.base_color * ((1.f - d.metallic) * std::max(0.f, 1.f - e_diel));
-    const float spec_est = (1.f - d.metallic) * e_diel +
-                           m_w_metal * luminance(d.base_color + (Vec3(1.f) - d.base_color) * (1.f / 21.f)) * table_lookup(m.ggx_albedo, cos_o);
+    const float e_diel = m_e_diel * luminance(d.specular_tint) * comp_diel;
+    m_w_dielectric = (1.f - m_metallic) * comp_diel;
+    m_w_metal = m_metallic * comp_metal;
+    m_w_diffuse = m_base * ((1.f - m_metallic) * std::max(0.f, 1.f - e_diel));
+    const float spec_est = (1.f - m_metallic) * e_diel + m_w_metal * luminance(f_metal_avg) * m_e_ggx;
     const float diff_est = luminance(m_w_diffuse);
     const float tot = spec_est + diff_est;
     if (!(tot > 0.f)) return;
@@ -227,14 +281,14 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
     r.diffuse = m_w_diffuse * (wil.z * k_inv_pi);
     float pdf_spec = 0.f;
     if (d.kind == MaterialKind::Principled) {
-        const float spec = ggx_reflect_eval(m_mat->alpha, wol, wil, &pdf_spec);
+        const float spec = ggx_reflect_eval(m_alpha, wol, wil, &pdf_spec);
         if (spec > 0.f) {
             const Vec3 h = safe_normalize(wol + wil);
             const float woh = dot(wol, h);
             Vec3 s(0.f);
             if (m_w_dielectric > 0.f)
                 s += d.specular_tint * (fresnel_dielectric(woh, m_mat->eta) * m_w_dielectric);
-            if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, d.base_color, d.specular_tint) * m_w_metal;
+            if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, m_base, d.specular_tint) * m_w_metal;
             r.specular = s * spec;
         }
     }
@@ -248,7 +302,7 @@ bool Bsdf::sample(Vec3 u, BsdfSample& out) const {
     if (u.x < m_p_diffuse) {
         wil = sample_cosine_hemisphere({u.y, u.z});
     } else {
-        const Vec3 h = ggx_sample_vndf(m_mat->alpha, m_wo_local, {u.y, u.z});
+        const Vec3 h = ggx_sample_vndf(m_alpha, m_wo_local, {u.y, u.z});
         wil = h * (2.f * dot(m_wo_local, h)) - m_wo_local;
     }
     if (!(wil.z > 0.f)) return false;
@@ -260,12 +314,10 @@ bool Bsdf::sample(Vec3 u, BsdfSample& out) const {
 Vec3 Bsdf::albedo() const {
     const MaterialDesc& d = m_mat->desc;
     if (!m_mat->has_bsdf) return Vec3(0.f);
-    if (!m_valid) return d.base_color;
-    if (d.kind == MaterialKind::Diffuse) return d.base_color;
-    const float cos_o = m_wo_local.z;
-    const float e = table_lookup(m_mat->ggx_albedo, cos_o);
-    const Vec3 diel = d.specular_tint * (table_lookup(m_mat->dielectric_albedo, cos_o) * m_w_dielectric);
-    const Vec3 metal = d.base_color * (m_w_metal * e);
+    if (!m_valid) return m_base;
+    if (d.kind == MaterialKind::Diffuse) return m_base;
+    const Vec3 diel = d.specular_tint * (m_e_diel * m_w_dielectric);
+    const Vec3 metal = m_base * (m_w_metal * m_e_ggx);
     return vmin(m_w_diffuse + diel + metal, Vec3(1.f));
 }
 

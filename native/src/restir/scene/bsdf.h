@@ -12,12 +12,18 @@
 // scattering lobe scaled by 1 + F_avg (1 - E) / E (energy compensation, Kulla & Conty 2017).
 // Because both the layering weight and the compensation depend on wo only, the full Principled
 // BSDF is not reciprocal, exactly as in Cycles; each lobe on its own is.
+//
+// Textured inputs (texture.h): base colour, roughness and metallic may vary per shading point
+// (ShadingInputs). For a textured roughness the albedo tables are tabulated at k_rough_nodes
+// roughness values at commit time and interpolated linearly in roughness (deviation from the
+// per-material tables: < 1 % of the BSDF value, texture_test.cpp).
 #pragma once
 
 #include <cstdint>
 #include <vector>
 
 #include "restir/core/math.h"
+#include "restir/scene/texture.h"
 
 namespace restir {
 
@@ -35,9 +41,21 @@ struct MaterialDesc {
     float specular_ior_level = 0.5f;  // Blender "Specular IOR Level": 0.5 keeps the physical F0
     Vec3 specular_tint{1.f, 1.f, 1.f};
     Vec3 emission{0.f, 0.f, 0.f};      // radiance, two-sided
+    // Image textures feeding the inputs above (texture = -1: the constant is used).
+    TextureRef base_color_tex;  // replaces base_color (linear RGB, clamped to [0, 1])
+    TextureRef roughness_tex;   // replaces roughness (clamped to [0, 1])
+    TextureRef metallic_tex;    // replaces metallic (clamped to [0, 1]; Principled only)
 };
 
 constexpr int k_albedo_table_size = 32;
+constexpr int k_rough_nodes = 17;  // roughness 0, 1/16, ..., 1 for textured-roughness tables
+
+// The inputs a texture can drive, at one shading point.
+struct ShadingInputs {
+    Vec3 base_color;
+    float roughness = 0.5f;
+    float metallic = 0.f;
+};
 
 // Validated material with precomputed tables (see header comment).
 struct Material {
@@ -52,6 +70,11 @@ struct Material {
     float ggx_albedo[k_albedo_table_size] = {};
     float ggx_albedo_avg = 1.f;
     float dielectric_fresnel_avg = 0.04f;
+    // Any input textured: the shading point evaluates ShadingInputs (else desc's constants).
+    bool textured = false;
+    // Textured roughness (Principled): per roughness node r / (k_rough_nodes - 1), the dielectric
+    // then the F = 1 albedo table (2 * k_albedo_table_size floats per node); empty otherwise.
+    std::vector<float> rough_tables;
 };
 
 constexpr float k_min_alpha = 1e-3f;
@@ -76,6 +99,8 @@ class Bsdf {
     // wo points away from the surface (towards the viewer). n_shading and n_geom are unit,
     // n_geom is flipped to wo's side by the caller.
     Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom);
+    // The same with per-point inputs (a textured material; `in` is sanitised here).
+    Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom);
 
     bool is_black() const { return !m_valid; }
     BsdfEval eval(Vec3 wi) const;
@@ -86,7 +111,15 @@ class Bsdf {
     Vec3 normal() const { return m_frame.n; }
 
   private:
+    bool init_frame(Vec3 wo, Vec3 n_shading);  // false: wo below the shading hemisphere
+    void init_weights();                         // lobe weights from m_base, m_metallic, m_e_*
+
     const Material* m_mat;
+    Vec3 m_base;          // base colour at this point
+    float m_alpha = 0.25f;  // GGX alpha at this point
+    float m_metallic = 0.f;
+    float m_e_ggx = 1.f;    // F = 1 directional albedo at wo
+    float m_e_diel = 0.f;   // dielectric directional albedo at wo (table value, before tint)
     Frame m_frame;
     Vec3 m_ng;
     Vec3 m_wo_local;

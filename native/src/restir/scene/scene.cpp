@@ -43,6 +43,17 @@ uint32_t Scene::add_material(const MaterialDesc& m) {
     return uint32_t(m_materials.size() - 1);
 }
 
+uint32_t Scene::add_texture(Texture tex) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    if (tex.width == 0 || tex.height == 0 || tex.width > (1u << 16) || tex.height > (1u << 16))
+        throw std::invalid_argument("add_texture: width and height must be in [1, 65536]");
+    if (!tex.valid()) throw std::invalid_argument("add_texture: texel array does not hold width * height * 4 values");
+    for (float& v : tex.f32)
+        if (!is_finite(v)) v = 0.f;
+    m_textures.push_back(std::move(tex));
+    return uint32_t(m_textures.size() - 1);
+}
+
 uint32_t Scene::add_light(const LightDesc& l) {
     if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
     if (l.type == LightType::Triangle || l.type == LightType::World)
@@ -148,9 +159,38 @@ void Scene::build_light_distribution() {
     m_light_distribution = DiscreteDistribution(w);
 }
 
+void Scene::validate_textures() {
+    uint64_t bad = 0;
+    auto check = [&](TextureRef& r) {
+        if (!r.active()) return;
+        if (uint32_t(r.texture) >= m_textures.size()) {
+            r.texture = -1;  // the material's constant applies
+            ++bad;
+            return;
+        }
+        for (float& v : r.uv_map)
+            if (!is_finite(v)) {
+                const TextureRef identity;
+                std::copy(identity.uv_map, identity.uv_map + 6, r.uv_map);
+                break;
+            }
+        if (r.channel < -1 || r.channel > 2) r.channel = -1;
+    };
+    for (Material& m : m_materials) {
+        check(m.desc.base_color_tex);
+        check(m.desc.roughness_tex);
+        check(m.desc.metallic_tex);
+        m.textured = m.desc.base_color_tex.active() || m.desc.roughness_tex.active() || m.desc.metallic_tex.active();
+    }
+    if (bad > 0) m_report.warnings.push_back(std::to_string(bad) + " material inputs refer to a missing texture (constant used)");
+    m_report.textures = m_textures.size();
+    for (const Texture& t : m_textures) m_report.texture_bytes += t.bytes();
+}
+
 const SceneReport& Scene::commit() {
     if (m_committed) return m_report;
     validate_geometry();
+    validate_textures();
     if (m_report.dropped_nonfinite > 0)
         m_report.warnings.push_back(std::to_string(m_report.dropped_nonfinite) +
                                     " triangles with non-finite or out-of-range vertices skipped");

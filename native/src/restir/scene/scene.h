@@ -14,6 +14,7 @@
 #include "restir/core/sampling.h"
 #include "restir/scene/bsdf.h"
 #include "restir/scene/light.h"
+#include "restir/scene/texture.h"
 
 namespace restir {
 
@@ -62,6 +63,8 @@ struct SceneReport {
     uint64_t dropped_nonfinite = 0;  // triangles with NaN/Inf/huge vertices
     uint64_t dropped_degenerate = 0; // zero-area triangles
     uint64_t disabled_lights = 0;
+    uint64_t textures = 0;           // image textures in the texture table
+    uint64_t texture_bytes = 0;      // their texel memory
     std::vector<std::string> warnings;
 };
 
@@ -76,6 +79,9 @@ class Scene {
     uint32_t add_instance(Instance inst);
     uint32_t add_material(const MaterialDesc& m);
     uint32_t add_light(const LightDesc& l);  // analytic lights (not emissive triangles)
+    // Image texture for materials' TextureRefs (texture.h); throws for inconsistent sizes,
+    // zeroes non-finite float texels. Returns its index.
+    uint32_t add_texture(Texture tex);
     void set_world(Vec3 radiance) { m_world = radiance; }
     // Throws std::invalid_argument for a camera that cannot make rays: a non-finite or singular
     // matrix, non-finite or non-positive extents, a non-finite shift. (Bad clipping distances
@@ -93,6 +99,7 @@ class Scene {
     const std::vector<Mesh>& meshes() const { return m_meshes; }
     const std::vector<Instance>& instances() const { return m_instances; }
     const std::vector<Material>& materials() const { return m_materials; }
+    const std::vector<Texture>& textures() const { return m_textures; }
     const std::vector<LightDesc>& lights() const { return m_lights; }
     const LightDesc& light(uint32_t i) const { return m_lights[i]; }
     // Power-based selection over every light (local, emissive and infinite).
@@ -105,12 +112,14 @@ class Scene {
 
   private:
     void validate_geometry();
+    void validate_textures();
     void build_emissive_lights();
     void build_light_distribution();
 
     std::vector<Mesh> m_meshes;
     std::vector<Instance> m_instances;
     std::vector<Material> m_materials;
+    std::vector<Texture> m_textures;
     std::vector<LightDesc> m_analytic_lights;  // as given
     std::vector<LightDesc> m_lights;           // analytic + emissive triangles + world
     Vec3 m_world{0.f, 0.f, 0.f};
