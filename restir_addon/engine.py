@@ -9,6 +9,7 @@ import numpy as np
 
 from . import native, viewport
 from .export import ExportCancelled, ExportError, crop_camera, export_scene, support
+from .export.memory import format_bytes
 from .utils import Warnings, apply_film_exposure, film_exposure, pixel_filter_type
 
 # Each native render() call should take about this long so that cancel and the image editor
@@ -277,6 +278,11 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         writer = _PassWriter(_find_layer(result, layer_name), rw, rh, film_exposure(scene))
         suffix = f" | {_count(report.get('triangles', 0), 'triangle')}, " \
             f"{_count(_user_lights(report, sd.world), 'light')}"
+        n_tex = int(report.get("textures", 0))
+        if n_tex:
+            tex_mem = format_bytes(int(report.get("texture_bytes", 0)))
+            suffix += f", {_count(n_tex, 'texture')} ({tex_mem})"
+            self.report({"INFO"}, f"RESTIR: {_count(n_tex, 'image texture')}, {tex_mem} of texels")
         if warnings:
             suffix += f" | {_count(len(warnings), 'warning')}"
         if settings.render_mode == "REFERENCE":

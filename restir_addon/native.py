@@ -49,7 +49,17 @@ _MATERIAL_KINDS = ("PRINCIPLED", "DIFFUSE", "EMISSION")
 _LIGHT_TYPES = ("POINT", "SPOT", "RECT", "DISK", "SUN")
 
 
-def _material(rn, md):
+def _texture_ref(rn, slot, tex_ids):
+    r = rn.TextureRef()
+    r.texture = int(tex_ids[id(slot.texture)])
+    r.extension = getattr(rn.TexExtension, slot.extension)
+    r.interpolation = getattr(rn.TexInterpolation, slot.interpolation)
+    r.channel = int(slot.channel)
+    r.uv_map = [float(x) for x in slot.uv_map]
+    return r
+
+
+def _material(rn, md, tex_ids=None):
     m = rn.Material()
     kind = md.kind if md.kind in _MATERIAL_KINDS else "PRINCIPLED"
     m.kind = getattr(rn.MaterialKind, kind)
@@ -60,7 +70,35 @@ def _material(rn, md):
     m.specular_ior_level = float(md.specular_ior_level)
     m.specular_tint = _vec3(md.specular_tint)
     m.emission = _vec3(md.emission)
+    for name in _TEXTURED_INPUTS:
+        slot = getattr(md, name, None)
+        if slot is not None and tex_ids is not None:
+            setattr(m, name, _texture_ref(rn, slot, tex_ids))
     return m
+
+
+_TEXTURED_INPUTS = ("base_color_tex", "roughness_tex", "metallic_tex")
+
+
+def unique_textures(materials):
+    """The distinct texel arrays (export.texture.TextureData) the materials' slots refer to,
+    in first-use order: an image shared by many materials is added to the core once."""
+    seen, out = set(), []
+    for m in materials:
+        for name in _TEXTURED_INPUTS:
+            slot = getattr(m, name, None)
+            if slot is not None and id(slot.texture) not in seen:
+                seen.add(id(slot.texture))
+                out.append(slot.texture)
+    return out
+
+
+def _add_texture(s, td):
+    if td.texels.dtype == np.uint8:
+        return s.add_texture_u8(int(td.width), int(td.height), np.ascontiguousarray(td.texels),
+                                bool(td.srgb))
+    return s.add_texture_f32(int(td.width), int(td.height),
+                             np.ascontiguousarray(td.texels, dtype=np.float32))
 
 
 def _light(rn, ld):
@@ -103,7 +141,9 @@ def build_native_scene(scene_data):
     """Create and commit a native Scene from SceneData. Returns (scene, commit_report)."""
     rn = module()
     s = rn.Scene()
-    material_ids = [s.add_material(_material(rn, m)) for m in scene_data.materials]
+    # Each image once, however many materials use it (TextureData identity).
+    tex_ids = {id(td): _add_texture(s, td) for td in unique_textures(scene_data.materials)}
+    material_ids = [s.add_material(_material(rn, m, tex_ids)) for m in scene_data.materials]
     mesh_ids = []
     for md in scene_data.meshes:
         mesh_ids.append(s.add_mesh(

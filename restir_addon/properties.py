@@ -330,8 +330,9 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
                     "are averaged. Off: jagged edges, slightly less noise from reuse")
     enable_textures: BoolProperty(
         name="Enable Textures", default=True,
-        description="Off: textured material inputs use the socket's own value, without a warning. On: "
-                    "the same (image textures are not supported yet), with a warning. Free")
+        description="On: Image Texture nodes on Base Color, Roughness and Metallic are rendered "
+                    "(docs/textures.md). Off: those inputs use the socket's own value, without a "
+                    "warning. Costs texture memory and a lookup per shaded point")
     use_roughness_override: BoolProperty(
         name="Roughness Override", default=False,
         description="Force the roughness of every Principled BSDF. Free; a quick way to see how "

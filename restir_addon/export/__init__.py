@@ -5,6 +5,7 @@ from .data import (CameraData, ExportCancelled, ExportError, InstanceData, Light
 from .depsgraph import collect_objects
 from .material import MaterialOptions, apply_overrides, use_material_options
 from .memory import check_pixel_memory, check_render_memory
+from .texture import use_texture_cache
 from .world import export_world
 
 __all__ = [
@@ -48,7 +49,7 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
                         key="motion-blur")
     # Scene overrides of the sample app's panel (scene.restir, docs/settings.md).
     options = MaterialOptions.from_settings(settings)
-    with use_material_options(options):
+    with use_material_options(options), use_texture_cache():
         collect_objects(depsgraph, sd, should_cancel=should_cancel)
     sd.materials = apply_overrides(sd.materials, options)
     check_render_memory(sd, settings, sd.warnings)

@@ -88,6 +88,10 @@ class MaterialData:
     specular_ior_level: float = 0.5
     specular_tint: Vec3 = (1.0, 1.0, 1.0)
     emission: Vec3 = (0.0, 0.0, 0.0)
+    # Image textures on inputs (export/texture.py TextureSlot), None = the constant above.
+    base_color_tex: Optional[object] = None
+    roughness_tex: Optional[object] = None
+    metallic_tex: Optional[object] = None
 
 
 @dataclass

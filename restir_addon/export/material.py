@@ -7,6 +7,7 @@ from typing import Optional
 
 from ..utils import clamp, finite_or, format_value, luminance, rgb
 from .data import MaterialData
+from .texture import image_slot
 
 DEFAULT_NAME = "(default)"
 # Cycles' default surface, used for objects and slots without a material: since Blender 4.x a
@@ -74,10 +75,13 @@ def apply_overrides(materials, options):
     for m in materials:
         if m.kind == "PRINCIPLED":
             changes = {}
+            # An override replaces the input, texture included.
             if options.roughness is not None:
                 changes["roughness"] = options.roughness
+                changes["roughness_tex"] = None
             if options.metallic is not None:
                 changes["metallic"] = options.metallic
+                changes["metallic_tex"] = None
             m = dataclasses.replace(m, **changes)
         out.append(m)
     return out
@@ -229,6 +233,40 @@ def _input_value(node, name, want_color, issues, groups=(), label=None):
     return value
 
 
+# Separate Color outputs -> channel of the texture colour (RGB mode only).
+_SEPARATE_CHANNELS = {"Red": 0, "Green": 1, "Blue": 2}
+
+
+def _textured_input(node, name, want_color, issues, groups):
+    """(value, TextureSlot or None) for an input that an Image Texture node may feed (directly,
+    or through a Separate Color node for a scalar input). Anything else: _input_value."""
+    sock = node.inputs.get(name)
+    if sock is not None and sock.is_linked and _OPTIONS.get().enable_textures:
+        res = resolve_socket(sock, groups)
+        if res is not None and res[0] == "node":
+            src, out, g = res[1], res[2], res[3]
+            channel = -1
+            if (not want_color and src.bl_idname == "ShaderNodeSeparateColor"
+                    and getattr(src, "mode", "RGB") == "RGB" and out.name in _SEPARATE_CHANNELS):
+                inner = resolve_socket(src.inputs[0], g)
+                if inner is not None and inner[0] == "node" and \
+                        inner[1].bl_idname == "ShaderNodeTexImage":
+                    channel = _SEPARATE_CHANNELS[out.name]
+                    src, out, g = inner[1], inner[2], inner[3]
+            if src.bl_idname == "ShaderNodeTexImage":
+                notes = []
+                slot, const = image_slot(src, out, g, notes, resolve_socket, channel)
+                for n in notes:
+                    issues.add(n)
+                if slot is not None:
+                    return socket_value(sock.default_value, want_color), slot
+                if const is not None:  # missing image: Cycles' magenta
+                    if want_color:
+                        return const, None
+                    return (const[channel] if channel >= 0 else luminance(const)), None
+    return _input_value(node, name, want_color, issues, groups), None
+
+
 def _principled(node, issues, groups):
     def num(name, default, lo, hi):
         v = _input_value(node, name, False, issues, groups)
@@ -238,10 +276,17 @@ def _principled(node, issues, groups):
         v = _input_value(node, name, True, issues, groups)
         return default if v is None else v
 
+    def tex(name, want_color, default):
+        v, slot = _textured_input(node, name, want_color, issues, groups)
+        return (default if v is None else v), slot
+
     m = MaterialData(name="", kind="PRINCIPLED")
-    m.base_color = _clamp_color(col("Base Color", DEFAULT_COLOR))
-    m.metallic = num("Metallic", 0.0, 0.0, 1.0)
-    m.roughness = num("Roughness", 0.5, 0.0, 1.0)
+    base, m.base_color_tex = tex("Base Color", True, DEFAULT_COLOR)
+    m.base_color = _clamp_color(base)
+    metallic, m.metallic_tex = tex("Metallic", False, 0.0)
+    m.metallic = clamp(finite_or(metallic, 0.0), 0.0, 1.0)
+    rough, m.roughness_tex = tex("Roughness", False, 0.5)
+    m.roughness = clamp(finite_or(rough, 0.5), 0.0, 1.0)
     m.ior = num("IOR", 1.5, 1.0, 100.0)
     m.specular_ior_level = num("Specular IOR Level", 0.5, 0.0, 1e3)
     m.specular_tint = tuple(max(0.0, x) for x in col("Specular Tint", (1.0, 1.0, 1.0)))
@@ -264,7 +309,8 @@ def _principled(node, issues, groups):
 
 def _diffuse(node, issues, groups):
     m = MaterialData(name="", kind="DIFFUSE")
-    m.base_color = _clamp_color(_input_value(node, "Color", True, issues, groups))
+    color, m.base_color_tex = _textured_input(node, "Color", True, issues, groups)
+    m.base_color = _clamp_color(color)
     m.roughness = 1.0
     return m
 
@@ -308,6 +354,8 @@ def _mix(a, b, fac, issues):
         out = MaterialData(**{**surf.__dict__})
         out.base_color = tuple(w * x for x in surf.base_color)
         out.emission = emission
+        if surf.base_color_tex is not None and w < 1.0:
+            issues.add("Mix Shader weight on a textured base colour not applied")
         if surf.kind != "DIFFUSE" and w < 1.0:
             issues.add("Mix Shader of emission and BSDF approximated (the BSDF's colour "
                        f"scaled by {format_value(w)})")

@@ -82,7 +82,7 @@ def test_enable_textures_off_uses_socket_values_silently(scene):
     scene.restir.enable_textures = False
     sd = export()
     assert not any("Tex" in w for w in sd.warnings), list(sd.warnings)
-    # Same value either way (image textures are not supported yet): the socket's own colour.
+    # Same value either way (procedural textures are not evaluated): the socket's own colour.
     assert _by_name(sd)["Tex"].base_color == pytest.approx(color_on)
     assert color_on == pytest.approx((0.1, 0.2, 0.3))
 

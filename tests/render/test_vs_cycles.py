@@ -112,6 +112,7 @@ def _cycles_stack(cache, name, spp):
 # an emissive quad seen directly (triangle lights, ReSTIR's main case); film exposure (applied
 # to the ReSTIR output as well). Not mat_none_default_surface: its grazing-lit Principled
 # ground fails the ReSTIR-mode outlier check (8 outlier tiles of 7 allowed, max ratio 1.18).
+# The image-texture scenes check that textured inputs reach every ReSTIR pass (G-buffer inputs).
 RESTIR_FRAMES = 16
 RESTIR_UNBIASED = {
     "render_mode": "RESTIR", "resampling_mode": "TEMPORAL_SPATIAL", "frames": RESTIR_FRAMES,
@@ -119,7 +120,8 @@ RESTIR_UNBIASED = {
     "spatial.bias_correction": "RAY_TRACED", "temporal.enable_boiling_filter": False,
     "shading.reuse_final_visibility": False, "checkerboard": "OFF", "pixel_jitter": True,
 }
-RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure"]
+RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure", "tex_surfaces",
+               "tex_clip_extend"]
 
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).

@@ -17,5 +17,6 @@ except ImportError:  # pragma: no cover - analytic formulas usable without Blend
 else:
     from .library import SCENE_INFO, SCENES, SceneInfo  # noqa: F401
     from . import semantics  # noqa: F401,E402  (registers its scenes in SCENES)
+    from . import textures  # noqa: F401,E402  (registers the image-texture scenes)
 
 __all__ = ["SCENES", "SCENE_INFO", "SceneInfo", "analytic"]

@@ -1,0 +1,207 @@
+# RESTIR test scenes with image textures on surfaces (docs/textures.md), registered in SCENES.
+"""Small scenes whose materials read generated images through Image Texture nodes:
+
+- tex_surfaces: a ground with an 8-bit sRGB checker (external PNG, Closest, Mapping scale 3,
+  Repeat); a Principled ball with an sRGB gradient on Base Color (Linear) and a packed Non-Color
+  gradient on Roughness; a metallic ball whose Roughness and Metallic come from the G and B
+  channels of one Non-Color image (Separate Color) and whose Base Color is Cubic; a box whose
+  image file is missing (magenta in Cycles).
+- tex_clip_extend: two walls showing the checker through a Mapping that scales it to half size
+  about the centre, one with Clip (black around it), one with Extend (border texels stretched).
+
+Every image is written to a fresh temporary directory by the builder (the RESTIR render runs in a
+child process that builds the scene again).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+
+import bmesh
+import bpy
+import numpy as np
+
+from .common import _mesh_object, add_light, add_persp_camera, new_scene
+from .library import scene
+
+MISSING_PATH = "/nonexistent/restir-missing-texture.png"
+
+
+def _save_png(name, rgba_u8, directory):
+    """An 8-bit RGBA PNG on disk, loaded back as a FILE image (rows bottom to top)."""
+    h, w, _ = rgba_u8.shape
+    im = bpy.data.images.new(name + "_gen", w, h, alpha=True)
+    im.pixels.foreach_set((rgba_u8.astype(np.float32) / 255.0).reshape(-1))
+    path = os.path.join(directory, name + ".png")
+    im.filepath_raw = path
+    im.file_format = "PNG"
+    im.save()
+    bpy.data.images.remove(im)
+    return bpy.data.images.load(path)
+
+
+def checker_rgba(n=8):
+    y, x = np.mgrid[0:n, 0:n]
+    odd = ((x + y) % 2).astype(bool)
+    img = np.zeros((n, n, 4), np.uint8)
+    img[..., 3] = 255
+    img[odd] = (200, 60, 40, 255)
+    img[~odd] = (40, 120, 200, 255)
+    img[0, 0] = (250, 250, 250, 255)  # one marked corner texel (orientation)
+    return img
+
+
+def gradient_rgba(w=16, h=4, lo=30, hi=230, channels=(0, 1, 2)):
+    img = np.zeros((h, w, 4), np.uint8)
+    img[..., 3] = 255
+    ramp = np.linspace(lo, hi, w).round().astype(np.uint8)
+    for c in channels:
+        img[..., c] = ramp[None, :]
+    return img
+
+
+def _uv_quad(name, size, location, rotation, material):
+    """A quad with UVs (0, 0)..(1, 1) from its -x-y corner to its +x+y corner."""
+    bm = bmesh.new()
+    uv = bm.loops.layers.uv.new("UVMap")
+    sx, sy = size[0] / 2.0, size[1] / 2.0
+    vs = [bm.verts.new(v) for v in ((-sx, -sy, 0), (sx, -sy, 0), (sx, sy, 0), (-sx, sy, 0))]
+    f = bm.faces.new(vs)
+    for loop, t in zip(f.loops, ((0, 0), (1, 0), (1, 1), (0, 1))):
+        loop[uv].uv = t
+    ob = _mesh_object(name, bm, material)
+    ob.location = location
+    ob.rotation_euler = rotation
+    return ob
+
+
+def _uv_sphere(name, radius, location, material):
+    bm = bmesh.new()
+    bm.loops.layers.uv.new("UVMap")
+    bmesh.ops.create_uvsphere(bm, u_segments=32, v_segments=16, radius=radius, calc_uvs=True)
+    ob = _mesh_object(name, bm, material, smooth=True)
+    ob.location = location
+    return ob
+
+
+def _uv_box(name, size, location, material):
+    bm = bmesh.new()
+    bm.loops.layers.uv.new("UVMap")
+    bmesh.ops.create_cube(bm, size=1.0, calc_uvs=True)
+    bmesh.ops.scale(bm, vec=size, verts=bm.verts)
+    ob = _mesh_object(name, bm, material)
+    ob.location = location
+    return ob
+
+
+def _material(name, shader="ShaderNodeBsdfPrincipled"):
+    m = bpy.data.materials.new(name)
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    out.target = "ALL"
+    bsdf = nt.nodes.new(shader)
+    if shader == "ShaderNodeBsdfDiffuse":
+        bsdf.inputs["Roughness"].default_value = 0.0
+    nt.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    return m, bsdf
+
+
+def _image_node(m, image, interpolation="Linear", extension="REPEAT", mapping=None):
+    """An Image Texture node; mapping = (location, scale) adds a Point Mapping fed by UV."""
+    nt = m.node_tree
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tex.interpolation = interpolation
+    tex.extension = extension
+    if mapping is not None:
+        mp = nt.nodes.new("ShaderNodeMapping")
+        mp.vector_type = "POINT"
+        mp.inputs["Location"].default_value = mapping[0]
+        mp.inputs["Scale"].default_value = mapping[1]
+        tc = nt.nodes.new("ShaderNodeTexCoord")
+        nt.links.new(tc.outputs["UV"], mp.inputs["Vector"])
+        nt.links.new(mp.outputs["Vector"], tex.inputs["Vector"])
+    return tex
+
+
+def _lights():
+    add_light("AREA", energy=80.0, location=(-0.8, 0.8, 2.2), shape="SQUARE", size=0.8,
+              rotation=(math.radians(-20), math.radians(-15), 0))
+    add_light("POINT", energy=150.0, location=(1.5, -0.6, 1.8), shadow_soft_size=0.1)
+
+
+@scene("tex_surfaces", spp=32, tags=("material", "texture"))
+def tex_surfaces():
+    """Image textures: sRGB checker ground (Closest, Mapping), textured Base Color / Roughness /
+    Metallic balls, a missing image (magenta)."""
+    sc = new_scene()
+    d = tempfile.mkdtemp(prefix="restir-tex-")
+    checker = _save_png("checker", checker_rgba(), d)              # external file
+    grad = _save_png("gradient", gradient_rgba(), d)               # sRGB colour gradient
+    rough = _save_png("rough", gradient_rgba(lo=40, hi=220), d)    # packed, Non-Color
+    rough.colorspace_settings.name = "Non-Color"
+    rough.pack()
+    orm_px = gradient_rgba(lo=60, hi=200, channels=(1,))
+    orm_px[..., 2] = np.where(np.arange(16) < 8, 0, 255)[None, :]  # metallic: left 0, right 1
+    orm = _save_png("orm", orm_px, d)
+    orm.colorspace_settings.name = "Non-Color"
+
+    ground, gb = _material("Ground", "ShaderNodeBsdfDiffuse")
+    t = _image_node(ground, checker, "Closest", "REPEAT", mapping=((0.0, 0.0, 0.0), (3.0, 3.0, 1.0)))
+    ground.node_tree.links.new(t.outputs["Color"], gb.inputs["Color"])
+    _uv_quad("Ground", (8.0, 8.0), (0.0, 0.0, 0.0), (0, 0, 0), ground)
+
+    ball, bb = _material("BallA")
+    t = _image_node(ball, grad, "Linear")
+    ball.node_tree.links.new(t.outputs["Color"], bb.inputs["Base Color"])
+    t = _image_node(ball, rough, "Linear")
+    ball.node_tree.links.new(t.outputs["Color"], bb.inputs["Roughness"])
+    _uv_sphere("BallA", 0.4, (-0.6, 0.0, 0.4), ball)
+
+    metal, mb = _material("BallB")
+    t = _image_node(metal, grad, "Cubic")
+    metal.node_tree.links.new(t.outputs["Color"], mb.inputs["Base Color"])
+    t = _image_node(metal, orm, "Closest")
+    sep = metal.node_tree.nodes.new("ShaderNodeSeparateColor")
+    metal.node_tree.links.new(t.outputs["Color"], sep.inputs["Color"])
+    metal.node_tree.links.new(sep.outputs["Green"], mb.inputs["Roughness"])
+    metal.node_tree.links.new(sep.outputs["Blue"], mb.inputs["Metallic"])
+    _uv_sphere("BallB", 0.4, (0.4, -0.2, 0.4), metal)
+
+    missing_img = bpy.data.images.new("missing", 4, 4)
+    missing_img.source = "FILE"
+    missing_img.filepath = MISSING_PATH
+    miss, xb = _material("Missing", "ShaderNodeBsdfDiffuse")
+    t = _image_node(miss, missing_img)
+    miss.node_tree.links.new(t.outputs["Color"], xb.inputs["Color"])
+    _uv_box("MissingBox", (0.5, 0.5, 0.5), (1.3, 0.8, 0.25), miss)
+
+    _lights()
+    add_persp_camera(sc)
+    return sc
+
+
+@scene("tex_clip_extend", spp=32, tags=("material", "texture"))
+def tex_clip_extend():
+    """The checker at half size about the centre of two walls: Clip (black around) and Extend."""
+    sc = new_scene()
+    d = tempfile.mkdtemp(prefix="restir-tex-")
+    checker = _save_png("checker", checker_rgba(), d)
+    floor, fb = _material("Floor", "ShaderNodeBsdfDiffuse")
+    fb.inputs["Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    _uv_quad("Floor", (8.0, 8.0), (0.0, 0.0, 0.0), (0, 0, 0), floor)
+    # s = 2 u - 0.5: the image covers the middle half of each wall.
+    for name, ext, x in (("Clip", "CLIP", -0.8), ("Extend", "EXTEND", 0.8)):
+        m, b = _material(name, "ShaderNodeBsdfDiffuse")
+        t = _image_node(m, checker, "Linear", ext, mapping=((-0.5, -0.5, 0.0), (2.0, 2.0, 1.0)))
+        m.node_tree.links.new(t.outputs["Color"], b.inputs["Color"])
+        _uv_quad(name, (1.4, 1.4), (x, 0.3, 0.75), (math.radians(90), 0, 0), m)
+    _lights()
+    add_persp_camera(sc)
+    return sc
+
+
+__all__ = ["tex_surfaces", "tex_clip_extend", "checker_rgba", "gradient_rgba"]
