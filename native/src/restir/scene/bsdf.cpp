@@ -170,11 +170,26 @@ Material make_material(const MaterialDesc& in) {
         const float eta = m.eta;
         fill_albedo_tables(m.alpha, eta, m.dielectric_albedo, m.ggx_albedo);
         if (d.roughness_tex.active()) {
+            // The F = 1 rows do not depend on the material: computed once per process.
+            static const std::vector<float> ggx_rows = [] {
+                std::vector<float> rows(size_t(k_albedo_table_size * k_rough_nodes));
+                for (int r = 0; r < k_rough_nodes; ++r) {
+                    const float rough = float(r) / float(k_rough_nodes - 1);
+                    const float alpha = std::max(rough * rough, k_min_alpha);
+                    for (int i = 0; i < k_albedo_table_size; ++i)
+                        rows[size_t(r) * k_albedo_table_size + i] = lobe_albedo(alpha, table_coord(i), [](float) { return 1.f; });
+                }
+                return rows;
+            }();
             m.rough_tables.resize(size_t(2 * k_albedo_table_size * k_rough_nodes));
             for (int r = 0; r < k_rough_nodes; ++r) {
                 const float rough = float(r) / float(k_rough_nodes - 1);
+                const float alpha = std::max(rough * rough, k_min_alpha);
                 float* row = m.rough_tables.data() + size_t(r) * 2 * k_albedo_table_size;
-                fill_albedo_tables(std::max(rough * rough, k_min_alpha), eta, row, row + k_albedo_table_size);
+                for (int i = 0; i < k_albedo_table_size; ++i) {
+                    row[i] = lobe_albedo(alpha, table_coord(i), [eta](float c) { return fresnel_dielectric(c, eta); });
+                    row[k_albedo_table_size + i] = ggx_rows[size_t(r) * k_albedo_table_size + i];
+                }
             }
         }
         // Cosine-weighted averages 2 int E(mu) mu dmu; with mu = x^2 this is 4 int E x^3 dx.
