@@ -32,6 +32,8 @@ using U8N = nb::ndarray<const uint8_t, nb::shape<-1>, nb::c_contig, nb::device::
 using FloatN = nb::ndarray<const float, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
 using Float44 = nb::ndarray<const float, nb::shape<4, 4>, nb::c_contig, nb::device::cpu>;
 using FloatOut = nb::ndarray<float, nb::c_contig, nb::device::cpu>;
+using FloatHWC = nb::ndarray<const float, nb::ndim<3>, nb::c_contig, nb::device::cpu>;
+using Float33 = nb::ndarray<const float, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
 
 std::tuple<float, float, float> to_tuple(Vec3 v) { return {v.x, v.y, v.z}; }
 Vec3 from_tuple(const std::tuple<float, float, float>& t) { return {std::get<0>(t), std::get<1>(t), std::get<2>(t)}; }
@@ -160,6 +162,15 @@ NB_MODULE(_restir_native, m) {
         .value("RECT", LightType::Rect)
         .value("DISK", LightType::Disk)
         .value("SUN", LightType::Sun);
+    nb::enum_<EnvProjection>(m, "EnvProjection")
+        .value("EQUIRECTANGULAR", EnvProjection::Equirectangular)
+        .value("MIRROR_BALL", EnvProjection::MirrorBall);
+    nb::enum_<EnvInterpolation>(m, "EnvInterpolation")
+        .value("CLOSEST", EnvInterpolation::Closest)
+        .value("LINEAR", EnvInterpolation::Linear);
+    nb::enum_<EnvTransfer>(m, "EnvTransfer")
+        .value("LINEAR", EnvTransfer::Linear)
+        .value("SRGB", EnvTransfer::Srgb);
     nb::enum_<FilterType>(m, "FilterType")
         .value("BOX", FilterType::Box)
         .value("GAUSSIAN", FilterType::Gaussian)
@@ -325,6 +336,50 @@ NB_MODULE(_restir_native, m) {
             "width"_a, "height"_a, "texels"_a.noconvert(), "Linear float RGBA texels (width*height*4)")
         .def("add_light", [](PyScene& s, const LightDesc& l) { return s.scene->add_light(l); })
         .def("set_world", [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_world(from_tuple(c)); })
+        .def(
+            "set_world_map",
+            [](PyScene& s, const FloatHWC& pixels, EnvProjection projection, EnvInterpolation interpolation,
+               EnvTransfer transfer, std::optional<Float33> rotation) {
+                // The numpy buffer is read in place (no copy on the Python side); the Scene keeps
+                // its own sanitised copy.
+                const size_t c = pixels.shape(2);
+                if (c != 3 && c != 4) throw std::invalid_argument("world map pixels must be [H, W, 3] or [H, W, 4]");
+                if (pixels.shape(0) > (1u << 16) || pixels.shape(1) > (1u << 16))
+                    throw std::invalid_argument("world map larger than 65536 pixels on a side");
+                EnvironmentMapDesc d;
+                d.height = uint32_t(pixels.shape(0));
+                d.width = uint32_t(pixels.shape(1));
+                d.channels = uint32_t(c);
+                d.pixels = pixels.data();
+                d.projection = projection;
+                d.interpolation = interpolation;
+                d.transfer = transfer;
+                if (rotation) {
+                    const float* r = rotation->data();
+                    for (int i = 0; i < 3; ++i)
+                        for (int j = 0; j < 3; ++j) d.rotation[i][j] = r[3 * i + j];
+                }
+                nb::gil_scoped_release release;
+                s.scene->set_world_map(d);
+            },
+            "pixels"_a.noconvert(), "projection"_a = EnvProjection::Equirectangular,
+            "interpolation"_a = EnvInterpolation::Linear, "transfer"_a = EnvTransfer::Linear,
+            "rotation"_a.noconvert() = nb::none(),
+            "World radiance = set_world() x this map: float32 [H, W, 3|4], row 0 = bottom; rotation: map dir = R world dir")
+        .def_prop_ro("world_map_info",
+                     [](const PyScene& s) -> nb::object {
+                         const EnvironmentMap* m = s.scene->world_map();
+                         if (!m) return nb::none();
+                         nb::dict d;
+                         d["width"] = m->width();
+                         d["height"] = m->height();
+                         d["cells_x"] = m->cells_x();
+                         d["cells_y"] = m->cells_y();
+                         d["bytes"] = m->bytes();
+                         d["integral"] = to_tuple(m->integral());
+                         d["hash"] = m->hash();
+                         return d;
+                     })
         .def("set_camera", [](PyScene& s, const Camera& c) { s.scene->set_camera(c); })
         .def("commit",
              [](PyScene& s) {

@@ -7,6 +7,7 @@
 
 #include "restir/core/sampling.h"
 #include "restir/core/sanitize.h"
+#include "restir/scene/environment.h"
 
 namespace restir {
 
@@ -178,6 +179,7 @@ bool finalize_light(LightDesc& l) {
             break;
         }
         case LightType::World:
+            if (l.env && !(l.env->weight_sum() > 0.0)) return false;  // a black map
             l.radiance = l.emission;
             break;
     }
@@ -287,6 +289,15 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             return out.pdf_sa > 0.f;
         }
         case LightType::World: {
+            if (l.env) {
+                // Importance-sampled map: the direction does not depend on the receiver.
+                if (!l.env->sample(u, &out.wi, &out.pdf_sa)) return false;
+                out.dist = k_infinity;
+                out.position = ctx.p + out.wi * 1e10f;
+                out.radiance = l.radiance * l.env->eval(out.wi);
+                out.delta = false;
+                return out.pdf_sa > 0.f && !is_black(out.radiance);
+            }
             if (length_sq(ctx.n) > 0.f) {
                 const Frame f = Frame::from_normal(ctx.n);
                 const Vec3 local = sample_cosine_hemisphere(u);
@@ -337,6 +348,7 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
             return one_minus_cos_between(wi, -l.direction) <= l.sun_one_minus_cos ? cone_pdf_sa_1mc(l.sun_one_minus_cos)
                                                                                  : 0.f;
         case LightType::World:
+            if (l.env) return l.env->pdf_sa(wi);
             if (length_sq(ctx.n) > 0.f) return cosine_hemisphere_pdf_sa(dot(wi, ctx.n));
             return 1.f / k_four_pi;
     }
@@ -360,7 +372,7 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist) {
             if (l.sun_half_angle <= 1e-6f) return Vec3(0.f);
             return one_minus_cos_between(wi, -l.direction) <= l.sun_one_minus_cos ? l.radiance : Vec3(0.f);
         case LightType::World:
-            return l.radiance;
+            return l.env ? l.radiance * l.env->eval(wi) : l.radiance;
     }
     return Vec3(0.f);
 }
@@ -489,6 +501,7 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
             return true;
         }
         case LightType::World:
+            if (l.env) return l.env->invert(wi, &uv);
             return invert_inside_sphere_dir(ctx, wi, uv);  // the same direction mappings
     }
     return false;
@@ -501,7 +514,8 @@ bool same_emitter(const LightDesc& a, const LightDesc& b) {
            a.soft_falloff == b.soft_falloff && a.spot_half_angle == b.spot_half_angle &&
            a.spot_blend == b.spot_blend && a.spot_square == b.spot_square && a.sun_half_angle == b.sun_half_angle &&
            a.cast_shadow == b.cast_shadow && a.diffuse_factor == b.diffuse_factor &&
-           a.specular_factor == b.specular_factor;
+           a.specular_factor == b.specular_factor &&
+           (a.env ? a.env->hash() : 0) == (b.env ? b.env->hash() : 0) && (a.env == nullptr) == (b.env == nullptr);
 }
 
 double light_power(const LightDesc& l, float scene_radius) {
@@ -522,6 +536,9 @@ double light_power(const LightDesc& l, float scene_radius) {
         case LightType::Sun:
             return lum * pi * r * r;
         case LightType::World:
+            // Irradiance of a disk facing a constant sky (pi L) times the scene's cross-section;
+            // for a map, pi L becomes a quarter of the radiance integral (the same for a constant map).
+            if (l.env) return std::max(0.0, double(luminance(l.emission * l.env->integral()))) * 0.25 * pi * r * r;
             return pi * lum * pi * r * r;
     }
     return 0.0;

@@ -30,8 +30,10 @@ enum class LightType : uint32_t {
     Disk = 3,      // one-sided disk / ellipse
     Sun = 4,       // distant light in a cone of sun_half_angle (0 = delta direction)
     Triangle = 5,  // emissive mesh triangle, two-sided (Cycles' emission shader)
-    World = 6,     // constant environment radiance
+    World = 6,     // environment: constant radiance, or emission x an environment map
 };
+
+class EnvironmentMap;
 
 struct LightDesc {
     LightType type = LightType::Point;
@@ -54,6 +56,9 @@ struct LightDesc {
     int64_t key = 0;        // stable identity
     uint32_t instance = 0;  // TRIANGLE: instance and primitive it came from
     uint32_t prim = 0;
+    // WORLD: radiance = emission x env->eval(direction), sampled by the map (environment.h); null
+    // for a constant world (cosine-hemisphere sampling). Owned by the Scene, which outlives it.
+    const EnvironmentMap* env = nullptr;
 
     // Derived at commit (finalize_light()).
     float area = 0.f;           // RECT/DISK/TRIANGLE area; POINT/SPOT pi r^2 of the disk

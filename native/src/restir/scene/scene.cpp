@@ -216,11 +216,30 @@ const SceneReport& Scene::commit() {
         LightDesc w;
         w.type = LightType::World;
         w.emission = m_world;
+        w.env = m_world_map.get();
         w.visible_camera = true;
-        if (finalize_light(w)) m_lights.push_back(w);
+        if (finalize_light(w)) {
+            m_lights.push_back(w);
+        } else if (w.env) {
+            m_report.warnings.push_back("world map is black everywhere: no world light");
+        }
     } else if (!is_finite(m_world)) {
         m_world = Vec3(0.f);
         m_report.warnings.push_back("non-finite world colour ignored");
+    }
+    if (m_world_map) {
+        const EnvironmentMapReport& r = m_world_map_report;
+        if (r.nonfinite_pixels > 0)
+            m_report.warnings.push_back("world map: " + std::to_string(r.nonfinite_pixels) +
+                                        " NaN/Inf pixel channels read as 0");
+        if (r.negative_pixels > 0)
+            m_report.warnings.push_back("world map: " + std::to_string(r.negative_pixels) +
+                                        " negative pixel channels read as 0");
+        if (r.clamped_pixels > 0)
+            m_report.warnings.push_back("world map: " + std::to_string(r.clamped_pixels) +
+                                        " pixel channels above 1e20 clamped");
+        if (r.rotation_repaired)
+            m_report.warnings.push_back("world map: rotation not orthonormal or not finite (identity used)");
     }
     if (m_report.disabled_lights > 0)
         m_report.warnings.push_back(std::to_string(m_report.disabled_lights) +
@@ -231,6 +250,12 @@ const SceneReport& Scene::commit() {
     if (!m_accel->build_error().empty()) m_report.warnings.push_back(m_accel->build_error());
     m_committed = true;
     return m_report;
+}
+
+void Scene::set_world_map(const EnvironmentMapDesc& d) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    m_world_map_report = EnvironmentMapReport{};
+    m_world_map = EnvironmentMap::build(d, &m_world_map_report);
 }
 
 void Scene::set_camera(const Camera& c) {

@@ -13,6 +13,7 @@
 #include "restir/core/math.h"
 #include "restir/core/sampling.h"
 #include "restir/scene/bsdf.h"
+#include "restir/scene/environment.h"
 #include "restir/scene/light.h"
 #include "restir/scene/texture.h"
 
@@ -82,7 +83,13 @@ class Scene {
     // Image texture for materials' TextureRefs (texture.h); throws for inconsistent sizes,
     // zeroes non-finite float texels. Returns its index.
     uint32_t add_texture(Texture tex);
+    // Constant world radiance, or with a world map the scale of the map's radiance (Background
+    // strength x colour factor).
     void set_world(Vec3 radiance) { m_world = radiance; }
+    // World radiance = set_world() x the map (copied; `d.pixels` need not outlive the call).
+    // An empty map clears it. Bad pixels are repaired and counted in the commit warnings.
+    void set_world_map(const EnvironmentMapDesc& d);
+    const EnvironmentMap* world_map() const { return m_world_map.get(); }
     // Throws std::invalid_argument for a camera that cannot make rays: a non-finite or singular
     // matrix, non-finite or non-positive extents, a non-finite shift. (Bad clipping distances
     // are repaired when rays are made: they do not stop the camera from working.)
@@ -123,6 +130,8 @@ class Scene {
     std::vector<LightDesc> m_analytic_lights;  // as given
     std::vector<LightDesc> m_lights;           // analytic + emissive triangles + world
     Vec3 m_world{0.f, 0.f, 0.f};
+    std::shared_ptr<const EnvironmentMap> m_world_map;  // null: constant world
+    EnvironmentMapReport m_world_map_report;
     Camera m_camera;
     bool m_has_camera = false;
     bool m_committed = false;
