@@ -54,9 +54,13 @@ def _count(n, word):
 
 def _user_lights(report, world):
     """Lights as the user counts them: the core's light count includes the world light (built
-    when the world colour is finite and not black), which the status line must not call a light."""
-    w = np.asarray(world, dtype=np.float64)
-    has_world = bool(np.isfinite(w).all() and (w > 0).any())
+    when the world colour is finite and not black, and its map if any is not), which the status
+    line must not call a light."""
+    if "world_light" in report:
+        has_world = bool(report["world_light"])
+    else:
+        w = np.asarray(world, dtype=np.float64)
+        has_world = bool(np.isfinite(w).all() and (w > 0).any())
     return max(0, int(report.get("lights", 0)) - int(has_world))
 
 

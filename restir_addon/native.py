@@ -160,6 +160,14 @@ def build_native_scene(scene_data):
         if ld.type in _LIGHT_TYPES:
             s.add_light(_light(rn, ld))
     s.set_world(_vec3(scene_data.world))
+    wm = getattr(scene_data, "world_map", None)
+    if wm is not None:
+        # The pixel array goes to the core as it is (float32, C-contiguous: no copy here).
+        s.set_world_map(np.ascontiguousarray(wm.pixels, dtype=np.float32),
+                        getattr(rn.EnvProjection, wm.projection),
+                        getattr(rn.EnvInterpolation, wm.interpolation),
+                        getattr(rn.EnvTransfer, wm.transfer),
+                        np.ascontiguousarray(wm.rotation, dtype=np.float32).reshape(3, 3))
     if scene_data.camera is not None:
         s.set_camera(_camera(rn, scene_data.camera))
     report = s.commit()

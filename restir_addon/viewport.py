@@ -26,7 +26,7 @@ from .export import support
 from .export.camera import export_camera
 from .export.depsgraph import collect_objects
 from .export.material import convert_material
-from .export.world import export_world
+from .export.world import export_world_data
 from .utils import (Warnings, apply_film_exposure, film_exposure, matrix_to_numpy,
                     pixel_filter_type)
 
@@ -327,7 +327,8 @@ def _scene_signature(sd, cache):
                   tuple(i.materials)) for i in sd.instances)
     mats = tuple(astuple(m) for m in sd.materials)
     lights = tuple(astuple(ld) for ld in sd.lights)
-    return (inst, mats, lights, tuple(float(c) for c in sd.world))
+    world_map = sd.world_map.key if sd.world_map is not None else None
+    return (inst, mats, lights, tuple(float(c) for c in sd.world), world_map)
 
 
 class _FrameWorker:
@@ -455,7 +456,7 @@ class ViewportSession:
         full = not self._synced
         self.cache.begin(changes, full=full)
         sd = SceneData(width=1, height=1)
-        sd.world = export_world(scene.world, sd.warnings)
+        sd.world, sd.world_map = export_world_data(scene.world, sd.warnings)
         collect_objects(depsgraph, sd, cache=self.cache)
         self.counters["light_conversions"] += len(sd.lights)
         self.counters["syncs"] += 1

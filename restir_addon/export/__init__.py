@@ -6,7 +6,7 @@ from .depsgraph import collect_objects
 from .material import MaterialOptions, apply_overrides, use_material_options
 from .memory import check_pixel_memory, check_render_memory
 from .texture import use_texture_cache
-from .world import export_world
+from .world import export_world, export_world_data
 
 __all__ = [
     "CameraData", "ExportCancelled", "ExportError", "InstanceData", "LightData", "MaterialData",
@@ -43,7 +43,7 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
     rd = scene.render
     sd.camera = export_camera(_evaluated(cam, depsgraph), width, height,
                               float(rd.pixel_aspect_x), float(rd.pixel_aspect_y), sd.warnings)
-    sd.world = export_world(scene.world, sd.warnings)
+    sd.world, sd.world_map = export_world_data(scene.world, sd.warnings)
     if rd.use_motion_blur:
         sd.warnings.add("Motion blur not supported (ignored: the frame's instant, no blur)",
                         key="motion-blur")

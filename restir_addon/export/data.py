@@ -129,6 +129,17 @@ class CameraData:
 
 
 @dataclass
+class WorldMapData:
+    """The image of a world Environment Texture (export/world.py); radiance = SceneData.world x it."""
+    pixels: np.ndarray        # float32 [H, W, C] (C = 3 or 4, alpha ignored), row 0 = bottom, as read
+    projection: str           # "EQUIRECTANGULAR" | "MIRROR_BALL"
+    interpolation: str        # "CLOSEST" | "LINEAR"
+    transfer: str             # "LINEAR" (already scene-linear) | "SRGB" (the core applies the sRGB curve)
+    rotation: np.ndarray      # float32 [3, 3], orthonormal: map direction = rotation @ world direction
+    key: tuple = ()           # identity of image + settings (viewport change detection)
+
+
+@dataclass
 class SceneData:
     width: int
     height: int
@@ -137,7 +148,8 @@ class SceneData:
     instances: List[InstanceData] = field(default_factory=list)
     materials: List[MaterialData] = field(default_factory=list)
     lights: List[LightData] = field(default_factory=list)
-    world: Vec3 = (0.0, 0.0, 0.0)
+    world: Vec3 = (0.0, 0.0, 0.0)          # constant world radiance, or the scale of world_map
+    world_map: Optional[WorldMapData] = None
     warnings: Warnings = field(default_factory=Warnings)
 
     @property

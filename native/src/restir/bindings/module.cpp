@@ -75,6 +75,8 @@ nb::dict report_to_dict(const SceneReport& r) {
     d["disabled_lights"] = r.disabled_lights;
     d["textures"] = r.textures;
     d["texture_bytes"] = r.texture_bytes;
+    d["world_light"] = r.world_light;
+    d["world_map_bytes"] = r.world_map_bytes;
     d["warnings"] = r.warnings;
     return d;
 }

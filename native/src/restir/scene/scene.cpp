@@ -220,6 +220,7 @@ const SceneReport& Scene::commit() {
         w.visible_camera = true;
         if (finalize_light(w)) {
             m_lights.push_back(w);
+            m_report.world_light = true;
         } else if (w.env) {
             m_report.warnings.push_back("world map is black everywhere: no world light");
         }
@@ -228,6 +229,7 @@ const SceneReport& Scene::commit() {
         m_report.warnings.push_back("non-finite world colour ignored");
     }
     if (m_world_map) {
+        m_report.world_map_bytes = m_world_map->bytes();
         const EnvironmentMapReport& r = m_world_map_report;
         if (r.nonfinite_pixels > 0)
             m_report.warnings.push_back("world map: " + std::to_string(r.nonfinite_pixels) +

@@ -66,6 +66,8 @@ struct SceneReport {
     uint64_t disabled_lights = 0;
     uint64_t textures = 0;           // image textures in the texture table
     uint64_t texture_bytes = 0;      // their texel memory
+    bool world_light = false;        // a world light was built (counted in `lights`)
+    uint64_t world_map_bytes = 0;    // the world map's pixels and sampler
     std::vector<std::string> warnings;
 };
 
