@@ -108,10 +108,11 @@ def _cycles_stack(cache, name, spp):
 # warm-up passes. Every setting that matters is set here, so a change of the shipped defaults
 # does not change what is tested. Spatial reuse correlates neighbouring pixels within one render,
 # so tile and image-mean variances come from the spread across the K seeds (variance="seed").
-# Scenes: instanced boxes with point lights and emissive caps (several light types, shadows), and
-# an emissive quad seen directly (triangle lights, ReSTIR's main case); film exposure (applied
-# to the ReSTIR output as well). Not mat_none_default_surface: its grazing-lit Principled
-# ground fails the ReSTIR-mode outlier check (8 outlier tiles of 7 allowed, max ratio 1.18).
+# Scenes: instanced boxes with point lights and emissive caps (several light types, shadows), an
+# emissive quad seen directly (triangle lights, ReSTIR's main case); film exposure (applied
+# to the ReSTIR output as well); an HDRI world with a sun (the environment light's uv domain
+# through every reuse pass, docs/environment.md). Not mat_none_default_surface: its grazing-lit
+# Principled ground fails the ReSTIR-mode outlier check (8 outlier tiles of 7 allowed, max ratio 1.18).
 # The image-texture scenes check that textured inputs reach every ReSTIR pass (G-buffer inputs).
 RESTIR_FRAMES = 16
 RESTIR_UNBIASED = {
@@ -121,7 +122,7 @@ RESTIR_UNBIASED = {
     "shading.reuse_final_visibility": False, "checkerboard": "OFF", "pixel_jitter": True,
 }
 RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure", "tex_surfaces",
-               "tex_clip_extend"]
+               "tex_clip_extend", "world_env_map"]
 
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).

@@ -28,7 +28,8 @@ from . import analytic as an
 from .common import (
     DEFAULT_FILTER, add_box, add_grid_points, add_icosphere, add_light, add_ortho_camera,
     add_persp_camera, add_plane, add_sphere, link, look_at_matrix, mat_diffuse, mat_emission,
-    mat_principled, new_scene, set_meta, standard_stage,
+    mat_principled, new_scene, set_meta, set_world_environment, standard_stage, synthetic_hdri,
+    write_exr,
 )
 
 
@@ -225,6 +226,68 @@ def light_world():
     """World colour only (uniform background 0.5/0.6/0.8): ambient occlusion-like shading."""
     sc = new_scene(world_color=(0.5, 0.6, 0.8), world_strength=1.0)
     standard_stage(sc)
+    return sc
+
+
+def _env_dir():
+    import os
+    import tempfile
+    d = os.path.join(tempfile.gettempdir(), f"restir-env-{os.getpid()}")
+    os.makedirs(d, exist_ok=True)
+    return d
+
+
+def _env_stage(sc):
+    standard_stage(sc, camera=False)
+    # A glossy ball too (BSDF sampling of the map through MIS), and a camera that sees the sky
+    # above the horizon (the lookup convention on camera rays).
+    add_sphere("GlossBall", radius=0.3, location=(-0.2, -1.0, 0.3),
+               material=mat_principled("Gloss", base=(0.9, 0.9, 0.9), roughness=0.25, metallic=1.0))
+    add_persp_camera(sc, location=(0.0, -4.6, 1.1), target=(0.0, 0.0, 0.6))
+
+
+@scene("world_env_map", spp=32, tags=("light", "world", "environment"))
+def world_env_map():
+    """World Environment Texture: a synthetic asymmetric HDRI (.exr, linear) with a bright sun,
+    bilinear, rotated 40 deg about Z by a Mapping node, strength 1.5."""
+    import os
+    sc = new_scene()
+    path = os.path.join(_env_dir(), "world_env_map.exr")
+    write_exr(path, synthetic_hdri())
+    img = bpy.data.images.load(path, check_existing=False)
+    img.colorspace_settings.name = "Linear Rec.709"
+    set_world_environment(sc, img, strength=1.5, rotation=(0.0, 0.0, math.radians(40.0)))
+    _env_stage(sc)
+    return sc
+
+
+@scene("world_env_mirror_ball", spp=32, tags=("light", "world", "environment"))
+def world_env_mirror_ball():
+    """World Environment Texture, mirror ball projection, closest texels, an 8-bit sRGB PNG."""
+    import os
+
+    import numpy as np
+    sc = new_scene()
+    n = 48
+    # Ball image: colour by the ball's x/z, a bright patch off-centre; in (0, 1] for 8 bits.
+    x = (np.arange(n) + 0.5) / n
+    xx, zz = np.meshgrid(x, x)
+    px = np.ones((n, n, 4), np.float32)
+    px[..., 0] = 0.2 + 0.8 * xx
+    px[..., 1] = 0.3 + 0.4 * zz
+    px[..., 2] = 1.0 - 0.7 * xx
+    px[30:36, 10:16, :3] = 1.0
+    img = bpy.data.images.new("MirrorBall", n, n, alpha=False)
+    img.pixels.foreach_set(px.ravel())
+    path = os.path.join(_env_dir(), "world_env_mirror_ball.png")
+    img.filepath_raw = path
+    img.file_format = "PNG"
+    img.save()
+    bpy.data.images.remove(img)
+    img = bpy.data.images.load(path, check_existing=False)
+    img.colorspace_settings.name = "sRGB"
+    set_world_environment(sc, img, strength=2.0, projection="MIRROR_BALL", interpolation="Closest")
+    _env_stage(sc)
     return sc
 
 
