@@ -167,13 +167,13 @@ Vec3 EnvironmentMap::eval(Vec3 w) const { return eval_map(to_map(w)); }
 
 void EnvironmentMap::build_sampler() {
     // Grid: the texel grid for equirectangular maps (blocks of texels above k_max_cells); for
-    // mirror balls an equirectangular grid of 2N x N cells with N the ball's larger side.
+    // mirror balls an equirectangular grid of 2N x N cells, N the ball's larger side (at most 512).
     uint32_t cx, cy;
     if (m_projection == EnvProjection::Equirectangular) {
         cx = m_w;
         cy = m_h;
     } else {
-        cy = std::max(1u, std::min(std::max(m_w, m_h), 1024u));
+        cy = std::max(1u, std::min(std::max(m_w, m_h), 512u));  // 16 lookups per cell at build
         cx = 2 * cy;
     }
     if (uint64_t(cx) * cy > k_max_cells) {
@@ -193,42 +193,54 @@ void EnvironmentMap::build_sampler() {
     double ix_r = 0, iy_g = 0, iz_b = 0;
     if (m_projection == EnvProjection::Equirectangular) {
         // Per-texel cell mean: the texel (closest) or the bilinear function's cell average,
-        // [1/8, 3/4, 1/8] per axis with the same wrap as the lookup.
-        std::vector<float> lum(uint64_t(m_w) * m_h);
-        for (uint64_t i = 0; i < lum.size(); ++i)
-            lum[i] = std::max(0.f, luminance({m_rgb[3 * i], m_rgb[3 * i + 1], m_rgb[3 * i + 2]}));
-        std::vector<double> tmean(lum.size());
-        if (m_interp == EnvInterpolation::Closest) {
-            for (uint64_t i = 0; i < lum.size(); ++i) tmean[i] = lum[i];
-        } else {
-            std::vector<double> hx(lum.size());
-            const double k[3] = {0.125, 0.75, 0.125};
-            for (uint32_t y = 0; y < m_h; ++y)
-                for (uint32_t x = 0; x < m_w; ++x) {
-                    double s = 0;
-                    for (int o = -1; o <= 1; ++o) s += k[o + 1] * lum[uint64_t(y) * m_w + uint64_t(wrap(int64_t(x) + o, m_w))];
-                    hx[uint64_t(y) * m_w + x] = s;
+        // [1/8, 3/4, 1/8] per axis with the same wrap as the lookup. Row by row (three luminance
+        // rows and a prefix sum live at a time): an 8k map needs no image-sized temporaries.
+        const bool linear = m_interp == EnvInterpolation::Linear;
+        auto lum_row = [&](uint32_t y, std::vector<double>& out) {
+            out.resize(m_w);
+            const float* p = &m_rgb[uint64_t(y) * m_w * 3];
+            for (uint32_t x = 0; x < m_w; ++x)
+                out[x] = std::max(0.f, luminance({p[3 * x], p[3 * x + 1], p[3 * x + 2]}));
+            if (!linear) return;
+            std::vector<double> h(m_w);
+            for (uint32_t x = 0; x < m_w; ++x)
+                h[x] = 0.125 * out[uint64_t(wrap(int64_t(x) - 1, m_w))] + 0.75 * out[x] +
+                       0.125 * out[uint64_t(wrap(int64_t(x) + 1, m_w))];
+            out.swap(h);
+        };
+        std::vector<double> below, here, above, prefix(uint64_t(m_w) + 1, 0.0);
+        lum_row(linear ? uint32_t(wrap(-1, m_h)) : 0u, below);
+        lum_row(0, here);
+        std::vector<uint32_t> rows_in_cell(cy, 0);
+        for (uint32_t y = 0; y < m_h; ++y) {
+            if (linear) lum_row(uint32_t(wrap(int64_t(y) + 1, m_h)), above);
+            for (uint32_t x = 0; x < m_w; ++x) {
+                const double t = linear ? 0.125 * below[x] + 0.75 * here[x] + 0.125 * above[x] : here[x];
+                prefix[x + 1] = prefix[x] + t;
+            }
+            // Cells over texels: the texels a cell overlaps (exactly one when cx = width).
+            const uint32_t j_lo = uint32_t(uint64_t(y) * cy / m_h);
+            for (uint32_t j = j_lo; j < cy; ++j) {
+                const uint32_t y0 = uint32_t(uint64_t(j) * m_h / cy);
+                const uint32_t y1 = std::max(y0 + 1, uint32_t((uint64_t(j + 1) * m_h + cy - 1) / cy));
+                if (y < y0) break;
+                if (y >= std::min(y1, m_h)) continue;
+                ++rows_in_cell[j];
+                for (uint32_t i = 0; i < cx; ++i) {
+                    const uint32_t x0 = uint32_t(uint64_t(i) * m_w / cx);
+                    const uint32_t x1 = std::min(m_w, std::max(x0 + 1, uint32_t((uint64_t(i + 1) * m_w + cx - 1) / cx)));
+                    mean_lum[uint64_t(j) * cx + i] += (prefix[x1] - prefix[x0]) / double(x1 - x0);
                 }
-            for (uint32_t y = 0; y < m_h; ++y)
-                for (uint32_t x = 0; x < m_w; ++x) {
-                    double s = 0;
-                    for (int o = -1; o <= 1; ++o) s += k[o + 1] * hx[uint64_t(wrap(int64_t(y) + o, m_h)) * m_w + x];
-                    tmean[uint64_t(y) * m_w + x] = s;
-                }
-        }
-        // Cells over texels: the texels a cell overlaps (all of one texel when cx = width).
-        for (uint32_t j = 0; j < cy; ++j) {
-            const uint32_t y0 = uint32_t(uint64_t(j) * m_h / cy);
-            const uint32_t y1 = std::max(y0 + 1, uint32_t((uint64_t(j + 1) * m_h + cy - 1) / cy));
-            for (uint32_t i = 0; i < cx; ++i) {
-                const uint32_t x0 = uint32_t(uint64_t(i) * m_w / cx);
-                const uint32_t x1 = std::max(x0 + 1, uint32_t((uint64_t(i + 1) * m_w + cx - 1) / cx));
-                double s = 0;
-                for (uint32_t y = y0; y < std::min(y1, m_h); ++y)
-                    for (uint32_t x = x0; x < std::min(x1, m_w); ++x) s += tmean[uint64_t(y) * m_w + x];
-                mean_lum[uint64_t(j) * cx + i] = s / double((std::min(y1, m_h) - y0) * (std::min(x1, m_w) - x0));
+            }
+            if (linear) {
+                below.swap(here);
+                here.swap(above);
+            } else if (y + 1 < m_h) {
+                lum_row(y + 1, here);
             }
         }
+        for (uint32_t j = 0; j < cy; ++j)
+            for (uint32_t i = 0; i < cx; ++i) mean_lum[uint64_t(j) * cx + i] /= double(std::max(1u, rows_in_cell[j]));
         // Integral of the radiance: texels times their solid angle.
         const double tdphi = 2.0 * k_pi_d / double(m_w);
         for (uint32_t y = 0; y < m_h; ++y) {

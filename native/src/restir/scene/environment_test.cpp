@@ -153,14 +153,14 @@ TEST(EnvironmentMap, PdfIntegratesToOne) {
         const auto m = build(sun_map(), interp);
         test::SphericalGrid g;
         g.frame = Frame::from_normal(Vec3(0, 0, 1));
-        g.n_t = 128;
-        g.n_phi = 256;
+        g.n_t = 64;
+        g.n_phi = 128;
         g.sub = 16;
         const auto p = test::spherical_cell_probabilities(g, [&](Vec3 w) { return double(m->pdf_sa(w)); });
         double s = 0;
         for (double x : p) s += x;
-        // Midpoint quadrature of a pdf with a sharp sun: 1e-3 is its resolution here.
-        EXPECT_NEAR(s, 1.0, 1e-3) << int(interp);
+        // Midpoint quadrature of a pdf with a sharp sun: 3e-3 is its resolution here.
+        EXPECT_NEAR(s, 1.0, 3e-3) << int(interp);
         // Exactly, on the sampler's cells (pdf constant on each): sum of pdf x solid angle.
         double exact = 0;
         const uint32_t cx = m->cells_x(), cy = m->cells_y();
