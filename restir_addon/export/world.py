@@ -124,16 +124,17 @@ def _read_pixels(image):
 
 
 def _transfer(image, issues):
+    """How the core turns the buffer into scene-linear radiance. Blender converts a float image's
+    buffer to scene linear when it loads it, whatever its colour space (measured: an EXR of 0.5
+    tagged sRGB reads 0.214 in Image.pixels and renders 0.214 in Cycles), so float buffers are
+    used as they are; 8-bit buffers are the stored bytes / 255."""
     cs = image.colorspace_settings
     name = cs.name
-    if getattr(cs, "is_data", False) or name in _LINEAR_SPACES:
+    if image.is_float or getattr(cs, "is_data", False) or name in _LINEAR_SPACES:
         return "LINEAR"
     if name == "sRGB":
         return "SRGB"
-    if image.is_float:
-        issues.append(f"image colour space '{name}' not converted (read as linear)")
-        return "LINEAR"
-    issues.append(f"image colour space '{name}' not converted (read as sRGB)")
+    issues.append(f"8-bit image colour space '{name}' not converted (read as sRGB)")
     return "SRGB"
 
 

@@ -122,15 +122,26 @@ def test_byte_srgb_image_gets_the_srgb_transfer(scene, tmp_path):
     assert wm.transfer == "LINEAR" and not warn
 
 
-def test_other_colour_spaces_are_warned(scene, tmp_path, exr_image):
+def test_other_colour_spaces_are_warned(scene, tmp_path):
     img = _png_image(tmp_path, "f.png")
     img.colorspace_settings.name = "Filmic sRGB"
     _, wm, warn = _export(set_world_environment(scene, img))
     assert wm.transfer == "SRGB" and "'Filmic sRGB' not converted (read as sRGB)" in warn.messages[0]
-    fimg, _ = exr_image
-    fimg.colorspace_settings.name = "ACEScg"
-    _, wm, warn = _export(set_world_environment(scene, fimg))
-    assert wm.transfer == "LINEAR" and "'ACEScg' not converted (read as linear)" in warn.messages[0]
+
+
+def test_float_images_are_scene_linear_in_any_colour_space(scene, tmp_path):
+    """Blender converts a float image to scene linear when it loads it: an EXR of 0.5 tagged
+    sRGB reads 0.214 (Cycles renders 0.214 too, docs/environment.md), so the core must not apply
+    the curve again."""
+    path = str(tmp_path / "half.exr")
+    write_exr(path, np.full((4, 8, 3), 0.5, np.float32))
+    img = bpy.data.images.load(path, check_existing=False)
+    w = set_world_environment(scene, img)
+    for cs, expected in (("Linear Rec.709", 0.5), ("sRGB", ((0.5 + 0.055) / 1.055) ** 2.4)):
+        img.colorspace_settings.name = cs
+        _, wm, warn = _export(w)
+        assert wm.transfer == "LINEAR" and not warn, (cs, warn.messages)
+        assert wm.pixels[0, 0, 0] == pytest.approx(expected, rel=1e-3), cs
 
 
 def test_missing_image_is_magenta_like_cycles(scene, tmp_path):
