@@ -48,6 +48,11 @@ SCENES = {
                      "(Closest), a ball with an sRGB gradient on Base Color and a packed Non-Color gradient on "
                      "Roughness, a metallic ball with Roughness and Metallic from two channels of one image, and a "
                      "box whose image file is missing (magenta, as in Cycles); lit by Blender lights.", 3 / 4),
+    "world_env_map": ("HDRI world (test scene)",
+                      "`tests/scenes/library.py` `world_env_map`: a world Environment Texture (a synthetic 64x32 "
+                      "EXR HDRI with a small sun 300 times the sky, rotated 40 degrees by a Mapping node, "
+                      "strength 1.5) lighting diffuse and glossy-metal objects, with the sky in view; no other "
+                      "light.", 3 / 4),
 }
 DEMO_EMITTERS = 4000
 
@@ -73,19 +78,26 @@ def build(name, width):
 
 
 def render_denoised(scene, seed):
-    """RESTIR Medium F12 through the compositor tree of Sampling > Set Up Denoising."""
+    """RESTIR Medium F12 denoised the way the add-on offers it: the Denoise checkbox
+    (scene.restir.use_denoising) where the add-on has it, else Sampling > Set Up Denoising."""
     scene.render.engine = "RESTIR"
     s = scene.restir
     operators.apply_preset(s, "MEDIUM")
     s.seed = seed
     M._passes(scene, False)
-    operators.setup_denoising(scene, scene.view_layers[0])
+    checkbox = hasattr(s, "use_denoising")
+    if checkbox:
+        s.use_denoising = True
+    else:
+        operators.setup_denoising(scene, scene.view_layers[0])
     path = os.path.join(M.TMP, "restir_denoised.exr")
     M._output(scene, path)
     scene.render.use_compositing = True   # _output turns it off; the written still is the composite
     dt, img, _ = M._render_still(scene, path)
     scene.render.use_compositing = False
-    return dt, img
+    if checkbox:
+        s.use_denoising = False
+    return dt, img, ("the Denoise checkbox" if checkbox else "Sampling › Set Up Denoising")
 
 
 def measure_scene(name, args, out_dir, prog):
@@ -120,9 +132,9 @@ def measure_scene(name, args, out_dir, prog):
     scorer, ref_info = M.reference(scene, args.ref_spp, 1, prog, name)
     denoised = None
     if name == "demo":
-        d_wall, d_img = render_denoised(scene, seed=0)
-        prog("RESTIR Medium denoised", d_wall)
-        denoised = {"wall": d_wall, **scorer(d_img)}
+        d_wall, d_img, how = render_denoised(scene, seed=0)
+        prog(f"RESTIR Medium denoised ({how})", d_wall)
+        denoised = {"wall": d_wall, "how": how, **scorer(d_img)}
     counts = M._scene_counts(scene)
     scale = G.exposure_scale(scorer.ref, scorer.mask)
     imgs = {"restir": img0, "cycles": c_img, "reference": scorer.ref}

@@ -138,8 +138,8 @@ def page(meta, rows):
                     f"{r['resolution']}; {r['counts']}.", ""]
         if r.get("denoised"):
             d = r["denoised"]
-            out += [f"With *Sampling › Set Up Denoising* (Blender's OpenImageDenoise on the Denoising Albedo "
-                    f"and Normal passes), the same RESTIR render takes {d['wall']:.2f} s and has surface relMSE "
+            out += [f"Denoised with {d.get('how', 'Sampling › Set Up Denoising')} (Blender's OpenImageDenoise on "
+                    f"the Denoising Albedo and Normal passes), the same RESTIR render takes {d['wall']:.2f} s and has surface relMSE "
                     f"{_fmt(d['relmse_surf'])}, mean {_fmt(d['mean_surf'])}:", "",
                     f"![RESTIR Medium, denoised]({r['images']['denoised']})", ""]
     out += [
