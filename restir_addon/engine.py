@@ -287,6 +287,9 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             tex_mem = format_bytes(int(report.get("texture_bytes", 0)))
             suffix += f", {_count(n_tex, 'texture')} ({tex_mem})"
             self.report({"INFO"}, f"RESTIR: {_count(n_tex, 'image texture')}, {tex_mem} of texels")
+        if int(report.get("world_map_bytes", 0)) and report.get("world_light"):
+            h, w = sd.world_map.pixels.shape[:2]
+            suffix += f", world map {w}x{h} ({format_bytes(int(report['world_map_bytes']))})"
         if warnings:
             suffix += f" | {_count(len(warnings), 'warning')}"
         if settings.render_mode == "REFERENCE":

@@ -146,6 +146,11 @@ def estimate_scene(sd, est=None):
             if slot is not None:
                 seen[id(slot.texture)] = slot.texture.nbytes
     est.add("textures", sum(seen.values()))
+    # World map: the core's RGB copy (12 bytes a texel) and its sampler CDFs (8 a cell, at most one
+    # cell per texel); Python's own buffer is the export's, counted by nobody else either.
+    wm = getattr(sd, "world_map", None)
+    if wm is not None:
+        est.add("world map", int(wm.pixels.shape[0]) * int(wm.pixels.shape[1]) * (12 + 8))
     est.add("instances", len(sd.instances) * INSTANCE_BYTES)
     est.add("lights", len(sd.lights) * LIGHT_BYTES + emitters * EMISSIVE_TRIANGLE_LIGHT_BYTES)
     return est

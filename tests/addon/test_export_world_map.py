@@ -179,3 +179,12 @@ def test_render_shows_the_map_in_the_background(scene, exr_image, tmp_path):
     centre = px[3:5, 3:5, :3].mean(axis=(0, 1))
     expected = rgb[3:5, 7:9].mean(axis=(0, 1))
     assert centre == pytest.approx(expected, rel=0.15)
+
+
+def test_memory_estimate_counts_the_world_map(scene, exr_image):
+    from restir_addon.export.memory import estimate_scene
+    img, _ = exr_image
+    add_camera()
+    set_world_environment(scene, img)
+    est = estimate_scene(export())
+    assert est.parts.get("world map") == 16 * 8 * 20
