@@ -88,6 +88,11 @@ NOT_VARIED = [
     ("roughness_override", "see `use_roughness_override`"),
     ("use_metalness_override", "changes the scene's materials, so the reference no longer applies"),
     ("metalness_override", "see `use_metalness_override`"),
+    ("use_denoising", "the benchmark scores the raw render with compositing off (bench/measure.py); "
+                      "the denoiser's effect on error is measured by tests/addon/test_denoising.py "
+                      "(docs/settings.md, Denoising)"),
+    ("use_viewport_denoising", "viewport only; F12 renders do not use it (docs/viewport.md, Denoising)"),
+    ("viewport_denoising_start_frame", "viewport only, see `use_viewport_denoising`"),
 ]
 
 # Render budget settings that the presets leave alone; a benchmark F12 uses their defaults.

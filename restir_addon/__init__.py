@@ -1,8 +1,9 @@
 # RESTIR render-engine add-on: registration entry point (properties, engine, operators, ui).
-from . import engine, operators, properties, ui
+from . import compositor, engine, operators, properties, ui
 
-# Registration order follows the layering; unregister runs in reverse.
-_MODULES = (properties, engine, operators, ui)
+# Registration order follows the layering (compositor's handlers read scene.restir, so it comes
+# after properties); unregister runs in reverse.
+_MODULES = (properties, compositor, engine, operators, ui)
 _registered = False
 
 

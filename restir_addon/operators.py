@@ -1,5 +1,5 @@
-# Operators: one-click quality presets (the RTXDI sample app's Fast/Medium/.../Reference) and the
-# compositor denoising setup (Blender's OIDN Denoise node fed by our Denoising Normal/Albedo passes).
+# Operators: one-click quality presets (the RTXDI sample app's Fast/Medium/.../Reference).
+# (Denoising is the scene.restir.use_denoising checkbox: restir_addon/compositor.py.)
 #
 # QUALITY_PRESETS is the single source of truth for the presets: restir.apply_preset applies it,
 # and the files in presets/restir/quality/ (the Blender preset menu) only call that operator.
@@ -196,121 +196,7 @@ class RESTIR_OT_quality_preset_add(AddPresetBase, bpy.types.Operator):
     preset_subdir = PRESET_SUBDIR
 
 
-# ---- Denoising --------------------------------------------------------------------------------
-
-DENOISE_TREE_NAME = "RESTIR Denoising"
-DENOISE_NODE_NAME = "RESTIR Denoise"
-# OIDN gives meaningless values on tiny images (docs/settings.md, Denoising): below this many pixels in
-# either direction the tree passes the image through unchanged.
-MIN_DENOISE_SIZE = 8
-_TREE_TAG = "restir_denoising"
-
-
-def build_denoise_tree(tree, scene, view_layer_name):
-    """Render Layers -> Denoise (Image, Normal, Albedo; HDR) -> Group Output, with a switch that
-    bypasses the Denoise node for images smaller than MIN_DENOISE_SIZE pixels."""
-    tree.nodes.clear()
-    tree.interface.clear()
-    tree.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-    nodes, link = tree.nodes, tree.links.new
-
-    rl = nodes.new("CompositorNodeRLayers")
-    rl.scene = scene
-    rl.layer = view_layer_name
-    rl.location = (-500, 0)
-    missing = [n for n in ("Image", "Denoising Normal", "Denoising Albedo") if rl.outputs.get(n) is None]
-    if missing:
-        raise RuntimeError("Render Layers node has no " + ", ".join(missing) + " output "
-                           "(is RESTIR the render engine and Denoising Data enabled?)")
-
-    dn = nodes.new("CompositorNodeDenoise")
-    dn.name = dn.label = DENOISE_NODE_NAME
-    dn.location = (-150, 0)
-    dn.inputs["HDR"].default_value = True
-    link(rl.outputs["Image"], dn.inputs["Image"])
-    link(rl.outputs["Denoising Normal"], dn.inputs["Normal"])
-    link(rl.outputs["Denoising Albedo"], dn.inputs["Albedo"])
-
-    # min(width, height) > MIN_DENOISE_SIZE - 0.5 ? denoised : raw
-    info = nodes.new("CompositorNodeImageInfo")
-    info.location = (-300, -300)
-    sep = nodes.new("ShaderNodeSeparateXYZ")
-    sep.location = (-150, -300)
-    smaller = nodes.new("ShaderNodeMath")
-    smaller.operation = "MINIMUM"
-    smaller.location = (0, -300)
-    big = nodes.new("ShaderNodeMath")
-    big.operation = "GREATER_THAN"
-    big.inputs[1].default_value = MIN_DENOISE_SIZE - 0.5
-    big.label = f"At least {MIN_DENOISE_SIZE} px"
-    big.location = (150, -300)
-    switch = nodes.new("CompositorNodeSwitch")
-    switch.name = switch.label = "Skip Tiny Images"
-    switch.location = (300, 0)
-    link(rl.outputs["Image"], info.inputs[0])
-    link(info.outputs["Resolution"], sep.inputs[0])
-    link(sep.outputs["X"], smaller.inputs[0])
-    link(sep.outputs["Y"], smaller.inputs[1])
-    link(smaller.outputs[0], big.inputs[0])
-    link(big.outputs[0], switch.inputs["Switch"])
-    link(rl.outputs["Image"], switch.inputs["Off"])
-    link(dn.outputs["Image"], switch.inputs["On"])
-
-    out = nodes.new("NodeGroupOutput")
-    out.location = (500, 0)
-    link(switch.outputs[0], out.inputs[0])
-    return tree
-
-
-def setup_denoising(scene, view_layer):
-    """Builds (or rebuilds) the RESTIR denoising compositor tree for `scene`. Returns
-    (tree, previous tree kept or None)."""
-    settings = scene.restir
-    if not settings.use_denoising_passes:
-        settings.use_denoising_passes = True
-        view_layer.update_render_passes()
-    old = scene.compositing_node_group
-    kept = None
-    if old is not None and old.get(_TREE_TAG):
-        tree = old
-    else:
-        if old is not None:
-            old.use_fake_user = True   # never lose the user's own compositing setup
-            kept = old
-        tree = bpy.data.node_groups.new(DENOISE_TREE_NAME, "CompositorNodeTree")
-        tree[_TREE_TAG] = True
-    build_denoise_tree(tree, scene, view_layer.name)
-    scene.compositing_node_group = tree
-    scene.render.use_compositing = True
-    return tree, kept
-
-
-class RESTIR_OT_setup_denoising(bpy.types.Operator):
-    """Denoise renders with Blender's OpenImageDenoise: build a compositor tree Render Layers ->
-    Denoise (Image, Normal, Albedo, HDR) -> output and enable compositing"""
-    bl_idname = "restir.setup_denoising"
-    bl_label = "Set Up Denoising"
-    bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        scene = getattr(context, "scene", None)
-        return scene is not None and scene.render.engine == "RESTIR"
-
-    def execute(self, context):
-        try:
-            tree, kept = setup_denoising(context.scene, context.view_layer)
-        except RuntimeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        msg = f"Compositing with '{tree.name}'"
-        if kept is not None:
-            msg += f"; previous tree '{kept.name}' kept (fake user)"
-        self.report({"INFO"}, msg)
-        return {"FINISHED"}
-
-
-classes = (RESTIR_OT_apply_preset, RESTIR_OT_quality_preset_add, RESTIR_OT_setup_denoising)
+classes = (RESTIR_OT_apply_preset, RESTIR_OT_quality_preset_add)
 
 
 def register():

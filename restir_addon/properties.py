@@ -13,8 +13,20 @@
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
+from . import compositor
+
 # Cycles' Integrator::MAX_SAMPLES; counters in the core are wide enough for it.
 MAX_SAMPLES = 1 << 24
+
+
+def _update_denoising(settings, context):
+    # Runs for UI clicks and for Python assignments alike (scripts, command line): the compositor
+    # tree follows the checkbox at once and is saved with the .blend.
+    try:
+        compositor.sync(settings.id_data, getattr(context, "view_layer", None))
+    except Exception:  # noqa: BLE001 - an update callback must not raise into Blender
+        import traceback
+        traceback.print_exc()
 
 # Explicit indices = the C++ enum values, so saved .blend files survive reordering.
 RENDER_MODE_ITEMS = (
@@ -355,6 +367,20 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
         name="Denoising Data", default=True,
         description="Store the Denoising Normal and Albedo passes for the compositor's Denoise node. "
                     "Cost: two buffer copies per render; enables edge-preserving denoising")
+
+    # Denoise (Sampling > Denoise): F12 through the compositor, the viewport through OIDN directly.
+    use_denoising: BoolProperty(
+        name="Denoise", default=False, update=_update_denoising,
+        description="Denoise F12 renders with Blender's OpenImageDenoise: adds a Denoise node to the "
+                    "compositor tree, leaving the rest of it as it is. Off removes it again")
+    use_viewport_denoising: BoolProperty(
+        name="Viewport", default=False,
+        description="Denoise the Rendered viewport with OpenImageDenoise after Start Pass passes. "
+                    "Costs about one pass of time per viewport update")
+    viewport_denoising_start_frame: IntProperty(
+        name="Start Pass", default=1, min=1, max=1 << 16, soft_max=64,
+        description="Viewport passes to accumulate before denoising starts (1, as Cycles). Later starts "
+                    "show the noisy image first and denoise a cleaner one")
 
     # ---- Debug ---------------------------------------------------------------------------------
     debug_view: EnumProperty(

@@ -2,6 +2,7 @@
 import bpy
 from bl_ui.utils import PresetPanel
 
+from . import compositor
 from .export import support
 
 ENGINE = "RESTIR"
@@ -60,9 +61,9 @@ def _uses_reuse(settings, kind):
     return settings.render_mode == "RESTIR" and settings.resampling_mode in {kind, "TEMPORAL_SPATIAL", "FUSED"}
 
 
-# The Render tab in Cycles' shape: Sampling (with the quality presets in its header), Light Sampling,
-# Film, Performance, then Scene Overrides and Debug. Only Sampling and Light Sampling are open, as in
-# Cycles. The RTXDI internals sit under Light Sampling > Advanced, one closed sub-panel per native
+# The Render tab in Cycles' shape: Sampling (with the quality presets in its header and an open
+# Denoise sub-panel, as Cycles' Sampling > Render > Denoise), Light Sampling, Film, Performance,
+# then Scene Overrides and Debug. Only Sampling and Light Sampling are open, as in Cycles. The RTXDI internals sit under Light Sampling > Advanced, one closed sub-panel per native
 # pass struct in the RTXDI sample app's order: Presampling, Initial Sampling, Temporal Resampling,
 # Spatial Resampling, Final Shading. Colour settings (tone mapping, exposure) are Blender's own
 # Color Management panel, which _patch_panels enables, so they are not repeated here.
@@ -83,10 +84,30 @@ class RESTIR_PT_sampling(_RestirPanel, bpy.types.Panel):
         else:
             col.prop(s, "frames")
         col.prop(s, "time_limit")
-        col.separator()
-        # No Denoise checkbox yet: denoising is Blender's compositor Denoise node, which this
-        # operator sets up (fed by the Denoising Data passes of View Layer > Passes).
-        col.operator("restir.setup_denoising", text="Set Up Denoising", icon="NODETREE")
+
+
+class RESTIR_PT_sampling_denoise(_RestirPanel, bpy.types.Panel):
+    """Cycles' Sampling > Render > Denoise: the checkbox in the header denoises F12 renders (a
+    Denoise node in the compositor tree, restir_addon/compositor.py); the body holds the
+    viewport denoiser (Blender's OIDN called directly, restir_addon/oidn.py)."""
+    bl_label = "Denoise"
+    bl_context = "render"
+    bl_parent_id = "RESTIR_PT_sampling"
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.restir, "use_denoising", text="")
+
+    def draw(self, context):
+        s = context.scene.restir
+        col = _split(self.layout)
+        if s.use_denoising and not compositor.is_applied(context.scene):
+            # E.g. another compositor tree was assigned after the checkbox: toggling re-applies
+            # (command-line and scripted renders re-apply by themselves).
+            col.label(text="The compositor tree has no Denoise node: toggle Denoise", icon="ERROR")
+        col.prop(s, "use_viewport_denoising")
+        sub = col.column()
+        sub.active = s.use_viewport_denoising
+        sub.prop(s, "viewport_denoising_start_frame")
 
 
 class RESTIR_PT_sampling_advanced(_RestirPanel, bpy.types.Panel):
@@ -464,6 +485,7 @@ class RESTIR_WORLD_PT_surface(_RestirPanel, bpy.types.Panel):
 classes = (
     RESTIR_PT_quality_presets,
     RESTIR_PT_sampling,
+    RESTIR_PT_sampling_denoise,
     RESTIR_PT_sampling_advanced,
     RESTIR_PT_light_sampling,
     RESTIR_PT_light_sampling_advanced,

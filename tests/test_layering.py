@@ -1,9 +1,9 @@
 """The layer order holds: an include (C++) or import (Python) that points upward fails here.
 
 C++ (native/src/restir/<layer>/): core < scene < accel < restir < render < bindings; only accel/
-includes Embree and only bindings/ includes nanobind. Python (restir_addon/): utils < native <
-properties < operators < export < viewport < engine < ui < presets < the package __init__; only native.py
-imports the compiled core. A module may use its own layer and the ones below it.
+includes Embree and only bindings/ includes nanobind. Python (restir_addon/): utils < native < oidn
+< compositor < properties < operators < export < viewport < engine < ui < presets < the package
+__init__; only native.py imports the compiled core. A module may use its own layer and the ones below it.
 """
 import ast
 import pathlib
@@ -19,7 +19,8 @@ KNOWN_CPP = {
         "Scene::commit() builds its own BVH; moving the accel beside the scene (a geometry "
         "description in core/ that accel/ consumes) is open work",
 }
-PY_LAYERS = ["utils", "native", "properties", "operators", "export", "viewport", "engine", "ui", "presets",
+PY_LAYERS = ["utils", "native", "oidn", "compositor", "properties", "operators", "export", "viewport",
+             "engine", "ui", "presets",
              "__init__"]
 
 INCLUDE = re.compile(r'^\s*#\s*include\s*[<"]([^">]+)[">]', re.M)

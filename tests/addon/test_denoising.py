@@ -1,12 +1,14 @@
-# restir.setup_denoising: Blender's OIDN Denoise node in the 5.0 compositor, fed by the
-# Denoising Normal / Denoising Albedo passes (docs/settings.md, Denoising).
+# The Denoise checkbox (scene.restir.use_denoising): Blender's OIDN Denoise node in the 5.0
+# compositor, fed by the Denoising Normal / Denoising Albedo passes, inserted into the user's
+# compositor tree and removed again without touching anything else (docs/settings.md, Denoising).
 import bpy
 import numpy as np
 import pytest
 
-from restir_addon import operators
+from restir_addon import compositor
 from restir_test_helpers import (add_camera, add_cube, add_light, add_plane, black_world,
-                                 diffuse_material, read_exr, requires_native, setup_render)
+                                 diffuse_material, read_exr, requires_native, run_subprocess,
+                                 setup_render)
 
 
 def _linked(tree, from_node, from_socket, to_node, to_socket):
@@ -14,52 +16,174 @@ def _linked(tree, from_node, from_socket, to_node, to_socket):
                link.to_node == to_node and link.to_socket.name == to_socket for link in tree.links)
 
 
-def test_setup_builds_the_compositor_tree(scene):
+def _denoise_nodes(tree):
+    return [n for n in tree.nodes if n.get(compositor.TAG) == "node"]
+
+
+def _snapshot(tree):
+    """Everything a user sees of a tree: nodes (type, name, label, location, muted, input
+    values) and links, as comparable plain data."""
+    nodes = {}
+    for n in tree.nodes:
+        values = tuple((s.identifier, str(tuple(s.default_value)) if hasattr(s.default_value, "__len__")
+                        else str(s.default_value)) for s in n.inputs if hasattr(s, "default_value"))
+        nodes[n.name] = (n.bl_idname, n.label, tuple(round(c, 3) for c in n.location), n.mute,
+                         values)
+    links = sorted((ln.from_node.name, ln.from_socket.identifier, ln.to_node.name,
+                    ln.to_socket.identifier) for ln in tree.links)
+    return nodes, links
+
+
+def _group_ids():
+    return sorted(g.name for g in bpy.data.node_groups)
+
+
+def test_checkbox_builds_a_tree_for_a_scene_without_one(scene):
     scene.render.engine = "RESTIR"
-    scene.render.use_compositing = False
-    assert bpy.ops.restir.setup_denoising() == {"FINISHED"}
+    assert scene.compositing_node_group is None
+    before = _group_ids()
+    scene.restir.use_denoising = True
     tree = scene.compositing_node_group
     assert tree is not None and tree.bl_idname == "CompositorNodeTree"
     assert scene.render.use_compositing and scene.restir.use_denoising_passes
-    by_type = {}
-    for n in tree.nodes:
-        by_type.setdefault(n.bl_idname, []).append(n)
-    rl = by_type["CompositorNodeRLayers"][0]
-    dn = by_type["CompositorNodeDenoise"][0]
-    out = by_type["NodeGroupOutput"][0]
+    rl = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers")
+    out = next(n for n in tree.nodes if n.bl_idname == "NodeGroupOutput")
+    (dn,) = _denoise_nodes(tree)
     assert rl.layer == bpy.context.view_layer.name
-    assert dn.inputs["HDR"].default_value is True
     assert _linked(tree, rl, "Image", dn, "Image")
     assert _linked(tree, rl, "Denoising Normal", dn, "Normal")
     assert _linked(tree, rl, "Denoising Albedo", dn, "Albedo")
-    assert out.inputs[0].is_linked
+    assert _linked(tree, dn, "Image", out, "Image")
     assert all(link.is_valid for link in tree.links)
-    # Running it again rebuilds the same tree instead of stacking new ones.
-    groups, nodes = len(bpy.data.node_groups), len(tree.nodes)
-    assert bpy.ops.restir.setup_denoising() == {"FINISHED"}
-    assert scene.compositing_node_group == tree
-    assert len(bpy.data.node_groups) == groups and len(tree.nodes) == nodes
+    # Inside the group: Blender's Denoise node with HDR on, fed by the three inputs.
+    group = dn.node_tree
+    (den,) = [n for n in group.nodes if n.bl_idname == "CompositorNodeDenoise"]
+    gin = next(n for n in group.nodes if n.bl_idname == "NodeGroupInput")
+    assert den.inputs["HDR"].default_value is True
+    for name in ("Image", "Normal", "Albedo"):
+        assert _linked(group, gin, name, den, name)
+    assert compositor.is_applied(scene)
+    # Setting it again changes nothing; off removes the tree and the group it made.
+    snap = _snapshot(tree)
+    scene.restir.use_denoising = True
+    assert _snapshot(tree) == snap and len(_denoise_nodes(tree)) == 1
+    scene.restir.use_denoising = False
+    assert scene.compositing_node_group is None
+    assert _group_ids() == before
+    assert compositor.STATE_KEY not in scene
 
 
-def test_setup_keeps_an_existing_user_tree(scene):
+def _user_tree(scene):
+    """A user's compositor tree: Render Layers -> Glare -> Group Output, the Image also into a
+    Viewer and a File Output (with the Alpha), plus an unconnected Blur and a Mix with values."""
+    tree = bpy.data.node_groups.new("My Compositing", "CompositorNodeTree")
+    tree.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    nodes, link = tree.nodes, tree.links.new
+    rl = nodes.new("CompositorNodeRLayers")
+    rl.name = "My Layers"
+    rl.location = (-400, 100)
+    glare = nodes.new("CompositorNodeGlare")
+    glare.location = (0, 200)
+    out = nodes.new("NodeGroupOutput")
+    out.location = (300, 200)
+    viewer = nodes.new("CompositorNodeViewer")
+    viewer.location = (300, 0)
+    fo = nodes.new("CompositorNodeOutputFile")
+    fo.location = (300, -200)
+    fo.file_output_items.new("RGBA", "Beauty")
+    fo.file_output_items.new("FLOAT", "Matte")
+    blur = nodes.new("CompositorNodeBlur")
+    blur.location = (0, -400)
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.inputs["Factor"].default_value = 0.25
+    mix.location = (0, -600)
+    link(rl.outputs["Image"], glare.inputs["Image"])
+    link(glare.outputs["Image"], out.inputs["Image"])
+    link(rl.outputs["Image"], viewer.inputs["Image"])
+    link(rl.outputs["Image"], fo.inputs["Beauty"])
+    link(rl.outputs["Alpha"], fo.inputs["Matte"])
+    scene.compositing_node_group = tree
+    return tree, rl, glare, viewer, fo
+
+
+def test_a_user_tree_survives_on_off_round_trips(scene):
     scene.render.engine = "RESTIR"
-    mine = bpy.data.node_groups.new("My Compositing", "CompositorNodeTree")
-    scene.compositing_node_group = mine
-    bpy.ops.restir.setup_denoising()
-    assert scene.compositing_node_group != mine
-    assert mine.use_fake_user  # not lost when the file is saved
-
-
-def test_setup_enables_denoising_passes(scene):
-    scene.render.engine = "RESTIR"
+    scene.render.use_compositing = False
     scene.restir.use_denoising_passes = False
-    assert bpy.ops.restir.setup_denoising() == {"FINISHED"}
-    assert scene.restir.use_denoising_passes
+    tree, rl, glare, viewer, fo = _user_tree(scene)
+    tree.use_fake_user = False
+    original, groups = _snapshot(tree), _group_ids()
+    for _ in range(3):
+        scene.restir.use_denoising = True
+        assert scene.compositing_node_group == tree          # the user's tree, not a new one
+        (dn,) = _denoise_nodes(tree)
+        # Every consumer of the Image output now reads the denoised image; Alpha is untouched.
+        for node, socket in ((glare, "Image"), (viewer, "Image"), (fo, "Beauty")):
+            assert _linked(tree, dn, "Image", node, socket), node.name
+            assert not _linked(tree, rl, "Image", node, socket), node.name
+        assert _linked(tree, rl, "Image", dn, "Image")
+        assert _linked(tree, rl, "Alpha", fo, "Matte")
+        assert _linked(tree, rl, "Denoising Normal", dn, "Normal")
+        assert scene.render.use_compositing and scene.restir.use_denoising_passes
+        scene.restir.use_denoising = True                      # idempotent
+        assert len(_denoise_nodes(tree)) == 1
+        scene.restir.use_denoising = False
+        assert _snapshot(tree) == original
+        assert _group_ids() == groups
+        # The settings that enabling changed are restored.
+        assert not scene.render.use_compositing and not scene.restir.use_denoising_passes
 
 
-def test_setup_needs_the_restir_engine(scene):
-    scene.render.engine = "CYCLES"
-    assert not bpy.ops.restir.setup_denoising.poll()
+def test_each_render_layers_node_gets_its_own_denoiser(scene):
+    scene.render.engine = "RESTIR"
+    tree, rl, *_ = _user_tree(scene)
+    rl2 = tree.nodes.new("CompositorNodeRLayers")
+    viewer2 = tree.nodes.new("CompositorNodeViewer")
+    tree.links.new(rl2.outputs["Image"], viewer2.inputs["Image"])
+    unused = tree.nodes.new("CompositorNodeRLayers")  # nothing reads it: left alone
+    original = _snapshot(tree)
+    scene.restir.use_denoising = True
+    dns = _denoise_nodes(tree)
+    assert len(dns) == 2
+    assert {compositor._source_of(tree, n).name for n in dns} == {rl.name, rl2.name}
+    assert not unused.outputs["Image"].is_linked
+    scene.restir.use_denoising = False
+    assert _snapshot(tree) == original
+
+
+def test_a_tree_that_does_not_use_the_render_is_left_alone(scene):
+    scene.render.engine = "RESTIR"
+    tree = bpy.data.node_groups.new("Only Layers", "CompositorNodeTree")
+    tree.nodes.new("CompositorNodeRLayers")
+    scene.compositing_node_group = tree
+    original = _snapshot(tree)
+    scene.restir.use_denoising = True
+    assert _snapshot(tree) == original and not compositor.is_applied(scene)
+    scene.restir.use_denoising = False
+    assert _snapshot(tree) == original
+
+
+def test_off_leaves_another_scenes_denoiser(scene):
+    scene.render.engine = "RESTIR"
+    other = bpy.data.scenes.new("Other")
+    other.render.engine = "RESTIR"
+    other.restir.use_denoising = True
+    scene.restir.use_denoising = True
+    scene.restir.use_denoising = False
+    assert compositor.is_applied(other) and not compositor.is_applied(scene)
+    other.restir.use_denoising = False
+    assert not any(g.get(compositor.TAG) for g in bpy.data.node_groups)
+
+
+def test_an_outdated_group_is_rebuilt(scene):
+    scene.render.engine = "RESTIR"
+    scene.restir.use_denoising = True
+    group = _denoise_nodes(scene.compositing_node_group)[0].node_tree
+    group[compositor._VERSION_KEY] = 0
+    group.nodes.clear()
+    assert compositor.denoise_group() == group
+    assert any(n.bl_idname == "CompositorNodeDenoise" for n in group.nodes)
 
 
 def _noisy_scene(scene, tmp_path, size):
@@ -73,7 +197,7 @@ def _noisy_scene(scene, tmp_path, size):
     setup_render(scene, size, size, samples=512, path=path)
     s = scene.restir
     s.render_mode, s.frames, s.warmup_frames = "RESTIR", 1, 0   # one noisy frame
-    assert bpy.ops.restir.setup_denoising() == {"FINISHED"}
+    s.use_denoising = True
     return path
 
 
@@ -103,18 +227,69 @@ def test_denoised_restir_frame_is_closer_to_the_reference(scene, tmp_path):
     # The denoiser keeps the energy (means within 5%) and the alpha.
     assert den[..., :3].mean() == pytest.approx(raw[..., :3].mean(), rel=0.05)
     np.testing.assert_allclose(den[..., 3], 1.0, atol=1e-4)
+    # Off: the same scene renders the raw frame again (no Denoise node left behind).
+    scene.restir.render_mode = "RESTIR"
+    scene.restir.use_denoising = False
+    np.testing.assert_array_equal(_render(scene, path, compositing=True), raw)
 
 
 @requires_native
 def test_tiny_images_bypass_the_denoiser(scene, tmp_path):
-    # OIDN is meaningless below ~8 px (docs/settings.md, Denoising): the tree passes them through.
-    path = _noisy_scene(scene, tmp_path, operators.MIN_DENOISE_SIZE - 4)
+    # OIDN is meaningless below ~8 px (docs/settings.md, Denoising): the group passes them through.
+    path = _noisy_scene(scene, tmp_path, compositor.MIN_DENOISE_SIZE - 4)
     raw = _render(scene, path, compositing=False)
     den = _render(scene, path, compositing=True)
-    assert raw.shape[0] < operators.MIN_DENOISE_SIZE
+    assert raw.shape[0] < compositor.MIN_DENOISE_SIZE
     np.testing.assert_array_equal(den, raw)
     # At the threshold the Denoise node is used.
-    setup_render(scene, operators.MIN_DENOISE_SIZE, operators.MIN_DENOISE_SIZE, samples=4, path=path)
+    setup_render(scene, compositor.MIN_DENOISE_SIZE, compositor.MIN_DENOISE_SIZE, samples=4,
+                 path=path)
     raw = _render(scene, path, compositing=False)
     den = _render(scene, path, compositing=True)
     assert np.isfinite(den).all() and not np.array_equal(den, raw)
+
+
+@requires_native
+def test_a_scripted_render_reapplies_after_the_tree_was_replaced(scene, tmp_path):
+    # The checkbox is on, then a script assigns a new tree: the render (main thread,
+    # bpy.app.handlers.render_pre) puts the Denoise node into it before compositing.
+    path = _noisy_scene(scene, tmp_path, 24)
+    raw = _render(scene, path, compositing=False)
+    den0 = _render(scene, path, compositing=True)
+    plain = bpy.data.node_groups.new("Plain", "CompositorNodeTree")
+    plain.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    rl = plain.nodes.new("CompositorNodeRLayers")
+    plain.links.new(rl.outputs["Image"], plain.nodes.new("NodeGroupOutput").inputs[0])
+    scene.compositing_node_group = plain
+    assert not compositor.is_applied(scene)
+    den = _render(scene, path, compositing=True)
+    assert compositor.is_applied(scene) and scene.compositing_node_group == plain
+    # Same seeds: the denoised frame again, not the raw one.
+    assert _rmse(den, den0) < 0.1 * _rmse(raw, den0), (_rmse(den, den0), _rmse(raw, den0))
+
+
+@requires_native
+def test_a_saved_file_renders_denoised_from_the_command_line(scene, tmp_path):
+    # The checkbox and the tree are stored in the .blend: a fresh process that only opens the
+    # file and renders (what `blender -b file.blend -E RESTIR -f 1` does) denoises.
+    path = _noisy_scene(scene, tmp_path, 32)
+    raw = _render(scene, path, compositing=False)
+    den = _render(scene, path, compositing=True)
+    blend = tmp_path / "denoise.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    out = tmp_path / "cli.exr"
+    code = f"""
+import bpy, restir_addon
+restir_addon.register()
+bpy.ops.wm.open_mainfile(filepath={str(blend)!r})
+scene = bpy.context.scene
+assert scene.restir.use_denoising and scene.render.use_compositing
+scene.render.filepath = {str(out)!r}
+bpy.ops.render.render(write_still=True)
+print("RENDERED")
+"""
+    res = run_subprocess(code, timeout=240)
+    assert "RENDERED" in res.stdout, res.stdout + res.stderr
+    cli = read_exr(out)["RGBA"]
+    # Same file, same seeds: the other process's image is the denoised one, not the raw frame.
+    assert _rmse(cli, den) < 0.1 * _rmse(raw, den), (_rmse(cli, den), _rmse(raw, den))

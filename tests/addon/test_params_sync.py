@@ -21,6 +21,9 @@ UI_ONLY = {
                   "engine loop stops starting passes/samples (engine._TimeBudget); no native pass "
                   "struct has a clock",
     "use_denoising_passes": "pass registration (engine.update_render_passes)",
+    "use_denoising": "F12 denoising: a Denoise node in the compositor tree (compositor.py)",
+    "use_viewport_denoising": "viewport denoising: Blender's OIDN on the viewport image (viewport.py)",
+    "viewport_denoising_start_frame": "viewport passes before denoising starts (viewport.py)",
     "debug_view": "which session.read_debug view goes into Combined (engine)",
     "enable_textures": "scene override applied at export (export/material.py)",
     "use_roughness_override": "scene override applied at export",

@@ -61,12 +61,16 @@ class _Log(list):
         self.props = []  # (data, property name) pairs
 
 
-def _draw(panel, context, header_preset=False):
+def _draw(panel, context, header_preset=False, with_header=False):
     log = _Log()
     owner = SimpleNamespace(layout=RecordingLayout(log))
     if header_preset:
         panel.draw_header_preset(owner, context)
     else:
+        # A checkbox in the header (Denoise, as in Cycles) is one of the panel's settings.
+        header = getattr(panel, "draw_header", None)
+        if with_header and callable(header):
+            header(owner, context)
         panel.draw(owner, context)
     return log
 
@@ -109,7 +113,8 @@ def _is_open(panel):
 # Cycles' Render tab: Sampling first, then Light Sampling, Film, Performance (our two extra panels
 # after them). Blender lists panels, and sub-panels under their parent, in registration order.
 TOP_LEVEL = ["Sampling", "Light Sampling", "Film", "Performance", "Scene Overrides", "Debug"]
-OPEN_BY_DEFAULT = {"Sampling", "Light Sampling"}
+# Sampling > Denoise is open, as Cycles' Sampling > Render > Denoise.
+OPEN_BY_DEFAULT = {"Sampling", "Denoise", "Light Sampling"}
 # The RTXDI internals: one closed sub-panel per native pass struct, in the sample app's order.
 ADVANCED = [("Presampling", "presampling"), ("Initial Sampling", "initial"),
             ("Temporal Resampling", "temporal"), ("Spatial Resampling", "spatial"),
@@ -127,7 +132,8 @@ def test_render_tab_in_cycles_order():
         assert getattr(bpy.types, p.__name__, None) is not None, p.__name__  # registered
     assert {p.bl_label for p in panels if _is_open(p)} == OPEN_BY_DEFAULT
     # Both open panels have a closed Advanced sub-panel; the RTXDI one holds the struct panels.
-    assert [p.bl_label for p in _children(panels, "RESTIR_PT_sampling")] == ["Advanced"]
+    # Sampling's Denoise sub-panel comes first (Cycles: Render > Denoise).
+    assert [p.bl_label for p in _children(panels, "RESTIR_PT_sampling")] == ["Denoise", "Advanced"]
     assert [p.bl_label for p in _children(panels, "RESTIR_PT_light_sampling")] == ["Advanced"]
     advanced = _children(panels, "RESTIR_PT_light_sampling_advanced")
     assert [p.bl_label for p in advanced] == [label for label, _ in ADVANCED]
@@ -154,7 +160,7 @@ def test_advanced_panels_hold_their_native_struct(scene):
 def _drawn_everywhere(ctx):
     drawn = []
     for panel in list(_render_panels()) + [ui.RESTIR_PT_passes]:
-        for data, name in _draw(panel, ctx).props:
+        for data, name in _draw(panel, ctx, with_header=True).props:
             drawn.append((data.bl_rna.identifier, name))
     return drawn
 
@@ -164,7 +170,7 @@ def test_open_panels_show_few_controls(scene):
     ctx = _ctx(scene)
     shown = [name for p in _render_panels() if _is_open(p) and
              all(_is_open(q) for q in _render_panels() if q.__name__ == getattr(p, "bl_parent_id", ""))
-             for name in _draw(p, ctx).props]
+             for name in _draw(p, ctx, with_header=True).props]
     assert 3 <= len(shown) <= 10, shown
 
 
