@@ -164,6 +164,16 @@ def measure_scene(name, args, out_dir, prog):
     return row
 
 
+def _git_commit():
+    import subprocess
+    try:
+        out = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        return out.stdout.strip() if out.returncode == 0 else ""
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenes", default=",".join(SCENES))
@@ -171,6 +181,8 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=512)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--out-dir", default=os.path.join(ROOT, "docs"))
+    ap.add_argument("--commit", default="", help="the commit rendered, for the page (default: git HEAD of "
+                    "this checkout, if it is one)")
     args = ap.parse_args()
     names = [n for n in args.scenes.split(",") if n]
     unknown = [n for n in names if n not in SCENES]
@@ -189,7 +201,9 @@ def main():
             "host": platform.node(), "cores": os.cpu_count(), "load_start": load0,
             "load_end": os.getloadavg()[0], "ref_spp": args.ref_spp, "repeats": args.repeats,
             "frames": props["frames"].default, "warmup": props["warmup_frames"].default,
-            "command": " ".join(["bench/gallery.py"] + sys.argv[1:])}
+            "command": f"bench/gallery.py --scenes {','.join(names)} --width {args.width} --ref-spp "
+                       f"{args.ref_spp} --repeats {args.repeats}",
+            "commit": args.commit or _git_commit()}
     with open(os.path.join(args.out_dir, "gallery", "results.json"), "w") as f:
         json.dump({"meta": meta, "rows": rows}, f, indent=1)
     with open(os.path.join(args.out_dir, "gallery.md"), "w") as f:

@@ -83,7 +83,7 @@ def page(meta, rows):
         "",
         f"Run {meta['date']}, {meta['minutes']:.1f} min, on {meta['host']} ({meta['cores']} cores, shared with "
         f"other jobs), load average {meta['load_start']:.1f} at the start and {meta['load_end']:.1f} at the end. "
-        f"Command: `{meta['command']}`.",
+        f"Command: `{meta['command']}`" + (f", commit {meta['commit']}." if meta.get("commit") else "."),
         "",
         "Each row shows one scene three times, at the same exposure:",
         "",
