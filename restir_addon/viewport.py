@@ -19,7 +19,7 @@ from dataclasses import astuple, dataclass
 import bpy
 import numpy as np
 
-from . import native
+from . import native, oidn
 from .export import CameraData, SceneData
 from .export import mesh as _mesh
 from .export import support
@@ -339,8 +339,9 @@ class _FrameWorker:
     denormals-are-zero set in the MXCSR of its calling thread (measured: float32 1e-39 * 1 == 0
     afterwards), which Blender's main thread must not inherit. The worker never touches bpy."""
 
-    def __init__(self, session):
+    def __init__(self, session, post=None):
         self.session = session
+        self.post = post  # called with the session after the frame, on this thread (denoiser)
         self.box = {}
         self.thread = threading.Thread(target=self._work, name="restir-viewport-frame",
                                        daemon=True)
@@ -348,9 +349,15 @@ class _FrameWorker:
 
     def _work(self):
         try:
-            self.box["stats"] = dict(self.session.render_frame())
+            self.box["stats"] = stats = dict(self.session.render_frame())
         except BaseException as exc:  # noqa: BLE001 - re-raised on the main thread
             self.box["error"] = exc
+            return
+        if self.post is not None and not stats.get("cancelled"):
+            try:
+                self.box["post"] = self.post(self.session)
+            except Exception as exc:  # noqa: BLE001 - a denoiser failure shows the raw image
+                self.box["post_error"] = exc
 
     @property
     def done(self):
@@ -443,6 +450,13 @@ class ViewportSession:
         self._synced = False
         self._display = None
         self._worker = None
+        # Viewport denoising (scene.restir.use_viewport_denoising): the pass count from which
+        # snapshots are denoised (None = off), the OIDN filter (used on the worker thread only)
+        # and the last denoiser error (the raw image is shown then).
+        self.denoise_start = None
+        self._denoiser = None
+        self._aux = None            # [(w, h), last pass, passes summed, albedo sum, normal sum]
+        self.denoise_error = None
         _LIVE.add(self)
 
     # -- inputs (never touch the native session) -------------------------------------------------
@@ -493,11 +507,15 @@ class ViewportSession:
         # Film exposure scales the accumulated image (_finished); a change restarts it like any
         # other setting, so the next snapshot has the new value.
         exposure = film_exposure(scene)
-        sig = (_params_signature(p), exposure)
+        s = scene.restir
+        denoise = int(s.viewport_denoising_start_frame) if s.use_viewport_denoising else None
+        # A denoise change restarts the accumulation too, so the next snapshot shows it.
+        sig = (_params_signature(p), exposure, denoise)
         if sig == self._params_sig:
             return False
         self._params_sig = sig
         self.film_exposure = exposure
+        self.denoise_start = denoise
         self.params = p
         self._pending_params = True
         return True
@@ -617,8 +635,46 @@ class ViewportSession:
         if self.accumulated_frames >= self.max_frames:
             return False
         self._frame_draw_size = self.draw_size or self.view.size
-        self._worker = _FrameWorker(self.session)
+        post = None
+        if self.denoise_start is not None:
+            start = self.denoise_start
+            post = lambda session: self._denoise(session, start)  # noqa: E731
+        self._worker = _FrameWorker(self.session, post)
         return True
+
+    def _denoise(self, session, start):
+        """Worker thread: the accumulated image denoised with the albedo and normal averaged over
+        the same passes (Blender's OIDN, HDR; oidn.Denoiser), or None before `start` passes.
+
+        The core keeps only the last pass's G-buffer, whose pixel jitter leaves the edges of a
+        single pass aliased while the accumulated colour is anti-aliased; OIDN follows the
+        albedo/normal edges, so they are averaged here, pass by pass (as Cycles accumulates its
+        denoising passes)."""
+        t0 = time.perf_counter()
+        n = int(session.accumulated_frames)
+        w, h = int(session.width), int(session.height)
+        albedo = np.zeros(w * h * 3, dtype=np.float32)
+        normal = np.zeros(w * h * 3, dtype=np.float32)
+        session.read_albedo(albedo)
+        session.read_normal(normal)
+        aux = self._aux
+        if aux is None or aux[0] != (w, h) or n != aux[1] + 1:
+            # A new accumulation (or a pass this worker did not see): start the sums afresh.
+            aux = self._aux = [(w, h), n, 0, np.zeros_like(albedo), np.zeros_like(normal)]
+        aux[1] = n
+        aux[2] += 1
+        aux[3] += albedo
+        aux[4] += normal
+        if n < start:
+            return None
+        rgba = np.zeros(w * h * 4, dtype=np.float32)
+        session.read_accumulated(rgba)
+        if self._denoiser is None:
+            self._denoiser = oidn.Denoiser()
+        inv = np.float32(1.0 / aux[2])
+        out = self._denoiser.denoise(rgba, aux[3] * inv, aux[4] * inv, w, h)
+        self.timings["ms_denoise"] = 1e3 * (time.perf_counter() - t0)
+        return out
 
     def poll(self, timeout=0.0):
         """Stats of the running frame once it has finished (None while it runs or if none)."""
@@ -627,8 +683,13 @@ class ViewportSession:
         stats = self._worker.result(timeout)
         if stats is None:
             return None
-        self._worker = None
-        return self._finished(stats)
+        box, self._worker = self._worker.box, None
+        if "post_error" in box:
+            self.denoise_error = f"Viewport denoising failed: {box['post_error']}"
+            print(f"RESTIR: {self.denoise_error}")
+        elif box.get("post") is not None:
+            self.denoise_error = None
+        return self._finished(stats, box.get("post"))
 
     def render_frame(self):
         """Apply pending changes and render one frame (blocking, off the main thread). Returns
@@ -640,7 +701,7 @@ class ViewportSession:
             return None
         return self.poll(timeout=None)
 
-    def _finished(self, stats):
+    def _finished(self, stats, denoised=None):
         self.counters["frames"] += 1
         if stats.get("cancelled"):
             return None
@@ -654,9 +715,15 @@ class ViewportSession:
         stats["ms_sync"] = self.timings.get("ms_sync", 0.0)
         self.last_stats = stats
         n = self.session.width * self.session.height * 4
-        if self._display is None or self._display.size != n:
-            self._display = np.zeros(n, dtype=np.float32)
-        self.session.read_accumulated(self._display)
+        if denoised is not None and denoised.size == n:
+            self._display = denoised
+            self.counters["denoised_frames"] += 1
+        else:
+            denoised = None
+            if self._display is None or self._display.size != n:
+                self._display = np.zeros(n, dtype=np.float32)
+            self.session.read_accumulated(self._display)
+        stats["denoised"] = denoised is not None
         apply_film_exposure(self._display, self.film_exposure)
         self.display_size = (self.session.width, self.session.height)
         self.display_draw_size = self._frame_draw_size
@@ -682,6 +749,9 @@ class ViewportSession:
         self.session = None
         self._native_scene = None
         self._display = None
+        if self._denoiser is not None:
+            self._denoiser.close()
+            self._denoiser = None
 
     def __del__(self):
         # The engine (and with it this object) went away mid-frame: let the frame end early; the
@@ -769,8 +839,11 @@ def view_draw(engine, context, depsgraph):
         rgba = vs.pixels()
         if stats is not None:
             w, h = vs.display_size
+            denoised = " | Denoised" if stats.get("denoised") else ""
+            if vs.denoise_error:
+                denoised = f" | {vs.denoise_error}"
             _status(engine, f"Pass {stats['accumulated_frames']}/{vs.max_frames} | "
-                            f"{w}x{h} | {stats.get('ms_total', 0.0):.0f} ms/pass")
+                            f"{w}x{h} | {stats.get('ms_total', 0.0):.0f} ms/pass{denoised}")
         if rgba is not None:
             if stats is not None:
                 display_pixels(rgba)  # once per snapshot, in place
