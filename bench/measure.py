@@ -80,11 +80,35 @@ def render_cycles(scene, spp, seed, emission=False):
     return _render_still(scene, path)
 
 
+def reset_settings(settings):
+    """Every property of scene.restir and its groups back to its default. apply_preset and the
+    budget reset only what presets and budgets set: a settings row such as `freeze_random` = True
+    otherwise stayed on for every later row (the tables of 2026-12-17 19:59 and before had it on
+    from that row to the closing defaults row). Twice: an update callback of the first pass (Denoise
+    off restores the passes it had turned on) may change a property already reset."""
+    for _ in range(2):
+        _reset_once(settings)
+
+
+def _reset_once(settings):
+    for owner in [settings] + [getattr(settings, g) for g in ("presampling", "initial", "temporal", "spatial", "shading")]:
+        for prop in owner.bl_rna.properties:
+            if prop.identifier == "rna_type" or prop.is_readonly or prop.type in ("POINTER", "COLLECTION"):
+                continue
+            if getattr(prop, "is_array", False) and prop.array_length > 0:
+                owner.property_unset(prop.identifier)
+            elif prop.type == "ENUM" and prop.is_enum_flag:
+                owner.property_unset(prop.identifier)
+            else:
+                setattr(owner, prop.identifier, prop.default)
+
+
 def render_restir(scene, preset, seed, frames=None, changes=None):
     scene.render.engine = "RESTIR"
     if scene.render.engine != "RESTIR":
         raise RuntimeError("the RESTIR engine is not registered")
     s = scene.restir
+    reset_settings(s)
     operators.apply_preset(s, preset)
     s.seed = seed
     for path, value in settings_effect.budget_defaults().items():
@@ -205,6 +229,7 @@ class FrameClock:
 def render_restir_animation(scene, preset, frames_per_image, changes=None):
     scene.render.engine = "RESTIR"
     s = scene.restir
+    reset_settings(s)
     operators.apply_preset(s, preset)
     for path, value in settings_effect.budget_defaults().items():
         setattr(s, path, value)

@@ -178,3 +178,43 @@ def test_settings_table_covers_every_property():
     assert not missing, sorted(missing)
     varied = {p for _, ch, _ in S.still_variations() for p in ch}
     assert not varied & {p for p, _ in S.NOT_VARIED}   # a reason never hides a measured row
+
+
+def test_every_settings_row_starts_from_the_defaults():
+    # bench/measure.py resets every scene.restir property before a row: a row that set a property
+    # presets and budgets do not touch (`freeze_random` = True) once stayed on for the rest of the
+    # table, the closing "(defaults)" row included.
+    import bpy
+    import restir_addon
+    if not hasattr(bpy.types.Scene, "restir"):
+        restir_addon.register()
+    from bench import measure
+    s = bpy.context.scene.restir
+    owners = [s] + [getattr(s, g) for g in ("presampling", "initial", "temporal", "spatial", "shading")]
+    changed = 0
+    for owner in owners:
+        for prop in owner.bl_rna.properties:
+            if prop.identifier == "rna_type" or prop.is_readonly or prop.type in ("POINTER", "COLLECTION"):
+                continue
+            if prop.type == "BOOLEAN":
+                setattr(owner, prop.identifier, not prop.default)
+            elif prop.type in ("INT", "FLOAT"):
+                lo, hi = prop.hard_min, prop.hard_max
+                setattr(owner, prop.identifier, hi if prop.default != hi else lo)
+            elif prop.type == "ENUM":
+                other = [i.identifier for i in prop.enum_items if i.identifier != prop.default]
+                if not other:
+                    continue
+                setattr(owner, prop.identifier, other[0])
+            else:
+                continue
+            changed += 1
+    assert changed > 60
+    measure.reset_settings(s)
+    for owner in owners:
+        for prop in owner.bl_rna.properties:
+            if prop.identifier == "rna_type" or prop.is_readonly or prop.type not in ("BOOLEAN", "INT", "FLOAT", "ENUM"):
+                continue
+            got = getattr(owner, prop.identifier)
+            want = prop.default
+            assert got == pytest.approx(want) if prop.type == "FLOAT" else got == want, prop.identifier
