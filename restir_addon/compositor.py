@@ -215,7 +215,8 @@ def apply(scene, view_layer=None):
             rl = _source_of(tree, node)
             if rl is not None:
                 _link_aux(tree, node, rl)
-    scene.render.use_compositing = True
+    if not scene.render.use_compositing:  # an unchanged write would still tag an update
+        scene.render.use_compositing = True
     return added
 
 
@@ -278,16 +279,31 @@ def sync(scene, view_layer=None):
         remove(scene)
 
 
+def _needs_apply(scene):
+    """Checkbox on, and the current tree has no Denoise node but has a used Render Layers Image
+    output (or there is no tree at all)."""
+    settings = getattr(scene, "restir", None)
+    if settings is None or not settings.use_denoising or is_applied(scene):
+        return False
+    tree = scene.compositing_node_group
+    if tree is None:
+        return True
+    return any(_renders_scene(ln.from_node, scene) and ln.from_socket.name == "Image"
+               for ln in tree.links)
+
+
 def ensure(scene):
-    """For renders and loaded files: a scene whose checkbox is on but whose current compositor
-    tree has no Denoise node (another tree assigned, or a tree made after the checkbox) gets one;
-    an applied tree only gets the albedo/normal links the passes made possible. Links the user
-    made from Render Layers past the Denoise node (a noisy Viewer) are left alone."""
+    """For edits, renders and loaded files: a scene whose checkbox is on but whose current
+    compositor tree has no Denoise node (another tree assigned, or a tree made after the checkbox)
+    gets one; an applied tree only gets the albedo/normal links the passes made possible. Links
+    the user made from Render Layers past the Denoise node (a noisy Viewer) are left alone."""
     settings = getattr(scene, "restir", None)
     if settings is None or not settings.use_denoising:
         return
-    if not is_applied(scene):
+    if _needs_apply(scene):
         apply(scene)
+        return
+    if not is_applied(scene):
         return
     tree = scene.compositing_node_group
     for node in _denoise_nodes(tree):
@@ -320,8 +336,32 @@ def _on_render_pre(scene, *_args):
         traceback.print_exc()
 
 
+_in_update = False
+
+
+@bpy.app.handlers.persistent
+def _on_depsgraph_update_post(scene, *_args):
+    # Main thread, after edits in the UI or by scripts (assigning another compositor tree, making
+    # one): the checkbox keeps its meaning without a toggle. Cheap when nothing is to be done (a
+    # property read and a walk over the tree's links); edits only when _needs_apply, so the update
+    # it causes finds nothing to do (no loop), and never re-routes links the user made on purpose.
+    global _in_update
+    if _in_update or threading.current_thread() is not threading.main_thread():
+        return
+    try:
+        if _needs_apply(scene):
+            _in_update = True
+            apply(scene)
+    except Exception:  # noqa: BLE001 - a handler must not raise into Blender
+        import traceback
+        traceback.print_exc()
+    finally:
+        _in_update = False
+
+
 _HANDLERS = ((bpy.app.handlers.load_post, _on_load_post),
-             (bpy.app.handlers.render_pre, _on_render_pre))
+             (bpy.app.handlers.render_pre, _on_render_pre),
+             (bpy.app.handlers.depsgraph_update_post, _on_depsgraph_update_post))
 
 
 def register():

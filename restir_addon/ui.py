@@ -101,9 +101,9 @@ class RESTIR_PT_sampling_denoise(_RestirPanel, bpy.types.Panel):
         s = context.scene.restir
         col = _split(self.layout)
         if s.use_denoising and not compositor.is_applied(context.scene):
-            # E.g. another compositor tree was assigned after the checkbox: toggling re-applies
-            # (command-line and scripted renders re-apply by themselves).
-            col.label(text="The compositor tree has no Denoise node: toggle Denoise", icon="ERROR")
+            # Edits, renders and file loads re-apply by themselves (compositor.ensure); what is
+            # left is a tree in which nothing reads a Render Layers image.
+            col.label(text="Nothing in the compositor tree uses the render's Image", icon="ERROR")
         col.prop(s, "use_viewport_denoising")
         sub = col.column()
         sub.active = s.use_viewport_denoising

@@ -186,6 +186,57 @@ def test_an_outdated_group_is_rebuilt(scene):
     assert any(n.bl_idname == "CompositorNodeDenoise" for n in group.nodes)
 
 
+def _plain_tree():
+    plain = bpy.data.node_groups.new("Plain", "CompositorNodeTree")
+    plain.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    rl = plain.nodes.new("CompositorNodeRLayers")
+    plain.links.new(rl.outputs["Image"], plain.nodes.new("NodeGroupOutput").inputs[0])
+    return plain
+
+
+def test_an_edit_that_drops_the_denoiser_is_followed(scene):
+    # Main-thread edits (UI or script) reach depsgraph_update_post: another tree assigned while
+    # the checkbox is on gets the Denoise node at the next update, once (no update loop).
+    scene.render.engine = "RESTIR"
+    scene.restir.use_denoising = True
+    plain = _plain_tree()
+    scene.compositing_node_group = plain
+    assert not compositor.is_applied(scene)
+    bpy.context.evaluated_depsgraph_get()
+    assert compositor.is_applied(scene) and len(_denoise_nodes(plain)) == 1
+    snap = _snapshot(plain)
+    for _ in range(3):
+        bpy.context.evaluated_depsgraph_get().update()
+    assert _snapshot(plain) == snap
+    # A user's extra, noisy link from Render Layers (a Viewer) is not re-routed.
+    rl = next(n for n in plain.nodes if n.bl_idname == "CompositorNodeRLayers")
+    viewer = plain.nodes.new("CompositorNodeViewer")
+    plain.links.new(rl.outputs["Image"], viewer.inputs["Image"])
+    bpy.context.evaluated_depsgraph_get().update()
+    assert _linked(plain, rl, "Image", viewer, "Image")
+    # Off wins over the handler: nothing comes back.
+    scene.restir.use_denoising = False
+    bpy.context.evaluated_depsgraph_get().update()
+    assert not _denoise_nodes(plain)
+
+
+def test_opening_a_file_reapplies(scene, tmp_path):
+    # A file saved with the checkbox on but another tree assigned (e.g. by a script without a
+    # depsgraph update) gets the Denoise node when it is opened (load_post).
+    scene.render.engine = "RESTIR"
+    scene.restir.use_denoising = True
+    compositor.unregister()          # no handler: the saved tree has no Denoise node
+    try:
+        scene.compositing_node_group = _plain_tree()
+        blend = tmp_path / "swapped.blend"
+        bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    finally:
+        compositor.register()
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    scene = bpy.context.scene
+    assert scene.compositing_node_group.name == "Plain" and compositor.is_applied(scene)
+
+
 def _noisy_scene(scene, tmp_path, size):
     black_world()
     add_plane(material=diffuse_material())
@@ -251,15 +302,12 @@ def test_tiny_images_bypass_the_denoiser(scene, tmp_path):
 
 @requires_native
 def test_a_scripted_render_reapplies_after_the_tree_was_replaced(scene, tmp_path):
-    # The checkbox is on, then a script assigns a new tree: the render (main thread,
-    # bpy.app.handlers.render_pre) puts the Denoise node into it before compositing.
+    # The checkbox is on, then a script assigns a new tree: the render (main thread: the
+    # depsgraph_update_post or render_pre handler) puts the Denoise node into it before compositing.
     path = _noisy_scene(scene, tmp_path, 24)
     raw = _render(scene, path, compositing=False)
     den0 = _render(scene, path, compositing=True)
-    plain = bpy.data.node_groups.new("Plain", "CompositorNodeTree")
-    plain.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-    rl = plain.nodes.new("CompositorNodeRLayers")
-    plain.links.new(rl.outputs["Image"], plain.nodes.new("NodeGroupOutput").inputs[0])
+    plain = _plain_tree()
     scene.compositing_node_group = plain
     assert not compositor.is_applied(scene)
     den = _render(scene, path, compositing=True)

@@ -328,3 +328,18 @@ def test_split_warning():
     assert ui.split_warning("Motion blur not supported (ignored)") == (
         "Motion blur not supported (ignored)", [])
     assert ui.split_warning("World 'W': a; b") == ("World 'W'", ["a", "b"])
+
+
+def test_denoise_panel(scene):
+    # Cycles' shape: the F12 checkbox in the header, the viewport settings in the body, and a
+    # line when the checkbox is on but nothing in the compositor tree reads the render.
+    scene.render.engine = "RESTIR"
+    panel = ui.RESTIR_PT_sampling_denoise
+    assert panel.bl_parent_id == "RESTIR_PT_sampling" and _is_open(panel)
+    ctx = _ctx(scene)
+    log = _draw(panel, ctx, with_header=True)
+    assert log[:3] == ["use_denoising", "use_viewport_denoising", "viewport_denoising_start_frame"]
+    assert _labels(log) == []
+    scene.compositing_node_group = bpy.data.node_groups.new("Empty", "CompositorNodeTree")
+    scene.restir.use_denoising = True
+    assert _labels(_draw(panel, ctx)) == ["Nothing in the compositor tree uses the render's Image"]
