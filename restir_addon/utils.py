@@ -221,3 +221,48 @@ def pixel_filter_type(scene):
     (scene.cycles.pixel_filter_type, shown in the Film panel); Blackman-Harris if Cycles is absent."""
     ft = getattr(getattr(scene, "cycles", None), "pixel_filter_type", "BLACKMAN_HARRIS")
     return ft if ft in ("BOX", "GAUSSIAN", "BLACKMAN_HARRIS") else "BLACKMAN_HARRIS"
+
+
+class DenoisingDataAverage:
+    """Denoising Albedo / Normal averaged over the passes of one accumulation (the viewport
+    denoiser's guides; docs/viewport.md, Denoising).
+
+    The core keeps only the last pass's G-buffer, whose pixel jitter leaves the edges of a single
+    pass aliased while the accumulated colour is anti-aliased; OpenImageDenoise follows the
+    albedo/normal edges, so the viewport averages them, as Cycles accumulates its denoising
+    passes. (F12 keeps the last pass's: averaging changed its denoised error by 1 % or less,
+    docs/settings.md, Denoising.) `session` is anything with read_albedo(out) / read_normal(out)
+    into float32 [pixels * 3]."""
+
+    def __init__(self, pixels):
+        n = 3 * int(pixels)
+        self.pixels = int(pixels)
+        self.count = 0
+        # float32 sums (with the scratch row 9 floats per pixel; viewport images are small).
+        self.albedo_sum = np.zeros(n, dtype=np.float32)
+        self.normal_sum = np.zeros(n, dtype=np.float32)
+        self._scratch = np.zeros(n, dtype=np.float32)
+
+    def reset(self):
+        self.count = 0
+        self.albedo_sum[:] = 0.0
+        self.normal_sum[:] = 0.0
+
+    def add(self, session):
+        session.read_albedo(self._scratch)
+        self.albedo_sum += self._scratch
+        session.read_normal(self._scratch)
+        self.normal_sum += self._scratch
+        self.count += 1
+
+    def _mean(self, total, out):
+        np.multiply(total, np.float32(1.0 / max(1, self.count)), out=out)
+        if not np.isfinite(out).all():
+            np.nan_to_num(out, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+        return out
+
+    def read_albedo(self, out):
+        return self._mean(self.albedo_sum, out)
+
+    def read_normal(self, out):
+        return self._mean(self.normal_sum, out)

@@ -27,8 +27,8 @@ from .export.camera import export_camera
 from .export.depsgraph import collect_objects
 from .export.material import convert_material
 from .export.world import export_world_data
-from .utils import (Warnings, apply_film_exposure, film_exposure, matrix_to_numpy,
-                    pixel_filter_type)
+from .utils import (DenoisingDataAverage, Warnings, apply_film_exposure, film_exposure,
+                    matrix_to_numpy, pixel_filter_type)
 
 # Frames accumulated before the viewport stops rendering (and stops requesting redraws).
 VIEWPORT_MAX_FRAMES = 1024
@@ -455,7 +455,8 @@ class ViewportSession:
         # and the last denoiser error (the raw image is shown then).
         self.denoise_start = None
         self._denoiser = None
-        self._aux = None            # [(w, h), last pass, passes summed, albedo sum, normal sum]
+        self._aux = None            # DenoisingDataAverage of the current accumulation
+        self._aux_last = 0          # the accumulated pass count when it was last added to
         self.denoise_error = None
         _LIVE.add(self)
 
@@ -644,35 +645,30 @@ class ViewportSession:
 
     def _denoise(self, session, start):
         """Worker thread: the accumulated image denoised with the albedo and normal averaged over
-        the same passes (Blender's OIDN, HDR; oidn.Denoiser), or None before `start` passes.
-
-        The core keeps only the last pass's G-buffer, whose pixel jitter leaves the edges of a
-        single pass aliased while the accumulated colour is anti-aliased; OIDN follows the
-        albedo/normal edges, so they are averaged here, pass by pass (as Cycles accumulates its
-        denoising passes)."""
+        the same passes (utils.DenoisingDataAverage; Blender's OIDN, HDR, oidn.Denoiser), or
+        None before `start` passes."""
         t0 = time.perf_counter()
         n = int(session.accumulated_frames)
         w, h = int(session.width), int(session.height)
-        albedo = np.zeros(w * h * 3, dtype=np.float32)
-        normal = np.zeros(w * h * 3, dtype=np.float32)
-        session.read_albedo(albedo)
-        session.read_normal(normal)
-        aux = self._aux
-        if aux is None or aux[0] != (w, h) or n != aux[1] + 1:
+        if self._aux is None or self._aux.pixels != w * h:
+            self._aux = DenoisingDataAverage(w * h)
+            self._aux_last = 0
+        if n != self._aux_last + 1:
             # A new accumulation (or a pass this worker did not see): start the sums afresh.
-            aux = self._aux = [(w, h), n, 0, np.zeros_like(albedo), np.zeros_like(normal)]
-        aux[1] = n
-        aux[2] += 1
-        aux[3] += albedo
-        aux[4] += normal
+            self._aux.reset()
+        self._aux.add(session)
+        self._aux_last = n
         if n < start:
             return None
         rgba = np.zeros(w * h * 4, dtype=np.float32)
+        albedo = np.zeros(w * h * 3, dtype=np.float32)
+        normal = np.zeros(w * h * 3, dtype=np.float32)
         session.read_accumulated(rgba)
+        self._aux.read_albedo(albedo)
+        self._aux.read_normal(normal)
         if self._denoiser is None:
             self._denoiser = oidn.Denoiser()
-        inv = np.float32(1.0 / aux[2])
-        out = self._denoiser.denoise(rgba, aux[3] * inv, aux[4] * inv, w, h)
+        out = self._denoiser.denoise(rgba, albedo, normal, w, h)
         self.timings["ms_denoise"] = 1e3 * (time.perf_counter() - t0)
         return out
 

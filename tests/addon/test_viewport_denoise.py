@@ -133,3 +133,28 @@ def test_a_denoiser_failure_shows_the_raw_image(scene, rec, monkeypatch):  # noq
     st = d.frames(1)[0]
     assert not st["denoised"] and "no OIDN here" in d.vs.denoise_error
     np.testing.assert_array_equal(d.image(), _raw(d))
+
+
+class _FakeSession:
+    def __init__(self, albedo, normal):
+        self.albedo, self.normal = albedo, normal
+
+    def read_albedo(self, out):
+        out[:] = self.albedo
+
+    def read_normal(self, out):
+        out[:] = self.normal
+
+
+def test_denoising_data_average():
+    # The viewport's guides: the mean over the accumulated passes, restarted by reset().
+    from restir_addon.utils import DenoisingDataAverage
+    avg = DenoisingDataAverage(2)
+    a = np.zeros(6, np.float32)
+    for albedo in (0.2, 1.0, 0.6):   # an edge pixel seen on either side of the jitter
+        avg.add(_FakeSession(np.full(6, albedo, np.float32), np.tile([0, 0, 1], 2)))
+    np.testing.assert_allclose(avg.read_albedo(a), 0.6, rtol=1e-6)
+    np.testing.assert_allclose(avg.read_normal(np.zeros(6, np.float32)), np.tile([0, 0, 1], 2))
+    avg.reset()
+    avg.add(_FakeSession(np.full(6, np.nan, np.float32), np.zeros(6, np.float32)))
+    assert avg.count == 1 and np.isfinite(avg.read_albedo(a)).all()
