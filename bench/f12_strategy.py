@@ -92,6 +92,11 @@ def variants():
                                    field("presampling.cell_min_lights", 256)(P), field("presampling.cell_max_lights", 1024)(P)),
         "cells_share30": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
                                     field("presampling.cell_share", 0.3)(P)),
+        "cells_share25": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
+                                    field("presampling.cell_share", 0.25)(P)),
+        "cells_share25_size8": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
+                                          field("presampling.cell_share", 0.25)(P), field("presampling.cell_size", 8)(P)),
+        "tiles": field("presampling.local_light_sampling", rn.LocalLightSampling.POWER_TILES),
         "cells_min64": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
                                   field("presampling.cell_min_lights", 64)(P)),
     }

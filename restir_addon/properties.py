@@ -75,9 +75,9 @@ LOCAL_SAMPLING_ITEMS = (
      "Brighter lights more likely, picked from small pre-shuffled tiles shared by pixel blocks: fast, "
      "flat cost up to millions of lights; a small setup step per pass", 2),
     ("CELLS", "Light Cells",
-     "Half the candidates from the lights near each 16x16 pixel block's surfaces (weighted by power, "
-     "distance and facing), half by power: finds the lamps that light each surface; a setup step per "
-     "pass", 3),
+     "A quarter of the candidates from the lights near each 16x16 pixel block's surfaces (weighted "
+     "by power, distance and facing), the rest by power: finds the lamps that light each surface; a "
+     "setup step per pass", 3),
 )
 BIAS_ITEMS = (
     ("OFF", "Off",
@@ -151,7 +151,7 @@ class RestirPresamplingSettings(bpy.types.PropertyGroup):
         description="Most lights a cell weighs one by one (a crowded neighbourhood keeps its strongest). "
                     "Memory: 8 bytes per light per cell, 32 MB at most")
     cell_share: FloatProperty(
-        name="Cell Share", default=0.5, min=0.0, max=0.99, subtype="FACTOR",
+        name="Cell Share", default=0.25, min=0.0, max=0.99, subtype="FACTOR",
         description="Share of the light candidates drawn from the cell; the rest are picked by power, "
                     "which keeps distant bright lights reachable")
 

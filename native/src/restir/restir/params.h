@@ -95,7 +95,7 @@ struct PresamplingParams {
     uint32_t cell_max_lights = 512;
     // Share of the local-light candidates drawn from the cell; the rest come from the power
     // distribution, which keeps distant bright lights reachable.
-    float cell_share = 0.5f;
+    float cell_share = 0.25f;
 };
 
 // Initial candidate generation (RTXDI_SampleLightsForSurface; docs/rtxdi-notes.md, Initial sampling).
