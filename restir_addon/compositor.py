@@ -128,18 +128,34 @@ def _source_of(tree, node):
     return None
 
 
+def _image_links(tree, rl):
+    image = rl.outputs["Image"]
+    return [ln for ln in tree.links
+            if ln.from_node == rl and ln.from_socket.identifier == image.identifier]
+
+
+def _to_reroute(tree, scene):
+    """[(Render Layers node, its Image links to move behind a Denoise group)] for the Render
+    Layers nodes of scene. A link into our group stays, and so does one into a Denoise node of
+    the user's own (that image is denoised already; routing it through ours would denoise it
+    twice)."""
+    out = []
+    for rl in [n for n in tree.nodes if _renders_scene(n, scene)]:
+        links = [ln for ln in _image_links(tree, rl) if not _tagged(ln.to_node, "node") and
+                 ln.to_node.bl_idname != "CompositorNodeDenoise"]
+        if links:
+            out.append((rl, links))
+    return out
+
+
 def _insert(tree, scene, group):
     """A tagged Denoise group node after every Render Layers node (of scene) whose Image output
-    feeds something other than such a node. Returns how many were inserted."""
+    feeds something (_to_reroute), which then reads the group's output. Returns how many group
+    nodes were inserted."""
     inserted = 0
-    for rl in [n for n in tree.nodes if _renders_scene(n, scene)]:
+    for rl, links in _to_reroute(tree, scene):
         image = rl.outputs["Image"]
-        consumers = [ln for ln in tree.links
-                     if ln.from_node == rl and ln.from_socket.identifier == image.identifier]
-        downstream = [ln.to_socket for ln in consumers if not _tagged(ln.to_node, "node")]
-        if not downstream:
-            continue
-        existing = [ln.to_node for ln in consumers if _tagged(ln.to_node, "node")]
+        existing = [ln.to_node for ln in _image_links(tree, rl) if _tagged(ln.to_node, "node")]
         if existing:
             node = existing[0]
         else:
@@ -150,7 +166,7 @@ def _insert(tree, scene, group):
             node[TAG] = "node"
             tree.links.new(image, node.inputs["Image"])
             inserted += 1
-        for ln in [ln for ln in consumers if not _tagged(ln.to_node, "node")]:
+        for ln in links:
             to_socket = ln.to_socket
             tree.links.remove(ln)
             tree.links.new(node.outputs["Image"], to_socket)
@@ -177,6 +193,19 @@ def is_applied(scene):
     """True when the scene's compositor tree denoises (a tagged Denoise group is in it)."""
     tree = scene.compositing_node_group
     return tree is not None and bool(_denoise_nodes(tree))
+
+
+def not_applied_reason(scene):
+    """Why the checkbox is on but the current tree has no Denoise group (for the panel), or None."""
+    if not scene.restir.use_denoising or is_applied(scene):
+        return None
+    tree = scene.compositing_node_group
+    if tree is None or _to_reroute(tree, scene):
+        return "Denoise is applied at the next update"
+    if any(ln.to_node.bl_idname == "CompositorNodeDenoise"
+           for rl in tree.nodes if _renders_scene(rl, scene) for ln in _image_links(tree, rl)):
+        return "The compositor tree denoises with its own Denoise node"
+    return "Nothing in the compositor tree uses the render's Image"
 
 
 def _update_render_passes(scene):
@@ -280,16 +309,13 @@ def sync(scene, view_layer=None):
 
 
 def _needs_apply(scene):
-    """Checkbox on, and the current tree has no Denoise node but has a used Render Layers Image
-    output (or there is no tree at all)."""
+    """Checkbox on, and the current tree has no Denoise group but a Render Layers Image that
+    _insert would route through one (or there is no tree at all)."""
     settings = getattr(scene, "restir", None)
     if settings is None or not settings.use_denoising or is_applied(scene):
         return False
     tree = scene.compositing_node_group
-    if tree is None:
-        return True
-    return any(_renders_scene(ln.from_node, scene) and ln.from_socket.name == "Image"
-               for ln in tree.links)
+    return tree is None or bool(_to_reroute(tree, scene))
 
 
 def ensure(scene):

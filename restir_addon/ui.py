@@ -100,10 +100,11 @@ class RESTIR_PT_sampling_denoise(_RestirPanel, bpy.types.Panel):
     def draw(self, context):
         s = context.scene.restir
         col = _split(self.layout)
-        if s.use_denoising and not compositor.is_applied(context.scene):
-            # Edits, renders and file loads re-apply by themselves (compositor.ensure); what is
-            # left is a tree in which nothing reads a Render Layers image.
-            col.label(text="Nothing in the compositor tree uses the render's Image", icon="ERROR")
+        # Edits, renders and file loads apply it by themselves (compositor.ensure); what is left
+        # is a tree that reads no Render Layers image, or denoises it with its own node.
+        reason = compositor.not_applied_reason(context.scene)
+        if reason:
+            col.label(text=reason, icon="INFO")
         col.prop(s, "use_viewport_denoising")
         sub = col.column()
         sub.active = s.use_viewport_denoising

@@ -164,6 +164,31 @@ def test_a_tree_that_does_not_use_the_render_is_left_alone(scene):
     assert _snapshot(tree) == original
 
 
+def test_a_users_own_denoise_node_is_not_doubled(scene):
+    # The Image that already goes into the user's Denoise node stays raw there; other consumers
+    # of the render (a Viewer) get ours.
+    scene.render.engine = "RESTIR"
+    tree = _plain_tree()
+    rl = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers")
+    out = next(n for n in tree.nodes if n.bl_idname == "NodeGroupOutput")
+    mine = tree.nodes.new("CompositorNodeDenoise")
+    tree.links.new(rl.outputs["Image"], mine.inputs["Image"])
+    tree.links.new(mine.outputs["Image"], out.inputs[0])
+    scene.compositing_node_group = tree
+    original = _snapshot(tree)
+    scene.restir.use_denoising = True
+    assert not compositor.is_applied(scene)
+    assert "own Denoise node" in compositor.not_applied_reason(scene)
+    assert _snapshot(tree) == original
+    viewer = tree.nodes.new("CompositorNodeViewer")
+    tree.links.new(rl.outputs["Image"], viewer.inputs["Image"])
+    scene.restir.use_denoising = False
+    scene.restir.use_denoising = True
+    (dn,) = _denoise_nodes(tree)
+    assert _linked(tree, dn, "Image", viewer, "Image") and _linked(tree, rl, "Image", mine, "Image")
+    assert compositor.not_applied_reason(scene) is None
+
+
 def test_off_leaves_another_scenes_denoiser(scene):
     scene.render.engine = "RESTIR"
     other = bpy.data.scenes.new("Other")
