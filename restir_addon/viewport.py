@@ -703,7 +703,10 @@ class ViewportSession:
             return None
         if self.session.frame_index > 1:  # a session's first frame pays allocation, skip it
             px = max(1, self.session.width * self.session.height)
-            us = 1e3 * float(stats.get("ms_total", 0.0)) / px
+            ms = float(stats.get("ms_total", 0.0))
+            if denoised is not None:  # the denoiser's time counts in the resolution choice too
+                ms += float(self.timings.get("ms_denoise", 0.0))
+            us = 1e3 * ms / px
             self.us_per_pixel = us if self.us_per_pixel is None else \
                 0.5 * (self.us_per_pixel + us)
         stats["accumulated_frames"] = self.accumulated_frames

@@ -97,8 +97,13 @@ def test_viewport_denoises_from_the_start_pass(scene, rec):  # noqa: F811
     st = d.frames(1)[0]
     assert not st["denoised"]
     np.testing.assert_array_equal(d.image(), _raw(d))   # before the start pass: the raw image
+    us_before = d.vs.us_per_pixel
     st = d.frames(1)[0]
     assert st["denoised"] and st["accumulated_frames"] == 2
+    # The denoiser's time counts in the resolution-scale estimate (docs/viewport.md, section 4).
+    ms = st["ms_total"] + d.vs.timings["ms_denoise"]
+    expected = 1e3 * ms / (W * H) if us_before is None else 0.5 * (us_before + 1e3 * ms / (W * H))
+    assert d.vs.us_per_pixel == pytest.approx(expected, rel=1e-6)
     assert d.vs.counters["denoised_frames"] == 1 and d.vs.timings["ms_denoise"] > 0
     img, raw = d.image(), _raw(d)
     assert np.isfinite(img).all() and img.shape == (H, W, 4)
