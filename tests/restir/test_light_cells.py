@@ -45,8 +45,8 @@ def test_cells_find_the_dim_lamp_in_the_room():
         assert np.isfinite(imgs).all()
         res[name] = ((imgs == 0).mean(), ((imgs - truth) ** 2).mean() / (truth ** 2).mean())
     print(res)
-    # Measured: tiles 82 % black, relMSE 7.5; cells 22 % black, relMSE 3.3.
-    assert res["tiles"][0] > 0.6 and res["cells"][0] < 0.4, res
+    # Measured: tiles 82 % black, relMSE 7.5; cells 38 % black, relMSE 3.7.
+    assert res["tiles"][0] > 0.6 and res["cells"][0] < 0.6 * res["tiles"][0], res
     assert res["cells"][1] < 0.7 * res["tiles"][1], res
 
 

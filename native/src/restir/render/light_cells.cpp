@@ -7,7 +7,8 @@
 // Every frame, after the G-buffer, each block of cell_size^2 pixels gets a cell: the bounding
 // sphere of its surfaces. The cell's neighbourhood is the 3x3x3 voxels around its centre at the
 // finest level of an implicit octree over the lights (their Morton order) that still holds
-// cell_min_lights lights; of those it keeps at most cell_max_lights, the ones of largest cell
+// cell_min_lights lights (but never a level whose voxels are smaller than the sphere's radius);
+// of those it keeps at most cell_max_lights, the ones of largest cell
 // target (power x orientation / distance^2 to the sphere), and tabulates the target over them.
 // A pixel's local-light candidate comes with probability cell_share from that table and otherwise
 // from the power distribution, and its source pmf is the exact mixture of both (the BSDF
@@ -235,8 +236,14 @@ void LightCells::build_cell(Cell& cell, const Bounds& bounds, uint32_t room, uin
         }
         return lo_l;
     };
-    cell.level = finest_level(want);
-    cell.level_fine = std::max(cell.level, finest_level(1));
+    // A level's neighbourhood reaches at least one voxel beyond the centre's voxel: it holds the
+    // whole cell sphere only while a voxel is at least the sphere's radius. Finer levels would
+    // favour the lights near the centre of a large cell over those near its other surfaces.
+    const double r_q = double(cell.radius) * double(m_scale);
+    uint32_t cover = k_bits;
+    while (cover > 0 && double(uint64_t(1) << (k_bits - cover)) < r_q) --cover;
+    cell.level = std::min(finest_level(want), cover);
+    cell.level_fine = std::min(std::max(cell.level, finest_level(1)), std::max(cell.level, cover));
     const uint64_t total = neighbourhood(cell.level);
     // Scan at most k_scan_factor x room lights of it (a uniform stride over the ranges) and keep
     // the `room` of largest target.

@@ -5,7 +5,8 @@
 // sorts the lights by the Morton code of their centres: an implicit octree whose voxels are
 // ranges of that order. Per frame, build() turns each cell's surface bounds into a sphere and
 // finds its neighbourhood: the 3x3x3 voxels around the centre at the finest level that holds
-// min_lights lights. Of those it keeps at most max_lights (the largest cell targets), and weighs
+// min_lights lights and whose voxels are no smaller than the sphere's radius (so that the
+// neighbourhood holds the whole sphere). Of those it keeps at most max_lights (the largest cell targets), and weighs
 // them: each octree level from that neighbourhood down to the finest one that still holds a
 // light gets an equal part, shared by its lights in proportion to the cell target (power x
 // orientation / distance^2). Nearest lights so keep a fair share however bright the farther

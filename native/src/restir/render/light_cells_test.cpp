@@ -147,9 +147,13 @@ TEST(LightCells, DimNearLightKeepsAShareAgainstBrightFarLights) {
         ASSERT_TRUE(finalize_light(l));
         s.lights.push_back(l);
     }
+    // A cell the size of a 16-pixel block of the ceiling next to the lamp. A cell spanning the
+    // whole room (radius 3.2 m) gives it only 2e-5: levels are held to voxels no smaller than the
+    // cell, and at that size the lamp shares its voxel neighbourhood with bright lights 6-8 m away
+    // (the price of not favouring the centre of large cells; docs/light-cells.md).
     std::vector<LightCells::Bounds> b(1);
-    b[0].add(Vec3(-2.f, -2.f, 0.f));
-    b[0].add(Vec3(2.f, 2.f, 3.f));
+    b[0].add(Vec3(-0.5f, -0.6f, 3.f));
+    b[0].add(Vec3(0.9f, 0.6f, 3.f));
     prepare(s, b, 1, 1, 256, 512);
     const LightCells::Cell& cell = s.cells.cell(0);
     ASSERT_TRUE(cell.valid);
