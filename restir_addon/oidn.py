@@ -46,7 +46,9 @@ def _candidates():
         binary = getattr(bpy.app, "binary_path", "") or ""
         if binary:
             base = os.path.dirname(binary)
-            dirs += [os.path.join(base, "lib"), base,
+            # Linux: <root>/lib; Windows: blender.shared beside blender.exe; macOS: the bundle's
+            # Resources/lib (not tested here: the extension's wheel is Linux-only).
+            dirs += [os.path.join(base, "lib"), os.path.join(base, "blender.shared"), base,
                      os.path.join(base, "..", "Resources", "lib")]
         # bpy lives in <root>/<version>/scripts/modules/bpy, and Blender's libraries in
         # <root>/lib, both in a Blender install and in the PyPI bpy wheel.
