@@ -18,7 +18,7 @@ and max below a bound derived from the scene (``value_bound``).
 Mean test. The "tame" profile draws well-posed scenes: finite values, no degenerate light, moderate powers
 (3 decades), lights away from surfaces, camera outside geometry and lights. ``well_posed`` checks these
 properties on the description (it does not trust the profile). For those scenes the image mean of each
-unbiased mode is compared with the Reference mean: K independent seeds of the mode (fresh sessions, the last
+unbiased mode, and of Reference mode with the light tree, is compared with the Reference mean (power selection): K independent seeds of the mode (fresh sessions, the last
 frame is the sample) give K image means; the Reference is rendered in B independent batches at the pixel
 centres (filter width 1e-3 px, the sessions run without pixel jitter, as in tests/restir/test_unbiased.py).
 Welch's t statistic with Welch-Satterthwaite degrees of freedom is tested two-sided at a Bonferroni-corrected
@@ -52,8 +52,8 @@ NAN, INF = float("nan"), float("inf")
 F32 = np.float32
 W, H = 16, 12
 
-EXTREME_SEEDS = list(range(1000, 1024))
-TAME_SEEDS = list(range(2000, 2010))
+EXTREME_SEEDS = list(range(1000, 1096))
+TAME_SEEDS = list(range(2000, 2032))
 
 # Unbiased ReSTIR configurations (all with ray-traced bias correction, boiling filter and visibility reuse
 # off: rt_scenes.restir_params) and their frame counts (as in test_unbiased.py: T+S and fused histories reach
@@ -228,6 +228,8 @@ def random_scene(seed, profile):
             pos += [[-1e7, -1e7, -5.0], [1e7, -1e7, -5.0], [0.0, 1e7, -5.0]]
             m = len(pos)
             idx += [[m - 6, m - 5, m - 4], [m - 3, m - 2, m - 1]]
+        if rng.random() < 0.5:  # indices out of range and negative (dropped and counted like NaN vertices)
+            idx += [[0, 1, len(pos) + 5], [-1, 0, 1]]
     normals = None
     if rng.random() < 0.5:  # corner normals, inverted half the time (the core must not trust their sign)
         sign = -1.0 if rng.random() < 0.5 else 1.0
@@ -468,7 +470,7 @@ def expected_drops(d):
         with np.errstate(invalid="ignore"):
             ok = np.isfinite(p).all(axis=1) & (np.abs(p) < K_MAX_COORD).all(axis=1)
         for tri in m["idx"]:
-            if not ok[list(tri)].all():
+            if not all(0 <= i < len(p) for i in tri) or not ok[list(tri)].all():
                 bad += 1
             elif len(set(tri)) < 3:
                 repeated += 1
@@ -488,8 +490,9 @@ def check_report(d, rep):
     assert rep["lights"] + rep["disabled_lights"] >= len(d["lights"]), rep
 
 
-def _render_reference(scene, seed, spp):
+def _render_reference(scene, seed, spp, selection="POWER"):
     rp = rn.ReferenceParams()
+    rp.light_selection = getattr(rn.LightSelection, selection)
     rp.seed = seed
     rp.threads = 1
     rp.filter_width = 0.001
@@ -497,7 +500,9 @@ def _render_reference(scene, seed, spp):
     r.render(0, spp)
     buf = np.empty(W * H * 4, F32)
     r.read_combined(buf)
-    return buf.reshape(H, W, 4), r.stats()
+    depth = np.empty(W * H, F32)
+    r.read_depth(depth)  # the mean over the pixel's samples
+    return buf.reshape(H, W, 4), r.stats(), depth.reshape(H, W)
 
 
 def _render_mode(scene, kw, frames, seed):
@@ -511,7 +516,9 @@ def _render_mode(scene, kw, frames, seed):
         nonfinite += int(sess.render_frame()["nonfinite"])
     buf = np.empty(W * H * 4, F32)
     sess.read_frame(buf)
-    return buf.reshape(H, W, 4), nonfinite
+    depth = np.empty(W * H, F32)
+    sess.read_depth(depth)  # at the pixel centre (no jitter)
+    return buf.reshape(H, W, 4), nonfinite, depth.reshape(H, W)
 
 
 def _check_image(img, nonfinite, bound, what):
@@ -522,9 +529,24 @@ def _check_image(img, nonfinite, bound, what):
     assert rgb.max() <= bound, f"{what}: max {rgb.max():.3g} above the bound {bound:.3g}"
 
 
-def _luminance_mean(img):
+def _luminance_mean(img, mask=None):
     a = img.astype(np.float64)
-    return float((0.2126 * a[..., 0] + 0.7152 * a[..., 1] + 0.0722 * a[..., 2]).mean())
+    lum = 0.2126 * a[..., 0] + 0.7152 * a[..., 1] + 0.0722 * a[..., 2]
+    return float(lum.mean() if mask is None else lum[mask].mean())
+
+
+def silhouette_pixels(ref_depths, centre_depth):
+    """Pixels whose Reference samples (within 1e-3 px of the centre) did not all hit the surface at the centre.
+
+    The sessions see exactly the pixel centre; Reference cannot (its filter width is at least 1e-3 px). A pixel
+    centre within 1e-3 px of a silhouette is then a different integral in the two, and if the surface in front
+    is an emitter the difference is large (seed 2029 before this mask: one pixel seeing an emissive triangle in
+    67 % of its Reference samples and 100 % of the session's made RIS +1.3 % on the image, t = 12). Such a pixel
+    has a Reference mean depth off the centre's, in some batch."""
+    bad = np.zeros(centre_depth.shape, bool)
+    for d in ref_depths:
+        bad |= np.abs(d.astype(np.float64) - centre_depth) > 1e-3 * np.maximum(np.abs(centre_depth), 1e-30)
+    return bad
 
 
 def _describe(d):
@@ -538,21 +560,67 @@ def test_extreme_random_scene_renders_finite(seed):
         scene, rep, _ = build(d)
         check_report(d, rep)
         bound = value_bound(d)
-        img, st = _render_reference(scene, seed, 8)
-        _check_image(img, int(st["nonfinite_samples"]), bound, "reference")
+        for selection in ("POWER", "TREE"):
+            img, st, _ = _render_reference(scene, seed, 8, selection)
+            _check_image(img, int(st["nonfinite_samples"]), bound, f"reference ({selection})")
         for name, (kw, frames) in MODES.items():
-            img, nonfinite = _render_mode(scene, kw, min(frames, 4), seed)
+            img, nonfinite, _ = _render_mode(scene, kw, min(frames, 4), seed)
             _check_image(img, nonfinite, bound, name)
     except BaseException as exc:
         raise AssertionError(f"{type(exc).__name__}: {exc}\n{_describe(d)}") from exc
 
 
-def _tame_cases():
-    cases = []
-    for seed in TAME_SEEDS:
-        d = random_scene(seed, "tame")
-        cases.append((seed, d))
-    return cases
+def _features(d):
+    """Names of the ingredients a description contains (for the coverage test)."""
+    f = set()
+    for L in d["lights"]:
+        f.add(L["type"])
+        if not any(math.isfinite(x) and x > 0 for x in L["emission"]):
+            f.add("light_without_energy")
+        elif not _finite_all(L["emission"]):
+            f.add("light_nonfinite_component")
+        if L.get("radius") == 0.0:
+            f.add("delta_point")
+        if L.get("radius", 0.0) >= 1e3:
+            f.add("radius_1e3")
+        if L.get("spot_half_angle", 0.0) > math.pi / 2:
+            f.add("spot_beyond_hemisphere")
+        if "axis_v" in L and np.linalg.norm(L["axis_v"]) == 0.0:
+            f.add("zero_area_light")
+        if not L["cast_shadow"]:
+            f.add("no_shadow")
+    if any(m["kind"] == "EMISSION" for m in d["materials"]):
+        f.add("emissive_triangles")
+    if max(d["world"]) > 0 or not _finite_all(d["world"]):
+        f.add("world")
+    if not _finite_all(d["world"]):
+        f.add("world_nan")
+    bad, repeated = expected_drops(d)
+    if bad:
+        f.add("dropped_vertices")
+    if repeated:
+        f.add("repeated_vertices")
+    if any(m["normals"] is not None for m in d["meshes"]):
+        f.add("corner_normals")
+    f.add(f"scale_{d['scale']:g}")
+    cam = d["camera"]
+    f.add(f"camera_{cam['kind']}")
+    if cam["kind"] == "look":
+        f.add(f"camera_{cam['type']}")
+        if tuple(cam["eye"]) == tuple(d["lights"][0]["position"]):
+            f.add("camera_inside_light")
+    return f
+
+
+def test_generators_cover_what_the_module_doc_claims():
+    tame = set().union(*(_features(random_scene(s, "tame")) for s in TAME_SEEDS))
+    extreme = set().union(*(_features(random_scene(s, "extreme")) for s in EXTREME_SEEDS))
+    every_light = {"POINT", "SPOT", "RECT", "DISK", "SUN", "emissive_triangles", "world"}
+    assert every_light | {"repeated_vertices", "corner_normals"} <= tame, tame
+    assert every_light | {"light_without_energy", "light_nonfinite_component", "delta_point", "radius_1e3",
+                          "spot_beyond_hemisphere", "zero_area_light", "no_shadow", "world_nan", "dropped_vertices",
+                          "repeated_vertices", "corner_normals", "scale_1e-06", "scale_1e+07", "camera_invalid",
+                          "camera_ORTHOGRAPHIC", "camera_inside_light"} <= extreme, extreme
 
 
 def test_tame_profile_is_well_posed_and_extreme_is_not():
@@ -565,23 +633,34 @@ def test_tame_profile_is_well_posed_and_extreme_is_not():
 def test_tame_random_scene_means_match_reference(seed):
     d = random_scene(seed, "tame")
     assert well_posed(d), _describe(d)
-    n_tests = len(TAME_SEEDS) * len(MODES)
+    n_tests = len(TAME_SEEDS) * (len(MODES) + 1)
     level = FAMILY_ALPHA / n_tests
     scene, rep, _ = build(d)
     check_report(d, rep)
     bound = value_bound(d)
+    # Independent renders (sessions, reference batches) two at a time: the native calls release the GIL.
+    ref_runs = S.parallel_map(lambda b: _render_reference(scene, 50_000 + b, REF_SPP), range(REF_BATCHES))
+    centre_depth = _render_mode(scene, MODES["ris"][0], 1, 0)[2].astype(np.float64)
+    mask = ~silhouette_pixels([dep for _, _, dep in ref_runs], centre_depth)
+    # The mask must leave almost all of the image (a pixel centre near a silhouette is rare at 16x12).
+    assert mask.sum() >= 0.95 * mask.size, (mask.size - mask.sum(), _describe(d))
     ref = []
-    for b in range(REF_BATCHES):
-        img, st = _render_reference(scene, 50_000 + b, REF_SPP)
+    for img, st, _ in ref_runs:
         _check_image(img, int(st["nonfinite_samples"]), bound, "reference")
-        ref.append(_luminance_mean(img))
-    lines, failed = [], []
-    for name, (kw, frames) in MODES.items():
+        ref.append(_luminance_mean(img, mask))
+    lines, failed = [f"{mask.size - mask.sum()} silhouette pixels left out"], []
+    for name, (kw, frames) in {"reference_light_tree": (None, 0), **MODES}.items():
         means = []
-        for k in range(MEAN_SEEDS):
-            img, nonfinite = _render_mode(scene, kw, frames, 1 + k)
+        if kw is None:  # Reference mode with the light tree, in batches like the power-selection reference
+            runs = S.parallel_map(lambda b: _render_reference(scene, 60_000 + b, REF_SPP, "TREE"), range(REF_BATCHES))
+            runs = [(img, int(st["nonfinite_samples"]), None) for img, st, _ in runs]
+        else:
+            runs = S.parallel_map(lambda k: _render_mode(scene, kw, frames, 1 + k), range(MEAN_SEEDS))
+        for img, nonfinite, depth in runs:
             _check_image(img, nonfinite, bound, name)
-            means.append(_luminance_mean(img))
+            if depth is not None:  # every session sees the same pixel centres
+                assert np.array_equal(depth, centre_depth.astype(F32)), name
+            means.append(_luminance_mean(img, mask))
         t, df, p = welch_test(means, ref)
         rel = np.mean(means) / max(np.mean(ref), 1e-30) - 1.0
         lines.append(f"{name}: mean {np.mean(means):.5g} vs reference {np.mean(ref):.5g} ({rel:+.2%}), "
