@@ -16,15 +16,17 @@ Every scene, every mode: no exception, every pixel finite and >= 0, no non-finit
 and max below a bound derived from the scene (``value_bound``).
 
 Mean test. The "tame" profile draws well-posed scenes: finite values, no degenerate light, moderate powers
-(3 decades), lights away from surfaces, camera outside geometry and lights. ``well_posed`` checks these
+(3 decades), lights at least 1 m above the ground, camera above every light and box. ``well_posed`` checks these
 properties on the description (it does not trust the profile). For those scenes the image mean of each
-unbiased mode, and of Reference mode with the light tree, is compared with the Reference mean (power selection): K independent seeds of the mode (fresh sessions, the last
-frame is the sample) give K image means; the Reference is rendered in B independent batches at the pixel
-centres (filter width 1e-3 px, the sessions run without pixel jitter, as in tests/restir/test_unbiased.py).
-Welch's t statistic with Welch-Satterthwaite degrees of freedom is tested two-sided at a Bonferroni-corrected
-level over all (scene, mode) pairs, family-wise alpha = 0.01. Student's t, not the normal: with K = 24 the
-normal's tail at a per-test level of 1e-4 is too thin by a factor of ~10. The biased normalisations (Basic,
-Off) are excluded: their bias is known and bounded in tests/restir/test_unbiased.py.
+unbiased ReSTIR mode, and of Reference mode with the light tree, is compared with the mean of Reference mode
+with power selection. K independent seeds of a mode (fresh sessions, the last frame is the sample) give K
+image means; Reference is rendered in B independent batches, at the pixel centres (filter width 1e-3 px; the
+sessions run without pixel jitter, as in tests/restir/test_unbiased.py). Pixels whose centre lies within
+1e-3 px of a silhouette are left out of both means (``silhouette_pixels``). Welch's t statistic with
+Welch-Satterthwaite degrees of freedom is tested two-sided at a Bonferroni-corrected level over all
+(scene, mode) pairs, family-wise alpha = 0.01. Student's t, not the normal: at the per-test level 6e-5 the
+normal's critical value (4.0) would reject 9x too often at 23 degrees of freedom, 28x at 12. The biased
+normalisations (Basic, Off) are left out: their bias is known and bounded in tests/restir/test_unbiased.py.
 
 The seed lists are fixed, so CI renders the same scenes every run.
 """
@@ -632,7 +634,14 @@ def test_tame_profile_is_well_posed_and_extreme_is_not():
 @pytest.mark.parametrize("seed", TAME_SEEDS)
 def test_tame_random_scene_means_match_reference(seed):
     d = random_scene(seed, "tame")
-    assert well_posed(d), _describe(d)
+    try:
+        _tame_means(seed, d)
+    except BaseException as exc:
+        raise AssertionError(f"{type(exc).__name__}: {exc}\n{_describe(d)}") from exc
+
+
+def _tame_means(seed, d):
+    assert well_posed(d)
     n_tests = len(TAME_SEEDS) * (len(MODES) + 1)
     level = FAMILY_ALPHA / n_tests
     scene, rep, _ = build(d)
@@ -643,7 +652,7 @@ def test_tame_random_scene_means_match_reference(seed):
     centre_depth = _render_mode(scene, MODES["ris"][0], 1, 0)[2].astype(np.float64)
     mask = ~silhouette_pixels([dep for _, _, dep in ref_runs], centre_depth)
     # The mask must leave almost all of the image (a pixel centre near a silhouette is rare at 16x12).
-    assert mask.sum() >= 0.95 * mask.size, (mask.size - mask.sum(), _describe(d))
+    assert mask.sum() >= 0.95 * mask.size, f"{mask.size - mask.sum()} silhouette pixels"
     ref = []
     for img, st, _ in ref_runs:
         _check_image(img, int(st["nonfinite_samples"]), bound, "reference")
@@ -668,4 +677,4 @@ def test_tame_random_scene_means_match_reference(seed):
         if p < level:
             failed.append(name)
     print(f"seed {seed}:\n  " + "\n  ".join(lines))
-    assert not failed, f"{failed} disagree with the reference:\n  " + "\n  ".join(lines) + "\n" + _describe(d)
+    assert not failed, f"{failed} disagree with the reference:\n  " + "\n  ".join(lines)
