@@ -359,10 +359,17 @@ scene = bpy.context.scene
 assert scene.restir.use_denoising and scene.render.use_compositing
 scene.render.filepath = {str(out)!r}
 bpy.ops.render.render(write_still=True)
+# And as an animation (what -a does): frames 1-2.
+scene.frame_start, scene.frame_end = 1, 2
+scene.render.filepath = {str(tmp_path / "anim_")!r}
+bpy.ops.render.render(animation=True)
 print("RENDERED")
 """
     res = run_subprocess(code, timeout=240)
     assert "RENDERED" in res.stdout, res.stdout + res.stderr
-    cli = read_exr(out)["RGBA"]
-    # Same file, same seeds: the other process's image is the denoised one, not the raw frame.
-    assert _rmse(cli, den) < 0.1 * _rmse(raw, den), (_rmse(cli, den), _rmse(raw, den))
+    # Same file, same seeds: the other process's images are the denoised ones, not the raw frame.
+    for image in (out, tmp_path / "anim_0001.exr"):
+        cli = read_exr(image)["RGBA"]
+        assert _rmse(cli, den) < 0.1 * _rmse(raw, den), (image, _rmse(cli, den), _rmse(raw, den))
+    frame2 = read_exr(tmp_path / "anim_0002.exr")["RGBA"]
+    assert np.isfinite(frame2).all() and _rmse(frame2, den) < 0.5 * _rmse(raw, den)
