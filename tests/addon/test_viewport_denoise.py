@@ -163,3 +163,29 @@ def test_denoising_data_average():
     avg.reset()
     avg.add(_FakeSession(np.full(6, np.nan, np.float32), np.zeros(6, np.float32)))
     assert avg.count == 1 and np.isfinite(avg.read_albedo(a)).all()
+
+
+@requires_native
+def test_engine_view_draw_shows_denoised(scene, monkeypatch):
+    # Through the engine's view_update / view_draw (fake engine and region, as test_viewport.py):
+    # the status line says Denoised once the start pass is reached.
+    from restir_addon import engine as engine_mod
+    from restir_addon import viewport as vp
+    from test_viewport import FakeEngine, _draw_until, _region_context
+    monkeypatch.setattr(vp, "FRAME_BUDGET_MS", 1e9)
+    _, _, cam = build_scene()
+    scene.restir.use_viewport_denoising = True
+    scene.restir.viewport_denoising_start_frame = 2
+    ctx = _region_context(cam, W, H)
+    eng = FakeEngine()
+    dg = bpy.context.evaluated_depsgraph_get()
+    engine_mod.RestirRenderEngine.view_update(eng, ctx, dg)
+    vs = vp.session_of(eng, create=False)
+    vs.max_frames = 3
+    _draw_until(eng, ctx, dg, vs, lambda: vs.converged)
+    assert vs.error is None and vs.denoise_error is None
+    passes = [t for t in eng.stats if t.startswith("Pass ")]
+    assert passes[0].startswith("Pass 1/3") and "Denoised" not in passes[0]
+    assert passes[-1].startswith("Pass 3/3") and passes[-1].endswith("| Denoised")
+    assert vs.counters["denoised_frames"] == 2
+    vs.free()
