@@ -113,11 +113,26 @@ def _renders_scene(node, scene):
 
 def _link_aux(tree, node, rl):
     """Denoising Normal / Albedo of rl into node's Normal / Albedo, where not linked yet (the
-    Render Layers node only has these outputs while the engine registers the passes)."""
+    Render Layers node only has these outputs while the engine registers the passes). Returns
+    how many links were made."""
+    made = 0
     for out_name, in_name in _AUX:
         sock = rl.outputs.get(out_name)
         if sock is not None and not node.inputs[in_name].is_linked:
             tree.links.new(sock, node.inputs[in_name])
+            made += 1
+    return made
+
+
+def _relink_aux(tree):
+    """_link_aux for every Denoise group of tree (after the engine changed to RESTIR, or its
+    Denoising Data was switched on). Returns how many links were made."""
+    made = 0
+    for node in _denoise_nodes(tree):
+        rl = _source_of(tree, node)
+        if rl is not None:
+            made += _link_aux(tree, node, rl)
+    return made
 
 
 def _source_of(tree, node):
@@ -240,10 +255,7 @@ def apply(scene, view_layer=None):
         added = len(_denoise_nodes(tree))
     else:
         added = _insert(tree, scene, group)
-        for node in _denoise_nodes(tree):   # aux links the engine's passes made possible since
-            rl = _source_of(tree, node)
-            if rl is not None:
-                _link_aux(tree, node, rl)
+        _relink_aux(tree)   # aux links the engine's passes made possible since
     if not scene.render.use_compositing:  # an unchanged write would still tag an update
         scene.render.use_compositing = True
     return added
@@ -328,14 +340,8 @@ def ensure(scene):
         return
     if _needs_apply(scene):
         apply(scene)
-        return
-    if not is_applied(scene):
-        return
-    tree = scene.compositing_node_group
-    for node in _denoise_nodes(tree):
-        rl = _source_of(tree, node)
-        if rl is not None:
-            _link_aux(tree, node, rl)
+    elif is_applied(scene):
+        _relink_aux(scene.compositing_node_group)
 
 
 @bpy.app.handlers.persistent
@@ -368,16 +374,16 @@ _in_update = False
 @bpy.app.handlers.persistent
 def _on_depsgraph_update_post(scene, *_args):
     # Main thread, after edits in the UI or by scripts (assigning another compositor tree, making
-    # one): the checkbox keeps its meaning without a toggle. Cheap when nothing is to be done (a
-    # property read and a walk over the tree's links); edits only when _needs_apply, so the update
-    # it causes finds nothing to do (no loop), and never re-routes links the user made on purpose.
+    # one, switching the engine to RESTIR): the checkbox keeps its meaning without a toggle.
+    # Cheap when nothing is to be done (a property read and a walk over the tree's links); ensure()
+    # writes only what is missing, so the update it causes finds nothing to do (no loop), and it
+    # never re-routes links the user made on purpose.
     global _in_update
     if _in_update or threading.current_thread() is not threading.main_thread():
         return
     try:
-        if _needs_apply(scene):
-            _in_update = True
-            apply(scene)
+        _in_update = True
+        ensure(scene)  # writes only what is missing (the group, or albedo/normal links)
     except Exception:  # noqa: BLE001 - a handler must not raise into Blender
         import traceback
         traceback.print_exc()

@@ -245,6 +245,21 @@ def test_an_edit_that_drops_the_denoiser_is_followed(scene):
     assert not _denoise_nodes(plain)
 
 
+def test_albedo_and_normal_follow_an_engine_switch(scene):
+    # Ticked while another engine renders (no Denoising outputs on Render Layers): the group
+    # denoises without guides, and gets them at the first update after switching to RESTIR.
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.restir.use_denoising = True
+    tree = scene.compositing_node_group
+    (dn,) = _denoise_nodes(tree)
+    assert not dn.inputs["Normal"].is_linked and not dn.inputs["Albedo"].is_linked
+    scene.render.engine = "RESTIR"
+    bpy.context.evaluated_depsgraph_get().update()
+    rl = compositor._source_of(tree, dn)
+    assert _linked(tree, rl, "Denoising Normal", dn, "Normal")
+    assert _linked(tree, rl, "Denoising Albedo", dn, "Albedo")
+
+
 def test_opening_a_file_reapplies(scene, tmp_path):
     # A file saved with the checkbox on but another tree assigned (e.g. by a script without a
     # depsgraph update) gets the Denoise node when it is opened (load_post).
