@@ -16,7 +16,7 @@ _VARIED = [
     ("presampling.cell_size", (8, 32)),
     ("presampling.cell_min_lights", (32,)),
     ("presampling.cell_max_lights", (256,)),
-    ("presampling.cell_share", (0.25, 0.75)),
+    ("presampling.cell_share", (0.5, 0.75)),
     ("initial.num_local_light_samples", (4, 16, 32)),
     ("initial.num_brdf_samples", (0, 2)),
     ("initial.brdf_cutoff", (0.0,)),
