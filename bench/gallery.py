@@ -55,6 +55,9 @@ SCENES = {
                       "light.", 3 / 4),
 }
 DEMO_EMITTERS = 4000
+# Equal-time Cycles render: accepted within this fraction of RESTIR's time, else rendered again.
+EQUAL_TIME_SLACK = 0.2
+EQUAL_TIME_TRIES = 3
 
 
 def build(name, width):
@@ -127,8 +130,16 @@ def measure_scene(name, args, out_dir, prog):
     if spp_eq in images:
         c_wall, c_img = images[spp_eq]
     else:
-        c_wall, c_img, _ = M.render_cycles(scene, spp_eq, 2000 + spp_eq)
-        prog(f"Cycles {spp_eq} spp (equal time)", c_wall)
+        # The machine is shared: a render slowed by another job is not "the same time". Up to
+        # EQUAL_TIME_TRIES renders (new seeds), keeping the one whose time is closest to RESTIR's.
+        c_wall, c_img = None, None
+        for k in range(EQUAL_TIME_TRIES):
+            dt, img, _ = M.render_cycles(scene, spp_eq, 2000 + spp_eq + 7919 * k)
+            prog(f"Cycles {spp_eq} spp (equal time, try {k + 1})", dt)
+            if c_wall is None or abs(dt - t_restir) < abs(c_wall - t_restir):
+                c_wall, c_img = dt, img
+            if abs(dt - t_restir) <= EQUAL_TIME_SLACK * t_restir:
+                break
     scorer, ref_info = M.reference(scene, args.ref_spp, 1, prog, name)
     denoised = None
     if name == "demo":
