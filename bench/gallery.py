@@ -9,7 +9,7 @@ image is a real render at an interpolated sample count instead of an interpolate
 (bench/gallery_page.equal_time_spp), because a picture has to be rendered.
 
 Usage: .venv/bin/python bench/gallery.py [--scenes demo,fair,...] [--width 384] [--ref-spp 512]
-       [--repeats 3] [--out-dir docs]
+       [--repeats 3] [--out-dir docs] [--page-only]
 """
 
 import argparse
@@ -194,7 +194,16 @@ def main():
     ap.add_argument("--out-dir", default=os.path.join(ROOT, "docs"))
     ap.add_argument("--commit", default="", help="the commit rendered, for the page (default: git HEAD of "
                     "this checkout, if it is one)")
+    ap.add_argument("--page-only", action="store_true", help="rewrite gallery.md from gallery/results.json "
+                    "without rendering")
     args = ap.parse_args()
+    if args.page_only:
+        with open(os.path.join(args.out_dir, "gallery", "results.json")) as f:
+            data = json.load(f)
+        with open(os.path.join(args.out_dir, "gallery.md"), "w") as f:
+            f.write(G.page(data["meta"], data["rows"]))
+        print(f"[gallery] rewrote {args.out_dir}/gallery.md from results.json", flush=True)
+        return
     names = [n for n in args.scenes.split(",") if n]
     unknown = [n for n in names if n not in SCENES]
     if unknown:

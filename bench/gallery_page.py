@@ -94,8 +94,9 @@ def page(meta, rows):
         "- **Cycles, same time**: Cycles set to direct light only (every bounce limit 0, light tree on, no "
         "denoising, no adaptive sampling), at the sample count whose F12 takes RESTIR's time: Cycles is first "
         "rendered at 1, 2, 4, ... spp, then at the count interpolated between the two renders that bracket "
-        "RESTIR's time. Its own measured time is given. Where even 1 spp takes longer, the 1 spp render is shown "
-        "and the caption says so.",
+        "RESTIR's time. Its own measured time is given; a render that took more than 20 % more or less than "
+        "RESTIR's (the machine is shared) is rendered again, up to three times, and the closest shown. Where even "
+        "1 spp takes longer, the 1 spp render is shown and the caption says so.",
         f"- **Cycles, converged**: the same Cycles settings at {meta['ref_spp']} spp (two halves of "
         f"{meta['ref_spp'] // 2} spp with their own seeds), the reference the errors are measured against.",
         "",
@@ -148,6 +149,7 @@ def page(meta, rows):
         "```sh",
         ".venv/bin/python bench/gallery.py            # all scenes, ~15 min on 2 cores",
         ".venv/bin/python bench/gallery.py --scenes fair --width 192   # one scene, smaller",
+        ".venv/bin/python bench/gallery.py --page-only   # this page again from docs/gallery/results.json",
         "```",
         "",
         "It writes `docs/gallery/*.png`, the numbers in `docs/gallery/results.json` and this page. The "
