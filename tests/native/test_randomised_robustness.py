@@ -24,8 +24,8 @@ image means; Reference is rendered in B independent batches, at the pixel centre
 sessions run without pixel jitter, as in tests/restir/test_unbiased.py). Pixels whose centre lies within
 1e-3 px of a silhouette are left out of both means (``silhouette_pixels``). Welch's t statistic with
 Welch-Satterthwaite degrees of freedom is tested two-sided at a Bonferroni-corrected level over all
-(scene, mode) pairs, family-wise alpha = 0.01. Student's t, not the normal: at the per-test level 6e-5 the
-normal's critical value (4.0) would reject 9x too often at 23 degrees of freedom, 28x at 12. The biased
+(scene, mode) pairs, family-wise alpha = 0.01. Student's t, not the normal: at the per-test level 4e-5 the
+normal's critical value (4.1) would reject 7x too often at 31 degrees of freedom, 23x at 15. The biased
 normalisations (Basic, Off) are left out: their bias is known and bounded in tests/restir/test_unbiased.py.
 
 The seed lists are fixed, so CI renders the same scenes every run.
@@ -54,8 +54,8 @@ NAN, INF = float("nan"), float("inf")
 F32 = np.float32
 W, H = 16, 12
 
-EXTREME_SEEDS = list(range(1000, 1096))
-TAME_SEEDS = list(range(2000, 2032))
+EXTREME_SEEDS = list(range(1000, 1128))
+TAME_SEEDS = list(range(2000, 2048))
 
 # Unbiased ReSTIR configurations (all with ray-traced bias correction, boiling filter and visibility reuse
 # off: rt_scenes.restir_params) and their frame counts (as in test_unbiased.py: T+S and fused histories reach
@@ -66,8 +66,8 @@ MODES = {
     "restir_power_tiles": ({"presampling.local_light_sampling": rn.LocalLightSampling.POWER_TILES}, 6),
     "fused": (dict(resampling="FUSED", discard=False), 16),
 }
-MEAN_SEEDS = 24          # K: sessions per mode and tame scene
-REF_BATCHES, REF_SPP = 12, 48
+MEAN_SEEDS = 32          # K: sessions per mode and tame scene
+REF_BATCHES, REF_SPP = 16, 48
 FAMILY_ALPHA = 0.01
 
 
@@ -346,7 +346,8 @@ def well_posed(d):
             return False
         if L["type"] == "SUN" and L["sun_half_angle"] > 0.5:
             return False
-        powers.append(max(L["emission"]))
+        if L["type"] != "SUN":  # irradiance, not comparable with the others' intensity or radiance
+            powers.append(max(L["emission"]))
     if powers and max(powers) / min(powers) > 1e4:
         return False
     if not _finite_all(d["world"]) or max(d["world"]) > 1.0:
