@@ -9,7 +9,9 @@
 # the consumers to the Render Layers output; the user's other nodes and links are never touched.
 # A scene without a compositor tree gets a small tagged one, deleted again by "off". What
 # enabling changed in the scene's render settings is kept in an ID property (STATE_KEY) and
-# restored by "off".
+# restored by "off". A Render Layers Image that feeds the user's own Denoise node is left as it is
+# (no double denoising). While the checkbox is on, handlers on the main thread (depsgraph updates,
+# renders, file loads) add what is missing when the tree changes under it (ensure()).
 import threading
 
 import bpy
