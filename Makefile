@@ -1,7 +1,7 @@
 # The two commands of the README. Each one installs what is missing and builds first.
 #   make demo   render the bundled many-light demo scene -> out/demo.exr, out/demo.png
 #   make test   run the whole test suite (C++ unit tests + pytest)
-.PHONY: demo test setup bench
+.PHONY: demo test setup bench sanitize
 
 setup:
 	bash tools/setup.sh
@@ -16,3 +16,10 @@ test: setup
 # generated section. BENCH_ARGS e.g. "--quick" or "--scenes-dir DIR" (public .blend files).
 bench: setup
 	.venv/bin/python bench/run.py $(BENCH_ARGS)
+
+# make sanitize: ASan + UBSan build of the core (build/asan), its C++ unit tests, then tests/native
+# against the sanitized module; any sanitizer report fails (docs/testing.md, section 11).
+# SANITIZE_ARGS replaces the pytest arguments, e.g. SANITIZE_ARGS='tests/restir -m "not slow"'.
+# Needs what tools/setup.sh provides but does not rebuild the installed module.
+sanitize:
+	bash tools/run_sanitize.sh $(SANITIZE_ARGS)

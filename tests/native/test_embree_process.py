@@ -30,9 +30,14 @@ def bpy_lib():
 def run_worker(tmp_path, mode, preload=False, ld_debug=False):
     out = tmp_path / f"{mode}{'_preload' if preload else ''}.json"
     env = dict(os.environ)
-    env.pop("LD_PRELOAD", None)
+    # Only the sanitizer runtimes that `make sanitize` preloads survive: an ASan-built module aborts
+    # unless ASan's runtime is the first library of the process.
+    keep = [p for p in env.pop("LD_PRELOAD", "").split()
+            if os.path.basename(p).startswith(("libasan.", "libubsan."))]
     if preload:
-        env["LD_PRELOAD"] = f"{bpy_lib() / 'libtbb.so.12'} {bpy_lib() / 'libembree4.so.4'}"
+        keep += [str(bpy_lib() / "libtbb.so.12"), str(bpy_lib() / "libembree4.so.4")]
+    if keep:
+        env["LD_PRELOAD"] = " ".join(keep)
     debug_base = tmp_path / f"ld_{mode}{'_preload' if preload else ''}"
     if ld_debug:
         env["LD_DEBUG"] = "bindings"
