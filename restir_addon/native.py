@@ -70,6 +70,8 @@ def _material(rn, md, tex_ids=None):
     m.specular_ior_level = float(md.specular_ior_level)
     m.specular_tint = _vec3(md.specular_tint)
     m.emission = _vec3(md.emission)
+    m.microfacet = (rn.MicrofacetModel.GGX if getattr(md, "distribution", "MULTI_GGX") == "GGX"
+                    else rn.MicrofacetModel.MULTI_GGX)
     for name in _TEXTURED_INPUTS:
         slot = getattr(md, name, None)
         if slot is not None and tex_ids is not None:

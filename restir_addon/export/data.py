@@ -88,6 +88,9 @@ class MaterialData:
     specular_ior_level: float = 0.5
     specular_tint: Vec3 = (1.0, 1.0, 1.0)
     emission: Vec3 = (0.0, 0.0, 0.0)
+    # Principled "Distribution": MULTI_GGX (Blender 4.x default, energy-compensated) | GGX (single
+    # scattering, the default of Blender 2.8-3.x files); native MaterialDesc.microfacet.
+    distribution: str = "MULTI_GGX"
     # Image textures on inputs (export/texture.py TextureSlot), None = the constant above.
     base_color_tex: Optional[object] = None
     roughness_tex: Optional[object] = None

@@ -292,6 +292,9 @@ def _principled(node, issues, groups):
     m.specular_tint = tuple(max(0.0, x) for x in col("Specular Tint", (1.0, 1.0, 1.0)))
     m.emission = _emission(col("Emission Color", (0.0, 0.0, 0.0)),
                            num("Emission Strength", 0.0, 0.0, 3.0e38))
+    # GGX drops the energy compensation (files from Blender 2.8-3.x); Multiscatter GGX is the
+    # default and any other value falls back to it.
+    m.distribution = "GGX" if getattr(node, "distribution", "MULTI_GGX") == "GGX" else "MULTI_GGX"
     for name, inactive in _PRINCIPLED_UNSUPPORTED:
         sock = node.inputs.get(name)
         if sock is None:

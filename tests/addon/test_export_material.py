@@ -40,6 +40,19 @@ def test_principled_values():
     assert not w
 
 
+def test_principled_distribution_reaches_the_native_material():
+    # GGX (Blender 2.8-3.x files) drops the energy compensation; Multiscatter GGX is the default.
+    from restir_addon.native import _material, module
+    rn = module()
+    m, p = _principled_material("Dist")
+    assert _convert(m)[0].distribution == "MULTI_GGX"
+    assert _material(rn, _convert(m)[0]).microfacet == rn.MicrofacetModel.MULTI_GGX
+    p.distribution = "GGX"
+    md, w = _convert(m)
+    assert md.distribution == "GGX" and not w
+    assert _material(rn, md).microfacet == rn.MicrofacetModel.GGX
+
+
 def test_default_new_material_is_principled_grey():
     md, w = _convert(bpy.data.materials.new("New"))
     assert md.kind == "PRINCIPLED"

@@ -351,6 +351,30 @@ def mat_principled_metal():
         mat_principled("Steel", base=(0.56, 0.57, 0.58), roughness=0.6, metallic=1.0)])
 
 
+def _rough_principled(distribution):
+    # White-ish and rough, where the two distributions differ most (white furnace, docs/testing.md
+    # Cycles fact 9: GGX loses ~19 % on a white metal at roughness 0.6, Multiscatter ~0 %).
+    return [mat_principled("RoughMetal", base=(0.9, 0.9, 0.85), roughness=0.8, metallic=1.0,
+                           distribution=distribution),
+            mat_principled("RoughDiel", base=(0.8, 0.8, 0.8), roughness=0.8,
+                           distribution=distribution),
+            mat_principled("RoughDielRed", base=(0.7, 0.25, 0.2), roughness=1.0,
+                           distribution=distribution)]
+
+
+@scene("mat_principled_ggx", spp=32, tags=("material", "principled"))
+def mat_principled_ggx():
+    """Principled set to GGX (single scattering, Blender 2.8-3.x files): white metal r0.8, white
+    dielectric r0.8, red dielectric r1.0."""
+    return _material_scene(lambda: _rough_principled("GGX"))
+
+
+@scene("mat_principled_multi_ggx", spp=32, tags=("material", "principled"))
+def mat_principled_multi_ggx():
+    """mat_principled_ggx with Multiscatter GGX (the default): the same spheres brighter."""
+    return _material_scene(lambda: _rough_principled("MULTI_GGX"))
+
+
 @scene("mat_emission", spp=32, tags=("material", "emission"))
 def mat_emission_scene():
     """Pure Emission objects: a glowing sphere (seen directly, also a light) + a diffuse one."""
