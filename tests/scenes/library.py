@@ -375,6 +375,21 @@ def mat_principled_multi_ggx():
     return _material_scene(lambda: _rough_principled("MULTI_GGX"))
 
 
+@scene("mat_principled_ggx_furnace", spp=64, tags=("material", "principled"))
+def mat_principled_ggx_furnace():
+    """White furnace (white world, no lights): white GGX dielectrics r1.0 and r0.6 seen from
+    above. Cycles darkens the diffuse base by an energy-preserving albedo also for GGX, so these
+    reflect 2.8 % / 1 % less than they receive (docs/testing.md fact 9); a base darkened by the
+    GGX lobe's own albedo would come out at ~1.0."""
+    sc = new_scene(res=(48, 24), world_color=(1.0, 1.0, 1.0))
+    for i, rough in enumerate((1.0, 0.6)):
+        add_sphere(f"Ball{i}", radius=0.5, location=(-0.55 + 1.1 * i, 0.0, 0.0), segments=64,
+                   rings=32, material=mat_principled(f"White{i}", base=(1.0, 1.0, 1.0),
+                                                     roughness=rough, distribution="GGX"))
+    add_ortho_camera(sc, location=(0.0, 0.0, 2.0), ortho_scale=2.3)
+    return sc
+
+
 @scene("mat_emission", spp=32, tags=("material", "emission"))
 def mat_emission_scene():
     """Pure Emission objects: a glowing sphere (seen directly, also a light) + a diffuse one."""

@@ -265,18 +265,28 @@ void Bsdf::init_weights() {
         m_valid = !::restir::is_black(m_w_diffuse);
         return;
     }
-    float comp_diel = 1.f, comp_metal = 1.f;
     const Vec3 f_metal_avg = m_base + (Vec3(1.f) - m_base) * (1.f / 21.f);
+    const float e = std::max(m_e_ggx, 1e-3f);
+    const float e_diel_ss = m_e_diel * luminance(d.specular_tint);  // lobe albedo, no compensation
+    float e_diel;  // albedo that darkens the diffuse base (Cycles' layering weight)
     if (d.microfacet == MicrofacetModel::MultiGGX) {
-        const float e = std::max(m_e_ggx, 1e-3f);
-        comp_metal = 1.f + luminance(f_metal_avg) * (1.f - e) / e;
-        comp_diel = 1.f + m_mat->dielectric_fresnel_avg * luminance(d.specular_tint) * (1.f - e) / e;
+        const float comp_diel = 1.f + m_mat->dielectric_fresnel_avg * luminance(d.specular_tint) * (1.f - e) / e;
+        const float comp_metal = 1.f + luminance(f_metal_avg) * (1.f - e) / e;
+        e_diel = e_diel_ss * comp_diel;
+        m_w_dielectric = (1.f - m_metallic) * comp_diel;
+        m_w_metal = m_metallic * comp_metal;
+    } else {
+        // GGX: the lobes lose the compensation, but Cycles still darkens the diffuse base by its
+        // albedo table for an energy-preserving lobe (bsdf_microfacet_estimate_albedo: the same
+        // table for both distributions; for Multiscatter it is scaled by the Fresnel "darkening"
+        // (1 + F_ms (1 - E) / E) / (1 / E), which GGX lacks). Undoing that scale from our
+        // Multiscatter albedo E_ss (1 + F_ms (1 - E) / E) leaves E_ss / E.
+        e_diel = e_diel_ss / e;
+        m_w_dielectric = 1.f - m_metallic;
+        m_w_metal = m_metallic;
     }
-    const float e_diel = m_e_diel * luminance(d.specular_tint) * comp_diel;
-    m_w_dielectric = (1.f - m_metallic) * comp_diel;
-    m_w_metal = m_metallic * comp_metal;
     m_w_diffuse = m_base * ((1.f - m_metallic) * std::max(0.f, 1.f - e_diel));
-    const float spec_est = (1.f - m_metallic) * e_diel + m_w_metal * luminance(f_metal_avg) * m_e_ggx;
+    const float spec_est = e_diel_ss * m_w_dielectric + m_w_metal * luminance(f_metal_avg) * m_e_ggx;
     const float diff_est = luminance(m_w_diffuse);
     const float tot = spec_est + diff_est;
     if (!(tot > 0.f)) return;

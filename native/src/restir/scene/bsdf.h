@@ -10,6 +10,11 @@
 // Deviations: no transmission, subsurface, sheen, coat or anisotropy (they need more than direct
 // light or are out of scope). Cycles' default "Multiscatter GGX" is approximated by a single-
 // scattering lobe scaled by 1 + F_avg (1 - E) / E (energy compensation, Kulla & Conty 2017).
+// MicrofacetModel::GGX (Principled "GGX", Blender 2.8-3.x files) drops that scale on the glossy
+// lobes, and darkens the diffuse base by E_ss / E (dielectric lobe albedo over the F = 1 albedo)
+// instead of E_ss times the compensation: Cycles' layering weight reads one albedo table made for
+// an energy-preserving lobe whatever the distribution (bsdf_microfacet_estimate_albedo), so a
+// rough white GGX dielectric reflects less than it receives (0.972 at roughness 1 in Cycles).
 // Because both the layering weight and the compensation depend on wo only, the full Principled
 // BSDF is not reciprocal, exactly as in Cycles; each lobe on its own is.
 //
@@ -33,7 +38,7 @@ enum class MicrofacetModel : uint32_t { MultiGGX = 0, GGX = 1 };
 // What the exporter provides (all linear RGB).
 struct MaterialDesc {
     MaterialKind kind = MaterialKind::Principled;
-    MicrofacetModel microfacet = MicrofacetModel::MultiGGX;
+    MicrofacetModel microfacet = MicrofacetModel::MultiGGX;  // Principled "Distribution" (see header)
     Vec3 base_color{0.8f, 0.8f, 0.8f};
     float metallic = 0.f;
     float roughness = 0.5f;

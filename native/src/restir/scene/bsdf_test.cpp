@@ -194,6 +194,50 @@ TEST(BsdfFurnace, BlackMetalStillReflectsAtGrazingAngles) {
     EXPECT_NEAR(q, expected, 0.02 * expected) << "grazing reflectance of a black metal";
 }
 
+// Principled distribution GGX (Blender 2.8-3.x files): the lobes lose the energy compensation, and the diffuse
+// base is darkened by E_ss / E (E_ss: dielectric lobe albedo, E: F = 1 albedo), as Cycles does with its
+// energy-preserving albedo table (bsdf.cpp, init_weights). Evaluated at albedo-table nodes cos_o = (i / 31)^2,
+// where the table lookup is exact. Cycles' white furnace (docs/testing.md fact 9, and the vs-Cycles scene
+// mat_principled_ggx_furnace) shows a white GGX dielectric below one at high roughness.
+TEST(BsdfDistribution, GgxDropsCompensationOnlyOnTheLobes) {
+    const float roughness = 0.8f;
+    for (int node : {12, 20, 31}) {
+        const float cos_o = float(node * node) / float(31 * 31);
+        const Vec3 wo = wo_at(cos_o);
+        // White metal: F82-tint with F0 = 1 is F = 1, so the GGX lobe integrates to its F = 1 table.
+        const Material metal_ggx = make_material(white(MaterialKind::Principled, 1.f, roughness, MicrofacetModel::GGX));
+        const Material metal_ms =
+            make_material(white(MaterialKind::Principled, 1.f, roughness, MicrofacetModel::MultiGGX));
+        const double q_ggx = quadrature_albedo(Bsdf(metal_ggx, wo, k_n, k_n), wo);
+        const double q_ms = quadrature_albedo(Bsdf(metal_ms, wo, k_n, k_n), wo);
+        EXPECT_NEAR(q_ggx, metal_ggx.ggx_albedo[node], 0.01 * q_ggx) << "metal GGX vs its table, cos_o " << cos_o;
+        EXPECT_LT(q_ggx, 0.93) << "single scattering at roughness 0.8 loses energy, cos_o " << cos_o;
+        EXPECT_GT(q_ms, q_ggx + 0.05) << "Multiscatter must be brighter than GGX, cos_o " << cos_o;
+        EXPECT_GT(q_ms, 0.97) << "Multiscatter white metal keeps its energy, cos_o " << cos_o;
+
+        // White dielectric: the specular lobe integrates to the dielectric table (no compensation) and the
+        // diffuse base gets 1 - E_ss / E.
+        const Material diel_ggx = make_material(white(MaterialKind::Principled, 0.f, roughness, MicrofacetModel::GGX));
+        const Material diel_ms =
+            make_material(white(MaterialKind::Principled, 0.f, roughness, MicrofacetModel::MultiGGX));
+        const Bsdf b_ggx(diel_ggx, wo, k_n, k_n), b_ms(diel_ms, wo, k_n, k_n);
+        const double spec_ggx = quadrature_of([&](Vec3 wi) { return double(b_ggx.eval(wi).specular.y); }, reflect_z(wo));
+        EXPECT_NEAR(spec_ggx, diel_ggx.dielectric_albedo[node], 0.01 * spec_ggx + 1e-4)
+            << "dielectric GGX specular vs its table, cos_o " << cos_o;
+        const double diff_expected = 1.0 - double(diel_ggx.dielectric_albedo[node]) / diel_ggx.ggx_albedo[node];
+        for (Vec3 wi : {Vec3(0.f, 0.f, 1.f), safe_normalize(Vec3(0.5f, 0.2f, 0.7f)), safe_normalize(Vec3(-0.9f, 0.f, 0.2f))}) {
+            const BsdfEval e_ggx = b_ggx.eval(wi), e_ms = b_ms.eval(wi);
+            EXPECT_NEAR(e_ggx.diffuse.y, diff_expected * wi.z * k_inv_pi, 1e-5) << "GGX diffuse base, cos_o " << cos_o;
+            EXPECT_LT(e_ggx.diffuse.y, e_ms.diffuse.y) << "GGX darkens the base more, cos_o " << cos_o;
+            EXPECT_LT(e_ggx.specular.y, e_ms.specular.y) << "GGX specular not below Multiscatter, cos_o " << cos_o;
+        }
+        const double a_ggx = quadrature_albedo(b_ggx, wo), a_ms = quadrature_albedo(b_ms, wo);
+        EXPECT_LT(a_ggx, a_ms) << "white dielectric, cos_o " << cos_o;
+        EXPECT_LT(a_ggx, 0.995) << "a rough white GGX dielectric loses energy, as in Cycles, cos_o " << cos_o;
+        EXPECT_NEAR(a_ms, 1.0, 0.03) << "white dielectric Multiscatter, cos_o " << cos_o;
+    }
+}
+
 // ---- reciprocity --------------------------------------------------------------------------------------------
 
 // Each lobe on its own is reciprocal. The full Principled BSDF is deliberately NOT: the diffuse base is
