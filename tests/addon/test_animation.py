@@ -122,14 +122,20 @@ def runs(tmp_path_factory, reference):
     the seeds: one 64x48 frame is a noisy estimate of a frame's error), printed once."""
     tmp = tmp_path_factory.mktemp("anim_runs")
     out = {}
-    variants = [("reuse", {}),  # the defaults: Ray traced bias correction, permutation sampling on
+    # The history-confidence variants use power light tiles (the default until light cells): with
+    # light cells the initial samples near the flying light are good enough that no temporal reuse
+    # beats reuse on RMSE (mean of frames 2-5: 0.423 against 0.476; MAE 0.299 against 0.304;
+    # light_change_sensitivity 50 or 200: 0.461 / 0.459), which is not what these tests are about.
+    # The "cells" variants record what the default does (docs/light-cells.md).
+    variants = [("reuse", {}),  # Ray traced bias correction, permutation sampling on
                 ("no temporal", {"max_history_length": 0}),  # temporal off, spatial on
                 ("RIS only", {"resampling_mode": "NONE"}),
                 # The unbiased configuration (the High preset's reuse settings).
                 ("reuse RT", {"ray_traced": True}),
                 # RTXDI's SDK defaults (Basic bias correction, final-visibility reuse).
                 ("reuse Basic", {"basic": True}),
-                ("no temporal RT", {"ray_traced": True, "max_history_length": 0})]
+                ("no temporal RT", {"ray_traced": True, "max_history_length": 0}),
+                ("cells reuse", {"cells": True}), ("cells no temporal", {"cells": True, "max_history_length": 0})]
     for name, kw in variants:
         mse, mae, bias, first = np.zeros(N), np.zeros(N), np.zeros(N), None
         for seed in SEEDS:
@@ -137,6 +143,8 @@ def runs(tmp_path_factory, reference):
             sc = bpy.context.scene
             build_animation(sc)
             sc.restir.seed = seed
+            if not kw.get("cells"):
+                sc.restir.presampling.local_light_sampling = "POWER_TILES"
             if "max_history_length" in kw:
                 sc.restir.temporal.max_history_length = kw["max_history_length"]
             if "resampling_mode" in kw:
@@ -206,6 +214,14 @@ def test_temporal_reuse_lowers_every_frames_error(runs, variant):
     # gained more than 10 %.
     with_, without = runs["reuse" + variant]["mae"][1:], runs["no temporal" + variant]["mae"][1:]
     assert all(a < 0.95 * b for a, b in zip(with_, without)), (with_, without)
+
+
+def test_light_cells_in_an_animation(runs):
+    # The default light cells: unbiased with reuse, and better initial samples than power tiles
+    # (no temporal reuse, mean relative RMSE of frames 2-5: 0.423 against 0.492).
+    assert all(abs(b - 1.0) < 0.03 for b in runs["cells reuse"]["bias"]), runs["cells reuse"]["bias"]
+    assert np.mean(runs["cells no temporal"]["rmse"][1:]) < 0.92 * np.mean(runs["no temporal"]["rmse"][1:])
+    assert np.mean(runs["cells no temporal"]["mae"][1:]) < 0.92 * np.mean(runs["no temporal"]["mae"][1:])
 
 
 def test_unbiased_temporal_reuse_keeps_brightness(runs):
