@@ -75,9 +75,8 @@ LOCAL_SAMPLING_ITEMS = (
      "Brighter lights more likely, picked from small pre-shuffled tiles shared by pixel blocks: fast, "
      "flat cost up to millions of lights; a small setup step per pass", 2),
     ("CELLS", "Light Cells",
-     "A quarter of the candidates from the lights near each 16x16 pixel block's surfaces (weighted "
-     "by power, distance and facing), the rest by power: finds the lamps that light each surface; a "
-     "setup step per pass", 3),
+     "A quarter of the candidates from the lights near each pixel block's surfaces (weighted by "
+     "power, distance and facing), the rest by power: finds the lamps that light each surface", 3),
 )
 BIAS_ITEMS = (
     ("OFF", "Off",
@@ -342,9 +341,9 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
                     "are averaged. Off: jagged edges, slightly less noise from reuse")
     enable_textures: BoolProperty(
         name="Enable Textures", default=True,
-        description="On: Image Texture nodes on Base Color, Roughness and Metallic are rendered "
-                    "(docs/textures.md). Off: those inputs use the socket's own value, without a "
-                    "warning. Costs texture memory and a lookup per shaded point")
+        description="Render Image Texture nodes on Base Color, Roughness and Metallic. Off: those "
+                    "inputs use the socket's own value. Costs texture memory and a lookup per "
+                    "shaded point")
     use_roughness_override: BoolProperty(
         name="Roughness Override", default=False,
         description="Force the roughness of every Principled BSDF. Free; a quick way to see how "
