@@ -162,7 +162,8 @@ def measure_scene(name, args, out_dir, prog):
     row = {
         "name": name, "title": SCENES[name][0], "what": what, "images": paths,
         "resolution": f"{w}x{h} pixels",
-        "counts": f"{counts.get('triangles', 0):,} triangles and {n_em:,} light sources in RESTIR's export "
+        "counts": f"{counts.get('triangles', 0):,} triangles and {n_em:,} light source{'s' if n_em != 1 else ''} "
+                  "in RESTIR's export "
                   f"({counts.get('emissive_triangles', 0):,} emissive triangles; the world counts as one "
                   "when it is not black)",
         "restir": {"wall": t_restir, "walls": walls, "frames": frames, **scorer(img0)},

@@ -10,6 +10,8 @@ import numpy as np
 # Linear value the converged image's mean over surfaces is shown at (before the sRGB curve):
 # about half-way up the display's range, so the lit surfaces read and bright lamps clip to white.
 DISPLAY_KEY = 0.3
+# A RESTIR mean brightness further than this from the converged render's is said in the caption.
+BRIGHTNESS_NOTE = 0.03
 
 
 def exposure_scale(ref, mask, key=DISPLAY_KEY):
@@ -135,7 +137,12 @@ def page(meta, rows):
         ratio = c["relmse_surf"] / r["restir"]["relmse_surf"] if r["restir"]["relmse_surf"] > 0 else None
         if ratio is not None:
             verdict = "RESTIR has the lower error" if ratio > 1 else "Cycles has the lower error"
-            out += [f"At this time, Cycles' surface relMSE is **{ratio:.2f}x** RESTIR's ({verdict}). "
+            mean = r["restir"]["mean_surf"]
+            bright = ""
+            if abs(mean - 1.0) > BRIGHTNESS_NOTE:
+                bright = (f" RESTIR's surfaces are **{100 * abs(1 - mean):.0f} % too "
+                          f"{'dark' if mean < 1 else 'bright'}** here (mean {mean:.3f}).")
+            out += [f"At this time, Cycles' surface relMSE is **{ratio:.2f}x** RESTIR's ({verdict}).{bright} "
                     f"{r['resolution']}; {r['counts']}.", ""]
         if r.get("denoised"):
             d = r["denoised"]
@@ -147,7 +154,7 @@ def page(meta, rows):
         "## Regenerating",
         "",
         "```sh",
-        ".venv/bin/python bench/gallery.py            # all scenes, ~15 min on 2 cores",
+        ".venv/bin/python bench/gallery.py            # all scenes: 15-30 min on 2 cores",
         ".venv/bin/python bench/gallery.py --scenes fair --width 192   # one scene, smaller",
         ".venv/bin/python bench/gallery.py --page-only   # this page again from docs/gallery/results.json",
         "```",

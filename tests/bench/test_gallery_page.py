@@ -90,4 +90,7 @@ def test_page_has_every_picture_time_and_verdict():
     assert "**4.00x** RESTIR's (RESTIR has the lower error)" in text
     assert "**0.25x** RESTIR's (Cycles has the lower error)" in text
     assert "denoised" in text and "1.50 s" in text
+    assert "RESTIR's surfaces are" not in text                  # 0.97: within the 3 % note
+    rows[0]["restir"]["mean_surf"] = 0.79
+    assert "RESTIR's surfaces are **21 % too dark** here (mean 0.790)" in G.page(meta, rows)
     assert "16 passes after 4 warm-up passes" in text and "512 spp" in text
