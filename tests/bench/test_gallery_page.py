@@ -66,7 +66,7 @@ def _row(name, restir_err, cycles_err, status="interpolated", denoised=None):
            "counts": "2 triangles, 1 emitters",
            "images": {"restir": f"gallery/{name}_restir.png", "cycles": f"gallery/{name}_cycles.png",
                       "reference": f"gallery/{name}_reference.png"},
-           "restir": {"wall": 1.25, "relmse_surf": restir_err, "mean_surf": 0.97},
+           "restir": {"wall": 1.25, "relmse_surf": restir_err, "mean_surf": 0.98},
            "cycles": {"spp": 6, "wall": 1.2, "status": status, "relmse_surf": cycles_err, "mean_surf": 1.0},
            "reference": {"spp": 512, "seconds": 40.0, "floor_surf": 0.004}, "denoised": denoised}
     if denoised:
@@ -90,7 +90,7 @@ def test_page_has_every_picture_time_and_verdict():
     assert "**4.00x** RESTIR's (RESTIR has the lower error)" in text
     assert "**0.25x** RESTIR's (Cycles has the lower error)" in text
     assert "denoised" in text and "1.50 s" in text
-    assert "RESTIR's surfaces are" not in text                  # 0.97: within the 3 % note
+    assert "RESTIR's surfaces are" not in text                  # 0.98: within the 3 % note
     rows[0]["restir"]["mean_surf"] = 0.79
     assert "RESTIR's surfaces are **21 % too dark** here (mean 0.790)" in G.page(meta, rows)
     assert "16 passes after 4 warm-up passes" in text and "512 spp" in text
