@@ -109,7 +109,7 @@ TEST(LightTree, PmfSumsToOneAndMatchesSample) {
         for (uint32_t i = 0; i < lights.size(); ++i) sum += tree.pmf(ctx, i);
         EXPECT_NEAR(sum, 1.0 - (1.0 - tree.infinite_share()) * dead_end_probability(tree, ctx), 1e-6);
         EXPECT_LE(sum, 1.0 + 1e-6);
-        Rng rng(3, uint64_t(ctx.p.x * 1000.f), 1);
+        Rng rng(3, uint64_t(int64_t(ctx.p.x * 1000.f)), 1);  // via int64: a negative float to unsigned is UB
         for (int k = 0; k < 200; ++k) {
             const LightTree::Selection s = tree.sample(ctx, u48(rng));
             if (s.light < 0) continue;
