@@ -145,6 +145,17 @@ def test_zip_installs_with_its_own_wheel_and_renders(extension_zip, tmp_path):
         assert sc.render.engine == "RESTIR"
         me = bpy.data.meshes.new("p")
         me.from_pydata([(-5, -5, 0), (5, -5, 0), (5, 5, 0), (-5, 5, 0)], [], [(0, 1, 2, 3)])
+        # A Diffuse 0.8 material: the closed form below (a plane with no material would get
+        # Cycles' default surface, a Principled BSDF with a specular layer).
+        mat = bpy.data.materials.new("d")
+        nt = mat.node_tree
+        for n in list(nt.nodes):
+            if n.type == "BSDF_PRINCIPLED":
+                nt.nodes.remove(n)
+        dif = nt.nodes.new("ShaderNodeBsdfDiffuse")
+        dif.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+        nt.links.new(dif.outputs["BSDF"], nt.nodes["Material Output"].inputs["Surface"])
+        me.materials.append(mat)
         ob = bpy.data.objects.new("p", me); sc.collection.objects.link(ob)
         ld = bpy.data.lights.new("sun", "SUN"); ld.energy = 1.0
         lo = bpy.data.objects.new("sun", ld); sc.collection.objects.link(lo)
