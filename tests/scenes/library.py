@@ -291,6 +291,24 @@ def world_env_mirror_ball():
     return sc
 
 
+@scene("geo_smooth_boxes_area", spp=32, tags=("geometry", "smooth", "area"))
+def geo_smooth_boxes_area():
+    """Smooth-shaded boxes (Shade Smooth: each corner normal is the diagonal of three faces) under
+    a rectangle light from the side, so their lit faces see it at grazing angles: the bundled demo
+    scene's case (its boxes are built with polygons.add, which Blender 5 leaves smooth)."""
+    sc = new_scene()
+    add_plane("Ground", size=(8.0, 8.0), material=mat_diffuse("Ground", (0.55, 0.55, 0.55)))
+    stone = mat_diffuse("Stone", (0.7, 0.65, 0.55))
+    for i, (x, y, h) in enumerate(((-0.9, 0.4, 1.2), (0.2, 0.0, 0.7), (1.0, 0.6, 1.6))):
+        ob = add_box(f"Box{i}", size=(0.6, 0.6, h), location=(x, y, h / 2.0),
+                     rotation=(0, 0, math.radians(20 * i)), material=stone)
+        ob.data.shade_smooth()
+    add_light("AREA", energy=300.0, location=(2.5, -1.0, 1.8), rotation=(0, math.radians(70), 0),
+              shape="RECTANGLE", size=2.0, size_y=0.5)
+    add_persp_camera(sc)
+    return sc
+
+
 @scene("light_visible", spp=32, tags=("light", "visibility"))
 def light_visible():
     """Lights with Object.visible_camera=True (default False): a sphere light and a disk seen."""
