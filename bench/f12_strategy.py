@@ -73,6 +73,14 @@ def variants():
             setattr(getattr(P, g), n, value)
         return f
 
+    def cells(**presampling):
+        """Light cells with the given presampling fields changed."""
+        def f(P):
+            P.presampling.local_light_sampling = rn.LocalLightSampling.CELLS
+            for name, value in presampling.items():
+                setattr(P.presampling, name, value)
+        return f
+
     return {
         "defaults": lambda P: None,
         "sdk_defaults": sdk,
@@ -83,22 +91,15 @@ def variants():
         "accumulation_history_8": field("temporal.accumulation_history_length", 8),
         "emission_samples_0": field("frame.emission_samples", 0),
         "emission_samples_8": field("frame.emission_samples", 8),
-        "cells": field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS),
-        "cells_size8": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
-                                  field("presampling.cell_size", 8)(P)),
-        "cells_share75": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
-                                    field("presampling.cell_share", 0.75)(P)),
-        "cells_min256": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
-                                   field("presampling.cell_min_lights", 256)(P), field("presampling.cell_max_lights", 1024)(P)),
-        "cells_share30": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
-                                    field("presampling.cell_share", 0.3)(P)),
-        "cells_share25": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
-                                    field("presampling.cell_share", 0.25)(P)),
-        "cells_share25_size8": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
-                                          field("presampling.cell_share", 0.25)(P), field("presampling.cell_size", 8)(P)),
+        "cells": cells(),
+        "cells_size8": cells(cell_size=8),
+        "cells_share75": cells(cell_share=0.75),
+        "cells_min256": cells(cell_min_lights=256, cell_max_lights=1024),
+        "cells_share30": cells(cell_share=0.3),
+        "cells_share25": cells(cell_share=0.25),
+        "cells_share25_size8": cells(cell_share=0.25, cell_size=8),
         "tiles": field("presampling.local_light_sampling", rn.LocalLightSampling.POWER_TILES),
-        "cells_min64": lambda P: (field("presampling.local_light_sampling", rn.LocalLightSampling.CELLS)(P),
-                                  field("presampling.cell_min_lights", 64)(P)),
+        "cells_min64": cells(cell_min_lights=64),
     }
 
 
