@@ -157,7 +157,7 @@ def build_native_scene(scene_data):
     for inst in scene_data.instances:
         ids = np.array([material_ids[i] for i in inst.materials] or [0], dtype=np.int32)
         s.add_instance(mesh_ids[inst.mesh], _f32(inst.world_from_object, (4,)).reshape(4, 4),
-                       ids, int(inst.key))
+                       ids, int(inst.key), float(inst.terminator_offset))
     for ld in scene_data.lights:
         if ld.type in _LIGHT_TYPES:
             s.add_light(_light(rn, ld))

@@ -75,6 +75,9 @@ class InstanceData:
     world_from_object: np.ndarray  # float32 [4, 4], row-major
     materials: List[int]         # slot -> index into SceneData.materials (len >= 1)
     key: int                     # stable 63-bit identity
+    # Object.shadow_terminator_geometry_offset: the cosine range over which shadow rays of its
+    # smooth-shaded triangles are lifted off the flat facets (Cycles' default 0.1; 0 = off).
+    terminator_offset: float = 0.1
 
 
 @dataclass

@@ -1,7 +1,7 @@
 # Walk depsgraph.object_instances: dedupe geometry, collect instances, materials and lights.
 import numpy as np
 
-from ..utils import gc_paused, matrix_to_numpy, stable_key
+from ..utils import finite_or, gc_paused, matrix_to_numpy, stable_key
 from .data import CancelCheck, InstanceData, SceneData
 from .light import LightBatch, convert_light, linking_warnings
 from .material import (convert_material, default_material, holdout_material,
@@ -210,12 +210,16 @@ def _collect(depsgraph, sd, cache, per_light, cancel):
         if not (obj.visible_camera and obj.visible_shadow):
             warnings.add(f"Object '{obj.name}': ray visibility settings not supported (ignored: "
                          "visible to camera and shadow rays)", key=("visibility", obj.name))
+        if finite_or(getattr(obj, "shadow_terminator_shading_offset", 0.0), 0.0) > 0.0:
+            warnings.add(f"Object '{obj.name}': shadow terminator shading offset not supported "
+                         "(ignored; the geometry offset is)", key=("terminator_shading", obj.name))
         holdout, _ = col.flags(obj, obj_uid, name, view_layer,
                                any(max(sd.materials[m].emission) > 0.0 for m in mats))
         if holdout:
             mats = [col.holdout()] * len(mats)
         sd.instances.append(InstanceData(
-            name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key))
+            name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key,
+            terminator_offset=finite_or(getattr(obj, "shadow_terminator_geometry_offset", 0.1), 0.1)))
     if batch is not None:
         cancel.check()
         sd.lights.extend(batch.convert(warnings, check=cancel.check))

@@ -148,6 +148,23 @@ def test_shadow_catcher_is_warned(scene):
         "material)")
 
 
+def test_shadow_terminator_offsets_are_exported(scene):
+    # Geometry Offset goes to the core per instance (Cycles' default 0.1 kept); Shading Offset is
+    # not implemented and says so.
+    add_camera()
+    plane = add_plane(material=diffuse_material())
+    sd = export()
+    assert sd.instances[0].terminator_offset == pytest.approx(0.1)
+    assert not [w for w in sd.warnings if "terminator" in w]
+    plane.shadow_terminator_geometry_offset = 0.35
+    plane.shadow_terminator_shading_offset = 0.2
+    sd = export()
+    assert sd.instances[0].terminator_offset == pytest.approx(0.35)
+    assert _only(sd.warnings, "terminator") == (
+        "Object 'Plane': shadow terminator shading offset not supported (ignored; the geometry "
+        "offset is)")
+
+
 @pytest.mark.parametrize("per_light", [False, True])
 def test_light_and_shadow_linking_are_warned(scene, per_light):
     from restir_addon.export.data import SceneData

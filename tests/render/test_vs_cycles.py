@@ -44,11 +44,6 @@ LEVELLED_TESTS = 3        # tests per comparison that take compare()'s alpha
 # Scenes where the engine is known not to match Cycles yet: name -> reason. The tests still run
 # and report (non-strict xfail: XPASS once fixed); delete the entry when fixed.
 KNOWN_MISMATCH = {
-    # Measured 2026-12-17: tile min p 1.9e-60, 57 outlier tiles, mean -0.93 % (the bundled demo's
-    # boxes: 0.808 of Cycles lit by its area light, 0.999 after Shade Flat). docs/troubleshooting.md.
-    "geo_smooth_boxes_area": "smooth shading on hard-edged meshes lit at grazing angles: darker than "
-                             "Cycles (issue 9; the diffuse lobe with a tilted smooth normal / shadow "
-                             "terminator offset)",
 }
 
 # Hard gate by default (since 2026-12-13 08:40 every scene passes). Both engines are

@@ -172,6 +172,13 @@ def test_tile_settings_at_their_maxima_fit_in_memory():
     assert np.isfinite(buf).all()
 
 
+def test_the_addon_memory_estimate_counts_what_the_session_allocates():
+    # export/memory.py writes the session's per-pixel bytes down by hand (it runs before the
+    # core is loaded); a buffer or field added to the session must be added there too.
+    from restir_addon.export import memory
+    assert rn.RestirSession.bytes_per_pixel() == memory.SESSION_BYTES_PER_PIXEL
+
+
 def test_a_session_too_large_for_memory_is_refused_before_allocating():
     per_px = rn.RestirSession.bytes_per_pixel()
     assert 300 < per_px < 1000

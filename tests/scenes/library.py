@@ -309,6 +309,27 @@ def geo_smooth_boxes_area():
     return sc
 
 
+@scene("geo_smooth_boxes_principled", spp=32, tags=("geometry", "smooth", "principled"))
+def geo_smooth_boxes_principled():
+    """geo_smooth_boxes_area with Principled boxes (a rough dielectric, a metal, a glossy
+    dielectric) and a point light on the other side: the glossy lobes at a smooth normal that
+    faces away from the viewer (zero in Cycles) and the diffuse base's layering weight there."""
+    sc = new_scene()
+    add_plane("Ground", size=(8.0, 8.0), material=mat_diffuse("Ground", (0.55, 0.55, 0.55)))
+    mats = (mat_principled("Plastic", (0.7, 0.3, 0.2), roughness=0.6),
+            mat_principled("Metal", (0.9, 0.7, 0.4), roughness=0.35, metallic=1.0),
+            mat_principled("Glossy", (0.2, 0.4, 0.7), roughness=0.15))
+    for i, (x, y, h) in enumerate(((-0.9, 0.4, 1.2), (0.2, 0.0, 0.7), (1.0, 0.6, 1.6))):
+        ob = add_box(f"Box{i}", size=(0.6, 0.6, h), location=(x, y, h / 2.0),
+                     rotation=(0, 0, math.radians(25 * i + 10)), material=mats[i])
+        ob.data.shade_smooth()
+    add_light("AREA", energy=300.0, location=(2.5, -1.0, 1.8), rotation=(0, math.radians(70), 0),
+              shape="RECTANGLE", size=2.0, size_y=0.5)
+    add_light("POINT", energy=200.0, location=(-2.0, -1.5, 1.2), shadow_soft_size=0.1)
+    add_persp_camera(sc)
+    return sc
+
+
 @scene("light_visible", spp=32, tags=("light", "visibility"))
 def light_visible():
     """Lights with Object.visible_camera=True (default False): a sphere light and a disk seen."""

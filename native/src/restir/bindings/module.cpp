@@ -9,6 +9,8 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
+#include <cmath>
 #include <memory>
 #include <stdexcept>
 
@@ -300,16 +302,21 @@ NB_MODULE(_restir_native, m) {
             "corner_uvs"_a.noconvert() = nb::none(), "material_indices"_a.noconvert() = nb::none())
         .def(
             "add_instance",
-            [](PyScene& s, uint32_t mesh, const Float44& world_from_object, const IntN& material_ids, int64_t key) {
+            [](PyScene& s, uint32_t mesh, const Float44& world_from_object, const IntN& material_ids, int64_t key,
+               float terminator_offset) {
                 Instance inst;
                 inst.mesh = mesh;
+                // Blender's range is [0, 1]; NaN or out of range falls back to its default.
+                inst.terminator_offset = std::isfinite(terminator_offset) ? std::clamp(terminator_offset, 0.f, 1.f) : 0.1f;
                 inst.world_from_object = to_transform(world_from_object);
                 const int32_t* mi = material_ids.data();
                 for (size_t i = 0; i < material_ids.shape(0); ++i) inst.material_ids.push_back(mi[i] < 0 ? UINT32_MAX : uint32_t(mi[i]));
                 inst.key = key;
                 return s.scene->add_instance(std::move(inst));
             },
-            "mesh_id"_a, "world_from_object"_a.noconvert(), "material_ids"_a.noconvert(), "key"_a = 0)
+            "mesh_id"_a, "world_from_object"_a.noconvert(), "material_ids"_a.noconvert(), "key"_a = 0,
+            "terminator_offset"_a = 0.1f,
+            "terminator_offset: Object.shadow_terminator_geometry_offset (shadow rays of smooth triangles)")
         .def("add_material", [](PyScene& s, const MaterialDesc& m) { return s.scene->add_material(m); })
         .def(
             "add_texture_u8",

@@ -122,6 +122,8 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     g.instance = hit.instance;
                     g.depth = depth;
                     g.offset = sp.offset;
+                    g.lift = sp.lift;
+                    g.lift_cutoff = sp.lift_cutoff;
                     g.roughness = in.roughness;
                     g.albedo_lum = luminance(in.base_color);
                     g.base_color = in.base_color;

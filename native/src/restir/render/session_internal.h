@@ -57,6 +57,7 @@ template <class GBufferPixel>
 SurfacePoint gpixel_surface(const GBufferPixel& g) {
     SurfacePoint sp;
     sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
+    sp.lift = g.lift; sp.lift_cutoff = g.lift_cutoff;
     return sp;
 }
 
@@ -88,6 +89,8 @@ struct RestirSession::GPixel {
     uint32_t instance = 0;
     float depth = 0.f;      // view-axis depth
     float offset = 0.f;     // ray origin offset
+    Vec3 lift;              // shadow-terminator lift and its cutoff (SurfacePoint)
+    float lift_cutoff = 0.f;
     float roughness = 0.f;  // for the material similarity test (and the BSDF when textured)
     float albedo_lum = 0.f;
     Vec3 base_color;        // textured materials: the looked-up inputs (else unused)

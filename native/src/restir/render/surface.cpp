@@ -139,6 +139,11 @@ SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& h
         ns = n;
     }
     sp.ns = ns;
+    if (!mesh.corner_normals.empty() && inst.terminator_offset > 0.f) {
+        sp.lift = terminator_lift(mesh, t, inst.world_from_object, w, u, v, ng);
+        if (is_finite(sp.lift) && !is_black(sp.lift)) sp.lift_cutoff = inst.terminator_offset;
+        else sp.lift = Vec3(0.f);
+    }
     if (!mesh.corner_uvs.empty()) {
         const Vec2 t0 = mesh.corner_uvs[3 * t], t1 = mesh.corner_uvs[3 * t + 1], t2 = mesh.corner_uvs[3 * t + 2];
         sp.uv = {t0.x * w + t1.x * u + t2.x * v, t0.y * w + t1.y * u + t2.y * v};
@@ -181,6 +186,43 @@ float surface_error_offset(const Instance& inst, Vec3 p, const double p_exact[3]
 
 const Material& surface_material(const Scene& scene, const SurfacePoint& sp) {
     return sp.material < scene.materials().size() ? scene.materials()[sp.material] : default_material();
+}
+
+Vec3 terminator_lift(const Mesh& mesh, uint32_t tri, const Transform& world_from_object, float b0, float b1, float b2,
+                     Vec3 ng) {
+    if (mesh.corner_normals.size() < size_t(3) * tri + 3) return Vec3(0.f);
+    const Vec3 V[3] = {mesh.positions[mesh.indices[3 * tri]], mesh.positions[mesh.indices[3 * tri + 1]],
+                       mesh.positions[mesh.indices[3 * tri + 2]]};
+    const Vec3* N = &mesh.corner_normals[3 * size_t(tri)];
+    const Vec3 P = V[0] * b0 + V[1] * b1 + V[2] * b2;  // object space
+    // Unnormalised interpolated normal, mapped like a direction (Cycles: "normal x scale").
+    const Vec3 n = world_from_object.vector(N[0] * b0 + N[1] * b1 + N[2] * b2);
+    // The parabola through the corners with the corner normals' slopes, in barycentric form.
+    const float a = dot(N[2] - N[0], V[0] - V[2]);
+    const float b = dot(N[2] - N[1], V[1] - V[2]);
+    const float c = dot(N[1] - N[0], V[1] - V[0]);
+    float h = a * b0 * (b0 - 1.f) + (a + b + c) * b0 * b1 + b * b1 * (b1 - 1.f);
+    if (dot(n, ng) > 0.f) {
+        // Seen from the side the stored normals point to: at least half the parabola, at most
+        // the lowest of the corners' tangent planes (each raised to clear the triangle).
+        float h0 = std::max(std::max(dot(V[1] - V[0], N[0]), dot(V[2] - V[0], N[0])), 0.f);
+        float h1 = std::max(std::max(dot(V[0] - V[1], N[1]), dot(V[2] - V[1], N[1])), 0.f);
+        float h2 = std::max(std::max(dot(V[0] - V[2], N[2]), dot(V[1] - V[2], N[2])), 0.f);
+        h0 = std::max(dot(V[0] - P, N[0]) + h0, 0.f);
+        h1 = std::max(dot(V[1] - P, N[1]) + h1, 0.f);
+        h2 = std::max(dot(V[2] - P, N[2]) + h2, 0.f);
+        h = std::max(std::min(std::min(h0, h1), h2), h * 0.5f);
+    } else {
+        // From the back: the same construction mirrored (h < 0 lifts towards the viewer).
+        float h0 = std::max(std::max(dot(V[0] - V[1], N[0]), dot(V[0] - V[2], N[0])), 0.f);
+        float h1 = std::max(std::max(dot(V[1] - V[0], N[1]), dot(V[1] - V[2], N[1])), 0.f);
+        float h2 = std::max(std::max(dot(V[2] - V[0], N[2]), dot(V[2] - V[1], N[2])), 0.f);
+        h0 = std::max(dot(P - V[0], N[0]) + h0, 0.f);
+        h1 = std::max(dot(P - V[1], N[1]) + h1, 0.f);
+        h2 = std::max(dot(P - V[2], N[2]) + h2, 0.f);
+        h = std::min(-std::min(std::min(h0, h1), h2), h * 0.5f);
+    }
+    return n * h;
 }
 
 ShadingInputs surface_inputs(const Scene& scene, const Material& m, Vec2 uv) {
@@ -264,14 +306,62 @@ Ray shadow_ray_to(const SurfacePoint& sp, Vec3 d, float dist, Vec3 target, float
     return r;
 }
 
+// How much of sp.lift a shadow ray towards d takes (Cycles' shadow_ray_offset): all of it when
+// the light is at or below the facet's horizon (NgL <= 0) and well above the shading one, fading
+// to none over `cutoff` of cosine above the facet's horizon or near the shading normal's.
+float terminator_amount(const SurfacePoint& sp, Vec3 d) {
+    if (!(sp.lift_cutoff > 0.f)) return 0.f;
+    const float nl = std::fabs(dot(sp.ns, d));
+    const float ngl = dot(sp.ng, d) * (dot(sp.ns, d) < 0.f ? -1.f : 1.f);
+    const float c = sp.lift_cutoff;
+    return nl < c ? clampf(2.f - (ngl + nl) / c, 0.f, 1.f) : clampf(1.f - ngl / c, 0.f, 1.f);
+}
+
+// The shading point as a shadow ray towards d leaves it: lifted by the terminator offset. The
+// lifted point is a float rounding of p + lift, so its error bound grows by that rounding.
+SurfacePoint lifted(const SurfacePoint& sp, Vec3 d, bool& skip_self, bool& moved) {
+    skip_self = true;
+    moved = false;
+    const float amount = terminator_amount(sp, d);
+    if (!(amount > 0.f)) return sp;
+    SurfacePoint q = sp;
+    q.p = sp.p + sp.lift * amount;
+    if (!coord_valid(q.p)) return sp;
+    const float qa = max_abs(q.p);
+    q.offset = sp.offset + 2.f * (next_float_up(qa) - qa);
+    moved = true;
+    // Cycles skips the own triangle only when the light is above its plane; below it the
+    // lifted ray is meant to hit the triangle when it passes through it.
+    skip_self = dot(sp.ng, d) > 0.f;
+    return q;
+}
+
 }  // namespace
 
 Ray spawn_shadow_ray(const SurfacePoint& sp, Vec3 d, float dist) {
-    return shadow_ray_to(sp, d, dist, sp.p + d * dist, 1.f);
+    bool skip_self = true, moved = false;
+    const SurfacePoint q = lifted(sp, d, skip_self, moved);
+    Ray r = shadow_ray_to(q, d, dist, sp.p + d * dist, 1.f);
+    if (!skip_self) r.skip_instance[0] = r.skip_prim[0] = k_no_prim;
+    return r;
 }
 
 Ray spawn_shadow_ray(const SurfacePoint& sp, const LightSample& ls) {
-    Ray r = shadow_ray_to(sp, ls.wi, ls.dist, ls.position, ls.cos_light);
+    bool skip_self = true, moved = false;
+    const SurfacePoint q = lifted(sp, ls.wi, skip_self, moved);
+    // From the lifted origin to the sampled point (Cycles aims the ray anew from there).
+    Vec3 d = ls.wi;
+    float dist = ls.dist;
+    if (moved && dist < 1e37f) {
+        const Vec3 to = ls.position - q.p;
+        const float len = length(to);
+        if (len > 0.f && is_finite(len)) {
+            d = to * (1.f / len);
+            dist = len;
+        }
+    }
+    Ray r = shadow_ray_to(q, d, dist, ls.position, ls.cos_light);
+    if (!skip_self) r.skip_instance[0] = r.skip_prim[0] = k_no_prim;
     // The emissive triangle sampled is not its own occluder.
     r.skip_instance[1] = ls.instance;
     r.skip_prim[1] = ls.prim;

@@ -33,6 +33,10 @@ struct SurfacePoint {
     uint32_t instance = k_no_prim;  // the triangle hit (k_no_prim when rebuilt from a G-buffer)
     uint32_t prim = k_no_prim;
     float offset = 0.f;  // floating-point error bound of p along ng (surface_error_offset)
+    // Shadow-terminator geometry offset (terminator_lift): the full lift of shadow-ray origins
+    // off a smooth-shaded triangle, and the object's cutoff (0: off, flat or not a mesh).
+    Vec3 lift;
+    float lift_cutoff = 0.f;
 };
 
 // Material used for triangles whose slot points nowhere (grey diffuse, like Blender's default).
@@ -59,10 +63,22 @@ inline Bsdf surface_bsdf(const Scene& scene, const Material& m, const SurfacePoi
 float surface_error_offset(const Instance& inst, Vec3 p, const double p_exact[3], Vec3 p_obj, Vec3 ng,
                            float extent_obj);
 
+// Hanika's shadow-terminator offset ("Hacking the Shadow Terminator", Ray Tracing Gems II ch. 4),
+// as Cycles applies it (kernel/light/sample.h, shadow_ray_smooth_surface_offset): the height, above
+// the flat triangle, of the curved surface its corner normals describe (a parabola through the
+// corners, bounded by the tangent planes at the corners), along the interpolated normal, world
+// space. b0, b1, b2: barycentric weights of the triangle's corners; ng: the world geometric normal
+// on the viewer's side. Zero for a triangle without corner normals.
+Vec3 terminator_lift(const Mesh& mesh, uint32_t tri, const Transform& world_from_object, float b0, float b1, float b2,
+                     Vec3 ng);
+
 // Ray leaving sp towards direction d (unit): origin pushed past the error bound along the
 // geometric normal on d's side (pbrt-v4 OffsetRayOrigin), and skipping sp's own triangle.
 Ray spawn_ray(const SurfacePoint& sp, Vec3 d, float tfar = 3.0e38f);
-// Shadow ray from sp towards a light sample: ends short of the sampled point by the points' error
+// Shadow ray from sp towards a light sample: origin lifted by sp.lift near the shadow terminator
+// (Cycles' shadow_ray_offset: in full where the light is at or below the flat facet's horizon,
+// blended out over sp.lift_cutoff of cosine; the own triangle may then be hit when the light is
+// below it), ends short of the sampled point by the points' error
 // bounds (divided by the cosine at the light), never by a relative epsilon, and skips the sampled
 // emissive triangle.
 Ray spawn_shadow_ray(const SurfacePoint& sp, const LightSample& ls);

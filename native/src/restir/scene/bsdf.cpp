@@ -245,14 +245,48 @@ Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, 
     init_weights();
 }
 
+namespace {
+
+// Cycles' ensure_valid_specular_reflection (kernel/closure/bsdf_util.h): when the mirror
+// reflection of wo about the shading normal n would point below the geometric surface, n is
+// turned towards ng just enough that it clears it (by min(0.9 cos_o_geometric, 0.01)). Used
+// for the glossy lobes only; the diffuse lobe keeps n.
+Vec3 valid_specular_normal(Vec3 ng, Vec3 wo, Vec3 n) {
+    const Vec3 r = n * (2.f * dot(n, wo)) - wo;
+    const float iz = dot(wo, ng);
+    const float threshold = std::min(0.9f * iz, 0.01f);
+    if (dot(ng, r) >= threshold) return n;
+    // Frame with ng as z and n in the x-z plane; solve 4a z^4 - 2b z^2 + c = 0 for n'.z (the one
+    // root of the unsquared equation, chosen by the sign of wo.x).
+    const Vec3 x = safe_normalize(n - ng * dot(n, ng), n);
+    const float ix = dot(wo, x);
+    const float a = ix * ix + iz * iz;
+    const float b = 2.f * (a + iz * threshold);
+    const float c = (threshold + iz) * (threshold + iz);
+    if (!(a > 0.f)) return n;
+    const float disc = safe_sqrt(b * b - 4.f * a * c);
+    const float nz2 = ix < 0.f ? 0.25f * (b + disc) / a : 0.25f * (b - disc) / a;
+    const Vec3 out = x * safe_sqrt(1.f - nz2) + ng * safe_sqrt(nz2);
+    return is_finite(out) ? safe_normalize(out, n) : n;
+}
+
+}  // namespace
+
 bool Bsdf::init_frame(Vec3 wo, Vec3 n_shading) {
-    // Shading normals can face away from the viewer at silhouettes; fall back to the geometric
-    // normal there instead of producing black or negative cosines (S24).
-    Vec3 ns = n_shading;
-    if (!(dot(ns, wo) > 1e-4f)) ns = m_ng;
-    m_frame = Frame::from_normal(ns);
-    m_wo_local = m_frame.to_local(wo);
-    return m_wo_local.z > 1e-6f;
+    // Cycles' convention (closure/bsdf_diffuse.h, bsdf_microfacet.h, svm/closure.h): the diffuse
+    // lobe uses the shading normal as it is, also where it faces away from the viewer
+    // (silhouettes of smooth meshes), and never looks at wo; the glossy lobes use it turned
+    // towards ng where its mirror direction would leave the surface (Principled's default
+    // "Bump Map Correction"), and are zero for wo below that (init_weights). No fallback to ng:
+    // that lit a smooth mesh's silhouettes with the flat facet's cosine, unlike Cycles.
+    m_frame = Frame::from_normal(n_shading);
+    const bool same = n_shading.x == m_ng.x && n_shading.y == m_ng.y && n_shading.z == m_ng.z;
+    const Vec3 n_spec = (m_mat->desc.kind == MaterialKind::Principled && !same)
+                            ? valid_specular_normal(m_ng, wo, n_shading)
+                            : n_shading;
+    m_spec_frame = Frame::from_normal(n_spec);
+    m_wo_local = m_spec_frame.to_local(wo);
+    return is_finite(m_wo_local) && is_finite(m_frame.n);
 }
 
 void Bsdf::init_weights() {
@@ -261,6 +295,16 @@ void Bsdf::init_weights() {
         m_w_diffuse = m_base;
         m_w_dielectric = 0.f;
         m_w_metal = 0.f;
+        m_p_diffuse = 1.f;
+        m_valid = !::restir::is_black(m_w_diffuse);
+        return;
+    }
+    if (!(m_wo_local.z > 0.f)) {
+        // Viewer below the (corrected) glossy normal: Cycles' microfacet lobes are zero there
+        // (cos_NI <= 0); the diffuse base keeps its layering weight at grazing incidence.
+        m_w_dielectric = 0.f;
+        m_w_metal = 0.f;
+        m_w_diffuse = m_base * ((1.f - m_metallic) * std::max(0.f, 1.f - m_e_diel * luminance(d.specular_tint)));
         m_p_diffuse = 1.f;
         m_valid = !::restir::is_black(m_w_diffuse);
         return;
@@ -297,17 +341,24 @@ void Bsdf::init_weights() {
 BsdfEval Bsdf::eval(Vec3 wi) const {
     BsdfEval r;
     if (!m_valid) return r;
-    // Reflection only: wi must be on the viewer's side of the geometric surface.
-    if (!(dot(wi, m_ng) > 0.f)) return r;
-    const Vec3 wil = m_frame.to_local(wi);
-    if (!(wil.z > 0.f)) return r;
-    const Vec3 wol = m_wo_local;
-    const MaterialDesc& d = m_mat->desc;
-    r.diffuse = m_w_diffuse * (wil.z * k_inv_pi);
+    // Reflection only, judged by the shading normal: as in Cycles, evaluation does not test ng
+    // (a light just below a smooth mesh's flat facet still lights it, where the shadow ray's
+    // terminator offset lets it through, surface.h); sampling does (sample()).
+    const float cos_d = dot(wi, m_frame.n);
+    float pdf_diffuse = 0.f;
+    if (cos_d > 0.f) {
+        r.diffuse = m_w_diffuse * (cos_d * k_inv_pi);
+        pdf_diffuse = cosine_hemisphere_pdf_sa(cos_d);
+    }
     float pdf_spec = 0.f;
-    if (d.kind == MaterialKind::Principled) {
-        const float spec = ggx_reflect_eval(m_alpha, wol, wil, &pdf_spec);
-        if (spec > 0.f) {
+    const MaterialDesc& d = m_mat->desc;
+    if (d.kind == MaterialKind::Principled && (m_w_dielectric > 0.f || m_w_metal > 0.f)) {
+        const Vec3 wil = m_spec_frame.to_local(wi);
+        const Vec3 wol = m_wo_local;
+        const float spec = wil.z > 0.f ? ggx_reflect_eval(m_alpha, wol, wil, &pdf_spec) : 0.f;
+        // Cycles' bump shadowing term: a glossy lobe on a corrected normal gives nothing towards
+        // directions below the shading normal (its density stays, as there).
+        if (spec > 0.f && cos_d >= 0.f) {
             const Vec3 h = safe_normalize(wol + wil);
             const float woh = dot(wol, h);
             Vec3 s(0.f);
@@ -317,21 +368,26 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
             r.specular = s * spec;
         }
     }
-    r.pdf_sa = m_p_diffuse * cosine_hemisphere_pdf_sa(wil.z) + (1.f - m_p_diffuse) * pdf_spec;
+    r.pdf_sa = m_p_diffuse * pdf_diffuse + (1.f - m_p_diffuse) * pdf_spec;
     return r;
 }
 
 bool Bsdf::sample(Vec3 u, BsdfSample& out) const {
     if (!m_valid) return false;
-    Vec3 wil;
     if (u.x < m_p_diffuse) {
-        wil = sample_cosine_hemisphere({u.y, u.z});
+        const Vec3 wil = sample_cosine_hemisphere({u.y, u.z});
+        if (!(wil.z > 0.f)) return false;
+        out.wi = safe_normalize(m_frame.to_world(wil), m_frame.n);
     } else {
         const Vec3 h = ggx_sample_vndf(m_alpha, m_wo_local, {u.y, u.z});
-        wil = h * (2.f * dot(m_wo_local, h)) - m_wo_local;
+        const Vec3 wil = h * (2.f * dot(m_wo_local, h)) - m_wo_local;
+        if (!(wil.z > 0.f)) return false;
+        out.wi = safe_normalize(m_spec_frame.to_world(wil), m_spec_frame.n);
     }
-    if (!(wil.z > 0.f)) return false;
-    out.wi = safe_normalize(m_frame.to_world(wil), m_frame.n);
+    // Sampled directions into the geometry are lost, as in Cycles (the check against ng is made
+    // when sampling only): the BSDF technique's density there is eval's pdf_sa nevertheless,
+    // which is what the light technique's MIS weight uses in both renderers.
+    if (!(dot(out.wi, m_ng) > 0.f)) return false;
     out.eval = eval(out.wi);
     return out.eval.pdf_sa > 0.f && is_finite(out.eval.pdf_sa);
 }

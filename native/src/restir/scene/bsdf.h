@@ -116,7 +116,7 @@ class Bsdf {
     Vec3 normal() const { return m_frame.n; }
 
   private:
-    bool init_frame(Vec3 wo, Vec3 n_shading);  // false: wo below the shading hemisphere
+    bool init_frame(Vec3 wo, Vec3 n_shading);  // false: degenerate input
     void init_weights();                         // lobe weights from m_base, m_metallic, m_e_*
 
     const Material* m_mat;
@@ -125,9 +125,10 @@ class Bsdf {
     float m_metallic = 0.f;
     float m_e_ggx = 1.f;    // F = 1 directional albedo at wo
     float m_e_diel = 0.f;   // dielectric directional albedo at wo (table value, before tint)
-    Frame m_frame;
+    Frame m_frame;        // the shading normal's (diffuse lobe)
+    Frame m_spec_frame;   // the glossy lobes' normal (turned towards ng where needed, init_frame)
     Vec3 m_ng;
-    Vec3 m_wo_local;
+    Vec3 m_wo_local;      // wo in m_spec_frame
     bool m_valid = false;
     // Lobe weights at this wo.
     Vec3 m_w_diffuse;     // base_color * (1 - metallic) * (1 - E_dielectric(wo))

@@ -336,6 +336,102 @@ TEST(BsdfSampling, SampleReturnsEvalOfItsDirection) {
     }
 }
 
+// ---- Smooth shading normals: Cycles' conventions ---------------------------------------------------------------
+
+// A smooth normal tilted 30 degrees off the facet (a low-poly mesh near an edge).
+const Vec3 k_tilted = safe_normalize(Vec3(std::sin(0.5236f), 0.f, std::cos(0.5236f)));
+
+TEST(BsdfSmoothNormal, EvalJudgesByTheShadingNormalOnly) {
+    // A light just below the flat facet but above the shading normal lights a diffuse surface
+    // (Cycles' eval has no ng test; the shadow ray's terminator offset decides), by cos(ns, wi).
+    const Material m = make_material(white(MaterialKind::Diffuse, 0.f, 0.5f, MicrofacetModel::GGX));
+    const Bsdf b(m, wo_at(0.7f), k_tilted, k_n);
+    const Vec3 wi = safe_normalize(Vec3(1.f, 0.f, -0.1f));
+    ASSERT_LT(dot(wi, k_n), 0.f);
+    const BsdfEval e = b.eval(wi);
+    EXPECT_NEAR(e.diffuse.y, dot(wi, k_tilted) * k_inv_pi, 1e-6f);
+    EXPECT_NEAR(e.pdf_sa, dot(wi, k_tilted) * k_inv_pi, 1e-6f);
+    EXPECT_EQ(b.eval(safe_normalize(Vec3(-1.f, 0.f, 0.3f))).pdf_sa, 0.f);  // below the shading normal
+}
+
+TEST(BsdfSmoothNormal, DiffuseIgnoresAViewerBelowTheShadingNormal) {
+    // At a smooth mesh's silhouette the shading normal faces away from the viewer: the diffuse
+    // lobe is unchanged (it never reads wo), the glossy lobes are zero (cos_NI <= 0 in Cycles).
+    const Vec3 wo_below = safe_normalize(Vec3(-1.f, 0.f, 0.2f));
+    ASSERT_LT(dot(wo_below, k_tilted), 0.f);
+    const Vec3 wi = safe_normalize(Vec3(0.3f, 0.2f, 1.f));
+    const Material dif = make_material(white(MaterialKind::Diffuse, 0.f, 0.5f, MicrofacetModel::GGX));
+    const BsdfEval above = Bsdf(dif, wo_at(0.8f), k_tilted, k_n).eval(wi);
+    const BsdfEval below = Bsdf(dif, wo_below, k_tilted, k_n).eval(wi);
+    EXPECT_FLOAT_EQ(below.diffuse.y, above.diffuse.y);
+    EXPECT_GT(below.diffuse.y, 0.f);
+    // The glossy lobes turn their normal towards ng until wo's mirror direction clears the
+    // surface (Cycles' ensure_valid_specular_reflection): a metal still reflects, into directions
+    // above ng, and gives nothing below the shading normal (the bump shadowing term).
+    const Material metal = make_material(white(MaterialKind::Principled, 1.f, 0.3f, MicrofacetModel::MultiGGX));
+    const Bsdf bm(metal, wo_below, k_tilted, k_n);
+    ASSERT_FALSE(bm.is_black());
+    Rng rng(61, 62, 63);
+    int produced = 0;
+    for (int k = 0; k < 4000; ++k) {
+        BsdfSample bs;
+        if (!bm.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) continue;
+        ++produced;
+        ASSERT_GT(dot(bs.wi, k_n), 0.f);
+        if (dot(bs.wi, k_tilted) < 0.f) ASSERT_EQ(bs.eval.specular.y, 0.f);
+    }
+    EXPECT_GT(produced, 2000);
+    const Vec3 mirror_ng = reflect_z(wo_below);  // wo's mirror about ng: the corrected lobe's side
+    EXPECT_GT(bm.eval(safe_normalize(mirror_ng + Vec3(0.f, 0.f, 0.3f))).specular.y, 0.f);
+    // A dielectric keeps its diffuse base there, under a finite corrected glossy layer.
+    const Material plastic = make_material(white(MaterialKind::Principled, 0.f, 0.3f, MicrofacetModel::MultiGGX));
+    const BsdfEval p = Bsdf(plastic, wo_below, k_tilted, k_n).eval(wi);
+    EXPECT_GT(p.diffuse.y, 0.f);
+    EXPECT_TRUE(is_finite(p.specular));
+}
+
+TEST(BsdfSmoothNormal, SamplesBelowTheFacetAreLostNotRedistributed) {
+    // sample() drops directions below ng (Cycles: pdf 0) and keeps eval's density elsewhere:
+    // chi-square against eval().pdf_sa restricted to ng's hemisphere, and the lost fraction
+    // equals eval's probability below ng.
+    for (const MaterialDesc& d : {white(MaterialKind::Diffuse, 0.f, 0.5f, MicrofacetModel::GGX),
+                                  white(MaterialKind::Principled, 0.f, 0.4f, MicrofacetModel::MultiGGX)}) {
+        const Material m = make_material(d);
+        const Bsdf b(m, wo_at(0.6f, 3.1f), k_tilted, k_n);
+        test::SphericalGrid g;
+        g.frame = Frame::from_normal(k_tilted);
+        g.t_max = 2.0;  // glossy samples about the corrected normal may leave ns' hemisphere
+        g.n_t = 64;
+        g.n_phi = 64;
+        g.sub = 12;
+        const uint64_t n = 400000;
+        auto pdf_above = [&](Vec3 wi) { return dot(wi, k_n) > 0.f ? double(b.eval(wi).pdf_sa) : 0.0; };
+        uint64_t produced = 0;
+        const test::Chi2Outcome r = test::spherical_chi2(
+            g,
+            [&](Rng& rng, Vec3& dir) {
+                BsdfSample bs;
+                if (!b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) return false;
+                dir = bs.wi;
+                ++produced;
+                return true;
+            },
+            pdf_above, n, 900, nullptr, 5e-5 * double(n));
+        EXPECT_TRUE(r.pass) << describe(d, 0.6f) << ": " << r.message;
+        // Probability mass of eval's density below the facet, by stratified quadrature.
+        double below = 0.0;
+        const int k = 400;
+        for (int i = 0; i < k; ++i)
+            for (int j = 0; j < k; ++j) {
+                const Vec3 wi = sample_uniform_sphere({(i + 0.5f) / k, (j + 0.5f) / k});
+                if (dot(wi, k_n) <= 0.f) below += double(b.eval(wi).pdf_sa) * 4.0 * k_pi / (double(k) * k);
+            }
+        const double lost = 1.0 - double(produced) / double(n);
+        EXPECT_GT(below, 0.01) << describe(d, 0.6f);
+        EXPECT_NEAR(lost, below, 0.01) << describe(d, 0.6f);
+    }
+}
+
 // ---- Fresnel and microfacet building blocks -------------------------------------------------------------------
 
 TEST(Fresnel, DielectricKnownValues) {

@@ -40,6 +40,9 @@ struct Instance {
     // Emissive triangle lights of this instance: prim -> light index, or -1. Filled by commit().
     std::vector<int32_t> prim_light;
     bool flip_normals = false;            // negative determinant (mirrored)
+    // Object > Shading > Shadow Terminator > Geometry Offset (Cycles' default 0.1): the cosine
+    // range over which shadow rays of smooth-shaded triangles are lifted (render/surface.h).
+    float terminator_offset = 0.1f;
     bool enabled = true;                  // false: singular/non-finite transform, not rendered
 };
 
