@@ -365,7 +365,16 @@ LightTree::LightTree(const std::vector<LightDesc>& lights, float scene_radius) {
             m_infinite_pmf.push_back(float(inf_w[k] / infinite_power));
         }
         m_infinite_cdf.back() = 1.0;
-        m_p_infinite = prims.empty() ? 1.f : float(infinite_power / (infinite_power + local_power));
+        // The share of the infinite lights from their power against the local lights' is a guess
+        // that does not look at the receiver (the world's power grows with the scene's radius
+        // squared: one far-away triangle makes it swamp every lamp). Neither side gets less than
+        // k_min_share, so a wrong guess costs at most 1 / (1 - k_min_share) in variance on one
+        // side instead of starving the other (a defensive mixture; the pmf stays exact).
+        constexpr double k_min_share = 0.05;
+        const double share = infinite_power / (infinite_power + local_power);
+        m_p_infinite = prims.empty() ? 1.f
+                                     : float(std::clamp(std::isfinite(share) ? share : 0.5, k_min_share,
+                                                        1.0 - k_min_share));
     }
     if (!prims.empty()) {
         // Emissive triangles of one instance form one object: the top of the tree splits objects

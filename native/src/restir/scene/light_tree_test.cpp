@@ -277,6 +277,28 @@ TEST(LightTree, DegenerateInput) {
     EXPECT_EQ(none.pmf(ctx, 0), 0.f);
 }
 
+TEST(LightTree, NeitherInfiniteNorLocalLightsAreStarved) {
+    // A huge scene radius (one far-away triangle) makes the world's estimated power swamp a lamp,
+    // and a dim world next to a bright lamp the other way round: each side keeps 5 %.
+    std::vector<LightDesc> lights(2);
+    lights[0].type = LightType::Point;
+    lights[0].position = Vec3(0.f, 0.f, 2.f);
+    lights[0].emission = Vec3(100.f);
+    lights[1].type = LightType::World;
+    lights[1].emission = Vec3(0.05f);
+    for (auto& l : lights) ASSERT_TRUE(finalize_light(l));
+    const LightSampleContext ctx{Vec3(0.f), Vec3(0.f, 0.f, 1.f)};
+    const LightTree far(lights, 1e6f);
+    EXPECT_NEAR(far.infinite_share(), 0.95f, 1e-6f);
+    EXPECT_NEAR(far.pmf(ctx, 0), 0.05f, 1e-6f);
+    lights[1].emission = Vec3(1e-9f);
+    ASSERT_TRUE(finalize_light(lights[1]));
+    const LightTree dim(lights, 1.f);
+    EXPECT_NEAR(dim.infinite_share(), 0.05f, 1e-6f);
+    EXPECT_NEAR(dim.pmf(ctx, 1), 0.05f, 1e-6f);
+    EXPECT_NEAR(dim.pmf(ctx, 0) + dim.pmf(ctx, 1), 1.f, 1e-6f);
+}
+
 // Build time at 10k / 100k / 1M emitters (not asserted; run with
 // --gtest_also_run_disabled_tests --gtest_filter=*BuildTime*).
 TEST(LightTree, DISABLED_BuildTime) {
