@@ -89,6 +89,129 @@ Vec2 invert_uniform_triangle(Vec2 b12) {
     return {u, v};
 }
 
+namespace {
+
+struct D3 {
+    double x, y, z;
+};
+D3 d3(Vec3 v) { return {double(v.x), double(v.y), double(v.z)}; }
+D3 operator-(D3 a, D3 b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+D3 operator+(D3 a, D3 b) { return {a.x + b.x, a.y + b.y, a.z + b.z}; }
+D3 operator*(D3 a, double s) { return {a.x * s, a.y * s, a.z * s}; }
+double dot(D3 a, D3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+D3 cross(D3 a, D3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+double len2(D3 a) { return dot(a, a); }
+D3 unit(D3 a) {
+    const double l = std::sqrt(len2(a));
+    return l > 0.0 ? a * (1.0 / l) : D3{0.0, 0.0, 0.0};
+}
+// Angle between unit vectors, accurate near 0 and pi (pbrt-v4 AngleBetween).
+double angle_between(D3 a, D3 b) {
+    if (dot(a, b) < 0.0) return M_PI - 2.0 * std::asin(std::min(1.0, std::sqrt(len2(a + b)) * 0.5));
+    return 2.0 * std::asin(std::min(1.0, std::sqrt(len2(b - a)) * 0.5));
+}
+D3 gram_schmidt(D3 v, D3 w) { return v - w * dot(v, w); }
+
+struct SphTri {
+    D3 a, b, c;              // unit directions to the vertices
+    D3 n_ab, n_bc, n_ca;     // unit normals of the great circles through them
+    double alpha = 0.0, beta = 0.0, gamma = 0.0;  // interior angles at a, b, c
+    double area = 0.0;       // solid angle
+};
+
+bool spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, SphTri& t) {
+    const D3 pd = d3(p);
+    t.a = unit(d3(v0) - pd);
+    t.b = unit(d3(v1) - pd);
+    t.c = unit(d3(v2) - pd);
+    t.n_ab = cross(t.a, t.b);
+    t.n_bc = cross(t.b, t.c);
+    t.n_ca = cross(t.c, t.a);
+    if (!(len2(t.n_ab) > 0.0) || !(len2(t.n_bc) > 0.0) || !(len2(t.n_ca) > 0.0)) return false;
+    // p on (or within rounding of) the triangle's plane: the three directions are coplanar and the
+    // "spherical triangle" is a degenerate one (a lune of 2 pi, or nothing).
+    if (!(std::fabs(dot(t.a, cross(t.b, t.c))) > 1e-12)) return false;
+    t.n_ab = unit(t.n_ab);
+    t.n_bc = unit(t.n_bc);
+    t.n_ca = unit(t.n_ca);
+    t.alpha = angle_between(t.n_ab, t.n_ca * -1.0);
+    t.beta = angle_between(t.n_bc, t.n_ab * -1.0);
+    t.gamma = angle_between(t.n_ca, t.n_bc * -1.0);
+    t.area = t.alpha + t.beta + t.gamma - M_PI;
+    return t.area > 0.0 && std::isfinite(t.area);
+}
+
+}  // namespace
+
+float spherical_triangle_solid_angle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p) {
+    SphTri t;
+    return spherical_triangle(v0, v1, v2, p, t) ? float(t.area) : 0.f;
+}
+
+bool sample_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec2 u, Vec2* b12, float* solid_angle) {
+    SphTri t;
+    if (!spherical_triangle(v0, v1, v2, p, t)) return false;
+    // Sub-triangle (a, b, c') of area u0 A: c' on the arc a-c, then a point on the arc b-c'.
+    const double ap_pi = double(u.x) * t.area + M_PI;  // A' + pi
+    const double cos_alpha = std::cos(t.alpha), sin_alpha = std::sin(t.alpha);
+    const double sin_phi = std::sin(ap_pi) * cos_alpha - std::cos(ap_pi) * sin_alpha;
+    const double cos_phi = std::cos(ap_pi) * cos_alpha + std::sin(ap_pi) * sin_alpha;
+    const double k1 = cos_phi + cos_alpha;
+    const double k2 = sin_phi - sin_alpha * dot(t.a, t.b);
+    const double den = (k2 * sin_phi + k1 * cos_phi) * sin_alpha;
+    double cos_bp = den != 0.0 ? (k2 + (k2 * cos_phi - k1 * sin_phi) * cos_alpha) / den : 1.0;
+    cos_bp = std::clamp(std::isfinite(cos_bp) ? cos_bp : 1.0, -1.0, 1.0);
+    const double sin_bp = std::sqrt(std::max(0.0, 1.0 - cos_bp * cos_bp));
+    const D3 cp = t.a * cos_bp + unit(gram_schmidt(t.c, t.a)) * sin_bp;
+    const double cos_theta = 1.0 - double(u.y) * (1.0 - dot(cp, t.b));
+    const double sin_theta = std::sqrt(std::max(0.0, 1.0 - cos_theta * cos_theta));
+    const D3 w = t.b * cos_theta + unit(gram_schmidt(cp, t.b)) * sin_theta;
+    // Where w meets the triangle's plane (Moller-Trumbore, in double).
+    const D3 e1 = d3(v1) - d3(v0), e2 = d3(v2) - d3(v0);
+    const D3 s1 = cross(w, e2);
+    const double div = dot(s1, e1);
+    if (!(div != 0.0) || !std::isfinite(div)) return false;
+    const D3 s = d3(p) - d3(v0);
+    double b1 = dot(s, s1) / div;
+    double b2 = dot(w, cross(s, e1)) / div;
+    b1 = std::clamp(std::isfinite(b1) ? b1 : 0.0, 0.0, 1.0);
+    b2 = std::clamp(std::isfinite(b2) ? b2 : 0.0, 0.0, 1.0);
+    if (b1 + b2 > 1.0) {
+        const double k = 1.0 / (b1 + b2);
+        b1 *= k;
+        b2 *= k;
+    }
+    *b12 = Vec2{float(b1), float(b2)};
+    *solid_angle = float(t.area);
+    return *solid_angle > 0.f;
+}
+
+Vec2 invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 wf) {
+    SphTri t;
+    if (!spherical_triangle(v0, v1, v2, p, t)) return Vec2{0.5f, 0.5f};
+    const D3 w = unit(d3(wf));
+    // c': where the great circle through b and w meets the arc a-c.
+    D3 cp = unit(cross(cross(t.b, w), cross(t.c, t.a)));
+    if (dot(cp, t.a + t.c) < 0.0) cp = cp * -1.0;
+    // u0: the area of the sub-triangle (a, b, c') over the whole (0 when c' is a). pbrt-v4 takes
+    // c' within 0.1 degrees of a as a; that is most of a sliver's arc a-c, so only an exactly
+    // degenerate sub-triangle is taken as 0 here.
+    double u0 = 0.0;
+    D3 n_acp = cross(t.a, cp);
+    if (len2(n_acp) > 1e-30) {
+        D3 n_cpb = cross(cp, t.b);
+        if (!(len2(n_cpb) > 0.0)) return Vec2{0.5f, 0.5f};
+        n_cpb = unit(n_cpb);
+        n_acp = unit(n_acp);
+        const double ap = t.alpha + angle_between(t.n_ab, n_cpb) + angle_between(n_acp, n_cpb * -1.0) - M_PI;
+        u0 = ap / t.area;
+    }
+    const double den = 1.0 - dot(cp, t.b);
+    const double u1 = den > 0.0 ? (1.0 - dot(w, t.b)) / den : 0.0;
+    return Vec2{float(std::clamp(std::isfinite(u0) ? u0 : 0.0, 0.0, 1.0)),
+                float(std::clamp(std::isfinite(u1) ? u1 : 0.0, 0.0, 1.0))};
+}
+
 float power_heuristic(float pdf_a, float pdf_b) {
     if (!(pdf_a > 0.f)) return 0.f;
     if (!is_finite(pdf_a)) return 1.f;

@@ -3,6 +3,7 @@
 // Chi-square machinery: chi2_test.cpp (Pearson, pooled cells < 5, Sidak-corrected 0.01).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -221,6 +222,106 @@ TEST(Warps, UniformTriangleInversionRoundTrip) {
     }
     const Vec2 z = invert_uniform_triangle(Vec2{0.f, 0.f});
     EXPECT_TRUE(is_finite(z.x) && is_finite(z.y));
+}
+
+// ---- spherical triangles ---------------------------------------------------------------------------------
+
+struct TriCase {
+    Vec3 v0, v1, v2, p;
+    const char* name;
+};
+
+std::vector<TriCase> tri_cases() {
+    return {
+        {{-1.f, -1.f, 0.f}, {1.f, -1.f, 0.f}, {0.f, 1.5f, 0.f}, {0.1f, 0.f, 0.3f}, "large and near (a wall)"},
+        {{-1.f, -1.f, 0.f}, {1.f, -1.f, 0.f}, {0.f, 1.5f, 0.f}, {0.2f, -0.3f, -0.05f}, "from behind, almost on it"},
+        {{0.f, 0.f, 0.f}, {2.f, 0.f, 0.f}, {0.f, 0.2f, 0.f}, {3.f, 0.5f, 0.4f}, "sliver, off to the side"},
+        {{10.f, 0.f, 5.f}, {10.5f, 0.3f, 5.f}, {10.1f, 0.6f, 5.2f}, {10.2f, 0.3f, 4.f}, "small, 1 unit away"},
+    };
+}
+
+// Van Oosterom & Strackee's closed form of a triangle's solid angle, in double.
+double solid_angle_reference(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p) {
+    auto d = [&](Vec3 v) { return std::array<double, 3>{double(v.x) - p.x, double(v.y) - p.y, double(v.z) - p.z}; };
+    const auto a = d(v0), b = d(v1), c = d(v2);
+    auto dt = [](const std::array<double, 3>& x, const std::array<double, 3>& y) {
+        return x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
+    };
+    auto ln = [&](const std::array<double, 3>& x) { return std::sqrt(dt(x, x)); };
+    const double triple = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
+                          a[2] * (b[0] * c[1] - b[1] * c[0]);
+    const double la = ln(a), lb = ln(b), lc = ln(c);
+    const double den = la * lb * lc + dt(a, b) * lc + dt(a, c) * lb + dt(b, c) * la;
+    return std::fabs(2.0 * std::atan2(triple, den));
+}
+
+bool ray_hits(const TriCase& t, Vec3 w) {
+    const Vec3 e1 = t.v1 - t.v0, e2 = t.v2 - t.v0, s1 = cross(w, e2);
+    const float div = dot(s1, e1);
+    if (div == 0.f) return false;
+    const Vec3 s = t.p - t.v0;
+    const float b1 = dot(s, s1) / div, b2 = dot(w, cross(s, e1)) / div, tt = dot(e2, cross(s, e1)) / div;
+    return b1 >= 0.f && b2 >= 0.f && b1 + b2 <= 1.f && tt > 0.f;
+}
+
+TEST(SphericalTriangle, SolidAngleMatchesTheClosedForm) {
+    for (const TriCase& t : tri_cases()) {
+        const double ref = solid_angle_reference(t.v0, t.v1, t.v2, t.p);
+        EXPECT_NEAR(spherical_triangle_solid_angle(t.v0, t.v1, t.v2, t.p), ref, 1e-5 * ref + 1e-9) << t.name;
+    }
+    // On the plane: no solid angle, no sample.
+    const TriCase& w = tri_cases()[0];
+    const Vec3 on = Vec3(0.2f, 0.1f, 0.f);
+    EXPECT_EQ(spherical_triangle_solid_angle(w.v0, w.v1, w.v2, on), 0.f);
+    Vec2 b;
+    float sa = 1.f;
+    EXPECT_FALSE(sample_spherical_triangle(w.v0, w.v1, w.v2, on, Vec2{0.3f, 0.6f}, &b, &sa));
+}
+
+TEST(SphericalTriangle, SamplesHitTheTriangleAndInvertBackToTheirU) {
+    for (const TriCase& t : tri_cases()) {
+        Rng rng(41, 42, 43);
+        int worst = 0;
+        for (int k = 0; k < 20000; ++k) {
+            const Vec2 u = rng.uniform2();
+            Vec2 b;
+            float sa = 0.f;
+            ASSERT_TRUE(sample_spherical_triangle(t.v0, t.v1, t.v2, t.p, u, &b, &sa)) << t.name;
+            ASSERT_TRUE(b.x >= 0.f && b.y >= 0.f && b.x + b.y <= 1.f + 1e-6f) << t.name;
+            const Vec3 q = t.v0 + (t.v1 - t.v0) * b.x + (t.v2 - t.v0) * b.y;
+            const Vec3 w = safe_normalize(q - t.p);
+            const Vec2 v = invert_spherical_triangle(t.v0, t.v1, t.v2, t.p, w);
+            // u.y is undefined where the arc b-c' shrinks to a point (u.x near 0 at vertex b).
+            const float tol = 2e-3f;
+            if (std::fabs(v.x - u.x) > tol || (u.x > 1e-3f && std::fabs(v.y - u.y) > tol)) ++worst;
+        }
+        EXPECT_LE(worst, 20) << t.name << ": round trips off by more than 2e-3";
+    }
+}
+
+TEST(SphericalTriangleChi2, DirectionsAreUniformInTheSolidAngle) {
+    for (const TriCase& t : tri_cases()) {
+        const Vec3 centroid = (t.v0 + t.v1 + t.v2) * (1.f / 3.f);
+        SphericalGrid g;
+        g.frame = Frame::from_normal(safe_normalize(centroid - t.p));
+        g.t_max = 2.0;
+        g.n_t = 64;
+        g.n_phi = 64;
+        g.sub = 24;  // fine quadrature: cells cut by a sliver's long edges
+        g.t_power = 2.0;
+        const float sa = spherical_triangle_solid_angle(t.v0, t.v1, t.v2, t.p);
+        const test::Chi2Outcome r = test::spherical_chi2(
+            g,
+            [&](Rng& rng, Vec3& d) {
+                Vec2 b;
+                float a = 0.f;
+                if (!sample_spherical_triangle(t.v0, t.v1, t.v2, t.p, rng.uniform2(), &b, &a)) return false;
+                d = safe_normalize(t.v0 + (t.v1 - t.v0) * b.x + (t.v2 - t.v0) * b.y - t.p);
+                return true;
+            },
+            [&](Vec3 w) { return ray_hits(t, w) ? 1.0 / double(sa) : 0.0; }, 400000, 77, nullptr, 2e-4 * 400000);
+        EXPECT_TRUE(r.pass) << t.name << ": " << r.message;
+    }
 }
 
 // ---- power heuristic -----------------------------------------------------------------------------------

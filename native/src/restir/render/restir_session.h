@@ -26,6 +26,11 @@
 //    which biased temporal + spatial reuse by +0.9 % in our test).
 // 8. discount_naive_samples defaults to off and removes the skipped neighbour from the MIS
 //    (the SDK 3.0 turns it on and keeps it in piSum, which darkens).
+// 9. Emissive triangles large for their distance (longest edge > distance to their plane) are
+//    sampled uniformly in solid angle (Cycles' rule; RTXDI always samples by area): the light's
+//    uv maps through the receiver's own spherical triangle, which uv-domain reuse allows
+//    (scene/light.h). Measured: a 3 x 3 m emissive panel 0.6 m over a floor, relMSE of the F12
+//    defaults 0.0045 -> 0.0019, Reference at 16 spp 0.054 -> 0.014.
 // Pipeline variants: RTXDI's fused spatiotemporal pass (pass_fused) replaces temporal + spatial
 // when ResamplingMode::FusedSpatiotemporal is selected.
 #pragma once

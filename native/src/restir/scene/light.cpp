@@ -90,6 +90,18 @@ bool finish_area_sample(const LightSampleContext& ctx, Vec3 q, float area, Vec3 
     return is_finite(out.pdf_sa) && out.pdf_sa > 0.f;
 }
 
+// ---- Triangles near the receiver ----------------------------------------------------------------
+// Cycles' rule (kernel/light/triangle.h): a triangle whose longest edge is longer than its plane's
+// distance to the receiver is sampled uniformly in the solid angle it subtends (area sampling's
+// 1/d^2 would make a nearby large emitter, a wall of an emissive Cornell box, very noisy); a small
+// or far one uniformly by area. One predicate for sampling, pdf and inversion.
+bool triangle_solid_angle_sampled(const LightDesc& l, Vec3 p) {
+    const Vec3 e2 = l.axis_v - l.axis_u;
+    const float longest2 = std::max(std::max(length_sq(l.axis_u), length_sq(l.axis_v)), length_sq(e2));
+    const float to_plane = dot(l.direction, l.position - p);
+    return longest2 > to_plane * to_plane;
+}
+
 // ---- Inside a sphere light --------------------------------------------------------------------
 // Cycles lights a receiver inside a sphere light from the whole sphere: directions from the cosine
 // hemisphere of the receiver's normal (uniform over the sphere of directions when there is none),
@@ -263,6 +275,21 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             return true;
         }
         case LightType::Triangle: {
+            if (triangle_solid_angle_sampled(l, ctx.p)) {
+                Vec2 b;
+                float solid_angle = 0.f;
+                if (!sample_spherical_triangle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p, u, &b,
+                                               &solid_angle))
+                    return false;
+                const Vec3 q = l.position + l.axis_u * b.x + l.axis_v * b.y;
+                if (!finish_area_sample(ctx, q, l.area, l.direction, true, out)) return false;
+                out.pdf_sa = 1.f / solid_angle;
+                if (!(is_finite(out.pdf_sa) && out.pdf_sa > 0.f)) return false;
+                out.radiance = l.radiance;
+                out.instance = l.instance;
+                out.prim = l.prim;
+                return true;
+            }
             const Vec2 b = sample_uniform_triangle(u);
             const Vec3 q = l.position + l.axis_u * b.x + l.axis_v * b.y;
             if (!finish_area_sample(ctx, q, l.area, l.direction, true, out)) return false;
@@ -341,6 +368,11 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
             float cos_l = -dot(l.direction, wi);
             if (l.type == LightType::Triangle) cos_l = std::fabs(cos_l);
             if (!(cos_l > 1e-7f)) return 0.f;
+            if (l.type == LightType::Triangle && triangle_solid_angle_sampled(l, ctx.p)) {
+                const float sa = spherical_triangle_solid_angle(l.position, l.position + l.axis_u,
+                                                                l.position + l.axis_v, ctx.p);
+                return sa > 0.f ? 1.f / sa : 0.f;
+            }
             return dist * dist / (l.area * cos_l);
         }
         case LightType::Sun:
@@ -490,6 +522,12 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
             return true;
         }
         case LightType::Triangle:
+            if (triangle_solid_angle_sampled(l, ctx.p)) {
+                if (!(spherical_triangle_solid_angle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p) > 0.f))
+                    return false;
+                uv = clamp_uv(invert_spherical_triangle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p, wi));
+                return true;
+            }
             uv = clamp_uv(invert_uniform_triangle(bary));
             return true;
         case LightType::Sun: {

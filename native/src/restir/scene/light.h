@@ -12,8 +12,13 @@
 // light is lit from every direction (cosine-hemisphere directions to the sphere's far side) and
 // a camera inside sees its emission.
 //
+// Triangles are sampled as Cycles does: uniformly in solid angle (Arvo's spherical triangles) when
+// the triangle's longest edge exceeds its plane's distance to the receiver, else uniformly by area
+// (RTXDI's mapping). The uv of a solid-angle sample depends on the receiver, which reuse allows: a
+// reused (light, uv) is re-created with the receiving pixel's own mapping and density.
+//
 // Deviations from Cycles, on purpose:
-// - Area, disk and triangle lights are sampled uniformly by area (as RTXDI does), not with
+// - Area and disk lights are sampled uniformly by area (as RTXDI does), not with
 //   spherical-rectangle sampling; MIS with the BSDF keeps the reference integrator's variance low.
 #pragma once
 
