@@ -270,7 +270,7 @@ TEST(SphericalTriangle, SolidAngleMatchesTheClosedForm) {
         EXPECT_NEAR(spherical_triangle_solid_angle(t.v0, t.v1, t.v2, t.p), ref, 1e-5 * ref + 1e-9) << t.name;
     }
     // On the plane: no solid angle, no sample.
-    const TriCase& w = tri_cases()[0];
+    const TriCase w = tri_cases()[0];  // a copy: tri_cases() returns a temporary
     const Vec3 on = Vec3(0.2f, 0.1f, 0.f);
     EXPECT_EQ(spherical_triangle_solid_angle(w.v0, w.v1, w.v2, on), 0.f);
     Vec2 b;
