@@ -186,9 +186,9 @@ bool sample_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec2 u, Vec2* 
     return *solid_angle > 0.f;
 }
 
-Vec2 invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 wf) {
+bool invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 wf, Vec2* u) {
     SphTri t;
-    if (!spherical_triangle(v0, v1, v2, p, t)) return Vec2{0.5f, 0.5f};
+    if (!spherical_triangle(v0, v1, v2, p, t)) return false;
     const D3 w = unit(d3(wf));
     // c': where the great circle through b and w meets the arc a-c.
     D3 cp = unit(cross(cross(t.b, w), cross(t.c, t.a)));
@@ -200,7 +200,7 @@ Vec2 invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 wf) {
     D3 n_acp = cross(t.a, cp);
     if (len2(n_acp) > 1e-30) {
         D3 n_cpb = cross(cp, t.b);
-        if (!(len2(n_cpb) > 0.0)) return Vec2{0.5f, 0.5f};
+        if (!(len2(n_cpb) > 0.0)) return false;
         n_cpb = unit(n_cpb);
         n_acp = unit(n_acp);
         const double ap = t.alpha + angle_between(t.n_ab, n_cpb) + angle_between(n_acp, n_cpb * -1.0) - M_PI;
@@ -208,8 +208,9 @@ Vec2 invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 wf) {
     }
     const double den = 1.0 - dot(cp, t.b);
     const double u1 = den > 0.0 ? (1.0 - dot(w, t.b)) / den : 0.0;
-    return Vec2{float(std::clamp(std::isfinite(u0) ? u0 : 0.0, 0.0, 1.0)),
-                float(std::clamp(std::isfinite(u1) ? u1 : 0.0, 0.0, 1.0))};
+    *u = Vec2{float(std::clamp(std::isfinite(u0) ? u0 : 0.0, 0.0, 1.0)),
+              float(std::clamp(std::isfinite(u1) ? u1 : 0.0, 0.0, 1.0))};
+    return true;
 }
 
 float power_heuristic(float pdf_a, float pdf_b) {

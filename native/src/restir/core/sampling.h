@@ -47,12 +47,12 @@ Vec2 invert_uniform_triangle(Vec2 b12);
 // Uniform direction in the solid angle a triangle (v0, v1, v2) subtends at p (Arvo 1995, in the
 // form of pbrt-v4 §A.5.6): returns the barycentrics (b1, b2) of the point the direction hits and
 // sets *solid_angle (pdf_sa = 1 / solid_angle). False when the triangle subtends no solid angle
-// (p on its plane, degenerate). The inverse returns the u that maps to direction w (which must
-// hit the triangle). Computed in double: the sines and cosines of the spherical triangle lose
+// (p on its plane, degenerate). The inverse sets *u to the u that maps to direction w (which must
+// hit the triangle), false for a degenerate spherical triangle. Computed in double: the sines and cosines of the spherical triangle lose
 // float precision long before the triangle is small enough for area sampling to take over.
 bool sample_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec2 u, Vec2* b12, float* solid_angle);
 float spherical_triangle_solid_angle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p);
-Vec2 invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 w);
+bool invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 w, Vec2* u);
 
 // Power heuristic (beta = 2) for two strategies, robust to infinities and zeros.
 float power_heuristic(float pdf_a, float pdf_b);

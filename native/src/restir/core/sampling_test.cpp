@@ -290,7 +290,8 @@ TEST(SphericalTriangle, SamplesHitTheTriangleAndInvertBackToTheirU) {
             ASSERT_TRUE(b.x >= 0.f && b.y >= 0.f && b.x + b.y <= 1.f + 1e-6f) << t.name;
             const Vec3 q = t.v0 + (t.v1 - t.v0) * b.x + (t.v2 - t.v0) * b.y;
             const Vec3 w = safe_normalize(q - t.p);
-            const Vec2 v = invert_spherical_triangle(t.v0, t.v1, t.v2, t.p, w);
+            Vec2 v;
+            ASSERT_TRUE(invert_spherical_triangle(t.v0, t.v1, t.v2, t.p, w, &v)) << t.name;
             // u.y is undefined where the arc b-c' shrinks to a point (u.x near 0 at vertex b).
             const float tol = 2e-3f;
             if (std::fabs(v.x - u.x) > tol || (u.x > 1e-3f && std::fabs(v.y - u.y) > tol)) ++worst;

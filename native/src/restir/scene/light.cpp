@@ -275,24 +275,22 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             return true;
         }
         case LightType::Triangle: {
-            if (triangle_solid_angle_sampled(l, ctx.p)) {
-                Vec2 b;
-                float solid_angle = 0.f;
+            const bool by_solid_angle = triangle_solid_angle_sampled(l, ctx.p);
+            Vec2 b;
+            float solid_angle = 0.f;
+            if (by_solid_angle) {
                 if (!sample_spherical_triangle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p, u, &b,
                                                &solid_angle))
                     return false;
-                const Vec3 q = l.position + l.axis_u * b.x + l.axis_v * b.y;
-                if (!finish_area_sample(ctx, q, l.area, l.direction, true, out)) return false;
-                out.pdf_sa = 1.f / solid_angle;
-                if (!(is_finite(out.pdf_sa) && out.pdf_sa > 0.f)) return false;
-                out.radiance = l.radiance;
-                out.instance = l.instance;
-                out.prim = l.prim;
-                return true;
+            } else {
+                b = sample_uniform_triangle(u);
             }
-            const Vec2 b = sample_uniform_triangle(u);
             const Vec3 q = l.position + l.axis_u * b.x + l.axis_v * b.y;
             if (!finish_area_sample(ctx, q, l.area, l.direction, true, out)) return false;
+            if (by_solid_angle) {
+                out.pdf_sa = 1.f / solid_angle;
+                if (!(is_finite(out.pdf_sa) && out.pdf_sa > 0.f)) return false;
+            }
             out.radiance = l.radiance;
             out.instance = l.instance;
             out.prim = l.prim;
@@ -523,9 +521,9 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
         }
         case LightType::Triangle:
             if (triangle_solid_angle_sampled(l, ctx.p)) {
-                if (!(spherical_triangle_solid_angle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p) > 0.f))
+                if (!invert_spherical_triangle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p, wi, &uv))
                     return false;
-                uv = clamp_uv(invert_spherical_triangle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p, wi));
+                uv = clamp_uv(uv);
                 return true;
             }
             uv = clamp_uv(invert_uniform_triangle(bary));
