@@ -315,3 +315,48 @@ def settings_section(run, res):
                      f" | {np.mean([x['mean_surf'] for x in sc]):.3f} |")
     L += ["", "**Not varied here**, and why: " + "; ".join(f"`{p}`: {why}" for p, why in settings_effect.NOT_VARIED) + "."]
     return "\n".join(L)
+
+
+# ---- docs/viewport.md ------------------------------------------------------------------------
+
+VIEWPORT_FPS, VIEWPORT_FPS_SCALED, VIEWPORT_EDIT_MS = 10.0, 20.0, 100.0
+
+
+def viewport_section(run, vpres):
+    """The generated part of docs/viewport.md (bench/viewport_bench.py's figures)."""
+    o_old, o_full, o_sc = vpres["orbit_rebuild"], vpres["orbit_full_res"], vpres["orbit_scaled"]
+
+    def orbit_row(label, o):
+        return (f"| {label} | {o['median_ms']:.0f} [{o['p10_ms']:.0f}-{o['p90_ms']:.0f}] | {o['fps']:.1f} | "
+                f"{o['scale_median']:g} | {o['scene_builds']} |")
+
+    L = [f"Measured by `make bench` (`bench/viewport_bench.py`) on {run['started']}"
+         + (" - **SMOKE RUN (`--quick`), no claims**" if run["quick"] else "") +
+         f", {vpres['cores']} cores, load average {vpres['load_start']:.1f} at the start and "
+         f"{vpres['load_end']:.1f} at the end: the park with {vpres['emitters']:,} emissive triangles, 300 boxes and a "
+         f"point light, a {vpres['width']}x{vpres['height']} viewport, the shipped settings, headless (the GPU upload "
+         "is left out). A step is one redraw that waits for its frame: the view change, applying it, one frame. "
+         "Times are medians with the 10th-90th percentile of the steps.", "",
+         "**Camera orbit** (1 degree per step):", "",
+         "| path | ms per step | fps | resolution scale | Scene builds |", "|---|---|---|---|---|",
+         orbit_row("before: a new native Scene per step (the camera in the Scene)", o_old),
+         orbit_row("session camera, full resolution", o_full),
+         orbit_row("session camera, resolution scaling (view_draw)", o_sc), "",
+         "**Edits** (from the property change to the first finished frame: depsgraph sync, a new Scene that reuses "
+         "every unchanged mesh's BVH, the frame):", "",
+         "| edit | resolution | ms | sync ms | Scene build ms | frame ms | of which light tables | meshes reused |",
+         "|---|---|---|---|---|---|---|---|"]
+    for key, label in (("edits_full_res", "full"), ("edits_scaled", "scaled")):
+        for name, e in vpres[key].items():
+            L.append(f"| {name} | {label} (scale {e['scale']}) | {e['median_ms']:.0f} [{e['p10_ms']:.0f}-{e['p90_ms']:.0f}] | "
+                     f"{e['sync_ms']:.1f} | {e['build_ms']:.1f} | {e['frame_ms']:.0f} | {e['tables_ms']:.0f} | "
+                     f"{e['meshes_reused']:g} of 3 |")
+    edit_worst = max(e["median_ms"] for e in vpres["edits_scaled"].values())
+    L += ["", "Targets (issue: viewport without rebuilds), reported, never asserted:", "",
+          f"- orbit at full resolution >= {VIEWPORT_FPS:g} fps: **{o_full['fps']:.1f} fps**, "
+          + ("met" if o_full["fps"] >= VIEWPORT_FPS else "**not met**") + ";",
+          f"- orbit with resolution scaling >= {VIEWPORT_FPS_SCALED:g} fps: **{o_sc['fps']:.1f} fps**, "
+          + ("met" if o_sc["fps"] >= VIEWPORT_FPS_SCALED else "**not met**") + ";",
+          f"- light edit to first updated frame < {VIEWPORT_EDIT_MS:g} ms (with scaling; worst of the three edits): "
+          f"**{edit_worst:.0f} ms**, " + ("met" if edit_worst < VIEWPORT_EDIT_MS else "**not met**") + "."]
+    return "\n".join(L)

@@ -5,9 +5,10 @@ Per scene (bench/scenes.py), in a child process (bench/measure.py): each preset'
 (3 repeats) and error against a converged Cycles render, an error-against-time curve per preset,
 Cycles at real sample counts on the same axes, an animation whose camera and lights move every
 frame, and (on the park) the settings table. Plus memory per emitter and per pixel
-(bench/memory.py). Targets are reported, never asserted.
+(bench/memory.py) and the viewport's orbit frame rate and edit latency (bench/viewport_bench.py,
+the generated section of docs/viewport.md). Targets are reported, never asserted.
 
-Usage: .venv/bin/python bench/run.py [--quick] [--scenes park,fair,...] [--scenes-dir DIR]
+Usage: .venv/bin/python bench/run.py [--quick] [--scenes park,fair,...] [--scenes-dir DIR] [--viewport-only]
   --scenes-dir (or $RESTIR_BENCH_SCENES): the public .blend files; default shared/scenes in the
   repository's parent directory. Missing files are reported and their scenes skipped.
   --quick: tiny images and sample counts (a smoke run of a few minutes); writes to
@@ -56,6 +57,37 @@ def run_child(cmd):
     return proc.wait(), tail
 
 
+def run_viewport(work, quick):
+    """bench/viewport_bench.py in a child process: its figures, or None if it failed."""
+    print("[viewport] orbit and edits", flush=True)
+    out = os.path.join(work, "viewport.json")
+    if os.path.exists(out):
+        os.remove(out)
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "viewport_bench.py"), "--json", out]
+                          + (["--quick"] if quick else []), capture_output=True, text=True)
+    if proc.returncode != 0 or not os.path.exists(out):
+        print(f"[viewport] FAILED (rc {proc.returncode}): {proc.stderr[-2000:]}", flush=True)
+        return None
+    print("\n".join(line for line in proc.stdout.splitlines() if not line.startswith("{")), flush=True)
+    with open(out) as f:
+        return json.load(f)
+
+
+def write_section(out_dir, name, tag, section):
+    """Replaces the generated section of docs/<name> (between its BEGIN/END <tag> markers) in
+    out_dir; quick runs start from the shipped doc and write a copy next to their benchmarks.md."""
+    doc = os.path.join(out_dir, name)
+    with open(doc if os.path.exists(doc) else os.path.join(ROOT, "docs", name)) as f:
+        base = f.read()
+    begin, end = f"<!-- BEGIN {tag} -->", f"<!-- END {tag} -->"
+    if begin not in base:
+        raise RuntimeError(f"docs/{name} has no {begin} marker")
+    new = re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda m: begin + "\n" + section + "\n" + end,
+                 base, flags=re.S)
+    with open(doc, "w") as f:
+        f.write(new)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
@@ -63,6 +95,8 @@ def main():
     ap.add_argument("--scenes-dir", default=os.environ.get("RESTIR_BENCH_SCENES",
                                                           os.path.join(os.path.dirname(ROOT), "shared", "scenes")))
     ap.add_argument("--out-dir", default=None, help="where benchmarks.md, bench/*.png and settings.md go")
+    ap.add_argument("--viewport-only", action="store_true",
+                    help="only bench/viewport_bench.py and the generated section of docs/viewport.md")
     args = ap.parse_args()
     out_dir = args.out_dir or (os.path.join(ROOT, "build", "bench_quick") if args.quick else os.path.join(ROOT, "docs"))
     work = os.path.join(ROOT, "build", "bench_quick_json" if args.quick else "bench_json")
@@ -77,6 +111,12 @@ def main():
            "cores": os.cpu_count(), "load_start": loadavg(), "scenes": [], "absent": [], "failed": [],
            "command": "make bench" if not args.quick else ".venv/bin/python bench/run.py --quick"}
     t0 = time.perf_counter()
+    if args.viewport_only:
+        run["viewport"] = run_viewport(work, args.quick)
+        if run["viewport"] is not None:
+            write_section(out_dir, "viewport.md", "bench/viewport_bench.py",
+                          report.viewport_section(run, run["viewport"]))
+        return
     for name in names:
         if name in PUBLIC_FILES and not os.path.exists(os.path.join(args.scenes_dir, PUBLIC_FILES[name])):
             print(f"[{name}] public file {PUBLIC_FILES[name]} not found in {args.scenes_dir}: skipped", flush=True)
@@ -106,6 +146,7 @@ def main():
     mem = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "memory.py")] + (["--quick"] if args.quick else []),
                          capture_output=True, text=True)
     run["memory"] = json.loads(mem.stdout.strip().splitlines()[-1]) if mem.returncode == 0 else None
+    run["viewport"] = run_viewport(work, args.quick)
     run["seconds"] = time.perf_counter() - t0
     run["load_end"] = loadavg()
     with open(os.path.join(work, "run.json"), "w") as f:
@@ -118,19 +159,9 @@ def main():
     park = next((r for r in run["scenes"] if r["scene"] == SETTINGS_SCENE and "settings" in r), None)
     if park is not None:
         section = report.settings_section(run, park)
-        doc = os.path.join(out_dir, "settings.md")
-        if not os.path.exists(doc):
-            # Quick runs write a copy next to their benchmarks.md instead of the shipped docs.
-            with open(os.path.join(ROOT, "docs", "settings.md")) as f:
-                base = f.read()
-        else:
-            with open(doc) as f:
-                base = f.read()
-        begin, end = "<!-- BEGIN bench/settings_effect.py -->", "<!-- END bench/settings_effect.py -->"
-        new = re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda m: begin + "\n" + section + "\n" + end,
-                     base, flags=re.S)
-        with open(doc, "w") as f:
-            f.write(new)
+        write_section(out_dir, "settings.md", "bench/settings_effect.py", section)
+    if run["viewport"] is not None:
+        write_section(out_dir, "viewport.md", "bench/viewport_bench.py", report.viewport_section(run, run["viewport"]))
     print(f"wrote {out_dir}/benchmarks.md and {len(run['scenes'])} plots in {run['seconds']:.0f} s", flush=True)
 
 

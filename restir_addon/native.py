@@ -139,15 +139,52 @@ def _camera(rn, cd):
     return c
 
 
-def build_native_scene(scene_data):
-    """Create and commit a native Scene from SceneData. Returns (scene, commit_report)."""
+class SceneAssets:
+    """The meshes, textures and world map of the last native Scene built with it, for the next
+    build: a mesh whose MeshData is the very object of the last build (the viewport's export
+    cache hands back the same object for an unchanged mesh) is reused with its validation and
+    BVH, so moving an object or editing a light re-commits only the top level; the same holds
+    for textures (TextureData) and the world map (its key). Counters say what was reused."""
+
+    def __init__(self):
+        self.meshes = {}    # id(MeshData) -> (MeshData, MeshHandle); the object keeps the id unique
+        self.textures = {}  # id(TextureData) -> (TextureData, TextureHandle)
+        self.world = None   # (world map key, an uncommitted Scene holding only that map)
+        self.meshes_reused = 0
+        self.meshes_built = 0
+        self.textures_reused = 0
+        self.world_maps_reused = 0
+
+    def _cached(self, table, obj):
+        entry = table.get(id(obj))
+        return entry[1] if entry is not None and entry[0] is obj else None
+
+
+def build_native_scene(scene_data, assets=None):
+    """Create and commit a native Scene from SceneData. Returns (scene, commit_report).
+    assets: a SceneAssets to reuse from (and update for the next build); None builds all."""
     rn = module()
     s = rn.Scene()
     # Each image once, however many materials use it (TextureData identity).
-    tex_ids = {id(td): _add_texture(s, td) for td in unique_textures(scene_data.materials)}
+    textures = unique_textures(scene_data.materials)
+    tex_ids = {}
+    for td in textures:
+        h = assets._cached(assets.textures, td) if assets is not None else None
+        if h is not None:
+            tex_ids[id(td)] = s.add_texture_handle(h)
+            assets.textures_reused += 1
+        else:
+            tex_ids[id(td)] = _add_texture(s, td)
     material_ids = [s.add_material(_material(rn, m, tex_ids)) for m in scene_data.materials]
     mesh_ids = []
     for md in scene_data.meshes:
+        h = assets._cached(assets.meshes, md) if assets is not None else None
+        if h is not None:
+            mesh_ids.append(s.add_mesh_handle(h))
+            assets.meshes_reused += 1
+            continue
+        if assets is not None:
+            assets.meshes_built += 1
         mesh_ids.append(s.add_mesh(
             _f32(md.positions, (3,)),
             _i32(md.indices, (3,)),
@@ -164,16 +201,36 @@ def build_native_scene(scene_data):
     s.set_world(_vec3(scene_data.world))
     wm = getattr(scene_data, "world_map", None)
     if wm is not None:
-        # The pixel array goes to the core as it is (float32, C-contiguous: no copy here).
-        s.set_world_map(np.ascontiguousarray(wm.pixels, dtype=np.float32),
-                        getattr(rn.EnvProjection, wm.projection),
-                        getattr(rn.EnvInterpolation, wm.interpolation),
-                        getattr(rn.EnvTransfer, wm.transfer),
-                        np.ascontiguousarray(wm.rotation, dtype=np.float32).reshape(3, 3))
+        if assets is not None and assets.world is not None and assets.world[0] == wm.key:
+            s.share_world_map_of(assets.world[1])
+            assets.world_maps_reused += 1
+        else:
+            # The pixel array goes to the core as it is (float32, C-contiguous: no copy here).
+            s.set_world_map(np.ascontiguousarray(wm.pixels, dtype=np.float32),
+                            getattr(rn.EnvProjection, wm.projection),
+                            getattr(rn.EnvInterpolation, wm.interpolation),
+                            getattr(rn.EnvTransfer, wm.transfer),
+                            np.ascontiguousarray(wm.rotation, dtype=np.float32).reshape(3, 3))
     if scene_data.camera is not None:
         s.set_camera(_camera(rn, scene_data.camera))
     report = s.commit()
+    if assets is not None:
+        # Only what this Scene holds is kept: a mesh that left the scene frees its BVH.
+        assets.meshes = {id(md): (md, s.mesh_handle(i))
+                         for i, md in enumerate(scene_data.meshes)}
+        assets.textures = {id(td): (td, s.texture_handle(tex_ids[id(td)])) for td in textures}
+        if wm is None:
+            assets.world = None
+        elif assets.world is None or assets.world[0] != wm.key:
+            holder = rn.Scene()
+            holder.share_world_map_of(s)
+            assets.world = (wm.key, holder)
     return s, dict(report)
+
+
+def native_camera(camera_data):
+    """CameraData -> native Camera (RestirSession.set_camera)."""
+    return _camera(module(), camera_data)
 
 
 def reference_params(seed=0, threads=0, filter_width=1.5, film_transparent=False,

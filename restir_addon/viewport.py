@@ -406,8 +406,10 @@ class ViewportSession:
     """Persistent state of one viewport: native RestirSession + export cache (GPU-free).
 
     update(depsgraph, view) syncs the scene (incrementally) and the settings; set_view(view)
-    the camera. Neither touches the native session: changes are applied, as one new native Scene
-    and/or set_params, right before the next frame starts. render_frame() renders one frame
+    the camera. Neither touches the native session: changes are applied right before the next
+    frame starts, a view change as the session's camera (no new Scene), a scene edit as a new
+    native Scene that reuses every unchanged mesh's BVH, textures and world map (SceneAssets),
+    settings as set_params. render_frame() renders one frame
     synchronously (tests, scripts); start_frame()/poll() run it on a worker thread (view_draw).
     pixels() is a snapshot of the accumulated image after the last finished frame (float32
     RGBA, scene-linear, premultiplied, row 0 = bottom).
@@ -443,7 +445,9 @@ class ViewportSession:
         self._scene_data = None     # SceneData of the last sync (camera filled at build time)
         self._scene_sig = None
         self._native_scene = None   # kept alive while the session renders it
+        self._assets = native.SceneAssets()  # what the next native Scene reuses
         self._pending_scene = False
+        self._pending_camera = False
         self._pending_params = False
         self._pending_resize = False
         self._pending_history_reset = False
@@ -528,7 +532,7 @@ class ViewportSession:
         if self.view is not None and view.size != self.view.size:
             self._pending_resize = True  # new resolution: new native session
         self.view = view
-        self._pending_scene = True
+        self._pending_camera = True
         self.counters["view_changes"] += 1
         return True
 
@@ -577,7 +581,8 @@ class ViewportSession:
 
     @property
     def pending(self):
-        return self._pending_scene or self._pending_params or self._pending_resize
+        return self._pending_scene or self._pending_camera or self._pending_params or \
+            self._pending_resize
 
     @property
     def accumulated_frames(self):
@@ -599,18 +604,25 @@ class ViewportSession:
             self.counters["sessions"] += 1
             self._pending_params = False
             self._pending_scene = True
+            self._pending_camera = True
             self._pending_history_reset = False
         if self._pending_params:
             self.session.set_params(self.params)
             self.counters["param_updates"] += 1
             self._pending_params = False
             self.session.reset_accumulation()
+        if self._pending_camera:
+            # Navigation: only the session's camera changes (the Scene and its BVH stay).
+            self.session.set_camera(native.native_camera(self.view.camera_data()))
+            self.counters["camera_updates"] += 1
+            self._pending_camera = False
+            self.session.reset_accumulation()
         if self._pending_scene:
             t0 = time.perf_counter()
             sd = self._scene_data
             sd.width, sd.height = self.view.width, self.view.height
-            sd.camera = self.view.camera_data()
-            nscene, report = native.build_native_scene(sd)
+            sd.camera = None  # the session's (set_camera above)
+            nscene, report = native.build_native_scene(sd, self._assets)
             self.timings["ms_build"] = 1e3 * (time.perf_counter() - t0)
             self.counters["scene_builds"] += 1
             if report.get("warnings"):
@@ -747,6 +759,7 @@ class ViewportSession:
         self.cancel()
         self.session = None
         self._native_scene = None
+        self._assets = native.SceneAssets()
         self._display = None
         if self._denoiser is not None:
             self._denoiser.close()

@@ -190,6 +190,9 @@ def test_move_light_updates_only_light_data(scene, rec, count_mesh_exports):
     s = d.frames(6)
     assert count_mesh_exports == [] and d.vs.counters["mesh_exports"] == exports
     assert d.vs.counters["scene_builds"] == 2 and d.vs.counters["sessions"] == 1
+    # The new native Scene took every mesh, with its BVH, from the previous one.
+    n_meshes = len(d.vs._scene_data.meshes)
+    assert d.vs._assets.meshes_reused == n_meshes and d.vs._assets.meshes_built == n_meshes
     # Accumulation restarted; a scene edit restarts the history too (KEEP_HISTORY_ON_EDIT), and
     # reuse resumes on the next frame.
     assert s[0]["accumulated_frames"] == 1 and d.vs.counters["history_resets"] == 1
@@ -266,14 +269,19 @@ def test_mesh_edit_reexports_only_that_mesh(scene, rec, count_mesh_exports):
     box.data.update()
     assert d.sync() is True
     assert count_mesh_exports == ["Box"] and d.vs.cache.exported == ["Box"]
+    built, reused = d.vs._assets.meshes_built, d.vs._assets.meshes_reused
     d.frames(6)
+    n_meshes = len(d.vs._scene_data.meshes)
+    # Only the edited mesh got a new BVH; the others came from the previous Scene.
+    assert d.vs._assets.meshes_built == built + 1
+    assert d.vs._assets.meshes_reused == reused + n_meshes - 1
     assert d.pixel(probe) < 0.15 * lit
-    # Moving the box (transform only) re-exports nothing.
+    # Moving the box (transform only) re-exports nothing and builds no mesh BVH.
     count_mesh_exports.clear()
     box.location.y = 0.1
     d.sync()
     d.frames(1)
-    assert count_mesh_exports == []
+    assert count_mesh_exports == [] and d.vs._assets.meshes_built == built + 1
 
 
 def test_shared_mesh_is_exported_once(scene, rec, count_mesh_exports):
@@ -366,6 +374,8 @@ def test_camera_move_keeps_history_and_shows_new_view(scene, rec, count_mesh_exp
     s = d.frames(6)
     assert count_mesh_exports == []
     assert d.vs.counters["sessions"] == 1 and d.vs.counters["view_changes"] == 2
+    # Navigation builds no Scene: the session's camera moved (RestirSession.set_camera).
+    assert d.vs.counters["scene_builds"] == 1 and d.vs.counters["camera_updates"] == 2
     assert d.vs.counters["history_resets"] == 0 and d.vs.counters["scene_changes"] == 1
     # Temporal reuse continues through reprojection (no history reset) ...
     assert s[0]["accumulated_frames"] == 1

@@ -225,16 +225,69 @@ EmbreeInfo embree_info() {
     return info;
 }
 
+struct MeshAccel {
+    RTCScene scene = nullptr;
+    std::string error;  // the build's Embree error, if any
+    ~MeshAccel() {
+        if (scene) rtcReleaseScene(scene);
+    }
+};
+
+std::shared_ptr<const MeshAccel> build_mesh_accel(const Mesh& mesh) {
+    RTCDevice device = shared_device();
+    (void)rtcGetDeviceError(device);  // an earlier, unrelated error must not be reported here
+    auto acc = std::make_shared<MeshAccel>();
+    RTCScene s = rtcNewScene(device);
+    acc->scene = s;
+    rtcSetSceneFlags(s, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
+    rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
+    const uint32_t nt = mesh.num_triangles();
+    if (nt > 0 && !mesh.positions.empty()) {
+        RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+        // Embree reads 16 bytes past the last vertex: the shared buffer must be padded, so we
+        // let Embree allocate and copy (one memcpy; numpy arrays are not padded).
+        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                               sizeof(Vec3), mesh.positions.size()));
+        auto* ib = static_cast<uint32_t*>(
+            rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nt));
+        if (!vb || !ib) {
+            rtcReleaseGeometry(g);
+            throw std::bad_alloc();
+        }
+        std::memcpy(vb, mesh.positions.data(), mesh.positions.size() * sizeof(Vec3));
+        // Invalid triangles (validated in Scene::commit) become degenerate (0,0,0): Embree
+        // drops them, and no out-of-range index ever reaches it.
+        for (uint32_t t = 0; t < nt; ++t) {
+            const bool ok = mesh.tri_valid.empty() || mesh.tri_valid[t];
+            for (int k = 0; k < 3; ++k) ib[3 * t + k] = ok ? mesh.indices[3 * t + k] : 0u;
+        }
+        rtcSetGeometryEnableFilterFunctionFromArguments(g, true);
+        rtcCommitGeometry(g);
+        rtcAttachGeometryByID(s, g, 0);
+        rtcReleaseGeometry(g);
+    }
+    rtcCommitScene(s);
+    const RTCError err = rtcGetDeviceError(device);
+    if (err != RTC_ERROR_NONE) {
+        if (err == RTC_ERROR_OUT_OF_MEMORY) throw std::bad_alloc();
+        std::lock_guard<std::mutex> lock(g_error_mutex);
+        acc->error = g_last_error.empty() ? "Embree error " + std::to_string(int(err)) + " building a mesh BVH"
+                                          : g_last_error;
+    }
+    return acc;
+}
+
+const std::string& mesh_accel_error(const MeshAccel& accel) { return accel.error; }
+
 struct EmbreeScene::Impl {
     RTCScene top = nullptr;
     RTCScene light_scene = nullptr;
-    std::vector<RTCScene> blas;
+    std::vector<std::shared_ptr<const MeshAccel>> blas;  // the meshes' own, shared with them
     LightShapes shapes;
     bool has_lights = false;
     ~Impl() {
         if (top) rtcReleaseScene(top);
         if (light_scene) rtcReleaseScene(light_scene);
-        for (RTCScene s : blas) if (s) rtcReleaseScene(s);
     }
 };
 
@@ -244,41 +297,14 @@ EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) 
         std::lock_guard<std::mutex> lock(g_error_mutex);
         g_last_error.clear();
     }
-    const auto& meshes = scene.meshes();
-    m_impl->blas.assign(meshes.size(), nullptr);
-    for (size_t mi = 0; mi < meshes.size(); ++mi) {
-        const Mesh& mesh = meshes[mi];
-        RTCScene s = rtcNewScene(device);
-        rtcSetSceneFlags(s, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
-        rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
-        const uint32_t nt = mesh.num_triangles();
-        if (nt > 0 && !mesh.positions.empty()) {
-            RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-            // Embree reads 16 bytes past the last vertex: the shared buffer must be padded, so we
-            // let Embree allocate and copy (one memcpy; numpy arrays are not padded).
-            auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                                   sizeof(Vec3), mesh.positions.size()));
-            auto* ib = static_cast<uint32_t*>(
-                rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nt));
-            if (!vb || !ib) {
-                rtcReleaseGeometry(g);
-                rtcReleaseScene(s);
-                throw std::bad_alloc();
-            }
-            std::memcpy(vb, mesh.positions.data(), mesh.positions.size() * sizeof(Vec3));
-            // Invalid triangles (validated in Scene::commit) become degenerate (0,0,0): Embree
-            // drops them, and no out-of-range index ever reaches it.
-            for (uint32_t t = 0; t < nt; ++t) {
-                const bool ok = mesh.tri_valid.empty() || mesh.tri_valid[t];
-                for (int k = 0; k < 3; ++k) ib[3 * t + k] = ok ? mesh.indices[3 * t + k] : 0u;
-            }
-            rtcSetGeometryEnableFilterFunctionFromArguments(g, true);
-            rtcCommitGeometry(g);
-            rtcAttachGeometryByID(s, g, 0);
-            rtcReleaseGeometry(g);
-        }
-        rtcCommitScene(s);
-        m_impl->blas[mi] = s;
+    (void)rtcGetDeviceError(device);
+    m_impl->blas.assign(scene.mesh_count(), nullptr);
+    for (uint32_t mi = 0; mi < scene.mesh_count(); ++mi) {
+        const Mesh& mesh = scene.mesh(mi);
+        // Scene::commit builds every mesh's BVH before the top level; one built for an earlier
+        // Scene is reused as it is (a moved object re-commits only the top level).
+        m_impl->blas[mi] = mesh.accel ? mesh.accel : build_mesh_accel(mesh);
+        if (!m_impl->blas[mi]->error.empty() && m_build_error.empty()) m_build_error = m_impl->blas[mi]->error;
     }
     m_impl->top = rtcNewScene(device);
     rtcSetSceneFlags(m_impl->top, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
@@ -287,7 +313,7 @@ EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) 
         const Instance& inst = instances[ii];
         if (!inst.enabled) continue;
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
-        rtcSetGeometryInstancedScene(g, m_impl->blas[inst.mesh]);
+        rtcSetGeometryInstancedScene(g, m_impl->blas[inst.mesh]->scene);
         rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, &inst.world_from_object.m[0][0]);
         rtcCommitGeometry(g);
         rtcAttachGeometryByID(m_impl->top, g, unsigned(ii));
@@ -317,7 +343,8 @@ EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) 
     const RTCError err = rtcGetDeviceError(device);
     if (err != RTC_ERROR_NONE) {
         std::lock_guard<std::mutex> lock(g_error_mutex);
-        m_build_error = g_last_error.empty() ? ("Embree error " + std::to_string(int(err))) : g_last_error;
+        if (m_build_error.empty())
+            m_build_error = g_last_error.empty() ? ("Embree error " + std::to_string(int(err))) : g_last_error;
         if (err == RTC_ERROR_OUT_OF_MEMORY) throw std::bad_alloc();
     }
 }

@@ -23,6 +23,14 @@
 namespace restir {
 
 class Scene;
+struct Mesh;
+struct MeshAccel;
+
+// The BVH of one mesh (an Embree scene in object space). Scene::commit builds one per mesh that
+// has none; a mesh shared into a later Scene keeps its BVH, so that Scene builds only the top
+// level of instances. Build errors other than out-of-memory (thrown) are in MeshAccel::error.
+std::shared_ptr<const MeshAccel> build_mesh_accel(const Mesh& mesh);
+const std::string& mesh_accel_error(const MeshAccel& accel);
 
 // "No primitive": the instance/primitive id of a ray that skips nothing.
 constexpr uint32_t k_no_prim = 0xffffffffu;

@@ -67,6 +67,15 @@ struct PyScene {
     std::shared_ptr<Scene> scene = std::make_shared<Scene>();
 };
 
+// Opaque handles to a committed Scene's mesh (validated, with its BVH) and texture, for
+// building the next Scene without copying or re-building them (the viewport's edits).
+struct PyMeshHandle {
+    std::shared_ptr<const Mesh> mesh;
+};
+struct PyTextureHandle {
+    std::shared_ptr<const Texture> texture;
+};
+
 nb::dict report_to_dict(const SceneReport& r) {
     nb::dict d;
     d["triangles"] = r.triangles;
@@ -267,8 +276,24 @@ NB_MODULE(_restir_native, m) {
         .def_rw("clip_start", &Camera::clip_start)
         .def_rw("clip_end", &Camera::clip_end);
 
+    nb::class_<PyMeshHandle>(m, "MeshHandle")
+        .def_prop_ro("triangles", [](const PyMeshHandle& h) { return h.mesh->num_triangles(); });
+    nb::class_<PyTextureHandle>(m, "TextureHandle")
+        .def_prop_ro("bytes", [](const PyTextureHandle& h) { return h.texture->bytes(); });
+
     nb::class_<PyScene>(m, "Scene")
         .def(nb::init<>())
+        .def("mesh_handle", [](const PyScene& s, uint32_t i) { return PyMeshHandle{s.scene->shared_mesh(i)}; },
+             "mesh_id"_a, "The committed mesh, validated and with its BVH, for add_mesh_handle() of a later Scene")
+        .def("add_mesh_handle", [](PyScene& s, const PyMeshHandle& h) { return s.scene->add_shared_mesh(h.mesh); },
+             "handle"_a, "Adds a mesh of a committed Scene without copying it or re-building its BVH")
+        .def("texture_handle", [](const PyScene& s, uint32_t i) { return PyTextureHandle{s.scene->shared_texture(i)}; },
+             "texture_id"_a)
+        .def("add_texture_handle",
+             [](PyScene& s, const PyTextureHandle& h) { return s.scene->add_shared_texture(h.texture); }, "handle"_a,
+             "Adds a texture of another Scene without copying its texels")
+        .def("share_world_map_of", [](PyScene& s, const PyScene& other) { s.scene->share_world_map_of(*other.scene); },
+             "other"_a, "Uses other's world map and its importance sampler (no rebuild)")
         .def(
             "add_mesh",
             [](PyScene& s, const FloatN3& positions, const IntN3& indices, std::optional<FloatN3> corner_normals,
@@ -579,6 +604,8 @@ NB_MODULE(_restir_native, m) {
         .def("set_params", &RestirSession::set_params)
         .def_prop_ro("params", [](const RestirSession& s) { return s.params(); })
         .def("set_scene", [](RestirSession& s, const PyScene& sc) { s.set_scene(sc.scene); })
+        .def("set_camera", &RestirSession::set_camera, "camera"_a,
+             "The view of the next frame without a new Scene (temporal history is reprojected)")
         .def("render_frame",
              [](RestirSession& s) {
                  FrameStats st;

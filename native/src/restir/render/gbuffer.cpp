@@ -10,7 +10,7 @@ using namespace session_detail;
 
 void RestirSession::pass_gbuffer(Counters* counters) {
     const Scene& sc = *m_scene;
-    const Camera& cam = sc.camera();
+    const Camera& cam = m_camera;
     const bool jitter = m_params.frame.pixel_jitter;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     std::vector<int64_t> prev_inst(sc.instances().size(), -1);
@@ -23,7 +23,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
         for (uint32_t i = 0; i < sc.instances().size(); ++i) prev_inst[i] = i;
     }
     const Scene* prev_scene = m_prev_scene ? m_prev_scene.get() : m_scene.get();
-    const Camera& prev_cam = prev_scene->camera();
+    const Camera& prev_cam = m_prev_camera;
     std::vector<uint32_t> infinite;
     for (uint32_t i = 0; i < sc.lights().size(); ++i)
         if (light_is_infinite(sc.light(i)) && sc.light(i).visible_camera) infinite.push_back(i);

@@ -21,15 +21,17 @@ struct ReferenceRenderer::Counters {
 };
 
 ReferenceRenderer::ReferenceRenderer(std::shared_ptr<const Scene> scene, uint32_t width, uint32_t height,
-                                     const ReferenceParams& p)
+                                     const ReferenceParams& p, const Camera* camera)
     : m_scene(std::move(scene)), m_params(p), m_filter(p.filter_width, p.filter_type), m_film(width, height) {
     if (!m_scene || !m_scene->committed()) throw std::invalid_argument("ReferenceRenderer needs a committed Scene");
+    if (camera) validate_camera(*camera);
+    m_camera = camera ? *camera : m_scene->camera();
     if (width == 0 || height == 0) throw std::invalid_argument("image size must be at least 1x1");
     m_tiles_x = (width + k_tile_size - 1) / k_tile_size;
     m_tiles_y = (height + k_tile_size - 1) / k_tile_size;
     for (uint32_t i = 0; i < m_scene->lights().size(); ++i)
         if (light_is_infinite(m_scene->light(i))) m_infinite_lights.push_back(i);
-    if (!m_scene->camera().world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
+    if (!m_camera.world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
     if (p.light_selection == LightSelection::Tree) m_tree = light_tree_for(m_scene);
 }
 
@@ -50,7 +52,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     out.alpha = 1.f;
 
     const Vec2 jitter = m_filter.sample(rng.uniform2());
-    const CameraRay cr = generate_camera_ray(scene.camera(), float(x) + 0.5f + jitter.x, float(y) + 0.5f + jitter.y,
+    const CameraRay cr = generate_camera_ray(m_camera, float(x) + 0.5f + jitter.x, float(y) + 0.5f + jitter.y,
                                              m_film.width(), m_film.height());
     Ray ray = cr.ray;
     ++c.camera;

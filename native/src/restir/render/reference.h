@@ -61,7 +61,9 @@ constexpr uint32_t k_tile_size = 32;
 
 class ReferenceRenderer {
   public:
-    ReferenceRenderer(std::shared_ptr<const Scene> scene, uint32_t width, uint32_t height, const ReferenceParams& p);
+    // camera: the view to render; null = the scene's own camera.
+    ReferenceRenderer(std::shared_ptr<const Scene> scene, uint32_t width, uint32_t height, const ReferenceParams& p,
+                      const Camera* camera = nullptr);
 
     uint32_t num_tiles() const { return m_tiles_x * m_tiles_y; }
     // Renders samples [sample_begin, sample_end) for tiles [tile_begin, tile_end). Pixels must
@@ -87,6 +89,7 @@ class ReferenceRenderer {
     uint32_t m_tiles_x, m_tiles_y;
     std::vector<uint32_t> m_infinite_lights;
     std::shared_ptr<const LightTree> m_tree;  // LightSelection::Tree only
+    Camera m_camera;
     Transform m_camera_from_world;
     RenderStats m_total;
     std::atomic<bool> m_cancel{false};

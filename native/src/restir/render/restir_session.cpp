@@ -72,9 +72,21 @@ void RestirSession::set_params(const RestirParams& params) {
 void RestirSession::set_scene(std::shared_ptr<const Scene> scene) {
     check_idle("set_scene");
     if (!scene || !scene->committed()) throw std::invalid_argument("set_scene needs a committed Scene");
-    if (!scene->has_camera()) throw std::invalid_argument("scene has no camera");
+    if (!scene->has_camera() && !m_has_camera) throw std::invalid_argument("scene has no camera");
+    if (scene->has_camera()) {
+        m_camera = scene->camera();
+        m_has_camera = true;
+    }
     m_scene = std::move(scene);
     m_reference.reset();
+}
+
+void RestirSession::set_camera(const Camera& camera) {
+    check_idle("set_camera");
+    validate_camera(camera);
+    m_camera = camera;
+    m_has_camera = true;
+    m_reference.reset();  // Reference mode accumulates per view
 }
 
 void RestirSession::reset_history() {
@@ -112,9 +124,10 @@ FrameStats RestirSession::render_frame() {
 FrameStats RestirSession::render_frame_impl() {
     if (!m_scene) throw std::runtime_error("render_frame: no scene set");
     const auto t_frame = std::chrono::steady_clock::now();
-    if (!m_scene->camera().world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
+    if (!m_camera.world_from_camera.inverse(m_camera_from_world)) m_camera_from_world = Transform();
     if (!m_prev_scene) {
         m_prev_scene = m_scene;
+        m_prev_camera = m_camera;
         m_prev_camera_from_world = m_camera_from_world;
     }
     auto t_tables = std::chrono::steady_clock::now();
@@ -219,6 +232,7 @@ FrameStats RestirSession::render_frame_impl() {
     }
     total.invalid_rays = m_scene->accel().invalid_rays() - invalid_before;
     m_prev_scene = m_scene;
+    m_prev_camera = m_camera;
     m_prev_camera_from_world = m_camera_from_world;
     ++m_frame;
     total.ms_total = ms_since(t_frame);

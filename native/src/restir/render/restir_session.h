@@ -87,9 +87,13 @@ class RestirSession {
 
     void set_params(const RestirParams& params);
     const RestirParams& params() const { return m_params; }
-    // The scene for the next frame (camera included). Reservoirs survive: lights are matched to
-    // the previous scene by identity keys; instances by key for motion vectors.
+    // The scene for the next frame, and its camera if it has one (a scene without a camera
+    // keeps the session's). Reservoirs survive: lights are matched to the previous scene by
+    // identity keys; instances by key for motion vectors.
     void set_scene(std::shared_ptr<const Scene> scene);
+    // The camera for the next frame, without a new Scene (viewport navigation). Temporal
+    // history survives: the previous frame's camera reprojects it. Throws as validate_camera().
+    void set_camera(const Camera& camera);
     FrameStats render_frame();
     void reset_history();       // forget temporal history (next frame starts fresh)
     void reset_accumulation();  // restart the running mean
@@ -211,6 +215,9 @@ class RestirSession {
     std::unique_ptr<LightKeyMap> m_keys, m_prev_keys;
     const Scene* m_tables_for = nullptr;
     LocalLightSampling m_tables_mode = LocalLightSampling::PowerTiles;
+    // The camera of this frame (set_camera, or the scene's at set_scene) and of the previous one.
+    Camera m_camera, m_prev_camera;
+    bool m_has_camera = false;
     Transform m_camera_from_world, m_prev_camera_from_world;
     // Output.
     std::vector<float> m_color;  // RGBA per pixel, last frame

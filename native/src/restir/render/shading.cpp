@@ -141,7 +141,7 @@ void RestirSession::pass_reference(Counters* counters) {
         rp.filter_width = m_params.frame.filter_width;
         rp.filter_type = m_params.frame.filter_type;
         rp.film_transparent = m_params.frame.film_transparent;
-        m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp);
+        m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp, &m_camera);
         m_reference->set_external_cancel(&m_cancel);
     }
     const uint32_t s = m_reference->film().min_samples();

@@ -90,7 +90,7 @@ Vec3 vabs(Vec3 v) { return {std::fabs(v.x), std::fabs(v.y), std::fabs(v.z)}; }
 SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& hit) {
     SurfacePoint sp;
     const Instance& inst = scene.instances()[hit.instance];
-    const Mesh& mesh = scene.meshes()[inst.mesh];
+    const Mesh& mesh = scene.mesh(inst.mesh);
     const uint32_t t = hit.prim;
     const uint32_t i0 = mesh.indices[3 * t], i1 = mesh.indices[3 * t + 1], i2 = mesh.indices[3 * t + 2];
     const Vec3 ao = mesh.positions[i0], bo = mesh.positions[i1], co = mesh.positions[i2];
@@ -228,14 +228,14 @@ Vec3 terminator_lift(const Mesh& mesh, uint32_t tri, const Transform& world_from
 ShadingInputs surface_inputs(const Scene& scene, const Material& m, Vec2 uv) {
     const MaterialDesc& d = m.desc;
     ShadingInputs in{d.base_color, d.roughness, d.metallic};
-    const std::vector<Texture>& tex = scene.textures();
     // Scene::commit() has checked every active reference against the table.
+    auto tex = [&](const TextureRef& r) -> const Texture& { return scene.texture(uint32_t(r.texture)); };
     if (d.base_color_tex.active())
-        in.base_color = texture_lookup(tex[size_t(d.base_color_tex.texture)], d.base_color_tex, uv);
+        in.base_color = texture_lookup(tex(d.base_color_tex), d.base_color_tex, uv);
     if (d.roughness_tex.active())
-        in.roughness = texture_scalar(d.roughness_tex, texture_lookup(tex[size_t(d.roughness_tex.texture)], d.roughness_tex, uv));
+        in.roughness = texture_scalar(d.roughness_tex, texture_lookup(tex(d.roughness_tex), d.roughness_tex, uv));
     if (d.metallic_tex.active())
-        in.metallic = texture_scalar(d.metallic_tex, texture_lookup(tex[size_t(d.metallic_tex.texture)], d.metallic_tex, uv));
+        in.metallic = texture_scalar(d.metallic_tex, texture_lookup(tex(d.metallic_tex), d.metallic_tex, uv));
     return in;
 }
 

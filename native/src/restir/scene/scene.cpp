@@ -25,8 +25,27 @@ uint32_t Scene::add_mesh(Mesh mesh) {
         throw std::invalid_argument("corner_uvs must have 3 rows per triangle");
     if (!mesh.material_slot.empty() && mesh.material_slot.size() != nt)
         throw std::invalid_argument("material_indices must have one entry per triangle");
+    mesh.tri_valid.clear();
+    mesh.validated = false;
+    mesh.accel.reset();
+    auto owned = std::make_shared<Mesh>(std::move(mesh));
+    m_own_meshes.push_back(owned);
+    m_meshes.push_back(std::move(owned));
+    return uint32_t(m_meshes.size() - 1);
+}
+
+uint32_t Scene::add_shared_mesh(std::shared_ptr<const Mesh> mesh) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    if (!mesh || !mesh->validated || !mesh->accel)
+        throw std::invalid_argument("add_shared_mesh: the mesh must come from a committed Scene");
     m_meshes.push_back(std::move(mesh));
     return uint32_t(m_meshes.size() - 1);
+}
+
+std::shared_ptr<const Mesh> Scene::shared_mesh(uint32_t i) const {
+    if (!m_committed) throw std::logic_error("shared_mesh: commit() the Scene first");
+    if (i >= m_meshes.size()) throw std::out_of_range("shared_mesh: unknown mesh id");
+    return m_meshes[i];
 }
 
 uint32_t Scene::add_instance(Instance inst) {
@@ -50,8 +69,20 @@ uint32_t Scene::add_texture(Texture tex) {
     if (!tex.valid()) throw std::invalid_argument("add_texture: texel array does not hold width * height * 4 values");
     for (float& v : tex.f32)
         if (!is_finite(v)) v = 0.f;
+    m_textures.push_back(std::make_shared<const Texture>(std::move(tex)));
+    return uint32_t(m_textures.size() - 1);
+}
+
+uint32_t Scene::add_shared_texture(std::shared_ptr<const Texture> tex) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    if (!tex) throw std::invalid_argument("add_shared_texture: no texture");
     m_textures.push_back(std::move(tex));
     return uint32_t(m_textures.size() - 1);
+}
+
+std::shared_ptr<const Texture> Scene::shared_texture(uint32_t i) const {
+    if (i >= m_textures.size()) throw std::out_of_range("shared_texture: unknown texture id");
+    return m_textures[i];
 }
 
 uint32_t Scene::add_light(const LightDesc& l) {
@@ -63,7 +94,8 @@ uint32_t Scene::add_light(const LightDesc& l) {
 }
 
 void Scene::validate_geometry() {
-    for (Mesh& mesh : m_meshes) {
+    for (const std::shared_ptr<Mesh>& own : m_own_meshes) {
+        Mesh& mesh = *own;
         const uint32_t nt = mesh.num_triangles();
         const size_t nv = mesh.positions.size();
         mesh.tri_valid.assign(nt, 1);
@@ -71,21 +103,27 @@ void Scene::validate_geometry() {
             const uint32_t i0 = mesh.indices[3 * t], i1 = mesh.indices[3 * t + 1], i2 = mesh.indices[3 * t + 2];
             if (i0 >= nv || i1 >= nv || i2 >= nv) {
                 mesh.tri_valid[t] = 0;
-                ++m_report.dropped_nonfinite;
+                ++mesh.dropped_nonfinite;
                 continue;
             }
             const Vec3 a = mesh.positions[i0], b = mesh.positions[i1], c = mesh.positions[i2];
             if (!coord_valid(a) || !coord_valid(b) || !coord_valid(c)) {
                 mesh.tri_valid[t] = 0;
-                ++m_report.dropped_nonfinite;
+                ++mesh.dropped_nonfinite;
                 continue;
             }
             const float area2 = length_sq(cross(b - a, c - a));
             if (!(area2 > 0.f) || !is_finite(area2)) {
                 mesh.tri_valid[t] = 0;
-                ++m_report.dropped_degenerate;
+                ++mesh.dropped_degenerate;
             }
         }
+        mesh.validated = true;
+    }
+    // Shared meshes report their dropped triangles too, as they did in the Scene that built them.
+    for (const auto& mesh : m_meshes) {
+        m_report.dropped_nonfinite += mesh->dropped_nonfinite;
+        m_report.dropped_degenerate += mesh->dropped_degenerate;
     }
     m_bounds_min = Vec3(3e38f);
     m_bounds_max = Vec3(-3e38f);
@@ -104,7 +142,7 @@ void Scene::validate_geometry() {
         inst.flip_normals = inst.world_from_object.det3() < 0.f;
         for (uint32_t& mid : inst.material_ids)
             if (mid >= m_materials.size()) mid = UINT32_MAX;  // resolved to the default material
-        const Mesh& mesh = m_meshes[inst.mesh];
+        const Mesh& mesh = *m_meshes[inst.mesh];
         for (uint32_t t = 0; t < mesh.num_triangles(); ++t) {
             if (!mesh.tri_valid[t]) continue;
             for (int k = 0; k < 3; ++k) {
@@ -115,14 +153,14 @@ void Scene::validate_geometry() {
             }
         }
     }
-    for (const Mesh& mesh : m_meshes) m_report.triangles += mesh.num_triangles();
+    for (const auto& mesh : m_meshes) m_report.triangles += mesh->num_triangles();
 }
 
 void Scene::build_emissive_lights() {
     for (uint32_t ii = 0; ii < m_instances.size(); ++ii) {
         Instance& inst = m_instances[ii];
         if (!inst.enabled) continue;
-        const Mesh& mesh = m_meshes[inst.mesh];
+        const Mesh& mesh = *m_meshes[inst.mesh];
         bool any_emissive = false;
         for (uint32_t mid : inst.material_ids)
             if (mid < m_materials.size() && m_materials[mid].emissive) any_emissive = true;
@@ -184,7 +222,7 @@ void Scene::validate_textures() {
     }
     if (bad > 0) m_report.warnings.push_back(std::to_string(bad) + " material inputs refer to a missing texture (constant used)");
     m_report.textures = m_textures.size();
-    for (const Texture& t : m_textures) m_report.texture_bytes += t.bytes();
+    for (const auto& t : m_textures) m_report.texture_bytes += t->bytes();
 }
 
 const SceneReport& Scene::commit() {
@@ -248,6 +286,8 @@ const SceneReport& Scene::commit() {
                                     " lights without contribution (zero or invalid strength/size) skipped");
     m_report.lights = m_lights.size();
     build_light_distribution();
+    for (const std::shared_ptr<Mesh>& own : m_own_meshes) own->accel = build_mesh_accel(*own);
+    m_own_meshes.clear();  // validated and built: from now on shared like any other
     m_accel = std::make_unique<EmbreeScene>(*this);
     if (!m_accel->build_error().empty()) m_report.warnings.push_back(m_accel->build_error());
     m_committed = true;
@@ -260,7 +300,19 @@ void Scene::set_world_map(const EnvironmentMapDesc& d) {
     m_world_map = EnvironmentMap::build(d, &m_world_map_report);
 }
 
+void Scene::share_world_map_of(const Scene& other) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    m_world_map = other.m_world_map;
+    m_world_map_report = other.m_world_map_report;
+}
+
 void Scene::set_camera(const Camera& c) {
+    validate_camera(c);
+    m_camera = c;
+    m_has_camera = true;
+}
+
+void validate_camera(const Camera& c) {
     Transform inv;
     const Transform& m = c.world_from_camera;
     bool finite = true;
@@ -272,8 +324,6 @@ void Scene::set_camera(const Camera& c) {
         throw std::invalid_argument("camera field of view / sensor extent is not a positive finite number");
     if (!(std::isfinite(c.shift_x) && std::isfinite(c.shift_y)))
         throw std::invalid_argument("camera shift is not finite");
-    m_camera = c;
-    m_has_camera = true;
 }
 
 }  // namespace restir

@@ -20,6 +20,7 @@
 namespace restir {
 
 class EmbreeScene;
+struct MeshAccel;
 
 struct Mesh {
     std::vector<Vec3> positions;         // object space
@@ -27,7 +28,13 @@ struct Mesh {
     std::vector<Vec3> corner_normals;    // 3 per triangle, or empty (flat shading)
     std::vector<Vec2> corner_uvs;        // 3 per triangle, or empty
     std::vector<uint32_t> material_slot; // per triangle, or empty (slot 0)
-    std::vector<uint8_t> tri_valid;      // filled by commit(): 1 = finite and non-degenerate
+    // Filled by the first commit() of a Scene holding the mesh, never changed after: a mesh
+    // shared into later Scenes (Scene::add_shared_mesh) keeps its validation and its BVH.
+    std::vector<uint8_t> tri_valid;      // 1 = finite and non-degenerate
+    bool validated = false;
+    uint64_t dropped_nonfinite = 0;      // triangles with NaN/Inf/huge vertices or bad indices
+    uint64_t dropped_degenerate = 0;     // zero-area triangles
+    std::shared_ptr<const MeshAccel> accel;  // accel/: this mesh's BVH
     uint32_t num_triangles() const { return uint32_t(indices.size() / 3); }
 };
 
@@ -59,6 +66,11 @@ struct Camera {
     float clip_end = 1000.f;
 };
 
+// Throws std::invalid_argument for a camera that cannot make rays: a non-finite or singular
+// matrix, non-finite or non-positive extents, a non-finite shift. (Bad clipping distances are
+// repaired when rays are made: they do not stop the camera from working.)
+void validate_camera(const Camera& c);
+
 // Commit-time report (returned to Python and shown in Blender's stats).
 struct SceneReport {
     uint64_t triangles = 0;
@@ -82,22 +94,31 @@ class Scene {
     Scene& operator=(const Scene&) = delete;
 
     uint32_t add_mesh(Mesh mesh);
+    // A mesh of a committed Scene (shared_mesh()), with its validation and BVH: the viewport
+    // builds a new Scene per edit and reuses every unchanged mesh instead of copying and
+    // re-building it. Throws for a mesh that no commit has seen.
+    uint32_t add_shared_mesh(std::shared_ptr<const Mesh> mesh);
     uint32_t add_instance(Instance inst);
     uint32_t add_material(const MaterialDesc& m);
     uint32_t add_light(const LightDesc& l);  // analytic lights (not emissive triangles)
     // Image texture for materials' TextureRefs (texture.h); throws for inconsistent sizes,
     // zeroes non-finite float texels. Returns its index.
     uint32_t add_texture(Texture tex);
+    // A texture of another Scene (shared_texture()), without copying its texels.
+    uint32_t add_shared_texture(std::shared_ptr<const Texture> tex);
+    std::shared_ptr<const Texture> shared_texture(uint32_t i) const;
     // Constant world radiance, or with a world map the scale of the map's radiance (Background
     // strength x colour factor).
     void set_world(Vec3 radiance) { m_world = radiance; }
     // World radiance = set_world() x the map (copied; `d.pixels` need not outlive the call).
     // An empty map clears it. Bad pixels are repaired and counted in the commit warnings.
     void set_world_map(const EnvironmentMapDesc& d);
+    // The world map of another Scene, with its importance sampler and repair report (no rebuild:
+    // an 8k map takes over a second to build).
+    void share_world_map_of(const Scene& other);
     const EnvironmentMap* world_map() const { return m_world_map.get(); }
-    // Throws std::invalid_argument for a camera that cannot make rays: a non-finite or singular
-    // matrix, non-finite or non-positive extents, a non-finite shift. (Bad clipping distances
-    // are repaired when rays are made: they do not stop the camera from working.)
+    // Throws as validate_camera() does. A camera may also be set on the session instead
+    // (RestirSession::set_camera), which needs no new Scene when only the view moves.
     void set_camera(const Camera& c);
 
     // Validates, builds emissive lights, the light distribution and the BVH.
@@ -108,10 +129,14 @@ class Scene {
     const Camera& camera() const { return m_camera; }
     bool has_camera() const { return m_has_camera; }
     Vec3 world() const { return m_world; }
-    const std::vector<Mesh>& meshes() const { return m_meshes; }
+    uint32_t mesh_count() const { return uint32_t(m_meshes.size()); }
+    const Mesh& mesh(uint32_t i) const { return *m_meshes[i]; }
+    // For add_shared_mesh() into another Scene; only after commit() (throws before).
+    std::shared_ptr<const Mesh> shared_mesh(uint32_t i) const;
     const std::vector<Instance>& instances() const { return m_instances; }
     const std::vector<Material>& materials() const { return m_materials; }
-    const std::vector<Texture>& textures() const { return m_textures; }
+    uint32_t texture_count() const { return uint32_t(m_textures.size()); }
+    const Texture& texture(uint32_t i) const { return *m_textures[i]; }
     const std::vector<LightDesc>& lights() const { return m_lights; }
     const LightDesc& light(uint32_t i) const { return m_lights[i]; }
     // Power-based selection over every light (local, emissive and infinite).
@@ -128,10 +153,12 @@ class Scene {
     void build_emissive_lights();
     void build_light_distribution();
 
-    std::vector<Mesh> m_meshes;
+    std::vector<std::shared_ptr<const Mesh>> m_meshes;
+    // Meshes this Scene validates and builds at commit (the rest came in validated and built).
+    std::vector<std::shared_ptr<Mesh>> m_own_meshes;
     std::vector<Instance> m_instances;
     std::vector<Material> m_materials;
-    std::vector<Texture> m_textures;
+    std::vector<std::shared_ptr<const Texture>> m_textures;
     std::vector<LightDesc> m_analytic_lights;  // as given
     std::vector<LightDesc> m_lights;           // analytic + emissive triangles + world
     Vec3 m_world{0.f, 0.f, 0.f};

@@ -37,7 +37,7 @@ struct Texture {
 
 // A material input fed by an Image Texture node (optionally through a Mapping node).
 struct TextureRef {
-    int32_t texture = -1;  // index into Scene::textures(); -1 = the input is not textured
+    int32_t texture = -1;  // index into the Scene's textures (Scene::texture); -1 = the input is not textured
     TexExtension extension = TexExtension::Repeat;
     TexInterpolation interpolation = TexInterpolation::Linear;
     // Scalar inputs (roughness, metallic): -1 = Blender's colour-to-float conversion (Rec.709
