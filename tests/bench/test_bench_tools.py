@@ -218,3 +218,32 @@ def test_every_settings_row_starts_from_the_defaults():
             got = getattr(owner, prop.identifier)
             want = prop.default
             assert got == pytest.approx(want) if prop.type == "FLOAT" else got == want, prop.identifier
+
+
+def test_viewport_section_reports_targets_from_the_figures(tmp_path, monkeypatch):
+    """bench/report.viewport_section: every figure from the run, a target judged by its number,
+    and run.write_section replaces only the generated block of the doc."""
+    from bench import report, run as bench_run
+
+    def orbit(ms, scale=1, builds=0):
+        return {"median_ms": ms, "p10_ms": ms * 0.9, "p90_ms": ms * 1.2, "fps": 1e3 / ms, "n": 10,
+                "scale_median": scale, "scene_builds": builds}
+
+    def edit(ms, scale):
+        return {"median_ms": ms, "p10_ms": ms, "p90_ms": ms, "fps": 1e3 / ms, "n": 4, "meshes_reused": 3,
+                "frame_ms": ms - 10, "build_ms": 5.0, "sync_ms": 1.0, "tables_ms": 2.0, "scale": scale}
+
+    vpres = {"width": 480, "height": 270, "emitters": 100000, "cores": 2, "load_start": 1.0, "load_end": 1.5,
+             "orbit_rebuild": orbit(400.0, builds=10), "orbit_full_res": orbit(125.0), "orbit_scaled": orbit(40.0, 3),
+             "edits_full_res": {"light energy": edit(300.0, 1)},
+             "edits_scaled": {"light energy": edit(120.0, 3), "light move": edit(60.0, 3)}}
+    text = report.viewport_section({"started": "2026-01-01 00:00", "quick": False}, vpres)
+    assert "**8.0 fps**, **not met**" in text        # 1000 / 125 ms
+    assert "**25.0 fps**, met" in text               # 1000 / 40 ms
+    assert "**120 ms**, **not met**" in text         # the worst edit decides
+    assert "| 400 [360-480] | 2.5 | 1 | 10 |" in text
+    doc = tmp_path / "viewport.md"
+    doc.write_text("intro\n<!-- BEGIN bench/viewport_bench.py -->\nold\n<!-- END bench/viewport_bench.py -->\ntail\n")
+    bench_run.write_section(str(tmp_path), "viewport.md", "bench/viewport_bench.py", text)
+    out = doc.read_text()
+    assert out.startswith("intro\n") and out.endswith("tail\n") and "old" not in out and text in out
