@@ -41,11 +41,14 @@ def test_cells_find_the_dim_lamp_in_the_room():
     crowded = room_scene(1000)
     res = {}
     for name, mode in (("tiles", TILES), ("cells", CELLS)):
-        imgs = np.array([restir(crowded, mode, 16, seed)[0][..., :3].mean(-1) for seed in range(4)])
+        imgs = np.array([restir(crowded, mode, 16, seed)[0][..., :3].mean(-1) for seed in range(8)])
         assert np.isfinite(imgs).all()
         res[name] = ((imgs == 0).mean(), ((imgs - truth) ** 2).mean() / (truth ** 2).mean())
     print(res)
-    # Measured: tiles 82 % black, relMSE 7.5; cells 38 % black, relMSE 3.7.
+    # Per-seed relMSE is heavy-tailed (2 to 57 over 16 seeds), so 8 seeds. Measured (16 seeds,
+    # 2026-12-18, after the initial pass chose its candidates in batches, which reorders the random
+    # numbers): tiles 75 % black, relMSE 15.3; cells 30 % black, relMSE 5.6 (4.8 before the
+    # reordering, within the seed spread).
     assert res["tiles"][0] > 0.6 and res["cells"][0] < 0.6 * res["tiles"][0], res
     assert res["cells"][1] < 0.7 * res["tiles"][1], res
 

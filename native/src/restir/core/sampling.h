@@ -5,6 +5,7 @@
 // Vose 1991 (alias method).
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -74,6 +75,22 @@ class DiscreteDistribution {
     // uniforms are needed: a single float has 24 bits, too few to split between a bucket among
     // millions and an acceptance threshold (2^24 buckets at most are reachable through u).
     uint32_t sample(float u, float v, float* pmf) const;
+    // sample() in two steps, for callers that overlap the table reads of several draws:
+    // bucket(u) (and prefetch_bucket), then resolve(bucket, v) == sample(u, v, nullptr).
+    uint32_t bucket(float u) const {
+        const uint32_t n = uint32_t(m_prob.size());
+        return n == 0 ? 0u : std::min(uint32_t(double(u) * double(n)), n - 1);
+    }
+    void prefetch_bucket(uint32_t b) const {
+        if (b < m_prob.size()) {
+            __builtin_prefetch(&m_prob[b]);
+            __builtin_prefetch(&m_alias[b]);
+        }
+    }
+    uint32_t resolve(uint32_t b, float v) const {
+        if (m_num_positive == 0 || b >= m_prob.size()) return 0;
+        return (v < m_prob[b]) ? b : m_alias[b];
+    }
     float pmf(uint32_t i) const { return i < m_pmf.size() ? m_pmf[i] : 0.f; }
     double total_weight() const { return m_total; }
 

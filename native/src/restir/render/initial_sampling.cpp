@@ -7,6 +7,9 @@ namespace restir {
 
 using namespace session_detail;
 
+// Local-light candidates chosen (and their data prefetched) together before they are evaluated.
+constexpr uint32_t k_cand_batch = 16;
+
 void RestirSession::pass_initial(Counters* counters) {
     const Scene& sc = *m_scene;
     const InitialSamplingParams& ip = m_params.initial;
@@ -130,23 +133,51 @@ void RestirSession::pass_initial(Counters* counters) {
                 // Local lights: from the pixel's cell, this block's tile, the full list, or uniformly.
                 if (n_local > 0 && cell) {
                     const float share = cell->count > 0 ? pp.cell_share : 0.f;
-                    for (uint32_t i = 0; i < n_local; ++i) {
-                        const float us = (rng.uniform() + float(i)) / float(n_local);  // stratified
-                        const float u_tech = rng.uniform(), v = rng.uniform();
-                        uint32_t li;
-                        if (u_tech < share) {
-                            li = m_light_cells.sample(*cell, us);
-                        } else {
-                            float pmf_k = 0.f;
-                            li = m_local_lights[m_local_distribution.sample(us, v, &pmf_k)];
+                    // In batches: every candidate's light is chosen first, in three steps that
+                    // prefetch the next table (alias bucket, local-light list, the light and its
+                    // pmf records), then the batch is evaluated. The lights are random entries of
+                    // tables far larger than the caches; overlapping their misses instead of
+                    // paying them one after another is most of this pass's time (docs/viewport.md).
+                    for (uint32_t i0 = 0; i0 < n_local; i0 += k_cand_batch) {
+                        const uint32_t nb = std::min(k_cand_batch, n_local - i0);
+                        uint32_t sel[k_cand_batch];
+                        float sel_v[k_cand_batch];
+                        bool from_cell[k_cand_batch];
+                        Vec2 sel_uv[k_cand_batch];
+                        for (uint32_t j = 0; j < nb; ++j) {
+                            const float us = (rng.uniform() + float(i0 + j)) / float(n_local);  // stratified
+                            const float u_tech = rng.uniform();
+                            sel_v[j] = rng.uniform();
+                            sel_uv[j] = rng.uniform2();
+                            from_cell[j] = u_tech < share;
+                            if (from_cell[j]) {
+                                sel[j] = m_light_cells.sample(*cell, us);
+                            } else {
+                                sel[j] = m_local_distribution.bucket(us);
+                                m_local_distribution.prefetch_bucket(sel[j]);
+                            }
                         }
-                        const Vec2 uv = rng.uniform2();
-                        ++st.light_candidates;
-                        if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
-                        const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
-                        const double denom = double(n_local) * cell_light_pmf(*cell, li) +
-                                             double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
-                        b.stream(li, uv, t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0, rng.uniform());
+                        for (uint32_t j = 0; j < nb; ++j) {
+                            if (from_cell[j]) continue;
+                            sel[j] = m_local_distribution.resolve(sel[j], sel_v[j]);
+                            __builtin_prefetch(&m_local_lights[sel[j]]);
+                        }
+                        for (uint32_t j = 0; j < nb; ++j) {
+                            if (!from_cell[j]) sel[j] = m_local_lights[sel[j]];
+                            const char* lp = reinterpret_cast<const char*>(&sc.light(sel[j]));
+                            for (size_t off = 0; off < sizeof(LightDesc); off += 64) __builtin_prefetch(lp + off);
+                            __builtin_prefetch(&m_local_pmf[sel[j]]);
+                            m_light_cells.prefetch(sel[j]);
+                        }
+                        for (uint32_t j = 0; j < nb; ++j) {
+                            const uint32_t li = sel[j];
+                            ++st.light_candidates;
+                            if (!eval_target(sc.light(li), bsdf, ctx, sel_uv[j], t)) { b.r.m += 1.f; continue; }
+                            const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
+                            const double denom = double(n_local) * cell_light_pmf(*cell, li) +
+                                                 double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
+                            b.stream(li, sel_uv[j], t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0, rng.uniform());
+                        }
                     }
                 } else if (n_local > 0) {
                     uint32_t tile = 0;

@@ -70,6 +70,10 @@ class LightCells {
     uint32_t sample(const Cell& c, float u) const;
     // Probability that sample() returns `light`; 0 for a light the cell does not hold.
     double pmf(const Cell& c, uint32_t light) const;
+    // Hints the cache that pmf(c, light) will soon be asked (its per-light record).
+    void prefetch(uint32_t light) const {
+        if (light < m_emitter.size()) __builtin_prefetch(&m_emitter[light]);
+    }
     // The cell target of a light: power x orientation factor / (distance^2 + radii^2), positive
     // for every light with power (a light facing away keeps 1e-3 of it).
     float target(const Cell& c, uint32_t light) const;
