@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "restir/core/math.h"
+#include "restir/core/ray.h"
 
 namespace restir {
 
@@ -31,27 +32,6 @@ struct MeshAccel;
 // level of instances. Build errors other than out-of-memory (thrown) are in MeshAccel::error.
 std::shared_ptr<const MeshAccel> build_mesh_accel(const Mesh& mesh);
 const std::string& mesh_accel_error(const MeshAccel& accel);
-
-// "No primitive": the instance/primitive id of a ray that skips nothing.
-constexpr uint32_t k_no_prim = 0xffffffffu;
-
-struct Ray {
-    Vec3 org;
-    Vec3 dir;
-    float tnear = 0.f;
-    float tfar = 3.0e38f;
-    // Triangles (instance index, primitive index) this ray never hits; k_no_prim = unused slot.
-    uint32_t skip_instance[2] = {k_no_prim, k_no_prim};
-    uint32_t skip_prim[2] = {k_no_prim, k_no_prim};
-    bool has_skip() const { return skip_instance[0] != k_no_prim || skip_instance[1] != k_no_prim; }
-};
-
-struct Hit {
-    float t = 0.f;
-    uint32_t instance = 0;
-    uint32_t prim = 0;
-    float u = 0.f, v = 0.f;  // barycentrics of vertices 1 and 2
-};
 
 // Embree library version and build info, for diagnostics and the in-Blender tests.
 struct EmbreeInfo {

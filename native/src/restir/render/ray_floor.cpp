@@ -6,6 +6,7 @@
 #include <chrono>
 #include <vector>
 
+#include "restir/accel/embree_scene.h"
 #include "restir/core/parallel.h"
 #include "restir/core/rng.h"
 #include "restir/render/surface.h"

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "restir/accel/embree_scene.h"
 #include "restir/core/parallel.h"
 #include "restir/core/rng.h"
 #include "restir/core/sanitize.h"

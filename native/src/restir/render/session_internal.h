@@ -8,6 +8,7 @@
 #include <cmath>
 #include <unordered_map>
 
+#include "restir/accel/embree_scene.h"
 #include "restir/core/parallel.h"
 #include "restir/core/rng.h"
 #include "restir/core/sanitize.h"

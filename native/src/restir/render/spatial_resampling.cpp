@@ -67,6 +67,12 @@ void RestirSession::pass_spatial(Counters* counters) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
+        // Accepted neighbours of the current pixel, declared once per block: Reservoir's member
+        // initialisers made 32 of them per pixel cost ~10 % of this pass (measured with perf).
+        uint64_t accepted[32];
+        float accepted_m[32];
+        Reservoir accepted_res[32];
+        float accepted_here[32];
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
             for (uint32_t x = x0; x < std::min(x0 + k_block, m_width); ++x) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
@@ -84,11 +90,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                 const LightSampleContext ctx{g.p, bsdf.normal()};
                 ReservoirBuilder b;
                 int selected = -1;  // -1 = centre, else index into accepted
-                uint64_t accepted[32];
-                float accepted_m[32];
-                Reservoir accepted_res[32];
-                float accepted_here[32];
-                uint32_t na = 0;
+                uint32_t na = 0;  // entries [0, na) of the accepted arrays are this pixel's
                 const uint32_t start = uint32_t(rng.uniform() * float(mask));
                 Target t;
                 for (uint32_t i = 0; i < n; ++i) {

@@ -4,7 +4,7 @@
 
 #include <cstdint>
 
-#include "restir/accel/embree_scene.h"
+#include "restir/core/ray.h"
 #include "restir/core/math.h"
 #include "restir/scene/light.h"
 #include "restir/scene/scene.h"
