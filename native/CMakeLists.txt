@@ -1,5 +1,5 @@
 # RESTIR native core.
-#   restir_core      static library (-O3): core < scene < accel < restir < render
+#   restir_core      static library (-O3): core < accel < scene < restir < render
 #   _restir_native   nanobind module (bindings/ only), linked to restir_core
 #   restir_tests     GoogleTest binary (RESTIR_BUILD_TESTS=ON), run through ctest
 #

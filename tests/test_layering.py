@@ -1,6 +1,7 @@
 """The layer order holds: an include (C++) or import (Python) that points upward fails here.
 
-C++ (native/src/restir/<layer>/): core < scene < accel < restir < render < bindings; only accel/
+C++ (native/src/restir/<layer>/): core < accel < scene < restir < render < bindings (the BVH sits
+under the scene, as in Cycles and Mitsuba: accel/ takes triangle arrays and callbacks); only accel/
 includes Embree and only bindings/ includes nanobind. Python (restir_addon/): utils < native < oidn
 < compositor < properties < operators < export < viewport < engine < ui < presets < the package
 __init__; only native.py imports the compiled core. A module may use its own layer and the ones below it.
@@ -11,14 +12,11 @@ import re
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SRC = ROOT / "native" / "src" / "restir"
-CPP_LAYERS = ["core", "scene", "accel", "restir", "render", "bindings"]
+CPP_LAYERS = ["core", "accel", "scene", "restir", "render", "bindings"]
 # Upward includes that exist today, each with the reason it is not fixed yet. Any other upward
 # include fails; removing one of these makes its entry stale, which fails too.
-KNOWN_CPP = {
-    ("scene/scene.cpp", "accel/embree_scene.h"):
-        "Scene::commit() builds its own BVH; moving the accel beside the scene (a geometry "
-        "description in core/ that accel/ consumes) is open work",
-}
+KNOWN_CPP = {}
+
 PY_LAYERS = ["utils", "native", "oidn", "compositor", "properties", "operators", "export", "viewport",
              "engine", "ui", "presets",
              "__init__"]

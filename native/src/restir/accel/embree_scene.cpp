@@ -23,8 +23,6 @@
 #include <stdexcept>
 
 #include "restir/core/sanitize.h"
-#include "restir/scene/light.h"
-#include "restir/scene/scene.h"
 
 namespace restir {
 
@@ -140,33 +138,18 @@ bool any_skip(const Ray* rays, uint32_t count, const int* valid) {
 
 // ---- Analytic light shapes as user geometry ----------------------------------------------------
 
-struct LightShapes {
-    const std::vector<LightDesc>* lights = nullptr;
-    std::vector<uint32_t> index;  // primitive -> light index
-};
-
 void light_bounds(const RTCBoundsFunctionArguments* args) {
-    const auto* shapes = static_cast<const LightShapes*>(args->geometryUserPtr);
-    const LightDesc& l = (*shapes->lights)[shapes->index[args->primID]];
+    const auto* shapes = static_cast<const ShapeSource*>(args->geometryUserPtr);
     Vec3 lo, hi;
-    if (l.type == LightType::Point || l.type == LightType::Spot) {
-        lo = l.position - Vec3(l.radius);
-        hi = l.position + Vec3(l.radius);
-    } else {
-        const Vec3 e(std::fabs(l.axis_u.x) + std::fabs(l.axis_v.x), std::fabs(l.axis_u.y) + std::fabs(l.axis_v.y),
-                     std::fabs(l.axis_u.z) + std::fabs(l.axis_v.z));
-        lo = l.position - e;
-        hi = l.position + e;
-    }
+    shapes->bounds(shapes->user, shapes->ids[args->primID], lo, hi);
     RTCBounds* b = args->bounds_o;
     b->lower_x = lo.x; b->lower_y = lo.y; b->lower_z = lo.z;
     b->upper_x = hi.x; b->upper_y = hi.y; b->upper_z = hi.z;
 }
 
 void light_intersect(const RTCIntersectFunctionNArguments* args) {
-    const auto* shapes = static_cast<const LightShapes*>(args->geometryUserPtr);
-    const uint32_t li = shapes->index[args->primID];
-    const LightDesc& l = (*shapes->lights)[li];
+    const auto* shapes = static_cast<const ShapeSource*>(args->geometryUserPtr);
+    const uint32_t id = shapes->ids[args->primID];
     RTCRayHitN* rh = args->rayhit;
     RTCRayN* ray = RTCRayHitN_RayN(rh, args->N);
     RTCHitN* hit = RTCRayHitN_HitN(rh, args->N);
@@ -176,7 +159,7 @@ void light_intersect(const RTCIntersectFunctionNArguments* args) {
         const Vec3 dir(RTCRayN_dir_x(ray, args->N, i), RTCRayN_dir_y(ray, args->N, i), RTCRayN_dir_z(ray, args->N, i));
         const float tnear = RTCRayN_tnear(ray, args->N, i);
         float& tfar = RTCRayN_tfar(ray, args->N, i);
-        const float t = intersect_light(l, org, dir, tnear, tfar);
+        const float t = shapes->intersect(shapes->user, id, org, dir, tnear, tfar);
         if (t < 0.f) continue;
         tfar = t;
         RTCHitN_geomID(hit, args->N, i) = args->geomID;
@@ -233,7 +216,7 @@ struct MeshAccel {
     }
 };
 
-std::shared_ptr<const MeshAccel> build_mesh_accel(const Mesh& mesh) {
+std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh) {
     RTCDevice device = shared_device();
     (void)rtcGetDeviceError(device);  // an earlier, unrelated error must not be reported here
     auto acc = std::make_shared<MeshAccel>();
@@ -241,24 +224,24 @@ std::shared_ptr<const MeshAccel> build_mesh_accel(const Mesh& mesh) {
     acc->scene = s;
     rtcSetSceneFlags(s, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
     rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
-    const uint32_t nt = mesh.num_triangles();
-    if (nt > 0 && !mesh.positions.empty()) {
+    const uint32_t nt = mesh.num_triangles;
+    if (nt > 0 && mesh.num_positions > 0) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
         // Embree reads 16 bytes past the last vertex: the shared buffer must be padded, so we
         // let Embree allocate and copy (one memcpy; numpy arrays are not padded).
         auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               sizeof(Vec3), mesh.positions.size()));
+                                                               sizeof(Vec3), mesh.num_positions));
         auto* ib = static_cast<uint32_t*>(
             rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nt));
         if (!vb || !ib) {
             rtcReleaseGeometry(g);
             throw std::bad_alloc();
         }
-        std::memcpy(vb, mesh.positions.data(), mesh.positions.size() * sizeof(Vec3));
+        std::memcpy(vb, mesh.positions, mesh.num_positions * sizeof(Vec3));
         // Invalid triangles (validated in Scene::commit) become degenerate (0,0,0): Embree
         // drops them, and no out-of-range index ever reaches it.
         for (uint32_t t = 0; t < nt; ++t) {
-            const bool ok = mesh.tri_valid.empty() || mesh.tri_valid[t];
+            const bool ok = !mesh.tri_valid || mesh.tri_valid[t];
             for (int k = 0; k < 3; ++k) ib[3 * t + k] = ok ? mesh.indices[3 * t + k] : 0u;
         }
         rtcSetGeometryEnableFilterFunctionFromArguments(g, true);
@@ -283,7 +266,7 @@ struct EmbreeScene::Impl {
     RTCScene top = nullptr;
     RTCScene light_scene = nullptr;
     std::vector<std::shared_ptr<const MeshAccel>> blas;  // the meshes' own, shared with them
-    LightShapes shapes;
+    ShapeSource shapes;
     bool has_lights = false;
     ~Impl() {
         if (top) rtcReleaseScene(top);
@@ -291,29 +274,26 @@ struct EmbreeScene::Impl {
     }
 };
 
-EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) {
+EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes)
+    : m_impl(std::make_unique<Impl>()) {
     RTCDevice device = shared_device();
     {
         std::lock_guard<std::mutex> lock(g_error_mutex);
         g_last_error.clear();
     }
     (void)rtcGetDeviceError(device);
-    m_impl->blas.assign(scene.mesh_count(), nullptr);
-    for (uint32_t mi = 0; mi < scene.mesh_count(); ++mi) {
-        const Mesh& mesh = scene.mesh(mi);
-        // Scene::commit builds every mesh's BVH before the top level; one built for an earlier
-        // Scene is reused as it is (a moved object re-commits only the top level).
-        m_impl->blas[mi] = mesh.accel ? mesh.accel : build_mesh_accel(mesh);
-        if (!m_impl->blas[mi]->error.empty() && m_build_error.empty()) m_build_error = m_impl->blas[mi]->error;
-    }
     m_impl->top = rtcNewScene(device);
     rtcSetSceneFlags(m_impl->top, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
-    const auto& instances = scene.instances();
+    m_impl->blas.reserve(instances.size());
     for (size_t ii = 0; ii < instances.size(); ++ii) {
-        const Instance& inst = instances[ii];
-        if (!inst.enabled) continue;
+        const InstanceInput& inst = instances[ii];
+        if (!inst.blas) continue;
+        // A BVH built for an earlier Scene is reused as it is: moving an object re-commits only
+        // this top level.
+        m_impl->blas.push_back(inst.blas);
+        if (!inst.blas->error.empty() && m_build_error.empty()) m_build_error = inst.blas->error;
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
-        rtcSetGeometryInstancedScene(g, m_impl->blas[inst.mesh]->scene);
+        rtcSetGeometryInstancedScene(g, inst.blas->scene);
         rtcSetGeometryTransform(g, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, &inst.world_from_object.m[0][0]);
         rtcCommitGeometry(g);
         rtcAttachGeometryByID(m_impl->top, g, unsigned(ii));
@@ -322,14 +302,12 @@ EmbreeScene::EmbreeScene(const Scene& scene) : m_impl(std::make_unique<Impl>()) 
     rtcCommitScene(m_impl->top);
 
     // Analytic light shapes.
-    m_impl->shapes.lights = &scene.lights();
-    for (size_t i = 0; i < scene.lights().size(); ++i)
-        if (light_is_intersectable(scene.lights()[i]) && scene.lights()[i].enabled)
-            m_impl->shapes.index.push_back(uint32_t(i));
+    m_impl->shapes = shapes;
+    if (!shapes.bounds || !shapes.intersect) m_impl->shapes.ids.clear();
     m_impl->light_scene = rtcNewScene(device);
-    if (!m_impl->shapes.index.empty()) {
+    if (!m_impl->shapes.ids.empty()) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-        rtcSetGeometryUserPrimitiveCount(g, unsigned(m_impl->shapes.index.size()));
+        rtcSetGeometryUserPrimitiveCount(g, unsigned(m_impl->shapes.ids.size()));
         rtcSetGeometryUserData(g, &m_impl->shapes);
         rtcSetGeometryBoundsFunction(g, light_bounds, nullptr);
         rtcSetGeometryIntersectFunction(g, light_intersect);
@@ -462,7 +440,7 @@ int EmbreeScene::intersect_lights(const Ray& ray, float* t) const {
     rtcIntersect1(m_impl->light_scene, &p.rh, nullptr);
     if (p.rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return -1;
     if (t) *t = p.rh.ray.tfar;
-    return int(m_impl->shapes.index[p.rh.hit.primID]);
+    return int(m_impl->shapes.ids[p.rh.hit.primID]);
 }
 
 uint32_t EmbreeScene::intersect_lights_all(const Ray& ray, uint32_t max, int* lights, float* ts) const {

@@ -10,6 +10,8 @@
 // ships), so a spawned ray needs both the skip and an origin that clears its error bound.
 // Every ray is validated (core/sanitize.h ray_valid) before it reaches Embree; an invalid ray
 // reports a miss / unoccluded and is counted.
+// Layering: accel/ sits under scene/ (as in Cycles and Mitsuba) and knows only core/: it takes
+// triangle arrays, instance transforms and light shapes as callbacks, never a Scene.
 #pragma once
 
 #include <atomic>
@@ -23,15 +25,40 @@
 
 namespace restir {
 
-class Scene;
-struct Mesh;
 struct MeshAccel;
+
+// One mesh's triangles as the accel reads them (object space; arrays owned by the caller for the
+// duration of build_mesh_accel()).
+struct TriangleMeshInput {
+    const Vec3* positions = nullptr;
+    size_t num_positions = 0;
+    const uint32_t* indices = nullptr;   // 3 per triangle
+    const uint8_t* tri_valid = nullptr;  // per triangle, 0 = dropped (made degenerate); null = all valid
+    uint32_t num_triangles = 0;
+};
 
 // The BVH of one mesh (an Embree scene in object space). Scene::commit builds one per mesh that
 // has none; a mesh shared into a later Scene keeps its BVH, so that Scene builds only the top
-// level of instances. Build errors other than out-of-memory (thrown) are in MeshAccel::error.
-std::shared_ptr<const MeshAccel> build_mesh_accel(const Mesh& mesh);
+// level of instances. Build errors other than out-of-memory (thrown) are in mesh_accel_error().
+std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh);
 const std::string& mesh_accel_error(const MeshAccel& accel);
+
+// One instance of the top level: a mesh BVH and its transform. An instance without a BVH (null)
+// is left out but keeps its index, so hits name instances by their position in the list.
+struct InstanceInput {
+    std::shared_ptr<const MeshAccel> blas;
+    Transform world_from_object;
+};
+
+// Analytic light shapes as user primitives: prim i has id ids[i] (what intersect_lights returns);
+// bounds() and intersect() are called with `user` (which must outlive the EmbreeScene).
+struct ShapeSource {
+    std::vector<uint32_t> ids;
+    const void* user = nullptr;
+    void (*bounds)(const void* user, uint32_t id, Vec3& lo, Vec3& hi) = nullptr;
+    // Nearest hit t in (tnear, tfar), or a negative value for none.
+    float (*intersect)(const void* user, uint32_t id, Vec3 org, Vec3 dir, float tnear, float tfar) = nullptr;
+};
 
 // Embree library version and build info, for diagnostics and the in-Blender tests.
 struct EmbreeInfo {
@@ -43,7 +70,7 @@ EmbreeInfo embree_info();
 
 class EmbreeScene {
   public:
-    explicit EmbreeScene(const Scene& scene);
+    EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes);
     ~EmbreeScene();
     EmbreeScene(const EmbreeScene&) = delete;
     EmbreeScene& operator=(const EmbreeScene&) = delete;

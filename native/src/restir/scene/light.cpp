@@ -407,6 +407,18 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist) {
     return Vec3(0.f);
 }
 
+void light_shape_bounds(const LightDesc& l, Vec3& lo, Vec3& hi) {
+    if (l.type == LightType::Point || l.type == LightType::Spot) {
+        lo = l.position - Vec3(l.radius);
+        hi = l.position + Vec3(l.radius);
+        return;
+    }
+    const Vec3 e(std::fabs(l.axis_u.x) + std::fabs(l.axis_v.x), std::fabs(l.axis_u.y) + std::fabs(l.axis_v.y),
+                 std::fabs(l.axis_u.z) + std::fabs(l.axis_v.z));
+    lo = l.position - e;
+    hi = l.position + e;
+}
+
 float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float tmax) {
     if (!l.enabled) return -1.f;
     switch (l.type) {

@@ -114,6 +114,8 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist);
 // Intersects a ray with the shape of an analytic POINT/SPOT/RECT/DISK light. Returns the
 // distance in (tmin, tmax) or a negative number.
 float intersect_light(const LightDesc& l, Vec3 org, Vec3 dir, float tmin, float tmax);
+// World-space box around the shape intersect_light() hits (POINT/SPOT sphere, RECT/DISK quad).
+void light_shape_bounds(const LightDesc& l, Vec3& lo, Vec3& hi);
 
 // Inverse of sample_light: the primary-sample uv that sample_light(l, ctx, uv) maps to the
 // direction wi (hitting the light at `hit`; for TRIANGLE, `bary` are the hit's barycentrics of

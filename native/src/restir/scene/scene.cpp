@@ -12,6 +12,19 @@
 
 namespace restir {
 
+namespace {
+
+// The analytic light shapes as the accel's user primitives (accel/ knows no LightDesc).
+void shape_bounds(const void* user, uint32_t id, Vec3& lo, Vec3& hi) {
+    light_shape_bounds((*static_cast<const std::vector<LightDesc>*>(user))[id], lo, hi);
+}
+
+float shape_intersect(const void* user, uint32_t id, Vec3 org, Vec3 dir, float tnear, float tfar) {
+    return intersect_light((*static_cast<const std::vector<LightDesc>*>(user))[id], org, dir, tnear, tfar);
+}
+
+}  // namespace
+
 Scene::Scene() = default;
 Scene::~Scene() = default;
 
@@ -286,9 +299,29 @@ const SceneReport& Scene::commit() {
                                     " lights without contribution (zero or invalid strength/size) skipped");
     m_report.lights = m_lights.size();
     build_light_distribution();
-    for (const std::shared_ptr<Mesh>& own : m_own_meshes) own->accel = build_mesh_accel(*own);
+    for (const std::shared_ptr<Mesh>& own : m_own_meshes) {
+        TriangleMeshInput in;
+        in.positions = own->positions.data();
+        in.num_positions = own->positions.size();
+        in.indices = own->indices.data();
+        in.tri_valid = own->tri_valid.empty() ? nullptr : own->tri_valid.data();
+        in.num_triangles = own->num_triangles();
+        own->accel = build_mesh_accel(in);
+    }
     m_own_meshes.clear();  // validated and built: from now on shared like any other
-    m_accel = std::make_unique<EmbreeScene>(*this);
+    std::vector<InstanceInput> instances(m_instances.size());
+    for (size_t ii = 0; ii < m_instances.size(); ++ii) {
+        if (!m_instances[ii].enabled) continue;
+        instances[ii].blas = m_meshes[m_instances[ii].mesh]->accel;
+        instances[ii].world_from_object = m_instances[ii].world_from_object;
+    }
+    ShapeSource shapes;
+    shapes.user = &m_lights;  // the Scene owns both, and the accel is destroyed first
+    shapes.bounds = shape_bounds;
+    shapes.intersect = shape_intersect;
+    for (uint32_t i = 0; i < m_lights.size(); ++i)
+        if (light_is_intersectable(m_lights[i]) && m_lights[i].enabled) shapes.ids.push_back(i);
+    m_accel = std::make_unique<EmbreeScene>(instances, shapes);
     if (!m_accel->build_error().empty()) m_report.warnings.push_back(m_accel->build_error());
     m_committed = true;
     return m_report;
