@@ -1,6 +1,10 @@
-// Minimal deterministic parallel loop: std::thread workers pull item indices from an atomic
-// counter: no new runtime in Blender's process, deterministic tiles (docs/robustness-notes.md).
-// Results must depend only on the item index, never on which thread ran it.
+// Minimal deterministic parallel loop: workers pull item indices from an atomic counter: no new
+// runtime in Blender's process, deterministic tiles (docs/robustness-notes.md). Results must
+// depend only on the item index, never on which thread ran it.
+// The workers are one persistent pool of std::threads (parallel.cpp), started on first use and
+// grown to the largest count asked for; a frame's passes reuse them instead of starting threads
+// per pass. A loop that finds the pool busy (another session rendering at the same time, or a
+// loop inside a loop) runs on threads of its own, as every loop did before the pool.
 #pragma once
 
 #include <algorithm>
@@ -28,6 +32,12 @@ inline void set_ftz_daz() {
     _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
     _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
 }
+
+// Runs job(w) for w in [1, threads) on the pool's threads and job(0) on the calling thread,
+// returning when all have returned. False (nothing run) when the pool is busy. job must not throw.
+bool pool_run(unsigned threads, const std::function<void(unsigned)>& job);
+// Threads the pool holds now (tests).
+unsigned pool_size();
 
 // Runs fn(item, worker) for item in [0, count) on `threads` workers. The first exception thrown
 // by any worker stops further items and is rethrown on the calling thread.
@@ -58,12 +68,12 @@ inline void parallel_for(uint64_t count, unsigned threads, const std::function<v
     const unsigned saved_csr = _mm_getcsr();
     if (threads == 1) {
         worker(0);
-    } else {
-        std::vector<std::thread> pool;
-        pool.reserve(threads - 1);
-        for (unsigned w = 1; w < threads; ++w) pool.emplace_back(worker, w);
+    } else if (!pool_run(threads, worker)) {
+        std::vector<std::thread> own;
+        own.reserve(threads - 1);
+        for (unsigned w = 1; w < threads; ++w) own.emplace_back(worker, w);
         worker(0);
-        for (auto& t : pool) t.join();
+        for (auto& t : own) t.join();
     }
     _mm_setcsr(saved_csr);
     if (error) std::rethrow_exception(error);
