@@ -5,6 +5,9 @@
 // waiting. Workers sleep on a condition variable between jobs. A forked child (Python's
 // multiprocessing with the fork start method) inherits the pool's memory but none of its threads:
 // the child handler forgets that pool (leaked, never joined) and the child starts a new one.
+// The pool is never destroyed: at process exit its idle threads end with the process. Joining
+// them in a static destructor could wait for a frame still running on a render thread of
+// Blender's, or free the pool under it.
 #include "restir/core/parallel.h"
 
 #include <condition_variable>
@@ -92,15 +95,6 @@ class WorkerPool {
 
 std::mutex g_pool_mutex;
 WorkerPool* g_pool = nullptr;
-
-// Joins the threads at exit (they are idle: no job outlives its parallel_for).
-struct PoolOwner {
-    ~PoolOwner() {
-        std::lock_guard<std::mutex> lock(g_pool_mutex);
-        delete g_pool;
-        g_pool = nullptr;
-    }
-} g_pool_owner;
 
 void forget_pool_in_child() {
     // The parent's pool and its threads do not exist here; a lock another parent thread held at
