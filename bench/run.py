@@ -9,8 +9,10 @@ frame, and (on the park) the settings table. Plus memory per emitter and per pix
 the generated section of docs/viewport.md). Targets are reported, never asserted.
 
 Usage: .venv/bin/python bench/run.py [--quick] [--scenes park,fair,...] [--scenes-dir DIR] [--viewport-only]
-  --scenes-dir (or $RESTIR_BENCH_SCENES): the public .blend files; default shared/scenes in the
-  repository's parent directory. Missing files are reported and their scenes skipped.
+  --scenes-dir (or $RESTIR_BENCH_SCENES): the public .blend files (bench/__init__.py names them;
+  docs/benchmarks.md gives their sources and licences); default build/public_scenes/ in the
+  repository (not committed: download the files there, or link the directory). Missing files are
+  reported and their scenes skipped.
   --quick: tiny images and sample counts (a smoke run of a few minutes); writes to
   build/bench_quick/ unless --out-dir is given.
 """
@@ -93,7 +95,7 @@ def main():
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--scenes", default=",".join(ORDER))
     ap.add_argument("--scenes-dir", default=os.environ.get("RESTIR_BENCH_SCENES",
-                                                          os.path.join(os.path.dirname(ROOT), "shared", "scenes")))
+                                                          os.path.join(ROOT, "build", "public_scenes")))
     ap.add_argument("--out-dir", default=None, help="where benchmarks.md, bench/*.png and settings.md go")
     ap.add_argument("--viewport-only", action="store_true",
                     help="only bench/viewport_bench.py and the generated section of docs/viewport.md")
