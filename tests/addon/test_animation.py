@@ -285,3 +285,48 @@ print("REUSED", seen)
     reused = [int(x) for x in r.stdout.split("REUSED [")[1].split("]")[0].split(",")]
     assert all(x > 0 for x in reused[1:])
     assert math.isfinite(sum(reused))
+
+
+def test_chunked_farm_render_matches_one_continuous_render(runs, reference, tmp_path):
+    """A render farm splits an animation into chunks (`blender -b f.blend -E RESTIR -s 3 -e 5 -a`
+    on another machine): each chunk starts without history, with the warm-up frames of a first
+    frame. Frames 1-2 and 3-5 as two chunks (the kept session dropped in between, as a new process
+    has none) against the same frames rendered in one go with the same settings and seeds: the same
+    brightness on every frame, and the same error within the seed noise, the chunk's first frame
+    included (its two warm-up frames stand in for the history it lacks). Measured (8 seeds):
+    relative RMSE 0.501 / 0.433 / 0.416 on frames 3-5 chunked, 0.503 / 0.435 / 0.432 in one go."""
+    mse, bias = np.zeros(N), np.zeros(N)
+    for seed in SEEDS:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        sc = bpy.context.scene
+        build_animation(sc)
+        sc.restir.seed = seed
+        images, sessions = [], []
+        for first, last in ((1, 2), (3, N)):
+            engine_mod._SESSIONS.clear()  # a new process on the farm keeps no session
+            sc.frame_start, sc.frame_end = first, last
+            sc.render.filepath = str(tmp_path / f"chunk{seed}_####")
+            with FrameLog() as log:
+                bpy.ops.render.render(animation=True)
+            assert [r["frame"] for r in log.rows] == list(range(first, last + 1))
+            # One session per chunk: its first frame starts from its own warm-up, the rest reuse.
+            assert len({r["session"] for r in log.rows}) == 1
+            sessions.append(engine_mod._SESSIONS.session)  # held: its id cannot be reused
+            assert all(r["stats"]["temporal_reused"] > 0.5 * W * H for r in log.rows[1:])
+            images += [read_exr(tmp_path / f"chunk{seed}_{f:04d}.exr")["RGBA"][..., :3]
+                       for f in range(first, last + 1)]
+        assert sessions[0] is not None and sessions[1] is not sessions[0]
+        for f, (i, r) in enumerate(zip(images, reference)):
+            assert np.isfinite(i).all()
+            mse[f] += ((i - r) ** 2).mean() / r.mean() ** 2 / len(SEEDS)
+            bias[f] += float(i.mean() / r.mean()) / len(SEEDS)
+    chunked, whole = np.sqrt(mse), np.array(runs["cells reuse"]["rmse"])
+    print(f"\nchunks 1-2 + 3-{N} vs one render, relative RMSE per frame ({len(SEEDS)} seeds): "
+          f"chunked {np.round(chunked, 3).tolist()}, continuous {np.round(whole, 3).tolist()}, "
+          f"chunked mean ratio {np.round(bias, 3).tolist()}")
+    assert all(abs(b - 1.0) < 0.03 for b in bias), bias
+    # Frames 1-2 are the same render (the first chunk is the continuous render's start).
+    np.testing.assert_allclose(chunked[:2], whole[:2], rtol=1e-6)
+    # The second chunk's start (frame 3) has two frames of history less than the continuous
+    # render's, made up by its warm-up; later frames reuse the chunk's own history.
+    assert all(c < 1.1 * w for c, w in zip(chunked[2:], whole[2:])), (chunked, whole)
