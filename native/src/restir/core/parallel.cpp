@@ -10,7 +10,6 @@
 // Blender's, or free the pool under it.
 #include "restir/core/parallel.h"
 
-#include <condition_variable>
 #include <new>
 
 #include <pthread.h>
@@ -19,15 +18,37 @@ namespace restir {
 
 namespace {
 
+// POSIX mutex and condition variable, not std::condition_variable: libstdc++ 12 versions
+// condition_variable::wait as GLIBCXX_3.4.30, which would raise the wheel's libstdc++ requirement
+// (tests/addon/test_extension_wheel.py reads it) for nothing pthreads do not do.
+class Lock {
+  public:
+    explicit Lock(pthread_mutex_t& m) : m_(m) { pthread_mutex_lock(&m_); }
+    ~Lock() { pthread_mutex_unlock(&m_); }
+    Lock(const Lock&) = delete;
+    Lock& operator=(const Lock&) = delete;
+
+  private:
+    pthread_mutex_t& m_;
+};
+
 class WorkerPool {
   public:
+    WorkerPool() {
+        pthread_mutex_init(&m_mutex, nullptr);
+        pthread_cond_init(&m_wake, nullptr);
+        pthread_cond_init(&m_done, nullptr);
+    }
     ~WorkerPool() {
         {
-            std::lock_guard<std::mutex> lock(m_mutex);
+            Lock lock(m_mutex);
             m_stop = true;
+            pthread_cond_broadcast(&m_wake);
         }
-        m_wake.notify_all();
         for (std::thread& t : m_threads) t.join();
+        pthread_cond_destroy(&m_done);
+        pthread_cond_destroy(&m_wake);
+        pthread_mutex_destroy(&m_mutex);
     }
 
     bool run(unsigned threads, const std::function<void(unsigned)>& job) {
@@ -40,7 +61,7 @@ class WorkerPool {
         } release{m_busy};
         const unsigned helpers = threads - 1;
         {
-            std::lock_guard<std::mutex> lock(m_mutex);
+            Lock lock(m_mutex);
             while (m_threads.size() < helpers) {
                 const unsigned index = unsigned(m_threads.size()) + 1;
                 m_threads.emplace_back([this, index] { loop(index); });
@@ -49,17 +70,17 @@ class WorkerPool {
             m_active = helpers;
             m_pending = helpers;
             ++m_generation;
+            pthread_cond_broadcast(&m_wake);
         }
-        m_wake.notify_all();
         job(0);
-        std::unique_lock<std::mutex> lock(m_mutex);
-        m_done.wait(lock, [this] { return m_pending == 0; });
+        Lock lock(m_mutex);
+        while (m_pending != 0) pthread_cond_wait(&m_done, &m_mutex);
         m_job = nullptr;
         return true;
     }
 
     unsigned size() {
-        std::lock_guard<std::mutex> lock(m_mutex);
+        Lock lock(m_mutex);
         return unsigned(m_threads.size());
     }
 
@@ -69,22 +90,22 @@ class WorkerPool {
         for (;;) {
             const std::function<void(unsigned)>* job = nullptr;
             {
-                std::unique_lock<std::mutex> lock(m_mutex);
-                m_wake.wait(lock, [&] { return m_stop || m_generation != seen; });
+                Lock lock(m_mutex);
+                while (!m_stop && m_generation == seen) pthread_cond_wait(&m_wake, &m_mutex);
                 if (m_stop) return;
                 seen = m_generation;
                 if (index > m_active) continue;  // this job needs fewer threads
                 job = m_job;
             }
             (*job)(index);
-            std::lock_guard<std::mutex> lock(m_mutex);
-            if (--m_pending == 0) m_done.notify_one();
+            Lock lock(m_mutex);
+            if (--m_pending == 0) pthread_cond_signal(&m_done);
         }
     }
 
     std::atomic<bool> m_busy{false};  // set by the caller of run() for the whole job
-    std::mutex m_mutex;  // guards everything below
-    std::condition_variable m_wake, m_done;
+    pthread_mutex_t m_mutex;          // guards everything below
+    pthread_cond_t m_wake, m_done;
     std::vector<std::thread> m_threads;
     const std::function<void(unsigned)>* m_job = nullptr;
     unsigned m_active = 0;   // helpers 1..m_active take part in the current job
