@@ -107,32 +107,14 @@ nb::dict stats_to_dict(const RenderStats& s) {
 nb::dict frame_stats_to_dict(const FrameStats& s) {
     nb::dict d;
     d["frame_index"] = s.frame_index;
-    d["camera_rays"] = s.camera_rays;
-    d["initial_visibility_rays"] = s.initial_visibility_rays;
-    d["brdf_rays"] = s.brdf_rays;
-    d["temporal_bias_rays"] = s.temporal_bias_rays;
-    d["spatial_bias_rays"] = s.spatial_bias_rays;
-    d["final_visibility_rays"] = s.final_visibility_rays;
-    d["visibility_reused"] = s.visibility_reused;
-    d["light_candidates"] = s.light_candidates;
-    d["temporal_reused"] = s.temporal_reused;
-    d["disoccluded"] = s.disoccluded;
-    d["reservoirs_invalidated"] = s.reservoirs_invalidated;
-    d["reservoirs_boiled"] = s.reservoirs_boiled;
-    d["history_reduced"] = s.history_reduced;
-    d["spatial_neighbors"] = s.spatial_neighbors;
-    d["nonfinite"] = s.nonfinite;
+#define RESTIR_COUNTER_TO_DICT(name, comment) d[#name] = s.name;
+    RESTIR_FRAME_COUNTERS(RESTIR_COUNTER_TO_DICT)
+#undef RESTIR_COUNTER_TO_DICT
     d["invalid_rays"] = s.invalid_rays;
     d["cancelled"] = s.cancelled;
-    d["ms_tables"] = s.ms_tables;
-    d["ms_light_changes"] = s.ms_light_changes;
-    d["ms_presample"] = s.ms_presample;
-    d["ms_gbuffer"] = s.ms_gbuffer;
-    d["ms_initial"] = s.ms_initial;
-    d["ms_temporal"] = s.ms_temporal;
-    d["ms_spatial"] = s.ms_spatial;
-    d["ms_shading"] = s.ms_shading;
-    d["ms_total"] = s.ms_total;
+#define RESTIR_TIMING_TO_DICT(name) d[#name] = s.name;
+    RESTIR_FRAME_TIMINGS(RESTIR_TIMING_TO_DICT)
+#undef RESTIR_TIMING_TO_DICT
     return d;
 }
 

@@ -212,24 +212,7 @@ FrameStats RestirSession::render_frame_impl() {
             ++m_accum_count;
         }
     }
-    for (const Counters& c : counters) {
-        const FrameStats& s = c.s;
-        total.camera_rays += s.camera_rays;
-        total.initial_visibility_rays += s.initial_visibility_rays;
-        total.brdf_rays += s.brdf_rays;
-        total.temporal_bias_rays += s.temporal_bias_rays;
-        total.spatial_bias_rays += s.spatial_bias_rays;
-        total.final_visibility_rays += s.final_visibility_rays;
-        total.visibility_reused += s.visibility_reused;
-        total.light_candidates += s.light_candidates;
-        total.temporal_reused += s.temporal_reused;
-        total.disoccluded += s.disoccluded;
-        total.reservoirs_invalidated += s.reservoirs_invalidated;
-        total.reservoirs_boiled += s.reservoirs_boiled;
-        total.history_reduced += s.history_reduced;
-        total.spatial_neighbors += s.spatial_neighbors;
-        total.nonfinite += s.nonfinite;
-    }
+    for (const Counters& c : counters) total.add_counters(c.s);
     total.invalid_rays = m_scene->accel().invalid_rays() - invalid_before;
     m_prev_scene = m_scene;
     m_prev_camera = m_camera;

@@ -51,28 +51,47 @@
 
 namespace restir {
 
+// The per-frame counters, listed once: FrameStats declares them, the frame sums the workers'
+// counts through them (add_counters) and the binding names them for Python.
+//   X(name, comment)
+#define RESTIR_FRAME_COUNTERS(X)                                                          \
+    X(camera_rays, "")                                                                    \
+    X(initial_visibility_rays, "")                                                        \
+    X(brdf_rays, "")                                                                      \
+    X(temporal_bias_rays, "")                                                             \
+    X(spatial_bias_rays, "")                                                              \
+    X(final_visibility_rays, "")                                                          \
+    X(visibility_reused, "")                                                              \
+    X(light_candidates, "")                                                               \
+    X(temporal_reused, "pixels that found a valid previous sample")                       \
+    X(disoccluded, "pixels with a surface but no usable history")                         \
+    X(reservoirs_invalidated, "previous samples whose light disappeared")                 \
+    X(reservoirs_boiled, "")                                                              \
+    X(history_reduced, "pixels whose history confidence was lowered (changed lights)")    \
+    X(spatial_neighbors, "accepted neighbours")                                           \
+    X(nonfinite, "")
+// The per-frame timings (ms), likewise.
+#define RESTIR_FRAME_TIMINGS(X) \
+    X(ms_tables) X(ms_light_changes) X(ms_presample) X(ms_gbuffer) X(ms_initial) X(ms_temporal) X(ms_spatial) \
+    X(ms_shading) X(ms_total)
+
 // Per-frame counters and timings, returned to Python with every frame.
 struct FrameStats {
     uint64_t frame_index = 0;
-    uint64_t camera_rays = 0;
-    uint64_t initial_visibility_rays = 0;
-    uint64_t brdf_rays = 0;
-    uint64_t temporal_bias_rays = 0;
-    uint64_t spatial_bias_rays = 0;
-    uint64_t final_visibility_rays = 0;
-    uint64_t visibility_reused = 0;
-    uint64_t light_candidates = 0;
-    uint64_t temporal_reused = 0;       // pixels that found a valid previous sample
-    uint64_t disoccluded = 0;           // pixels with a surface but no usable history
-    uint64_t reservoirs_invalidated = 0;  // previous samples whose light disappeared
-    uint64_t reservoirs_boiled = 0;
-    uint64_t history_reduced = 0;   // pixels whose history confidence was lowered (changed lights)
-    uint64_t spatial_neighbors = 0;     // accepted neighbours
-    uint64_t nonfinite = 0;
-    uint64_t invalid_rays = 0;
+#define RESTIR_DECLARE_COUNTER(name, comment) uint64_t name = 0;
+    RESTIR_FRAME_COUNTERS(RESTIR_DECLARE_COUNTER)
+#undef RESTIR_DECLARE_COUNTER
+    uint64_t invalid_rays = 0;  // rays rejected before Embree (from the accel, not summed per worker)
     bool cancelled = false;
-    double ms_tables = 0, ms_light_changes = 0, ms_presample = 0, ms_gbuffer = 0, ms_initial = 0, ms_temporal = 0, ms_spatial = 0, ms_shading = 0,
-           ms_total = 0;
+#define RESTIR_DECLARE_TIMING(name) double name = 0;
+    RESTIR_FRAME_TIMINGS(RESTIR_DECLARE_TIMING)
+#undef RESTIR_DECLARE_TIMING
+    // Adds o's counters (not its timings, index or flags) to this one's.
+    void add_counters(const FrameStats& o) {
+#define RESTIR_ADD_COUNTER(name, comment) name += o.name;
+        RESTIR_FRAME_COUNTERS(RESTIR_ADD_COUNTER)
+#undef RESTIR_ADD_COUNTER
+    }
 };
 
 enum class DebugView : uint32_t {
