@@ -260,8 +260,6 @@ std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh)
     return acc;
 }
 
-const std::string& mesh_accel_error(const MeshAccel& accel) { return accel.error; }
-
 struct EmbreeScene::Impl {
     RTCScene top = nullptr;
     RTCScene light_scene = nullptr;

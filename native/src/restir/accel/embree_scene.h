@@ -39,9 +39,9 @@ struct TriangleMeshInput {
 
 // The BVH of one mesh (an Embree scene in object space). Scene::commit builds one per mesh that
 // has none; a mesh shared into a later Scene keeps its BVH, so that Scene builds only the top
-// level of instances. Build errors other than out-of-memory (thrown) are in mesh_accel_error().
+// level of instances. Build errors other than out-of-memory (thrown) become the EmbreeScene's
+// build_error().
 std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh);
-const std::string& mesh_accel_error(const MeshAccel& accel);
 
 // One instance of the top level: a mesh BVH and its transform. An instance without a BVH (null)
 // is left out but keeps its index, so hits name instances by their position in the list.

@@ -284,13 +284,11 @@ DiscreteDistribution::DiscreteDistribution(const std::vector<double>& weights, d
 }
 
 uint32_t DiscreteDistribution::sample(float u, float v, float* pmf) const {
-    const uint32_t n = uint32_t(m_prob.size());
-    if (m_num_positive == 0 || n == 0) {
+    if (m_num_positive == 0 || m_prob.empty()) {
         if (pmf) *pmf = 0.f;
         return 0;
     }
-    const uint32_t bucket = std::min(uint32_t(double(u) * double(n)), n - 1);
-    const uint32_t idx = (v < m_prob[bucket]) ? bucket : m_alias[bucket];
+    const uint32_t idx = resolve(bucket(u), v);
     if (pmf) *pmf = m_pmf[idx];
     return idx;
 }
