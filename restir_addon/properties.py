@@ -75,8 +75,9 @@ LOCAL_SAMPLING_ITEMS = (
      "Brighter lights more likely, picked from small pre-shuffled tiles shared by pixel blocks: fast, "
      "flat cost up to millions of lights; a small setup step per pass", 2),
     ("CELLS", "Light Cells",
-     "A quarter of the candidates from the lights near each pixel block's surfaces (weighted by "
-     "power, distance and facing), the rest by power: finds the lamps that light each surface", 3),
+     "Candidates from the lights near each pixel block's surfaces (weighted by power, distance and "
+     "facing) and from groups of farther lights (by power and distance), a few by power: finds "
+     "the lamps that light each surface", 3),
 )
 BIAS_ITEMS = (
     ("OFF", "Off",
@@ -150,9 +151,14 @@ class RestirPresamplingSettings(bpy.types.PropertyGroup):
         description="Most lights a cell weighs one by one (a crowded neighbourhood keeps its strongest). "
                     "Memory: 8 bytes per light per cell, 32 MB at most")
     cell_share: FloatProperty(
-        name="Cell Share", default=0.25, min=0.0, max=0.99, subtype="FACTOR",
-        description="Share of the light candidates drawn from the cell; the rest are picked by power, "
-                    "which keeps distant bright lights reachable")
+        name="Cell Share", default=0.3, min=0.0, max=0.99, subtype="FACTOR",
+        description="Share of the light candidates drawn from the cell's nearest lights. More: brighter "
+                    "near lights are found more often; distant ones less")
+    cell_far_share: FloatProperty(
+        name="Cell Far Share", default=0.65, min=0.0, max=0.95, subtype="FACTOR",
+        description="Share of the light candidates drawn from the cell's view of farther lights "
+                    "(weighed by distance). The rest, at least 5 %, are picked by power, which reaches "
+                    "every light")
 
 
 class RestirInitialSettings(bpy.types.PropertyGroup):

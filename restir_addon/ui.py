@@ -176,6 +176,7 @@ class RESTIR_PT_presampling(_AdvancedPanel, bpy.types.Panel):
         cells.prop(s.presampling, "cell_min_lights")
         cells.prop(s.presampling, "cell_max_lights")
         cells.prop(s.presampling, "cell_share")
+        cells.prop(s.presampling, "cell_far_share")
 
 
 class RESTIR_PT_initial(_AdvancedPanel, bpy.types.Panel):

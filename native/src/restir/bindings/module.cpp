@@ -531,7 +531,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("cell_size", &PresamplingParams::cell_size)
         .def_rw("cell_min_lights", &PresamplingParams::cell_min_lights)
         .def_rw("cell_max_lights", &PresamplingParams::cell_max_lights)
-        .def_rw("cell_share", &PresamplingParams::cell_share);
+        .def_rw("cell_share", &PresamplingParams::cell_share)
+        .def_rw("cell_far_share", &PresamplingParams::cell_far_share);
     nb::class_<InitialSamplingParams>(m, "InitialSamplingParams")
         .def(nb::init<>())
         .def_rw("num_local_light_samples", &InitialSamplingParams::num_local_light_samples)

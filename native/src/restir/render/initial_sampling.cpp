@@ -132,42 +132,47 @@ void RestirSession::pass_initial(Counters* counters) {
                 }
                 // Local lights: from the pixel's cell, this block's tile, the full list, or uniformly.
                 if (n_local > 0 && cell) {
-                    const float share = cell->count > 0 ? pp.cell_share : 0.f;
+                    const CellShares shares = cell_shares(*cell);
                     // In batches: every candidate's light is chosen first, in three steps that
                     // prefetch the next table (alias bucket, local-light list, the light and its
                     // pmf records), then the batch is evaluated. The lights are random entries of
                     // tables far larger than the caches; overlapping their misses instead of
                     // paying them one after another is most of this pass's time (docs/viewport.md).
+                    enum : uint8_t { kFromPower, kFromTable, kFromFar };
                     for (uint32_t i0 = 0; i0 < n_local; i0 += k_cand_batch) {
                         const uint32_t nb = std::min(k_cand_batch, n_local - i0);
                         uint32_t sel[k_cand_batch];
                         float sel_v[k_cand_batch];
-                        bool from_cell[k_cand_batch];
+                        uint8_t from[k_cand_batch];
                         Vec2 sel_uv[k_cand_batch];
                         for (uint32_t j = 0; j < nb; ++j) {
                             const float us = (rng.uniform() + float(i0 + j)) / float(n_local);  // stratified
                             const float u_tech = rng.uniform();
                             sel_v[j] = rng.uniform();
                             sel_uv[j] = rng.uniform2();
-                            from_cell[j] = u_tech < share;
-                            if (from_cell[j]) {
+                            from[j] = u_tech < shares.table ? kFromTable
+                                      : u_tech < shares.table + shares.far ? kFromFar : kFromPower;
+                            if (from[j] == kFromTable) {
                                 sel[j] = m_light_cells.sample(*cell, us);
+                            } else if (from[j] == kFromFar) {
+                                sel[j] = m_light_cells.sample_far(*cell, us, sel_v[j]);
                             } else {
                                 sel[j] = m_local_distribution.bucket(us);
                                 m_local_distribution.prefetch_bucket(sel[j]);
                             }
                         }
                         for (uint32_t j = 0; j < nb; ++j) {
-                            if (from_cell[j]) continue;
+                            if (from[j] != kFromPower) continue;
                             sel[j] = m_local_distribution.resolve(sel[j], sel_v[j]);
                             __builtin_prefetch(&m_local_lights[sel[j]]);
                         }
                         for (uint32_t j = 0; j < nb; ++j) {
-                            if (!from_cell[j]) sel[j] = m_local_lights[sel[j]];
+                            if (from[j] == kFromPower) sel[j] = m_local_lights[sel[j]];
                             const char* lp = reinterpret_cast<const char*>(&sc.light(sel[j]));
                             for (size_t off = 0; off < sizeof(LightDesc); off += 64) __builtin_prefetch(lp + off);
                             __builtin_prefetch(&m_local_pmf[sel[j]]);
                             m_light_cells.prefetch(sel[j]);
+                            m_light_cells.prefetch_far(sel[j]);
                         }
                         for (uint32_t j = 0; j < nb; ++j) {
                             const uint32_t li = sel[j];

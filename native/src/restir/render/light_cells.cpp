@@ -15,6 +15,12 @@
 // candidates' MIS weights use the same pmf). The power share gives every light with power a
 // positive pmf everywhere, so the estimator stays unbiased whatever the cell misses.
 //
+// Lights beyond a cell's table would otherwise be left to the power distribution, whose pmf ignores
+// distance: a lamp 25 m away behind a receiver whose nearest lamps are all occluded then comes
+// as a rare, very bright candidate (a firefly). The far field (after a light tree's upper levels,
+// Conty Estevez and Kulla 2018) weighs the non-empty voxels of one coarse octree level per cell
+// by energy / (distance^2 + radii^2), and a light within its voxel by energy.
+//
 // Deviations from the SDK's ReGIR, on purpose:
 // - cells are screen blocks of this frame's G-buffer, not a world-space grid or onion around the
 //   camera: they follow the scene's scale with no cell size in metres to choose;
@@ -39,6 +45,10 @@ constexpr uint32_t k_bits = 21;             // per axis of the Morton code
 constexpr float k_orient_floor = 1e-3f;     // cell target factor of a light facing away
 constexpr uint64_t k_max_cell_entries = uint64_t(1) << 22;  // all cells' tables: 32 MB at most
 constexpr uint32_t k_scan_factor = 8;       // a neighbourhood is scanned for at most 8x max lights
+// Far-field voxels per scene (a CDF of 4 KB per cell), and all cells' far CDFs: 16 MB at most.
+constexpr uint32_t k_far_voxels = 1024;
+constexpr uint64_t k_max_far_entries = uint64_t(1) << 22;
+constexpr uint32_t k_no_voxel = ~0u;
 
 uint64_t spread_bits_21(uint64_t v) {
     v &= 0x1fffffull;
@@ -65,6 +75,7 @@ void LightCells::clear() {
     m_cells.clear();
     m_entry.clear();
     m_cdf.clear();
+    m_far_cdf.clear();
     m_cells_x = m_cells_y = 0;
 }
 
@@ -112,7 +123,97 @@ void LightCells::set_lights(const std::vector<LightDesc>& lights, float scene_ra
         m_morton_code[k] = order[k].first;
         m_morton_light[k] = order[k].second;
     }
+    build_far_field();
     clear();
+}
+
+void LightCells::build_far_field() {
+    m_far.clear();
+    const size_t n = m_morton_light.size();
+    m_light_far.assign(m_emitter.size(), k_no_voxel);
+    m_energy_prefix.assign(n + 1, 0.0);
+    for (size_t k = 0; k < n; ++k) m_energy_prefix[k + 1] = m_energy_prefix[k] + double(m_emitter[m_morton_light[k]].energy);
+    if (n == 0) return;
+    // The level: the finest whose non-empty voxels number at most k_far_voxels. Neighbours in
+    // Morton order share the voxels of every level down to their common prefix, so the count at
+    // level L is 1 + the number of neighbour pairs whose common prefix is shorter than L.
+    uint64_t common_hist[k_bits + 1] = {};
+    for (size_t k = 1; k < n; ++k) {
+        const uint64_t x = m_morton_code[k] ^ m_morton_code[k - 1];
+        // The code has 3 x 21 = 63 bits: bit 63 is always 0.
+        const uint32_t common = x == 0 ? k_bits : uint32_t(__builtin_clzll(x) - 1) / 3;
+        ++common_hist[std::min(common, k_bits)];
+    }
+    uint32_t level = 0;
+    uint64_t distinct = 1;
+    for (uint32_t l = 1; l <= k_bits; ++l) {
+        distinct += common_hist[l - 1];
+        if (distinct > k_far_voxels) break;
+        level = l;
+    }
+    const uint32_t shift = 3 * (k_bits - level);
+    for (size_t k = 0; k < n;) {
+        const uint64_t key = m_morton_code[k] >> shift;
+        size_t e = k + 1;
+        while (e < n && (m_morton_code[e] >> shift) == key) ++e;
+        FarVoxel v;
+        v.b = uint32_t(k);
+        v.e = uint32_t(e);
+        Vec3 lo(3e38f), hi(-3e38f);
+        for (size_t i = k; i < e; ++i) {
+            const uint32_t li = m_morton_light[i];
+            const Emitter& em = m_emitter[li];
+            lo = vmin(lo, em.center - Vec3(em.radius));
+            hi = vmax(hi, em.center + Vec3(em.radius));
+            m_light_far[li] = uint32_t(m_far.size());
+        }
+        v.center = 0.5f * (lo + hi);
+        v.radius = 0.5f * length(hi - lo);
+        v.energy = m_energy_prefix[e] - m_energy_prefix[k];
+        m_far.push_back(v);
+        k = e;
+    }
+}
+
+bool LightCells::build_far_cdf(Vec3 center, float radius, float* cdf) const {
+    const uint32_t nv = uint32_t(m_far.size());
+    if (nv == 0) return false;
+    double acc[k_far_voxels];
+    double sum = 0.0;
+    for (uint32_t v = 0; v < nv; ++v) {
+        const FarVoxel& fv = m_far[v];
+        const Vec3 d = center - fv.center;
+        const double t = fv.energy / (double(dot(d, d)) + double(fv.radius) * fv.radius + double(radius) * radius);
+        if (std::isfinite(t) && t > 0.0) sum += t;
+        acc[v] = sum;
+    }
+    if (!(sum > 0.0) || !std::isfinite(sum)) return false;
+    for (uint32_t v = 0; v < nv; ++v) cdf[v] = float(acc[v] / sum);
+    cdf[nv - 1] = 1.f;
+    return true;
+}
+
+uint32_t LightCells::sample_far(const Cell& c, float u_voxel, float u_light) const {
+    const uint32_t nv = uint32_t(m_far.size());
+    const float* cdf = m_far_cdf.data() + c.far_first;
+    const uint32_t v = std::min(uint32_t(std::upper_bound(cdf, cdf + nv, u_voxel) - cdf), nv - 1);
+    const FarVoxel& fv = m_far[v];
+    const double lo = m_energy_prefix[fv.b], hi = m_energy_prefix[fv.e];
+    const double t = lo + double(u_light) * (hi - lo);
+    // The light k of the voxel with prefix[k] <= t < prefix[k + 1].
+    const auto first = m_energy_prefix.begin() + fv.b + 1, last = m_energy_prefix.begin() + fv.e;
+    const uint32_t k = uint32_t(std::upper_bound(first, last, t) - m_energy_prefix.begin()) - 1;
+    return m_morton_light[std::min(std::max(k, fv.b), fv.e - 1)];
+}
+
+double LightCells::far_pmf(const Cell& c, uint32_t light) const {
+    if (!c.far_valid || light >= m_light_far.size()) return 0.0;
+    const uint32_t v = m_light_far[light];
+    if (v == k_no_voxel) return 0.0;
+    const float* cdf = m_far_cdf.data() + c.far_first;
+    const double p_voxel = double(cdf[v]) - (v > 0 ? double(cdf[v - 1]) : 0.0);
+    const FarVoxel& fv = m_far[v];
+    return fv.energy > 0.0 ? p_voxel * double(m_emitter[light].energy) / fv.energy : 0.0;
 }
 
 float LightCells::target(const Cell& cell, uint32_t light) const {
@@ -184,6 +285,34 @@ void LightCells::build(uint32_t cells_x, uint32_t cells_y, const std::vector<Bou
         m_cells[c].first = uint32_t(c * room);
         build_cell(m_cells[c], bounds[c], room, want);
     });
+    // The far field varies slowly across the image: g x g cells share one (g a power of two, the
+    // smallest that keeps all far CDFs within k_max_far_entries).
+    const uint64_t nv = m_far.size();
+    uint32_t g = 1;
+    while (g < 4096 && ((cells_x + g - 1) / g) * uint64_t((cells_y + g - 1) / g) * nv > k_max_far_entries) g *= 2;
+    const uint32_t gx = (cells_x + g - 1) / g, gy = (cells_y + g - 1) / g;
+    m_far_cdf.resize(uint64_t(gx) * gy * nv);
+    std::vector<uint8_t> group_ok(uint64_t(gx) * gy, 0);
+    parallel_for(uint64_t(gx) * gy, threads, [&](uint64_t k, unsigned) {
+        const uint32_t x0 = uint32_t(k % gx) * g, y0 = uint32_t(k / gx) * g;
+        Bounds u;
+        for (uint32_t y = y0; y < std::min(y0 + g, cells_y); ++y)
+            for (uint32_t x = x0; x < std::min(x0 + g, cells_x); ++x) {
+                const Cell& c = m_cells[uint64_t(y) * cells_x + x];
+                if (!c.valid) continue;
+                u.add(c.center - Vec3(c.radius));
+                u.add(c.center + Vec3(c.radius));
+            }
+        if (!u.valid) return;
+        const Vec3 centre = 0.5f * (u.lo + u.hi);
+        const float radius = 0.5f * length(u.hi - u.lo);
+        if (is_finite(centre) && std::isfinite(radius)) group_ok[k] = build_far_cdf(centre, radius, m_far_cdf.data() + k * nv);
+    });
+    for (uint64_t c = 0; c < n_cells; ++c) {
+        const uint64_t k = uint64_t(uint32_t(c / cells_x) / g) * gx + uint32_t(c % cells_x) / g;
+        m_cells[c].far_first = uint32_t(k * nv);
+        m_cells[c].far_valid = m_cells[c].valid && group_ok[k];
+    }
 }
 
 void LightCells::build_cell(Cell& cell, const Bounds& bounds, uint32_t room, uint32_t want) {
@@ -329,9 +458,19 @@ void RestirSession::build_light_cells() {
     m_light_cells.build(cx, cy, bounds, pp, resolve_thread_count(m_params.frame.threads));
 }
 
+CellShares RestirSession::cell_shares(const LightCells::Cell& cell) const {
+    const PresamplingParams& pp = m_params.presampling;
+    CellShares s;
+    s.table = cell.count > 0 ? pp.cell_share : 0.f;
+    // The power distribution keeps at least 5 %: it alone reaches a light outside the octree.
+    s.far = cell.far_valid ? std::min(pp.cell_far_share, std::max(0.f, 0.95f - s.table)) : 0.f;
+    return s;
+}
+
 double RestirSession::cell_light_pmf(const LightCells::Cell& cell, uint32_t light) const {
-    const double share = cell.count > 0 ? double(m_params.presampling.cell_share) : 0.0;
-    return (1.0 - share) * double(m_local_pmf[light]) + share * m_light_cells.pmf(cell, light);
+    const CellShares s = cell_shares(cell);
+    return (1.0 - double(s.table) - double(s.far)) * double(m_local_pmf[light]) +
+           double(s.table) * m_light_cells.pmf(cell, light) + double(s.far) * m_light_cells.far_pmf(cell, light);
 }
 
 }  // namespace restir

@@ -14,7 +14,15 @@
 //
 // sample() and pmf() are exact inverses: pmf(cell, light) is the probability that sample() with
 // a uniform u returns the light (to float rounding of the stored CDF), and 0 for every light the
-// cell does not hold. The session mixes this with the power distribution, which covers the rest.
+// cell does not hold.
+//
+// The far field gives the lights beyond the table a share that falls with distance, as a light
+// tree's upper levels do: per scene, the non-empty voxels of one coarse octree level (the finest
+// with at most k_far_voxels of them); per cell (per g x g cells at high resolution), a distribution
+// over those voxels (voxel energy / (distance^2 + radii^2)); within a voxel, a light in proportion
+// to its energy. sample_far() and
+// far_pmf() are exact inverses too, and every light in the octree has a positive far_pmf. The
+// session mixes table, far field and power distribution (which covers the rest).
 #pragma once
 
 #include <cstdint>
@@ -25,6 +33,13 @@
 #include "restir/scene/light.h"
 
 namespace restir {
+
+// How a pixel's local-light candidates are split between its cell's table, its far field and
+// the power distribution (the rest, at least 5 %).
+struct CellShares {
+    float table = 0.f;
+    float far = 0.f;
+};
 
 class LightCells {
   public:
@@ -47,6 +62,8 @@ class LightCells {
         // Weight of a light = cell target x level_weight[finest level of the light - level].
         double level_weight[22] = {};
         double inv_sum = 0.0;           // 1 / sum of the weights (0: uniform over the lights)
+        uint32_t far_first = 0;         // its far-field CDF in m_far_cdf (shared by g x g cells)
+        bool far_valid = false;         // the far field can be sampled for this cell
         bool valid = false;             // the cell has surfaces and lights
     };
 
@@ -78,6 +95,15 @@ class LightCells {
     // for every light with power (a light facing away keeps 1e-3 of it).
     float target(const Cell& c, uint32_t light) const;
 
+    // Far field (c.far_valid): a voxel for u_voxel, then one of its lights by energy for u_light.
+    uint32_t sample_far(const Cell& c, float u_voxel, float u_light) const;
+    // Probability that sample_far() returns `light` (0 for a light in no voxel).
+    double far_pmf(const Cell& c, uint32_t light) const;
+    void prefetch_far(uint32_t light) const {
+        if (light < m_light_far.size()) __builtin_prefetch(&m_light_far[light]);
+    }
+    size_t num_far_voxels() const { return m_far.size(); }
+
   private:
     struct Emitter {
         Vec3 center;
@@ -87,8 +113,18 @@ class LightCells {
         float energy = 0.f;          // 0 = in no cell
         uint32_t q[3] = {0, 0, 0};   // centre quantised to 21 bits per axis
     };
+    // One voxel of the far field's level: a range of the Morton order and its lights' bounds.
+    struct FarVoxel {
+        uint32_t b = 0, e = 0;       // m_morton_light[b, e)
+        Vec3 center;
+        float radius = 0.f;
+        double energy = 0.0;         // sum of its lights' energy
+    };
     uint32_t light_level(const Cell& c, uint32_t light) const;
     void build_cell(Cell& cell, const Bounds& b, uint32_t room, uint32_t want);
+    void build_far_field();
+    // The far-field CDF of a sphere into cdf (num_far_voxels() floats); false if none.
+    bool build_far_cdf(Vec3 center, float radius, float* cdf) const;
 
     std::vector<Emitter> m_emitter;        // by scene light index
     std::vector<uint64_t> m_morton_code;   // sorted
@@ -98,6 +134,10 @@ class LightCells {
     std::vector<Cell> m_cells;
     std::vector<uint32_t> m_entry;  // per cell: its lights, ascending scene index
     std::vector<float> m_cdf;       // and their cumulative weight, normalised
+    std::vector<FarVoxel> m_far;            // far-field voxels, in Morton order
+    std::vector<uint32_t> m_light_far;      // by scene light index: its far voxel (~0u: none)
+    std::vector<double> m_energy_prefix;    // energy summed over the Morton order (size + 1)
+    std::vector<float> m_far_cdf;           // per cell: cumulative voxel weights, normalised
     uint32_t m_cells_x = 0, m_cells_y = 0;
 };
 

@@ -1,5 +1,6 @@
 // Light cells (light_cells.h): the sampled frequencies match pmf() (chi-square), pmf() sums to 1
-// over every light, a light outside the cell has pmf 0 and the cell holds its nearest lights;
+// over every light, a light outside the cell has pmf 0 and the cell holds its nearest lights; the
+// far field's frequencies match far_pmf(), which reaches every light and falls with distance;
 // degenerate input (no lights, one light, coincident lights, empty cells, huge coordinates).
 #include "restir/render/light_cells.h"
 
@@ -161,11 +162,84 @@ TEST(LightCells, DimNearLightKeepsAShareAgainstBrightFarLights) {
     EXPECT_GT(s.cells.pmf(cell, 0), 0.05);
 }
 
+// The far field: sample_far() frequencies match far_pmf() (chi-square), far_pmf() sums to 1 over
+// every light and is positive for nearly all, and it falls with distance.
+TEST(LightCells, FarFieldSamplesMatchPmfAndReachEveryLight) {
+    CellsFixture s;
+    s.lights = scattered_lights(3000, 4);  // more lights than far voxels: several per voxel
+    prepare(s, grid_bounds(3, 2, 1.f), 3, 2);
+    ASSERT_GT(s.cells.num_far_voxels(), 1u);
+    ASSERT_LE(s.cells.num_far_voxels(), 1024u);
+    for (uint64_t c = 0; c < 6; ++c) {
+        const LightCells::Cell& cell = s.cells.cell(c);
+        ASSERT_TRUE(cell.valid && cell.far_valid);
+        const int n = 400000;
+        std::vector<double> expected(s.lights.size()), observed(s.lights.size(), 0.0);
+        double sum = 0.0;
+        uint32_t zero = 0;
+        for (uint32_t i = 0; i < s.lights.size(); ++i) {
+            const double p = s.cells.far_pmf(cell, i);
+            EXPECT_GE(p, 0.0);
+            zero += p > 0.0 ? 0u : 1u;
+            sum += p;
+            expected[i] = p * n;
+        }
+        // A voxel whose weight is below float resolution of the CDF (~6e-8 of the cell's total:
+        // dim lights far away) has pmf 0 and is never sampled; the power share reaches it.
+        EXPECT_LT(zero, s.lights.size() / 20) << "cell " << c;
+        EXPECT_NEAR(sum, 1.0, 1e-5) << "cell " << c;
+        Rng rng(11, c, 0);
+        for (int k = 0; k < n; ++k) {
+            const Vec2 u = rng.uniform2();
+            observed[s.cells.sample_far(cell, u.x, u.y)] += 1.0;
+        }
+        const test::Chi2Outcome o = test::chi2_gof(observed, expected);
+        EXPECT_TRUE(o.pass) << "cell " << c << ": " << o.message;
+    }
+    // Two lights of equal power: the one near the cell has the larger far pmf.
+    CellsFixture t;
+    LightDesc l;
+    l.type = LightType::Point;
+    l.radius = 0.05f;
+    l.emission = Vec3(1.f);
+    for (int i = 0; i < 2000; ++i) {
+        l.position = Vec3(float(i % 50) - 25.f, float(i / 50) - 20.f, 2.f);
+        ASSERT_TRUE(finalize_light(l));
+        t.lights.push_back(l);
+    }
+    std::vector<LightCells::Bounds> b(1);
+    b[0].add(Vec3(-24.f, -19.f, 0.f));
+    b[0].add(Vec3(-23.f, -18.f, 0.f));
+    prepare(t, b, 1, 1);
+    const LightCells::Cell& cell = t.cells.cell(0);
+    ASSERT_TRUE(cell.far_valid);
+    EXPECT_GT(t.cells.far_pmf(cell, 51), 10.0 * t.cells.far_pmf(cell, 1999));
+}
+
+// Many cells (a 4K image of 16-pixel cells): groups of cells share far CDFs, all within the cap,
+// and each cell's far pmf still sums to 1.
+TEST(LightCells, FarFieldIsSharedByCellGroupsAtHighResolution) {
+    CellsFixture s;
+    s.lights = scattered_lights(3000, 5);
+    const uint32_t cx = 240, cy = 135;
+    prepare(s, grid_bounds(cx, cy, 0.05f), cx, cy, 8, 8);
+    const LightCells::Cell& a = s.cells.cell(0);
+    const LightCells::Cell& b = s.cells.cell(1);
+    const LightCells::Cell& far = s.cells.cell(uint64_t(cy - 1) * cx + cx - 1);
+    ASSERT_TRUE(a.far_valid && b.far_valid && far.far_valid);
+    EXPECT_EQ(a.far_first, b.far_first);  // neighbours share
+    EXPECT_NE(a.far_first, far.far_first);
+    EXPECT_LE(uint64_t(far.far_first) + s.cells.num_far_voxels(), uint64_t(1) << 22);
+    double sum = 0.0;
+    for (uint32_t i = 0; i < s.lights.size(); ++i) sum += s.cells.far_pmf(far, i);
+    EXPECT_NEAR(sum, 1.0, 1e-5);
+}
+
 TEST(LightCells, DegenerateInputs) {
     CellsFixture s;
     // No lights: cells are invalid, never sampled.
     prepare(s, grid_bounds(2, 2, 1.f), 2, 2);
-    for (uint64_t c = 0; c < 4; ++c) EXPECT_FALSE(s.cells.cell(c).valid);
+    for (uint64_t c = 0; c < 4; ++c) EXPECT_FALSE(s.cells.cell(c).valid || s.cells.cell(c).far_valid);
     // One light; coincident lights; an empty cell; a cell at 1e30.
     LightDesc l;
     l.type = LightType::Point;
@@ -184,7 +258,12 @@ TEST(LightCells, DegenerateInputs) {
     double sum = 0.0;
     for (uint32_t i = 0; i < 3; ++i) sum += s.cells.pmf(c0, i);
     EXPECT_NEAR(sum, 1.0, 1e-6);
-    EXPECT_FALSE(s.cells.cell(1).valid);
+    ASSERT_TRUE(c0.far_valid);
+    double far_sum = 0.0;
+    for (uint32_t i = 0; i < 3; ++i) far_sum += s.cells.far_pmf(c0, i);
+    EXPECT_NEAR(far_sum, 1.0, 1e-6);
+    EXPECT_LT(s.cells.sample_far(c0, 0.999999f, 0.999999f), 3u);
+    EXPECT_FALSE(s.cells.cell(1).valid || s.cells.cell(1).far_valid);
     const LightCells::Cell& c2 = s.cells.cell(2);
     if (c2.valid) {
         for (uint32_t i = 0; i < 3; ++i) {

@@ -230,6 +230,7 @@ class RestirSession {
     LightCells m_light_cells;
     const Scene* m_cell_lights_for = nullptr;
     // Probability that a local-light candidate drawn for `cell` (cell share + power share) is `light`.
+    CellShares cell_shares(const LightCells::Cell& cell) const;
     double cell_light_pmf(const LightCells::Cell& cell, uint32_t light) const;
     std::unique_ptr<LightKeyMap> m_keys, m_prev_keys;
     const Scene* m_tables_for = nullptr;

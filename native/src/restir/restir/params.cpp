@@ -27,6 +27,7 @@ void sanitize_params(RestirParams& p) {
     p.presampling.cell_max_lights = clamp_u(p.presampling.cell_max_lights, p.presampling.cell_min_lights, 4096);
     // A share of 1 would leave lights outside every neighbourhood unreachable: keep power's part.
     p.presampling.cell_share = clamp_f(p.presampling.cell_share, 0.f, 0.99f);
+    p.presampling.cell_far_share = clamp_f(p.presampling.cell_far_share, 0.f, 0.95f);
     // Tile slots hold a light copy each (~170 B): count x size is capped at 2^20 slots (~180 MB;
     // the two maxima together asked for 45 GB in one allocation). The size gives way first.
     while (uint64_t(p.presampling.tile_count) * p.presampling.tile_size > k_max_tile_slots &&

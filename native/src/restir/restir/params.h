@@ -93,9 +93,12 @@ struct PresamplingParams {
     // that holds more is scanned with a stride and its strongest lights kept. Memory: 8 bytes per
     // light per cell (all cells together at most 32 MB: fewer lights per cell at high resolution).
     uint32_t cell_max_lights = 512;
-    // Share of the local-light candidates drawn from the cell; the rest come from the power
-    // distribution, which keeps distant bright lights reachable.
-    float cell_share = 0.25f;
+    // Share of the local-light candidates drawn from the cell's table of its nearest lights.
+    float cell_share = 0.3f;
+    // Share drawn from the cell's far field (coarse voxels weighed by energy / distance^2): the
+    // lights beyond the table keep a share that falls with distance. The rest (at least 5 %) come
+    // from the power distribution, which reaches every light.
+    float cell_far_share = 0.65f;
 };
 
 // Initial candidate generation (RTXDI_SampleLightsForSurface; docs/rtxdi-notes.md, Initial sampling).
