@@ -93,6 +93,9 @@ class DiscreteDistribution {
     }
     float pmf(uint32_t i) const { return i < m_pmf.size() ? m_pmf[i] : 0.f; }
     double total_weight() const { return m_total; }
+    // The table itself (b < size()), for callers that copy it into a flat layout.
+    float bucket_prob(uint32_t b) const { return m_prob[b]; }
+    uint32_t bucket_alias(uint32_t b) const { return m_alias[b]; }
 
   private:
     std::vector<float> m_prob;      // alias-table acceptance probability per bucket

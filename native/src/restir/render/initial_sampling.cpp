@@ -142,7 +142,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     for (uint32_t i0 = 0; i0 < n_local; i0 += k_cand_batch) {
                         const uint32_t nb = std::min(k_cand_batch, n_local - i0);
                         uint32_t sel[k_cand_batch];
-                        float sel_v[k_cand_batch];
+                        float sel_v[k_cand_batch], far_v[k_cand_batch];
                         uint8_t from[k_cand_batch];
                         Vec2 sel_uv[k_cand_batch];
                         for (uint32_t j = 0; j < nb; ++j) {
@@ -155,13 +155,16 @@ void RestirSession::pass_initial(Counters* counters) {
                             if (from[j] == kFromTable) {
                                 sel[j] = m_light_cells.sample(*cell, us);
                             } else if (from[j] == kFromFar) {
-                                sel[j] = m_light_cells.sample_far(*cell, us, sel_v[j]);
+                                sel[j] = m_light_cells.far_bucket(*cell, us, sel_v[j]);
+                                far_v[j] = rng.uniform();
+                                m_light_cells.prefetch_far_bucket(sel[j]);
                             } else {
                                 sel[j] = m_local_distribution.bucket(us);
                                 m_local_distribution.prefetch_bucket(sel[j]);
                             }
                         }
                         for (uint32_t j = 0; j < nb; ++j) {
+                            if (from[j] == kFromFar) sel[j] = m_light_cells.far_resolve(sel[j], far_v[j]);
                             if (from[j] != kFromPower) continue;
                             sel[j] = m_local_distribution.resolve(sel[j], sel_v[j]);
                             __builtin_prefetch(&m_local_lights[sel[j]]);

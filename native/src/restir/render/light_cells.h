@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "restir/core/math.h"
+#include "restir/core/sampling.h"
 #include "restir/restir/params.h"
 #include "restir/scene/light.h"
 
@@ -95,8 +96,20 @@ class LightCells {
     // for every light with power (a light facing away keeps 1e-3 of it).
     float target(const Cell& c, uint32_t light) const;
 
-    // Far field (c.far_valid): a voxel for u_voxel, then one of its lights by energy for u_light.
-    uint32_t sample_far(const Cell& c, float u_voxel, float u_light) const;
+    // Far field (c.far_valid): a voxel for u_voxel, then one of its lights by energy (an alias
+    // table: u_light picks the bucket, v_light the acceptance test).
+    uint32_t sample_far(const Cell& c, float u_voxel, float u_light, float v_light) const {
+        return far_resolve(far_bucket(c, u_voxel, u_light), v_light);
+    }
+    // sample_far() in two steps, for callers that overlap the table reads of several draws.
+    uint32_t far_bucket(const Cell& c, float u_voxel, float u_light) const;
+    void prefetch_far_bucket(uint32_t b) const {
+        __builtin_prefetch(&m_far_prob[b]);
+        __builtin_prefetch(&m_far_alias[b]);
+    }
+    uint32_t far_resolve(uint32_t b, float v_light) const {
+        return m_morton_light[v_light < m_far_prob[b] ? b : m_far_alias[b]];
+    }
     // Probability that sample_far() returns `light` (0 for a light in no voxel).
     double far_pmf(const Cell& c, uint32_t light) const;
     void prefetch_far(uint32_t light) const {
@@ -136,7 +149,9 @@ class LightCells {
     std::vector<float> m_cdf;       // and their cumulative weight, normalised
     std::vector<FarVoxel> m_far;            // far-field voxels, in Morton order
     std::vector<uint32_t> m_light_far;      // by scene light index: its far voxel (~0u: none)
-    std::vector<double> m_energy_prefix;    // energy summed over the Morton order (size + 1)
+    std::vector<float> m_light_far_pmf;     // by scene light index: its pmf within its voxel
+    std::vector<float> m_far_prob;          // per Morton position: its voxel's alias table,
+    std::vector<uint32_t> m_far_alias;      //   the alias as a Morton position
     std::vector<float> m_far_cdf;           // per cell: cumulative voxel weights, normalised
     uint32_t m_cells_x = 0, m_cells_y = 0;
 };

@@ -191,7 +191,7 @@ TEST(LightCells, FarFieldSamplesMatchPmfAndReachEveryLight) {
         Rng rng(11, c, 0);
         for (int k = 0; k < n; ++k) {
             const Vec2 u = rng.uniform2();
-            observed[s.cells.sample_far(cell, u.x, u.y)] += 1.0;
+            observed[s.cells.sample_far(cell, u.x, u.y, rng.uniform())] += 1.0;
         }
         const test::Chi2Outcome o = test::chi2_gof(observed, expected);
         EXPECT_TRUE(o.pass) << "cell " << c << ": " << o.message;
@@ -262,7 +262,7 @@ TEST(LightCells, DegenerateInputs) {
     double far_sum = 0.0;
     for (uint32_t i = 0; i < 3; ++i) far_sum += s.cells.far_pmf(c0, i);
     EXPECT_NEAR(far_sum, 1.0, 1e-6);
-    EXPECT_LT(s.cells.sample_far(c0, 0.999999f, 0.999999f), 3u);
+    EXPECT_LT(s.cells.sample_far(c0, 0.999999f, 0.999999f, 0.999999f), 3u);
     EXPECT_FALSE(s.cells.cell(1).valid || s.cells.cell(1).far_valid);
     const LightCells::Cell& c2 = s.cells.cell(2);
     if (c2.valid) {
