@@ -3,6 +3,8 @@
 - The issue-10 room: a dim lamp inside a closed room, 1000 emitters 100x brighter outside. With
   power light tiles the default ReSTIR settings leave most pixels black; the cells find the lamp.
 - Many point lights over a ground: the cells beat power tiles at equal frames.
+- The far field: under a roof whose lamps on top are the nearest (and occluded), the lamps 10-20 m
+  away that do light the ground are found by distance, not only by power.
 - Extreme cell settings (1 px cells, 4096 lights per cell) stay finite and within the memory cap.
 Unbiasedness of the cells is tested with the other modes in test_unbiased.py (cells_*).
 """
@@ -14,7 +16,8 @@ import numpy as np
 import _restir_native as rn
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "native"))
-from test_light_tree import H, W, render_batches, room_scene  # noqa: E402
+from _native_scene import add_mesh, material  # noqa: E402
+from test_light_tree import H, W, add_box, camera, render_batches, room_scene, sphere_light  # noqa: E402
 
 CELLS, TILES = rn.LocalLightSampling.CELLS, rn.LocalLightSampling.POWER_TILES
 
@@ -79,12 +82,54 @@ def test_cells_beat_power_tiles_among_many_lights():
     assert err["cells"] < 0.8 * err["tiles"], err
 
 
+def roof_scene(seed=3):
+    """The park's failure in miniature: ground under a 12 x 12 m roof with 400 lamps on top (the
+    nearest lights, which fill the cells' tables and are all occluded from below), 300 lamps
+    10-20 m away that light the ground under the roof sideways, and 9000 lamps 50-100 m away. All
+    lamps have the same power, so the power distribution gives the 300 that matter 3 % of the
+    candidates."""
+    rng = np.random.default_rng(seed)
+    s = rn.Scene()
+    grey = s.add_material(material(base=(0.5, 0.5, 0.5)))
+    add_mesh(s, [(-120, -120, 0), (120, -120, 0), (120, 120, 0), (-120, 120, 0)], [(0, 1, 2), (0, 2, 3)], grey)
+    add_box(s, grey, (-6.0, -6.0, 2.0), (6.0, 6.0, 2.2))
+    def ring(n, r0, r1, z):
+        r, phi = rng.uniform(r0, r1, n), rng.uniform(0.0, 2.0 * np.pi, n)
+        return np.stack([r * np.cos(phi), r * np.sin(phi), np.full(n, z)], 1)
+    roof_top = np.stack([rng.uniform(-5.5, 5.5, 400), rng.uniform(-5.5, 5.5, 400), np.full(400, 2.5)], 1)
+    for k, p in enumerate(np.concatenate([roof_top, ring(300, 10.0, 20.0, 3.0), ring(9000, 50.0, 100.0, 3.0)])):
+        s.add_light(sphere_light(tuple(float(x) for x in p), 20.0, radius=0.05, key=k + 1))
+    s.set_camera(camera((0.0, -3.0, 1.5), (0.0, 1.0, 0.0)))
+    s.commit()
+    return s
+
+
+def test_far_field_finds_the_lamps_beyond_the_table():
+    scene = roof_scene()
+    truth = render_batches(scene, range(200, 204), 256).mean(0)
+    surf = truth < 5.0 * np.median(truth)  # not the lamps seen under the roof's edge
+    err = {}
+    for name, far in (("table_only", 0.0), ("far_field", 0.65)):
+        e = []
+        for seed in range(8):
+            img, _ = restir(scene, CELLS, 4, seed, **{"presampling.cell_far_share": far})
+            lum = img[..., :3].mean(-1)
+            assert np.isfinite(lum).all()
+            e.append((((lum - truth) ** 2 / (truth ** 2 + 1e-2))[surf]).mean())
+        err[name] = float(np.median(e))  # a seed's error is heavy-tailed (one seed: 60 against 6)
+    print(err)
+    # Measured (2026-12-24, 8 seeds): median relMSE 6.03 table only, 4.50 with the far field.
+    assert err["far_field"] < 0.8 * err["table_only"], err
+
+
 def test_extreme_cell_settings_stay_finite():
     scene = room_scene(300)
     for fields in ({"presampling.cell_size": 1, "presampling.cell_max_lights": 4096, "presampling.cell_min_lights": 4096},
                    {"presampling.cell_size": 256, "presampling.cell_min_lights": 1, "presampling.cell_max_lights": 1},
                    {"presampling.cell_share": 0.0}, {"presampling.cell_share": 1.0},
-                   {"presampling.cell_share": float("nan")}):
+                   {"presampling.cell_share": float("nan")},
+                   {"presampling.cell_far_share": 1.0, "presampling.cell_share": 0.0},
+                   {"presampling.cell_far_share": float("inf")}):
         img, stats = restir(scene, CELLS, 2, 0, **fields)
         assert np.isfinite(img).all() and img.min() >= 0.0, fields
         assert img.max() < 1e6, fields
