@@ -278,10 +278,21 @@ uint32_t LightCells::sample(const Cell& c, float u) const {
 
 double LightCells::pmf(const Cell& c, uint32_t light) const {
     if (c.count == 0 || light >= m_emitter.size()) return 0.0;
-    const uint32_t* b = m_entry.data() + c.first;
-    if (!std::binary_search(b, b + c.count, light)) return 0.0;
-    if (!(c.inv_sum > 0.0)) return 1.0 / double(c.count);
-    return double(target(c, light)) * c.level_weight[light_level(c, light) - c.level] * c.inv_sum;
+    // The light's place in the cell's ascending list (std::lower_bound without branches: this
+    // runs for every local-light candidate, whatever technique drew it).
+    const uint32_t* entries = m_entry.data() + c.first;
+    const uint32_t* first = entries;
+    size_t len = c.count;
+    while (len > 1) {
+        const size_t half = len / 2;
+        first += (first[half - 1] < light) ? half : 0;
+        len -= half;
+    }
+    const size_t k = size_t(first - entries) + (*first < light ? 1 : 0);
+    if (k >= c.count || entries[k] != light) return 0.0;
+    // Its step of the stored CDF: exactly the probability that sample() returns it.
+    const float* cdf = m_cdf.data() + c.first;
+    return double(cdf[k]) - (k > 0 ? double(cdf[k - 1]) : 0.0);
 }
 
 void LightCells::build(uint32_t cells_x, uint32_t cells_y, const std::vector<Bounds>& bounds, const PresamplingParams& pp,
@@ -434,8 +445,7 @@ void LightCells::build_cell(Cell& cell, const Bounds& bounds, uint32_t room, uin
         sum += double(cand[i].first) * cell.level_weight[lvl[i]];
         cdf[i] = sum;
     }
-    // Stored in float: the sampling probabilities then differ from pmf() (double) by ~1e-7
-    // relative, far below any noise.
+    // Stored in float; pmf() reads the same steps, so it is what sample() draws.
     float* out = m_cdf.data() + cell.first;
     if (sum > 0.0 && std::isfinite(sum)) {
         cell.inv_sum = 1.0 / sum;
@@ -444,6 +454,7 @@ void LightCells::build_cell(Cell& cell, const Bounds& bounds, uint32_t room, uin
         cell.inv_sum = 0.0;  // no usable target: uniform over the kept lights
         for (uint32_t i = 0; i < cell.count; ++i) out[i] = float(double(i + 1) / double(cell.count));
     }
+    if (cell.count > 0) out[cell.count - 1] = 1.f;
     if (cell.count == 0) cell.valid = false;
 }
 

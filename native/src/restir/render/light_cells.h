@@ -12,9 +12,9 @@
 // orientation / distance^2). Nearest lights so keep a fair share however bright the farther
 // ones are (the walls between them are not seen).
 //
-// sample() and pmf() are exact inverses: pmf(cell, light) is the probability that sample() with
-// a uniform u returns the light (to float rounding of the stored CDF), and 0 for every light the
-// cell does not hold.
+// sample() and pmf() are exact inverses: pmf(cell, light) is the light's step of the stored
+// (float) CDF, the probability that sample() with a uniform u returns it, and 0 for every light
+// the cell does not hold.
 //
 // The far field gives the lights beyond the table a share that falls with distance, as a light
 // tree's upper levels do: per scene, the non-empty voxels of one coarse octree level (the finest
