@@ -340,6 +340,7 @@ def main():
     result["restir_counts"] = _scene_counts(scene)
     if args.settings:
         result["settings"] = measure_settings(bs, scorer, prog)
+    result["ray_floor"] = measure_ray_floor(scene, prog)
     result["animation"] = measure_animation(bs, args, prog, settings_rows=args.settings)
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     result["start_rss_mb"] = rss0 / 1024.0
@@ -347,6 +348,28 @@ def main():
     with open(args.out, "w") as f:
         json.dump(result, f, indent=1)
     prog(f"done, wrote {args.out}", result["seconds"])
+
+
+def measure_ray_floor(scene, prog, repetitions=5):
+    """The ray floor of a Medium frame (native RestirSession.measure_ray_floor): one frame's Embree
+    queries recorded and replayed alone, against the frames after it; 4 warm-up frames first."""
+    from restir_addon import native
+    from restir_addon.export import export_scene
+    s = scene.restir
+    reset_settings(s)
+    operators.apply_preset(s, "MEDIUM")
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    sd = export_scene(bpy.context.evaluated_depsgraph_get(), w, h)
+    nscene, _ = native.build_native_scene(sd)
+    session = native.restir_session(w, h, native.restir_params(s, seed=0))
+    session.set_scene(nscene)
+    for _ in range(int(s.warmup_frames)):
+        session.render_frame()
+    f = dict(session.measure_ray_floor(repetitions))
+    f["pixels"] = w * h
+    prog("ray floor (Medium frame)", f["floor_ms"] / 1e3,
+         f"frame {f['frame_ms']:.1f} ms, floor {f['floor_ms']:.1f} ms, {f['rays'] / (w * h):.2f} rays/px")
+    return f
 
 
 def _scene_counts(scene):

@@ -129,11 +129,32 @@ METHOD = """\
 - **Memory**: the resident set size growth of a fresh process (`bench/memory.py`) when the core builds the park
   at two emitter counts (bytes per emitter: mesh, BVH and light tables) and when a ReSTIR session renders one
   frame at two resolutions (bytes per pixel: reservoirs, G-buffer, film).
-- **Not measured**: a ray floor (the Embree cost of the same rays). The old floor timed single rays where the
-  renderer traces 8-ray packets, so it is not used for any claim here.
+- **Ray floor**: one Medium frame (after the 4 warm-up frames) is rendered with every Embree query recorded per
+  thread as the renderer made it (`RestirSession.measure_ray_floor`, native/src/restir/render/ray_floor.h); the
+  queries are then replayed alone with the same calls (8-ray packets as packets, one worker per recording thread),
+  5 times, and 5 more frames are rendered. Frame and floor are the medians. The frame made those queries and
+  everything else too, so frame / floor >= 1 up to noise; the excess is what is not Embree.
 - The machine is shared; the load average at the start of each scene is in the scene table. Compare within this
   run, not across runs.
 """
+
+
+def ray_floor_section(scenes):
+    """The "Ray floor" section: per scene, a Medium frame against Embree alone on its own queries."""
+    L = ["## Ray floor", "",
+         "Embree alone on one Medium frame's own queries (see Method). Rays per pixel include every query: "
+         "primary (with the visible-emitter samples), BSDF candidates, visibility and bias-correction shadow rays.", "",
+         "| scene | pixels | frame ms | floor ms | frame / floor | rays per pixel | in 8-ray packets |",
+         "|---|---|---|---|---|---|---|"]
+    for r in scenes:
+        f = r.get("ray_floor")
+        if not f:
+            L.append(f"| {r['title']} | not measured in this run | | | | | |")
+            continue
+        ratio = f"{f['frame_ms'] / f['floor_ms']:.2f}" if f["floor_ms"] > 0 else "-"
+        L.append(f"| {r['title']} | {f['pixels']:,} | {f['frame_ms']:.1f} | {f['floor_ms']:.1f} | {ratio} | "
+                 f"{f['rays'] / max(1, f['pixels']):.2f} | {100.0 * f['packet_rays'] / max(1, f['rays']):.0f} % |")
+    return L + [""]
 
 
 def benchmarks_md(run):
@@ -234,6 +255,7 @@ def benchmarks_md(run):
                      f"{sc['mean_surf']:.3f} | {_f(row['ref']['floor_surf'], 4)} |")
     L += ["", "The first frame includes the session's warm-up frames and so costs more; a single animation "
           "render per mode (no repeats).", ""]
+    L += ray_floor_section(scenes)
     L += ["## Memory", ""]
     mem = run.get("memory")
     if mem:

@@ -247,3 +247,13 @@ def test_viewport_section_reports_targets_from_the_figures(tmp_path, monkeypatch
     bench_run.write_section(str(tmp_path), "viewport.md", "bench/viewport_bench.py", text)
     out = doc.read_text()
     assert out.startswith("intro\n") and out.endswith("tail\n") and "old" not in out and text in out
+
+
+def test_ray_floor_section_reports_the_ratio_from_the_figures():
+    from bench import report
+    scenes = [{"title": "A", "ray_floor": {"frame_ms": 40.0, "floor_ms": 10.0, "rays": 320, "packet_rays": 160,
+                                           "pixels": 100, "calls": 50, "threads": 2}},
+              {"title": "B"}]
+    text = "\n".join(report.ray_floor_section(scenes))
+    assert "| A | 100 | 40.0 | 10.0 | 4.00 | 3.20 | 50 % |" in text
+    assert "| B | not measured in this run |" in text

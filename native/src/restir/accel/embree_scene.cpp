@@ -327,7 +327,63 @@ EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const Shap
 
 EmbreeScene::~EmbreeScene() = default;
 
+// ---- Ray recording (the ray floor) ----------------------------------------------------------------
+
+namespace {
+
+std::atomic<bool> g_recording{false};
+std::atomic<uint64_t> g_record_epoch{0};
+std::mutex g_logs_mutex;
+std::vector<std::unique_ptr<RayLog>> g_logs;
+thread_local RayLog* t_log = nullptr;
+thread_local uint64_t t_log_epoch = 0;
+
+inline void record(RayLog::Kind kind, const Ray* rays, uint32_t count) {
+    if (!g_recording.load(std::memory_order_relaxed)) return;
+    const uint64_t epoch = g_record_epoch.load(std::memory_order_relaxed);
+    if (t_log == nullptr || t_log_epoch != epoch) {
+        std::lock_guard<std::mutex> lock(g_logs_mutex);
+        g_logs.push_back(std::make_unique<RayLog>());
+        t_log = g_logs.back().get();
+        t_log_epoch = epoch;
+    }
+    t_log->calls.push_back({kind, uint8_t(count), uint64_t(t_log->rays.size())});
+    t_log->rays.insert(t_log->rays.end(), rays, rays + count);
+}
+
+}  // namespace
+
+void begin_ray_recording() {
+    std::lock_guard<std::mutex> lock(g_logs_mutex);
+    g_logs.clear();
+    g_record_epoch.fetch_add(1);
+    g_recording.store(true);
+}
+
+std::vector<std::unique_ptr<RayLog>> end_ray_recording() {
+    g_recording.store(false);
+    std::lock_guard<std::mutex> lock(g_logs_mutex);
+    g_record_epoch.fetch_add(1);  // a thread's old log pointer is never written again
+    return std::move(g_logs);
+}
+
+void EmbreeScene::replay(const RayLog& log) const {
+    Hit hits[8];
+    bool flags[8];
+    for (const RayLog::Call& c : log.calls) {
+        const Ray* r = log.rays.data() + c.first;
+        switch (c.kind) {
+            case RayLog::Kind::Intersect: intersect(*r, hits[0]); break;
+            case RayLog::Kind::Intersect8: intersect8(r, c.count, hits, flags); break;
+            case RayLog::Kind::Occluded: flags[0] = occluded(*r); break;
+            case RayLog::Kind::Occluded8: occluded8(r, c.count, flags); break;
+            case RayLog::Kind::Lights: intersect_lights(*r, nullptr); break;
+        }
+    }
+}
+
 bool EmbreeScene::intersect(const Ray& ray, Hit& hit) const {
+    record(RayLog::Kind::Intersect, &ray, 1);
     if (!ray_valid(ray.org, ray.dir, ray.tnear, ray.tfar)) {
         m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
         return false;
@@ -353,6 +409,7 @@ bool EmbreeScene::intersect(const Ray& ray, Hit& hit) const {
 
 void EmbreeScene::intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* hit_out) const {
     count = std::min(count, 8u);
+    record(RayLog::Kind::Intersect8, rays, count);
     alignas(32) int valid[8];
     PaddedRayHit8 p;
     std::memset(&p, 0xff, sizeof(p));  // instance ids and padding: RTC_INVALID_GEOMETRY_ID
@@ -384,6 +441,7 @@ void EmbreeScene::intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* h
 }
 
 bool EmbreeScene::occluded(const Ray& ray) const {
+    record(RayLog::Kind::Occluded, &ray, 1);
     if (!ray_valid(ray.org, ray.dir, ray.tnear, ray.tfar)) {
         m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
         return false;
@@ -411,6 +469,7 @@ bool EmbreeScene::occluded(const Ray& ray) const {
 
 void EmbreeScene::occluded8(const Ray* rays, uint32_t count, bool* occluded_out) const {
     count = std::min(count, 8u);
+    record(RayLog::Kind::Occluded8, rays, count);
     alignas(32) int valid[8];
     alignas(32) RTCRay8 R;
     const bool any = pack_ray8(rays, count, R, valid, m_invalid_rays);
@@ -429,6 +488,7 @@ void EmbreeScene::occluded8(const Ray* rays, uint32_t count, bool* occluded_out)
 
 int EmbreeScene::intersect_lights(const Ray& ray, float* t) const {
     if (!m_impl->has_lights) return -1;
+    record(RayLog::Kind::Lights, &ray, 1);
     if (!ray_valid(ray.org, ray.dir, ray.tnear, ray.tfar)) {
         m_invalid_rays.fetch_add(1, std::memory_order_relaxed);
         return -1;

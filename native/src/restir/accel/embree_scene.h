@@ -68,6 +68,23 @@ struct EmbreeInfo {
 };
 EmbreeInfo embree_info();
 
+// The queries one thread made while recording was on: the ray floor (render/ray_floor.h) replays
+// them with the same calls (packets as packets), so that a frame costs at least its floor.
+struct RayLog {
+    enum class Kind : uint8_t { Intersect, Intersect8, Occluded, Occluded8, Lights };
+    struct Call {
+        Kind kind;
+        uint8_t count;  // rays of the call
+        uint64_t first; // its first ray in `rays`
+    };
+    std::vector<Call> calls;
+    std::vector<Ray> rays;
+};
+// Recording: between begin and end, every thread's queries append to a log of its own (made on
+// its first query). Meant for one measured frame; not for concurrent sessions.
+void begin_ray_recording();
+std::vector<std::unique_ptr<RayLog>> end_ray_recording();
+
 class EmbreeScene {
   public:
     EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes);
@@ -91,6 +108,9 @@ class EmbreeScene {
     // Light shapes are transparent, as in Cycles: a ray adds the emission of each light it passes
     // and goes on to the surface behind.
     uint32_t intersect_lights_all(const Ray& ray, uint32_t max, int* lights, float* ts) const;
+
+    // Runs one log's queries again (the ray floor).
+    void replay(const RayLog& log) const;
 
     uint64_t invalid_rays() const { return m_invalid_rays.load(std::memory_order_relaxed); }
     const std::string& build_error() const { return m_build_error; }

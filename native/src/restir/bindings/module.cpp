@@ -589,6 +589,24 @@ NB_MODULE(_restir_native, m) {
         .def("set_scene", [](RestirSession& s, const PyScene& sc) { s.set_scene(sc.scene); })
         .def("set_camera", &RestirSession::set_camera, "camera"_a,
              "The view of the next frame without a new Scene (temporal history is reprojected)")
+        .def("measure_ray_floor",
+             [](RestirSession& s, uint32_t repetitions) {
+                 RayFloor f;
+                 {
+                     nb::gil_scoped_release release;
+                     f = s.measure_ray_floor(repetitions);
+                 }
+                 nb::dict d;
+                 d["frame_ms"] = f.frame_ms;
+                 d["floor_ms"] = f.floor_ms;
+                 d["calls"] = f.calls;
+                 d["rays"] = f.rays;
+                 d["packet_rays"] = f.packet_rays;
+                 d["threads"] = f.threads;
+                 return d;
+             }, "repetitions"_a = 5,
+             "One frame's Embree queries recorded and replayed alone (median ms), and the median ms of as "
+             "many frames after it: frame / floor >= 1. Advances the session by 1 + repetitions frames")
         .def("render_frame",
              [](RestirSession& s) {
                  FrameStats st;
@@ -664,23 +682,4 @@ NB_MODULE(_restir_native, m) {
                  d["age"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(age, {n}, own(age));
                  return d;
              });
-
-    m.def(
-        "measure_ray_floor",
-        [](const PyScene& s, uint32_t w, uint32_t h, uint32_t shadow_per_pixel, uint32_t seed, int threads, uint32_t reps) {
-            if (!s.scene->committed()) throw std::invalid_argument("commit() the Scene first");
-            RayFloor f;
-            {
-                nb::gil_scoped_release release;
-                f = measure_ray_floor(*s.scene, w, h, shadow_per_pixel, seed, threads, reps);
-            }
-            nb::dict d;
-            d["primary_rays"] = f.primary_rays;
-            d["shadow_rays"] = f.shadow_rays;
-            d["ns_per_primary"] = f.ns_per_primary;
-            d["ns_per_shadow"] = f.ns_per_shadow;
-            return d;
-        },
-        "scene"_a, "width"_a, "height"_a, "shadow_per_pixel"_a = 1, "seed"_a = 0, "threads"_a = 0, "repetitions"_a = 3,
-        "Times Embree alone on primary + ReSTIR-like shadow rays");
 }

@@ -1,23 +1,21 @@
-// Embree ray-floor measurement: the cost of the rays a frame traces, with
-// nothing else. Primary rays through pixel centres, and "ReSTIR-like" shadow rays from each
-// primary hit to a point on a power-sampled light, traced in pixel order with the same
-// single-ray API the renderer uses. Frame time / floor time tells how much the rest costs.
+// The ray floor of a frame (issue 8; docs/benchmarks.md, "Ray floor"): the Embree queries one
+// frame makes, recorded per thread as the renderer issued them (accel/embree_scene.h RayLog), then
+// replayed with the same calls (8-ray packets as packets, one worker per recording thread) and
+// timed alone. The frame made those calls and did everything else as well, so frame / floor >= 1
+// up to timing noise; what is above 1 is the cost of everything that is not Embree.
 #pragma once
 
 #include <cstdint>
 
-#include "restir/scene/scene.h"
-
 namespace restir {
 
 struct RayFloor {
-    uint64_t primary_rays = 0;
-    uint64_t shadow_rays = 0;
-    double ns_per_primary = 0.0;  // wall ns per ray on `threads` workers
-    double ns_per_shadow = 0.0;
+    double frame_ms = 0.0;      // median wall time of `repetitions` frames after the recorded one
+    double floor_ms = 0.0;      // median wall time of `repetitions` replays of its queries
+    uint64_t calls = 0;         // Embree queries of the recorded frame
+    uint64_t rays = 0;          // rays in them
+    uint64_t packet_rays = 0;   // of which in 8-ray packets
+    uint32_t threads = 0;       // threads that made queries (= replay workers)
 };
-
-RayFloor measure_ray_floor(const Scene& scene, uint32_t width, uint32_t height, uint32_t shadow_per_pixel,
-                           uint32_t seed, int threads, uint32_t repetitions);
 
 }  // namespace restir

@@ -44,6 +44,7 @@
 #include "restir/core/rng.h"
 #include "restir/core/sampling.h"
 #include "restir/render/light_cells.h"
+#include "restir/render/ray_floor.h"
 #include "restir/render/reference.h"
 #include "restir/restir/params.h"
 #include "restir/restir/reservoir.h"
@@ -112,6 +113,9 @@ class RestirSession {
     void set_scene(std::shared_ptr<const Scene> scene);
     // The camera for the next frame, without a new Scene (viewport navigation). Temporal
     // history survives: the previous frame's camera reprojects it. Throws as validate_camera().
+    // Renders one frame with its Embree queries recorded, replays them `repetitions` times alone
+    // and renders `repetitions` more frames (the ray floor, ray_floor.h). Advances the session.
+    RayFloor measure_ray_floor(uint32_t repetitions);
     void set_camera(const Camera& camera);
     FrameStats render_frame();
     void reset_history();       // forget temporal history (next frame starts fresh)
