@@ -75,9 +75,8 @@ LOCAL_SAMPLING_ITEMS = (
      "Brighter lights more likely, picked from small pre-shuffled tiles shared by pixel blocks: fast, "
      "flat cost up to millions of lights; a small setup step per pass", 2),
     ("CELLS", "Light Cells",
-     "Candidates from the lights near each pixel block's surfaces (weighted by power, distance and "
-     "facing) and from groups of farther lights (by power and distance), a few by power: finds "
-     "the lamps that light each surface", 3),
+     "Candidates from the lights near each pixel block's surfaces (by power, distance and facing) "
+     "and from groups of farther lights (by power and distance): finds the lamps that light them", 3),
 )
 BIAS_ITEMS = (
     ("OFF", "Off",

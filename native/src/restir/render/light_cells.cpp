@@ -337,7 +337,9 @@ void LightCells::build(uint32_t cells_x, uint32_t cells_y, const std::vector<Bou
     for (uint64_t c = 0; c < n_cells; ++c) {
         const uint64_t k = uint64_t(uint32_t(c / cells_x) / g) * gx + uint32_t(c % cells_x) / g;
         m_cells[c].far_first = uint32_t(k * nv);
-        m_cells[c].far_valid = m_cells[c].valid && group_ok[k];
+        // A table that holds every light leaves nothing beyond it: the far field (which has no
+        // orientation term) would only take candidates from the table's better weights.
+        m_cells[c].far_valid = m_cells[c].valid && group_ok[k] && m_cells[c].count < m_morton_light.size();
     }
 }
 

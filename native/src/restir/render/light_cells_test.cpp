@@ -258,11 +258,7 @@ TEST(LightCells, DegenerateInputs) {
     double sum = 0.0;
     for (uint32_t i = 0; i < 3; ++i) sum += s.cells.pmf(c0, i);
     EXPECT_NEAR(sum, 1.0, 1e-6);
-    ASSERT_TRUE(c0.far_valid);
-    double far_sum = 0.0;
-    for (uint32_t i = 0; i < 3; ++i) far_sum += s.cells.far_pmf(c0, i);
-    EXPECT_NEAR(far_sum, 1.0, 1e-6);
-    EXPECT_LT(s.cells.sample_far(c0, 0.999999f, 0.999999f, 0.999999f), 3u);
+    EXPECT_FALSE(c0.far_valid);  // the table holds all three lights: nothing lies beyond it
     EXPECT_FALSE(s.cells.cell(1).valid || s.cells.cell(1).far_valid);
     const LightCells::Cell& c2 = s.cells.cell(2);
     if (c2.valid) {
