@@ -14,7 +14,7 @@ import _restir_native as rn
 W, H = 64, 48
 N_LIGHTS = 24
 FRAMES = 6
-SEEDS = range(4)
+SEEDS = range(12)
 WARMUP = 2
 
 
@@ -160,8 +160,9 @@ def test_spatiotemporal_reuse_not_worse_than_spatial(results):
 
 
 def test_fused_reuse_gets_the_same_history_confidence(results):
-    # The fused pass scales every previous-frame domain the same way (measured 0.33-0.39 against
-    # 0.33-0.51 at sensitivity 0 and 0.40-0.41 without reuse).
+    # The fused pass scales every previous-frame domain the same way (measured over 12 seeds
+    # 0.27-0.40 against 0.27-0.51 at sensitivity 0 and 0.39-0.40 without reuse; its frame 4 is
+    # within 1 % of no reuse, which 4 seeds could not resolve).
     e, _, _ = results["fused"]
     e0, _, _ = results["fused, sensitivity 0"]
     none, _, _ = results["none"]

@@ -61,6 +61,11 @@ inline Vec3 safe_normalize(Vec3 a, Vec3 fallback = Vec3(0.f, 0.f, 1.f)) {
 // Rec.709 luminance of linear RGB (the RTXDI runtime's RTXDI_Luminance weights).
 inline float luminance(Vec3 c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
 
+// Mean of the three channels: the scalar every light-selection weight and resampling target uses
+// (Cycles' light tree weighs emitters by average(emission) too). Luminance picks a blue light
+// 0.07 / 0.33 as often as the image's blue channel needs, and relMSE is measured per channel.
+inline float channel_mean(Vec3 c) { return (c.x + c.y + c.z) * (1.f / 3.f); }
+
 inline float clampf(float v, float lo, float hi) { return std::min(hi, std::max(lo, v)); }
 inline float sqr(float v) { return v * v; }
 inline float safe_sqrt(float v) { return std::sqrt(std::max(v, 0.f)); }

@@ -31,6 +31,11 @@
 //    uv maps through the receiver's own spherical triangle, which uv-domain reuse allows
 //    (scene/light.h). Measured: a 3 x 3 m emissive panel 0.6 m over a floor, relMSE of the F12
 //    defaults 0.0045 -> 0.0019, Reference at 16 spp 0.054 -> 0.014.
+// 10. The target is the channel mean of the contribution divided by the surface's albedo (a channel
+//    below 5 % of the strongest held there), and light power is the channel mean (Cycles' light
+//    tree rule), where RTXDI takes luminance: luminance samples a blue light on a red wall about
+//    1/100 as often as the wall's blue channel needs. Emissive Cornell box, Medium F12: surface
+//    relMSE 0.478 -> 0.120; other benchmark scenes equal or better.
 // Pipeline variants: RTXDI's fused spatiotemporal pass (pass_fused) replaces temporal + spatial
 // when ResamplingMode::FusedSpatiotemporal is selected.
 #pragma once

@@ -38,7 +38,7 @@ inline double ms_since(std::chrono::steady_clock::time_point t0) {
 }
 
 struct Target {
-    float p_hat = 0.f;   // luminance of g
+    float p_hat = 0.f;   // channel mean of g demodulated by the albedo
     float pdf_brdf = 0.f;  // BSDF sampling density of the sample's direction (for MIS)
     Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
     LightSample ls;
@@ -62,7 +62,10 @@ SurfacePoint gpixel_surface(const GBufferPixel& g) {
     return sp;
 }
 
-// RTXDI's target: luminance of the unshadowed contribution, in the light's own sample space.
+// RTXDI's target, the unshadowed contribution in the light's own sample space, made a scalar by
+// the channel mean of the contribution demodulated by the surface's albedo, where RTXDI takes its
+// luminance: luminance picks a blue light on a red wall about 1/100 as often as the wall's blue
+// channel needs, and error is per channel (docs/rtxdi-notes.md, "The target's scalar").
 inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext& ctx, Vec2 uv, Target& t) {
     t.p_hat = 0.f;
     if (!sample_light(l, ctx, uv, t.ls)) return false;
@@ -71,7 +74,7 @@ inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleC
     const Vec3 c = t.ls.radiance * (e.diffuse * l.diffuse_factor + e.specular * l.specular_factor);
     t.g = c * (1.f / t.ls.pdf_sa);
     if (!is_finite(t.g)) return false;
-    t.p_hat = std::max(0.f, luminance(t.g));
+    t.p_hat = std::max(0.f, channel_mean(t.g * bsdf.target_weights()));
     return t.p_hat > 0.f;
 }
 

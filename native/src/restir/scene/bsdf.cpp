@@ -215,6 +215,7 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
         m_e_diel = table_lookup(m.dielectric_albedo, m_wo_local.z);
     }
     init_weights();
+    init_target_weights();
 }
 
 Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
@@ -243,6 +244,7 @@ Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, 
         }
     }
     init_weights();
+    init_target_weights();
 }
 
 namespace {
@@ -390,6 +392,14 @@ bool Bsdf::sample(Vec3 u, BsdfSample& out) const {
     if (!(dot(out.wi, m_ng) > 0.f)) return false;
     out.eval = eval(out.wi);
     return out.eval.pdf_sa > 0.f && is_finite(out.eval.pdf_sa);
+}
+
+void Bsdf::init_target_weights() {
+    const Vec3 a = albedo();
+    const float top = std::max(a.x, std::max(a.y, a.z));
+    if (!(top > 0.f)) return;
+    const float lo = 0.05f * top;
+    m_target_w = Vec3(1.f / std::max(a.x, lo), 1.f / std::max(a.y, lo), 1.f / std::max(a.z, lo));
 }
 
 Vec3 Bsdf::albedo() const {

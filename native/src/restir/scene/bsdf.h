@@ -113,11 +113,16 @@ class Bsdf {
     bool sample(Vec3 u, BsdfSample& out) const;
     // Albedo for the denoising pass (Cycles: diffuse colour + specular albedo estimate).
     Vec3 albedo() const;
+    // Per-channel weights that demodulate a contribution by this albedo before it becomes the
+    // resampling target (render/session_internal.h eval_target): 1 / albedo, with a channel the
+    // surface reflects less than 5 % of its strongest channel held at that 5 %.
+    const Vec3& target_weights() const { return m_target_w; }
     Vec3 normal() const { return m_frame.n; }
 
   private:
     bool init_frame(Vec3 wo, Vec3 n_shading);  // false: degenerate input
     void init_weights();                         // lobe weights from m_base, m_metallic, m_e_*
+    void init_target_weights();                  // m_target_w from albedo()
 
     const Material* m_mat;
     Vec3 m_base;          // base colour at this point
@@ -135,6 +140,7 @@ class Bsdf {
     float m_w_dielectric; // (1 - metallic) * energy compensation
     float m_w_metal;      // metallic * energy compensation
     float m_p_diffuse;    // probability of sampling the diffuse lobe
+    Vec3 m_target_w{1.f, 1.f, 1.f};  // target_weights()
 };
 
 // ---- Microfacet building blocks (exposed for the unit tests) -------------------------------------

@@ -592,5 +592,36 @@ TEST(BsdfRobustness, ExtremeRoughnessGrazingAndFlippedNormals) {
     }
 }
 
+// target_weights() demodulates by the albedo, flooring a channel at 5 % of the strongest; a black
+// or invalid BSDF keeps unit weights (its contributions are zero anyway) and nothing is non-finite.
+TEST(BsdfTargetWeights, InverseAlbedoWithAFloor) {
+    MaterialDesc d = white(MaterialKind::Diffuse, 0.f, 0.5f, MicrofacetModel::MultiGGX);
+    d.base_color = Vec3(0.8f, 0.02f, 0.2f);
+    const Material red = make_material(d);
+    const Vec3 w = Bsdf(red, wo_at(0.7f), k_n, k_n).target_weights();
+    EXPECT_FLOAT_EQ(w.x, 1.f / 0.8f);
+    EXPECT_FLOAT_EQ(w.y, 1.f / 0.04f);  // 0.02 held at 5 % of 0.8
+    EXPECT_FLOAT_EQ(w.z, 1.f / 0.2f);
+
+    d.base_color = Vec3(0.f);
+    const Material black = make_material(d);
+    const Vec3 wb = Bsdf(black, wo_at(0.7f), k_n, k_n).target_weights();
+    EXPECT_EQ(wb.x, 1.f);
+    EXPECT_EQ(wb.y, 1.f);
+    EXPECT_EQ(wb.z, 1.f);
+
+    MaterialDesc p = white(MaterialKind::Principled, 0.f, 0.3f, MicrofacetModel::MultiGGX);
+    p.base_color = Vec3(0.9f, 0.f, 0.f);
+    const Material glossy_red = make_material(p);
+    for (float cos_o : {1.f, 0.5f, 1e-4f, -0.3f}) {
+        const Vec3 wg = Bsdf(glossy_red, wo_at(cos_o), k_n, k_n).target_weights();
+        EXPECT_TRUE(is_finite(wg) && wg.x > 0.f && wg.y > 0.f && wg.z > 0.f) << cos_o;
+        // The white specular lobe lifts the green and blue albedo above the floor: weights stay
+        // within 20x of each other.
+        EXPECT_LE(std::max(wg.y, wg.z), 20.001f * wg.x) << cos_o;
+    }
+}
+
+
 }  // namespace
 }  // namespace restir

@@ -569,7 +569,7 @@ bool same_emitter(const LightDesc& a, const LightDesc& b) {
 double light_power(const LightDesc& l, float scene_radius) {
     if (!l.enabled) return 0.0;
     const double pi = 3.14159265358979323846;
-    const double lum = std::max(0.0, double(luminance(l.emission)));
+    const double lum = std::max(0.0, double(channel_mean(l.emission)));
     const double r = std::max(double(scene_radius), 1e-6);
     switch (l.type) {
         case LightType::Point:
@@ -586,7 +586,7 @@ double light_power(const LightDesc& l, float scene_radius) {
         case LightType::World:
             // Irradiance of a disk facing a constant sky (pi L) times the scene's cross-section;
             // for a map, pi L becomes a quarter of the radiance integral (the same for a constant map).
-            if (l.env) return std::max(0.0, double(luminance(l.emission * l.env->integral()))) * 0.25 * pi * r * r;
+            if (l.env) return std::max(0.0, double(channel_mean(l.emission * l.env->integral()))) * 0.25 * pi * r * r;
             return pi * lum * pi * r * r;
     }
     return 0.0;

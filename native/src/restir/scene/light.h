@@ -123,7 +123,7 @@ void light_shape_bounds(const LightDesc& l, Vec3& lo, Vec3& hi);
 // Used to turn BSDF-sampled hits into reservoir samples.
 bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Vec3 hit, Vec2 bary, Vec2& uv);
 
-// Approximate emitted power (luminance-weighted) used for light selection. Any positive value
+// Approximate emitted power (mean over RGB) used for light selection. Any positive value
 // keeps the estimator unbiased; closer to the true flux is lower variance.
 double light_power(const LightDesc& l, float scene_radius);
 

@@ -4,7 +4,7 @@
 // Tree Splitting" (HPG 2018), in the form Cycles ships (no splitting, one light per sample):
 // - every node bounds its emitters' positions (box), emission directions (orientation cone with
 //   axis, theta_o = spread of the normals, theta_e = emission spread around each normal) and
-//   total power (luminance of light_power());
+//   total power (light_power(): mean over RGB);
 // - the tree is built top-down with binned SAOH (paper §4.4: cost = power x orientation measure
 //   M_Omega x box area, 12 bins per axis, regularised by the box's aspect);
 // - a sample descends from the root choosing a child with probability proportional to its
