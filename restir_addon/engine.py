@@ -119,17 +119,39 @@ def _find_layer(result, name):
     return result.layers[0]
 
 
+# Light passes: Blender pass name -> (view-layer toggle, native LightPass). Cycles' names, and
+# EEVEE's "Shadow"; direct light only, so no Indirect passes (docs/passes.md).
+LIGHT_PASSES = {
+    "Diffuse Direct": ("use_pass_diffuse_direct", "DIFFUSE_DIRECT"),
+    "Diffuse Color": ("use_pass_diffuse_color", "DIFFUSE_COLOR"),
+    "Glossy Direct": ("use_pass_glossy_direct", "GLOSSY_DIRECT"),
+    "Glossy Color": ("use_pass_glossy_color", "GLOSSY_COLOR"),
+    "Emission": ("use_pass_emit", "EMISSION"),
+    "Environment": ("use_pass_environment", "ENVIRONMENT"),
+    "Shadow": ("use_pass_shadow", "SHADOW"),
+}
+
+
+def light_passes_wanted(view_layer):
+    """True when the view layer asks for any light pass (the core then accumulates them)."""
+    return any(getattr(view_layer, toggle, False) for toggle, _ in LIGHT_PASSES.values())
+
+
 class _PassWriter:
     """Copies native buffers into the Blender result (row 0 = bottom on both sides)."""
 
-    # pass name -> (channels, native reader name)
+    # pass name -> (channels, native reader name, or (reader, LightPass value name))
     PASSES = {
         "Combined": (4, "read_combined"),
         "Depth": (1, "read_depth"),
         "Normal": (3, "read_normal"),
         "Denoising Normal": (3, "read_normal"),
         "Denoising Albedo": (3, "read_albedo"),
+        **{name: (3, ("read_light_pass", value)) for name, (_, value) in LIGHT_PASSES.items()},
     }
+
+    # Light passes that Film exposure scales, as Cycles does (not the colour passes or Shadow).
+    EXPOSED = {("read_light_pass", v) for v in ("EMISSION", "ENVIRONMENT", "DIFFUSE_DIRECT", "GLOSSY_DIRECT")}
 
     def __init__(self, layer, width, height, exposure=1.0):
         self.layer = layer
@@ -156,9 +178,15 @@ class _PassWriter:
             channels, reader = self.PASSES[name]
             buf = self._buffer(reader, channels)
             if reader not in fresh:
-                getattr(renderer, reader)(buf)
+                if isinstance(reader, tuple):
+                    getattr(renderer, reader[0])(getattr(native.module().LightPass, reader[1]), buf)
+                else:
+                    getattr(renderer, reader)(buf)
                 if reader == "read_combined" and getattr(renderer, "film_exposure_applies", True):
                     apply_film_exposure(buf, self.exposure)
+                elif reader in self.EXPOSED and self.exposure != 1.0:
+                    with np.errstate(over="ignore"):
+                        np.minimum(buf * np.float32(self.exposure), np.float32(3.4e38), out=buf)
                 # The core guarantees finite output; isfinite().all() is cheap insurance.
                 if not np.isfinite(buf).all():
                     np.nan_to_num(buf, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
@@ -193,6 +221,9 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             self.register_pass(scene, renderlayer, "Depth", 1, "Z", "VALUE")
         if renderlayer.use_pass_normal:
             self.register_pass(scene, renderlayer, "Normal", 3, "XYZ", "VECTOR")
+        for name, (toggle, _) in LIGHT_PASSES.items():
+            if getattr(renderlayer, toggle, False):
+                self.register_pass(scene, renderlayer, name, 3, "RGB", "COLOR")
         settings = getattr(scene, "restir", None)
         if settings is None or settings.use_denoising_passes:
             self.register_pass(scene, renderlayer, "Denoising Normal", 3, "XYZ", "VECTOR")
@@ -298,11 +329,12 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent),
                 filter_type=pixel_filter_type(scene))
             renderer = native.reference_renderer(nscene, rw, rh, params)
+            renderer.enable_light_passes(light_passes_wanted(depsgraph.view_layer))
             self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix,
                               _TimeBudget(scene))
         else:
             self._render_restir(scene, nscene, writer, result, rw, rh, prefix, suffix,
-                                layer_name, win)
+                                layer_name, win, light_passes_wanted(depsgraph.view_layer))
 
     # ---- ReSTIR / RIS / BRDF modes --------------------------------------------------------------
     def _run_cancellable(self, session):
@@ -328,7 +360,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             raise box["error"]
         return box.get("stats", {}), cancelled
 
-    def _render_restir(self, scene, nscene, writer, result, width, height, prefix, suffix, layer_name, win):
+    def _render_restir(self, scene, nscene, writer, result, width, height, prefix, suffix, layer_name, win,
+                       light_passes=False):
         settings = scene.restir
         rd = scene.render
         params = native.restir_params(
@@ -344,6 +377,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             warmup = int(settings.warmup_frames)
         else:
             session.set_params(params)
+        session.enable_light_passes(light_passes)  # no-op for a kept session already set so
         session.set_scene(nscene)
         frames = int(settings.frames)
         budget = _TimeBudget(scene)
@@ -491,6 +525,9 @@ class _AccumulatedView:
 
     def read_albedo(self, out):
         self.s.read_albedo(out)
+
+    def read_light_pass(self, light_pass, out):
+        self.s.read_light_pass(light_pass, out)
 
 
 class _DebugView(_AccumulatedView):

@@ -425,6 +425,15 @@ NB_MODULE(_restir_native, m) {
         .def_rw("use_bsdf_sampling", &ReferenceParams::use_bsdf_sampling, "BSDF sampling on/off")
         .def_rw("light_selection", &ReferenceParams::light_selection, "Light selection: POWER (default) or TREE (light tree)");
 
+    nb::enum_<LightPass>(m, "LightPass", "Blender's light passes (Cycles' names), direct light only")
+        .value("EMISSION", LightPass::Emission)
+        .value("ENVIRONMENT", LightPass::Environment)
+        .value("DIFFUSE_DIRECT", LightPass::DiffuseDirect)
+        .value("DIFFUSE_COLOR", LightPass::DiffuseColor)
+        .value("GLOSSY_DIRECT", LightPass::GlossyDirect)
+        .value("GLOSSY_COLOR", LightPass::GlossyColor)
+        .value("SHADOW", LightPass::Shadow);
+
     nb::class_<ReferenceRenderer>(m, "ReferenceRenderer")
         .def(
             "__init__",
@@ -469,6 +478,17 @@ NB_MODULE(_restir_native, m) {
                  check_out(out, r.film().num_pixels() * 3, "read_albedo");
                  r.film().read_albedo(out.data());
              }, "out"_a.noconvert())
+        .def("enable_light_passes", &ReferenceRenderer::enable_light_passes, "on"_a,
+             "Accumulate the light passes (LightPass) from the next sample on (clears them)")
+        .def("read_light_pass",
+             [](const ReferenceRenderer& r, LightPass pass, FloatOut out) {
+                 check_out(out, r.film().num_pixels() * 3, "read_light_pass");
+                 if (r.film().light_passes_enabled()) {
+                     r.film().read_light_pass(pass, out.data());
+                 } else {
+                     std::fill(out.data(), out.data() + out.size(), pass == LightPass::Shadow ? 1.f : 0.f);
+                 }
+             }, "pass_"_a, "out"_a.noconvert())
         .def("stats", [](const ReferenceRenderer& r) { return stats_to_dict(r.total_stats()); })
         .def("cancel", &ReferenceRenderer::cancel, "Stops a render() running on another thread after its current tiles");
 
@@ -650,6 +670,16 @@ NB_MODULE(_restir_native, m) {
                  check_out(out, uint64_t(s.width()) * s.height() * 3, "read_albedo");
                  s.read_albedo(out.data());
              }, "out"_a.noconvert())
+        .def("enable_light_passes", [](RestirSession& s, bool on) {
+                 session_idle(s, "enable_light_passes");
+                 s.enable_light_passes(on);
+             }, "on"_a, "Accumulate the light passes (LightPass); restarts the running mean")
+        .def_prop_ro("light_passes_enabled", &RestirSession::light_passes_enabled)
+        .def("read_light_pass", [](const RestirSession& s, LightPass pass, FloatOut out) {
+                 session_idle(s, "read_light_pass");
+                 check_out(out, uint64_t(s.width()) * s.height() * 3, "read_light_pass");
+                 s.read_light_pass(pass, out.data());
+             }, "pass_"_a, "out"_a.noconvert())
         .def("read_motion", [](const RestirSession& s, FloatOut out) {
                  session_idle(s, "read_motion");
                  check_out(out, uint64_t(s.width()) * s.height() * 2, "read_motion");

@@ -17,12 +17,17 @@ Film::Film(uint32_t width, uint32_t height) : m_width(width), m_height(height) {
     m_count.assign(n, 0);
 }
 
+void Film::enable_light_passes(bool on) { m_passes.resize(on ? num_pixels() : 0); }
+
+void Film::read_light_pass(LightPass pass, float* rgb) const { m_passes.read(pass, m_count.data(), 0, rgb); }
+
 void Film::clear() {
     std::fill(m_rgba.begin(), m_rgba.end(), 0.f);
     std::fill(m_depth.begin(), m_depth.end(), 0.f);
     std::fill(m_normal.begin(), m_normal.end(), 0.f);
     std::fill(m_albedo.begin(), m_albedo.end(), 0.f);
     std::fill(m_count.begin(), m_count.end(), 0u);
+    m_passes.clear();
 }
 
 void Film::add(uint64_t p, const PixelSample& s) {
@@ -36,6 +41,7 @@ void Film::add(uint64_t p, const PixelSample& s) {
     m_normal[3 * p + 0] += n.x; m_normal[3 * p + 1] += n.y; m_normal[3 * p + 2] += n.z;
     m_albedo[3 * p + 0] += a.x; m_albedo[3 * p + 1] += a.y; m_albedo[3 * p + 2] += a.z;
     m_count[p] += 1;
+    if (m_passes.enabled()) m_passes.add(p, s.passes);
 }
 
 uint32_t Film::min_samples() const {
@@ -62,5 +68,61 @@ void Film::read_combined(float* rgba) const { average<4>(m_rgba, m_count, rgba, 
 void Film::read_depth(float* z) const { average<1>(m_depth, m_count, z, k_background_depth); }
 void Film::read_normal(float* xyz) const { average<3>(m_normal, m_count, xyz, 0.f); }
 void Film::read_albedo(float* rgb) const { average<3>(m_albedo, m_count, rgb, 0.f); }
+
+// ---- Light passes ------------------------------------------------------------------------------
+
+void LightPassFilm::resize(uint64_t num_pixels) {
+    m_sum.assign(num_pixels * k_floats, 0.f);
+    m_sum.shrink_to_fit();
+}
+
+void LightPassFilm::clear() { std::fill(m_sum.begin(), m_sum.end(), 0.f); }
+
+void LightPassFilm::add(uint64_t p, const LightPassSample& s) {
+    float* d = &m_sum[k_floats * p];
+    const Vec3 v[6] = {s.emission, s.environment, s.diffuse, s.diffuse_color, s.glossy, s.glossy_color};
+    for (int k = 0; k < 6; ++k) {
+        const Vec3 c = ensure_finite(v[k]);
+        d[3 * k + 0] += c.x; d[3 * k + 1] += c.y; d[3 * k + 2] += c.z;
+    }
+    d[18] += ensure_finite(s.lit);
+    d[19] += ensure_finite(s.unshadowed);
+}
+
+void LightPassFilm::read(LightPass pass, const uint32_t* counts, uint32_t count, float* rgb) const {
+    const uint64_t n = m_sum.size() / k_floats;
+    auto clean = [](double v) { return is_finite(v) ? float(std::clamp(v, -3.4e38, 3.4e38)) : 0.f; };
+    for (uint64_t p = 0; p < n; ++p) {
+        const float* d = &m_sum[k_floats * p];
+        const uint32_t c = counts ? counts[p] : count;
+        const double inv = c > 0 ? 1.0 / c : 0.0;
+        float* o = rgb + 3 * p;
+        switch (pass) {
+            case LightPass::Emission: case LightPass::Environment:
+            case LightPass::DiffuseColor: case LightPass::GlossyColor: {
+                const int k = int(pass);
+                for (int i = 0; i < 3; ++i) o[i] = clean(d[3 * k + i] * inv);
+                break;
+            }
+            case LightPass::DiffuseDirect: case LightPass::GlossyDirect: {
+                // Coloured light over colour: the mean's ratio, 0 where the lobe has no colour.
+                const int k = int(pass);
+                for (int i = 0; i < 3; ++i) {
+                    const double col = d[3 * (k + 1) + i];
+                    o[i] = col > 1e-8 * std::max(1u, c) ? clean(d[3 * k + i] / col) : 0.f;
+                }
+                break;
+            }
+            case LightPass::Shadow: {
+                const double un = d[19];
+                // Not clamped at 1: with reuse the numerator is a different sample than the
+                // denominator, so the open reads 1 on average, a little above or below per pixel.
+                const float v = un > 0.0 ? clean(std::max(0.0, d[18] / un)) : 1.f;
+                o[0] = o[1] = o[2] = v;
+                break;
+            }
+        }
+    }
+}
 
 }  // namespace restir

@@ -47,15 +47,28 @@ void RestirSession::pass_gbuffer(Counters* counters) {
         }
         return e;
     };
-    auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit) -> Vec3 {
+    // The infinite lights seen where a primary ray hits nothing; `env` gets the world's part (the
+    // Environment pass; a visible sun disk is a lamp, Emission).
+    auto background = [&](const Ray& ray, Vec3& env) -> Vec3 {
+        Vec3 e(0.f);
+        for (uint32_t il : infinite) {
+            const LightDesc& l = sc.light(il);
+            const Vec3 v = light_eval(l, ray.org, ray.dir, k_infinity);
+            e += v;
+            if (l.type == LightType::World) env += v;
+        }
+        return e;
+    };
+    auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit, Vec3& env) -> Vec3 {
         Vec3 e = shape_emission(ray, hit_geo, hit);
         if (hit_geo) {
             e += surface_material(sc, make_surface_point(sc, ray, hit)).desc.emission;
         } else if (!m_params.frame.film_transparent) {
-            for (uint32_t il : infinite) e += light_eval(sc.light(il), ray.org, ray.dir, k_infinity);
+            e += background(ray, env);
         }
         return e;
     };
+    const bool passes = m_pass_film.enabled();
 
     std::swap(m_lamp_seen, m_lamp_seen_prev);
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
@@ -87,7 +100,8 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 const uint64_t pix = uint64_t(y) * m_width + x;
                 const CameraRay& cr = crs[k];
                 GPixel g;
-                Vec3 emission(0.f), albedo(0.f), normal(0.f);
+                Vec3 emission(0.f), albedo(0.f), normal(0.f), env(0.f);
+                LightPassSample ps;
                 float alpha = 1.f, depth = k_background_depth;
                 Vec2 motion{x + 0.5f, y + 0.5f};
                 float prev_depth = 0.f;
@@ -100,7 +114,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     if (m_params.frame.film_transparent) {
                         alpha = 0.f;
                     } else {
-                        for (uint32_t il : infinite) emission += light_eval(sc.light(il), cr.ray.org, cr.ray.dir, k_infinity);
+                        emission += background(cr.ray, env);
                     }
                 } else {
                     const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
@@ -114,6 +128,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     const Bsdf bsdf = mat.textured ? Bsdf(mat, in, -cr.ray.dir, sp.ns, sp.ng)
                                                    : Bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
                     albedo = bsdf.albedo();
+                    if (passes) {
+                        ps.diffuse_color = bsdf.diffuse_albedo();
+                        ps.glossy_color = bsdf.glossy_albedo();
+                    }
                     g.p = sp.p;
                     g.ng = sp.ng;
                     g.ns = sp.ns;
@@ -153,6 +171,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 m_depth[pix] = depth;
                 m_motion[pix] = motion;
                 m_prev_depth[pix] = prev_depth;
+                if (passes) {
+                    ps.environment = env;
+                    m_pass_frame[pix] = ps;
+                }
             }
             // Only near pixels that saw a lamp or emissive surface last frame (the previous
             // frame's flags are independent of this frame's samples, so every pixel's estimate
@@ -167,7 +189,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 // The pixel's emission is the mean of all its primary samples: an unbiased estimate
                 // of the filtered emission, independent of the one sample that is shaded.
                 Rng erng[8];
-                Vec3 extra[8];
+                Vec3 extra[8], extra_env[8];
                 for (uint32_t k = 0; k < ng; ++k) erng[k] = Rng(m_params.frame.seed, uint64_t(y) * m_width + xg + k, rng_frame(), kPassEmission);
                 for (uint32_t s = 0; s < n_emission; ++s) {
                     for (uint32_t k = 0; k < ng; ++k) {
@@ -175,13 +197,14 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                         rays[k] = generate_camera_ray(cam, xg + k + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height).ray;
                     }
                     sc.accel().intersect8(rays, ng, hits, hit_ok);
-                    for (uint32_t k = 0; k < ng; ++k) extra[k] += seen_emission(rays[k], hit_ok[k], hits[k]);
+                    for (uint32_t k = 0; k < ng; ++k) extra[k] += seen_emission(rays[k], hit_ok[k], hits[k], extra_env[k]);
                     st.camera_rays += ng;
                 }
                 const float inv = 1.f / float(1 + n_emission);
                 for (uint32_t k = 0; k < ng; ++k) {
                     const uint64_t pix = uint64_t(y) * m_width + xg + k;
                     m_emission[pix] = (m_emission[pix] + extra[k]) * inv;
+                    if (passes) m_pass_frame[pix].environment = (m_pass_frame[pix].environment + extra_env[k]) * inv;
                 }
             }
           }

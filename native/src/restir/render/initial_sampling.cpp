@@ -35,6 +35,7 @@ void RestirSession::pass_initial(Counters* counters) {
         return p_brdf / pdf_sa;
     };
 
+    const bool passes = m_pass_film.enabled();
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
@@ -335,8 +336,17 @@ void RestirSession::pass_initial(Counters* counters) {
                 out.age = 0;
                 out.visible = 1;
                 out.dist_x = out.dist_y = 0;
+                // Shadow pass: this unshadowed estimate of the direct light, before the visibility
+                // test below can drop the sample (the shading pass adds the shadowed one).
+                bool evaluated = false;
+                if (passes && out.valid()) {
+                    evaluated = eval_target(sc.light(out.light), bsdf, ctx, out.uv, t);
+                    const float u = evaluated ? channel_mean(t.g) * out.ucw : 0.f;
+                    m_pass_frame[pix].unshadowed = is_finite(u) ? u : 0.f;
+                }
                 if (out.valid() && ip.enable_initial_visibility && mode != RenderMode::BrdfOnly) {
-                    if (eval_target(sc.light(out.light), bsdf, ctx, out.uv, t) && sc.light(out.light).cast_shadow) {
+                    if ((evaluated || eval_target(sc.light(out.light), bsdf, ctx, out.uv, t)) &&
+                        sc.light(out.light).cast_shadow) {
                         const SurfacePoint sp = gpixel_surface(g);
                         vis_rays[n_vis] = spawn_shadow_ray(sp, t.ls);
                         vis_pix[n_vis++] = pix;

@@ -74,6 +74,8 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             if (l.visible_camera) out.rgb += light_eval(l, ray.org, ray.dir, ts[k]);
         }
     }
+    LightPassSample& ps = out.passes;
+    ps.emission = out.rgb;
 
     if (!hit_geo) {
         if (m_params.film_transparent) {
@@ -81,7 +83,11 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         } else {
             for (uint32_t li : m_infinite_lights) {
                 const LightDesc& l = scene.light(li);
-                if (l.visible_camera) out.rgb += light_eval(l, ray.org, ray.dir, k_infinity);
+                if (!l.visible_camera) continue;
+                const Vec3 e = light_eval(l, ray.org, ray.dir, k_infinity);
+                out.rgb += e;
+                // A visible sun disk is a lamp (Emission); the world is Environment.
+                (l.type == LightType::World ? ps.environment : ps.emission) += e;
             }
         }
         out.rgb = ensure_finite(out.rgb);
@@ -94,8 +100,16 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     out.depth = -m_camera_from_world.point(sp.p).z;  // view-axis depth, both camera types
     out.normal = sp.ns;
     Vec3 L = out.rgb + mat.desc.emission;  // light shapes in front + two-sided emission seen directly
+    ps.emission += mat.desc.emission;
     const Bsdf bsdf = surface_bsdf(scene, mat, sp, wo);
     out.albedo = bsdf.albedo();
+    ps.diffuse_color = bsdf.diffuse_albedo();
+    ps.glossy_color = bsdf.glossy_albedo();
+    // Reflected light of both lobe groups, and the light-sampled estimate with and without shadows.
+    auto reflect = [&](const BsdfEval& e, const LightDesc& l, Vec3 radiance, float scale) {
+        ps.diffuse += radiance * e.diffuse * (l.diffuse_factor * scale);
+        ps.glossy += radiance * e.specular * (l.specular_factor * scale);
+    };
     if (bsdf.is_black()) {
         out.rgb = ensure_finite(L);
         return out;
@@ -132,10 +146,16 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                     ++c.shadow;
                     visible = !scene.accel().occluded(spawn_shadow_ray(sp, ls));
                 }
+                const float light_pdf = pmf * ls.pdf_sa;
+                const float m = channel_mean(contrib) / light_pdf;
+                if (is_finite(m)) {
+                    ps.unshadowed += m;
+                    if (visible) ps.lit += m;
+                }
                 if (visible) {
-                    const float light_pdf = pmf * ls.pdf_sa;
                     const float w = (ls.delta || !m_params.use_bsdf_sampling) ? 1.f : power_heuristic(light_pdf, e.pdf_sa);
                     L += contrib * (w / light_pdf);
+                    reflect(e, l, ls.radiance, w / light_pdf);
                 }
             }
         }
@@ -165,6 +185,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                 w = power_heuristic(bs.eval.pdf_sa, light_pdf);
             }
             L += shade_with(bs.eval, l, le) * (w / bs.eval.pdf_sa);
+            reflect(bs.eval, l, le, w / bs.eval.pdf_sa);
         };
         // Light shapes are transparent: every one along the ray counts, then what lies behind.
         for (uint32_t k = 0; k < ns; ++k) {
@@ -185,11 +206,17 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         }
     }
 
-    if (!is_finite(L)) ++c.nonfinite;
+    if (!is_finite(L)) {
+        ++c.nonfinite;
+        ps.diffuse = ps.glossy = Vec3(0.f);  // Combined drops the sample; so do its parts
+    }
     L = ensure_finite(L);
     if (m_params.clamp > 0.f) {
         const float m = max_comp(L);
-        if (m > m_params.clamp) L *= m_params.clamp / m;
+        if (m > m_params.clamp) {
+            L *= m_params.clamp / m;
+            ps.scale_light(m_params.clamp / m);
+        }
     }
     out.rgb = L;
     return out;

@@ -70,6 +70,9 @@ class ReferenceRenderer {
     // receive their samples in increasing order across calls for bit-exact results.
     RenderStats render(uint32_t sample_begin, uint32_t sample_end, uint32_t tile_begin, uint32_t tile_end);
     const Film& film() const { return m_film; }
+    // Light passes (film.h LightPass) from the next sample on; turning them on clears them, so
+    // call it before the first render().
+    void enable_light_passes(bool on) { m_film.enable_light_passes(on); }
     const RenderStats& total_stats() const { return m_total; }
     // Thread-safe: the running render() (or, if none runs, the next one) returns after its
     // current tiles.

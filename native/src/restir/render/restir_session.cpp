@@ -99,6 +99,35 @@ void RestirSession::reset_accumulation() {
     check_idle("reset_accumulation");
     std::fill(m_accum.begin(), m_accum.end(), 0.0);
     m_accum_count = 0;
+    m_pass_film.clear();
+}
+
+void RestirSession::enable_light_passes(bool on) {
+    check_idle("enable_light_passes");
+    if (on == m_pass_film.enabled()) return;
+    const uint64_t n = uint64_t(m_width) * m_height;
+    if (on) {
+        const uint64_t need = n * 2 * sizeof(LightPassSample), have = available_memory_bytes();
+        if (have > 0 && need > have) throw std::length_error("the light passes do not fit in the available memory");
+    }
+    m_pass_frame.assign(on ? n : 0, LightPassSample{});
+    m_pass_frame.shrink_to_fit();
+    m_pass_film.resize(on ? n : 0);
+    // The running mean restarts so that every pass averages the same frames as Combined.
+    std::fill(m_accum.begin(), m_accum.end(), 0.0);
+    m_accum_count = 0;
+    m_reference.reset();
+}
+
+void RestirSession::read_light_pass(LightPass pass, float* rgb) const {
+    const uint64_t n = uint64_t(m_width) * m_height;
+    if (m_params.frame.mode == RenderMode::Reference && m_reference && m_reference->film().light_passes_enabled()) {
+        m_reference->film().read_light_pass(pass, rgb);
+    } else if (m_pass_film.enabled()) {
+        m_pass_film.read(pass, nullptr, m_accum_count, rgb);
+    } else {
+        std::fill(rgb, rgb + 3 * n, pass == LightPass::Shadow ? 1.f : 0.f);
+    }
 }
 
 // ---- Frame --------------------------------------------------------------------------------------
@@ -209,6 +238,8 @@ FrameStats RestirSession::render_frame_impl() {
             m_history_valid = true;
             const uint64_t n = uint64_t(m_width) * m_height * 4;
             for (uint64_t i = 0; i < n; ++i) m_accum[i] += m_color[i];
+            if (m_pass_film.enabled())
+                for (uint64_t p = 0; p < n / 4; ++p) m_pass_film.add(p, m_pass_frame[p]);
             ++m_accum_count;
         }
     }

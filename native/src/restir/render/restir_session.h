@@ -149,6 +149,12 @@ class RestirSession {
     void read_normal(float* xyz) const;
     void read_albedo(float* rgb) const;
     void read_motion(float* xy) const;         // previous-frame film position minus current (px)
+    // Light passes (film.h LightPass), accumulated like read_accumulated. Off by default: turning
+    // them on allocates 160 B per pixel and restarts the running mean; set before rendering.
+    // Throws std::length_error when the buffers do not fit in the available memory.
+    void enable_light_passes(bool on);
+    bool light_passes_enabled() const { return m_pass_film.enabled(); }
+    void read_light_pass(LightPass pass, float* rgb) const;
     void read_debug(DebugView view, float* rgba) const;
     // Reservoir inspection for tests: light, uv, W, target pdf, M, age per pixel.
     const std::vector<Reservoir>& reservoirs() const { return m_res_prev; }
@@ -252,6 +258,9 @@ class RestirSession {
     std::vector<float> m_color;  // RGBA per pixel, last frame
     std::vector<double> m_accum;  // RGBA sums
     uint32_t m_accum_count = 0;
+    // Light passes: this frame's parts per pixel (G-buffer and shading fill them) and their sums.
+    std::vector<LightPassSample> m_pass_frame;
+    LightPassFilm m_pass_film;
     std::unique_ptr<ReferenceRenderer> m_reference;
     std::atomic<bool> m_cancel{false};
     std::atomic<bool> m_busy{false};

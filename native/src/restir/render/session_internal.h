@@ -41,6 +41,7 @@ struct Target {
     float p_hat = 0.f;   // channel mean of g demodulated by the albedo
     float pdf_brdf = 0.f;  // BSDF sampling density of the sample's direction (for MIS)
     Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
+    Vec3 g_diffuse;      // the diffuse lobe's part of g (the Diffuse Direct pass)
     LightSample ls;
 };
 
@@ -71,8 +72,9 @@ inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleC
     if (!sample_light(l, ctx, uv, t.ls)) return false;
     const BsdfEval e = bsdf.eval(t.ls.wi);
     t.pdf_brdf = e.pdf_sa;
-    const Vec3 c = t.ls.radiance * (e.diffuse * l.diffuse_factor + e.specular * l.specular_factor);
-    t.g = c * (1.f / t.ls.pdf_sa);
+    const float inv_pdf = 1.f / t.ls.pdf_sa;
+    t.g_diffuse = t.ls.radiance * e.diffuse * (l.diffuse_factor * inv_pdf);
+    t.g = t.g_diffuse + t.ls.radiance * e.specular * (l.specular_factor * inv_pdf);
     if (!is_finite(t.g)) return false;
     t.p_hat = std::max(0.f, channel_mean(t.g * bsdf.target_weights()));
     return t.p_hat > 0.f;

@@ -17,6 +17,7 @@ void RestirSession::pass_shading(Counters* counters) {
     const std::vector<Reservoir>& in = spatial ? m_res_b : m_res_a;
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     std::vector<Reservoir>& next = m_res_next;  // reused every frame: no per-frame allocation
+    const bool passes = m_pass_film.enabled();  // m_pass_frame holds this frame's G-buffer parts
     next.resize(m_res_prev.size());
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
@@ -29,6 +30,7 @@ void RestirSession::pass_shading(Counters* counters) {
             Reservoir r;
             Vec3 L;        // emission seen directly
             Vec3 g;        // the sample's contribution before W and visibility
+            Vec3 g_diffuse;  // its diffuse lobe's part
             int8_t state;  // 0 no light, 1 visible, 2 occluded, 3 ray pending
         };
         Shade items[k_block * k_block];
@@ -67,6 +69,7 @@ void RestirSession::pass_shading(Counters* counters) {
                 Target t;
                 if (!eval_target(l, bsdf, ctx, it.r.uv, t)) continue;
                 it.g = t.g;
+                it.g_diffuse = t.g_diffuse;
                 it.state = 1;
                 if (sh.enable_final_visibility && l.cast_shadow) {
                     const Reservoir& r = it.r;
@@ -106,6 +109,17 @@ void RestirSession::pass_shading(Counters* counters) {
                 it.r.ucw = 0.f;
                 it.r.target_pdf = 0.f;
             }
+            if (passes) {
+                LightPassSample& ps = m_pass_frame[it.pix];
+                ps.emission = it.L - ps.environment;
+                if (it.state == 1 && is_finite(L)) {
+                    // ps.unshadowed came from the initial sample (pass_initial).
+                    const float u = channel_mean(it.g) * it.r.ucw;
+                    ps.lit = is_finite(u) ? u : 0.f;
+                    ps.diffuse = it.g_diffuse * it.r.ucw;
+                    ps.glossy = (it.g - it.g_diffuse) * it.r.ucw;
+                }
+            }
             if (!is_finite(L)) ++st.nonfinite;
             L = ensure_finite(L);
             float* c = &m_color[4 * it.pix];
@@ -128,6 +142,22 @@ void RestirSession::pass_shading(Counters* counters) {
                 for (int k = 0; k < 3; ++k)
                     m_color[4 * pix + k] = own[k] + (lit ? std::max(0.f, m_color[4 * src + k] - other[k]) : 0.f);
                 m_color[4 * pix + 3] = m_alpha[pix];
+                if (passes) {
+                    LightPassSample& ps = m_pass_frame[pix];
+                    const LightPassSample& from = m_pass_frame[src];
+                    ps.emission = e - ps.environment;
+                    ps.diffuse = lit ? from.diffuse : Vec3(0.f);
+                    ps.glossy = lit ? from.glossy : Vec3(0.f);
+                    // The neighbour's light of a lobe this surface lacks (a glossy floor next to
+                    // a diffuse box) goes to the lobe it has, so the passes still sum to Combined.
+                    for (int k = 0; k < 3; ++k) {
+                        const bool has_d = ps.diffuse_color[k] > 0.f, has_g = ps.glossy_color[k] > 0.f;
+                        if (has_d && !has_g) { ps.diffuse[k] += ps.glossy[k]; ps.glossy[k] = 0.f; }
+                        if (has_g && !has_d) { ps.glossy[k] += ps.diffuse[k]; ps.diffuse[k] = 0.f; }
+                    }
+                    ps.lit = lit ? from.lit : 0.f;
+                    ps.unshadowed = lit ? from.unshadowed : 0.f;
+                }
             }
         }
     }
@@ -143,6 +173,7 @@ void RestirSession::pass_reference(Counters* counters) {
         rp.film_transparent = m_params.frame.film_transparent;
         m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp, &m_camera);
         m_reference->set_external_cancel(&m_cancel);
+        m_reference->enable_light_passes(m_pass_film.enabled());
     }
     const uint32_t s = m_reference->film().min_samples();
     const RenderStats rs = m_reference->render(s, s + 1, 0, m_reference->num_tiles());

@@ -407,9 +407,19 @@ Vec3 Bsdf::albedo() const {
     if (!m_mat->has_bsdf) return Vec3(0.f);
     if (!m_valid) return m_base;
     if (d.kind == MaterialKind::Diffuse) return m_base;
-    const Vec3 diel = d.specular_tint * (m_e_diel * m_w_dielectric);
-    const Vec3 metal = m_base * (m_w_metal * m_e_ggx);
-    return vmin(m_w_diffuse + diel + metal, Vec3(1.f));
+    return vmin(diffuse_albedo() + glossy_albedo(), Vec3(1.f));
+}
+
+Vec3 Bsdf::diffuse_albedo() const {
+    if (!m_mat->has_bsdf) return Vec3(0.f);
+    if (!m_valid || m_mat->desc.kind == MaterialKind::Diffuse) return m_base;
+    return m_w_diffuse;
+}
+
+Vec3 Bsdf::glossy_albedo() const {
+    const MaterialDesc& d = m_mat->desc;
+    if (!m_mat->has_bsdf || !m_valid || d.kind == MaterialKind::Diffuse) return Vec3(0.f);
+    return d.specular_tint * (m_e_diel * m_w_dielectric) + m_base * (m_w_metal * m_e_ggx);
 }
 
 }  // namespace restir

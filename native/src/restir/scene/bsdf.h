@@ -113,6 +113,10 @@ class Bsdf {
     bool sample(Vec3 u, BsdfSample& out) const;
     // Albedo for the denoising pass (Cycles: diffuse colour + specular albedo estimate).
     Vec3 albedo() const;
+    // The two parts of albedo() before its clamp: the diffuse lobe's weight and the glossy lobes'
+    // directional albedo (Cycles' Diffuse Color and Glossy Color passes).
+    Vec3 diffuse_albedo() const;
+    Vec3 glossy_albedo() const;
     // Per-channel weights that demodulate a contribution by this albedo before it becomes the
     // resampling target (render/session_internal.h eval_target): 1 / albedo, with a channel the
     // surface reflects less than 5 % of its strongest channel held at that 5 %.

@@ -622,6 +622,41 @@ TEST(BsdfTargetWeights, InverseAlbedoWithAFloor) {
     }
 }
 
+// The Diffuse Color and Glossy Color passes are the two parts of the albedo, and each lobe's
+// colour weighs the light its lobe reflects: over a hemisphere of directions, the diffuse
+// lobe's f cos integrates to its colour (the Lambertian's albedo).
+TEST(BsdfPassColors, PartsOfTheAlbedo) {
+    MaterialDesc p = white(MaterialKind::Principled, 0.3f, 0.4f, MicrofacetModel::MultiGGX);
+    p.base_color = Vec3(0.7f, 0.4f, 0.2f);
+    const Material m = make_material(p);
+    for (float cos_o : {1.f, 0.6f, 0.2f}) {
+        const Bsdf b(m, wo_at(cos_o), k_n, k_n);
+        const Vec3 d = b.diffuse_albedo(), g = b.glossy_albedo(), a = b.albedo();
+        EXPECT_NEAR(a.x, std::min(1.f, d.x + g.x), 1e-6f);
+        EXPECT_NEAR(a.z, std::min(1.f, d.z + g.z), 1e-6f);
+        EXPECT_GT(g.x, 0.f);
+        // Metallic 0.3: the diffuse weight is below (1 - metallic) * base.
+        EXPECT_LE(d.x, 0.7f * 0.7f + 1e-6f);
+        EXPECT_GT(d.x, 0.f);
+        // Riemann sum of the diffuse lobe's f cos over the hemisphere = its colour.
+        double sum = 0.0;
+        const int n = 256;
+        for (int i = 0; i < n; ++i)
+            for (int j = 0; j < n; ++j) {
+                const float ct = (i + 0.5f) / n, phi = 2.f * k_pi * (j + 0.5f) / n;
+                const float st = std::sqrt(1.f - ct * ct);
+                const BsdfEval e = b.eval(Vec3(st * std::cos(phi), st * std::sin(phi), ct));
+                sum += double(e.diffuse.x) * (1.0 / n) * (2.0 * k_pi / n);  // d omega = d(cos) d phi
+            }
+        EXPECT_NEAR(sum, d.x, 0.01 * d.x) << cos_o;
+    }
+    MaterialDesc dd = white(MaterialKind::Diffuse, 0.f, 0.5f, MicrofacetModel::MultiGGX);
+    dd.base_color = Vec3(0.3f, 0.6f, 0.9f);
+    const Material diffuse = make_material(dd);
+    const Bsdf b(diffuse, wo_at(0.8f), k_n, k_n);
+    EXPECT_FLOAT_EQ(b.diffuse_albedo().y, 0.6f);
+    EXPECT_EQ(b.glossy_albedo().y, 0.f);
+}
 
 }  // namespace
 }  // namespace restir
