@@ -132,6 +132,11 @@ LIGHT_PASSES = {
 }
 
 
+def lightgroup_names(view_layer):
+    """The view layer's light groups, in order (each gets a Combined_<name> pass)."""
+    return [lg.name for lg in getattr(view_layer, "lightgroups", ()) if lg.name]
+
+
 def light_passes_wanted(view_layer):
     """True when the view layer asks for any light pass (the core then accumulates them)."""
     return any(getattr(view_layer, toggle, False) for toggle, _ in LIGHT_PASSES.values())
@@ -153,13 +158,20 @@ class _PassWriter:
     # Light passes that Film exposure scales, as Cycles does (not the colour passes or Shadow).
     EXPOSED = {("read_light_pass", v) for v in ("EMISSION", "ENVIRONMENT", "DIFFUSE_DIRECT", "GLOSSY_DIRECT")}
 
-    def __init__(self, layer, width, height, exposure=1.0):
+    def __init__(self, layer, width, height, exposure=1.0, lightgroups=()):
         self.layer = layer
         self.width, self.height = width, height
-        self.exposure = exposure  # Cycles' film exposure: scales Combined's RGB only
+        self.exposure = exposure  # Cycles' film exposure: Combined's RGB and the light passes
         self.buffers = {}
+        # Light groups: "Combined_<name>", the group's index in the view layer.
+        self.specs = dict(self.PASSES)
+        for i, name in enumerate(lightgroups):
+            self.specs[f"Combined_{name}"] = (3, ("read_light_group", i))
         passes = {p.name: p for p in layer.passes}
-        self.passes = {n: passes[n] for n in self.PASSES if n in passes}
+        self.passes = {n: passes[n] for n in self.specs if n in passes}
+
+    def names(self):
+        return tuple(self.specs)
 
     def _buffer(self, reader, channels):
         # Reused across progressive updates: one allocation per reader and frame.
@@ -175,16 +187,21 @@ class _PassWriter:
             bpass = self.passes.get(name)
             if bpass is None:
                 continue
-            channels, reader = self.PASSES[name]
+            channels, reader = self.specs[name]
+            method = reader[0] if isinstance(reader, tuple) else reader
+            if not hasattr(renderer, method):
+                continue  # Reference mode has no light groups: the pass stays black
             buf = self._buffer(reader, channels)
             if reader not in fresh:
-                if isinstance(reader, tuple):
-                    getattr(renderer, reader[0])(getattr(native.module().LightPass, reader[1]), buf)
+                if method == "read_light_pass":
+                    getattr(renderer, method)(getattr(native.module().LightPass, reader[1]), buf)
+                elif isinstance(reader, tuple):
+                    getattr(renderer, method)(reader[1], buf)
                 else:
-                    getattr(renderer, reader)(buf)
+                    getattr(renderer, method)(buf)
                 if reader == "read_combined" and getattr(renderer, "film_exposure_applies", True):
                     apply_film_exposure(buf, self.exposure)
-                elif reader in self.EXPOSED and self.exposure != 1.0:
+                elif (reader in self.EXPOSED or method == "read_light_group") and self.exposure != 1.0:
                     with np.errstate(over="ignore"):
                         np.minimum(buf * np.float32(self.exposure), np.float32(3.4e38), out=buf)
                 # The core guarantees finite output; isfinite().all() is cheap insurance.
@@ -224,6 +241,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         for name, (toggle, _) in LIGHT_PASSES.items():
             if getattr(renderlayer, toggle, False):
                 self.register_pass(scene, renderlayer, name, 3, "RGB", "COLOR")
+        for name in lightgroup_names(renderlayer):
+            self.register_pass(scene, renderlayer, f"Combined_{name}", 3, "RGB", "COLOR")
         settings = getattr(scene, "restir", None)
         if settings is None or settings.use_denoising_passes:
             self.register_pass(scene, renderlayer, "Denoising Normal", 3, "XYZ", "VECTOR")
@@ -310,7 +329,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         if warnings:
             self.report({"WARNING"}, support.report_lines(warnings))
 
-        writer = _PassWriter(_find_layer(result, layer_name), rw, rh, film_exposure(scene))
+        groups = lightgroup_names(depsgraph.view_layer)
+        writer = _PassWriter(_find_layer(result, layer_name), rw, rh, film_exposure(scene), groups)
         suffix = f" | {_count(report.get('triangles', 0), 'triangle')}, " \
             f"{_count(_user_lights(report, sd.world), 'light')}"
         n_tex = int(report.get("textures", 0))
@@ -330,11 +350,14 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 filter_type=pixel_filter_type(scene))
             renderer = native.reference_renderer(nscene, rw, rh, params)
             renderer.enable_light_passes(light_passes_wanted(depsgraph.view_layer))
+            if groups:
+                self.report({"WARNING"}, "RESTIR: light group passes need a ReSTIR, RIS or BRDF render "
+                            "mode; in Reference mode the Combined_<group> passes stay black")
             self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix,
                               _TimeBudget(scene))
         else:
             self._render_restir(scene, nscene, writer, result, rw, rh, prefix, suffix,
-                                layer_name, win, light_passes_wanted(depsgraph.view_layer))
+                                layer_name, win, light_passes_wanted(depsgraph.view_layer), len(groups))
 
     # ---- ReSTIR / RIS / BRDF modes --------------------------------------------------------------
     def _run_cancellable(self, session):
@@ -361,7 +384,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         return box.get("stats", {}), cancelled
 
     def _render_restir(self, scene, nscene, writer, result, width, height, prefix, suffix, layer_name, win,
-                       light_passes=False):
+                       light_passes=False, light_groups=0):
         settings = scene.restir
         rd = scene.render
         params = native.restir_params(
@@ -378,6 +401,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         else:
             session.set_params(params)
         session.enable_light_passes(light_passes)  # no-op for a kept session already set so
+        session.enable_light_groups(int(light_groups))
         session.set_scene(nscene)
         frames = int(settings.frames)
         budget = _TimeBudget(scene)
@@ -420,7 +444,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 last_display = now
         if session.accumulated_frames == 0 and not cancelled:
             raise RuntimeError("no frame was rendered")
-        writer.write(_result_view(session, settings), tuple(writer.PASSES))
+        writer.write(_result_view(session, settings), writer.names())
         self.update_result(result)
         _LAST_STATS.clear()
         _LAST_STATS.update(stats)
@@ -495,7 +519,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 writer.write(renderer, ("Combined",))
                 self.update_result(result)
                 last_display = now
-        writer.write(renderer, tuple(writer.PASSES))
+        writer.write(renderer, writer.names())
         self.update_result(result)
         done = int(renderer.samples_done)
         _LAST_STATS.clear()
@@ -528,6 +552,9 @@ class _AccumulatedView:
 
     def read_light_pass(self, light_pass, out):
         self.s.read_light_pass(light_pass, out)
+
+    def read_light_group(self, group, out):
+        self.s.read_light_group(group, out)
 
 
 class _DebugView(_AccumulatedView):

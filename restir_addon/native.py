@@ -103,6 +103,11 @@ def _add_texture(s, td):
                              np.ascontiguousarray(td.texels, dtype=np.float32))
 
 
+def light_group_indices(scene_data):
+    """Light group name -> pass index (the view layer's order); "" and unknown names: none."""
+    return {name: i for i, name in enumerate(getattr(scene_data, "lightgroups", ())) if name}
+
+
 def _light(rn, ld):
     lt = rn.Light()
     lt.type = getattr(rn.LightType, ld.type)
@@ -191,14 +196,19 @@ def build_native_scene(scene_data, assets=None):
             None if md.corner_normals is None else _f32(md.corner_normals, (3,)),
             None if md.corner_uvs is None else _f32(md.corner_uvs, (2,)),
             None if md.material_indices is None else _i32(md.material_indices)))
+    groups = light_group_indices(scene_data)
     for inst in scene_data.instances:
         ids = np.array([material_ids[i] for i in inst.materials] or [0], dtype=np.int32)
         s.add_instance(mesh_ids[inst.mesh], _f32(inst.world_from_object, (4,)).reshape(4, 4),
-                       ids, int(inst.key), float(inst.terminator_offset))
+                       ids, int(inst.key), float(inst.terminator_offset),
+                       groups.get(getattr(inst, "lightgroup", ""), -1))
     for ld in scene_data.lights:
         if ld.type in _LIGHT_TYPES:
-            s.add_light(_light(rn, ld))
+            lt = _light(rn, ld)
+            lt.group = groups.get(getattr(ld, "lightgroup", ""), -1)
+            s.add_light(lt)
     s.set_world(_vec3(scene_data.world))
+    s.set_world_group(groups.get(getattr(scene_data, "world_lightgroup", ""), -1))
     wm = getattr(scene_data, "world_map", None)
     if wm is not None:
         if assets is not None and assets.world is not None and assets.world[0] == wm.key:

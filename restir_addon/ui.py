@@ -1,5 +1,6 @@
 # Properties-editor panels for RESTIR, plus opting in to Blender's engine-agnostic panels.
 import bpy
+from bl_ui.properties_view_layer import ViewLayerLightgroupsPanelHelper
 from bl_ui.utils import PresetPanel
 
 from . import compositor
@@ -405,6 +406,28 @@ class RESTIR_PT_passes(_RestirPanel, bpy.types.Panel):
         col.prop(view_layer, "use_pass_shadow")
 
 
+class RESTIR_PT_light_groups(ViewLayerLightgroupsPanelHelper, bpy.types.Panel):
+    """Blender's own light-group list (Cycles' panel), under RESTIR's Passes."""
+    bl_parent_id = "RESTIR_PT_passes"
+    COMPAT_ENGINES = {ENGINE}
+
+
+class RESTIR_OBJECT_PT_lightgroup(_RestirPanel, bpy.types.Panel):
+    bl_label = "Light Group"
+    bl_context = "object"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.object is not None and super().poll(context)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop_search(context.object, "lightgroup", context.view_layer, "lightgroups",
+                           text="Light Group", results_are_suggestions=True)
+
+
 class RESTIR_PT_light(_RestirPanel, bpy.types.Panel):
     bl_label = "Light"
     bl_context = "data"
@@ -493,6 +516,8 @@ class RESTIR_WORLD_PT_surface(_RestirPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         _node_view(layout, context.world.node_tree, "Surface")
+        layout.prop_search(context.world, "lightgroup", context.view_layer, "lightgroups",
+                           text="Light Group", results_are_suggestions=True)
 
 
 classes = (
@@ -513,6 +538,8 @@ classes = (
     RESTIR_PT_scene_support,
     RESTIR_PT_debug,
     RESTIR_PT_passes,
+    RESTIR_PT_light_groups,
+    RESTIR_OBJECT_PT_lightgroup,
     RESTIR_PT_light,
     RESTIR_MATERIAL_PT_surface,
     RESTIR_WORLD_PT_surface,

@@ -44,6 +44,8 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
     sd.camera = export_camera(_evaluated(cam, depsgraph), width, height,
                               float(rd.pixel_aspect_x), float(rd.pixel_aspect_y), sd.warnings)
     sd.world, sd.world_map = export_world_data(scene.world, sd.warnings)
+    sd.world_lightgroup = str(getattr(scene.world, "lightgroup", "") or "") if scene.world else ""
+    sd.lightgroups = [lg.name for lg in getattr(depsgraph.view_layer, "lightgroups", ())]
     if rd.use_motion_blur:
         sd.warnings.add("Motion blur not supported (ignored: the frame's instant, no blur)",
                         key="motion-blur")

@@ -78,6 +78,7 @@ class InstanceData:
     # Object.shadow_terminator_geometry_offset: the cosine range over which shadow rays of its
     # smooth-shaded triangles are lifted off the flat facets (Cycles' default 0.1; 0 = off).
     terminator_offset: float = 0.1
+    lightgroup: str = ""          # Object.lightgroup: the light group of its emission
 
 
 @dataclass
@@ -120,6 +121,7 @@ class LightData:
     diffuse_factor: float = 1.0
     specular_factor: float = 1.0
     key: int = 0
+    lightgroup: str = ""          # Object.lightgroup ("" = none)
 
 
 @dataclass
@@ -156,6 +158,10 @@ class SceneData:
     lights: List[LightData] = field(default_factory=list)
     world: Vec3 = (0.0, 0.0, 0.0)          # constant world radiance, or the scale of world_map
     world_map: Optional[WorldMapData] = None
+    world_lightgroup: str = ""             # World.lightgroup
+    # The view layer's light groups, in order: a group's index is its pass's index; an object or
+    # world naming a group not in this list is in no group (Cycles: not rendered into any).
+    lightgroups: List[str] = field(default_factory=list)
     warnings: Warnings = field(default_factory=Warnings)
 
     @property

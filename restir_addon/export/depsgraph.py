@@ -219,7 +219,8 @@ def _collect(depsgraph, sd, cache, per_light, cancel):
             mats = [col.holdout()] * len(mats)
         sd.instances.append(InstanceData(
             name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key,
-            terminator_offset=finite_or(getattr(obj, "shadow_terminator_geometry_offset", 0.1), 0.1)))
+            terminator_offset=finite_or(getattr(obj, "shadow_terminator_geometry_offset", 0.1), 0.1),
+            lightgroup=str(getattr(obj, "lightgroup", "") or "")))
     if batch is not None:
         cancel.check()
         sd.lights.extend(batch.convert(warnings, check=cancel.check))

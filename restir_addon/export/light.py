@@ -138,7 +138,7 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
     x_axis, y_axis, z_axis, position = m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3]
     direction, len_z = normalize(-z_axis)
 
-    ld = LightData(name=name, type=ltype, key=int(key))
+    ld = LightData(name=name, type=ltype, key=int(key), lightgroup=str(getattr(obj, "lightgroup", "") or ""))
     ld.position = tuple(position)
     ld.visible_camera = bool(getattr(obj, "visible_camera", True))
     ld.cast_shadow = bool(light.use_shadow) and bool(getattr(obj, "visible_shadow", True))
@@ -234,7 +234,7 @@ _S_OK, _S_NONFINITE, _S_NEGATIVE, _S_ZERO = range(4)
 _LIGHT_FIELDS = ("name", "type", "position", "direction", "axis_u", "axis_v", "emission",
                  "radius", "soft_falloff", "spot_half_angle", "spot_blend", "spot_square",
                  "sun_half_angle", "visible_camera", "cast_shadow", "diffuse_factor",
-                 "specular_factor", "key")
+                 "specular_factor", "key", "lightgroup")
 
 
 class _LightSource:
@@ -254,6 +254,7 @@ class _LightSource:
         self.multiplier = tuple(float(v) for v in _node_multiplier(light, warnings))
         linking_warnings(obj, obj.name, warnings)
         self.visible_camera = bool(getattr(obj, "visible_camera", True))
+        self.lightgroup = str(getattr(obj, "lightgroup", "") or "")
         self.cast_shadow = bool(light.use_shadow) and bool(getattr(obj, "visible_shadow", True))
         self.diffuse_factor = max(0.0, finite_or(light.diffuse_factor, 1.0)) * (
             1.0 if getattr(obj, "visible_diffuse", True) else 0.0)
@@ -486,7 +487,7 @@ class LightBatch:
             per_source("radius"), per_source("soft_falloff"), per_source("spot_half_angle"),
             per_source("spot_blend"), per_source("spot_square"), per_source("sun_half_angle"),
             per_source("visible_camera"), per_source("cast_shadow"), per_source("diffuse_factor"),
-            per_source("specular_factor"), keys)
+            per_source("specular_factor"), keys, per_source("lightgroup"))
         return [LightData(*values) for values in zip(*columns)]
 
 

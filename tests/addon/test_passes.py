@@ -119,3 +119,44 @@ def test_no_light_pass_is_registered_unless_asked(scene, tmp_path):
     bpy.ops.render.render(write_still=True)
     ch = read_exr(path)
     assert not any(name in k for k in ch for name in LIGHT)
+
+
+def test_every_pass_and_two_light_groups_in_one_exr(scene, tmp_path):
+    """The issue's check: all light passes and two light groups written to one multilayer EXR; the
+    passes recombine to Combined and the groups sum to it (every emitter is in a group)."""
+    path, vl = _scene(scene, tmp_path, "RESTIR")
+    vl.use_pass_z = True
+    vl.use_pass_normal = True
+    vl.lightgroups.add(name="key")
+    vl.lightgroups.add(name="fill")
+    bpy.data.objects["Area"].lightgroup = "key"
+    bpy.data.objects["Glow"].lightgroup = "key"
+    bpy.data.objects["Point"].lightgroup = "fill"
+    scene.world.lightgroup = "fill"
+    bpy.ops.render.render(write_still=True)
+    p = _passes(path, vl)
+    ch = read_exr(path)
+    key, fill = ch[vl.name + ".Combined_key"], ch[vl.name + ".Combined_fill"]
+    comb = p["Combined"][..., :3].astype(np.float64)
+    assert np.isfinite(key).all() and np.isfinite(fill).all()
+    np.testing.assert_allclose(key.astype(np.float64) + fill, comb, rtol=1e-3, atol=1e-5 * comb.max())
+    assert key.sum() > 0.05 * comb.sum() and fill.sum() > 0.05 * comb.sum()
+    # The sky (world: fill) is in the fill group only.
+    top = comb[0].sum(axis=-1) > 0  # EXR row 0 is the top: sky
+    assert (key[0][top] == 0).all() and (fill[0][top] > 0).all()
+    parts = (p["Emission"] + p["Environment"] + p["Diffuse Direct"] * p["Diffuse Color"]
+             + p["Glossy Direct"] * p["Glossy Color"]).astype(np.float64)
+    np.testing.assert_allclose(parts, comb, rtol=1e-3, atol=1e-4 * comb.max())
+
+
+def test_an_ungrouped_light_is_in_no_group(scene, tmp_path):
+    path, vl = _scene(scene, tmp_path, "RESTIR")
+    vl.lightgroups.add(name="key")
+    bpy.data.objects["Area"].lightgroup = "key"
+    bpy.data.objects["Point"].lightgroup = "no such group"
+    bpy.ops.render.render(write_still=True)
+    ch = read_exr(path)
+    key = ch[vl.name + ".Combined_key"].astype(np.float64)
+    comb = ch[vl.name + ".Combined"][..., :3].astype(np.float64)
+    assert 0 < key.sum() < 0.9 * comb.sum()
+    assert (key[0] == 0).all()  # the world is in no group

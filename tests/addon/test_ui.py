@@ -51,6 +51,20 @@ class RecordingLayout:
     def separator(self, **kw):
         pass
 
+    def prop_search(self, data, name, search_data, search_name, **kw):
+        assert name in data.bl_rna.properties, f"{type(data).__name__}.{name} does not exist"
+        assert search_name in search_data.bl_rna.properties, search_name
+        self.log.append(("prop_search", name, search_name))
+        self.props.append((data, name))
+
+    def template_list(self, list_type, list_id, data, name, active_data, active_name, **kw):
+        assert name in data.bl_rna.properties and active_name in active_data.bl_rna.properties
+        self.log.append(("list", name))
+
+    def menu(self, menu, **kw):
+        assert hasattr(bpy.types, menu), menu
+        self.log.append(("menu", menu))
+
     def template_node_view(self, tree, node, socket):
         self.log.append(("node_view", node.bl_idname, socket.name))
 
@@ -343,3 +357,24 @@ def test_denoise_panel(scene):
     scene.compositing_node_group = bpy.data.node_groups.new("Empty", "CompositorNodeTree")
     scene.restir.use_denoising = True
     assert _labels(_draw(panel, ctx)) == ["Nothing in the compositor tree uses the render's Image"]
+
+
+def test_light_group_panels(scene):
+    """Light groups: Blender's list under RESTIR's Passes, and the object's and world's group."""
+    from restir_addon import ui
+    scene.world = bpy.data.worlds.new("W")
+    ob = bpy.data.objects.new("Empty", None)
+    ctx = _ctx(scene)
+    log = _draw(ui.RESTIR_PT_light_groups, ctx)
+    assert ("list", "lightgroups") in log
+    assert ("operator", "scene.view_layer_add_lightgroup") in log
+    assert ui.RESTIR_PT_light_groups.bl_parent_id == "RESTIR_PT_passes"
+    ctx.object = ob
+    assert ("prop_search", "lightgroup", "lightgroups") in _draw(ui.RESTIR_OBJECT_PT_lightgroup, ctx)
+    ctx.world = scene.world
+    assert ("prop_search", "lightgroup", "lightgroups") in _draw(ui.RESTIR_WORLD_PT_surface, ctx)
+    # The light passes are in the Passes panel.
+    names = [n for n in _draw(ui.RESTIR_PT_passes, ctx) if isinstance(n, str)]
+    for toggle in ("use_pass_diffuse_direct", "use_pass_glossy_color", "use_pass_emit", "use_pass_environment",
+                   "use_pass_shadow"):
+        assert toggle in names

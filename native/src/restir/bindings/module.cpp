@@ -243,7 +243,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("cast_shadow", &LightDesc::cast_shadow)
         .def_rw("diffuse_factor", &LightDesc::diffuse_factor)
         .def_rw("specular_factor", &LightDesc::specular_factor)
-        .def_rw("key", &LightDesc::key);
+        .def_rw("key", &LightDesc::key)
+        .def_rw("group", &LightDesc::group, "light group index (view layer's lightgroups), -1 = none");
 
     nb::class_<Camera>(m, "Camera")
         .def(nb::init<>())
@@ -310,9 +311,10 @@ NB_MODULE(_restir_native, m) {
         .def(
             "add_instance",
             [](PyScene& s, uint32_t mesh, const Float44& world_from_object, const IntN& material_ids, int64_t key,
-               float terminator_offset) {
+               float terminator_offset, int32_t group) {
                 Instance inst;
                 inst.mesh = mesh;
+                inst.group = group < 0 ? -1 : group;
                 // Blender's range is [0, 1]; NaN or out of range falls back to its default.
                 inst.terminator_offset = std::isfinite(terminator_offset) ? std::clamp(terminator_offset, 0.f, 1.f) : 0.1f;
                 inst.world_from_object = to_transform(world_from_object);
@@ -322,8 +324,9 @@ NB_MODULE(_restir_native, m) {
                 return s.scene->add_instance(std::move(inst));
             },
             "mesh_id"_a, "world_from_object"_a.noconvert(), "material_ids"_a.noconvert(), "key"_a = 0,
-            "terminator_offset"_a = 0.1f,
-            "terminator_offset: Object.shadow_terminator_geometry_offset (shadow rays of smooth triangles)")
+            "terminator_offset"_a = 0.1f, "group"_a = -1,
+            "terminator_offset: Object.shadow_terminator_geometry_offset (shadow rays of smooth triangles); "
+            "group: light group of the object's emission, -1 = none")
         .def("add_material", [](PyScene& s, const MaterialDesc& m) { return s.scene->add_material(m); })
         .def(
             "add_texture_u8",
@@ -352,6 +355,8 @@ NB_MODULE(_restir_native, m) {
             "width"_a, "height"_a, "texels"_a.noconvert(), "Linear float RGBA texels (width*height*4)")
         .def("add_light", [](PyScene& s, const LightDesc& l) { return s.scene->add_light(l); })
         .def("set_world", [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_world(from_tuple(c)); })
+        .def("set_world_group", [](PyScene& s, int32_t g) { s.scene->set_world_group(g < 0 ? -1 : g); }, "group"_a,
+             "The world light's light group, -1 = none")
         .def(
             "set_world_map",
             [](PyScene& s, const FloatHWC& pixels, EnvProjection projection, EnvInterpolation interpolation,
@@ -675,6 +680,16 @@ NB_MODULE(_restir_native, m) {
                  s.enable_light_passes(on);
              }, "on"_a, "Accumulate the light passes (LightPass); restarts the running mean")
         .def_prop_ro("light_passes_enabled", &RestirSession::light_passes_enabled)
+        .def("enable_light_groups", [](RestirSession& s, uint32_t count) {
+                 session_idle(s, "enable_light_groups");
+                 s.enable_light_groups(count);
+             }, "count"_a, "Accumulate one Combined per light group 0..count-1 (0: off); restarts the running mean")
+        .def_prop_ro("light_groups", &RestirSession::light_groups)
+        .def("read_light_group", [](const RestirSession& s, uint32_t group, FloatOut out) {
+                 session_idle(s, "read_light_group");
+                 check_out(out, uint64_t(s.width()) * s.height() * 3, "read_light_group");
+                 s.read_light_group(group, out.data());
+             }, "group"_a, "out"_a.noconvert())
         .def("read_light_pass", [](const RestirSession& s, LightPass pass, FloatOut out) {
                  session_idle(s, "read_light_pass");
                  check_out(out, uint64_t(s.width()) * s.height() * 3, "read_light_pass");

@@ -34,7 +34,12 @@ void RestirSession::pass_gbuffer(Counters* counters) {
     // Emission seen along a primary ray: light shapes in front (transparent), then the surface's
     // emission, or the visible infinite lights where nothing is hit.
     // Light shapes in front of the surface are transparent: they add emission, the ray goes on.
-    auto shape_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit) -> Vec3 {
+    // Light groups: `ge` (null when off) gets each emitter's radiance under its group.
+    const uint32_t n_groups = m_num_groups;
+    auto to_group = [n_groups](Vec3* ge, int32_t group, Vec3 v) {
+        if (ge && group >= 0 && uint32_t(group) < n_groups) ge[group] += v;
+    };
+    auto shape_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit, Vec3* ge) -> Vec3 {
         Vec3 e(0.f);
         Ray lr = ray;
         if (hit_geo) lr.tfar = hit.t;
@@ -43,28 +48,34 @@ void RestirSession::pass_gbuffer(Counters* counters) {
         const uint32_t nsh = sc.accel().intersect_lights_all(lr, 8, shapes, ts);
         for (uint32_t k = 0; k < nsh; ++k) {
             const LightDesc& l = sc.light(uint32_t(shapes[k]));
-            if (l.visible_camera) e += light_eval(l, ray.org, ray.dir, ts[k]);
+            if (!l.visible_camera) continue;
+            const Vec3 v = light_eval(l, ray.org, ray.dir, ts[k]);
+            e += v;
+            to_group(ge, l.group, v);
         }
         return e;
     };
     // The infinite lights seen where a primary ray hits nothing; `env` gets the world's part (the
     // Environment pass; a visible sun disk is a lamp, Emission).
-    auto background = [&](const Ray& ray, Vec3& env) -> Vec3 {
+    auto background = [&](const Ray& ray, Vec3& env, Vec3* ge) -> Vec3 {
         Vec3 e(0.f);
         for (uint32_t il : infinite) {
             const LightDesc& l = sc.light(il);
             const Vec3 v = light_eval(l, ray.org, ray.dir, k_infinity);
             e += v;
             if (l.type == LightType::World) env += v;
+            to_group(ge, l.group, v);
         }
         return e;
     };
-    auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit, Vec3& env) -> Vec3 {
-        Vec3 e = shape_emission(ray, hit_geo, hit);
+    auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit, Vec3& env, Vec3* ge) -> Vec3 {
+        Vec3 e = shape_emission(ray, hit_geo, hit, ge);
         if (hit_geo) {
-            e += surface_material(sc, make_surface_point(sc, ray, hit)).desc.emission;
+            const Vec3 v = surface_material(sc, make_surface_point(sc, ray, hit)).desc.emission;
+            e += v;
+            to_group(ge, sc.instances()[hit.instance].group, v);
         } else if (!m_params.frame.film_transparent) {
-            e += background(ray, env);
+            e += background(ray, env, ge);
         }
         return e;
     };
@@ -76,6 +87,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
         FrameStats& st = counters[wk].s;
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t xe = std::min(x0 + k_block, m_width);
+        std::vector<Vec3> extra_groups(n_groups ? 8 * n_groups : 0);  // per block: the extra emission samples' groups
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
           // Primary rays of 8 neighbouring pixels go to Embree as one coherent packet.
           for (uint32_t xg = x0; xg < xe; xg += 8) {
@@ -108,18 +120,21 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 ++st.camera_rays;
                 const Hit& hit = hits[k];
                 const bool hit_geo = hit_ok[k];
-                emission += shape_emission(cr.ray, hit_geo, hit);
+                Vec3* ge = n_groups ? &m_group_emit[pix * n_groups] : nullptr;
+                if (ge) std::fill(ge, ge + n_groups, Vec3(0.f));
+                emission += shape_emission(cr.ray, hit_geo, hit, ge);
                 bool lamp = max_comp(emission) > 0.f;
                 if (!hit_geo) {
                     if (m_params.frame.film_transparent) {
                         alpha = 0.f;
                     } else {
-                        emission += background(cr.ray, env);
+                        emission += background(cr.ray, env, ge);
                     }
                 } else {
                     const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
                     const Material& mat = surface_material(sc, sp);
                     emission += mat.desc.emission;
+                    to_group(ge, sc.instances()[hit.instance].group, mat.desc.emission);
                     lamp = lamp || max_comp(mat.desc.emission) > 0.f;
                     depth = -m_camera_from_world.point(sp.p).z;
                     normal = sp.ns;
@@ -190,6 +205,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 // of the filtered emission, independent of the one sample that is shaded.
                 Rng erng[8];
                 Vec3 extra[8], extra_env[8];
+                std::fill(extra_groups.begin(), extra_groups.end(), Vec3(0.f));
                 for (uint32_t k = 0; k < ng; ++k) erng[k] = Rng(m_params.frame.seed, uint64_t(y) * m_width + xg + k, rng_frame(), kPassEmission);
                 for (uint32_t s = 0; s < n_emission; ++s) {
                     for (uint32_t k = 0; k < ng; ++k) {
@@ -197,7 +213,9 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                         rays[k] = generate_camera_ray(cam, xg + k + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height).ray;
                     }
                     sc.accel().intersect8(rays, ng, hits, hit_ok);
-                    for (uint32_t k = 0; k < ng; ++k) extra[k] += seen_emission(rays[k], hit_ok[k], hits[k], extra_env[k]);
+                    for (uint32_t k = 0; k < ng; ++k)
+                        extra[k] += seen_emission(rays[k], hit_ok[k], hits[k], extra_env[k],
+                                                  n_groups ? &extra_groups[k * n_groups] : nullptr);
                     st.camera_rays += ng;
                 }
                 const float inv = 1.f / float(1 + n_emission);
@@ -205,6 +223,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     const uint64_t pix = uint64_t(y) * m_width + xg + k;
                     m_emission[pix] = (m_emission[pix] + extra[k]) * inv;
                     if (passes) m_pass_frame[pix].environment = (m_pass_frame[pix].environment + extra_env[k]) * inv;
+                    for (uint32_t g = 0; g < n_groups; ++g) {
+                        Vec3& e = m_group_emit[pix * n_groups + g];
+                        e = (e + extra_groups[k * n_groups + g]) * inv;
+                    }
                 }
             }
           }

@@ -155,6 +155,15 @@ class RestirSession {
     void enable_light_passes(bool on);
     bool light_passes_enabled() const { return m_pass_film.enabled(); }
     void read_light_pass(LightPass pass, float* rgb) const;
+    // Light groups (Cycles' "Combined_<group>" passes): lights, emissive objects and the world
+    // of group g < count (LightDesc::group, Instance::group, Scene::set_world_group) add their
+    // share of Combined to group g: the emission seen directly, and the final sample's reflected
+    // light to its light's group. One sample, one group, so the split is exact and unbiased
+    // (docs/passes.md). 0 turns them off; any change restarts the running mean. ReSTIR, RIS and
+    // BRDF modes only (Reference mode reads black). Throws std::length_error when they do not fit.
+    void enable_light_groups(uint32_t count);
+    uint32_t light_groups() const { return m_num_groups; }
+    void read_light_group(uint32_t group, float* rgb) const;
     void read_debug(DebugView view, float* rgba) const;
     // Reservoir inspection for tests: light, uv, W, target pdf, M, age per pixel.
     const std::vector<Reservoir>& reservoirs() const { return m_res_prev; }
@@ -261,6 +270,16 @@ class RestirSession {
     // Light passes: this frame's parts per pixel (G-buffer and shading fill them) and their sums.
     std::vector<LightPassSample> m_pass_frame;
     LightPassFilm m_pass_film;
+    // Light groups: this frame's directly seen emission per pixel and group, its reflected light
+    // (one sample: one group) per pixel, and the running sums per pixel, group and channel.
+    struct GroupSample {
+        int32_t group = -1;
+        Vec3 rgb;
+    };
+    uint32_t m_num_groups = 0;
+    std::vector<Vec3> m_group_emit;
+    std::vector<GroupSample> m_group_refl;
+    std::vector<float> m_group_sum;
     std::unique_ptr<ReferenceRenderer> m_reference;
     std::atomic<bool> m_cancel{false};
     std::atomic<bool> m_busy{false};

@@ -18,6 +18,7 @@ void RestirSession::pass_shading(Counters* counters) {
     const uint32_t bx = (m_width + k_block - 1) / k_block, by = (m_height + k_block - 1) / k_block;
     std::vector<Reservoir>& next = m_res_next;  // reused every frame: no per-frame allocation
     const bool passes = m_pass_film.enabled();  // m_pass_frame holds this frame's G-buffer parts
+    const bool groups = m_num_groups > 0;
     next.resize(m_res_prev.size());
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
@@ -120,6 +121,14 @@ void RestirSession::pass_shading(Counters* counters) {
                     ps.glossy = (it.g - it.g_diffuse) * it.r.ucw;
                 }
             }
+            if (groups) {
+                GroupSample& gs = m_group_refl[it.pix];
+                gs = GroupSample{};
+                if (it.state == 1 && is_finite(L)) {
+                    gs.group = sc.light(it.r.light).group;
+                    gs.rgb = it.g * it.r.ucw;
+                }
+            }
             if (!is_finite(L)) ++st.nonfinite;
             L = ensure_finite(L);
             float* c = &m_color[4 * it.pix];
@@ -142,6 +151,7 @@ void RestirSession::pass_shading(Counters* counters) {
                 for (int k = 0; k < 3; ++k)
                     m_color[4 * pix + k] = own[k] + (lit ? std::max(0.f, m_color[4 * src + k] - other[k]) : 0.f);
                 m_color[4 * pix + 3] = m_alpha[pix];
+                if (groups) m_group_refl[pix] = lit ? m_group_refl[src] : GroupSample{};
                 if (passes) {
                     LightPassSample& ps = m_pass_frame[pix];
                     const LightPassSample& from = m_pass_frame[src];

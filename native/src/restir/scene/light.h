@@ -59,6 +59,8 @@ struct LightDesc {
     float diffuse_factor = 1.f;
     float specular_factor = 1.f;
     int64_t key = 0;        // stable identity
+    int32_t group = -1;     // light group (index into the view layer's lightgroups), -1 = none;
+                            // TRIANGLE: its instance's; WORLD: Scene::set_world_group's
     uint32_t instance = 0;  // TRIANGLE: instance and primitive it came from
     uint32_t prim = 0;
     // WORLD: radiance = emission x env->eval(direction), sampled by the map (environment.h); null

@@ -196,6 +196,7 @@ void Scene::build_emissive_lights() {
             l.instance = ii;
             l.prim = t;
             l.key = inst.key;
+            l.group = inst.group;
             if (!finalize_light(l)) continue;
             inst.prim_light[t] = int32_t(m_lights.size());
             m_lights.push_back(l);
@@ -269,6 +270,7 @@ const SceneReport& Scene::commit() {
         w.emission = m_world;
         w.env = m_world_map.get();
         w.visible_camera = true;
+        w.group = m_world_group;
         if (finalize_light(w)) {
             m_lights.push_back(w);
             m_report.world_light = true;

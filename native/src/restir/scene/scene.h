@@ -50,6 +50,7 @@ struct Instance {
     // Object > Shading > Shadow Terminator > Geometry Offset (Cycles' default 0.1): the cosine
     // range over which shadow rays of smooth-shaded triangles are lifted (render/surface.h).
     float terminator_offset = 0.1f;
+    int32_t group = -1;                   // light group of its emission (Object.lightgroup), -1 none
     bool enabled = true;                  // false: singular/non-finite transform, not rendered
 };
 
@@ -110,6 +111,8 @@ class Scene {
     // Constant world radiance, or with a world map the scale of the map's radiance (Background
     // strength x colour factor).
     void set_world(Vec3 radiance) { m_world = radiance; }
+    // The world light's light group (World.lightgroup), -1 = none.
+    void set_world_group(int32_t group) { m_world_group = group; }
     // World radiance = set_world() x the map (copied; `d.pixels` need not outlive the call).
     // An empty map clears it. Bad pixels are repaired and counted in the commit warnings.
     void set_world_map(const EnvironmentMapDesc& d);
@@ -162,6 +165,7 @@ class Scene {
     std::vector<LightDesc> m_analytic_lights;  // as given
     std::vector<LightDesc> m_lights;           // analytic + emissive triangles + world
     Vec3 m_world{0.f, 0.f, 0.f};
+    int32_t m_world_group = -1;
     std::shared_ptr<const EnvironmentMap> m_world_map;  // null: constant world
     EnvironmentMapReport m_world_map_report;
     Camera m_camera;
