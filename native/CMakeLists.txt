@@ -88,6 +88,15 @@ if(RESTIR_BUILD_PYTHON)
   # NOMINSIZE: nanobind defaults to -Os; the binding layer is thin but keep it -O3 like the core.
   nanobind_add_module(_restir_native NB_STATIC NOMINSIZE ${RESTIR_BIND_SOURCES})
   target_link_libraries(_restir_native PRIVATE restir_core)
+  if(NOT RESTIR_SANITIZE AND CMAKE_SYSTEM_NAME STREQUAL "Linux")
+    # A manylinux_2_28 module (bindings/glibc_compat.cpp, docs/install.md): libstdc++ linked in
+    # and hidden (no GLIBCXX requirement, no clash with the host process's libstdc++), libgcc kept
+    # shared (its static form needs glibc 2.35's _dl_find_object), and the few newer glibc
+    # symbols sent to older versions.
+    target_link_options(_restir_native PRIVATE -static-libstdc++ -Wl,--exclude-libs,ALL
+                        -Wl,--wrap=exp -Wl,--wrap=pthread_create -Wl,--wrap=pthread_join
+                        -Wl,--wrap=pthread_detach -Wl,--wrap=arc4random)
+  endif()
   # Installed at site-packages top level; bpy's libraries sit in site-packages/bpy/lib. Inside
   # Blender libembree4.so.4 is already loaded and the loader reuses it by soname.
   set_target_properties(_restir_native PROPERTIES INSTALL_RPATH "$ORIGIN/bpy/lib" BUILD_WITH_INSTALL_RPATH ON)

@@ -53,7 +53,8 @@ trap 'rm -rf "$so_dir"' EXIT
 [z.extract(n, sys.argv[2]) for n in z.namelist() if n.endswith('.so')]" "$STAGE/wheels/$whl" "$so_dir"
 so=$(ls "$so_dir"/*.so)
 command -v objdump >/dev/null || fail "objdump not found (Debian: apt-get install binutils)"
-maxver() { objdump -T "$so" | grep -oE "\($1_[0-9.]+\)" | tr -d '()' | sed "s/^$1_//" | sort -V | tail -1; }
+# No version of a family at all (GLIBCXX with libstdc++ linked in) is an empty answer, not a failure.
+maxver() { { objdump -T "$so" | grep -oE "\($1_[0-9.]+\)" || true; } | tr -d '()' | sed "s/^$1_//" | sort -V | tail -1; }
 glibc=$(maxver GLIBC); glibcxx=$(maxver GLIBCXX); cxxabi=$(maxver CXXABI)
 le() { [ -z "$1" ] || [ "$(printf '%s\n%s\n' "$1" "$2" | sort -V | tail -1)" = "$2" ]; }
 # manylinux_2_28 (RHEL 8 / GCC 8 runtime): GLIBC <= 2.28, GLIBCXX <= 3.4.25, CXXABI <= 1.3.11.

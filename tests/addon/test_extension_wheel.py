@@ -105,7 +105,7 @@ def test_platform_tag_and_docs_match_the_measured_glibc_requirement(extension_zi
     assert tag == ("manylinux_2_28_x86_64" if fits_2_28 else "linux_x86_64"), (tag, glibc, glibcxx, cxxabi)
 
     doc = (ROOT / "docs/install.md").read_text()
-    m = re.search(r"requires \*\*glibc ([0-9.]+)\*\* and \*\*GLIBCXX_([0-9.]+)\*\*", doc)
+    m = re.search(r"requires \*\*glibc ([0-9.]+)\*\* and \*\*GLIBCXX_([0-9.]+|none)\*\*", doc)
     assert m, "docs/install.md must state the wheel's measured glibc / GLIBCXX requirement"
     assert (m.group(1), m.group(2)) == (glibc, glibcxx or "none"), \
         f"docs/install.md says glibc {m.group(1)} / GLIBCXX_{m.group(2)}, the wheel needs {glibc} / {glibcxx}"
