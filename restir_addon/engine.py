@@ -265,6 +265,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             self.report({"WARNING"}, "RESTIR: render interrupted")
         except ExportCancelled:  # Esc during the export: a cancel, not a failure
             self.update_stats("", "Cancelled during export")
+        except native.BuildCancelled:  # Esc while Embree built the BVH
+            self.update_stats("", "Cancelled while building the BVH")
         except Exception as exc:  # noqa: BLE001 - every failure must become a Blender error
             self._fail(exc)
         finally:
@@ -315,7 +317,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             raise ExportError(f"Nothing to render ({rw}x{rh} pixels)")
 
         self._stats(f"{prefix} | Building BVH ({sd.num_triangles} triangles)", force=True)
-        nscene, report = native.build_native_scene(sd)
+        nscene, report = native.build_native_scene(sd, should_cancel=self.test_break)
 
         warnings = Warnings()
         warnings.extend(sd.warnings)

@@ -1,4 +1,6 @@
 # The only module that imports _restir_native: SceneData -> native Scene, renderer factory.
+import threading
+
 import numpy as np
 
 try:
@@ -165,9 +167,44 @@ class SceneAssets:
         return entry[1] if entry is not None and entry[0] is obj else None
 
 
-def build_native_scene(scene_data, assets=None):
+class BuildCancelled(Exception):
+    """should_cancel() answered True while the native Scene was built (Esc during the BVH)."""
+
+
+def _commit(s, should_cancel):
+    """s.commit() on a worker thread (the core releases the GIL) while this thread polls
+    should_cancel() every 50 ms and, on True, stops the build inside Embree."""
+    if should_cancel is None:
+        return s.commit()
+    box = {}
+
+    def work():
+        try:
+            box["report"] = s.commit()
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the calling thread
+            box["error"] = exc
+
+    t = threading.Thread(target=work, name="restir-commit", daemon=True)
+    t.start()
+    cancelled = False
+    while t.is_alive():
+        t.join(0.05)
+        if not cancelled and should_cancel():
+            s.cancel_commit()
+            cancelled = True
+    if isinstance(box.get("error"), module().BuildCancelled):
+        raise BuildCancelled("scene build cancelled") from None
+    if "error" in box:
+        raise box["error"]
+    if cancelled:
+        raise BuildCancelled("scene build cancelled")  # it finished before the cancel reached it
+    return box["report"]
+
+
+def build_native_scene(scene_data, assets=None, should_cancel=None):
     """Create and commit a native Scene from SceneData. Returns (scene, commit_report).
-    assets: a SceneAssets to reuse from (and update for the next build); None builds all."""
+    assets: a SceneAssets to reuse from (and update for the next build); None builds all.
+    should_cancel: optional callable polled during the BVH build; True raises BuildCancelled."""
     rn = module()
     s = rn.Scene()
     # Each image once, however many materials use it (TextureData identity).
@@ -223,7 +260,7 @@ def build_native_scene(scene_data, assets=None):
                             np.ascontiguousarray(wm.rotation, dtype=np.float32).reshape(3, 3))
     if scene_data.camera is not None:
         s.set_camera(_camera(rn, scene_data.camera))
-    report = s.commit()
+    report = _commit(s, should_cancel)
     if assets is not None:
         # Only what this Scene holds is kept: a mesh that left the scene frees its BVH.
         assets.meshes = {id(md): (md, s.mesh_handle(i))

@@ -157,3 +157,36 @@ def test_engine_stops_at_export_on_test_break(scene, tmp_path, monkeypatch, extr
     assert len(extracted) <= 2 and not built
     out = capfd.readouterr()
     assert "Error" not in out.out + out.err
+
+
+def test_engine_stops_in_the_bvh_build_on_test_break(scene, tmp_path, monkeypatch, capfd):
+    """F12 with Esc while the native scene is built: the engine hands test_break to
+    build_native_scene, whose commit runs on a worker thread and is cancelled inside Embree; the
+    render ends without an error and no frame is rendered."""
+    _many_meshes(scene, 20)
+    setup_render(scene, 8, 8, samples=1, path=tmp_path / "img.exr")
+    passed = []
+    real_build = native.build_native_scene
+
+    def build(*a, should_cancel=None, **k):
+        passed.append(should_cancel)
+        return real_build(*a, should_cancel=_CancelAfter(1), **k)
+
+    sessions = []
+    monkeypatch.setattr(native, "build_native_scene", build)
+    monkeypatch.setattr(native, "restir_session", lambda *a, **k: sessions.append(1))
+    bpy.ops.render.render(write_still=True)  # raises on an engine error
+    assert len(passed) == 1 and "test_break" in repr(passed[0])
+    assert not sessions
+    out = capfd.readouterr()
+    assert "Error" not in out.out + out.err
+
+
+def test_build_native_scene_cancel_raises_build_cancelled(scene):
+    _many_meshes(scene, 5)
+    from restir_test_helpers import export
+    sd = export(8, 8)
+    with pytest.raises(native.BuildCancelled):
+        native.build_native_scene(sd, should_cancel=lambda: True)
+    s, report = native.build_native_scene(sd, should_cancel=lambda: False)
+    assert s.committed

@@ -216,7 +216,21 @@ struct MeshAccel {
     }
 };
 
-std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh) {
+namespace {
+// Embree's build progress callback: returning false cancels the build (RTC_ERROR_CANCELLED).
+bool build_progress(void* cancel, double) {
+    return !static_cast<const std::atomic<bool>*>(cancel)->load(std::memory_order_relaxed);
+}
+void watch_cancel(RTCScene s, const std::atomic<bool>* cancel) {
+    if (cancel) rtcSetSceneProgressMonitorFunction(s, build_progress, const_cast<std::atomic<bool>*>(cancel));
+}
+void throw_if_cancelled(const std::atomic<bool>* cancel) {
+    if (cancel && cancel->load()) throw BuildCancelled();
+}
+}  // namespace
+
+std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh, const std::atomic<bool>* cancel) {
+    throw_if_cancelled(cancel);
     RTCDevice device = shared_device();
     (void)rtcGetDeviceError(device);  // an earlier, unrelated error must not be reported here
     auto acc = std::make_shared<MeshAccel>();
@@ -224,6 +238,7 @@ std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh)
     acc->scene = s;
     rtcSetSceneFlags(s, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
     rtcSetSceneBuildQuality(s, RTC_BUILD_QUALITY_MEDIUM);
+    watch_cancel(s, cancel);
     const uint32_t nt = mesh.num_triangles;
     if (nt > 0 && mesh.num_positions > 0) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
@@ -251,6 +266,7 @@ std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh)
     }
     rtcCommitScene(s);
     const RTCError err = rtcGetDeviceError(device);
+    throw_if_cancelled(cancel);  // also a cancel that came after the last progress call
     if (err != RTC_ERROR_NONE) {
         if (err == RTC_ERROR_OUT_OF_MEMORY) throw std::bad_alloc();
         std::lock_guard<std::mutex> lock(g_error_mutex);
@@ -272,8 +288,10 @@ struct EmbreeScene::Impl {
     }
 };
 
-EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes)
+EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes,
+                         const std::atomic<bool>* cancel)
     : m_impl(std::make_unique<Impl>()) {
+    throw_if_cancelled(cancel);
     RTCDevice device = shared_device();
     {
         std::lock_guard<std::mutex> lock(g_error_mutex);
@@ -282,6 +300,7 @@ EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const Shap
     (void)rtcGetDeviceError(device);
     m_impl->top = rtcNewScene(device);
     rtcSetSceneFlags(m_impl->top, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
+    watch_cancel(m_impl->top, cancel);
     m_impl->blas.reserve(instances.size());
     for (size_t ii = 0; ii < instances.size(); ++ii) {
         const InstanceInput& inst = instances[ii];
@@ -298,6 +317,10 @@ EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const Shap
         rtcReleaseGeometry(g);
     }
     rtcCommitScene(m_impl->top);
+    if (cancel && cancel->load()) {
+        (void)rtcGetDeviceError(device);  // RTC_ERROR_CANCELLED: ours, not a build error
+        throw BuildCancelled();
+    }
 
     // Analytic light shapes.
     m_impl->shapes = shapes;

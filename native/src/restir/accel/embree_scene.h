@@ -17,6 +17,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -41,7 +42,15 @@ struct TriangleMeshInput {
 // has none; a mesh shared into a later Scene keeps its BVH, so that Scene builds only the top
 // level of instances. Build errors other than out-of-memory (thrown) become the EmbreeScene's
 // build_error().
-std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh);
+// `cancel` (optional): polled by Embree's build progress monitor; once set, the build stops and
+// BuildCancelled is thrown (Esc during Blender's "Building BVH", which takes seconds at 10^6
+// triangles).
+std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh,
+                                                  const std::atomic<bool>* cancel = nullptr);
+
+struct BuildCancelled : std::runtime_error {
+    BuildCancelled() : std::runtime_error("BVH build cancelled") {}
+};
 
 // One instance of the top level: a mesh BVH and its transform. An instance without a BVH (null)
 // is left out but keeps its index, so hits name instances by their position in the list.
@@ -87,7 +96,9 @@ std::vector<std::unique_ptr<RayLog>> end_ray_recording();
 
 class EmbreeScene {
   public:
-    EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes);
+    // Throws BuildCancelled when `cancel` (optional) is set during the build.
+    EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes,
+                const std::atomic<bool>* cancel = nullptr);
     ~EmbreeScene();
     EmbreeScene(const EmbreeScene&) = delete;
     EmbreeScene& operator=(const EmbreeScene&) = delete;

@@ -133,6 +133,8 @@ static void session_idle(const RestirSession& s, const char* what) {
 
 NB_MODULE(_restir_native, m) {
     m.doc() = "RESTIR native core: Embree 4 direct-lighting renderer (see native/API.md)";
+    // Scene.commit() after Scene.cancel_commit(): a cancel, not a failure.
+    nb::exception<BuildCancelled>(m, "BuildCancelled");
 
     m.def("version", [] {
         const EmbreeInfo info = embree_info();
@@ -411,6 +413,8 @@ NB_MODULE(_restir_native, m) {
                  }
                  return report_to_dict(*r);
              })
+        .def("cancel_commit", [](PyScene& s) { s.scene->cancel_commit(); },
+             "Thread-safe: a commit() running on another thread (or the next one) raises BuildCancelled")
         .def_prop_ro("committed", [](const PyScene& s) { return s.scene->committed(); })
         .def_prop_ro("num_lights", [](const PyScene& s) { return s.scene->lights().size(); })
         .def("light_pmf", [](const PyScene& s, uint32_t i) { return s.scene->light_distribution().pmf(i); });

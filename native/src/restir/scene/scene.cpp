@@ -241,7 +241,20 @@ void Scene::validate_textures() {
 
 const SceneReport& Scene::commit() {
     if (m_committed) return m_report;
+    if (m_commit_cancelled) throw std::logic_error("commit() of a Scene whose commit was cancelled");
+    try {
+        return commit_impl();
+    } catch (const BuildCancelled&) {
+        m_commit_cancelled = true;
+        throw;
+    }
+}
+
+const SceneReport& Scene::commit_impl() {
+    const std::atomic<bool>* cancel = &m_cancel_commit;
+    if (cancel->load()) throw BuildCancelled();
     validate_geometry();
+    if (cancel->load()) throw BuildCancelled();
     validate_textures();
     if (m_report.dropped_nonfinite > 0)
         m_report.warnings.push_back(std::to_string(m_report.dropped_nonfinite) +
@@ -308,7 +321,7 @@ const SceneReport& Scene::commit() {
         in.indices = own->indices.data();
         in.tri_valid = own->tri_valid.empty() ? nullptr : own->tri_valid.data();
         in.num_triangles = own->num_triangles();
-        own->accel = build_mesh_accel(in);
+        own->accel = build_mesh_accel(in, cancel);
     }
     m_own_meshes.clear();  // validated and built: from now on shared like any other
     std::vector<InstanceInput> instances(m_instances.size());
@@ -323,7 +336,7 @@ const SceneReport& Scene::commit() {
     shapes.intersect = shape_intersect;
     for (uint32_t i = 0; i < m_lights.size(); ++i)
         if (light_is_intersectable(m_lights[i]) && m_lights[i].enabled) shapes.ids.push_back(i);
-    m_accel = std::make_unique<EmbreeScene>(instances, shapes);
+    m_accel = std::make_unique<EmbreeScene>(instances, shapes, cancel);
     if (!m_accel->build_error().empty()) m_report.warnings.push_back(m_accel->build_error());
     m_committed = true;
     return m_report;

@@ -5,6 +5,7 @@
 // distribution, and hands the geometry to accel/.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -124,8 +125,13 @@ class Scene {
     // (RestirSession::set_camera), which needs no new Scene when only the view moves.
     void set_camera(const Camera& c);
 
-    // Validates, builds emissive lights, the light distribution and the BVH.
+    // Validates, builds emissive lights, the light distribution and the BVH. Throws
+    // BuildCancelled (accel/embree_scene.h) once cancel_commit() was called; the Scene is then
+    // unusable (a second commit() throws std::logic_error) and only good for destruction.
     const SceneReport& commit();
+    // Thread-safe: stops a commit() running on another thread (or the next one) within
+    // milliseconds, also inside Embree's BVH builds.
+    void cancel_commit() { m_cancel_commit.store(true); }
     bool committed() const { return m_committed; }
 
     // ---- read access for the renderers ----
@@ -151,6 +157,7 @@ class Scene {
     float scene_radius() const { return m_scene_radius; }
 
   private:
+    const SceneReport& commit_impl();
     void validate_geometry();
     void validate_textures();
     void build_emissive_lights();
@@ -171,6 +178,8 @@ class Scene {
     Camera m_camera;
     bool m_has_camera = false;
     bool m_committed = false;
+    bool m_commit_cancelled = false;
+    std::atomic<bool> m_cancel_commit{false};
     DiscreteDistribution m_light_distribution;
     std::unique_ptr<EmbreeScene> m_accel;
     SceneReport m_report;
