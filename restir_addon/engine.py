@@ -352,9 +352,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
                 filter_type=pixel_filter_type(scene))
             renderer = native.reference_renderer(nscene, rw, rh, params)
             renderer.enable_light_passes(light_passes_wanted(depsgraph.view_layer))
-            if groups:
-                self.report({"WARNING"}, "RESTIR: light group passes need a ReSTIR, RIS or BRDF render "
-                            "mode; in Reference mode the Combined_<group> passes stay black")
+            renderer.enable_light_groups(len(groups))
             self._progressive(renderer, writer, result, int(settings.samples), prefix, suffix,
                               _TimeBudget(scene))
         else:

@@ -121,10 +121,11 @@ def test_no_light_pass_is_registered_unless_asked(scene, tmp_path):
     assert not any(name in k for k in ch for name in LIGHT)
 
 
-def test_every_pass_and_two_light_groups_in_one_exr(scene, tmp_path):
+@pytest.mark.parametrize("mode", ["RESTIR", "REFERENCE"])
+def test_every_pass_and_two_light_groups_in_one_exr(scene, tmp_path, mode):
     """The issue's check: all light passes and two light groups written to one multilayer EXR; the
     passes recombine to Combined and the groups sum to it (every emitter is in a group)."""
-    path, vl = _scene(scene, tmp_path, "RESTIR")
+    path, vl = _scene(scene, tmp_path, mode)
     vl.use_pass_z = True
     vl.use_pass_normal = True
     vl.lightgroups.add(name="key")

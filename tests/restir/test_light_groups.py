@@ -1,5 +1,5 @@
-"""Light groups (RestirSession.enable_light_groups, docs/passes.md "Light groups"): one Combined per
-group. Each pixel's final sample belongs to one light, so its reflected light goes whole to that
+"""Light groups (RestirSession and ReferenceRenderer.enable_light_groups, docs/passes.md "Light
+groups"): one Combined per group. Each pixel's final sample belongs to one light, so its reflected light goes whole to that
 light's group, and directly seen emission to its emitter's group.
 
 What must hold:
@@ -134,3 +134,38 @@ def test_groups_leave_combined_unchanged():
     a = combined(session(scene(), 0, frames=3, checkerboard=True))
     b = combined(session(scene(), 2, frames=3, checkerboard=True))
     np.testing.assert_array_equal(a, b)
+
+
+def test_reference_mode_splits_its_samples_by_group():
+    """The Reference renderer's light-sampling and BSDF-sampling contributions (MIS-weighted) and
+    the emission it sees go to their light's group: the groups sum to Combined per pixel, and each
+    group's mean is that of a render of its emitters alone."""
+    r = rn.ReferenceRenderer(scene(), W, H, params(seed=5))
+    r.enable_light_groups(2)
+    r.render(0, 64, 0, r.num_tiles)
+    c = np.empty(W * H * 4, np.float32)
+    r.read_combined(c)
+    c = c.reshape(H, W, 4)[..., :3].astype(np.float64)
+    g = [group(r, k) for k in (0, 1)]
+    np.testing.assert_allclose(g[0] + g[1], c, rtol=1e-4, atol=1e-6 * c.max())
+    for k in (0, 1):
+        alone = rn.ReferenceRenderer(scene(keep=(k,)), W, H, params(seed=9))
+        alone.render(0, 64, 0, alone.num_tiles)
+        a = np.empty(W * H * 4, np.float32)
+        alone.read_combined(a)
+        assert g[k].mean() == pytest.approx(a.reshape(H, W, 4)[..., :3].mean(), rel=0.03)
+
+
+def test_session_in_reference_mode_reads_the_reference_groups():
+    P = rn.RestirParams()
+    P.frame.mode = rn.RenderMode.REFERENCE
+    P.frame.seed = 3
+    P.frame.threads = 2
+    s = rn.RestirSession(W, H, P)
+    s.enable_light_groups(2)
+    s.set_scene(scene())
+    for _ in range(4):
+        s.render_frame()
+    c = combined(s)
+    np.testing.assert_allclose(group(s, 0) + group(s, 1), c, rtol=1e-4, atol=1e-6 * c.max())
+    assert group(s, 0).sum() > 0 and group(s, 1).sum() > 0

@@ -487,6 +487,13 @@ NB_MODULE(_restir_native, m) {
                  check_out(out, r.film().num_pixels() * 3, "read_albedo");
                  r.film().read_albedo(out.data());
              }, "out"_a.noconvert())
+        .def("enable_light_groups", &ReferenceRenderer::enable_light_groups, "count"_a,
+             "One Combined per light group 0..count-1 from the next sample on (clears them; 0 = off)")
+        .def("read_light_group",
+             [](const ReferenceRenderer& r, uint32_t group, FloatOut out) {
+                 check_out(out, r.film().num_pixels() * 3, "read_light_group");
+                 r.film().read_light_group(group, out.data());
+             }, "group"_a, "out"_a.noconvert())
         .def("enable_light_passes", &ReferenceRenderer::enable_light_passes, "on"_a,
              "Accumulate the light passes (LightPass) from the next sample on (clears them)")
         .def("read_light_pass",

@@ -21,6 +21,31 @@ void Film::enable_light_passes(bool on) { m_passes.resize(on ? num_pixels() : 0)
 
 void Film::read_light_pass(LightPass pass, float* rgb) const { m_passes.read(pass, m_count.data(), 0, rgb); }
 
+void Film::enable_light_groups(uint32_t count) {
+    m_num_groups = count;
+    m_groups.assign(num_pixels() * count * 3, 0.f);
+    m_groups.shrink_to_fit();
+}
+
+void Film::add_groups(uint64_t p, const Vec3* per_group) {
+    float* d = &m_groups[(p * m_num_groups) * 3];
+    for (uint32_t g = 0; g < m_num_groups; ++g) {
+        const Vec3 c = ensure_finite(per_group[g]);
+        d[3 * g] += c.x; d[3 * g + 1] += c.y; d[3 * g + 2] += c.z;
+    }
+}
+
+void Film::read_light_group(uint32_t group, float* rgb) const {
+    const uint64_t n = num_pixels();
+    for (uint64_t p = 0; p < n; ++p) {
+        const float inv = m_count[p] > 0 ? 1.f / float(m_count[p]) : 0.f;
+        for (int k = 0; k < 3; ++k) {
+            const float v = group < m_num_groups ? m_groups[(p * m_num_groups + group) * 3 + k] * inv : 0.f;
+            rgb[3 * p + k] = is_finite(v) ? v : 0.f;
+        }
+    }
+}
+
 void Film::clear() {
     std::fill(m_rgba.begin(), m_rgba.end(), 0.f);
     std::fill(m_depth.begin(), m_depth.end(), 0.f);
@@ -28,6 +53,7 @@ void Film::clear() {
     std::fill(m_albedo.begin(), m_albedo.end(), 0.f);
     std::fill(m_count.begin(), m_count.end(), 0u);
     m_passes.clear();
+    std::fill(m_groups.begin(), m_groups.end(), 0.f);
 }
 
 void Film::add(uint64_t p, const PixelSample& s) {

@@ -85,6 +85,12 @@ class Film {
     void enable_light_passes(bool on);
     bool light_passes_enabled() const { return m_passes.enabled(); }
     void read_light_pass(LightPass pass, float* rgb) const;
+    // Light groups: `count` Combined sums per pixel (0 = off, which frees them); enabling clears.
+    void enable_light_groups(uint32_t count);
+    uint32_t light_groups() const { return m_num_groups; }
+    // Adds one sample's share per group (`count` values); call with add() for the same sample.
+    void add_groups(uint64_t pixel, const Vec3* per_group);
+    void read_light_group(uint32_t group, float* rgb) const;  // black for group >= count
 
   private:
     uint32_t m_width, m_height;
@@ -94,6 +100,8 @@ class Film {
     std::vector<float> m_albedo;  // 3 per pixel
     std::vector<uint32_t> m_count;
     LightPassFilm m_passes;
+    uint32_t m_num_groups = 0;
+    std::vector<float> m_groups;  // 3 per pixel and group
 };
 
 }  // namespace restir

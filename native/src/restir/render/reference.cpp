@@ -45,8 +45,13 @@ Vec3 shade_with(const BsdfEval& e, const LightDesc& l, Vec3 radiance) {
 
 }  // namespace
 
-PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c) const {
+PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c,
+                                             Vec3* groups) const {
     const Scene& scene = *m_scene;
+    const uint32_t n_groups = groups ? m_film.light_groups() : 0;
+    auto to_group = [&](int32_t g, Vec3 v) {
+        if (g >= 0 && uint32_t(g) < n_groups) groups[g] += v;
+    };
     const uint64_t pixel = uint64_t(y) * m_film.width() + x;
     Rng rng(m_params.seed, pixel, sample);
     PixelSample out;
@@ -71,7 +76,10 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         const uint32_t ns = scene.accel().intersect_lights_all(lr, k_max_shapes, shapes, ts);
         for (uint32_t k = 0; k < ns; ++k) {
             const LightDesc& l = scene.light(uint32_t(shapes[k]));
-            if (l.visible_camera) out.rgb += light_eval(l, ray.org, ray.dir, ts[k]);
+            if (!l.visible_camera) continue;
+            const Vec3 e = light_eval(l, ray.org, ray.dir, ts[k]);
+            out.rgb += e;
+            to_group(l.group, e);
         }
     }
     LightPassSample& ps = out.passes;
@@ -86,6 +94,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                 if (!l.visible_camera) continue;
                 const Vec3 e = light_eval(l, ray.org, ray.dir, k_infinity);
                 out.rgb += e;
+                to_group(l.group, e);
                 // A visible sun disk is a lamp (Emission); the world is Environment.
                 (l.type == LightType::World ? ps.environment : ps.emission) += e;
             }
@@ -101,6 +110,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     out.normal = sp.ns;
     Vec3 L = out.rgb + mat.desc.emission;  // light shapes in front + two-sided emission seen directly
     ps.emission += mat.desc.emission;
+    to_group(scene.instances()[hit.instance].group, mat.desc.emission);
     const Bsdf bsdf = surface_bsdf(scene, mat, sp, wo);
     out.albedo = bsdf.albedo();
     ps.diffuse_color = bsdf.diffuse_albedo();
@@ -156,6 +166,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                     const float w = (ls.delta || !m_params.use_bsdf_sampling) ? 1.f : power_heuristic(light_pdf, e.pdf_sa);
                     L += contrib * (w / light_pdf);
                     reflect(e, l, ls.radiance, w / light_pdf);
+                    to_group(l.group, contrib * (w / light_pdf));
                 }
             }
         }
@@ -186,6 +197,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             }
             L += shade_with(bs.eval, l, le) * (w / bs.eval.pdf_sa);
             reflect(bs.eval, l, le, w / bs.eval.pdf_sa);
+            to_group(l.group, shade_with(bs.eval, l, le) * (w / bs.eval.pdf_sa));
         };
         // Light shapes are transparent: every one along the ray counts, then what lies behind.
         for (uint32_t k = 0; k < ns; ++k) {
@@ -209,6 +221,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     if (!is_finite(L)) {
         ++c.nonfinite;
         ps.diffuse = ps.glossy = Vec3(0.f);  // Combined drops the sample; so do its parts
+        for (uint32_t g = 0; g < n_groups; ++g) groups[g] = ensure_finite(groups[g]);
     }
     L = ensure_finite(L);
     if (m_params.clamp > 0.f) {
@@ -216,6 +229,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         if (m > m_params.clamp) {
             L *= m_params.clamp / m;
             ps.scale_light(m_params.clamp / m);
+            for (uint32_t g = 0; g < n_groups; ++g) groups[g] *= m_params.clamp / m;
         }
     }
     out.rgb = L;
@@ -241,10 +255,16 @@ RenderStats ReferenceRenderer::render(uint32_t sample_begin, uint32_t sample_end
         const uint32_t x1 = std::min(x0 + k_tile_size, m_film.width());
         const uint32_t y1 = std::min(y0 + k_tile_size, m_film.height());
         Counters& c = counters[worker];
+        const uint32_t n_groups = m_film.light_groups();
+        std::vector<Vec3> groups(n_groups);
         for (uint32_t y = y0; y < y1; ++y)
             for (uint32_t x = x0; x < x1; ++x)
-                for (uint32_t s = sample_begin; s < sample_end; ++s)
-                    m_film.add(uint64_t(y) * m_film.width() + x, render_sample(x, y, s, c));
+                for (uint32_t s = sample_begin; s < sample_end; ++s) {
+                    const uint64_t p = uint64_t(y) * m_film.width() + x;
+                    std::fill(groups.begin(), groups.end(), Vec3(0.f));
+                    m_film.add(p, render_sample(x, y, s, c, n_groups ? groups.data() : nullptr));
+                    if (n_groups) m_film.add_groups(p, groups.data());
+                }
     });
     for (const Counters& c : counters) {
         stats.camera_rays += c.camera;

@@ -73,6 +73,9 @@ class ReferenceRenderer {
     // Light passes (film.h LightPass) from the next sample on; turning them on clears them, so
     // call it before the first render().
     void enable_light_passes(bool on) { m_film.enable_light_passes(on); }
+    // Light groups 0..count-1 (LightDesc::group, Instance::group), one Combined each; 0 = off.
+    // Enabling clears them, so call it before the first render().
+    void enable_light_groups(uint32_t count) { m_film.enable_light_groups(count); }
     const RenderStats& total_stats() const { return m_total; }
     // Thread-safe: the running render() (or, if none runs, the next one) returns after its
     // current tiles.
@@ -83,7 +86,8 @@ class ReferenceRenderer {
 
   private:
     struct Counters;
-    PixelSample render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c) const;
+    // groups: the film's light-group count of Vec3, zeroed by the caller, or null.
+    PixelSample render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c, Vec3* groups) const;
 
     std::shared_ptr<const Scene> m_scene;
     ReferenceParams m_params;

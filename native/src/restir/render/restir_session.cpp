@@ -123,11 +123,16 @@ void RestirSession::enable_light_groups(uint32_t count) {
     std::fill(m_accum.begin(), m_accum.end(), 0.0);
     m_accum_count = 0;
     m_pass_film.clear();
+    m_reference.reset();
 }
 
 void RestirSession::read_light_group(uint32_t group, float* rgb) const {
     const uint64_t n = uint64_t(m_width) * m_height;
-    if (group >= m_num_groups || m_params.frame.mode == RenderMode::Reference || m_accum_count == 0) {
+    if (m_params.frame.mode == RenderMode::Reference && m_reference) {
+        m_reference->film().read_light_group(group, rgb);
+        return;
+    }
+    if (group >= m_num_groups || m_accum_count == 0) {
         std::fill(rgb, rgb + 3 * n, 0.f);
         return;
     }

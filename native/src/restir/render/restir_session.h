@@ -159,8 +159,8 @@ class RestirSession {
     // of group g < count (LightDesc::group, Instance::group, Scene::set_world_group) add their
     // share of Combined to group g: the emission seen directly, and the final sample's reflected
     // light to its light's group. One sample, one group, so the split is exact and unbiased
-    // (docs/passes.md). 0 turns them off; any change restarts the running mean. ReSTIR, RIS and
-    // BRDF modes only (Reference mode reads black). Throws std::length_error when they do not fit.
+    // (docs/passes.md). 0 turns them off; any change restarts the running mean. Reference mode
+    // splits its light and BSDF samples the same way. Throws std::length_error when they do not fit.
     void enable_light_groups(uint32_t count);
     uint32_t light_groups() const { return m_num_groups; }
     void read_light_group(uint32_t group, float* rgb) const;

@@ -184,6 +184,7 @@ void RestirSession::pass_reference(Counters* counters) {
         m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp, &m_camera);
         m_reference->set_external_cancel(&m_cancel);
         m_reference->enable_light_passes(m_pass_film.enabled());
+        m_reference->enable_light_groups(m_num_groups);
     }
     const uint32_t s = m_reference->film().min_samples();
     const RenderStats rs = m_reference->render(s, s + 1, 0, m_reference->num_tiles());
