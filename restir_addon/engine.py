@@ -1,6 +1,5 @@
 # The RESTIR RenderEngine: export -> native scene -> progressive tiled render -> Blender passes.
 import math
-import threading
 import time
 import traceback
 
@@ -10,7 +9,7 @@ import numpy as np
 from . import native, viewport
 from .export import ExportCancelled, ExportError, crop_camera, export_scene, support
 from .export.memory import format_bytes
-from .utils import Warnings, apply_film_exposure, film_exposure, pixel_filter_type
+from .utils import Warnings, apply_film_exposure, film_exposure, pixel_filter_type, run_cancellable
 
 # Each native render() call should take about this long so that cancel and the image editor
 # stay responsive without the per-call overhead mattering.
@@ -363,25 +362,9 @@ class RestirRenderEngine(bpy.types.RenderEngine):
     def _run_cancellable(self, session):
         """Runs one native frame on a worker thread (the GIL is released inside) while this thread
         polls test_break(), so Esc is honoured within ~50 ms even when a frame takes seconds."""
-        box = {}
-
-        def work():
-            try:
-                box["stats"] = session.render_frame()
-            except BaseException as exc:  # noqa: BLE001 - re-raised on the render thread
-                box["error"] = exc
-
-        t = threading.Thread(target=work, name="restir-frame", daemon=True)
-        t.start()
-        cancelled = False
-        while t.is_alive():
-            t.join(0.05)
-            if not cancelled and self._cancel_requested():
-                session.cancel()
-                cancelled = True
-        if "error" in box:
-            raise box["error"]
-        return box.get("stats", {}), cancelled
+        stats, cancelled = run_cancellable(session.render_frame, self._cancel_requested, session.cancel,
+                                           name="restir-frame")
+        return stats or {}, cancelled
 
     def _render_restir(self, scene, nscene, writer, result, width, height, prefix, suffix, layer_name, win,
                        light_passes=False, light_groups=0):

@@ -1,7 +1,7 @@
 # The only module that imports _restir_native: SceneData -> native Scene, renderer factory.
-import threading
-
 import numpy as np
+
+from .utils import run_cancellable
 
 try:
     import _restir_native as _rn
@@ -176,29 +176,13 @@ def _commit(s, should_cancel):
     should_cancel() every 50 ms and, on True, stops the build inside Embree."""
     if should_cancel is None:
         return s.commit()
-    box = {}
-
-    def work():
-        try:
-            box["report"] = s.commit()
-        except BaseException as exc:  # noqa: BLE001 - re-raised on the calling thread
-            box["error"] = exc
-
-    t = threading.Thread(target=work, name="restir-commit", daemon=True)
-    t.start()
-    cancelled = False
-    while t.is_alive():
-        t.join(0.05)
-        if not cancelled and should_cancel():
-            s.cancel_commit()
-            cancelled = True
-    if isinstance(box.get("error"), module().BuildCancelled):
+    try:
+        report, cancelled = run_cancellable(s.commit, should_cancel, s.cancel_commit, name="restir-commit")
+    except module().BuildCancelled:
         raise BuildCancelled("scene build cancelled") from None
-    if "error" in box:
-        raise box["error"]
     if cancelled:
         raise BuildCancelled("scene build cancelled")  # it finished before the cancel reached it
-    return box["report"]
+    return report
 
 
 def build_native_scene(scene_data, assets=None, should_cancel=None):

@@ -4,6 +4,7 @@ import gc
 import hashlib
 import math
 import struct
+import threading
 
 import numpy as np
 
@@ -45,6 +46,32 @@ class Warnings:
 
     def __iter__(self):
         return iter(list(self._messages))
+
+
+def run_cancellable(work, should_cancel, cancel, name="restir-worker", interval=0.05):
+    """Runs work() on a worker thread (the native core releases the GIL) while this thread polls
+    should_cancel() every `interval` seconds and, the first time it answers True, calls cancel().
+    Returns (work's result or None, whether cancel() was called); work's exception is re-raised
+    here. Used for a render frame (Esc within ~50 ms) and the scene's BVH build."""
+    box = {}
+
+    def run():
+        try:
+            box["result"] = work()
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the calling thread
+            box["error"] = exc
+
+    t = threading.Thread(target=run, name=name, daemon=True)
+    t.start()
+    cancelled = False
+    while t.is_alive():
+        t.join(interval)
+        if not cancelled and should_cancel():
+            cancel()
+            cancelled = True
+    if "error" in box:
+        raise box["error"]
+    return box.get("result"), cancelled
 
 
 @contextlib.contextmanager

@@ -15,17 +15,10 @@ import pytest
 import _restir_native as rn
 
 from _native_scene import add_plane, material, params  # noqa: E402
+from test_light_passes import light  # noqa: E402
 from test_light_tree import add_box, camera  # noqa: E402
 
 W, H = 40, 30
-
-
-def light(kind, **kw):
-    l = rn.Light()
-    l.type = kind
-    for k, v in kw.items():
-        setattr(l, k, v)
-    return l
 
 
 def scene(groups=(0, 1, 0, 1), keep=None):
