@@ -176,6 +176,10 @@ def _commit(s, should_cancel):
     should_cancel() every 50 ms and, on True, stops the build inside Embree."""
     if should_cancel is None:
         return s.commit()
+    # One poll before the build: a small scene can commit within the first 50 ms wait, and an Esc
+    # pressed during the export must still stop it (the core keeps a cancel issued before commit).
+    if should_cancel():
+        s.cancel_commit()
     try:
         report, cancelled = run_cancellable(s.commit, should_cancel, s.cancel_commit, name="restir-commit")
     except module().BuildCancelled:
