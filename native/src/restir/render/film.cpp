@@ -21,29 +21,11 @@ void Film::enable_light_passes(bool on) { m_passes.resize(on ? num_pixels() : 0)
 
 void Film::read_light_pass(LightPass pass, float* rgb) const { m_passes.read(pass, m_count.data(), 0, rgb); }
 
-void Film::enable_light_groups(uint32_t count) {
-    m_num_groups = count;
-    m_groups.assign(num_pixels() * count * 3, 0.f);
-    m_groups.shrink_to_fit();
-}
-
-void Film::add_groups(uint64_t p, const Vec3* per_group) {
-    float* d = &m_groups[(p * m_num_groups) * 3];
-    for (uint32_t g = 0; g < m_num_groups; ++g) {
-        const Vec3 c = ensure_finite(per_group[g]);
-        d[3 * g] += c.x; d[3 * g + 1] += c.y; d[3 * g + 2] += c.z;
-    }
-}
+void Film::enable_light_groups(uint32_t count) { m_groups.resize(num_pixels(), count); }
 
 void Film::read_light_group(uint32_t group, float* rgb) const {
-    const uint64_t n = num_pixels();
-    for (uint64_t p = 0; p < n; ++p) {
-        const float inv = m_count[p] > 0 ? 1.f / float(m_count[p]) : 0.f;
-        for (int k = 0; k < 3; ++k) {
-            const float v = group < m_num_groups ? m_groups[(p * m_num_groups + group) * 3 + k] * inv : 0.f;
-            rgb[3 * p + k] = is_finite(v) ? v : 0.f;
-        }
-    }
+    if (group >= m_groups.groups()) std::fill(rgb, rgb + 3 * num_pixels(), 0.f);
+    else m_groups.read(group, m_count.data(), 0, rgb);
 }
 
 void Film::clear() {
@@ -53,7 +35,7 @@ void Film::clear() {
     std::fill(m_albedo.begin(), m_albedo.end(), 0.f);
     std::fill(m_count.begin(), m_count.end(), 0u);
     m_passes.clear();
-    std::fill(m_groups.begin(), m_groups.end(), 0.f);
+    m_groups.clear();
 }
 
 void Film::add(uint64_t p, const PixelSample& s) {
@@ -148,6 +130,38 @@ void LightPassFilm::read(LightPass pass, const uint32_t* counts, uint32_t count,
                 break;
             }
         }
+    }
+}
+
+// ---- Light groups ------------------------------------------------------------------------------
+
+void LightGroupFilm::resize(uint64_t num_pixels, uint32_t groups) {
+    m_pixels = num_pixels;
+    m_groups = groups;
+    m_sum.assign(num_pixels * groups * 3, 0.f);
+    m_sum.shrink_to_fit();
+}
+
+void LightGroupFilm::clear() { std::fill(m_sum.begin(), m_sum.end(), 0.f); }
+
+void LightGroupFilm::add(uint64_t p, uint32_t group, const Vec3& rgb) {
+    if (group >= m_groups) return;
+    const Vec3 c = ensure_finite(rgb);
+    float* d = &m_sum[(p * m_groups + group) * 3];
+    d[0] += c.x; d[1] += c.y; d[2] += c.z;
+}
+
+void LightGroupFilm::add_all(uint64_t p, const Vec3* per_group) {
+    for (uint32_t g = 0; g < m_groups; ++g) add(p, g, per_group[g]);
+}
+
+void LightGroupFilm::read(uint32_t group, const uint32_t* counts, uint32_t count, float* rgb) const {
+    auto clean = [](double v) { return is_finite(v) ? float(std::clamp(v, -3.4e38, 3.4e38)) : 0.f; };
+    for (uint64_t p = 0; p < m_pixels; ++p) {
+        const uint32_t c = counts ? counts[p] : count;
+        const double inv = c > 0 ? 1.0 / c : 0.0;
+        for (int k = 0; k < 3; ++k)
+            rgb[3 * p + k] = group < m_groups ? clean(m_sum[(p * m_groups + group) * 3 + k] * inv) : 0.f;
     }
 }
 

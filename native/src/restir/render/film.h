@@ -54,6 +54,23 @@ class LightPassFilm {
     std::vector<float> m_sum;
 };
 
+// Per-pixel Combined sums of each light group, allocated only when groups are requested.
+class LightGroupFilm {
+  public:
+    void resize(uint64_t num_pixels, uint32_t groups);  // 0 groups frees the buffer
+    uint32_t groups() const { return m_groups; }
+    void clear();
+    void add(uint64_t pixel, uint32_t group, const Vec3& rgb);  // ignores group >= groups()
+    void add_all(uint64_t pixel, const Vec3* per_group);       // groups() values
+    // Means into rgb like LightPassFilm::read; black for group >= groups().
+    void read(uint32_t group, const uint32_t* count_per_pixel, uint32_t count, float* rgb) const;
+
+  private:
+    uint64_t m_pixels = 0;
+    uint32_t m_groups = 0;
+    std::vector<float> m_sum;  // 3 per pixel and group
+};
+
 struct PixelSample {
     Vec3 rgb;
     float alpha = 1.f;
@@ -87,9 +104,9 @@ class Film {
     void read_light_pass(LightPass pass, float* rgb) const;
     // Light groups: `count` Combined sums per pixel (0 = off, which frees them); enabling clears.
     void enable_light_groups(uint32_t count);
-    uint32_t light_groups() const { return m_num_groups; }
+    uint32_t light_groups() const { return m_groups.groups(); }
     // Adds one sample's share per group (`count` values); call with add() for the same sample.
-    void add_groups(uint64_t pixel, const Vec3* per_group);
+    void add_groups(uint64_t pixel, const Vec3* per_group) { m_groups.add_all(pixel, per_group); }
     void read_light_group(uint32_t group, float* rgb) const;  // black for group >= count
 
   private:
@@ -100,8 +117,7 @@ class Film {
     std::vector<float> m_albedo;  // 3 per pixel
     std::vector<uint32_t> m_count;
     LightPassFilm m_passes;
-    uint32_t m_num_groups = 0;
-    std::vector<float> m_groups;  // 3 per pixel and group
+    LightGroupFilm m_groups;
 };
 
 }  // namespace restir

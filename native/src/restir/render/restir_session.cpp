@@ -100,7 +100,7 @@ void RestirSession::reset_accumulation() {
     std::fill(m_accum.begin(), m_accum.end(), 0.0);
     m_accum_count = 0;
     m_pass_film.clear();
-    std::fill(m_group_sum.begin(), m_group_sum.end(), 0.f);
+    m_group_film.clear();
 }
 
 void RestirSession::enable_light_groups(uint32_t count) {
@@ -118,8 +118,7 @@ void RestirSession::enable_light_groups(uint32_t count) {
     m_group_emit.shrink_to_fit();
     m_group_refl.assign(count ? n : 0, GroupSample{});
     m_group_refl.shrink_to_fit();
-    m_group_sum.assign(n * count * 3, 0.f);
-    m_group_sum.shrink_to_fit();
+    m_group_film.resize(n, count);
     std::fill(m_accum.begin(), m_accum.end(), 0.0);
     m_accum_count = 0;
     m_pass_film.clear();
@@ -132,16 +131,8 @@ void RestirSession::read_light_group(uint32_t group, float* rgb) const {
         m_reference->film().read_light_group(group, rgb);
         return;
     }
-    if (group >= m_num_groups || m_accum_count == 0) {
-        std::fill(rgb, rgb + 3 * n, 0.f);
-        return;
-    }
-    const double inv = 1.0 / m_accum_count;
-    for (uint64_t p = 0; p < n; ++p)
-        for (int k = 0; k < 3; ++k) {
-            const double v = double(m_group_sum[(p * m_num_groups + group) * 3 + k]) * inv;
-            rgb[3 * p + k] = is_finite(v) ? float(std::min(v, 3.0e38)) : 0.f;
-        }
+    if (group >= m_num_groups) std::fill(rgb, rgb + 3 * n, 0.f);
+    else m_group_film.read(group, nullptr, m_accum_count, rgb);
 }
 
 void RestirSession::enable_light_passes(bool on) {
@@ -282,22 +273,12 @@ FrameStats RestirSession::render_frame_impl() {
             for (uint64_t i = 0; i < n; ++i) m_accum[i] += m_color[i];
             if (m_pass_film.enabled())
                 for (uint64_t p = 0; p < n / 4; ++p) m_pass_film.add(p, m_pass_frame[p]);
-            if (m_num_groups > 0) {
-                const uint32_t G = m_num_groups;
+            if (m_num_groups > 0)
                 for (uint64_t p = 0; p < n / 4; ++p) {
-                    float* sum = &m_group_sum[p * G * 3];
-                    for (uint32_t g = 0; g < G; ++g) {
-                        const Vec3 e = ensure_finite(m_group_emit[p * G + g]);
-                        sum[3 * g] += e.x; sum[3 * g + 1] += e.y; sum[3 * g + 2] += e.z;
-                    }
+                    m_group_film.add_all(p, &m_group_emit[p * m_num_groups]);
                     const GroupSample& r = m_group_refl[p];
-                    if (r.group >= 0 && uint32_t(r.group) < G) {
-                        const Vec3 c = ensure_finite(r.rgb);
-                        float* d = sum + 3 * r.group;
-                        d[0] += c.x; d[1] += c.y; d[2] += c.z;
-                    }
+                    if (r.group >= 0) m_group_film.add(p, uint32_t(r.group), r.rgb);
                 }
-            }
             ++m_accum_count;
         }
     }

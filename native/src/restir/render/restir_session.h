@@ -279,7 +279,7 @@ class RestirSession {
     uint32_t m_num_groups = 0;
     std::vector<Vec3> m_group_emit;
     std::vector<GroupSample> m_group_refl;
-    std::vector<float> m_group_sum;
+    LightGroupFilm m_group_film;  // the sums of every finished frame
     std::unique_ptr<ReferenceRenderer> m_reference;
     std::atomic<bool> m_cancel{false};
     std::atomic<bool> m_busy{false};
