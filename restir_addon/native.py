@@ -47,7 +47,7 @@ def _vec3(v):
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-_MATERIAL_KINDS = ("PRINCIPLED", "DIFFUSE", "EMISSION")
+_MATERIAL_KINDS = ("PRINCIPLED", "DIFFUSE", "EMISSION", "GLOSSY")
 _LIGHT_TYPES = ("POINT", "SPOT", "RECT", "DISK", "SUN")
 
 
@@ -68,6 +68,7 @@ def _material(rn, md, tex_ids=None):
     m.base_color = _vec3(md.base_color)
     m.metallic = float(md.metallic)
     m.roughness = float(md.roughness)
+    m.diffuse_roughness = float(getattr(md, "diffuse_roughness", 0.0))
     m.ior = float(md.ior)
     m.specular_ior_level = float(md.specular_ior_level)
     m.specular_tint = _vec3(md.specular_tint)

@@ -84,15 +84,18 @@ class InstanceData:
 @dataclass
 class MaterialData:
     name: str
-    kind: str = "PRINCIPLED"     # PRINCIPLED | DIFFUSE | EMISSION
+    kind: str = "PRINCIPLED"     # PRINCIPLED | DIFFUSE | EMISSION | GLOSSY (Glossy BSDF node)
     base_color: Vec3 = (0.8, 0.8, 0.8)
     metallic: float = 0.0
-    roughness: float = 0.5
+    roughness: float = 0.5        # GGX roughness (Principled, Glossy)
+    # Oren-Nayar roughness of the diffuse lobe: Diffuse BSDF "Roughness", Principled "Diffuse
+    # Roughness" (0 = Lambert).
+    diffuse_roughness: float = 0.0
     ior: float = 1.5
     specular_ior_level: float = 0.5
     specular_tint: Vec3 = (1.0, 1.0, 1.0)
     emission: Vec3 = (0.0, 0.0, 0.0)
-    # Principled "Distribution": MULTI_GGX (Blender 4.x default, energy-compensated) | GGX (single
+    # Principled / Glossy "Distribution": MULTI_GGX (Blender 4.x default, energy-compensated) | GGX (single
     # scattering, the default of Blender 2.8-3.x files); native MaterialDesc.microfacet.
     distribution: str = "MULTI_GGX"
     # Image textures on inputs (export/texture.py TextureSlot), None = the constant above.

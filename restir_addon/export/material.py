@@ -68,18 +68,19 @@ def use_material_options(options):
 
 def apply_overrides(materials, options):
     """Copies of `materials` with the roughness/metalness overrides applied to Principled BSDFs
-    (Diffuse BSDFs and emitters have no such inputs; the inputs are never mutated)."""
+    and the roughness override to Glossy BSDFs (Diffuse BSDFs and emitters have no such inputs;
+    the inputs are never mutated)."""
     if options.roughness is None and options.metallic is None:
         return list(materials)
     out = []
     for m in materials:
-        if m.kind == "PRINCIPLED":
+        if m.kind in ("PRINCIPLED", "GLOSSY"):
             changes = {}
             # An override replaces the input, texture included.
             if options.roughness is not None:
                 changes["roughness"] = options.roughness
                 changes["roughness_tex"] = None
-            if options.metallic is not None:
+            if options.metallic is not None and m.kind == "PRINCIPLED":
                 changes["metallic"] = options.metallic
                 changes["metallic_tex"] = None
             m = dataclasses.replace(m, **changes)
@@ -287,6 +288,7 @@ def _principled(node, issues, groups):
     m.metallic = clamp(finite_or(metallic, 0.0), 0.0, 1.0)
     rough, m.roughness_tex = tex("Roughness", False, 0.5)
     m.roughness = clamp(finite_or(rough, 0.5), 0.0, 1.0)
+    m.diffuse_roughness = num("Diffuse Roughness", 0.0, 0.0, 1.0)
     m.ior = num("IOR", 1.5, 1.0, 100.0)
     m.specular_ior_level = num("Specular IOR Level", 0.5, 0.0, 1e3)
     m.specular_tint = tuple(max(0.0, x) for x in col("Specular Tint", (1.0, 1.0, 1.0)))
@@ -310,11 +312,43 @@ def _principled(node, issues, groups):
     return m
 
 
+def _normal_input(node, issues):
+    normal = node.inputs.get("Normal")
+    if normal is not None and normal.is_linked and _OPTIONS.get().normal_map_scale > 0.0:
+        issues.add("normal/bump mapping not supported (using the mesh's shading normal)")
+
+
 def _diffuse(node, issues, groups):
     m = MaterialData(name="", kind="DIFFUSE")
     color, m.base_color_tex = _textured_input(node, "Color", True, issues, groups)
     m.base_color = _clamp_color(color)
     m.roughness = 1.0
+    # Roughness > 0 is Cycles' Oren-Nayar (energy-preserving since Blender 4.3).
+    m.diffuse_roughness = clamp(
+        finite_or(_input_value(node, "Roughness", False, issues, groups), 0.0), 0.0, 1.0)
+    _normal_input(node, issues)
+    return m
+
+
+# Glossy BSDF "Distribution" -> the lobe the core renders it with (None: exact).
+_GLOSSY_DISTRIBUTIONS = {"GGX": "GGX", "MULTI_GGX": "MULTI_GGX"}
+
+
+def _glossy(node, issues, groups):
+    """Glossy BSDF (ShaderNodeBsdfAnisotropic): one GGX lobe, colour as constant Fresnel."""
+    m = MaterialData(name="", kind="GLOSSY", metallic=0.0)
+    color, m.base_color_tex = _textured_input(node, "Color", True, issues, groups)
+    m.base_color = _clamp_color(color)
+    rough, m.roughness_tex = _textured_input(node, "Roughness", False, issues, groups)
+    m.roughness = clamp(finite_or(rough, 0.5), 0.0, 1.0)
+    dist = getattr(node, "distribution", "MULTI_GGX")
+    m.distribution = _GLOSSY_DISTRIBUTIONS.get(dist, "GGX")
+    if dist not in _GLOSSY_DISTRIBUTIONS:
+        issues.add(f"Glossy BSDF distribution '{dist}' not supported (rendered as GGX)")
+    aniso = node.inputs.get("Anisotropy")
+    if aniso is not None and (aniso.is_linked or abs(finite_or(aniso.default_value, 0.0)) > 1e-6):
+        issues.add("Glossy BSDF 'Anisotropy' not supported (rendered isotropic)")
+    _normal_input(node, issues)
     return m
 
 
@@ -359,7 +393,11 @@ def _mix(a, b, fac, issues):
         out.emission = emission
         if surf.base_color_tex is not None and w < 1.0:
             issues.add("Mix Shader weight on a textured base colour not applied")
-        if surf.kind != "DIFFUSE" and w < 1.0:
+        # A colour scale is exact for a lobe linear in its colour: Lambert and single-scatter
+        # Glossy; the energy compensation of the others depends on the colour itself.
+        exact = (surf.kind == "DIFFUSE" and surf.diffuse_roughness == 0.0) or (
+            surf.kind == "GLOSSY" and surf.distribution == "GGX")
+        if not exact and w < 1.0:
             issues.add("Mix Shader of emission and BSDF approximated (the BSDF's colour "
                        f"scaled by {format_value(w)})")
         return out
@@ -400,6 +438,8 @@ def _shader(socket, issues, groups=(), depth=0):
         return _principled(node, issues, groups)
     if idn == "ShaderNodeBsdfDiffuse":
         return _diffuse(node, issues, groups)
+    if idn == "ShaderNodeBsdfAnisotropic":
+        return _glossy(node, issues, groups)
     if idn == "ShaderNodeEmission":
         return _emission_shader(node, issues, groups)
     if idn == "ShaderNodeHoldout":
@@ -418,7 +458,7 @@ def _shader(socket, issues, groups=(), depth=0):
         if a is None or b is None:
             return a or b
         return _add(a, b, issues)
-    # Anything else (Glossy, Glass, Toon, ...): keep its colour on a grey-default Principled.
+    # Anything else (Glass, Toon, Sheen, ...): keep its colour on a grey-default Principled.
     m = MaterialData(name="", kind="PRINCIPLED")
     for name in ("Color", "Base Color"):
         if node.inputs.get(name) is not None:

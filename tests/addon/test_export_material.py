@@ -153,16 +153,102 @@ def test_one_warning_per_material_across_objects(scene):
 
 
 def test_unsupported_shader_keeps_colour():
-    m = bpy.data.materials.new("Gloss")
+    m = bpy.data.materials.new("Toon")
     nt = m.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
-    g = nt.nodes.new("ShaderNodeBsdfGlossy")
+    g = nt.nodes.new("ShaderNodeBsdfToon")
     g.inputs["Color"].default_value = (0.9, 0.8, 0.7, 1)
     nt.links.new(g.outputs[0], out.inputs["Surface"])
     md, w = _convert(m)
     assert md.kind == "PRINCIPLED" and md.base_color == pytest.approx((0.9, 0.8, 0.7))
-    assert len(w) == 1 and "Glossy" in w.messages[0]
+    assert len(w) == 1 and "Toon" in w.messages[0]
+
+
+def _single_node_material(name, idname):
+    m = bpy.data.materials.new(name)
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    node = nt.nodes.new(idname)
+    nt.links.new(node.outputs[0], out.inputs["Surface"])
+    return m, node
+
+
+def test_glossy_bsdf_values_reach_the_native_material():
+    from restir_addon.native import _material, module
+    rn = module()
+    m, g = _single_node_material("Glossy", "ShaderNodeBsdfGlossy")
+    g.inputs["Color"].default_value = (0.9, 0.8, 0.7, 1)
+    g.inputs["Roughness"].default_value = 0.3
+    md, w = _convert(m)
+    assert md.kind == "GLOSSY" and md.distribution == "MULTI_GGX" and not w
+    assert md.base_color == pytest.approx((0.9, 0.8, 0.7)) and md.roughness == pytest.approx(0.3)
+    nm = _material(rn, md)
+    assert nm.kind == rn.MaterialKind.GLOSSY and nm.microfacet == rn.MicrofacetModel.MULTI_GGX
+    assert nm.roughness == pytest.approx(0.3)
+    g.distribution = "GGX"
+    md, w = _convert(m)
+    assert md.distribution == "GGX" and not w
+    assert _material(rn, md).microfacet == rn.MicrofacetModel.GGX
+
+
+@pytest.mark.parametrize("dist", ["BECKMANN", "ASHIKHMIN_SHIRLEY"])
+def test_glossy_distributions_without_a_model_warn_and_use_ggx(dist):
+    m, g = _single_node_material("G" + dist, "ShaderNodeBsdfGlossy")
+    g.distribution = dist
+    md, w = _convert(m)
+    assert md.kind == "GLOSSY" and md.distribution == "GGX"
+    assert len(w) == 1 and dist in w.messages[0] and "GGX" in w.messages[0]
+
+
+def test_glossy_anisotropy_and_normal_warn():
+    m, g = _single_node_material("GA", "ShaderNodeBsdfGlossy")
+    g.inputs["Anisotropy"].default_value = 0.5
+    md, w = _convert(m)
+    assert md.kind == "GLOSSY" and len(w) == 1 and "Anisotropy" in w.messages[0]
+    g.inputs["Anisotropy"].default_value = 0.0
+    bump = m.node_tree.nodes.new("ShaderNodeBump")
+    m.node_tree.links.new(bump.outputs[0], g.inputs["Normal"])
+    md, w = _convert(m)
+    assert len(w) == 1 and "normal/bump" in w.messages[0]
+
+
+def test_diffuse_roughness_reaches_the_native_material():
+    from restir_addon.native import _material, module
+    rn = module()
+    m, d = _single_node_material("Rough", "ShaderNodeBsdfDiffuse")
+    md, w = _convert(m)
+    assert md.diffuse_roughness == 0.0 and not w  # Blender's default: Lambert
+    d.inputs["Roughness"].default_value = 0.7
+    md, w = _convert(m)
+    assert md.kind == "DIFFUSE" and md.diffuse_roughness == pytest.approx(0.7) and not w
+    assert _material(rn, md).diffuse_roughness == pytest.approx(0.7)
+    d.inputs["Roughness"].default_value = 5.0  # the socket allows only [0, 1]; clamp anyway
+    assert 0.0 <= _convert(m)[0].diffuse_roughness <= 1.0
+    p_mat, p = _principled_material("PRough")
+    p.inputs["Diffuse Roughness"].default_value = 0.4
+    md, w = _convert(p_mat)
+    assert md.kind == "PRINCIPLED" and md.diffuse_roughness == pytest.approx(0.4) and not w
+
+
+def test_mix_of_emission_and_rough_diffuse_warns():
+    # The Oren-Nayar multiple-scattering term is not linear in the colour: scaling it by the
+    # Mix weight is an approximation, said so (Lambert stays exact, test below).
+    m = bpy.data.materials.new("MixRough")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    mix.inputs["Fac"].default_value = 0.25
+    e = nt.nodes.new("ShaderNodeEmission")
+    d = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    d.inputs["Roughness"].default_value = 0.5
+    nt.links.new(d.outputs[0], mix.inputs[1])
+    nt.links.new(e.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    md, w = _convert(m)
+    assert md.kind == "DIFFUSE" and len(w) == 1 and "approximated" in w.messages[0]
 
 
 def test_mix_of_emission_and_diffuse():

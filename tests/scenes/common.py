@@ -141,11 +141,11 @@ def _empty_material(name):
     return m, out
 
 
-def mat_diffuse(name="Diffuse", color=(0.8, 0.8, 0.8)):
+def mat_diffuse(name="Diffuse", color=(0.8, 0.8, 0.8), roughness=0.0):
     m, out = _empty_material(name)
     n = m.node_tree.nodes.new("ShaderNodeBsdfDiffuse")
     n.inputs["Color"].default_value = (*color, 1.0)
-    n.inputs["Roughness"].default_value = 0.0  # Lambert
+    n.inputs["Roughness"].default_value = roughness  # 0: Lambert, else Oren-Nayar
     m.node_tree.links.new(n.outputs["BSDF"], out.inputs["Surface"])
     m.diffuse_color = (*color, 1.0)
     return m
@@ -153,16 +153,27 @@ def mat_diffuse(name="Diffuse", color=(0.8, 0.8, 0.8)):
 
 def mat_principled(name="Principled", base=(0.8, 0.8, 0.8), roughness=0.45, metallic=0.0,
                    ior=1.5, emission=(0.0, 0.0, 0.0), emission_strength=0.0,
-                   distribution="MULTI_GGX"):
+                   distribution="MULTI_GGX", diffuse_roughness=0.0):
     m, out = _empty_material(name)
     n = m.node_tree.nodes.new("ShaderNodeBsdfPrincipled")
     n.distribution = distribution
+    n.inputs["Diffuse Roughness"].default_value = diffuse_roughness
     n.inputs["Base Color"].default_value = (*base, 1.0)
     n.inputs["Roughness"].default_value = roughness
     n.inputs["Metallic"].default_value = metallic
     n.inputs["IOR"].default_value = ior
     n.inputs["Emission Color"].default_value = (*emission, 1.0)
     n.inputs["Emission Strength"].default_value = emission_strength
+    m.node_tree.links.new(n.outputs["BSDF"], out.inputs["Surface"])
+    return m
+
+
+def mat_glossy(name="Glossy", color=(0.8, 0.8, 0.8), roughness=0.5, distribution="MULTI_GGX"):
+    m, out = _empty_material(name)
+    n = m.node_tree.nodes.new("ShaderNodeBsdfGlossy")  # ShaderNodeBsdfAnisotropic since 4.0
+    n.distribution = distribution
+    n.inputs["Color"].default_value = (*color, 1.0)
+    n.inputs["Roughness"].default_value = roughness
     m.node_tree.links.new(n.outputs["BSDF"], out.inputs["Surface"])
     return m
 

@@ -28,7 +28,7 @@ from . import analytic as an
 from .common import (
     DEFAULT_FILTER, add_box, add_grid_points, add_icosphere, add_light, add_ortho_camera,
     add_persp_camera, add_plane, add_sphere, link, look_at_matrix, mat_diffuse, mat_emission,
-    mat_principled, new_scene, set_meta, set_world_environment, standard_stage, synthetic_hdri,
+    mat_glossy, mat_principled, new_scene, set_meta, set_world_environment, standard_stage, synthetic_hdri,
     write_exr,
 )
 
@@ -427,6 +427,25 @@ def mat_principled_ggx_furnace():
                                                      roughness=rough, distribution="GGX"))
     add_ortho_camera(sc, location=(0.0, 0.0, 2.0), ortho_scale=2.3)
     return sc
+
+
+@scene("mat_glossy", spp=32, tags=("material", "glossy"))
+def mat_glossy_scene():
+    """Glossy BSDF spheres: gold Multiscatter GGX r0.25, white Multiscatter r0.8, blue GGX r0.5."""
+    return _material_scene(lambda: [
+        mat_glossy("GlossGold", color=(1.0, 0.78, 0.34), roughness=0.25),
+        mat_glossy("GlossWhite", color=(0.9, 0.9, 0.9), roughness=0.8),
+        mat_glossy("GlossBlue", color=(0.3, 0.5, 0.9), roughness=0.5, distribution="GGX")])
+
+
+@scene("mat_diffuse_rough", spp=32, tags=("material",))
+def mat_diffuse_rough_scene():
+    """Oren-Nayar: Diffuse BSDF roughness 0.5 (white) and 1.0 (red), Principled Diffuse
+    Roughness 1.0 (green dielectric r0.5)."""
+    return _material_scene(lambda: [
+        mat_diffuse("RoughWhite", (0.9, 0.9, 0.9), roughness=0.5),
+        mat_diffuse("RoughRed", (0.8, 0.15, 0.1), roughness=1.0),
+        mat_principled("RoughGreen", base=(0.15, 0.7, 0.2), roughness=0.5, diffuse_roughness=1.0)])
 
 
 @scene("mat_emission", spp=32, tags=("material", "emission"))

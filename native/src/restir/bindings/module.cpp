@@ -149,7 +149,8 @@ NB_MODULE(_restir_native, m) {
     nb::enum_<MaterialKind>(m, "MaterialKind")
         .value("PRINCIPLED", MaterialKind::Principled)
         .value("DIFFUSE", MaterialKind::Diffuse)
-        .value("EMISSION", MaterialKind::Emission);
+        .value("EMISSION", MaterialKind::Emission)
+        .value("GLOSSY", MaterialKind::Glossy);
     nb::enum_<MicrofacetModel>(m, "MicrofacetModel")
         .value("MULTI_GGX", MicrofacetModel::MultiGGX)
         .value("GGX", MicrofacetModel::GGX);
@@ -219,6 +220,7 @@ NB_MODULE(_restir_native, m) {
         .RESTIR_VEC3_PROP(MaterialDesc, base_color)
         .def_rw("metallic", &MaterialDesc::metallic)
         .def_rw("roughness", &MaterialDesc::roughness)
+        .def_rw("diffuse_roughness", &MaterialDesc::diffuse_roughness)
         .def_rw("ior", &MaterialDesc::ior)
         .def_rw("specular_ior_level", &MaterialDesc::specular_ior_level)
         .RESTIR_VEC3_PROP(MaterialDesc, specular_tint)

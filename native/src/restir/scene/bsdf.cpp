@@ -2,6 +2,7 @@
 #include "restir/scene/bsdf.h"
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 
 #include "restir/core/sampling.h"
@@ -85,6 +86,16 @@ float ggx_reflect_eval(float alpha, Vec3 wo, Vec3 wi, float* pdf) {
     return value;
 }
 
+float oren_nayar_g(float cos_t) {
+    // Fujii's closed form of the B term's directional integral; its tan(theta) factor is
+    // unstable at grazing angles, where the first-order expansion is exact to 1e-6.
+    if (cos_t < 1e-6f) return (0.5f * k_pi - 2.f / 3.f) - cos_t;
+    const float sin_t = safe_sqrt(1.f - cos_t * cos_t);
+    const float theta = std::acos(clampf(cos_t, -1.f, 1.f));
+    return sin_t * (theta - 2.f / 3.f - sin_t * cos_t) +
+           (2.f / 3.f) * (sin_t / cos_t) * (1.f - sin_t * sin_t * sin_t);
+}
+
 // ---- Materials ----------------------------------------------------------------------------------
 
 namespace {
@@ -130,6 +141,43 @@ void fill_albedo_tables(float alpha, float eta, float* dielectric, float* ggx) {
     }
 }
 
+// Cosine-weighted average 2 int E(mu) mu dmu of a table over x = sqrt(mu): 4 int E x^3 dx
+// (trapezoid rule), so that a table and its average always agree.
+template <class Fn>
+double table_average(Fn value_at_x) {
+    double avg = 0.0;
+    const int n = k_albedo_table_size - 1;
+    for (int i = 0; i <= n; ++i) {
+        const double x = double(i) / n;
+        const double wgt = (i == 0 || i == n) ? 0.5 / n : 1.0 / n;
+        avg += 4.0 * x * x * x * value_at_x(i, x) * wgt;
+    }
+    return avg;
+}
+
+// The F = 1 albedo rows at the textured-roughness nodes (k_albedo_table_size floats per node)
+// and their averages: they do not depend on the material, so they are computed once per process.
+struct GgxRoughRows {
+    std::vector<float> rows;
+    float avg[k_rough_nodes] = {};
+};
+const GgxRoughRows& ggx_rough_rows() {
+    static const GgxRoughRows t = [] {
+        GgxRoughRows r;
+        r.rows.resize(size_t(k_albedo_table_size * k_rough_nodes));
+        for (int n = 0; n < k_rough_nodes; ++n) {
+            const float rough = float(n) / float(k_rough_nodes - 1);
+            const float alpha = std::max(rough * rough, k_min_alpha);
+            float* row = r.rows.data() + size_t(n) * k_albedo_table_size;
+            for (int i = 0; i < k_albedo_table_size; ++i)
+                row[i] = lobe_albedo(alpha, table_coord(i), [](float) { return 1.f; });
+            r.avg[n] = float(table_average([row](int i, double) { return double(row[i]); }));
+        }
+        return r;
+    }();
+    return t;
+}
+
 float sanitize_unit(float v, float fallback) { return is_finite(v) ? clampf(v, 0.f, 1.f) : fallback; }
 Vec3 sanitize_color(Vec3 c) {
     auto f = [](float v) { return is_finite(v) ? std::max(v, 0.f) : 0.f; };
@@ -150,7 +198,9 @@ Material make_material(const MaterialDesc& in) {
     d.roughness = sanitize_unit(d.roughness, 0.5f);
     d.specular_ior_level = is_finite(d.specular_ior_level) ? std::max(d.specular_ior_level, 0.f) : 0.5f;
     d.ior = (is_finite(d.ior) && d.ior >= 1.f) ? d.ior : 1.5f;
-    if (d.kind == MaterialKind::Diffuse) { d.metallic = 0.f; }
+    d.diffuse_roughness = sanitize_unit(d.diffuse_roughness, 0.f);
+    if (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy) d.metallic = 0.f;
+    if (d.kind == MaterialKind::Glossy) d.diffuse_roughness = 0.f;  // no diffuse lobe
     m.emissive = !is_black(d.emission);
     m.has_bsdf = d.kind != MaterialKind::Emission;
     m.alpha = std::max(d.roughness * d.roughness, k_min_alpha);
@@ -162,55 +212,49 @@ Material make_material(const MaterialDesc& in) {
     m.eta = (1.f + sf0) / (1.f - sf0);
 
     // Textured inputs: the texture ids are checked against the scene's table by Scene::commit().
-    if (d.kind == MaterialKind::Diffuse) d.metallic_tex.texture = -1;  // no such input
+    if (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy) d.metallic_tex.texture = -1;  // no such input
     if (d.kind == MaterialKind::Emission) d.base_color_tex = d.roughness_tex = d.metallic_tex = TextureRef();
     m.textured = d.base_color_tex.active() || d.roughness_tex.active() || d.metallic_tex.active();
 
-    if (m.has_bsdf && d.kind == MaterialKind::Principled) {
+    // Oren-Nayar (Cycles' bsdf_oren_nayar_setup): sigma below 1e-5 is Lambert there too.
+    if (m.has_bsdf && d.diffuse_roughness >= 1e-5f &&
+        (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Principled)) {
+        const float sigma = d.diffuse_roughness;
+        m.on_a = 1.f / (k_pi + sigma * (0.5f * k_pi - 2.f / 3.f));
+        m.on_b = sigma * m.on_a;
+    }
+
+    const bool glossy = d.kind == MaterialKind::Glossy;
+    if (m.has_bsdf && (d.kind == MaterialKind::Principled || glossy)) {
         const float eta = m.eta;
         fill_albedo_tables(m.alpha, eta, m.dielectric_albedo, m.ggx_albedo);
         if (d.roughness_tex.active()) {
-            // The F = 1 rows do not depend on the material: computed once per process.
-            static const std::vector<float> ggx_rows = [] {
-                std::vector<float> rows(size_t(k_albedo_table_size * k_rough_nodes));
-                for (int r = 0; r < k_rough_nodes; ++r) {
-                    const float rough = float(r) / float(k_rough_nodes - 1);
-                    const float alpha = std::max(rough * rough, k_min_alpha);
-                    for (int i = 0; i < k_albedo_table_size; ++i)
-                        rows[size_t(r) * k_albedo_table_size + i] = lobe_albedo(alpha, table_coord(i), [](float) { return 1.f; });
-                }
-                return rows;
-            }();
+            const GgxRoughRows& ggx = ggx_rough_rows();
             m.rough_tables.resize(size_t(2 * k_albedo_table_size * k_rough_nodes));
             for (int r = 0; r < k_rough_nodes; ++r) {
                 const float rough = float(r) / float(k_rough_nodes - 1);
                 const float alpha = std::max(rough * rough, k_min_alpha);
                 float* row = m.rough_tables.data() + size_t(r) * 2 * k_albedo_table_size;
+                const float* ggx_row = ggx.rows.data() + size_t(r) * k_albedo_table_size;
                 for (int i = 0; i < k_albedo_table_size; ++i) {
-                    row[i] = lobe_albedo(alpha, table_coord(i), [eta](float c) { return fresnel_dielectric(c, eta); });
-                    row[k_albedo_table_size + i] = ggx_rows[size_t(r) * k_albedo_table_size + i];
+                    // Glossy has no dielectric layer: its rows stay zero.
+                    row[i] = glossy ? 0.f : lobe_albedo(alpha, table_coord(i), [eta](float c) { return fresnel_dielectric(c, eta); });
+                    row[k_albedo_table_size + i] = ggx_row[i];
                 }
             }
         }
-        // Cosine-weighted averages 2 int E(mu) mu dmu; with mu = x^2 this is 4 int E x^3 dx.
-        double avg = 0.0, favg = 0.0;
-        const int n = k_albedo_table_size - 1;
-        for (int i = 0; i <= n; ++i) {  // trapezoid rule over x in [0, 1]
-            const double x = double(i) / n;
-            const double wgt = (i == 0 || i == n) ? 0.5 / n : 1.0 / n;
-            avg += 4.0 * x * x * x * m.ggx_albedo[i] * wgt;
-            favg += 4.0 * x * x * x * fresnel_dielectric(float(x * x), eta) * wgt;
-        }
-        m.ggx_albedo_avg = float(avg);
-        m.dielectric_fresnel_avg = float(favg);
+        m.ggx_albedo_avg = float(table_average([&m](int i, double) { return double(m.ggx_albedo[i]); }));
+        m.dielectric_fresnel_avg =
+            float(table_average([eta](int, double x) { return double(fresnel_dielectric(float(x * x), eta)); }));
     }
     return m;
 }
 
 Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
-    : m_mat(&m), m_base(m.desc.base_color), m_alpha(m.alpha), m_metallic(m.desc.metallic), m_ng(n_geom) {
+    : m_mat(&m), m_base(m.desc.base_color), m_alpha(m.alpha), m_metallic(m.desc.metallic),
+      m_rough(m.desc.roughness), m_ng(n_geom) {
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
-    if (m.desc.kind == MaterialKind::Principled) {
+    if (m.desc.kind == MaterialKind::Principled || m.desc.kind == MaterialKind::Glossy) {
         m_e_ggx = table_lookup(m.ggx_albedo, m_wo_local.z);
         m_e_diel = table_lookup(m.dielectric_albedo, m_wo_local.z);
     }
@@ -223,10 +267,12 @@ Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, 
     const MaterialDesc& d = m.desc;
     m_base = vmin(sanitize_color(in.base_color), Vec3(1.f));
     const float rough = sanitize_unit(in.roughness, d.roughness);
-    m_metallic = d.kind == MaterialKind::Diffuse ? 0.f : sanitize_unit(in.metallic, d.metallic);
+    m_metallic = (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy) ? 0.f
+                                                                                      : sanitize_unit(in.metallic, d.metallic);
     m_alpha = std::max(rough * rough, k_min_alpha);
+    m_rough = rough;
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
-    if (d.kind == MaterialKind::Principled) {
+    if (d.kind == MaterialKind::Principled || d.kind == MaterialKind::Glossy) {
         const float cos_o = m_wo_local.z;
         if (m.rough_tables.size() == size_t(2 * k_albedo_table_size * k_rough_nodes)) {
             // Linear in roughness between the two nearest tabulated roughness values.
@@ -283,22 +329,45 @@ bool Bsdf::init_frame(Vec3 wo, Vec3 n_shading) {
     // that lit a smooth mesh's silhouettes with the flat facet's cosine, unlike Cycles.
     m_frame = Frame::from_normal(n_shading);
     const bool same = n_shading.x == m_ng.x && n_shading.y == m_ng.y && n_shading.z == m_ng.z;
-    const Vec3 n_spec = (m_mat->desc.kind == MaterialKind::Principled && !same)
+    const bool has_glossy = m_mat->desc.kind == MaterialKind::Principled || m_mat->desc.kind == MaterialKind::Glossy;
+    const Vec3 n_spec = (has_glossy && !same)
                             ? valid_specular_normal(m_ng, wo, n_shading)
                             : n_shading;
     m_spec_frame = Frame::from_normal(n_spec);
     m_wo_local = m_spec_frame.to_local(wo);
+    m_wo = wo;
     return is_finite(m_wo_local) && is_finite(m_frame.n);
 }
 
 void Bsdf::init_weights() {
     const MaterialDesc& d = m_mat->desc;
+    m_w_dielectric = 0.f;
+    m_w_metal = 0.f;
     if (d.kind == MaterialKind::Diffuse) {
         m_w_diffuse = m_base;
-        m_w_dielectric = 0.f;
-        m_w_metal = 0.f;
         m_p_diffuse = 1.f;
         m_valid = !::restir::is_black(m_w_diffuse);
+        init_oren_nayar();
+        return;
+    }
+    if (d.kind == MaterialKind::Glossy) {
+        // One GGX lobe with the colour as a constant Fresnel (Cycles' Glossy BSDF); zero for a
+        // viewer below its normal, like every microfacet lobe there.
+        m_w_diffuse = Vec3(0.f);
+        m_p_diffuse = 0.f;
+        if (!(m_wo_local.z > 0.f)) return;
+        if (d.microfacet == MicrofacetModel::MultiGGX) {
+            const float e = std::max(m_e_ggx, 1e-3f);
+            const float e_avg = glossy_e_avg();
+            auto comp = [&](float c) {
+                const float f_ms = c * e_avg / std::max(1.f - c * (1.f - e_avg), 1e-6f);
+                return c * (1.f + f_ms * (1.f - e) / e);
+            };
+            m_w_glossy = Vec3(comp(m_base.x), comp(m_base.y), comp(m_base.z));
+        } else {
+            m_w_glossy = m_base;
+        }
+        m_valid = !::restir::is_black(m_w_glossy);
         return;
     }
     if (!(m_wo_local.z > 0.f)) {
@@ -309,6 +378,7 @@ void Bsdf::init_weights() {
         m_w_diffuse = m_base * ((1.f - m_metallic) * std::max(0.f, 1.f - m_e_diel * luminance(d.specular_tint)));
         m_p_diffuse = 1.f;
         m_valid = !::restir::is_black(m_w_diffuse);
+        init_oren_nayar();
         return;
     }
     const Vec3 f_metal_avg = m_base + (Vec3(1.f) - m_base) * (1.f / 21.f);
@@ -338,6 +408,32 @@ void Bsdf::init_weights() {
     if (!(tot > 0.f)) return;
     m_p_diffuse = diff_est / tot;
     m_valid = true;
+    init_oren_nayar();
+}
+
+void Bsdf::init_oren_nayar() {
+    const Material& m = *m_mat;
+    if (!(m.on_b > 0.f)) return;
+    // Cycles' multiple-scattering term without its (1 - E(wi)) factor: Ems (1 - E(wo)), with
+    // Ems from the base colour (not the layer weight) and E(mu) = a pi + b G(mu).
+    const float e_avg = m.on_a * k_pi + ((2.f * k_pi - 5.6f) / 3.f) * m.on_b;
+    const float nv = std::max(dot(m_frame.n, m_wo), 0.f);
+    const float e_v = m.on_a * k_pi + m.on_b * oren_nayar_g(nv);
+    auto ems = [e_avg](float c) {
+        c = clampf(c, 0.f, 1.f);
+        return k_inv_pi * c * c * (e_avg / (1.f - e_avg)) / (1.f - c * (1.f - e_avg));
+    };
+    m_on_ms = Vec3(ems(m_base.x), ems(m_base.y), ems(m_base.z)) * (1.f - e_v);
+}
+
+float Bsdf::glossy_e_avg() const {
+    const Material& m = *m_mat;
+    if (m.rough_tables.empty()) return m.ggx_albedo_avg;
+    const GgxRoughRows& ggx = ggx_rough_rows();
+    const float x = clampf(m_rough, 0.f, 1.f) * float(k_rough_nodes - 1);
+    const int i0 = std::clamp(int(x), 0, k_rough_nodes - 2);
+    const float f = clampf(x - float(i0), 0.f, 1.f);
+    return ggx.avg[i0] * (1.f - f) + ggx.avg[i0 + 1] * f;
 }
 
 BsdfEval Bsdf::eval(Vec3 wi) const {
@@ -349,12 +445,24 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
     const float cos_d = dot(wi, m_frame.n);
     float pdf_diffuse = 0.f;
     if (cos_d > 0.f) {
-        r.diffuse = m_w_diffuse * (cos_d * k_inv_pi);
+        const Material& m = *m_mat;
+        if (m.on_b > 0.f) {
+            // Fujii's Oren-Nayar, as Cycles' bsdf_oren_nayar_get_intensity: the viewer's cosine is
+            // clamped, not tested (a bumped normal may face away from it).
+            const float nv = std::max(dot(m_frame.n, m_wo), 0.f);
+            float t = dot(wi, m_wo) - cos_d * nv;
+            if (t > 0.f) t /= std::max(cos_d, nv) + FLT_MIN;
+            const float e_l = m.on_a * k_pi + m.on_b * oren_nayar_g(cos_d);
+            r.diffuse = m_w_diffuse * (cos_d * (m.on_a + m.on_b * t)) + (m_w_diffuse * m_on_ms) * (cos_d * (1.f - e_l));
+        } else {
+            r.diffuse = m_w_diffuse * (cos_d * k_inv_pi);
+        }
         pdf_diffuse = cosine_hemisphere_pdf_sa(cos_d);
     }
     float pdf_spec = 0.f;
     const MaterialDesc& d = m_mat->desc;
-    if (d.kind == MaterialKind::Principled && (m_w_dielectric > 0.f || m_w_metal > 0.f)) {
+    const bool glossy = d.kind == MaterialKind::Glossy;
+    if ((d.kind == MaterialKind::Principled && (m_w_dielectric > 0.f || m_w_metal > 0.f)) || glossy) {
         const Vec3 wil = m_spec_frame.to_local(wi);
         const Vec3 wol = m_wo_local;
         const float spec = wil.z > 0.f ? ggx_reflect_eval(m_alpha, wol, wil, &pdf_spec) : 0.f;
@@ -363,7 +471,7 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
         if (spec > 0.f && cos_d >= 0.f) {
             const Vec3 h = safe_normalize(wol + wil);
             const float woh = dot(wol, h);
-            Vec3 s(0.f);
+            Vec3 s = m_w_glossy;  // zero unless Glossy
             if (m_w_dielectric > 0.f)
                 s += d.specular_tint * (fresnel_dielectric(woh, m_mat->eta) * m_w_dielectric);
             if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, m_base, d.specular_tint) * m_w_metal;
@@ -407,18 +515,20 @@ Vec3 Bsdf::albedo() const {
     if (!m_mat->has_bsdf) return Vec3(0.f);
     if (!m_valid) return m_base;
     if (d.kind == MaterialKind::Diffuse) return m_base;
-    return vmin(diffuse_albedo() + glossy_albedo(), Vec3(1.f));
+    return vmin(diffuse_albedo() + glossy_albedo(), Vec3(1.f));  // Glossy: its glossy part only
 }
 
 Vec3 Bsdf::diffuse_albedo() const {
     if (!m_mat->has_bsdf) return Vec3(0.f);
-    if (!m_valid || m_mat->desc.kind == MaterialKind::Diffuse) return m_base;
+    if (!m_valid || m_mat->desc.kind == MaterialKind::Diffuse)
+        return m_mat->desc.kind == MaterialKind::Glossy ? Vec3(0.f) : m_base;
     return m_w_diffuse;
 }
 
 Vec3 Bsdf::glossy_albedo() const {
     const MaterialDesc& d = m_mat->desc;
     if (!m_mat->has_bsdf || !m_valid || d.kind == MaterialKind::Diffuse) return Vec3(0.f);
+    if (d.kind == MaterialKind::Glossy) return m_w_glossy * m_e_ggx;
     return d.specular_tint * (m_e_diel * m_w_dielectric) + m_base * (m_w_metal * m_e_ggx);
 }
 

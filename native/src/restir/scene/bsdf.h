@@ -7,8 +7,19 @@
 // to darken the diffuse base ("layering weight"). We tabulate E_spec per material by numerical
 // integration of our own lobe at commit time.
 //
+// The Glossy BSDF node (MaterialKind::Glossy) is the same GGX reflection lobe with Cycles'
+// "no Fresnel" weighting, f = colour * D G2 / (4 cos_o cos_i), and for Multiscatter GGX the
+// compensation 1 + F_ms (1 - E) / E with F_ms = c E_avg / (1 - c (1 - E_avg)) per channel
+// (Cycles' microfacet_ggx_preserve_energy with a constant Fresnel c = colour).
+//
+// Diffuse roughness (Diffuse BSDF Roughness, Principled Diffuse Roughness) turns the Lambert
+// lobe into Cycles' Oren-Nayar: Fujii's improved model, A + B t with t = max(0, cos phi) sin
+// tan, plus the OpenPBR energy-preserving multiple-scattering term Ems (1 - E(wo)) (1 - E(wi)),
+// so that a white surface keeps its energy at every roughness. Sampled cosine-weighted.
+//
 // Deviations: no transmission, subsurface, sheen, coat or anisotropy (they need more than direct
-// light or are out of scope). Cycles' default "Multiscatter GGX" is approximated by a single-
+// light or are out of scope); the Glossy node's Beckmann and Ashikhmin-Shirley are rendered as GGX
+// (the exporter warns). Cycles' default "Multiscatter GGX" is approximated by a single-
 // scattering lobe scaled by 1 + F_avg (1 - E) / E (energy compensation, Kulla & Conty 2017).
 // MicrofacetModel::GGX (Principled "GGX", Blender 2.8-3.x files) drops that scale on the glossy
 // lobes, and darkens the diffuse base by E_ss / E (dielectric lobe albedo over the F = 1 albedo)
@@ -32,16 +43,17 @@
 
 namespace restir {
 
-enum class MaterialKind : uint32_t { Principled = 0, Diffuse = 1, Emission = 2 };
+enum class MaterialKind : uint32_t { Principled = 0, Diffuse = 1, Emission = 2, Glossy = 3 };
 enum class MicrofacetModel : uint32_t { MultiGGX = 0, GGX = 1 };
 
 // What the exporter provides (all linear RGB).
 struct MaterialDesc {
     MaterialKind kind = MaterialKind::Principled;
-    MicrofacetModel microfacet = MicrofacetModel::MultiGGX;  // Principled "Distribution" (see header)
+    MicrofacetModel microfacet = MicrofacetModel::MultiGGX;  // Principled / Glossy "Distribution" (see header)
     Vec3 base_color{0.8f, 0.8f, 0.8f};
     float metallic = 0.f;
     float roughness = 0.5f;
+    float diffuse_roughness = 0.f;    // Oren-Nayar sigma of the diffuse lobe in [0, 1]; 0 = Lambert
     float ior = 1.5f;
     float specular_ior_level = 0.5f;  // Blender "Specular IOR Level": 0.5 keeps the physical F0
     Vec3 specular_tint{1.f, 1.f, 1.f};
@@ -68,6 +80,8 @@ struct Material {
     float alpha = 0.25f;     // GGX alpha = roughness^2, clamped to [k_min_alpha, 1]
     float eta = 1.5f;        // effective IOR after Specular IOR Level
     bool has_bsdf = true;    // false for pure Emission
+    // Oren-Nayar coefficients of the diffuse lobe (on_b = 0: Lambert), from diffuse_roughness.
+    float on_a = k_inv_pi, on_b = 0.f;
     bool emissive = false;
     // Directional albedo of the dielectric layer (with Fresnel and tint), over cos(theta_o).
     float dielectric_albedo[k_albedo_table_size] = {};
@@ -127,11 +141,14 @@ class Bsdf {
     bool init_frame(Vec3 wo, Vec3 n_shading);  // false: degenerate input
     void init_weights();                         // lobe weights from m_base, m_metallic, m_e_*
     void init_target_weights();                  // m_target_w from albedo()
+    void init_oren_nayar();                      // m_on_ms (no-op for Lambert)
+    float glossy_e_avg() const;                  // Glossy: E_avg at this point's roughness
 
     const Material* m_mat;
     Vec3 m_base;          // base colour at this point
     float m_alpha = 0.25f;  // GGX alpha at this point
     float m_metallic = 0.f;
+    float m_rough = 0.5f;   // roughness at this point (Glossy's E_avg with textured roughness)
     float m_e_ggx = 1.f;    // F = 1 directional albedo at wo
     float m_e_diel = 0.f;   // dielectric directional albedo at wo (table value, before tint)
     Frame m_frame;        // the shading normal's (diffuse lobe)
@@ -141,11 +158,18 @@ class Bsdf {
     bool m_valid = false;
     // Lobe weights at this wo.
     Vec3 m_w_diffuse;     // base_color * (1 - metallic) * (1 - E_dielectric(wo))
-    float m_w_dielectric; // (1 - metallic) * energy compensation
-    float m_w_metal;      // metallic * energy compensation
-    float m_p_diffuse;    // probability of sampling the diffuse lobe
+    float m_w_dielectric = 0.f;  // (1 - metallic) * energy compensation
+    float m_w_metal = 0.f;       // metallic * energy compensation
+    float m_p_diffuse = 0.f;     // probability of sampling the diffuse lobe
     Vec3 m_target_w{1.f, 1.f, 1.f};  // target_weights()
+    Vec3 m_w_glossy{0.f};  // Glossy: colour * energy compensation, per channel
+    Vec3 m_wo{0.f};        // the viewer, world space (Oren-Nayar's azimuth term)
+    Vec3 m_on_ms{0.f};     // Oren-Nayar multiple scattering Ems * (1 - E(wo)); 0 for Lambert
 };
+
+// Oren-Nayar building block (Cycles' bsdf_oren_nayar_G): E(mu) = a pi + b G(mu) is the lobe's
+// single-scattering directional albedo without colour.
+float oren_nayar_g(float cos_t);
 
 // ---- Microfacet building blocks (exposed for the unit tests) -------------------------------------
 float ggx_d(float alpha, float cos_h);
