@@ -67,9 +67,8 @@ QUALITY_PRESETS = {
         "initial.num_brdf_samples": 1,
         "temporal.bias_correction": "RAY_TRACED",
         "temporal.enable_boiling_filter": False,
-        # Permutation sampling only decorrelates noise for denoisers; with averaged frames it
-        # raises the error (docs/settings.md, measured effect).
-        "temporal.enable_permutation_sampling": False,
+        # Permutation sampling stays on: it decorrelates the passes an F12 averages (turning it
+        # off raised High's error 1.5x on the emissive Cornell box, docs/settings.md).
         "spatial.bias_correction": "RAY_TRACED",
         "spatial.num_samples": 4,
         "spatial.num_disocclusion_boost_samples": 16,

@@ -49,6 +49,8 @@ EXPECTED = {
              "spatial.bias_correction": "RAY_TRACED", "temporal.enable_boiling_filter": False,
              "shading.reuse_final_visibility": False, "shading.discard_invisible_samples": False,
              "initial.num_local_light_samples": 16, "spatial.num_samples": 4,
+             # Permutation sampling on: off raised High's F12 error 1.5x (docs/settings.md).
+             "temporal.enable_permutation_sampling": True,
              "render_mode": "RESTIR"},
     "REFERENCE": {"render_mode": "REFERENCE", "resampling_mode": "NONE",
                   "presampling.local_light_sampling": "UNIFORM",
