@@ -132,10 +132,12 @@ def test_groups_leave_combined_unchanged():
 def test_reference_mode_splits_its_samples_by_group():
     """The Reference renderer's light-sampling and BSDF-sampling contributions (MIS-weighted) and
     the emission it sees go to their light's group: the groups sum to Combined per pixel, and each
-    group's mean is that of a render of its emitters alone."""
+    group's mean is that of a render of its emitters alone. 256 samples: the dim group's image
+    mean then has ~0.7 % noise per render (1.3 % at 64, measured over 6 seeds), so the 3 %
+    tolerance is > 3 sigma of the difference of two renders."""
     r = rn.ReferenceRenderer(scene(), W, H, params(seed=5))
     r.enable_light_groups(2)
-    r.render(0, 64, 0, r.num_tiles)
+    r.render(0, 256, 0, r.num_tiles)
     c = np.empty(W * H * 4, np.float32)
     r.read_combined(c)
     c = c.reshape(H, W, 4)[..., :3].astype(np.float64)
@@ -143,7 +145,7 @@ def test_reference_mode_splits_its_samples_by_group():
     np.testing.assert_allclose(g[0] + g[1], c, rtol=1e-4, atol=1e-6 * c.max())
     for k in (0, 1):
         alone = rn.ReferenceRenderer(scene(keep=(k,)), W, H, params(seed=9))
-        alone.render(0, 64, 0, alone.num_tiles)
+        alone.render(0, 256, 0, alone.num_tiles)
         a = np.empty(W * H * 4, np.float32)
         alone.read_combined(a)
         assert g[k].mean() == pytest.approx(a.reshape(H, W, 4)[..., :3].mean(), rel=0.03)

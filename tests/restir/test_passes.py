@@ -120,13 +120,16 @@ def test_every_neighbour_rejected_equals_no_spatial(field, value):
 
     normal_threshold 1.01 is clamped to 1.0 by sanitize_params, which still accepts neighbours with
     an identical normal (every pixel of a flat face); the scene therefore has a smooth-shaded
-    ground with a random normal per vertex and no box, so no two pixels share a normal."""
+    ground with a random normal per vertex and no box, so no two pixels share a normal. Pixel
+    jitter is off: jittered pixels can sample points a fraction of a millimetre apart, whose
+    normals then agree to float precision (one such pair in 4 frames happened with one seed)."""
     s = S.build_scene(bumpy=True, box=False)
     for with_temporal in (False, True):
         res = "TEMPORAL_SPATIAL" if with_temporal else "SPATIAL"
         base = "TEMPORAL" if with_temporal else "NONE"
-        _, fa, st = finite_frames(s, defaults("RESTIR", res, **{field.replace(".", "__"): value}), 4)
-        _, fb, _ = finite_frames(s, defaults("RESTIR", base), 4)
+        _, fa, st = finite_frames(s, defaults("RESTIR", res, frame__pixel_jitter=False,
+                                              **{field.replace(".", "__"): value}), 4)
+        _, fb, _ = finite_frames(s, defaults("RESTIR", base, frame__pixel_jitter=False), 4)
         assert st["spatial_neighbors"] == 0
         for a, b in zip(fa, fb):
             assert _allclose_frames(a, b), f"{field}={value} with_temporal={with_temporal}"

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -104,6 +105,26 @@ class DiscreteDistribution {
     uint32_t m_num_positive = 0;
     double m_total = 0.0;
 };
+
+// ---- Stratified pixel positions ------------------------------------------------------------------
+
+// Point n of the R2 sequence (Roberts 2018, "The unreasonable effectiveness of quasirandom
+// sequences": the 2D Kronecker sequence with the plastic number's powers), rotated modulo 1 by
+// `shift` (Cranley-Patterson). With a uniform random shift every point is uniform on [0,1)^2, so
+// an estimate that uses any one of them stays unbiased; consecutive points n, n+1, ... are spread
+// evenly, so an average over them integrates a pixel's filter with far less error than
+// independent points (edges, small highlights, lamps smaller than a pixel).
+inline Vec2 r2_point(uint64_t n, Vec2 shift) {
+    constexpr double a1 = 0.75487766624669276005;  // 1 / g, g = 1.32471795724474602596
+    constexpr double a2 = 0.56984029099805326591;  // 1 / g^2
+    // n * a in double modulo 1 (exact to ~1e-7 up to n = 1e9), then the shift.
+    const double nd = double(n % 1000000007ull);
+    double x = nd * a1 + double(shift.x), y = nd * a2 + double(shift.y);
+    x -= std::floor(x);
+    y -= std::floor(y);
+    // float rounding of a value just below 1 must not reach 1.
+    return {std::min(float(x), 0x1.fffffep-1f), std::min(float(y), 0x1.fffffep-1f)};
+}
 
 // ---- Pixel filter -------------------------------------------------------------------------------
 

@@ -3,6 +3,7 @@
 // Chi-square machinery: chi2_test.cpp (Pearson, pooled cells < 5, Sidak-corrected 0.01).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <functional>
@@ -573,6 +574,62 @@ TEST(FilterSampler, DegenerateWidthsGiveFiniteOffsets) {
             EXPECT_TRUE(is_finite(o.x) && is_finite(o.y)) << "width " << width << " u " << u;
         }
     }
+}
+
+// ---- R2 pixel positions ----------------------------------------------------------------------
+
+// With a uniform random rotation, the point of any fixed index is uniform on the unit square (what
+// keeps every frame's estimate unbiased): chi-square on 16 x 16 cells at several indices.
+TEST(R2Chi2, RotatedPointOfAnyIndexIsUniform) {
+    const int n = 16;
+    for (uint64_t index : {uint64_t(0), uint64_t(7), uint64_t(123456789), uint64_t(1) << 40}) {
+        std::vector<double> obs(n * n, 0.0), exp(n * n, double(k_warp_samples) / (n * n));
+        Rng rng(index + 5, 21, 22);
+        for (uint64_t k = 0; k < k_warp_samples; ++k) {
+            const Vec2 p = r2_point(index, rng.uniform2());
+            obs[size_t(std::min(int(p.y * n), n - 1)) * n + size_t(std::min(int(p.x * n), n - 1))] += 1.0;
+        }
+        const Chi2Outcome r = test::chi2_gof(obs, exp);
+        EXPECT_TRUE(r.pass) << "index " << index << ": " << r.message;
+    }
+}
+
+// Consecutive points of one rotated sequence are spread evenly (what lowers the error of an average
+// over frames): 16 consecutive points leave at most 2 in any cell of a 4 x 4 grid and no gap in
+// either coordinate wider than 3.5/16 - where 16 independent points put 4 or more in one cell 22 %
+// of the time. (Every other point, or every 4th, would not be: 2 alpha and 4 alpha are close to
+// 1/2 and 0 in x, which is why the G-buffer gives each use its own consecutive sequence.)
+TEST(R2, ConsecutivePointsAreStratified) {
+    Rng rng(31, 32, 33);
+    for (int trial = 0; trial < 1000; ++trial) {
+        const Vec2 shift = rng.uniform2();
+        const uint64_t start = uint64_t(rng.uniform() * 1e6f) * uint64_t(trial % 3 == 0 ? 1 : 5) + (uint64_t(trial) << 33);
+        int cells[16] = {};
+        std::vector<float> xs, ys;
+        for (uint64_t i = 0; i < 16; ++i) {
+            const Vec2 p = r2_point(start + i, shift);
+            ASSERT_TRUE(p.x >= 0.f && p.x < 1.f && p.y >= 0.f && p.y < 1.f);
+            ++cells[std::min(int(p.y * 4), 3) * 4 + std::min(int(p.x * 4), 3)];
+            xs.push_back(p.x);
+            ys.push_back(p.y);
+        }
+        for (int c : cells) ASSERT_LE(c, 2) << "trial " << trial;
+        for (std::vector<float>* v : {&xs, &ys}) {
+            std::sort(v->begin(), v->end());
+            float gap = v->front() + 1.f - v->back();  // wrapping around
+            for (size_t i = 1; i < v->size(); ++i) gap = std::max(gap, (*v)[i] - (*v)[i - 1]);
+            ASSERT_LE(gap, 3.5f / 16.f) << "trial " << trial;
+        }
+    }
+}
+
+TEST(R2, StaysInsideTheUnitSquareAtTheExtremes) {
+    const float below_one = 0x1.fffffep-1f;
+    for (uint64_t n : {uint64_t(0), uint64_t(1), uint64_t(1) << 32, uint64_t(1) << 62, ~uint64_t(0)})
+        for (Vec2 shift : {Vec2{0.f, 0.f}, Vec2{below_one, below_one}, Vec2{0.5f, 0.9999999f}}) {
+            const Vec2 p = r2_point(n, shift);
+            EXPECT_TRUE(p.x >= 0.f && p.x < 1.f && p.y >= 0.f && p.y < 1.f) << n;
+        }
 }
 
 }  // namespace

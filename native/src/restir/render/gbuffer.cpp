@@ -1,10 +1,24 @@
 // Primary G-buffer pass: camera rays as 8-ray packets, the visible surface, directly seen
 // emission, and the previous film position of each surface (motion vectors for temporal reuse).
+// Deviation from RTXDI's sample (independent random jitter per frame): a pixel's filter positions
+// follow its own rotated R2 sequence over the frames (jitter_point), stratified across the frames
+// an F12 averages.
 #include "restir/render/session_internal.h"
 
 namespace restir {
 
 using namespace session_detail;
+
+Vec2 RestirSession::jitter_point(uint64_t pix, uint32_t s, uint32_t n_emission) const {
+    // Two rotated sequences per pixel, the same in every frame (frame 0's stream; the index
+    // carries the frame): the shaded sample's (index = frame) and the emission samples' (index =
+    // frame * n_emission + s - 1, consecutive over the frames). One interleaved sequence would
+    // give the shaded samples a stride of 1 + n_emission, and strides 2 and 4 of R2 clump in x.
+    Rng rng(m_params.frame.seed, pix, 0, kPassJitter);
+    const Vec2 shift_shaded = rng.uniform2();
+    if (s == 0) return r2_point(rng_frame(), shift_shaded);
+    return r2_point(rng_frame() * n_emission + (s - 1), rng.uniform2());
+}
 
 // ---- Passes -------------------------------------------------------------------------------------
 
@@ -99,10 +113,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
             for (uint32_t k = 0; k < ng; ++k) {
                 const uint32_t x = xg + k;
                 Vec2 j{0.f, 0.f};
-                if (jitter) {
-                    Rng rng(m_params.frame.seed, uint64_t(y) * m_width + x, rng_frame(), kPassJitter);
-                    j = m_filter.sample(rng.uniform2());
-                }
+                if (jitter) j = m_filter.sample(jitter_point(uint64_t(y) * m_width + x, 0, n_emission));
                 crs[k] = generate_camera_ray(cam, x + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height);
                 rays[k] = crs[k].ray;
             }
@@ -191,25 +202,41 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     m_pass_frame[pix] = ps;
                 }
             }
-            // Only near pixels that saw a lamp or emissive surface last frame (the previous
-            // frame's flags are independent of this frame's samples, so every pixel's estimate
-            // stays unbiased; a lamp first seen this frame gets its extra samples next frame).
-            bool near_lamp = false;
-            for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1) && !near_lamp; ++yy)
+            // Only near pixels that saw a lamp or emissive surface last frame. A pixel's gate must
+            // not depend on its own earlier filter positions (they and this frame's are points of
+            // one sequence, jitter_point), so each pixel counts its 3 x 3 neighbours' flags but
+            // not its own: given the gate its positions stay uniform and its estimate unbiased. A
+            // lamp first seen this frame gets its extra samples next frame.
+            uint32_t n_flags = 0;
+            for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1); ++yy)
                 for (uint32_t xx = xg > 0 ? xg - 1 : 0; xx <= std::min(xg + ng, m_width - 1); ++xx)
-                    if (m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) { near_lamp = true; break; }
+                    n_flags += m_lamp_seen_prev[uint64_t(yy) * m_width + xx] ? 1u : 0u;
+            bool gated[8];
+            bool near_lamp = false;
+            for (uint32_t k = 0; k < ng; ++k) {
+                // Flags of this pixel's own neighbourhood: the group's region minus the columns
+                // more than one pixel away and minus the pixel itself.
+                uint32_t c = 0;
+                if (n_flags > 0) {
+                    const uint32_t x = xg + k;
+                    for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1); ++yy)
+                        for (uint32_t xx = x > 0 ? x - 1 : 0; xx <= std::min(x + 1, m_width - 1); ++xx)
+                            if ((xx != x || yy != y) && m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) ++c;
+                }
+                gated[k] = c > 0;
+                near_lamp = near_lamp || gated[k];
+            }
             if (n_emission > 0 && near_lamp) {
                 // Extra primary samples for directly seen emission alone (frame.emission_samples):
                 // they anti-alias visible emitters for the cost of camera rays, with no shading.
                 // The pixel's emission is the mean of all its primary samples: an unbiased estimate
-                // of the filtered emission, independent of the one sample that is shaded.
-                Rng erng[8];
+                // of the filtered emission, independent of the one sample that is shaded. (Rays of
+                // a pixel whose own gate is closed are traced with the packet and not used.)
                 Vec3 extra[8], extra_env[8];
                 std::fill(extra_groups.begin(), extra_groups.end(), Vec3(0.f));
-                for (uint32_t k = 0; k < ng; ++k) erng[k] = Rng(m_params.frame.seed, uint64_t(y) * m_width + xg + k, rng_frame(), kPassEmission);
                 for (uint32_t s = 0; s < n_emission; ++s) {
                     for (uint32_t k = 0; k < ng; ++k) {
-                        const Vec2 j = m_filter.sample(erng[k].uniform2());
+                        const Vec2 j = m_filter.sample(jitter_point(uint64_t(y) * m_width + xg + k, 1 + s, n_emission));
                         rays[k] = generate_camera_ray(cam, xg + k + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height).ray;
                     }
                     sc.accel().intersect8(rays, ng, hits, hit_ok);
@@ -220,6 +247,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 }
                 const float inv = 1.f / float(1 + n_emission);
                 for (uint32_t k = 0; k < ng; ++k) {
+                    if (!gated[k]) continue;
                     const uint64_t pix = uint64_t(y) * m_width + xg + k;
                     m_emission[pix] = (m_emission[pix] + extra[k]) * inv;
                     if (passes) m_pass_frame[pix].environment = (m_pass_frame[pix].environment + extra_env[k]) * inv;

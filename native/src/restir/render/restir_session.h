@@ -178,6 +178,11 @@ class RestirSession {
     uint32_t history_cap() const;
     // Frame index of the random streams: constant under frame.freeze_random.
     uint64_t rng_frame() const { return m_params.frame.freeze_random ? 0 : m_frame; }
+    // Pixel-filter position of primary sample `s` of this frame (0: the shaded one, 1..: the
+    // extra emission samples) at pixel `pix`, from the pixel's own rotated R2 sequences
+    // (core/sampling.h): stratified across the frames an image averages, and the emission
+    // samples also within a frame.
+    Vec2 jitter_point(uint64_t pix, uint32_t s, uint32_t n_emission) const;
     void ensure_scene_tables();
     void presample_tiles(Counters& c);
     // ReGIR light cells (light_cells.cpp): per-light bounds and the Morton order of the local

@@ -25,7 +25,9 @@ constexpr float k_naive_m = 2.f;            // RTXDI_NAIVE_SAMPLING_M_THRESHOLD
 constexpr uint32_t k_block = 16;          // parallel work unit and boiling-filter super-group
 constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
 
-// Pass identifiers for the random streams (docs/architecture.md, "Random numbers").
+// Pass identifiers for the random streams (docs/architecture.md, "Random numbers"). kPassJitter
+// seeds each pixel's jitter rotation (its extra emission samples share it); kPassEmission is
+// no longer drawn from, kept so that the other streams keep their values.
 enum Pass : uint64_t { kPassJitter = 0, kPassInitial = 1, kPassTile = 2, kPassTemporal = 3, kPassSpatial = 4,
                        kPassShade = 5, kPassBrdf = 6, kPassFused = 7, kPassPresample = 8, kPassEmission = 9,
                        kPassCells = 10 };
