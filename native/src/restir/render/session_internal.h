@@ -14,6 +14,7 @@
 #include "restir/core/sanitize.h"
 #include "restir/render/restir_session.h"
 #include "restir/render/surface.h"
+#include "restir/restir/mis.h"
 #include "restir/restir/reuse.h"
 #include "restir/scene/bsdf.h"
 #include "restir/scene/light.h"

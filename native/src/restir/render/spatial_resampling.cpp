@@ -40,14 +40,11 @@ Reservoir RestirSession::spatial_pairwise(const Scene& sc, const Bsdf& bsdf, con
         const double pc_yn = n_ok ? double(accepted_here[a]) : 0.0;
         const double pn_yc = center_ok && eval_target(sc.light(center.light), nb, nctx, center.uv, t) ? t.p_hat : 0.0;
         const double mn = nr.m;
-        const double d0 = k * mn * pn_yn + mc * pc_yn;
-        const double w0 = d0 > 0.0 ? k * mn * pn_yn / d0 : 0.0;
-        const double d1 = k * mn * pn_yc + mc * pc_yc;
-        const double w1 = d1 > 0.0 ? k * mn * pn_yc / d1 : 0.0;
-        canonical += 1.0 - w1;
+        const mis::PairwiseWeights w = mis::pairwise(k, mn, pn_yn, pc_yn, pn_yc, mc, pc_yc);
+        canonical += w.canonical;
         m_out += mn;
         ++used;
-        b.combine_mis(nr, float(pc_yn), w0, rng.uniform());
+        b.combine_mis(nr, float(pc_yn), w.neighbour, rng.uniform());
     }
     if (used == 0) canonical = 1.0;
     b.combine_mis(center, float(pc_yc), canonical, rng.uniform());
@@ -162,17 +159,12 @@ void RestirSession::pass_spatial(Counters* counters) {
                     for (uint32_t i = 0; i < nd; ++i) {
                         const Reservoir& ri = i == 0 ? center : accepted_res[i - 1];
                         const float here_i = i == 0 ? center.target_pdf : accepted_here[i - 1];
-                        double mis = 0.0;
+                        mis::BalanceSum w;
                         if (ri.light != k_invalid_light && here_i > 0.f) {
-                            double den = 0.0, own = 0.0;
-                            for (uint32_t j = 0; j < nd; ++j) {
-                                const double qj = (j == 0) ? double(here_i) : q_of(j, ri.light, ri.uv);
-                                den += double(ms[j]) * qj;
-                                if (j == i) own = double(ms[j]) * qj;
-                            }
-                            mis = den > 0.0 ? own / den : 0.0;
+                            for (uint32_t j = 0; j < nd; ++j)
+                                w.add(double(ms[j]), (j == 0) ? double(here_i) : q_of(j, ri.light, ri.uv), j == i);
                         }
-                        b.combine_mis(ri, here_i, mis, i == 0 ? 0.5f : rng.uniform());
+                        b.combine_mis(ri, here_i, w.weight(), i == 0 ? 0.5f : rng.uniform());
                     }
                     for (uint32_t k = 0; k < na; ++k) bsdfs[k + 1]->~Bsdf();
                     out = b.finalize(1.0, 1.0);
@@ -187,8 +179,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                 } else {
                     // Sum of p-hat of the selected sample over every domain that took part.
                     const float p_center = b.r.target_pdf;  // set by combine() at the centre surface
-                    double pi_sum = double(p_center) * center.m;
-                    double pi = selected < 0 ? p_center : 0.0;
+                    mis::SelectionMis sel(double(p_center), double(center.m), selected < 0);
                     const LightDesc& l = sc.light(b.r.light);
                     for (uint32_t k = 0; k < na; ++k) {
                         const GPixel& ng = m_g[accepted[k]];
@@ -203,10 +194,9 @@ void RestirSession::pass_spatial(Counters* counters) {
                                 if (sc.accel().occluded(spawn_shadow_ray(sp, t.ls))) ps = 0.f;
                             }
                         }
-                        pi_sum += double(ps) * accepted_m[k];
-                        if (int(k) == selected) pi = ps;
+                        sel.add(double(ps), double(accepted_m[k]), int(k) == selected);
                     }
-                    out = b.finalize(pi, pi_sum);
+                    out = b.finalize(sel.pi, sel.pi_sum);
                 }
                 m_res_b[pix] = sanitized(out);
             }

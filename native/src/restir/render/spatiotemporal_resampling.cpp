@@ -110,8 +110,7 @@ void RestirSession::pass_fused(Counters* counters) {
                     out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
                 } else {
                     const double p_center = b.r.target_pdf;
-                    double pi_sum = p_center * cur.m;
-                    double pi = selected < 0 ? p_center : 0.0;
+                    mis::SelectionMis sel(p_center, double(cur.m), selected < 0);
                     const int64_t prev_light = translate_light(b.r.light, false);
                     for (uint32_t k = 0; k < nd; ++k) {
                         double ps = 0.0;
@@ -130,10 +129,9 @@ void RestirSession::pass_fused(Counters* counters) {
                                 }
                             }
                         }
-                        pi_sum += ps * dom_r[k].m;
-                        if (int(k) == selected) pi = ps;
+                        sel.add(ps, double(dom_r[k].m), int(k) == selected);
                     }
-                    out = b.finalize(pi, pi_sum);
+                    out = b.finalize(sel.pi, sel.pi_sum);
                 }
                 m_res_b[pix] = sanitized(out);
             }

@@ -87,14 +87,14 @@ void RestirSession::pass_temporal(Counters* counters) {
                     if (cur.light != k_invalid_light) {
                         const double pc = cur.target_pdf;
                         const double pp = prev_domain_target(translate_light(cur.light, false), cur.uv);
-                        mis_c = (mc * pc + mp * pp) > 0.0 ? mc * pc / (mc * pc + mp * pp) : 0.0;
+                        mis_c = mis::balance(mc * pc, mc * pc + mp * pp);
                     }
                     // Previous sample: m_p = M_p p_p / (M_c p_c + M_p p_p), p_c = its target here.
                     double mis_p = 0.0;
                     if (prev.light != k_invalid_light && prev_here > 0.f) {
                         const double pp = prev_domain_target(prev_light_before, prev.uv);
                         const double pc = prev_here;
-                        mis_p = (mc * pc + mp * pp) > 0.0 ? mp * pp / (mc * pc + mp * pp) : 0.0;
+                        mis_p = mis::balance(mp * pp, mc * pc + mp * pp);
                     }
                     b.combine_mis(cur, cur.target_pdf, mis_c, 0.5f);
                     b.combine_mis(prev, prev_here, mis_p, rng.uniform());
