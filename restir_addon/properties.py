@@ -206,8 +206,8 @@ class RestirTemporalSettings(bpy.types.PropertyGroup):
                     "Short: passes nearly independent, less noise in the average. 0 = Max History Length")
     enable_permutation_sampling: BoolProperty(
         name="Permutation Sampling", default=True,
-        description="Shuffle which previous pixel is reused within 4x4 groups every pass. Decorrelated "
-                    "noise for denoisers; slight blur, and more error when passes are averaged")
+        description="Shuffle which previous pixel is reused within 4x4 groups every pass. More noise in "
+                    "one pass, less in an average of passes (the passes are less alike); slight blur")
     bias_correction: EnumProperty(
         name="Bias Correction", items=BIAS_ITEMS, default="RAY_TRACED",
         description="How reused history is weighted: Off is fastest and most biased, Ray Traced costs a "
