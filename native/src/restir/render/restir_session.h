@@ -36,6 +36,10 @@
 //    tree rule), where RTXDI takes luminance: luminance samples a blue light on a red wall about
 //    1/100 as often as the wall's blue channel needs. Emissive Cornell box, Medium F12: surface
 //    relMSE 0.478 -> 0.120; other benchmark scenes equal or better.
+// 11. Pixel jitter is stratified over frames: each pixel's filter positions follow its own rotated
+//    R2 sequence (jitter_point, render/gbuffer.cpp) where the SDK's sample app draws an independent
+//    random offset per frame; extra emission samples are gated by neighbours' lamp flags only.
+//    Medium F12, 8 seeds: surface relMSE park 0.077 -> 0.070, night fair 0.156 -> 0.133.
 // Pipeline variants: RTXDI's fused spatiotemporal pass (pass_fused) replaces temporal + spatial
 // when ResamplingMode::FusedSpatiotemporal is selected.
 #pragma once
