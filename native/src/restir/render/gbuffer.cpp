@@ -207,23 +207,20 @@ void RestirSession::pass_gbuffer(Counters* counters) {
             // one sequence, jitter_point), so each pixel counts its 3 x 3 neighbours' flags but
             // not its own: given the gate its positions stay uniform and its estimate unbiased. A
             // lamp first seen this frame gets its extra samples next frame.
-            uint32_t n_flags = 0;
-            for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1); ++yy)
+            // Any flag in the group's region first (the common case is none); no emission
+            // samples, no gate.
+            bool any_flag = false;
+            for (uint32_t yy = y > 0 ? y - 1 : 0; n_emission > 0 && yy <= std::min(y + 1, m_height - 1) && !any_flag; ++yy)
                 for (uint32_t xx = xg > 0 ? xg - 1 : 0; xx <= std::min(xg + ng, m_width - 1); ++xx)
-                    n_flags += m_lamp_seen_prev[uint64_t(yy) * m_width + xx] ? 1u : 0u;
-            bool gated[8];
+                    if (m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) { any_flag = true; break; }
+            bool gated[8] = {};
             bool near_lamp = false;
-            for (uint32_t k = 0; k < ng; ++k) {
-                // Flags of this pixel's own neighbourhood: the group's region minus the columns
-                // more than one pixel away and minus the pixel itself.
-                uint32_t c = 0;
-                if (n_flags > 0) {
-                    const uint32_t x = xg + k;
-                    for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1); ++yy)
-                        for (uint32_t xx = x > 0 ? x - 1 : 0; xx <= std::min(x + 1, m_width - 1); ++xx)
-                            if ((xx != x || yy != y) && m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) ++c;
-                }
-                gated[k] = c > 0;
+            for (uint32_t k = 0; any_flag && k < ng; ++k) {
+                // This pixel's own 3 x 3 neighbourhood, without the pixel itself.
+                const uint32_t x = xg + k;
+                for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1) && !gated[k]; ++yy)
+                    for (uint32_t xx = x > 0 ? x - 1 : 0; xx <= std::min(x + 1, m_width - 1); ++xx)
+                        if ((xx != x || yy != y) && m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) { gated[k] = true; break; }
                 near_lamp = near_lamp || gated[k];
             }
             if (n_emission > 0 && near_lamp) {
