@@ -350,9 +350,13 @@ def main():
     prog(f"done, wrote {args.out}", result["seconds"])
 
 
+RAY_FLOOR_HISTORY = 4  # frames rendered before the ray-floor frame
+
+
 def measure_ray_floor(scene, prog, repetitions=5):
     """The ray floor of a Medium frame (native RestirSession.measure_ray_floor): one frame's Embree
-    queries recorded and replayed alone, against the frames after it; 4 warm-up frames first."""
+    queries recorded and replayed alone, against the frames after it; RAY_FLOOR_HISTORY frames first
+    (whatever warmup_frames is), so the measured frame has steady-state history."""
     from restir_addon import native
     from restir_addon.export import export_scene
     s = scene.restir
@@ -363,7 +367,7 @@ def measure_ray_floor(scene, prog, repetitions=5):
     nscene, _ = native.build_native_scene(sd)
     session = native.restir_session(w, h, native.restir_params(s, seed=0))
     session.set_scene(nscene)
-    for _ in range(int(s.warmup_frames)):
+    for _ in range(RAY_FLOOR_HISTORY):
         session.render_frame()
     f = dict(session.measure_ray_floor(repetitions))
     f["pixels"] = w * h

@@ -129,7 +129,7 @@ METHOD = """\
 - **Memory**: the resident set size growth of a fresh process (`bench/memory.py`) when the core builds the park
   at two emitter counts (bytes per emitter: mesh, BVH and light tables) and when a ReSTIR session renders one
   frame at two resolutions (bytes per pixel: reservoirs, G-buffer, film).
-- **Ray floor**: one Medium frame (after the 4 warm-up frames) is rendered with every Embree query recorded per
+- **Ray floor**: one Medium frame (after 4 frames that build its history) is rendered with every Embree query recorded per
   thread as the renderer made it (`RestirSession.measure_ray_floor`, native/src/restir/render/ray_floor.h); the
   queries are then replayed alone with the same calls (8-ray packets as packets, one worker per recording thread),
   5 times, and 5 more frames are rendered. Frame and floor are the medians. The frame made those queries and
@@ -253,7 +253,7 @@ def benchmarks_md(run):
                      f"{_eq_cell(eq['relmse_surf'])} | {_ratio_cell(eq['relmse_surf'], [])} | "
                      f"{_f(sc['relmse_all'], 4)} | {_eq_cell(eq['relmse_all'])} | {_ratio_cell(eq['relmse_all'], [])} | "
                      f"{sc['mean_surf']:.3f} | {_f(row['ref']['floor_surf'], 4)} |")
-    L += ["", "The first frame includes the session's warm-up frames and so costs more; a single animation "
+    L += ["", "The first frame includes the BVH build and any warm-up passes and so costs more; a single animation "
           "render per mode (no repeats).", ""]
     L += ray_floor_section(scenes)
     L += ["## Memory", ""]

@@ -52,7 +52,7 @@ _VARIED = [
     ("resampling_mode", ("NONE", "TEMPORAL", "SPATIAL", "FUSED")),
     ("render_mode", ("RIS", "BRDF")),
     ("frames", (4, 64)),
-    ("warmup_frames", (0, 16)),
+    ("warmup_frames", (4, 16)),
     ("threads", (1,)),
     ("use_denoising_passes", (False,)),
     ("time_limit", (1.0,)),

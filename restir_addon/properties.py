@@ -311,9 +311,11 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
         description="ReSTIR, RIS and BRDF modes: passes averaged into the image (per animation frame). "
                     "Time grows linearly; noise falls about as 1/sqrt(passes), slower with long history")
     warmup_frames: IntProperty(
-        name="Warm-up Passes", default=4, min=0, max=1024,
+        name="Warm-up Passes", default=0, min=0, max=1024,
         description="Passes rendered and thrown away before averaging starts (per render or animation "
-                    "chunk). Cost: one pass each; builds history, so the first averaged passes are cleaner")
+                    "chunk). Cost: one pass each. Off by default: on the benchmark scenes the same time "
+                    "spent on averaged passes gave 1.1-1.3x lower error; a 1-pass-per-frame animation "
+                    "chunk still gains from a few")
     # Engine-level, as Cycles' render.time_limit: the render loop's budget, not a native field.
     time_limit: FloatProperty(
         name="Time Limit", default=0.0, min=0.0, soft_max=3600.0, step=100, unit="TIME_ABSOLUTE",

@@ -63,7 +63,7 @@ def test_settings_defaults_and_limits(scene):
     assert s.samples == 64 and s.seed == 0 and s.threads == 0
     # ReSTIR is the default mode; Reference (samples) is one click away.
     assert s.render_mode == "RESTIR" and s.resampling_mode == "TEMPORAL_SPATIAL"
-    assert s.frames == 16 and s.warmup_frames == 4 and s.debug_view == "NONE"
+    assert s.frames == 16 and s.warmup_frames == 0 and s.debug_view == "NONE"
     prop = s.bl_rna.properties["samples"]
     assert prop.hard_min == 1 and prop.hard_max == properties.MAX_SAMPLES == 1 << 24
     s.samples = 0
