@@ -3,7 +3,8 @@
 - The case power selection gets wrong: a dim light inside a closed room with 1000 bright emitters
   outside. The walls occlude the outside emitters, so the room must look as if it were alone.
 - Tree and power selection are both unbiased: they converge to the same image (z-test over seeds).
-- MIS uses the tree pmf: light+BSDF sampling agrees with BSDF sampling alone.
+- MIS uses the tree pmf: a room light that BSDF rays hit often, among bright occluded emitters,
+  renders as the room alone.
 """
 import math
 
@@ -47,12 +48,12 @@ def sphere_light(pos, strength, radius=0.1, key=0):
     return l
 
 
-def room_scene(n_outside, seed=7):
+def room_scene(n_outside, seed=7, light_radius=0.1):
     """A closed 4 x 4 x 3 m room lit by one 5 W/sr sphere light; outside, `n_outside` emissive
     triangles of radiance 1e4 on a ring 6 to 30 m away (each ~100x the room light's power)."""
     s = rn.Scene()
     add_box(s, s.add_material(material(base=(0.6, 0.6, 0.6))), (-2.0, -2.0, 0.0), (2.0, 2.0, 3.0))
-    s.add_light(sphere_light((0.3, -0.2, 2.4), 5.0))
+    s.add_light(sphere_light((0.3, -0.2, 2.4), 5.0, radius=light_radius))
     if n_outside:
         rng = np.random.default_rng(seed)
         r = rng.uniform(6.0, 30.0, n_outside)
@@ -146,7 +147,10 @@ Z_MAX = 4.6
 def test_dim_room_light_among_bright_outside_emitters():
     alone = room_scene(0)
     crowded = room_scene(1000)
-    seeds = list(range(100, 110))
+    # 48 seeds: the tree side's noise is heavy-tailed where it gives the room light a small share,
+    # and with the room alone nearly noiseless (stratified filter positions) a 10-seed z-test read
+    # that as a bias (one block at z -8.2; at 200 seeds that block is within 2 and the max is 2.7).
+    seeds = list(range(100, 148))
     ref = render_batches(alone, seeds, 16, light_selection=POWER)  # one light: selection is exact
     tree = render_batches(crowded, [s + 1000 for s in seeds], 16, light_selection=TREE)
     z, m_tree, m_ref = block_z(tree, ref)
@@ -164,23 +168,34 @@ def test_dim_room_light_among_bright_outside_emitters():
 
 def test_tree_and_power_selection_converge_to_the_same_image():
     s = mixed_scene()
-    tree = render_batches(s, range(200, 212), 16, light_selection=TREE)
-    power = render_batches(s, range(300, 312), 16, light_selection=POWER)
+    tree = render_batches(s, range(200, 248), 16, light_selection=TREE)
+    power = render_batches(s, range(300, 348), 16, light_selection=POWER)
     z, m_tree, m_power = block_z(tree, power)
     assert m_power.min() > 0.0
     assert np.abs(z).max() < Z_MAX, (np.abs(z).max(), np.argmax(np.abs(z)))
-    assert m_tree.mean() == pytest.approx(m_power.mean(), rel=0.02)
+    # The image means by their own spread (per-seed means scatter by 5-6 %: a fixed 2 % tolerance
+    # was a one-sigma test at 12 seeds).
+    a, b = tree.mean((1, 2)), power.mean((1, 2))
+    z_mean = (a.mean() - b.mean()) / math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
+    assert abs(z_mean) < 4.0, (z_mean, a.mean(), b.mean())
 
 
-def test_tree_pmf_in_mis_matches_light_sampling_alone():
-    """If the BSDF technique's MIS weight used a pmf other than the one the tree samples with, the
-    two weights would not sum to one and light+BSDF sampling would drift from light sampling alone
-    (BSDF sampling alone is too heavy-tailed on small lights for a z-test of this size)."""
-    s = mixed_scene(small_lights=False)
-    both = render_batches(s, range(400, 416), 16, light_selection=TREE)
-    light_only = render_batches(s, range(600, 616), 16, light_selection=TREE, use_bsdf_sampling=False)
-    z, _, _ = block_z(both, light_only)
+def test_tree_pmf_in_mis_weights():
+    """The BSDF technique's MIS weight must use the pmf the tree samples with. The dim room with a
+    0.5 m room light, so BSDF rays hit it often: the tree gives it about a quarter of the samples,
+    power selection a 1e-5 share. With the power pmf in the BSDF weight (mutation-checked), BSDF
+    hits of the room light count almost fully on top of light sampling's share: +16 % in the mean,
+    max block |z| 20. Both sides use light + BSDF sampling, whose noise is light-tailed here (per-seed
+    spread 1.6 %). A comparison with light sampling alone is not: on the mixed scene's glossy floor
+    under the world, cosine-sampled world light at grazing view has a median of 1536 samples 11 %
+    below its mean, which a 16-seed z-test reads as a bias (max block |z| 4-8 at 32 spp)."""
+    alone = room_scene(0, light_radius=0.5)
+    crowded = room_scene(1000, light_radius=0.5)
+    tree = render_batches(crowded, range(400, 416), 16, light_selection=TREE)
+    ref = render_batches(alone, range(600, 616), 16, light_selection=POWER)  # one light: exact pmf
+    z, _, _ = block_z(tree, ref)
     assert np.abs(z).max() < Z_MAX, np.abs(z).max()
+    assert tree.mean() == pytest.approx(ref.mean(), rel=0.02)
 
 
 def test_light_selection_parameter():

@@ -57,11 +57,9 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     PixelSample out;
     out.alpha = 1.f;
 
-    // Independent random filter positions. Stratified ones, as the ReSTIR G-buffer's, are unbiased
-    // here too (80 seeds x 64 spp of test_light_tree's dim-room scene: tree / room alone 0.998, max
-    // block |z| 2.4) but fail that file's 10-seed tests, which are too weak for its heavy-tailed
-    // noise once the other side's noise drops: those tests first.
-    const Vec2 jitter = m_filter.sample(rng.uniform2());
+    // Filter positions: the pixel's own rotated R2 sequence over its samples (stratified, as
+    // Cycles' are), the rotation from a stream no sample index reaches (c = 1).
+    const Vec2 jitter = m_filter.sample(r2_point(sample, Rng(m_params.seed, pixel, 0, 1).uniform2()));
     const CameraRay cr = generate_camera_ray(m_camera, float(x) + 0.5f + jitter.x, float(y) + 0.5f + jitter.y,
                                              m_film.width(), m_film.height());
     Ray ray = cr.ray;
