@@ -47,7 +47,7 @@ def _vec3(v):
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-_MATERIAL_KINDS = ("PRINCIPLED", "DIFFUSE", "EMISSION", "GLOSSY")
+_MATERIAL_KINDS = ("PRINCIPLED", "DIFFUSE", "EMISSION", "GLOSSY", "DIFFUSE_GLOSSY")
 _LIGHT_TYPES = ("POINT", "SPOT", "RECT", "DISK", "SUN")
 
 
@@ -73,6 +73,9 @@ def _material(rn, md, tex_ids=None):
     m.specular_ior_level = float(md.specular_ior_level)
     m.specular_tint = _vec3(md.specular_tint)
     m.emission = _vec3(md.emission)
+    m.diffuse_weight = float(getattr(md, "diffuse_weight", 1.0))
+    m.glossy_weight = float(getattr(md, "glossy_weight", 0.0))
+    m.glossy_color = _vec3(getattr(md, "glossy_color", (1.0, 1.0, 1.0)))
     m.microfacet = (rn.MicrofacetModel.GGX if getattr(md, "distribution", "MULTI_GGX") == "GGX"
                     else rn.MicrofacetModel.MULTI_GGX)
     for name in _TEXTURED_INPUTS:

@@ -84,7 +84,10 @@ class InstanceData:
 @dataclass
 class MaterialData:
     name: str
-    kind: str = "PRINCIPLED"     # PRINCIPLED | DIFFUSE | EMISSION | GLOSSY (Glossy BSDF node)
+    # PRINCIPLED | DIFFUSE | EMISSION | GLOSSY (Glossy BSDF node) | DIFFUSE_GLOSSY (a Mix or Add
+    # Shader of a Diffuse and a Glossy node: base_color and diffuse_roughness are the Diffuse's,
+    # glossy_color, roughness and distribution the Glossy's)
+    kind: str = "PRINCIPLED"
     base_color: Vec3 = (0.8, 0.8, 0.8)
     metallic: float = 0.0
     roughness: float = 0.5        # GGX roughness (Principled, Glossy)
@@ -95,6 +98,11 @@ class MaterialData:
     specular_ior_level: float = 0.5
     specular_tint: Vec3 = (1.0, 1.0, 1.0)
     emission: Vec3 = (0.0, 0.0, 0.0)
+    # DIFFUSE_GLOSSY: the Mix Shader's weights (1 - Fac, Fac; 1 and 1 for an Add Shader) and the
+    # Glossy node's colour (constant: a texture there uses the socket value, with a warning).
+    diffuse_weight: float = 1.0
+    glossy_weight: float = 0.0
+    glossy_color: Vec3 = (1.0, 1.0, 1.0)
     # Principled / Glossy "Distribution": MULTI_GGX (Blender 4.x default, energy-compensated) | GGX (single
     # scattering, the default of Blender 2.8-3.x files); native MaterialDesc.microfacet.
     distribution: str = "MULTI_GGX"

@@ -74,7 +74,7 @@ def apply_overrides(materials, options):
         return list(materials)
     out = []
     for m in materials:
-        if m.kind in ("PRINCIPLED", "GLOSSY"):
+        if m.kind in ("PRINCIPLED", "GLOSSY", "DIFFUSE_GLOSSY"):
             changes = {}
             # An override replaces the input, texture included.
             if options.roughness is not None:
@@ -379,10 +379,32 @@ def _is_pure_emission(m):
     return m.kind == "EMISSION"
 
 
+def _diffuse_glossy(a, wa, b, wb, emission, issues):
+    """A Diffuse and a Glossy node weighted wa, wb (either order), as one DIFFUSE_GLOSSY material;
+    None when a and b are not such a pair."""
+    kinds = (a.kind, b.kind)
+    if kinds not in (("DIFFUSE", "GLOSSY"), ("GLOSSY", "DIFFUSE")):
+        return None
+    (d, wd), (g, wg) = ((a, wa), (b, wb)) if a.kind == "DIFFUSE" else ((b, wb), (a, wa))
+    out = MaterialData(name="", kind="DIFFUSE_GLOSSY", base_color=d.base_color, metallic=0.0,
+                       base_color_tex=d.base_color_tex, diffuse_roughness=d.diffuse_roughness,
+                       roughness=g.roughness, roughness_tex=g.roughness_tex,
+                       distribution=g.distribution, glossy_color=g.base_color,
+                       diffuse_weight=wd, glossy_weight=wg, emission=emission)
+    if g.base_color_tex is not None:
+        issues.add("Glossy BSDF colour texture in a Mix/Add with a Diffuse BSDF not supported "
+                   f"(using the socket value {format_value(g.base_color)})")
+    return out
+
+
 def _mix(a, b, fac, issues):
-    """(1-fac)*a + fac*b: emission is mixed exactly; the surface comes from the dominant side
-    (scaled by its weight when the other side is pure emission)."""
+    """(1-fac)*a + fac*b: emission is mixed exactly; a Diffuse and a Glossy node exactly
+    (DIFFUSE_GLOSSY); other surfaces come from the dominant side (scaled by its weight when the
+    other side is pure emission)."""
     emission = tuple((1.0 - fac) * x + fac * y for x, y in zip(a.emission, b.emission))
+    pair = _diffuse_glossy(a, 1.0 - fac, b, fac, emission, issues)
+    if pair is not None:
+        return pair
     if _is_pure_emission(a) and _is_pure_emission(b):
         return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
                             emission=emission)
@@ -412,6 +434,9 @@ def _mix(a, b, fac, issues):
 
 def _add(a, b, issues):
     emission = tuple(x + y for x, y in zip(a.emission, b.emission))
+    pair = _diffuse_glossy(a, 1.0, b, 1.0, emission, issues)
+    if pair is not None:
+        return pair
     if _is_pure_emission(a) and _is_pure_emission(b):
         return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
                             emission=emission)

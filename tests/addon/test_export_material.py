@@ -273,6 +273,79 @@ def test_mix_of_emission_and_diffuse():
     assert not w
 
 
+def _diffuse_glossy_material(name, node="ShaderNodeMixShader", fac=0.3, glossy_first=False):
+    m = bpy.data.materials.new(name)
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    mix = nt.nodes.new(node)
+    d = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    d.inputs["Color"].default_value = (0.8, 0.2, 0.1, 1)
+    d.inputs["Roughness"].default_value = 0.4
+    g = nt.nodes.new("ShaderNodeBsdfGlossy")
+    g.inputs["Color"].default_value = (0.9, 0.8, 0.5, 1)
+    g.inputs["Roughness"].default_value = 0.25
+    g.distribution = "GGX"
+    slots = (mix.inputs[0], mix.inputs[1]) if node == "ShaderNodeAddShader" else (mix.inputs[1], mix.inputs[2])
+    if node == "ShaderNodeMixShader":
+        mix.inputs["Fac"].default_value = fac
+    a, b = (g, d) if glossy_first else (d, g)
+    nt.links.new(a.outputs[0], slots[0])
+    nt.links.new(b.outputs[0], slots[1])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    return m, d, g
+
+
+@pytest.mark.parametrize("node, glossy_first, w_diffuse, w_glossy", [
+    ("ShaderNodeMixShader", False, 0.7, 0.3),
+    ("ShaderNodeMixShader", True, 0.3, 0.7),   # Glossy on input 1: it gets 1 - Fac
+    ("ShaderNodeAddShader", False, 1.0, 1.0),
+    ("ShaderNodeAddShader", True, 1.0, 1.0),
+])
+def test_mix_and_add_of_diffuse_and_glossy_are_exact(node, glossy_first, w_diffuse, w_glossy):
+    from restir_addon.native import _material, module
+    rn = module()
+    m, _, _ = _diffuse_glossy_material(f"DG{node}{glossy_first}", node, 0.3, glossy_first)
+    md, w = _convert(m)
+    assert md.kind == "DIFFUSE_GLOSSY" and not w, w.messages
+    assert (md.diffuse_weight, md.glossy_weight) == pytest.approx((w_diffuse, w_glossy))
+    assert md.base_color == pytest.approx((0.8, 0.2, 0.1)) and md.glossy_color == pytest.approx((0.9, 0.8, 0.5))
+    assert md.diffuse_roughness == pytest.approx(0.4) and md.roughness == pytest.approx(0.25)
+    assert md.distribution == "GGX" and md.metallic == 0.0
+    nm = _material(rn, md)
+    assert nm.kind == rn.MaterialKind.DIFFUSE_GLOSSY and nm.microfacet == rn.MicrofacetModel.GGX
+    assert (nm.diffuse_weight, nm.glossy_weight) == pytest.approx((w_diffuse, w_glossy))
+    assert nm.glossy_color == pytest.approx((0.9, 0.8, 0.5)) and nm.base_color == pytest.approx((0.8, 0.2, 0.1))
+
+
+def test_diffuse_glossy_textures_overrides_and_nesting():
+    from restir_addon.export.material import MaterialOptions, apply_overrides
+    m, d, g = _diffuse_glossy_material("DGTex")
+    nt = m.node_tree
+    img = bpy.data.images.new("DGTexImage", 4, 4)
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    # The Diffuse colour textured: carried, exactly.
+    nt.links.new(tex.outputs["Color"], d.inputs["Color"])
+    md, w = _convert(m)
+    assert md.kind == "DIFFUSE_GLOSSY" and md.base_color_tex is not None and not w, w.messages
+    # The Glossy colour textured: its socket value, said so.
+    nt.links.new(tex.outputs["Color"], g.inputs["Color"])
+    md, w = _convert(m)
+    assert md.kind == "DIFFUSE_GLOSSY" and md.glossy_color == pytest.approx((0.9, 0.8, 0.5))
+    assert len(w) == 1 and "Glossy BSDF colour texture" in w.messages[0]
+    # The roughness override reaches the glossy lobe.
+    (o,) = apply_overrides([md], MaterialOptions(roughness=0.9))
+    assert o.roughness == pytest.approx(0.9) and o.roughness_tex is None
+    # Anything else than one Diffuse and one Glossy is still the dominant-input approximation.
+    m2, d2, g2 = _diffuse_glossy_material("DGPrincipled", fac=0.8)
+    nt2 = m2.node_tree
+    p = nt2.nodes.new("ShaderNodeBsdfPrincipled")
+    nt2.links.new(p.outputs[0], nt2.nodes["Mix Shader"].inputs[1])
+    md, w = _convert(m2)
+    assert md.kind == "GLOSSY" and len(w) == 1 and "dominant input" in w.messages[0]
+
+
 def test_unconnected_surface_is_black_and_missing_material_default():
     m = bpy.data.materials.new("Empty")
     m.node_tree.nodes.remove(m.node_tree.nodes["Principled BSDF"])

@@ -115,6 +115,7 @@ def _cycles_stack(cache, name, spp):
 # through every reuse pass, docs/environment.md). Not mat_none_default_surface: its grazing-lit
 # Principled ground fails the ReSTIR-mode outlier check (8 outlier tiles of 7 allowed, max ratio 1.18).
 # The image-texture scenes check that textured inputs reach every ReSTIR pass (G-buffer inputs);
+# mat_diffuse_glossy that a Mix/Add of a Diffuse and a Glossy node keeps both lobes' weights there;
 # mat_glossy and mat_diffuse_rough that a lobe-only Glossy (no diffuse part to sample) and the
 # view-dependent Oren-Nayar lobe survive resampling, reuse and decoupled shading.
 RESTIR_FRAMES = 16
@@ -125,7 +126,8 @@ RESTIR_UNBIASED = {
     "shading.reuse_final_visibility": False, "checkerboard": "OFF", "pixel_jitter": True,
 }
 RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure", "tex_surfaces",
-               "tex_clip_extend", "world_env_map", "mat_glossy", "mat_diffuse_rough"]
+               "tex_clip_extend", "world_env_map", "mat_glossy", "mat_diffuse_rough",
+               "mat_diffuse_glossy"]
 
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).

@@ -178,6 +178,34 @@ def mat_glossy(name="Glossy", color=(0.8, 0.8, 0.8), roughness=0.5, distribution
     return m
 
 
+def mat_diffuse_glossy(name="DiffuseGlossy", diffuse=(0.8, 0.8, 0.8), glossy=(1.0, 1.0, 1.0), fac=0.3,
+                       roughness=0.3, distribution="MULTI_GGX", add=False, glossy_first=False,
+                       diffuse_roughness=0.0):
+    """The pre-Principled classic: a Mix Shader (Fac = the Glossy's share) or an Add Shader of a
+    Diffuse and a Glossy BSDF node."""
+    m, out = _empty_material(name)
+    nt = m.node_tree
+    d = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    d.inputs["Color"].default_value = (*diffuse, 1.0)
+    d.inputs["Roughness"].default_value = diffuse_roughness
+    g = nt.nodes.new("ShaderNodeBsdfGlossy")
+    g.distribution = distribution
+    g.inputs["Color"].default_value = (*glossy, 1.0)
+    g.inputs["Roughness"].default_value = roughness
+    if add:
+        mix = nt.nodes.new("ShaderNodeAddShader")
+        first, second = mix.inputs[0], mix.inputs[1]
+    else:
+        mix = nt.nodes.new("ShaderNodeMixShader")
+        mix.inputs["Fac"].default_value = 1.0 - fac if glossy_first else fac
+        first, second = mix.inputs[1], mix.inputs[2]
+    a, b = (g, d) if glossy_first else (d, g)
+    nt.links.new(a.outputs["BSDF"], first)
+    nt.links.new(b.outputs["BSDF"], second)
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    return m
+
+
 def mat_emission(name="Emission", color=(1.0, 1.0, 1.0), strength=1.0, sampling=None):
     m, out = _empty_material(name)
     n = m.node_tree.nodes.new("ShaderNodeEmission")

@@ -28,7 +28,7 @@ from . import analytic as an
 from .common import (
     DEFAULT_FILTER, add_box, add_grid_points, add_icosphere, add_light, add_ortho_camera,
     add_persp_camera, add_plane, add_sphere, link, look_at_matrix, mat_diffuse, mat_emission,
-    mat_glossy, mat_principled, new_scene, set_meta, set_world_environment, standard_stage, synthetic_hdri,
+    mat_diffuse_glossy, mat_glossy, mat_principled, new_scene, set_meta, set_world_environment, standard_stage, synthetic_hdri,
     write_exr,
 )
 
@@ -446,6 +446,20 @@ def mat_diffuse_rough_scene():
         mat_diffuse("RoughWhite", (0.9, 0.9, 0.9), roughness=0.5),
         mat_diffuse("RoughRed", (0.8, 0.15, 0.1), roughness=1.0),
         mat_principled("RoughGreen", base=(0.15, 0.7, 0.2), roughness=0.5, diffuse_roughness=1.0)])
+
+
+@scene("mat_diffuse_glossy", spp=32, tags=("material", "glossy"))
+def mat_diffuse_glossy_scene():
+    """Mix/Add of a Diffuse and a Glossy node: red diffuse + white Multiscatter r0.2 (Mix Fac
+    0.3), Glossy first with a gold GGX r0.4 over rough blue diffuse (Fac 0.6 to the diffuse),
+    and an Add of a dark green diffuse and a grey r0.3 glossy."""
+    return _material_scene(lambda: [
+        mat_diffuse_glossy("MixRedWhite", diffuse=(0.8, 0.15, 0.1), glossy=(0.9, 0.9, 0.9), fac=0.3,
+                           roughness=0.2),
+        mat_diffuse_glossy("MixGoldBlue", diffuse=(0.1, 0.2, 0.7), glossy=(1.0, 0.78, 0.34), fac=0.4,
+                           roughness=0.4, distribution="GGX", glossy_first=True, diffuse_roughness=0.6),
+        mat_diffuse_glossy("AddGreenGrey", diffuse=(0.1, 0.4, 0.15), glossy=(0.4, 0.4, 0.4),
+                           roughness=0.3, add=True)])
 
 
 @scene("mat_emission", spp=32, tags=("material", "emission"))

@@ -150,7 +150,8 @@ NB_MODULE(_restir_native, m) {
         .value("PRINCIPLED", MaterialKind::Principled)
         .value("DIFFUSE", MaterialKind::Diffuse)
         .value("EMISSION", MaterialKind::Emission)
-        .value("GLOSSY", MaterialKind::Glossy);
+        .value("GLOSSY", MaterialKind::Glossy)
+        .value("DIFFUSE_GLOSSY", MaterialKind::DiffuseGlossy);
     nb::enum_<MicrofacetModel>(m, "MicrofacetModel")
         .value("MULTI_GGX", MicrofacetModel::MultiGGX)
         .value("GGX", MicrofacetModel::GGX);
@@ -225,6 +226,9 @@ NB_MODULE(_restir_native, m) {
         .def_rw("specular_ior_level", &MaterialDesc::specular_ior_level)
         .RESTIR_VEC3_PROP(MaterialDesc, specular_tint)
         .RESTIR_VEC3_PROP(MaterialDesc, emission)
+        .def_rw("diffuse_weight", &MaterialDesc::diffuse_weight)
+        .def_rw("glossy_weight", &MaterialDesc::glossy_weight)
+        .RESTIR_VEC3_PROP(MaterialDesc, glossy_color)
         .def_rw("base_color_tex", &MaterialDesc::base_color_tex)
         .def_rw("roughness_tex", &MaterialDesc::roughness_tex)
         .def_rw("metallic_tex", &MaterialDesc::metallic_tex);

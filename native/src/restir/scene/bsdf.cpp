@@ -199,7 +199,13 @@ Material make_material(const MaterialDesc& in) {
     d.specular_ior_level = is_finite(d.specular_ior_level) ? std::max(d.specular_ior_level, 0.f) : 0.5f;
     d.ior = (is_finite(d.ior) && d.ior >= 1.f) ? d.ior : 1.5f;
     d.diffuse_roughness = sanitize_unit(d.diffuse_roughness, 0.f);
-    if (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy) d.metallic = 0.f;
+    // Mix weights in [0, 1] (a Mix Shader's); an Add Shader's are 1 and 1.
+    d.diffuse_weight = sanitize_unit(d.diffuse_weight, 1.f);
+    d.glossy_weight = sanitize_unit(d.glossy_weight, 0.f);
+    d.glossy_color = vmin(sanitize_color(d.glossy_color), Vec3(1.f));
+    const bool no_metal = d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy ||
+                          d.kind == MaterialKind::DiffuseGlossy;
+    if (no_metal) d.metallic = 0.f;
     if (d.kind == MaterialKind::Glossy) d.diffuse_roughness = 0.f;  // no diffuse lobe
     m.emissive = !is_black(d.emission);
     m.has_bsdf = d.kind != MaterialKind::Emission;
@@ -212,19 +218,19 @@ Material make_material(const MaterialDesc& in) {
     m.eta = (1.f + sf0) / (1.f - sf0);
 
     // Textured inputs: the texture ids are checked against the scene's table by Scene::commit().
-    if (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy) d.metallic_tex.texture = -1;  // no such input
+    if (no_metal) d.metallic_tex.texture = -1;  // no such input
     if (d.kind == MaterialKind::Emission) d.base_color_tex = d.roughness_tex = d.metallic_tex = TextureRef();
     m.textured = d.base_color_tex.active() || d.roughness_tex.active() || d.metallic_tex.active();
 
     // Oren-Nayar (Cycles' bsdf_oren_nayar_setup): sigma below 1e-5 is Lambert there too.
     if (m.has_bsdf && d.diffuse_roughness >= 1e-5f &&
-        (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Principled)) {
+        (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Principled || d.kind == MaterialKind::DiffuseGlossy)) {
         const float sigma = d.diffuse_roughness;
         m.on_a = 1.f / (k_pi + sigma * (0.5f * k_pi - 2.f / 3.f));
         m.on_b = sigma * m.on_a;
     }
 
-    const bool glossy = d.kind == MaterialKind::Glossy;
+    const bool glossy = d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy;
     if (m.has_bsdf && (d.kind == MaterialKind::Principled || glossy)) {
         const float eta = m.eta;
         fill_albedo_tables(m.alpha, eta, m.dielectric_albedo, m.ggx_albedo);
@@ -237,7 +243,7 @@ Material make_material(const MaterialDesc& in) {
                 float* row = m.rough_tables.data() + size_t(r) * 2 * k_albedo_table_size;
                 const float* ggx_row = ggx.rows.data() + size_t(r) * k_albedo_table_size;
                 for (int i = 0; i < k_albedo_table_size; ++i) {
-                    // Glossy has no dielectric layer: its rows stay zero.
+                    // Glossy nodes have no dielectric layer: their rows stay zero.
                     row[i] = glossy ? 0.f : lobe_albedo(alpha, table_coord(i), [eta](float c) { return fresnel_dielectric(c, eta); });
                     row[k_albedo_table_size + i] = ggx_row[i];
                 }
@@ -254,7 +260,8 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
     : m_mat(&m), m_base(m.desc.base_color), m_alpha(m.alpha), m_metallic(m.desc.metallic),
       m_rough(m.desc.roughness), m_ng(n_geom) {
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
-    if (m.desc.kind == MaterialKind::Principled || m.desc.kind == MaterialKind::Glossy) {
+    if (m.desc.kind == MaterialKind::Principled || m.desc.kind == MaterialKind::Glossy ||
+        m.desc.kind == MaterialKind::DiffuseGlossy) {
         m_e_ggx = table_lookup(m.ggx_albedo, m_wo_local.z);
         m_e_diel = table_lookup(m.dielectric_albedo, m_wo_local.z);
     }
@@ -267,12 +274,13 @@ Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, 
     const MaterialDesc& d = m.desc;
     m_base = vmin(sanitize_color(in.base_color), Vec3(1.f));
     const float rough = sanitize_unit(in.roughness, d.roughness);
-    m_metallic = (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy) ? 0.f
-                                                                                      : sanitize_unit(in.metallic, d.metallic);
+    m_metallic = (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy)
+                     ? 0.f
+                     : sanitize_unit(in.metallic, d.metallic);
     m_alpha = std::max(rough * rough, k_min_alpha);
     m_rough = rough;
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
-    if (d.kind == MaterialKind::Principled || d.kind == MaterialKind::Glossy) {
+    if (d.kind == MaterialKind::Principled || d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy) {
         const float cos_o = m_wo_local.z;
         if (m.rough_tables.size() == size_t(2 * k_albedo_table_size * k_rough_nodes)) {
             // Linear in roughness between the two nearest tabulated roughness values.
@@ -329,7 +337,8 @@ bool Bsdf::init_frame(Vec3 wo, Vec3 n_shading) {
     // that lit a smooth mesh's silhouettes with the flat facet's cosine, unlike Cycles.
     m_frame = Frame::from_normal(n_shading);
     const bool same = n_shading.x == m_ng.x && n_shading.y == m_ng.y && n_shading.z == m_ng.z;
-    const bool has_glossy = m_mat->desc.kind == MaterialKind::Principled || m_mat->desc.kind == MaterialKind::Glossy;
+    const MaterialKind kind = m_mat->desc.kind;
+    const bool has_glossy = kind == MaterialKind::Principled || kind == MaterialKind::Glossy || kind == MaterialKind::DiffuseGlossy;
     const Vec3 n_spec = (has_glossy && !same)
                             ? valid_specular_normal(m_ng, wo, n_shading)
                             : n_shading;
@@ -356,18 +365,21 @@ void Bsdf::init_weights() {
         m_w_diffuse = Vec3(0.f);
         m_p_diffuse = 0.f;
         if (!(m_wo_local.z > 0.f)) return;
-        if (d.microfacet == MicrofacetModel::MultiGGX) {
-            const float e = std::max(m_e_ggx, 1e-3f);
-            const float e_avg = glossy_e_avg();
-            auto comp = [&](float c) {
-                const float f_ms = c * e_avg / std::max(1.f - c * (1.f - e_avg), 1e-6f);
-                return c * (1.f + f_ms * (1.f - e) / e);
-            };
-            m_w_glossy = Vec3(comp(m_base.x), comp(m_base.y), comp(m_base.z));
-        } else {
-            m_w_glossy = m_base;
-        }
+        m_w_glossy = glossy_node_weight(m_base);
         m_valid = !::restir::is_black(m_w_glossy);
+        return;
+    }
+    if (d.kind == MaterialKind::DiffuseGlossy) {
+        // The two nodes' lobes side by side; the glossy one is zero for a viewer below its normal.
+        m_w_diffuse = m_base * d.diffuse_weight;
+        m_w_glossy = m_wo_local.z > 0.f ? glossy_node_weight(d.glossy_color) * d.glossy_weight : Vec3(0.f);
+        const float diff_est = luminance(m_w_diffuse);
+        const float spec_est = luminance(m_w_glossy) * m_e_ggx;
+        const float tot = diff_est + spec_est;
+        if (!(tot > 0.f)) return;
+        m_p_diffuse = diff_est / tot;
+        m_valid = true;
+        init_oren_nayar();
         return;
     }
     if (!(m_wo_local.z > 0.f)) {
@@ -426,6 +438,17 @@ void Bsdf::init_oren_nayar() {
     m_on_ms = Vec3(ems(m_base.x), ems(m_base.y), ems(m_base.z)) * (1.f - e_v);
 }
 
+Vec3 Bsdf::glossy_node_weight(Vec3 color) const {
+    if (m_mat->desc.microfacet != MicrofacetModel::MultiGGX) return color;
+    const float e = std::max(m_e_ggx, 1e-3f);
+    const float e_avg = glossy_e_avg();
+    auto comp = [&](float c) {
+        const float f_ms = c * e_avg / std::max(1.f - c * (1.f - e_avg), 1e-6f);
+        return c * (1.f + f_ms * (1.f - e) / e);
+    };
+    return Vec3(comp(color.x), comp(color.y), comp(color.z));
+}
+
 float Bsdf::glossy_e_avg() const {
     const Material& m = *m_mat;
     if (m.rough_tables.empty()) return m.ggx_albedo_avg;
@@ -461,7 +484,7 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
     }
     float pdf_spec = 0.f;
     const MaterialDesc& d = m_mat->desc;
-    const bool glossy = d.kind == MaterialKind::Glossy;
+    const bool glossy = (d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy) && !::restir::is_black(m_w_glossy);
     if ((d.kind == MaterialKind::Principled && (m_w_dielectric > 0.f || m_w_metal > 0.f)) || glossy) {
         const Vec3 wil = m_spec_frame.to_local(wi);
         const Vec3 wol = m_wo_local;
@@ -471,7 +494,7 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
         if (spec > 0.f && cos_d >= 0.f) {
             const Vec3 h = safe_normalize(wol + wil);
             const float woh = dot(wol, h);
-            Vec3 s = m_w_glossy;  // zero unless Glossy
+            Vec3 s = m_w_glossy;  // zero unless a Glossy node
             if (m_w_dielectric > 0.f)
                 s += d.specular_tint * (fresnel_dielectric(woh, m_mat->eta) * m_w_dielectric);
             if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, m_base, d.specular_tint) * m_w_metal;
@@ -513,22 +536,25 @@ void Bsdf::init_target_weights() {
 Vec3 Bsdf::albedo() const {
     const MaterialDesc& d = m_mat->desc;
     if (!m_mat->has_bsdf) return Vec3(0.f);
-    if (!m_valid) return m_base;
+    if (!m_valid) return d.kind == MaterialKind::DiffuseGlossy ? m_base * d.diffuse_weight : m_base;
     if (d.kind == MaterialKind::Diffuse) return m_base;
     return vmin(diffuse_albedo() + glossy_albedo(), Vec3(1.f));  // Glossy: its glossy part only
 }
 
 Vec3 Bsdf::diffuse_albedo() const {
     if (!m_mat->has_bsdf) return Vec3(0.f);
-    if (!m_valid || m_mat->desc.kind == MaterialKind::Diffuse)
-        return m_mat->desc.kind == MaterialKind::Glossy ? Vec3(0.f) : m_base;
+    const MaterialKind kind = m_mat->desc.kind;
+    if (!m_valid || kind == MaterialKind::Diffuse) {
+        if (kind == MaterialKind::Glossy) return Vec3(0.f);
+        return kind == MaterialKind::DiffuseGlossy ? m_base * m_mat->desc.diffuse_weight : m_base;
+    }
     return m_w_diffuse;
 }
 
 Vec3 Bsdf::glossy_albedo() const {
     const MaterialDesc& d = m_mat->desc;
     if (!m_mat->has_bsdf || !m_valid || d.kind == MaterialKind::Diffuse) return Vec3(0.f);
-    if (d.kind == MaterialKind::Glossy) return m_w_glossy * m_e_ggx;
+    if (d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy) return m_w_glossy * m_e_ggx;
     return d.specular_tint * (m_e_diel * m_w_dielectric) + m_base * (m_w_metal * m_e_ggx);
 }
 

@@ -12,6 +12,11 @@
 // compensation 1 + F_ms (1 - E) / E with F_ms = c E_avg / (1 - c (1 - E_avg)) per channel
 // (Cycles' microfacet_ggx_preserve_energy with a constant Fresnel c = colour).
 //
+// A Mix or Add Shader of a Diffuse and a Glossy BSDF node (MaterialKind::DiffuseGlossy) is their
+// weighted sum, f = diffuse_weight * diffuse(base_color) + glossy_weight * glossy(glossy_color),
+// each lobe exactly as its own node (the Glossy's compensation from its own colour, not from the
+// weighted one: it is not linear in the colour); lobes are sampled by their albedo estimates.
+//
 // Diffuse roughness (Diffuse BSDF Roughness, Principled Diffuse Roughness) turns the Lambert
 // lobe into Cycles' Oren-Nayar: Fujii's improved model, A + B t with t = max(0, cos phi) sin
 // tan, plus the OpenPBR energy-preserving multiple-scattering term Ems (1 - E(wo)) (1 - E(wi)),
@@ -43,7 +48,7 @@
 
 namespace restir {
 
-enum class MaterialKind : uint32_t { Principled = 0, Diffuse = 1, Emission = 2, Glossy = 3 };
+enum class MaterialKind : uint32_t { Principled = 0, Diffuse = 1, Emission = 2, Glossy = 3, DiffuseGlossy = 4 };
 enum class MicrofacetModel : uint32_t { MultiGGX = 0, GGX = 1 };
 
 // What the exporter provides (all linear RGB).
@@ -58,6 +63,11 @@ struct MaterialDesc {
     float specular_ior_level = 0.5f;  // Blender "Specular IOR Level": 0.5 keeps the physical F0
     Vec3 specular_tint{1.f, 1.f, 1.f};
     Vec3 emission{0.f, 0.f, 0.f};      // radiance, two-sided
+    // DiffuseGlossy only: the Mix/Add weights of its two nodes (base_color, diffuse_roughness are
+    // the Diffuse node's; glossy_color, roughness, microfacet the Glossy node's).
+    float diffuse_weight = 1.f;
+    float glossy_weight = 0.f;
+    Vec3 glossy_color{1.f, 1.f, 1.f};
     // Image textures feeding the inputs above (texture = -1: the constant is used).
     TextureRef base_color_tex;  // replaces base_color (linear RGB, clamped to [0, 1])
     TextureRef roughness_tex;   // replaces roughness (clamped to [0, 1])
@@ -143,6 +153,7 @@ class Bsdf {
     void init_target_weights();                  // m_target_w from albedo()
     void init_oren_nayar();                      // m_on_ms (no-op for Lambert)
     float glossy_e_avg() const;                  // Glossy: E_avg at this point's roughness
+    Vec3 glossy_node_weight(Vec3 color) const;   // the Glossy node's colour * compensation at wo
 
     const Material* m_mat;
     Vec3 m_base;          // base colour at this point
@@ -162,7 +173,7 @@ class Bsdf {
     float m_w_metal = 0.f;       // metallic * energy compensation
     float m_p_diffuse = 0.f;     // probability of sampling the diffuse lobe
     Vec3 m_target_w{1.f, 1.f, 1.f};  // target_weights()
-    Vec3 m_w_glossy{0.f};  // Glossy: colour * energy compensation, per channel
+    Vec3 m_w_glossy{0.f};  // Glossy, DiffuseGlossy: (weight *) colour * energy compensation, per channel
     Vec3 m_wo{0.f};        // the viewer, world space (Oren-Nayar's azimuth term)
     Vec3 m_on_ms{0.f};     // Oren-Nayar multiple scattering Ems * (1 - E(wo)); 0 for Lambert
 };

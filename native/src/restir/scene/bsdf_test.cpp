@@ -806,11 +806,8 @@ TEST(BsdfGlossy, GgxIsColourTimesWhiteMetalAndNoDiffuse) {
     EXPECT_TRUE(Bsdf(make_material(glossy(0.4f, MicrofacetModel::GGX, Vec3(0.f))), wo, k_n, k_n).is_black());
 }
 
-TEST(BsdfGlossy, Chi2AndTexturedRoughnessMatchesConstant) {
-    const MaterialDesc d = glossy(0.3f, MicrofacetModel::MultiGGX, Vec3(0.2f, 0.5f, 0.8f));
-    const Material m = make_material(d);
-    const Vec3 wo = wo_at(0.5f);
-    const Bsdf b(m, wo, k_n, k_n);
+// Chi-square of sample() against eval().pdf_sa on a grid around the mirror direction of wo.
+test::Chi2Outcome glossy_chi2(const Bsdf& b, Vec3 wo, uint64_t seed) {
     test::SphericalGrid grid;
     grid.frame = Frame::from_normal(safe_normalize(reflect_z(wo)));
     grid.t_max = 2.0;
@@ -819,7 +816,7 @@ TEST(BsdfGlossy, Chi2AndTexturedRoughnessMatchesConstant) {
     grid.sub = 12;
     grid.t_power = 2.0;
     const uint64_t n = 500000;
-    const test::Chi2Outcome r = test::spherical_chi2(
+    return test::spherical_chi2(
         grid,
         [&](Rng& rng, Vec3& dir) {
             BsdfSample bs;
@@ -827,7 +824,15 @@ TEST(BsdfGlossy, Chi2AndTexturedRoughnessMatchesConstant) {
             dir = bs.wi;
             return true;
         },
-        [&](Vec3 wi) { return double(b.eval(wi).pdf_sa); }, n, 777, nullptr, 5e-5 * double(n));
+        [&](Vec3 wi) { return double(b.eval(wi).pdf_sa); }, n, seed, nullptr, 5e-5 * double(n));
+}
+
+TEST(BsdfGlossy, Chi2AndTexturedRoughnessMatchesConstant) {
+    const MaterialDesc d = glossy(0.3f, MicrofacetModel::MultiGGX, Vec3(0.2f, 0.5f, 0.8f));
+    const Material m = make_material(d);
+    const Vec3 wo = wo_at(0.5f);
+    const Bsdf b(m, wo, k_n, k_n);
+    const test::Chi2Outcome r = glossy_chi2(b, wo, 777);
     EXPECT_TRUE(r.pass) << r.message;
 
     // Textured roughness at a tabulated node (0.5 = 8/16) gives the constant material's lobe,
@@ -847,6 +852,106 @@ TEST(BsdfGlossy, Chi2AndTexturedRoughnessMatchesConstant) {
         const float a = bt.eval(wi).specular.x, c = bc.eval(wi).specular.x;
         ASSERT_NEAR(a, c, 0.01f * std::max(c, 1e-2f));
     }
+}
+
+// ---- Mix / Add of a Diffuse and a Glossy node ---------------------------------------------------------
+
+MaterialDesc diffuse_glossy(float w_diffuse, Vec3 c_diffuse, float w_glossy, Vec3 c_glossy, float roughness,
+                            MicrofacetModel model, float diffuse_roughness = 0.f) {
+    MaterialDesc d = white(MaterialKind::DiffuseGlossy, 0.f, roughness, model);
+    d.base_color = c_diffuse;
+    d.diffuse_weight = w_diffuse;
+    d.glossy_weight = w_glossy;
+    d.glossy_color = c_glossy;
+    d.diffuse_roughness = diffuse_roughness;
+    return d;
+}
+
+// The mix is the weighted sum of the two nodes' own lobes, value by value, for both distributions,
+// Lambert and Oren-Nayar, and a viewer below the glossy lobe's normal (only the diffuse one stays).
+TEST(BsdfDiffuseGlossy, IsTheWeightedSumOfItsNodes) {
+    const Vec3 cd(0.8f, 0.3f, 0.1f), cg(0.9f, 0.9f, 0.6f);
+    for (MicrofacetModel model : {MicrofacetModel::MultiGGX, MicrofacetModel::GGX})
+        for (float sigma : {0.f, 0.7f})
+            for (float wd : {0.25f, 1.f}) {
+                const float wg = wd == 1.f ? 1.f : 0.75f;  // Add (1, 1) and Mix (0.25, 0.75)
+                const Material mix = make_material(diffuse_glossy(wd, cd, wg, cg, 0.35f, model, sigma));
+                MaterialDesc dd = white(MaterialKind::Diffuse, 0.f, 0.5f, model);
+                dd.base_color = cd;
+                dd.diffuse_roughness = sigma;
+                const Material diff = make_material(dd), glo = make_material(glossy(0.35f, model, cg));
+                for (float cos_o : {0.9f, 0.4f, 0.1f}) {
+                    const Vec3 wo = wo_at(cos_o);
+                    const Bsdf bm(mix, wo, k_n, k_n), bd(diff, wo, k_n, k_n), bg(glo, wo, k_n, k_n);
+                    Rng rng(71, 72, 73);
+                    for (int k = 0; k < 300; ++k) {
+                        const Vec3 wi = sample_cosine_hemisphere(rng.uniform2());
+                        const BsdfEval em = bm.eval(wi), ed = bd.eval(wi), eg = bg.eval(wi);
+                        for (int ch = 0; ch < 3; ++ch) {
+                            ASSERT_NEAR(em.diffuse[ch], wd * ed.diffuse[ch], 1e-5f * std::max(ed.diffuse[ch], 1e-2f));
+                            ASSERT_NEAR(em.specular[ch], wg * eg.specular[ch], 1e-5f * std::max(eg.specular[ch], 1e-2f));
+                        }
+                    }
+                    for (int ch = 0; ch < 3; ++ch) {
+                        EXPECT_NEAR(bm.diffuse_albedo()[ch], wd * cd[ch], 1e-6f);
+                        EXPECT_NEAR(bm.glossy_albedo()[ch], wg * bg.glossy_albedo()[ch], 1e-5f);
+                    }
+                }
+                // Viewer below the surface: no glossy lobe; the diffuse one stays, as for the nodes.
+                const Vec3 below = wo_at(-0.3f);
+                const Bsdf bb(mix, below, k_n, k_n), bdb(diff, below, k_n, k_n);
+                EXPECT_EQ(bb.glossy_albedo().y, 0.f);
+                EXPECT_EQ(bb.is_black(), bdb.is_black());
+            }
+}
+
+TEST(BsdfDiffuseGlossy, SamplingFollowsPdfAndAgreesWithQuadrature) {
+    const Vec3 cd(0.7f, 0.5f, 0.3f), cg(0.95f, 0.8f, 0.5f);
+    uint64_t seed = 900;
+    for (float wd : {0.5f, 0.1f}) {
+        const Material m = make_material(diffuse_glossy(wd, cd, 1.f - wd, cg, 0.3f, MicrofacetModel::MultiGGX, 0.5f));
+        for (float cos_o : {0.8f, 0.3f}) {
+            const Vec3 wo = wo_at(cos_o);
+            const Bsdf b(m, wo, k_n, k_n);
+            ASSERT_FALSE(b.is_black());
+            const test::Chi2Outcome r = glossy_chi2(b, wo, ++seed);
+            EXPECT_TRUE(r.pass) << "diffuse weight " << wd << " cos_o " << cos_o << ": " << r.message;
+            double se = 0.0;
+            const double a = sampled_albedo(b, 200000, ++seed, &se);
+            const double q = quadrature_albedo(b, wo);
+            EXPECT_NEAR(a, q, 4.0 * se + 0.003 * q) << "diffuse weight " << wd << " cos_o " << cos_o;
+            // A mix of two energy-conserving nodes conserves energy.
+            EXPECT_LE(q, 1.0);
+        }
+    }
+}
+
+TEST(BsdfDiffuseGlossy, WhiteMixFurnaceAndDegenerateWeights) {
+    // Mix of a white Diffuse and a white Multiscatter Glossy at any factor: about one.
+    for (float fac : {0.f, 0.3f, 0.7f, 1.f}) {
+        const Material m = make_material(diffuse_glossy(1.f - fac, Vec3(1.f), fac, Vec3(1.f), 0.5f, MicrofacetModel::MultiGGX));
+        const Vec3 wo = wo_at(0.6f);
+        const double q = quadrature_albedo(Bsdf(m, wo, k_n, k_n), wo);
+        EXPECT_NEAR(q, 1.0, 0.02) << "fac " << fac;
+    }
+    // Both weights zero: black; NaN and out-of-range weights are sanitised, never NaN.
+    EXPECT_TRUE(Bsdf(make_material(diffuse_glossy(0.f, Vec3(1.f), 0.f, Vec3(1.f), 0.5f, MicrofacetModel::GGX)),
+                     wo_at(0.5f), k_n, k_n).is_black());
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    MaterialDesc bad = diffuse_glossy(nan, Vec3(nan), 7.f, Vec3(-1.f, nan, 3.f), nan, MicrofacetModel::MultiGGX, nan);
+    const Material mb = make_material(bad);
+    EXPECT_TRUE(mb.desc.diffuse_weight >= 0.f && mb.desc.diffuse_weight <= 1.f);
+    EXPECT_TRUE(mb.desc.glossy_weight >= 0.f && mb.desc.glossy_weight <= 1.f);
+    const Bsdf b(mb, wo_at(0.5f), k_n, k_n);
+    Rng rng(81, 82, 83);
+    for (int k = 0; k < 200; ++k) {
+        BsdfSample bs;
+        if (b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) {
+            ASSERT_TRUE(is_finite(bs.eval.total()) && is_finite(bs.eval.pdf_sa));
+            ASSERT_TRUE(min_comp_nonneg(bs.eval));
+        }
+    }
+    EXPECT_TRUE(is_finite(b.albedo()));
 }
 
 }  // namespace
