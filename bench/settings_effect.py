@@ -32,7 +32,6 @@ _VARIED = [
     ("temporal.normal_threshold", (0.9,)),
     ("spatial.num_samples", (2, 4)),
     ("spatial.num_disocclusion_boost_samples", (1, 16)),
-    ("spatial.sampling_radius", (8.0, 16.0)),
     ("spatial.bias_correction", ("OFF", "BASIC", "PAIRWISE")),
     ("spatial.enable_material_similarity_test", (False,)),
     ("spatial.discount_naive_samples", (True,)),
@@ -64,6 +63,16 @@ _TILE_ROWS = [(f"`presampling.local_light_sampling` = POWER_TILES, `{path}` = {v
                {"presampling.local_light_sampling": "POWER_TILES", path: v})
               for path, v in (("presampling.tile_count", 16), ("presampling.tile_size", 128),
                               ("presampling.tile_block_size", 8))]
+
+# The radius is scaled to the image width (radius_reference_width): on the 240 px wide settings
+# scene any radius up to 32 px becomes 4 px, so the radius is varied unscaled (width 0) or with a
+# reference width that gives it 8 px.
+_RADIUS_ROWS = [("`spatial.radius_reference_width` = 0 (the 32 px radius unscaled)",
+                 {"spatial.radius_reference_width": 0.0}),
+                ("`spatial.radius_reference_width` = 0, `spatial.sampling_radius` = 8.0",
+                 {"spatial.radius_reference_width": 0.0, "spatial.sampling_radius": 8.0}),
+                ("`spatial.radius_reference_width` = 960 (8 px at 240 px wide)",
+                 {"spatial.radius_reference_width": 960.0})]
 
 _REFERENCE_ROWS = [("`render_mode` = REFERENCE, `samples` = 16", {"render_mode": "REFERENCE", "samples": 16}),
                    ("`render_mode` = REFERENCE, `samples` = 64", {"render_mode": "REFERENCE", "samples": 64})]
@@ -121,14 +130,14 @@ def still_variations():
     for path, values in _VARIED:
         for v in values:
             out.append((f"`{path}` = {v}", {path: v}, "setting"))
-    out += [(label, dict(ch), "setting") for label, ch in _TILE_ROWS + _REFERENCE_ROWS]
+    out += [(label, dict(ch), "setting") for label, ch in _TILE_ROWS + _RADIUS_ROWS + _REFERENCE_ROWS]
     return out
 
 
 def covered_paths():
     """Every path that has a row or a reason (the docs test wants each property in the section)."""
     paths = {p for p, _ in _VARIED} | {"samples", "render_mode"}
-    paths |= {p for _, ch in _TILE_ROWS for p in ch}
+    paths |= {p for _, ch in _TILE_ROWS + _RADIUS_ROWS for p in ch}
     paths |= {p for _, ch in MOVING_VARIANTS for p in ch}
     paths |= {p for p, _ in NOT_VARIED}
     return paths

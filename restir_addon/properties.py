@@ -241,8 +241,12 @@ class RestirSpatialSettings(bpy.types.PropertyGroup):
                     "passes). Cost: as Spatial Samples, only there; faster clean-up behind moving objects")
     sampling_radius: FloatProperty(
         name="Sampling Radius", default=32.0, min=0.0, max=4096.0, soft_max=64.0, subtype="PIXEL",
-        description="Radius in pixels within which neighbours are picked (0 = no spatial reuse). "
-                    "Larger: less blotchy noise; slower memory access, more rejected neighbours")
+        description="Radius in pixels within which neighbours are picked (0 = no spatial reuse), for an "
+                    "image Radius Reference Width wide. Larger: less blotchy noise; more unlike neighbours")
+    radius_reference_width: FloatProperty(
+        name="Radius Reference Width", default=1920.0, min=0.0, max=65536.0, soft_max=7680.0, subtype="PIXEL",
+        description="Narrower images scale the radius by their width over this (at least 4 px), so "
+                    "neighbours stay as far away in the scene. 0 = the radius as given. Free")
     depth_threshold: FloatProperty(
         name="Depth Threshold", default=0.1, min=0.0, max=10.0,
         description="Ignore neighbours whose depth differs by more than this fraction. Lower: less light "

@@ -233,6 +233,7 @@ class RESTIR_PT_spatial(_AdvancedPanel, bpy.types.Panel):
         col.prop(sp, "num_samples")
         col.prop(sp, "num_disocclusion_boost_samples")
         col.prop(sp, "sampling_radius")
+        col.prop(sp, "radius_reference_width")
         col.separator()
         col.prop(sp, "depth_threshold")
         col.prop(sp, "normal_threshold")

@@ -51,8 +51,10 @@ def test_cells_find_the_dim_lamp_in_the_room():
     # Per-seed relMSE is heavy-tailed (2 to 57 over 16 seeds), so 8 seeds. Measured (16 seeds,
     # 2026-12-18, after the initial pass chose its candidates in batches, which reorders the random
     # numbers): tiles 75 % black, relMSE 15.3; cells 30 % black, relMSE 5.6 (4.8 before the
-    # reordering, within the seed spread).
-    assert res["tiles"][0] > 0.6 and res["cells"][0] < 0.6 * res["tiles"][0], res
+    # reordering, within the seed spread). With the spatial radius scaled to the 32 px wide image
+    # (4 px instead of 32, 2026-12-25; these 8 seeds): tiles 40 % black, relMSE 7.3; cells 11 %,
+    # 3.7: nearer neighbours help both, the cells still more.
+    assert res["tiles"][0] > 0.25 and res["cells"][0] < 0.6 * res["tiles"][0], res
     assert res["cells"][1] < 0.7 * res["tiles"][1], res
 
 

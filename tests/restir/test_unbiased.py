@@ -220,6 +220,10 @@ BIASED_FRAMES, BIASED_SEEDS = F_TS, 128
 # passes must re-measure (command above) and update the numbers here and in docs/testing.md.
 BIAS_MEASURED = {"OFF": (-0.1669, 0.0016), "BASIC": (-0.1528, 0.0016), "PAIRWISE": (-0.1629, 0.0011)}
 BIAS_MARGIN_SIGMAS = 4.0
+# The configuration those bounds were measured in: the 32 px spatial radius as given, not scaled
+# down for the 48 px wide image (spatial.radius_reference_width; the bias of a normalisation
+# depends on how far its neighbours are: PAIRWISE reads -12.9 % with the scaled 4 px radius).
+BIASED_KW = {"spatial__radius_reference_width": 0.0}
 
 
 @pytest.mark.parametrize("bias", ["OFF", "BASIC", "PAIRWISE"])
@@ -227,7 +231,7 @@ def test_biased_normalisation_fails(scenes, bias):
     """OFF (1/M), BASIC and PAIRWISE (MIS without visibility) with discard on, on the standard
     scene whose box and emitter cloud shadow every light: the same procedure must reject them,
     and their darkening (at shadow boundaries) must be the measured one (BIAS_MEASURED)."""
-    c = run(scenes, "standard", dict(bias=bias), BIASED_FRAMES, BIASED_SEEDS)
+    c = run(scenes, "standard", dict(bias=bias, **BIASED_KW), BIASED_FRAMES, BIASED_SEEDS)
     mean, sigma = BIAS_MEASURED[bias]
     lo, hi = mean - BIAS_MARGIN_SIGMAS * sigma, mean + BIAS_MARGIN_SIGMAS * sigma
     print(f"\n[{bias}] {c.summary()} bias {100 * c.rel_bias:+.2f}% (bound {100 * lo:+.2f} .. {100 * hi:+.2f}%)")

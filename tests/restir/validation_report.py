@@ -82,7 +82,8 @@ def bias_spread(sets):
     for bias in ("OFF", "BASIC", "PAIRWISE"):
         rb, rbf, se = [], [], []
         for j in range(sets):
-            x = U.sweep(s, w, h, dict(bias=bias), seeds=range(1 + j * k, 1 + (j + 1) * k), frames=frames)[0]
+            x = U.sweep(s, w, h, dict(bias=bias, **U.BIASED_KW), seeds=range(1 + j * k, 1 + (j + 1) * k),
+                        frames=frames)[0]
             c = T.Comparison(x, ref, w, h)
             rb.append(c.rel_bias)
             se.append(c.rel_bias_se)

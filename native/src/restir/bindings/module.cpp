@@ -600,6 +600,7 @@ NB_MODULE(_restir_native, m) {
         .def_rw("num_samples", &SpatialResamplingParams::num_samples)
         .def_rw("num_disocclusion_boost_samples", &SpatialResamplingParams::num_disocclusion_boost_samples)
         .def_rw("sampling_radius", &SpatialResamplingParams::sampling_radius)
+        .def_rw("radius_reference_width", &SpatialResamplingParams::radius_reference_width)
         .def_rw("depth_threshold", &SpatialResamplingParams::depth_threshold)
         .def_rw("normal_threshold", &SpatialResamplingParams::normal_threshold)
         .def_rw("bias_correction", &SpatialResamplingParams::bias_correction)

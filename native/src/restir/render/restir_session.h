@@ -40,6 +40,9 @@
 //    R2 sequence (jitter_point, render/gbuffer.cpp) where the SDK's sample app draws an independent
 //    random offset per frame; extra emission samples are gated by neighbours' lamp flags only.
 //    Medium F12, 8 seeds: surface relMSE park 0.077 -> 0.070, night fair 0.156 -> 0.133.
+// 12. The spatial radius scales with the image width below spatial.radius_reference_width (1920),
+//    never below 4 px (effective_sampling_radius, restir/params.h): the SDK's 32 px spans 13 % of a
+//    240 px wide image. Medium F12 at 240x135, 8 seeds: surface relMSE park 0.075 -> 0.056.
 // Pipeline variants: RTXDI's fused spatiotemporal pass (pass_fused) replaces temporal + spatial
 // when ResamplingMode::FusedSpatiotemporal is selected.
 #pragma once

@@ -1,6 +1,7 @@
 // Spatial resampling (RTXDI_DISpatialResampling and ..WithPairwiseMIS; Bitterli et al. 2020,
 // sec. 4; Bitterli 2022, ch. 9): neighbour selection with similarity tests, the disocclusion
-// boost, Basic / Ray traced MIS and pairwise MIS.
+// boost, Basic / Ray traced MIS and pairwise MIS. Deviation: the radius scales with the image
+// width (effective_sampling_radius, restir/params.h; restir_session.h deviation 12).
 #include "restir/render/session_internal.h"
 
 namespace restir {
@@ -60,6 +61,8 @@ void RestirSession::pass_spatial(Counters* counters) {
     const std::vector<Vec2>& offsets = neighbor_offsets();
     const uint32_t mask = uint32_t(offsets.size() - 1);
     const uint32_t target_history = std::max(1u, history_cap());
+    // The session's width: a border render scales by its window, not the full frame.
+    const float radius = effective_sampling_radius(sp_params, m_width);
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
@@ -77,7 +80,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                 m_res_b[pix] = center;
                 if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y))) continue;
                 const GPixel& g = m_g[pix];
-                if (!g.valid || sp_params.sampling_radius <= 0.f) continue;
+                if (!g.valid || radius <= 0.f) continue;
                 uint32_t n = sp_params.num_samples;
                 if (center.m < float(target_history)) n = std::max(n, sp_params.num_disocclusion_boost_samples);
                 n = std::min(n, 32u);
@@ -92,7 +95,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                 Target t;
                 for (uint32_t i = 0; i < n; ++i) {
                     const Vec2 o = offsets[(start + i) & mask];
-                    const int ox = int(o.x * sp_params.sampling_radius), oy = int(o.y * sp_params.sampling_radius);
+                    const int ox = int(o.x * radius), oy = int(o.y * radius);
                     const int qx = mirror_coord(int(x) + ox, int(m_width)), qy = mirror_coord(int(y) + oy, int(m_height));
                     if (qx == int(x) && qy == int(y)) continue;
                     if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), qx, qy)) continue;

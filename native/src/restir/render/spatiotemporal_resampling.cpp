@@ -26,6 +26,7 @@ void RestirSession::pass_fused(Counters* counters) {
     const std::vector<Vec2>& offsets = neighbor_offsets();
     const uint32_t mask = uint32_t(offsets.size() - 1);
     const BiasCorrection bc = tp.bias_correction;
+    const float radius = effective_sampling_radius(sp_params, m_width);
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
@@ -63,10 +64,10 @@ void RestirSession::pass_fused(Counters* counters) {
                 if (!found) n = std::max(n, sp_params.num_disocclusion_boost_samples);
                 n = std::min(n, 32u);
                 const uint32_t start = uint32_t(rng.uniform() * float(mask));
-                for (uint32_t i = 0; i < n && sp_params.sampling_radius > 0.f; ++i) {
+                for (uint32_t i = 0; i < n && radius > 0.f; ++i) {
                     const Vec2 o = offsets[(start + i) & mask];
-                    const int nx = mirror_coord(qx + int(o.x * sp_params.sampling_radius), int(m_width));
-                    const int ny = mirror_coord(qy + int(o.y * sp_params.sampling_radius), int(m_height));
+                    const int nx = mirror_coord(qx + int(o.x * radius), int(m_width));
+                    const int ny = mirror_coord(qy + int(o.y * radius), int(m_height));
                     if (found && nx == qx && ny == qy) continue;
                     const uint64_t nq = uint64_t(ny) * m_width + nx;
                     const GPixel& pg = m_g_prev[nq];

@@ -50,6 +50,7 @@ void sanitize_params(RestirParams& p) {
     p.spatial.num_samples = clamp_u(p.spatial.num_samples, 0, 32);
     p.spatial.num_disocclusion_boost_samples = clamp_u(p.spatial.num_disocclusion_boost_samples, 0, 32);
     p.spatial.sampling_radius = clamp_f(p.spatial.sampling_radius, 0.f, 4096.f);
+    p.spatial.radius_reference_width = clamp_f(p.spatial.radius_reference_width, 0.f, 65536.f);
     p.spatial.depth_threshold = clamp_f(p.spatial.depth_threshold, 0.f, 10.f);
     p.spatial.normal_threshold = clamp_f(p.spatial.normal_threshold, -1.f, 1.f);
     p.shading.final_visibility_max_distance = clamp_f(p.shading.final_visibility_max_distance, 0.f, 127.f);

@@ -4,6 +4,7 @@
 // structs field for field; tests/addon/test_params_sync.py keeps them in sync.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 
 #include "restir/core/sampling.h"
@@ -162,8 +163,14 @@ struct SpatialResamplingParams {
     uint32_t num_samples = 1;
     // Neighbours used where history is short (M < max_history_length): fills disocclusions.
     uint32_t num_disocclusion_boost_samples = 8;
-    // Neighbourhood radius in pixels.
+    // Neighbourhood radius in pixels, for an image radius_reference_width wide.
     float sampling_radius = 32.f;
+    // Not in RTXDI: the image width sampling_radius is meant for. A narrower image scales the
+    // radius by width / this (never below k_min_scaled_radius), so neighbours stay about as far
+    // away in the scene: at 240 px wide a 32 px radius spans 13 % of the image and reuses light
+    // from unlike surfaces (Medium F12 relMSE on surfaces 1.2-1.3x that of 4 px, 8 seeds). 0 = the
+    // radius as given at every width. Wider images keep the radius.
+    float radius_reference_width = 1920.f;
     float depth_threshold = 0.1f;
     float normal_threshold = 0.5f;
     // Ray traced by default (SDK: Basic, which leaks light into shadows and darkens the image).
@@ -176,6 +183,17 @@ struct SpatialResamplingParams {
     // neighbour leaves the MIS entirely (the SDK keeps it in piSum, which darkens).
     bool discount_naive_samples = false;
 };
+
+// Smallest radius the width scaling gives: below it the neighbours are mostly the pixel's own
+// correlated surroundings.
+constexpr float k_min_scaled_radius = 4.f;
+
+// The neighbourhood radius used for an image `width` pixels wide (spatial and fused passes).
+inline float effective_sampling_radius(const SpatialResamplingParams& p, uint32_t width) {
+    const float r = p.sampling_radius;
+    if (!(p.radius_reference_width > 0.f) || !(float(width) < p.radius_reference_width)) return r;
+    return std::min(r, std::max(k_min_scaled_radius, r * float(width) / p.radius_reference_width));
+}
 
 // Final shading (docs/rtxdi-notes.md, Final shading and visibility reuse).
 struct ShadingParams {
