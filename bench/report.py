@@ -308,7 +308,7 @@ def settings_section(run, res):
     med = f12(res, "MEDIUM")
     L = [f"Measured by `make bench` (`bench/run.py`, rows defined in `bench/settings_effect.py`) on {run['started']}"
          + (" - **SMOKE RUN (`--quick`), no claims**" if run["quick"] else "") +
-         f": {res['title']}, {res['width']}x{res['height']}. Every row is one full F12 (export, warm-up, the shipped "
+         f": {res['title']}, {res['width']}x{res['height']}. Every row is one full F12 (export, any warm-up, the shipped "
          "16 frames, write; wall time) with one setting changed from the defaults (= the Medium preset), seed 0, "
          "scored like docs/benchmarks.md against the converged Cycles reference: relMSE on surfaces and over all "
          f"pixels, and the mean ratio on surfaces (reference noise floor on surfaces {_f(res['reference']['floor_surf'], 4)}). "
