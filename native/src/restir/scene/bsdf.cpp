@@ -203,8 +203,7 @@ Material make_material(const MaterialDesc& in) {
     d.diffuse_weight = sanitize_unit(d.diffuse_weight, 1.f);
     d.glossy_weight = sanitize_unit(d.glossy_weight, 0.f);
     d.glossy_color = vmin(sanitize_color(d.glossy_color), Vec3(1.f));
-    const bool no_metal = d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy ||
-                          d.kind == MaterialKind::DiffuseGlossy;
+    const bool no_metal = d.kind == MaterialKind::Diffuse || has_glossy_node(d.kind);
     if (no_metal) d.metallic = 0.f;
     if (d.kind == MaterialKind::Glossy) d.diffuse_roughness = 0.f;  // no diffuse lobe
     m.emissive = !is_black(d.emission);
@@ -230,8 +229,8 @@ Material make_material(const MaterialDesc& in) {
         m.on_b = sigma * m.on_a;
     }
 
-    const bool glossy = d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy;
-    if (m.has_bsdf && (d.kind == MaterialKind::Principled || glossy)) {
+    const bool glossy = has_glossy_node(d.kind);
+    if (m.has_bsdf && has_microfacet_lobe(d.kind)) {
         const float eta = m.eta;
         fill_albedo_tables(m.alpha, eta, m.dielectric_albedo, m.ggx_albedo);
         if (d.roughness_tex.active()) {
@@ -260,8 +259,7 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
     : m_mat(&m), m_base(m.desc.base_color), m_alpha(m.alpha), m_metallic(m.desc.metallic),
       m_rough(m.desc.roughness), m_ng(n_geom) {
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
-    if (m.desc.kind == MaterialKind::Principled || m.desc.kind == MaterialKind::Glossy ||
-        m.desc.kind == MaterialKind::DiffuseGlossy) {
+    if (has_microfacet_lobe(m.desc.kind)) {
         m_e_ggx = table_lookup(m.ggx_albedo, m_wo_local.z);
         m_e_diel = table_lookup(m.dielectric_albedo, m_wo_local.z);
     }
@@ -274,13 +272,11 @@ Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, 
     const MaterialDesc& d = m.desc;
     m_base = vmin(sanitize_color(in.base_color), Vec3(1.f));
     const float rough = sanitize_unit(in.roughness, d.roughness);
-    m_metallic = (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy)
-                     ? 0.f
-                     : sanitize_unit(in.metallic, d.metallic);
+    m_metallic = (d.kind == MaterialKind::Diffuse || has_glossy_node(d.kind)) ? 0.f : sanitize_unit(in.metallic, d.metallic);
     m_alpha = std::max(rough * rough, k_min_alpha);
     m_rough = rough;
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
-    if (d.kind == MaterialKind::Principled || d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy) {
+    if (has_microfacet_lobe(d.kind)) {
         const float cos_o = m_wo_local.z;
         if (m.rough_tables.size() == size_t(2 * k_albedo_table_size * k_rough_nodes)) {
             // Linear in roughness between the two nearest tabulated roughness values.
@@ -337,9 +333,7 @@ bool Bsdf::init_frame(Vec3 wo, Vec3 n_shading) {
     // that lit a smooth mesh's silhouettes with the flat facet's cosine, unlike Cycles.
     m_frame = Frame::from_normal(n_shading);
     const bool same = n_shading.x == m_ng.x && n_shading.y == m_ng.y && n_shading.z == m_ng.z;
-    const MaterialKind kind = m_mat->desc.kind;
-    const bool has_glossy = kind == MaterialKind::Principled || kind == MaterialKind::Glossy || kind == MaterialKind::DiffuseGlossy;
-    const Vec3 n_spec = (has_glossy && !same)
+    const Vec3 n_spec = (has_microfacet_lobe(m_mat->desc.kind) && !same)
                             ? valid_specular_normal(m_ng, wo, n_shading)
                             : n_shading;
     m_spec_frame = Frame::from_normal(n_spec);
@@ -484,7 +478,7 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
     }
     float pdf_spec = 0.f;
     const MaterialDesc& d = m_mat->desc;
-    const bool glossy = (d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy) && !::restir::is_black(m_w_glossy);
+    const bool glossy = has_glossy_node(d.kind) && !::restir::is_black(m_w_glossy);
     if ((d.kind == MaterialKind::Principled && (m_w_dielectric > 0.f || m_w_metal > 0.f)) || glossy) {
         const Vec3 wil = m_spec_frame.to_local(wi);
         const Vec3 wol = m_wo_local;
@@ -554,7 +548,7 @@ Vec3 Bsdf::diffuse_albedo() const {
 Vec3 Bsdf::glossy_albedo() const {
     const MaterialDesc& d = m_mat->desc;
     if (!m_mat->has_bsdf || !m_valid || d.kind == MaterialKind::Diffuse) return Vec3(0.f);
-    if (d.kind == MaterialKind::Glossy || d.kind == MaterialKind::DiffuseGlossy) return m_w_glossy * m_e_ggx;
+    if (has_glossy_node(d.kind)) return m_w_glossy * m_e_ggx;
     return d.specular_tint * (m_e_diel * m_w_dielectric) + m_base * (m_w_metal * m_e_ggx);
 }
 

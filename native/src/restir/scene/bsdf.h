@@ -51,6 +51,13 @@ namespace restir {
 enum class MaterialKind : uint32_t { Principled = 0, Diffuse = 1, Emission = 2, Glossy = 3, DiffuseGlossy = 4 };
 enum class MicrofacetModel : uint32_t { MultiGGX = 0, GGX = 1 };
 
+// Kinds with a GGX lobe (and so albedo tables, the corrected glossy normal) ...
+inline bool has_microfacet_lobe(MaterialKind k) {
+    return k == MaterialKind::Principled || k == MaterialKind::Glossy || k == MaterialKind::DiffuseGlossy;
+}
+// ... of a Glossy BSDF node: colour as a constant Fresnel, no dielectric layer, no metallic input.
+inline bool has_glossy_node(MaterialKind k) { return k == MaterialKind::Glossy || k == MaterialKind::DiffuseGlossy; }
+
 // What the exporter provides (all linear RGB).
 struct MaterialDesc {
     MaterialKind kind = MaterialKind::Principled;
