@@ -339,7 +339,7 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
     emission_samples: IntProperty(
         name="Emission Samples", default=4, min=0, max=64, soft_max=16,
         description="Extra camera rays per pixel and pass that only see lamps and emissive surfaces, "
-                    "near where they were seen. Smooth edges on visible lights; costs camera rays only")
+                    "at the edges where they were seen. Smooth edges on visible lights; costs camera rays only")
     freeze_random: BoolProperty(
         name="Freeze Random", default=False,
         description="Use the same random numbers every pass, to compare settings without the noise "

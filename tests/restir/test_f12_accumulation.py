@@ -38,6 +38,25 @@ def lamp_scene(world=None):
     return s
 
 
+def big_emitter_scene():
+    """Two large emissive quads of different colour side by side on the black ground, each many
+    pixels wide: inside them the seen emission is the same wherever a sample falls."""
+    s = rn.Scene()
+    black = rn.Material()
+    black.kind = rn.MaterialKind.DIFFUSE
+    black.base_color = (0.0, 0.0, 0.0)
+    S._quad(s, s.add_material(black), [[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], key=1)
+    for k, (x0, x1, e) in enumerate(((-4.0, 0.0, (5.0, 4.0, 3.0)), (0.0, 4.0, (1.0, 2.0, 6.0)))):
+        em = rn.Material()
+        em.kind = rn.MaterialKind.EMISSION
+        em.emission = e
+        S._quad(s, s.add_material(em), [[x0, -3.0, 0.01], [x1, -3.0, 0.01], [x1, 3.0, 0.01], [x0, 3.0, 0.01]],
+                key=2 + k)
+    s.set_camera(S.make_camera(width=W, height=H))
+    s.commit()
+    return s
+
+
 def _frames(scene, n_emission, seeds, frames=1):
     out = []
     for seed in seeds:
@@ -99,6 +118,53 @@ def test_emission_samples_are_traced_only_near_lamps(lamps):
     # Second frame: only 8-pixel groups next to a lamp pixel of the first frame trace them.
     assert 0 < extra < 0.6 * 4 * W * H, extra
     assert extra % 4 == 0
+
+
+def _gated_groups(rgb, edge_rule):
+    """8-pixel groups (per row) that trace emission samples in the next frame, from what each
+    pixel saw (rgb [H, W, 3] of directly seen emission; 0 = no lamp)."""
+    lamp = rgb.max(-1) > 0
+    n = 0
+    for y in range(H):
+        for xg in range(0, W, 8):
+            for x in range(xg, min(xg + 8, W)):
+                keys = [tuple(rgb[yy, xx]) if lamp[yy, xx] else None
+                        for yy in range(max(y - 1, 0), min(y + 2, H))
+                        for xx in range(max(x - 1, 0), min(x + 2, W)) if (yy, xx) != (y, x)]
+                lamps = {k for k in keys if k is not None}
+                if lamps and (not edge_rule or None in keys or len(lamps) > 1):
+                    n += min(8, W - xg)
+                    break
+    return n
+
+
+def test_emission_samples_skip_the_inside_of_large_emitters():
+    """After the first frame only pixels whose neighbours saw a lamp next to no lamp or next to
+    another emission get them: the edges, including the one between the two quads, exactly."""
+    scene = big_emitter_scene()
+    P = S.restir_params(seed=1, jitter=True)
+    P.frame.threads = 1
+    P.frame.emission_samples = 0  # the primary samples alone: what the gate's keys are made of
+    sess = rn.RestirSession(W, H, P)
+    sess.set_scene(scene)
+    sess.render_frame()
+    buf = np.empty(W * H * 4, np.float32)
+    sess.read_frame(buf)
+    rgb = buf.reshape(H, W, 4)[..., :3]  # frame 1 at the same filter positions: what each pixel saw
+    assert (rgb.max(-1) > 0).mean() > 0.4  # the quads fill much of the view
+    _, st4 = _frames(scene, 4, [1], frames=2)
+    extra = st4["camera_rays"] - W * H
+    new, old = _gated_groups(rgb, True), _gated_groups(rgb, False)
+    assert extra == 4 * new, (extra, 4 * new)
+    assert 0 < new < 0.7 * old, (new, old)  # the old rule: any lamp around
+
+
+def test_emission_samples_with_edge_gate_are_unbiased():
+    scene = big_emitter_scene()
+    ref = _reference(scene)
+    x, _ = _frames(scene, 4, range(1, 129), frames=3)  # frame 3: the gate of frame 2's keys
+    c = T.Comparison(x, ref, W, H)
+    assert c.per_pixel_ok and c.global_ok, c.summary()
 
 
 def test_emission_samples_need_jitter(lamps):

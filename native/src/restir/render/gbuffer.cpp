@@ -190,7 +190,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 }
                 m_g[pix] = g;
                 m_emission[pix] = emission;
-                m_lamp_seen[pix] = lamp;
+                m_lamp_seen[pix] = lamp ? lamp_key(emission) : k_no_lamp;
                 m_albedo[pix] = albedo;
                 m_normal_pass[pix] = normal;
                 m_alpha[pix] = alpha;
@@ -202,25 +202,43 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     m_pass_frame[pix] = ps;
                 }
             }
-            // Only near pixels that saw a lamp or emissive surface last frame. A pixel's gate must
-            // not depend on its own earlier filter positions (they and this frame's are points of
-            // one sequence, jitter_point), so each pixel counts its 3 x 3 neighbours' flags but
-            // not its own: given the gate its positions stay uniform and its estimate unbiased. A
-            // lamp first seen this frame gets its extra samples next frame.
+            // Only near the edges of lamps and emissive surfaces seen last frame: among the 3 x 3
+            // neighbours, one saw a lamp and another saw no lamp or a different emission. The
+            // inside of a large emitter is then left alone (its emission is the same wherever the
+            // pixel's samples fall; the emissive Cornell box: 12 % of the F12 time for an
+            // unchanged error). A pixel's gate must not depend on its own earlier filter positions
+            // (they and this frame's are points of one sequence, jitter_point), so it reads its
+            // neighbours but not itself: given the gate its positions stay uniform and its
+            // estimate unbiased. A lamp first seen this frame gets its extra samples next frame.
             // Any flag in the group's region first (the common case is none); no emission
             // samples, no gate.
             bool any_flag = false;
             for (uint32_t yy = y > 0 ? y - 1 : 0; n_emission > 0 && yy <= std::min(y + 1, m_height - 1) && !any_flag; ++yy)
                 for (uint32_t xx = xg > 0 ? xg - 1 : 0; xx <= std::min(xg + ng, m_width - 1); ++xx)
-                    if (m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) { any_flag = true; break; }
+                    if (m_lamp_seen_prev[uint64_t(yy) * m_width + xx] != k_no_lamp) { any_flag = true; break; }
             bool gated[8] = {};
             bool near_lamp = false;
             for (uint32_t k = 0; any_flag && k < ng; ++k) {
                 // This pixel's own 3 x 3 neighbourhood, without the pixel itself.
                 const uint32_t x = xg + k;
+                uint32_t lamp = k_no_lamp;  // the first lamp key around
+                bool none = false, differ = false;  // a neighbour saw no lamp / another emission
                 for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1) && !gated[k]; ++yy)
-                    for (uint32_t xx = x > 0 ? x - 1 : 0; xx <= std::min(x + 1, m_width - 1); ++xx)
-                        if ((xx != x || yy != y) && m_lamp_seen_prev[uint64_t(yy) * m_width + xx]) { gated[k] = true; break; }
+                    for (uint32_t xx = x > 0 ? x - 1 : 0; xx <= std::min(x + 1, m_width - 1); ++xx) {
+                        if (xx == x && yy == y) continue;
+                        const uint32_t key = m_lamp_seen_prev[uint64_t(yy) * m_width + xx];
+                        if (key == k_lamp_unknown) {
+                            gated[k] = true;
+                            break;
+                        }
+                        if (key == k_no_lamp) none = true;
+                        else if (lamp == k_no_lamp) lamp = key;
+                        else if (key != lamp) differ = true;
+                        if (lamp != k_no_lamp && (none || differ)) {
+                            gated[k] = true;
+                            break;
+                        }
+                    }
                 near_lamp = near_lamp || gated[k];
             }
             if (n_emission > 0 && near_lamp) {

@@ -30,8 +30,8 @@ RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams
     m_g.resize(n);
     m_g_prev.resize(n);
     m_emission.resize(n);
-    m_lamp_seen.assign(n, 1);
-    m_lamp_seen_prev.assign(n, 1);  // first frame: everywhere
+    m_lamp_seen.assign(n, k_lamp_unknown);
+    m_lamp_seen_prev.assign(n, k_lamp_unknown);  // first frame: everywhere
     m_albedo.resize(n);
     m_normal_pass.resize(n);
     m_alpha.assign(n, 1.f);

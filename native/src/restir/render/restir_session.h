@@ -38,7 +38,8 @@
 //    relMSE 0.478 -> 0.120; other benchmark scenes equal or better.
 // 11. Pixel jitter is stratified over frames: each pixel's filter positions follow its own rotated
 //    R2 sequence (jitter_point, render/gbuffer.cpp) where the SDK's sample app draws an independent
-//    random offset per frame; extra emission samples are gated by neighbours' lamp flags only.
+//    random offset per frame; extra emission samples are gated by neighbours' lamp keys only
+//    (where one saw a lamp and another no lamp or another emission: edges, not insides).
 //    Medium F12, 8 seeds: surface relMSE park 0.077 -> 0.070, night fair 0.156 -> 0.133.
 // 12. The spatial radius scales with the image width below spatial.radius_reference_width (1920),
 //    never below 4 px (effective_sampling_radius, restir/params.h): the SDK's 32 px spans 13 % of a
@@ -235,9 +236,10 @@ class RestirSession {
     // G-buffers: current and previous frame.
     std::vector<GPixel> m_g, m_g_prev;
     std::vector<Vec3> m_emission, m_albedo, m_normal_pass;
-    // Pixel saw a lamp or an emissive surface (not the world): this and the previous frame. Picks
-    // the pixels that get frame.emission_samples.
-    std::vector<uint8_t> m_lamp_seen, m_lamp_seen_prev;
+    // What the pixel's sample saw directly, this and the previous frame: k_no_lamp, or a key of the
+    // emission of a lamp or emissive surface (not the world), k_lamp_unknown before the first
+    // frame. Picks the pixels that get frame.emission_samples (gbuffer.cpp).
+    std::vector<uint32_t> m_lamp_seen, m_lamp_seen_prev;
     std::vector<float> m_alpha, m_depth;
     std::vector<Vec2> m_motion;       // previous film position of this pixel's surface
     std::vector<float> m_prev_depth;  // expected previous view depth

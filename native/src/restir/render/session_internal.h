@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <unordered_map>
 
 #include "restir/accel/embree_scene.h"
@@ -21,6 +22,19 @@
 
 namespace restir {
 namespace session_detail {
+
+// Keys of RestirSession::m_lamp_seen: no lamp seen, not known yet, else lamp_key(emission).
+constexpr uint32_t k_no_lamp = 0u, k_lamp_unknown = 0xffffffffu;
+// The same for equal seen emission, so that the inside of one emitter is told from its edges.
+inline uint32_t lamp_key(Vec3 e) {
+    uint32_t h = 0x811c9dc5u;
+    for (float c : {e.x, e.y, e.z}) {
+        uint32_t b;
+        std::memcpy(&b, &c, sizeof b);
+        h = (h ^ b) * 0x01000193u;
+    }
+    return (h == k_no_lamp || h == k_lamp_unknown) ? 1u : h;
+}
 
 constexpr float k_naive_m = 2.f;            // RTXDI_NAIVE_SAMPLING_M_THRESHOLD
 constexpr uint32_t k_block = 16;          // parallel work unit and boiling-filter super-group
