@@ -124,3 +124,16 @@ def test_the_checker_sees_a_violation(tmp_path, monkeypatch):
         assert "core/x.h includes render/restir_session.h" in str(e)
     else:
         raise AssertionError("an upward include was not reported")
+
+
+MAX_NATIVE_LINES = 700  # issue 11: one file per pass, none a catch-all
+
+
+def test_no_native_source_file_exceeds_700_lines():
+    long = []
+    for path in _cpp_files():
+        n = path.read_text(encoding="utf-8").count("\n")
+        if n > MAX_NATIVE_LINES:
+            long.append(f"{path.relative_to(SRC).as_posix()} ({n} lines)")
+    assert _cpp_files(), f"no C++ sources under {SRC}"
+    assert not long, f"over {MAX_NATIVE_LINES} lines: " + ", ".join(long)

@@ -189,7 +189,7 @@ def test_pixel_filter_footprint_matches_cycles():
 @pytest.mark.parametrize("r", [1e-2, 1e-3])
 def test_small_distant_sphere_light(r):
     """A 1 cm / 1 mm sphere bulb 10 m away (r/d = 1e-3, 1e-4) must still give I cos / d^2: the sampled cone
-    1 - cos(theta_max) ~ r^2 / 2 d^2 must not be computed as 1 - sqrt(1 - s2) in float (light_test.cpp
+    1 - cos(theta_max) ~ r^2 / 2 d^2 must not be computed as 1 - sqrt(1 - s2) in float (light_irradiance_test.cpp
     SmallSphereLightsKeepTheirIrradiance)."""
     s = plane_scene()
     d, intensity = 10.0, 100.0

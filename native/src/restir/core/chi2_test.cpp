@@ -1,4 +1,4 @@
-// Statistical machinery shared by the sampler tests (sampling_test, light_test, bsdf_test), and the
+// Statistical machinery shared by the sampler tests (sampling_test, light_test, bsdf_test and their siblings), and the
 // tests of that machinery itself. Written for this project from the textbook definitions:
 //   - Pearson's chi-square goodness-of-fit test with cells of expected count < 5 pooled (as pbrt-v4's
 //     bsdfs_test and Mitsuba 3's chi2.py do), significance 0.01 with a Sidak correction over every
