@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 
 from . import native, viewport
-from .export import ExportCancelled, ExportError, crop_camera, export_scene, support
+from .export import ExportCancelled, ExportError, crop_camera, export_motion_step, export_scene, support
 from .export.memory import format_bytes
 from .utils import Warnings, apply_film_exposure, film_exposure, pixel_filter_type, run_cancellable
 
@@ -154,6 +154,9 @@ class _PassWriter:
         **{name: (3, ("read_light_pass", value)) for name, (_, value) in LIGHT_PASSES.items()},
     }
 
+    # Passes computed once per render, not read from the renderer: name -> channels.
+    STATIC = {"Vector": 4}
+
     # Light passes that Film exposure scales, as Cycles does (not the colour passes or Shadow).
     EXPOSED = {("read_light_pass", v) for v in ("EMISSION", "ENVIRONMENT", "DIFFUSE_DIRECT", "GLOSSY_DIRECT")}
 
@@ -167,7 +170,8 @@ class _PassWriter:
         for i, name in enumerate(lightgroups):
             self.specs[f"Combined_{name}"] = (3, ("read_light_group", i))
         passes = {p.name: p for p in layer.passes}
-        self.passes = {n: passes[n] for n in self.specs if n in passes}
+        self.passes = {n: passes[n] for n in (*self.specs, *self.STATIC) if n in passes}
+        self.static = {}  # pass name -> buffer computed once per render (the Vector pass)
 
     def names(self):
         return tuple(self.specs)
@@ -180,7 +184,19 @@ class _PassWriter:
                                                   dtype=np.float32)
         return buf
 
+    def wants(self, name):
+        return name in self.passes
+
+    def set_static(self, name, buf):
+        """A pass computed once (STATIC): written now and with every later write()."""
+        self.static[name] = buf
+        if name in self.passes:
+            self.passes[name].rect.foreach_set(buf)
+
     def write(self, renderer, names):
+        for name, buf in self.static.items():
+            if name in self.passes:
+                self.passes[name].rect.foreach_set(buf)
         fresh = set()
         for name in names:
             bpass = self.passes.get(name)
@@ -237,6 +253,8 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             self.register_pass(scene, renderlayer, "Depth", 1, "Z", "VALUE")
         if renderlayer.use_pass_normal:
             self.register_pass(scene, renderlayer, "Normal", 3, "XYZ", "VECTOR")
+        if renderlayer.use_pass_vector:
+            self.register_pass(scene, renderlayer, "Vector", 4, "XYZW", "VECTOR")
         for name, (toggle, _) in LIGHT_PASSES.items():
             if getattr(renderlayer, toggle, False):
                 self.register_pass(scene, renderlayer, name, 3, "RGB", "COLOR")
@@ -344,6 +362,10 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             suffix += f", world map {w}x{h} ({format_bytes(int(report['world_map_bytes']))})"
         if warnings:
             suffix += f" | {_count(len(warnings), 'warning')}"
+        if writer.wants("Vector"):
+            self._stats(f"{prefix} | Vector pass (previous and next frame)", force=True)
+            writer.set_static("Vector", self._vector_pass(depsgraph, nscene, sd.camera, width, height, win,
+                                                          rw, rh, scene))
         if settings.render_mode == "REFERENCE":
             params = native.reference_params(
                 seed=settings.seed, threads=_render_threads(scene),
@@ -357,6 +379,34 @@ class RestirRenderEngine(bpy.types.RenderEngine):
         else:
             self._render_restir(scene, nscene, writer, result, rw, rh, prefix, suffix,
                                 layer_name, win, light_passes_wanted(depsgraph.view_layer), len(groups))
+
+    def _vector_pass(self, depsgraph, nscene, camera, width, height, win, rw, rh, scene):
+        """Blender's Vector pass, as Cycles makes it without motion blur: the camera and the
+        objects at the previous and the next frame (RenderEngine.frame_set, then back), each
+        pixel's surface projected through them (docs/passes.md, Vector)."""
+        frame = int(depsgraph.scene.frame_current)
+        subframe = float(depsgraph.scene.frame_subframe)
+        steps = []
+        try:
+            for f in (frame - 1, frame + 1):
+                self.frame_set(f, subframe)
+                try:
+                    step = export_motion_step(depsgraph, f, width, height, camera_object=self.camera_override,
+                                              should_cancel=self.test_break)
+                except ExportError as exc:
+                    # A camera that cannot render at that frame: that half of the vectors is 0.
+                    self.report({"WARNING"}, f"RESTIR: Vector pass without frame {f}: {exc}")
+                    steps.append(None)
+                    continue
+                if win is not None:
+                    step.camera = crop_camera(step.camera, width, height, win[0], win[1], rw, rh)
+                steps.append(step)
+        finally:
+            self.frame_set(frame, subframe)
+        rd = scene.render
+        return native.vector_pass(nscene, camera, steps[0], steps[1], rw, rh,
+                                  filter_width=float(rd.filter_size), filter_type=pixel_filter_type(scene),
+                                  seed=int(scene.restir.seed), threads=_render_threads(scene))
 
     # ---- ReSTIR / RIS / BRDF modes --------------------------------------------------------------
     def _run_cancellable(self, session):

@@ -272,6 +272,30 @@ def native_camera(camera_data):
     return _camera(module(), camera_data)
 
 
+def vector_pass(scene, camera_data, pre, post, width, height, samples=4, filter_width=1.5,
+                filter_type="BLACKMAN_HARRIS", seed=0, threads=0):
+    """Blender's Vector pass of a committed native Scene seen through camera_data: float32
+    [height * width * 4], row 0 = bottom. pre / post: MotionStepData of the previous / next
+    frame, or None (that half stays 0)."""
+    rn = module()
+
+    def step(md):
+        if md is None:
+            return None
+        return rn.MotionStep(_camera(rn, md.camera), np.ascontiguousarray(md.keys, dtype=np.int64),
+                             np.ascontiguousarray(md.world_from_object, dtype=np.float32).reshape(-1, 4, 4))
+
+    p = rn.VectorPassParams()
+    p.samples = int(samples)
+    p.filter_width = float(filter_width)
+    p.filter_type = getattr(rn.FilterType, filter_type)
+    p.seed = int(seed)
+    p.threads = int(threads)
+    out = np.zeros(int(width) * int(height) * 4, dtype=np.float32)
+    rn.vector_pass(scene, _camera(rn, camera_data), step(pre), step(post), int(width), int(height), p, out)
+    return out
+
+
 def reference_params(seed=0, threads=0, filter_width=1.5, film_transparent=False,
                      filter_type="BLACKMAN_HARRIS"):
     rn = module()

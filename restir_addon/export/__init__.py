@@ -1,8 +1,8 @@
 # Depsgraph -> SceneData (plain numpy data); nothing here touches the native core.
 from .camera import crop_camera, export_camera
 from .data import (CameraData, ExportCancelled, ExportError, InstanceData, LightData,
-                   MaterialData, MeshData, SceneData)
-from .depsgraph import collect_objects
+                   MaterialData, MeshData, MotionStepData, SceneData)
+from .depsgraph import collect_objects, instance_transforms
 from .material import MaterialOptions, apply_overrides, use_material_options
 from .memory import check_pixel_memory, check_render_memory
 from .texture import use_texture_cache
@@ -10,7 +10,8 @@ from .world import export_world, export_world_data
 
 __all__ = [
     "CameraData", "ExportCancelled", "ExportError", "InstanceData", "LightData", "MaterialData",
-    "MeshData", "SceneData", "crop_camera", "export_camera", "export_scene",
+    "MeshData", "MotionStepData", "SceneData", "crop_camera", "export_camera", "export_motion_step",
+    "export_scene", "instance_transforms",
 ]
 
 
@@ -56,3 +57,16 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
     sd.materials = apply_overrides(sd.materials, options)
     check_render_memory(sd, settings, sd.warnings)
     return sd
+
+
+def export_motion_step(depsgraph, frame, width, height, camera_object=None, should_cancel=None):
+    """The camera and the mesh instances' transforms of the depsgraph as evaluated now (the
+    caller has set it to `frame`): one side of the Vector pass. Raises ExportError as
+    export_scene does for a camera that cannot render."""
+    scene = depsgraph.scene_eval
+    cam = camera_object if camera_object is not None else scene.camera
+    rd = scene.render
+    camera = export_camera(_evaluated(cam, depsgraph), width, height,
+                           float(rd.pixel_aspect_x), float(rd.pixel_aspect_y))
+    keys, mats = instance_transforms(depsgraph, should_cancel)
+    return MotionStepData(frame=int(frame), camera=camera, keys=keys, world_from_object=mats)

@@ -148,6 +148,15 @@ class CameraData:
 
 
 @dataclass
+class MotionStepData:
+    """The camera and the mesh instances' transforms at the previous or next frame (Vector pass)."""
+    frame: int
+    camera: CameraData
+    keys: np.ndarray               # int64 [n], InstanceData.key of each instance
+    world_from_object: np.ndarray  # float32 [n, 4, 4]
+
+
+@dataclass
 class WorldMapData:
     """The image of a world Environment Texture (export/world.py); radiance = SceneData.world x it."""
     pixels: np.ndarray        # float32 [H, W, C] (C = 3 or 4, alpha ignored), row 0 = bottom, as read

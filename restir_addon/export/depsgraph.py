@@ -121,6 +121,35 @@ class _Collector:
         return idx
 
 
+def instance_transforms(depsgraph, should_cancel=None):
+    """Keys and world transforms of the mesh instances collect_objects() would export (the same
+    instance_key rule), without their geometry: the objects' motion for the Vector pass.
+    Returns (int64 [n], float32 [n, 4, 4])."""
+    cancel = CancelCheck(should_cancel)
+    parents = {}
+    keys, mats = [], []
+    for inst in depsgraph.object_instances:
+        cancel.tick()
+        if not inst.show_self:
+            continue
+        obj = inst.object
+        if obj.type not in _MESH_LIKE or obj.data is None:
+            continue
+        if inst.is_instance:
+            parent = inst.parent
+            uid = parents.get(parent)
+            if uid is None:
+                uid = parents[parent] = _session_uid(parent)
+            key = stable_key(uid, *tuple(inst.persistent_id), _session_uid(obj))
+        else:
+            key = stable_key(0, 0, _session_uid(obj))
+        keys.append(key)
+        mats.append(matrix_to_numpy(inst.matrix_world))
+    if not keys:
+        return np.zeros(0, np.int64), np.zeros((0, 4, 4), np.float32)
+    return np.array(keys, dtype=np.int64), np.ascontiguousarray(np.stack(mats), dtype=np.float32)
+
+
 def collect_objects(depsgraph, sd: SceneData, cache=None, per_light=False, should_cancel=None):
     """Fill sd.meshes/instances/materials/lights from the evaluated depsgraph.
 

@@ -128,6 +128,7 @@ def test_every_pass_and_two_light_groups_in_one_exr(scene, tmp_path, mode):
     path, vl = _scene(scene, tmp_path, mode)
     vl.use_pass_z = True
     vl.use_pass_normal = True
+    vl.use_pass_vector = True
     vl.lightgroups.add(name="key")
     vl.lightgroups.add(name="fill")
     bpy.data.objects["Area"].lightgroup = "key"
@@ -138,6 +139,8 @@ def test_every_pass_and_two_light_groups_in_one_exr(scene, tmp_path, mode):
     p = _passes(path, vl)
     ch = read_exr(path)
     key, fill = ch[vl.name + ".Combined_key"], ch[vl.name + ".Combined_fill"]
+    vec = np.stack([ch[vl.name + ".Vector." + c] for c in "XYZW"], axis=-1)
+    assert vec.shape == (32, 48, 4) and (vec == 0).all()  # nothing moves in this scene
     comb = p["Combined"][..., :3].astype(np.float64)
     assert np.isfinite(key).all() and np.isfinite(fill).all()
     np.testing.assert_allclose(key.astype(np.float64) + fill, comb, rtol=1e-3, atol=1e-5 * comb.max())

@@ -8,6 +8,7 @@ using namespace restir::bindings;
 
 namespace restir::bindings {
 void bind_restir_session(nb::module_& m);  // restir_bindings.cpp
+void bind_vector_pass(nb::module_& m);     // vector_bindings.cpp
 }
 
 NB_MODULE(_restir_native, m) {
@@ -393,4 +394,5 @@ NB_MODULE(_restir_native, m) {
         .def("stats", [](const ReferenceRenderer& r) { return stats_to_dict(r.total_stats()); })
         .def("cancel", &ReferenceRenderer::cancel, "Stops a render() running on another thread after its current tiles");
     bind_restir_session(m);
+    bind_vector_pass(m);
 }
