@@ -647,12 +647,29 @@ def last_render_stats():
 classes = (RestirRenderEngine,)
 
 
+@bpy.app.handlers.persistent
+def _release_kept_session(*_args):
+    # The end of a render job (the last frame of an animation, or Esc): the session kept for a
+    # next frame has none. Without this it lives until the interpreter exits, where nanobind
+    # reports every native object still alive as a leak.
+    _SESSIONS.clear()
+
+
+_HANDLERS = (bpy.app.handlers.render_complete, bpy.app.handlers.render_cancel)
+
+
 def register():
     for c in classes:
         bpy.utils.register_class(c)
+    for h in _HANDLERS:
+        if _release_kept_session not in h:
+            h.append(_release_kept_session)
 
 
 def unregister():
     _SESSIONS.clear()
+    for h in _HANDLERS:
+        while _release_kept_session in h:
+            h.remove(_release_kept_session)
     for c in reversed(classes):
         bpy.utils.unregister_class(c)

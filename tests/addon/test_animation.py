@@ -60,9 +60,11 @@ class FrameLog:
 
     def __init__(self):
         self.rows = []
+        self.sessions = []  # the kept sessions themselves: held, their ids cannot be reused
 
     def __call__(self, scene, *args):
         cache = engine_mod._SESSIONS
+        self.sessions.append(cache.session)
         self.rows.append(dict(frame=scene.frame_current,
                               stats=engine_mod.last_render_stats(),
                               session=id(cache.session) if cache.session is not None else None,
@@ -280,9 +282,14 @@ bpy.app.handlers.render_post.append(
     lambda s, *a: seen.append(engine.last_render_stats().get("temporal_reused", 0)))
 bpy.ops.render.render(animation=True)
 print("REUSED", seen)
+print("RELEASED", engine._SESSIONS.session is None)
 """
     r = run_subprocess(code, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
+    # The session kept for a next frame is let go when the job ends (render_complete), so the
+    # interpreter exits with no native object alive: nanobind would list each one as "leaked".
+    assert "RELEASED True" in r.stdout
+    assert "leaked" not in r.stdout + r.stderr, (r.stdout + r.stderr)[-2000:]
     files = sorted((tmp_path / "out").glob("f_*.exr"))
     assert [f.name for f in files] == [f"f_{i:04d}.exr" for i in range(1, N + 1)]
     for f in files:
@@ -317,7 +324,8 @@ def test_chunked_farm_render_matches_one_continuous_render(runs, reference, tmp_
             assert [r["frame"] for r in log.rows] == list(range(first, last + 1))
             # One session per chunk: its first frame starts from its own warm-up, the rest reuse.
             assert len({r["session"] for r in log.rows}) == 1
-            sessions.append(engine_mod._SESSIONS.session)  # held: its id cannot be reused
+            sessions.append(log.sessions[-1])  # held: its id cannot be reused
+            assert engine_mod._SESSIONS.session is None  # released when the job ended
             assert all(r["stats"]["temporal_reused"] > 0.5 * W * H for r in log.rows[1:])
             images += [read_exr(tmp_path / f"chunk{seed}_{f:04d}.exr")["RGBA"][..., :3]
                        for f in range(first, last + 1)]
