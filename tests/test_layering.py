@@ -137,3 +137,13 @@ def test_no_native_source_file_exceeds_700_lines():
             long.append(f"{path.relative_to(SRC).as_posix()} ({n} lines)")
     assert _cpp_files(), f"no C++ sources under {SRC}"
     assert not long, f"over {MAX_NATIVE_LINES} lines: " + ", ".join(long)
+
+
+def test_test_file_basenames_are_unique():
+    """pytest imports test modules by basename (rootdir-relative without packages): two
+    test_x.py in different folders stop the whole run at collection."""
+    seen = {}
+    for path in sorted((ROOT / "tests").rglob("test_*.py")):
+        seen.setdefault(path.name, []).append(str(path.relative_to(ROOT)))
+    dup = {k: v for k, v in seen.items() if len(v) > 1}
+    assert len(seen) > 20 and not dup, dup
