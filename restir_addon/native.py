@@ -85,7 +85,7 @@ def _material(rn, md, tex_ids=None):
     return m
 
 
-_TEXTURED_INPUTS = ("base_color_tex", "roughness_tex", "metallic_tex")
+_TEXTURED_INPUTS = ("base_color_tex", "roughness_tex", "metallic_tex", "emission_tex")
 
 
 def unique_textures(materials):

@@ -110,6 +110,8 @@ class MaterialData:
     base_color_tex: Optional[object] = None
     roughness_tex: Optional[object] = None
     metallic_tex: Optional[object] = None
+    # Multiplies `emission`, which then holds the strength (times any Mix weight).
+    emission_tex: Optional[object] = None
 
 
 @dataclass

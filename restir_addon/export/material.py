@@ -292,8 +292,8 @@ def _principled(node, issues, groups):
     m.ior = num("IOR", 1.5, 1.0, 100.0)
     m.specular_ior_level = num("Specular IOR Level", 0.5, 0.0, 1e3)
     m.specular_tint = tuple(max(0.0, x) for x in col("Specular Tint", (1.0, 1.0, 1.0)))
-    m.emission = _emission(col("Emission Color", (0.0, 0.0, 0.0)),
-                           num("Emission Strength", 0.0, 0.0, 3.0e38))
+    ecol, etex = tex("Emission Color", True, (0.0, 0.0, 0.0))
+    m.emission, m.emission_tex = _textured_emission(ecol, etex, num("Emission Strength", 0.0, 0.0, 3.0e38))
     # GGX drops the energy compensation (files from Blender 2.8-3.x); Multiscatter GGX is the
     # default and any other value falls back to it.
     m.distribution = "GGX" if getattr(node, "distribution", "MULTI_GGX") == "GGX" else "MULTI_GGX"
@@ -353,10 +353,39 @@ def _glossy(node, issues, groups):
 
 
 def _emission_shader(node, issues, groups):
-    col = _input_value(node, "Color", True, issues, groups) or (1.0, 1.0, 1.0)
+    col, etex = _textured_input(node, "Color", True, issues, groups)
     strength = finite_or(_input_value(node, "Strength", False, issues, groups), 0.0)
+    emission, etex = _textured_emission(col or (1.0, 1.0, 1.0), etex, strength)
     return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
-                        emission=_emission(col, strength))
+                        emission=emission, emission_tex=etex)
+
+
+def _textured_emission(color, slot, strength):
+    """(emission, emission_tex): with an image on the colour, the core multiplies the texture by
+    `emission`, which is then the strength alone."""
+    if slot is not None:
+        e = _emission((1.0, 1.0, 1.0), strength)
+        return (e, slot) if max(e) > 0.0 else ((0.0, 0.0, 0.0), None)
+    return _emission(color, strength), None
+
+
+def _mixed_emission(a, wa, b, wb, issues):
+    """(emission, emission_tex) of wa * a + wb * b. Exact unless both sides emit and one of them
+    through a texture (the core has one texture per material): then the textured side is kept."""
+    ea = tuple(wa * x for x in a.emission)
+    eb = tuple(wb * x for x in b.emission)
+    ta, tb = a.emission_tex, b.emission_tex
+    if ta is None and tb is None:
+        return tuple(x + y for x, y in zip(ea, eb)), None
+    if ta is not None and tb is not None and ta.texture is tb.texture and \
+            (ta.extension, ta.interpolation, tuple(ta.uv_map)) == (tb.extension, tb.interpolation, tuple(tb.uv_map)):
+        return tuple(x + y for x, y in zip(ea, eb)), ta
+    keep_a = ta is not None and (tb is None or max(ea) >= max(eb))
+    kept, other = (ea, eb) if keep_a else (eb, ea)
+    if max(other) > 0.0:
+        issues.add("Mix/Add of a textured emission with another emission not supported (the "
+                   "textured one kept, the other dropped)")
+    return kept, (ta if keep_a else tb)
 
 
 def _clamp_color(c):
@@ -379,7 +408,7 @@ def _is_pure_emission(m):
     return m.kind == "EMISSION"
 
 
-def _diffuse_glossy(a, wa, b, wb, emission, issues):
+def _diffuse_glossy(a, wa, b, wb, emission, issues, emission_tex=None):
     """A Diffuse and a Glossy node weighted wa, wb (either order), as one DIFFUSE_GLOSSY material;
     None when a and b are not such a pair."""
     kinds = (a.kind, b.kind)
@@ -390,7 +419,7 @@ def _diffuse_glossy(a, wa, b, wb, emission, issues):
                        base_color_tex=d.base_color_tex, diffuse_roughness=d.diffuse_roughness,
                        roughness=g.roughness, roughness_tex=g.roughness_tex,
                        distribution=g.distribution, glossy_color=g.base_color,
-                       diffuse_weight=wd, glossy_weight=wg, emission=emission)
+                       diffuse_weight=wd, glossy_weight=wg, emission=emission, emission_tex=emission_tex)
     if g.base_color_tex is not None:
         issues.add("Glossy BSDF colour texture in a Mix/Add with a Diffuse BSDF not supported "
                    f"(using the socket value {format_value(g.base_color)})")
@@ -401,18 +430,18 @@ def _mix(a, b, fac, issues):
     """(1-fac)*a + fac*b: emission is mixed exactly; a Diffuse and a Glossy node exactly
     (DIFFUSE_GLOSSY); other surfaces come from the dominant side (scaled by its weight when the
     other side is pure emission)."""
-    emission = tuple((1.0 - fac) * x + fac * y for x, y in zip(a.emission, b.emission))
-    pair = _diffuse_glossy(a, 1.0 - fac, b, fac, emission, issues)
+    emission, etex = _mixed_emission(a, 1.0 - fac, b, fac, issues)
+    pair = _diffuse_glossy(a, 1.0 - fac, b, fac, emission, issues, etex)
     if pair is not None:
         return pair
     if _is_pure_emission(a) and _is_pure_emission(b):
         return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
-                            emission=emission)
+                            emission=emission, emission_tex=etex)
     if _is_pure_emission(a) or _is_pure_emission(b):
         surf, w = (b, fac) if _is_pure_emission(a) else (a, 1.0 - fac)
         out = MaterialData(**{**surf.__dict__})
         out.base_color = tuple(w * x for x in surf.base_color)
-        out.emission = emission
+        out.emission, out.emission_tex = emission, etex
         if surf.base_color_tex is not None and w < 1.0:
             issues.add("Mix Shader weight on a textured base colour not applied")
         # A colour scale is exact for a lobe linear in its colour: Lambert and single-scatter
@@ -425,7 +454,7 @@ def _mix(a, b, fac, issues):
         return out
     dominant = a if fac < 0.5 else b
     out = MaterialData(**{**dominant.__dict__})
-    out.emission = emission
+    out.emission, out.emission_tex = emission, etex
     if 0.0 < fac < 1.0:
         issues.add(f"Mix Shader approximated by its dominant input (input "
                    f"{1 if fac < 0.5 else 2} of Fac {format_value(fac)})")
@@ -433,19 +462,19 @@ def _mix(a, b, fac, issues):
 
 
 def _add(a, b, issues):
-    emission = tuple(x + y for x, y in zip(a.emission, b.emission))
-    pair = _diffuse_glossy(a, 1.0, b, 1.0, emission, issues)
+    emission, etex = _mixed_emission(a, 1.0, b, 1.0, issues)
+    pair = _diffuse_glossy(a, 1.0, b, 1.0, emission, issues, etex)
     if pair is not None:
         return pair
     if _is_pure_emission(a) and _is_pure_emission(b):
         return MaterialData(name="", kind="EMISSION", base_color=(0.0, 0.0, 0.0),
-                            emission=emission)
+                            emission=emission, emission_tex=etex)
     surf = b if _is_pure_emission(a) else a
     if not _is_pure_emission(a) and not _is_pure_emission(b):
         issues.add("Add Shader of two BSDFs approximated by its first input (the second "
                    "BSDF ignored, emissions added)")
     out = MaterialData(**{**surf.__dict__})
-    out.emission = emission
+    out.emission, out.emission_tex = emission, etex
     return out
 
 

@@ -91,6 +91,65 @@ def test_clip_and_extend_are_exported():
     assert not list(sd.warnings)
 
 
+def test_emission_textures_are_exported_with_the_strength_as_their_scale():
+    sd = _export("tex_emission")
+    mats = {m.name: m for m in sd.materials}
+    panel, ball, strip = mats["Panel"], mats["Ball"], mats["MixHDR"]
+    # Emission shader: Color textured (Closest, Mapping scale 2), the strength is the scale.
+    assert panel.kind == "EMISSION" and panel.emission == pytest.approx((4.0, 4.0, 4.0))
+    assert panel.emission_tex.interpolation == "CLOSEST" and panel.emission_tex.texture.srgb
+    assert panel.emission_tex.uv_map == pytest.approx((2.0, 0.0, 0.0, 0.0, 2.0, 0.0))
+    # Principled Emission Color textured: its BSDF stays, the strength scales the texture.
+    assert ball.kind == "PRINCIPLED" and ball.emission == pytest.approx((3.0, 3.0, 3.0))
+    assert ball.emission_tex is not None and ball.base_color_tex is None
+    # Mix(Diffuse, Emission) at Fac 0.6: the emission weight 0.6 x strength 6, the diffuse 0.4.
+    assert strip.kind == "DIFFUSE" and strip.emission == pytest.approx((3.6, 3.6, 3.6))
+    assert not strip.emission_tex.texture.srgb and strip.emission_tex.extension == "REPEAT"
+    assert strip.base_color == pytest.approx((0.32, 0.32, 0.32))
+    assert not list(sd.warnings)
+    _, report = native.build_native_scene(sd)
+    assert report["textures"] == 3
+    assert report["emissive_triangles"] == 2 + 2 + 32 * 16 * 2 - 2 * 32  # quads + the UV sphere
+
+
+def test_emission_texture_edge_cases_in_the_exporter():
+    from restir_addon.export.material import convert_material
+    from restir_addon.utils import Warnings
+    SCENES["tex_emission"]()
+    img = bpy.data.images["checker.png"]
+
+    def material(strength, second_emission=None):
+        m = bpy.data.materials.new("E")
+        nt = m.node_tree
+        nt.nodes.clear()
+        out = nt.nodes.new("ShaderNodeOutputMaterial")
+        em = nt.nodes.new("ShaderNodeEmission")
+        em.inputs["Strength"].default_value = strength
+        tex = nt.nodes.new("ShaderNodeTexImage")
+        tex.image = img
+        nt.links.new(tex.outputs["Color"], em.inputs["Color"])
+        if second_emission is None:
+            nt.links.new(em.outputs[0], out.inputs["Surface"])
+        else:
+            e2 = nt.nodes.new("ShaderNodeEmission")
+            e2.inputs["Color"].default_value = (*second_emission, 1.0)
+            add = nt.nodes.new("ShaderNodeAddShader")
+            nt.links.new(em.outputs[0], add.inputs[0])
+            nt.links.new(e2.outputs[0], add.inputs[1])
+            nt.links.new(add.outputs[0], out.inputs["Surface"])
+        return m
+
+    w = Warnings()
+    dark = convert_material(material(0.0), w)
+    assert dark.emission == (0.0, 0.0, 0.0) and dark.emission_tex is None  # strength 0: not an emitter
+    both = convert_material(material(2.0, second_emission=(1.0, 1.0, 1.0)), w)
+    assert both.emission_tex is not None and both.emission == pytest.approx((2.0, 2.0, 2.0))
+    assert any("textured emission with another emission" in x for x in w), list(w)
+    # Textures off: the socket value, no texture, no warning.
+    sd = _export("tex_emission", enable_textures=False)
+    assert all(m.emission_tex is None for m in sd.materials)
+
+
 def _stacks(name, cycles_cache, tmp_path):
     rs, _ = _restir_stack(name, SCENE_INFO[name].spp, tmp_path)
     cs = _cycles_stack(cycles_cache, name, SCENE_INFO[name].spp)

@@ -8,6 +8,11 @@
   image file is missing (magenta in Cycles).
 - tex_clip_extend: two walls showing the checker through a Mapping that scales it to half size
   about the centre, one with Clip (black around it), one with Extend (border texels stretched).
+- tex_emission: lit only by textured emitters: a panel whose Emission shader's Color is the sRGB
+  checker (Closest, Mapping scale 2), a Principled ball with an sRGB gradient on Emission Color,
+  and a Mix of a Diffuse and an Emission shader (strength 6) on a Non-Color ramp (Linear, Repeat:
+  the wrap seam blends the two ends). Float images are left out: Cycles 5.0 interpolates them
+  differently from its 8-bit images near steps of the texel values (docs/textures.md).
 
 Every image is written to a fresh temporary directory by the builder (the RESTIR render runs in a
 child process that builds the scene again).
@@ -204,4 +209,58 @@ def tex_clip_extend():
     return sc
 
 
-__all__ = ["tex_surfaces", "tex_clip_extend", "checker_rgba", "gradient_rgba"]
+@scene("tex_emission", spp=64, tags=("material", "texture", "emission"))
+def tex_emission():
+    """Lit only by textured emitters: an sRGB checker panel (Emission shader), a ball with a
+    gradient on the Principled Emission Color, a Mix of Diffuse and a ramp-textured Emission."""
+    sc = new_scene()
+    d = tempfile.mkdtemp(prefix="restir-tex-")
+    checker = _save_png("checker", checker_rgba(), d)
+    grad = _save_png("gradient", gradient_rgba(), d)
+    ramp_px = np.zeros((4, 8, 4), np.uint8)
+    ramp_px[..., 3] = 255
+    ramp_px[..., 0] = np.linspace(10, 250, 8).round().astype(np.uint8)[None, :]  # red ramps up
+    ramp_px[..., 2] = np.linspace(240, 5, 8).round().astype(np.uint8)[None, :]   # blue ramps down
+    ramp_px[..., 1] = 60
+    ramp = _save_png("ramp", ramp_px, d)
+    ramp.colorspace_settings.name = "Non-Color"
+
+    floor, fb = _material("Floor", "ShaderNodeBsdfDiffuse")
+    fb.inputs["Color"].default_value = (0.6, 0.6, 0.6, 1.0)
+    _uv_quad("Floor", (8.0, 8.0), (0.0, 0.0, 0.0), (0, 0, 0), floor)
+
+    panel, pe = _material("Panel", "ShaderNodeEmission")
+    pe.inputs["Strength"].default_value = 4.0
+    t = _image_node(panel, checker, "Closest", "REPEAT", mapping=((0.0, 0.0, 0.0), (2.0, 2.0, 1.0)))
+    panel.node_tree.links.new(t.outputs["Color"], pe.inputs["Color"])
+    _uv_quad("Panel", (1.6, 0.9), (-0.5, 0.9, 0.9), (math.radians(70), 0, math.radians(10)), panel)
+
+    ball, bb = _material("Ball")
+    bb.inputs["Base Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    bb.inputs["Emission Strength"].default_value = 3.0
+    t = _image_node(ball, grad, "Linear")
+    ball.node_tree.links.new(t.outputs["Color"], bb.inputs["Emission Color"])
+    _uv_sphere("Ball", 0.35, (0.9, 0.1, 0.45), ball)
+
+    m = bpy.data.materials.new("MixHDR")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    mix.inputs["Fac"].default_value = 0.6
+    dif = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    dif.inputs["Roughness"].default_value = 0.0
+    em = nt.nodes.new("ShaderNodeEmission")
+    em.inputs["Strength"].default_value = 6.0
+    t = _image_node(m, ramp, "Linear", "REPEAT")
+    nt.links.new(t.outputs["Color"], em.inputs["Color"])
+    nt.links.new(dif.outputs[0], mix.inputs[1])
+    nt.links.new(em.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    _uv_quad("Strip", (1.8, 0.3), (0.2, -0.9, 0.02), (0, 0, math.radians(-15)), m)
+
+    add_persp_camera(sc)
+    return sc
+
+
+__all__ = ["tex_surfaces", "tex_clip_extend", "tex_emission", "checker_rgba", "gradient_rgba"]

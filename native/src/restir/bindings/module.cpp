@@ -111,7 +111,8 @@ NB_MODULE(_restir_native, m) {
         .RESTIR_VEC3_PROP(MaterialDesc, glossy_color)
         .def_rw("base_color_tex", &MaterialDesc::base_color_tex)
         .def_rw("roughness_tex", &MaterialDesc::roughness_tex)
-        .def_rw("metallic_tex", &MaterialDesc::metallic_tex);
+        .def_rw("metallic_tex", &MaterialDesc::metallic_tex)
+        .def_rw("emission_tex", &MaterialDesc::emission_tex, "Multiplies emission (strength x Mix weight)");
 
     nb::class_<LightDesc>(m, "Light")
         .def(nb::init<>())

@@ -85,7 +85,8 @@ void RestirSession::pass_gbuffer(Counters* counters) {
     auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit, Vec3& env, Vec3* ge) -> Vec3 {
         Vec3 e = shape_emission(ray, hit_geo, hit, ge);
         if (hit_geo) {
-            const Vec3 v = surface_material(sc, make_surface_point(sc, ray, hit)).desc.emission;
+            const SurfacePoint sp = make_surface_point(sc, ray, hit);
+            const Vec3 v = surface_emission(sc, surface_material(sc, sp), sp);
             e += v;
             to_group(ge, sc.instances()[hit.instance].group, v);
         } else if (!m_params.frame.film_transparent) {
@@ -144,9 +145,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                 } else {
                     const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
                     const Material& mat = surface_material(sc, sp);
-                    emission += mat.desc.emission;
-                    to_group(ge, sc.instances()[hit.instance].group, mat.desc.emission);
-                    lamp = lamp || max_comp(mat.desc.emission) > 0.f;
+                    const Vec3 emitted = surface_emission(sc, mat, sp);
+                    emission += emitted;
+                    to_group(ge, sc.instances()[hit.instance].group, emitted);
+                    lamp = lamp || max_comp(emitted) > 0.f;
                     depth = -m_camera_from_world.point(sp.p).z;
                     normal = sp.ns;
                     ShadingInputs in{mat.desc.base_color, mat.desc.roughness, mat.desc.metallic};

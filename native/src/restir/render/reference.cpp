@@ -110,9 +110,10 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     const Vec3 wo = -ray.dir;
     out.depth = -m_camera_from_world.point(sp.p).z;  // view-axis depth, both camera types
     out.normal = sp.ns;
-    Vec3 L = out.rgb + mat.desc.emission;  // light shapes in front + two-sided emission seen directly
-    ps.emission += mat.desc.emission;
-    to_group(scene.instances()[hit.instance].group, mat.desc.emission);
+    const Vec3 emitted = surface_emission(scene, mat, sp);
+    Vec3 L = out.rgb + emitted;  // light shapes in front + two-sided emission seen directly
+    ps.emission += emitted;
+    to_group(scene.instances()[hit.instance].group, emitted);
     const Bsdf bsdf = surface_bsdf(scene, mat, sp, wo);
     out.albedo = bsdf.albedo();
     ps.diffuse_color = bsdf.diffuse_albedo();
@@ -210,7 +211,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             const Instance& inst = scene.instances()[bh.instance];
             if (!inst.prim_light.empty()) {
                 const int32_t li = inst.prim_light[bh.prim];
-                if (li >= 0) add_light_hit(uint32_t(li), scene.light(uint32_t(li)).radiance, bh.t);
+                if (li >= 0) add_light_hit(uint32_t(li), triangle_radiance(scene.light(uint32_t(li)), {bh.u, bh.v}), bh.t);
             }
         } else {
             for (uint32_t li : m_infinite_lights) {

@@ -225,6 +225,12 @@ Vec3 terminator_lift(const Mesh& mesh, uint32_t tri, const Transform& world_from
     return n * h;
 }
 
+Vec3 surface_emission(const Scene& scene, const Material& m, const SurfacePoint& sp) {
+    if (!m.emission_textured) return m.desc.emission;
+    const TextureRef& r = m.desc.emission_tex;
+    return m.desc.emission * texture_lookup(scene.texture(uint32_t(r.texture)), r, sp.uv);
+}
+
 ShadingInputs surface_inputs(const Scene& scene, const Material& m, Vec2 uv) {
     const MaterialDesc& d = m.desc;
     ShadingInputs in{d.base_color, d.roughness, d.metallic};

@@ -50,6 +50,10 @@ const Material& surface_material(const Scene& scene, const SurfacePoint& sp);
 // constants for the inputs that are not textured).
 ShadingInputs surface_inputs(const Scene& scene, const Material& m, Vec2 uv);
 
+// Radiance the surface at sp emits (two-sided): the material's emission, times its emission
+// texture at sp's UV when it has one (the same value the triangle's light samples carry there).
+Vec3 surface_emission(const Scene& scene, const Material& m, const SurfacePoint& sp);
+
 // The BSDF at sp seen from wo: untextured materials cost one branch more than Bsdf(m, ...).
 inline Bsdf surface_bsdf(const Scene& scene, const Material& m, const SurfacePoint& sp, Vec3 wo) {
     if (!m.textured) return Bsdf(m, wo, sp.ns, sp.ng);

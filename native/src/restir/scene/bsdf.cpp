@@ -220,6 +220,7 @@ Material make_material(const MaterialDesc& in) {
     if (no_metal) d.metallic_tex.texture = -1;  // no such input
     if (d.kind == MaterialKind::Emission) d.base_color_tex = d.roughness_tex = d.metallic_tex = TextureRef();
     m.textured = d.base_color_tex.active() || d.roughness_tex.active() || d.metallic_tex.active();
+    m.emission_textured = m.emissive && d.emission_tex.active();
 
     // Oren-Nayar (Cycles' bsdf_oren_nayar_setup): sigma below 1e-5 is Lambert there too.
     if (m.has_bsdf && d.diffuse_roughness >= 1e-5f &&

@@ -78,6 +78,9 @@ struct MaterialDesc {
     // Image textures feeding the inputs above (texture = -1: the constant is used).
     TextureRef base_color_tex;  // replaces base_color (linear RGB, clamped to [0, 1])
     TextureRef roughness_tex;   // replaces roughness (clamped to [0, 1])
+    // Multiplies `emission` (linear RGB, not clamped: an HDR image can emit above 1). The
+    // exporter then sets `emission` to the strength (times any Mix weight).
+    TextureRef emission_tex;
     TextureRef metallic_tex;    // replaces metallic (clamped to [0, 1]; Principled only)
 };
 
@@ -108,6 +111,7 @@ struct Material {
     float dielectric_fresnel_avg = 0.04f;
     // Any input textured: the shading point evaluates ShadingInputs (else desc's constants).
     bool textured = false;
+    bool emission_textured = false;  // desc.emission_tex is active
     // Textured roughness (Principled): per roughness node r / (k_rough_nodes - 1), the dielectric
     // then the F = 1 albedo table (2 * k_albedo_table_size floats per node); empty otherwise.
     std::vector<float> rough_tables;

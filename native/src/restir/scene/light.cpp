@@ -3,6 +3,7 @@
 // sampling of triangles/rects/disks in the uv domain), Cycles' light units (docs/units.md).
 #include "restir/scene/light.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "restir/core/sampling.h"
@@ -291,10 +292,10 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
                 out.pdf_sa = 1.f / solid_angle;
                 if (!(is_finite(out.pdf_sa) && out.pdf_sa > 0.f)) return false;
             }
-            out.radiance = l.radiance;
+            out.radiance = triangle_radiance(l, b);
             out.instance = l.instance;
             out.prim = l.prim;
-            return true;
+            return !is_black(out.radiance);
         }
         case LightType::Sun: {
             const Vec3 w = -l.direction;
@@ -555,6 +556,20 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
     return false;
 }
 
+namespace {
+
+bool same_tex_emission(const TriangleEmission* a, const TriangleEmission* b) {
+    if (a == b) return true;
+    if (!a || !b) return false;
+    auto eq2 = [](Vec2 u, Vec2 v) { return u.x == v.x && u.y == v.y; };
+    return a->texture_hash == b->texture_hash && a->ref.extension == b->ref.extension &&
+           a->ref.interpolation == b->ref.interpolation && std::equal(a->ref.uv_map, a->ref.uv_map + 6, b->ref.uv_map) &&
+           eq2(a->uv0, b->uv0) && eq2(a->uv1, b->uv1) && eq2(a->uv2, b->uv2) && a->scale.x == b->scale.x &&
+           a->scale.y == b->scale.y && a->scale.z == b->scale.z;
+}
+
+}  // namespace
+
 bool same_emitter(const LightDesc& a, const LightDesc& b) {
     auto eq = [](const Vec3& u, const Vec3& v) { return u.x == v.x && u.y == v.y && u.z == v.z; };
     return a.type == b.type && a.enabled == b.enabled && eq(a.position, b.position) && eq(a.direction, b.direction) &&
@@ -563,7 +578,8 @@ bool same_emitter(const LightDesc& a, const LightDesc& b) {
            a.spot_blend == b.spot_blend && a.spot_square == b.spot_square && a.sun_half_angle == b.sun_half_angle &&
            a.cast_shadow == b.cast_shadow && a.diffuse_factor == b.diffuse_factor &&
            a.specular_factor == b.specular_factor &&
-           (a.env ? a.env->hash() : 0) == (b.env ? b.env->hash() : 0) && (a.env == nullptr) == (b.env == nullptr);
+           (a.env ? a.env->hash() : 0) == (b.env ? b.env->hash() : 0) && (a.env == nullptr) == (b.env == nullptr) &&
+           same_tex_emission(a.tex_emission, b.tex_emission);
 }
 
 double light_power(const LightDesc& l, float scene_radius) {

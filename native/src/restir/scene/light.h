@@ -25,6 +25,7 @@
 #include <cstdint>
 
 #include "restir/core/math.h"
+#include "restir/scene/texture.h"
 
 namespace restir {
 
@@ -39,6 +40,22 @@ enum class LightType : uint32_t {
 };
 
 class EnvironmentMap;
+
+// The image texture of an emissive triangle (its material's emission_tex): radiance at a point
+// of the triangle = scale x the texture at the point's UV. Owned by the Scene.
+struct TriangleEmission {
+    const Texture* texture = nullptr;
+    TextureRef ref;               // extension, interpolation, UV mapping
+    Vec2 uv0, uv1, uv2;           // the corners' mesh UVs (vertex 0, 1, 2)
+    Vec3 scale;                   // the material's emission (strength x Mix weight)
+    uint64_t texture_hash = 0;    // of the texels: same_emitter() across Scenes
+    // b: barycentrics of vertices 1 and 2 (light sample space and Embree's hit u, v alike).
+    Vec3 radiance(Vec2 b) const {
+        const float w = 1.f - b.x - b.y;
+        const Vec2 uv{uv0.x * w + uv1.x * b.x + uv2.x * b.y, uv0.y * w + uv1.y * b.x + uv2.y * b.y};
+        return scale * texture_lookup(*texture, ref, uv);
+    }
+};
 
 struct LightDesc {
     LightType type = LightType::Point;
@@ -66,6 +83,9 @@ struct LightDesc {
     // WORLD: radiance = emission x env->eval(direction), sampled by the map (environment.h); null
     // for a constant world (cosine-hemisphere sampling). Owned by the Scene, which outlives it.
     const EnvironmentMap* env = nullptr;
+    // TRIANGLE with a textured emission: the radiance varies over the triangle, `emission` is
+    // its mean (the light's power for selection). Owned by the Scene, null otherwise.
+    const TriangleEmission* tex_emission = nullptr;
 
     // Derived at commit (finalize_light()).
     float area = 0.f;           // RECT/DISK/TRIANGLE area; POINT/SPOT pi r^2 of the disk
@@ -112,6 +132,12 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
 // dist (or, for SUN/WORLD, a ray that escaped in direction wi). Used for BSDF-sampled hits and
 // camera rays.
 Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist);
+
+// Radiance of an emissive triangle at barycentrics b (of vertices 1 and 2): its texture there,
+// or its constant radiance.
+inline Vec3 triangle_radiance(const LightDesc& l, Vec2 b) {
+    return l.tex_emission ? l.tex_emission->radiance(b) : l.radiance;
+}
 
 // Intersects a ray with the shape of an analytic POINT/SPOT/RECT/DISK light. Returns the
 // distance in (tmin, tmax) or a negative number.

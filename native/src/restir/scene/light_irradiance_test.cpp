@@ -192,6 +192,101 @@ TEST(LightIrradiance, ConstantWorldGivesPiL) {
     expect_irradiance(l, Vec3(0.f), n, k_pi * 0.7, "world, sphere sampling", 200000, false);
 }
 
+// ---- textured emissive triangles -----------------------------------------------------------------
+
+// A 4 x 2 float texture whose red channel steps across the columns, green constant, blue in rows.
+Texture stepped_texture() {
+    Texture t;
+    t.width = 4;
+    t.height = 2;
+    t.format = TexelFormat::F32;
+    const float red[4] = {0.1f, 2.f, 5.f, 0.5f};
+    for (uint32_t y = 0; y < 2; ++y)
+        for (uint32_t x = 0; x < 4; ++x) {
+            const float px[4] = {red[x], 0.3f, y ? 1.5f : 0.2f, 1.f};
+            t.f32.insert(t.f32.end(), px, px + 4);
+        }
+    return t;
+}
+
+// Receiver irradiance from a textured triangle: sample_light() against a quadrature of
+// int L(x) cos_r cos_l / d^2 dA, near the triangle (solid-angle sampling) and far (area sampling);
+// every sample carries the texture at the point it sampled.
+TEST(LightIrradiance, TexturedTriangleMatchesQuadratureNearAndFar) {
+    const Texture tex = stepped_texture();
+    TriangleEmission te;
+    te.texture = &tex;
+    te.ref.texture = 0;
+    te.ref.extension = TexExtension::Extend;
+    te.ref.interpolation = TexInterpolation::Linear;
+    te.uv0 = {0.f, 0.f};
+    te.uv1 = {1.f, 0.f};
+    te.uv2 = {0.f, 1.f};
+    te.scale = Vec3(2.f);
+    const Vec3 a(-1.f, -1.f, 1.f), b(1.5f, -1.f, 1.f), c(-1.f, 1.f, 1.f);
+    LightDesc l = triangle_light(a, b, c);
+    l.tex_emission = &te;
+    l.emission = Vec3(1.f);  // the mean only matters for selection
+    for (const Vec3 p : {Vec3(-0.3f, -0.4f, 0.8f), Vec3(0.2f, 0.1f, -6.f)}) {
+        const Vec3 n(0.f, 0.f, 1.f);
+        // Quadrature over the triangle by area (low-discrepancy points, red channel).
+        const int nq = 1 << 20;
+        double q = 0.0;
+        for (int i = 0; i < nq; ++i) {
+            const Vec2 bb = sample_uniform_triangle(r2_point(uint64_t(i), {0.5f, 0.5f}));
+            const Vec3 x = a + l.axis_u * bb.x + l.axis_v * bb.y;
+            const Vec3 d = x - p;
+            const double d2 = double(dot(d, d));
+            const double cr = std::max(0.0, double(dot(n, d)) / std::sqrt(d2));
+            const double cl = std::fabs(double(dot(l.direction, d))) / std::sqrt(d2);
+            q += double(te.radiance(bb).x) * cr * cl / d2;
+        }
+        q *= double(l.area) / nq;
+        const bool near = p.z > 0.f;
+        expect_irradiance(l, p, n, q, near ? "near (solid angle)" : "far (area)");
+        // Each sample's radiance is the texture at its own point.
+        Rng rng(5, 6, 7);
+        for (int i = 0; i < 200; ++i) {
+            LightSample ls;
+            if (!sample_light(l, LightSampleContext{p, n}, rng.uniform2(), ls)) continue;
+            const Vec3 r = ls.position - a;
+            // Barycentrics of the point: solve r = bx axis_u + by axis_v in the triangle's plane.
+            const float uu = dot(l.axis_u, l.axis_u), uv = dot(l.axis_u, l.axis_v), vv = dot(l.axis_v, l.axis_v);
+            const float ru = dot(r, l.axis_u), rv = dot(r, l.axis_v), det = uu * vv - uv * uv;
+            const Vec2 bb{(ru * vv - rv * uv) / det, (rv * uu - ru * uv) / det};
+            const Vec3 want = te.radiance(bb);
+            ASSERT_NEAR(ls.radiance.x, want.x, 1e-3f * (1.f + want.x)) << i;
+            ASSERT_NEAR(ls.radiance.z, want.z, 1e-3f * (1.f + want.z)) << i;
+        }
+    }
+}
+
+// Textured triangles of two Scenes are the same emitter when their contents are (the texture by
+// its hash); a different scale or UV is another emitter.
+TEST(LightIrradiance, TexturedTrianglesCompareByContent) {
+    const Texture tex = stepped_texture(), copy = stepped_texture();
+    TriangleEmission e1, e2;
+    e1.texture = &tex;
+    e2.texture = &copy;
+    e1.texture_hash = texture_content_hash(tex);
+    e2.texture_hash = texture_content_hash(copy);
+    e1.scale = e2.scale = Vec3(2.f);
+    e1.uv1 = e2.uv1 = {1.f, 0.f};
+    LightDesc a = triangle_light(Vec3(0.f), Vec3(1.f, 0.f, 0.f), Vec3(0.f, 1.f, 0.f)), b = a, plain = a;
+    a.tex_emission = &e1;
+    b.tex_emission = &e2;
+    EXPECT_TRUE(same_emitter(a, b));
+    EXPECT_FALSE(same_emitter(a, plain));
+    e2.scale = Vec3(2.5f);
+    EXPECT_FALSE(same_emitter(a, b));
+    e2.scale = e1.scale;
+    e2.uv2 = {0.f, 0.5f};
+    EXPECT_FALSE(same_emitter(a, b));
+    Texture other = stepped_texture();
+    other.f32[0] = 0.2f;
+    EXPECT_NE(texture_content_hash(other), e1.texture_hash);
+}
+
 TEST(LightIrradiance, SpotConeAndBlend) {
     const float half = 0.5f, blend = 0.4f;
     const LightDesc l = spot_light(0.f, half, blend);

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <unordered_map>
 
 #include "restir/accel/embree_scene.h"
 #include "restir/core/sanitize.h"
@@ -169,7 +170,31 @@ void Scene::validate_geometry() {
     for (const auto& mesh : m_meshes) m_report.triangles += mesh->num_triangles();
 }
 
+namespace {
+
+// Mean radiance of a textured triangle, the light's power for selection (any positive value keeps
+// every estimator unbiased; the closer, the less noise): the texture averaged at stratified
+// points, about one per texel the triangle covers (16 to 1024). A triangle whose points all read
+// black keeps a small positive mean, so BSDF rays that hit it still count it as a light.
+Vec3 mean_triangle_emission(const TriangleEmission& te) {
+    const float* m = te.ref.uv_map;
+    auto st = [m](Vec2 uv) { return Vec2{m[0] * uv.x + m[1] * uv.y + m[2], m[3] * uv.x + m[4] * uv.y + m[5]}; };
+    const Vec2 a = st(te.uv0), b = st(te.uv1), c = st(te.uv2);
+    const double texels = 0.5 * std::fabs(double(b.x - a.x) * (c.y - a.y) - double(c.x - a.x) * (b.y - a.y)) *
+                          double(te.texture->width) * double(te.texture->height);
+    const uint32_t n = uint32_t(std::clamp(std::isfinite(texels) ? texels : 1024.0, 16.0, 1024.0));
+    Vec3 sum(0.f);
+    for (uint32_t i = 0; i < n; ++i) sum += te.radiance(sample_uniform_triangle(r2_point(i, {0.5f, 0.5f})));
+    Vec3 mean = sum / float(n);
+    const Vec3 floor = te.scale * 1e-4f;
+    if (!is_finite(mean)) mean = floor;
+    return vmax(mean, floor);
+}
+
+}  // namespace
+
 void Scene::build_emissive_lights() {
+    std::unordered_map<const Texture*, uint64_t> texture_hashes;
     for (uint32_t ii = 0; ii < m_instances.size(); ++ii) {
         Instance& inst = m_instances[ii];
         if (!inst.enabled) continue;
@@ -193,6 +218,25 @@ void Scene::build_emissive_lights() {
             l.axis_u = b - a;
             l.axis_v = c - a;
             l.emission = m_materials[mid].desc.emission;
+            if (m_materials[mid].emission_textured) {
+                const MaterialDesc& md = m_materials[mid].desc;
+                const Texture& tex = *m_textures[uint32_t(md.emission_tex.texture)];
+                TriangleEmission te;
+                te.texture = &tex;
+                te.ref = md.emission_tex;
+                if (!mesh.corner_uvs.empty()) {
+                    te.uv0 = mesh.corner_uvs[3 * t];
+                    te.uv1 = mesh.corner_uvs[3 * t + 1];
+                    te.uv2 = mesh.corner_uvs[3 * t + 2];
+                }
+                te.scale = md.emission;
+                auto h = texture_hashes.find(&tex);
+                if (h == texture_hashes.end()) h = texture_hashes.emplace(&tex, texture_content_hash(tex)).first;
+                te.texture_hash = h->second;
+                l.emission = mean_triangle_emission(te);
+                m_tri_emission.push_back(te);
+                l.tex_emission = &m_tri_emission.back();
+            }
             l.instance = ii;
             l.prim = t;
             l.key = inst.key;
@@ -232,7 +276,9 @@ void Scene::validate_textures() {
         check(m.desc.base_color_tex);
         check(m.desc.roughness_tex);
         check(m.desc.metallic_tex);
+        check(m.desc.emission_tex);
         m.textured = m.desc.base_color_tex.active() || m.desc.roughness_tex.active() || m.desc.metallic_tex.active();
+        m.emission_textured = m.emissive && m.desc.emission_tex.active();
     }
     if (bad > 0) m_report.warnings.push_back(std::to_string(bad) + " material inputs refer to a missing texture (constant used)");
     m_report.textures = m_textures.size();

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <atomic>
+#include <deque>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -171,6 +172,7 @@ class Scene {
     std::vector<std::shared_ptr<const Texture>> m_textures;
     std::vector<LightDesc> m_analytic_lights;  // as given
     std::vector<LightDesc> m_lights;           // analytic + emissive triangles + world
+    std::deque<TriangleEmission> m_tri_emission;  // textured emissive triangles (stable addresses)
     Vec3 m_world{0.f, 0.f, 0.f};
     int32_t m_world_group = -1;
     std::shared_ptr<const EnvironmentMap> m_world_map;  // null: constant world

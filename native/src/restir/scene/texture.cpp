@@ -5,6 +5,7 @@
 #include "restir/scene/texture.h"
 
 #include <cmath>
+#include <cstring>
 
 #include "restir/core/sanitize.h"
 
@@ -149,6 +150,37 @@ float texture_scalar(const TextureRef& ref, Vec3 rgb) {
         case 2: return rgb.z;
         default: return luminance(rgb);
     }
+}
+
+}  // namespace restir
+
+namespace restir {
+
+uint64_t texture_content_hash(const Texture& tex) {
+    // FNV-1a over 8-byte words, then a final mix: one pass over the texels.
+    uint64_t h = 0xcbf29ce484222325ull;
+    auto add = [&h](uint64_t w) { h = (h ^ w) * 0x100000001b3ull; };
+    add(tex.width);
+    add(tex.height);
+    add(uint64_t(tex.format) | (uint64_t(tex.srgb) << 8));
+    auto words = [&add](const uint8_t* p, size_t n) {
+        if (n == 0) return;
+        size_t i = 0;
+        for (; i + 8 <= n; i += 8) {
+            uint64_t w;
+            std::memcpy(&w, p + i, 8);
+            add(w);
+        }
+        uint64_t tail = 0;
+        std::memcpy(&tail, p + i, n - i);
+        add(tail ^ (uint64_t(n - i) << 56));
+    };
+    words(tex.u8.data(), tex.u8.size());
+    words(reinterpret_cast<const uint8_t*>(tex.f32.data()), tex.f32.size() * sizeof(float));
+    h ^= h >> 33;
+    h *= 0xff51afd7ed558ccdull;
+    h ^= h >> 33;
+    return h;
 }
 
 }  // namespace restir

@@ -59,6 +59,9 @@ Vec3 texture_sample(const Texture& tex, TexExtension ext, TexInterpolation inter
 // texture_sample after the reference's UV mapping.
 Vec3 texture_lookup(const Texture& tex, const TextureRef& ref, Vec2 uv);
 
+// 64-bit hash of the texels and the format (equal images hash equally across Scenes).
+uint64_t texture_content_hash(const Texture& tex);
+
 // The scalar a textured float input receives from the looked-up colour (ref.channel).
 float texture_scalar(const TextureRef& ref, Vec3 rgb);
 
