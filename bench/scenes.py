@@ -11,8 +11,7 @@ import dataclasses
 import math
 import os
 
-import bpy  # noqa: I001  (bmesh needs bpy imported first)
-import bmesh
+import bpy
 import mathutils
 import numpy as np
 
@@ -61,6 +60,27 @@ def _mesh(name, verts, tris, materials, mat_index=None, scene=None):
     ob = bpy.data.objects.new(name, me)
     (scene or bpy.context.scene).collection.objects.link(ob)
     return ob
+
+
+def _uv_sphere(radius, u_segments, v_segments):
+    """A UV sphere as vertex and triangle arrays (poles, then rings from the top)."""
+    verts = [(0.0, 0.0, radius)]
+    for k in range(1, v_segments):
+        th = math.pi * k / v_segments
+        for j in range(u_segments):
+            ph = 2.0 * math.pi * j / u_segments
+            verts.append((radius * math.sin(th) * math.cos(ph), radius * math.sin(th) * math.sin(ph),
+                          radius * math.cos(th)))
+    verts.append((0.0, 0.0, -radius))
+    ring = lambda k, j: 1 + (k - 1) * u_segments + j % u_segments  # noqa: E731
+    tris = [(0, ring(1, j), ring(1, j + 1)) for j in range(u_segments)]
+    for k in range(1, v_segments - 1):
+        for j in range(u_segments):
+            a, b, c, d = ring(k, j), ring(k, j + 1), ring(k + 1, j), ring(k + 1, j + 1)
+            tris += [(a, c, d), (a, d, b)]
+    south = len(verts) - 1
+    tris += [(ring(v_segments - 1, j), south, ring(v_segments - 1, j + 1)) for j in range(u_segments)]
+    return verts, tris
 
 
 def _principled(name, color, roughness=0.5, metallic=0.0):
@@ -215,17 +235,12 @@ def build_showroom(width, height, seed=3):
             for i, (c, r) in enumerate(metals)]
     for i in range(15):
         x, y = -6 + 3 * (i % 5), 0.5 + 2.5 * (i // 5)
-        me = bpy.data.meshes.new(f"sphere{i}")
-        bm = bmesh.new()
-        bmesh.ops.create_uvsphere(bm, u_segments=32, v_segments=16, radius=0.8)
-        bm.to_mesh(me)
-        bm.free()
-        for p in me.polygons:
-            p.use_smooth = True
-        me.materials.append(mats[i % len(mats)])
-        ob = bpy.data.objects.new(f"sphere{i}", me)
+        # Built from arrays, not bmesh.ops.create_uvsphere: its face order differs from one
+        # process to the next, and with it the noise of every render of the scene.
+        sv, st = _uv_sphere(0.8, 32, 16)
+        ob = _mesh(f"sphere{i}", sv, st, [mats[i % len(mats)]])
+        ob.data.shade_smooth()
         ob.location = (x, y, 0.8)
-        sc.collection.objects.link(ob)
     bv, bt = _boxes(rng, 8, (-8, 8, 5, 7.5), (0.3, 0.8), (0.5, 2.0))
     _mesh("plinths", bv, bt, [mats[1], mats[3]], mat_index=rng.integers(0, 2, len(bt)))
     # 48 neon strips, 16 segments each (1,536 emissive triangles), on the back wall and overhead.
