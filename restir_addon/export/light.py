@@ -16,7 +16,7 @@ import numpy as np
 
 from ..utils import finite_or, format_value, norm3, normalize, rgb, stable_keys
 from .data import LightData
-from .material import resolve_socket, socket_value
+from .material import constant_output, resolve_socket, socket_value
 
 _AREA_SHAPES_ROUND = {"DISK", "ELLIPSE"}
 _SPREAD_EPS = 1e-4
@@ -56,15 +56,15 @@ def _node_multiplier(light, warnings):
     for name, want_color in (("Color", True), ("Strength", False)):
         sock = node.inputs[name]
         r = resolve_socket(sock)
-        if r is not None and r[0] == "node" and r[1].bl_idname not in ("ShaderNodeRGB",
-                                                                       "ShaderNodeValue"):
+        const = constant_output(r[1], r[2], want_color) if r is not None and r[0] == "node" else None
+        if const is not None:
+            vals.append(const)
+        elif r is not None and r[0] == "node":
             value = socket_value(sock.default_value, want_color)
             warnings.add(f"Light '{light.name}': {r[1].bl_label} in the light node tree not "
                          f"supported (using the socket value {format_value(value)})",
                          key=("light-nodes", light.name))
             vals.append(value)
-        elif r is not None and r[0] == "node":
-            vals.append(socket_value(r[2].default_value, want_color))
         else:
             src = r[1] if r is not None else sock
             vals.append(socket_value(src.default_value, want_color))

@@ -6,6 +6,7 @@ import math
 from typing import Optional
 
 from ..utils import clamp, finite_or, format_value, luminance, rgb
+from . import blackbody_table as _bb
 from .data import MaterialData
 from .texture import image_slot
 
@@ -19,6 +20,31 @@ DEFAULT_COLOR = (0.8, 0.8, 0.8)
 
 # Constant-producing nodes whose output value can be read directly.
 _CONSTANT_NODES = {"ShaderNodeRGB", "ShaderNodeValue"}
+
+
+def blackbody_rgb(kelvin):
+    """Blender's blackbody colour (its Blackbody node, Light > Temperature; Cycles renders both
+    with it): the table of tools/gen_blackbody_table.py, linear in mired, within 0.13 % of Blender's
+    own values; held constant outside 800-12000 K as Blender does."""
+    t = min(max(finite_or(kelvin, 6500.0), _bb.T_MIN), _bb.T_MAX)
+    m0, m1 = 1e6 / _bb.T_MAX, 1e6 / _bb.T_MIN
+    x = (1e6 / t - m0) / (m1 - m0) * (_bb.N - 1)
+    i = min(int(x), _bb.N - 2)
+    f = x - i
+    a, b = _bb.RGB[i], _bb.RGB[i + 1]
+    return tuple(a[c] * (1.0 - f) + b[c] * f for c in range(3))
+
+
+def constant_output(node, out_socket, want_color):
+    """The value of a node's output when it is a constant the exporter can fold (RGB and Value
+    nodes; a Blackbody node whose Temperature is not linked), else None."""
+    if node.bl_idname in _CONSTANT_NODES:
+        return socket_value(out_socket.default_value, want_color)
+    if node.bl_idname == "ShaderNodeBlackbody":
+        temp = node.inputs.get("Temperature")
+        if temp is not None and not temp.is_linked:
+            return socket_value((*blackbody_rgb(temp.default_value), 1.0), want_color)
+    return None
 
 # Principled inputs that change the look but the core does not model (value = "inactive").
 _PRINCIPLED_UNSUPPORTED = (
@@ -223,8 +249,9 @@ def _input_value(node, name, want_color, issues, groups=(), label=None):
     if res[0] == "value":
         return socket_value(res[1].default_value, want_color)
     src = res[1]
-    if src.bl_idname in _CONSTANT_NODES:
-        return socket_value(res[2].default_value, want_color)
+    const = constant_output(src, res[2], want_color)
+    if const is not None:
+        return const
     if src.bl_idname.startswith("ShaderNodeTex") and not _OPTIONS.get().enable_textures:
         # Textures off (scene.restir.enable_textures): the socket value is the intended look.
         return socket_value(sock.default_value, want_color)

@@ -162,3 +162,25 @@ def test_instanced_lights_have_distinct_keys(scene):
     assert len(sd.lights) == 3
     assert len({light.key for light in sd.lights}) == 3
     assert sorted(light.position[0] for light in sd.lights) == pytest.approx([0, 1, 2])
+
+
+def test_light_node_tree_blackbody_colour():
+    """A Blackbody node on the light's Emission Color is Blender's blackbody colour (the one
+    Light > Temperature uses); a linked Temperature is warned."""
+    from restir_addon.export.material import blackbody_rgb
+    add_camera()
+    ob = add_light(kind="POINT", energy=100.0)
+    light = ob.data
+    light.use_nodes = True
+    nt = light.node_tree
+    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    bb = nt.nodes.new("ShaderNodeBlackbody")
+    bb.inputs["Temperature"].default_value = 2700.0
+    nt.links.new(bb.outputs[0], em.inputs["Color"])
+    sd = export()
+    np.testing.assert_allclose(sd.lights[0].emission, np.array(blackbody_rgb(2700.0)) * 100 / (4 * PI),
+                               rtol=1e-6)
+    assert not list(sd.warnings)
+    nt.links.new(nt.nodes.new("ShaderNodeValue").outputs[0], bb.inputs["Temperature"])
+    sd = export()
+    assert any("Blackbody" in w for w in sd.warnings), list(sd.warnings)

@@ -397,3 +397,63 @@ def test_scene_world_exported(scene):
     add_camera()
     black_world(color=(1, 1, 1), strength=0.5)
     assert export().world == pytest.approx((0.5, 0.5, 0.5))
+
+
+def test_blackbody_table_is_blenders_colour():
+    """blackbody_rgb (a table made from Blender by tools/gen_blackbody_table.py) against Blender's
+    own Light.temperature_color at random temperatures, and held outside 800-12000 K as Blender does."""
+    import numpy as np
+    from restir_addon.export.material import blackbody_rgb
+    ld = bpy.data.lights.new("bb", "POINT")
+    ld.use_temperature = True
+    rng = np.random.default_rng(7)
+    for t in list(rng.uniform(800.0, 12000.0, 200)) + [800.0, 12000.0, 6500.0]:
+        ld.temperature = float(t)
+        want = np.array(ld.temperature_color)
+        np.testing.assert_allclose(blackbody_rgb(t), want, rtol=0, atol=2e-3 * want.max(), err_msg=str(t))
+    assert blackbody_rgb(300.0) == blackbody_rgb(800.0) and blackbody_rgb(5e4) == blackbody_rgb(12000.0)
+    assert blackbody_rgb(float("nan")) == blackbody_rgb(6500.0)
+
+
+def test_blackbody_node_on_emission_is_a_constant_colour():
+    from restir_addon.export.material import blackbody_rgb
+    m = bpy.data.materials.new("Glow")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    em = nt.nodes.new("ShaderNodeEmission")
+    em.inputs["Strength"].default_value = 3.0
+    bb = nt.nodes.new("ShaderNodeBlackbody")
+    bb.inputs["Temperature"].default_value = 1900.0
+    nt.links.new(bb.outputs[0], em.inputs["Color"])
+    nt.links.new(em.outputs[0], out.inputs["Surface"])
+    md, w = _convert(m)
+    assert md.emission == pytest.approx(tuple(3.0 * c for c in blackbody_rgb(1900.0)))
+    assert not list(w)
+
+
+def test_cycles_renders_the_blackbody_node_as_the_light_temperature_colour(scene, tmp_path):
+    """The fact the exporter relies on, in the same process: Cycles' Blackbody node on an Emission
+    shader renders exactly Light.temperature_color of that temperature."""
+    import numpy as np
+    from restir_test_helpers import add_mesh
+    from tests.harness.cycles import render_cycles
+    ld = bpy.data.lights.new("probe", "POINT")
+    ld.use_temperature = True
+    ld.temperature = 3300.0
+    want = np.array(ld.temperature_color)
+    bpy.data.lights.remove(ld)
+    m = bpy.data.materials.new("BB")
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    em = nt.nodes.new("ShaderNodeEmission")
+    bb = nt.nodes.new("ShaderNodeBlackbody")
+    bb.inputs["Temperature"].default_value = 3300.0
+    nt.links.new(bb.outputs[0], em.inputs["Color"])
+    nt.links.new(em.outputs[0], out.inputs["Surface"])
+    add_mesh("Q", [(-5, -5, 0), (5, -5, 0), (5, 5, 0), (-5, 5, 0)], [(0, 1, 2, 3)], materials=[m])
+    add_camera(location=(0, 0, 3))
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    img = render_cycles(scene, 2, 0)["Combined"][..., :3].reshape(-1, 3)
+    np.testing.assert_allclose(img, np.tile(want, (64, 1)), rtol=1e-4)
