@@ -393,6 +393,7 @@ class RESTIR_PT_passes(_RestirPanel, bpy.types.Panel):
         col.prop(view_layer, "use_pass_combined")
         col.prop(view_layer, "use_pass_z")
         col.prop(view_layer, "use_pass_normal")
+        col.prop(view_layer, "use_pass_vector")
         col.prop(context.scene.restir, "use_denoising_passes")
         # Light passes (direct light only), in Cycles' Light sub-panel order.
         col = layout.column(heading="Diffuse", align=True)

@@ -376,5 +376,9 @@ def test_light_group_panels(scene):
     # The light passes are in the Passes panel.
     names = [n for n in _draw(ui.RESTIR_PT_passes, ctx) if isinstance(n, str)]
     for toggle in ("use_pass_diffuse_direct", "use_pass_glossy_color", "use_pass_emit", "use_pass_environment",
-                   "use_pass_shadow"):
-        assert toggle in names
+                   "use_pass_shadow", "use_pass_vector", "use_pass_z", "use_pass_normal"):
+        assert toggle in names, toggle
+    # Every pass the engine registers has its toggle in the panel (else only scripts reach it).
+    from restir_addon import engine as engine_mod
+    for toggle, _ in engine_mod.LIGHT_PASSES.values():
+        assert toggle in names, toggle

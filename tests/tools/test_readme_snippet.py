@@ -30,3 +30,15 @@ def test_readme_snippet_writes_an_exr(tmp_path):
     assert out.exists(), sorted(p.name for p in tmp_path.iterdir())
     assert out.read_bytes()[:4] == b"\x76\x2f\x31\x01", "not an OpenEXR file"
     assert not list(tmp_path.glob("frame.exr.*"))
+
+
+def test_readme_shows_the_expected_picture_and_every_image_it_links_exists():
+    text = (ROOT / "README.md").read_text()
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert len(images) >= 3, "a newcomer should see what the demo renders"
+    for rel in images:
+        assert (ROOT / rel).is_file(), rel
+    # Every relative link of the docs points at a file that exists.
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for rel in re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", page.read_text()):
+            assert (page.parent / rel).exists(), f"{page.relative_to(ROOT)} links {rel}"
