@@ -37,13 +37,21 @@ def blackbody_rgb(kelvin):
 
 def constant_output(node, out_socket, want_color):
     """The value of a node's output when it is a constant the exporter can fold (RGB and Value
-    nodes; a Blackbody node whose Temperature is not linked), else None."""
+    nodes; a Blackbody node whose Temperature is not linked; a Light Falloff's Quadratic output at
+    Smooth 0, which is its Strength), else None."""
     if node.bl_idname in _CONSTANT_NODES:
         return socket_value(out_socket.default_value, want_color)
     if node.bl_idname == "ShaderNodeBlackbody":
         temp = node.inputs.get("Temperature")
         if temp is not None and not temp.is_linked:
             return socket_value((*blackbody_rgb(temp.default_value), 1.0), want_color)
+    if node.bl_idname == "ShaderNodeLightFalloff" and out_socket.name == "Quadratic":
+        # The physical falloff: Cycles multiplies by d^2 / (smooth + d^2), exactly 1 at Smooth 0.
+        # (Linear and Constant scale by the distance: not a constant.)
+        strength, smooth = node.inputs.get("Strength"), node.inputs.get("Smooth")
+        if strength is not None and smooth is not None and not strength.is_linked and \
+                not smooth.is_linked and finite_or(smooth.default_value, 1.0) == 0.0:
+            return socket_value(strength.default_value, want_color)
     return None
 
 # Principled inputs that change the look but the core does not model (value = "inactive").

@@ -184,3 +184,48 @@ def test_light_node_tree_blackbody_colour():
     nt.links.new(nt.nodes.new("ShaderNodeValue").outputs[0], bb.inputs["Temperature"])
     sd = export()
     assert any("Blackbody" in w for w in sd.warnings), list(sd.warnings)
+
+
+@pytest.mark.parametrize("output,smooth,exact", [("Quadratic", 0.0, True), ("Quadratic", 0.5, False),
+                                                  ("Linear", 0.0, False)])
+def test_light_falloff_quadratic_at_smooth_0_is_its_strength(output, smooth, exact):
+    """Cycles' Light Falloff: Quadratic = Strength x d^2 / (Smooth + d^2), the physical falloff
+    (nothing extra) at Smooth 0; Linear and Constant scale by the distance (warned)."""
+    add_camera()
+    ob = add_light(kind="POINT", energy=100.0)
+    light = ob.data
+    light.use_nodes = True
+    nt = light.node_tree
+    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    lf = nt.nodes.new("ShaderNodeLightFalloff")
+    lf.inputs["Strength"].default_value = 3.0
+    lf.inputs["Smooth"].default_value = smooth
+    nt.links.new(lf.outputs[output], em.inputs["Strength"])
+    sd = export()
+    warned = any("Light Falloff" in w for w in sd.warnings)
+    assert warned != exact, list(sd.warnings)
+    if exact:
+        np.testing.assert_allclose(sd.lights[0].emission, np.ones(3) * 3.0 * 100 / (4 * PI), rtol=1e-6)
+
+
+def test_cycles_light_falloff_quadratic_at_smooth_0_changes_nothing(scene):
+    """The fact the exporter relies on, measured in the same process: a Light Falloff's Quadratic
+    output at Smooth 0 renders exactly as its Strength typed into the Emission node."""
+    from restir_test_helpers import add_plane
+    from tests.harness.cycles import render_cycles
+    add_plane(size=10.0)
+    add_camera(location=(0, 0, 6))
+    ob = add_light(kind="POINT", energy=100.0, location=(0, 0, 2))
+    ob.data.use_nodes = True
+    nt = ob.data.node_tree
+    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    scene.render.resolution_x = scene.render.resolution_y = 16
+    em.inputs["Strength"].default_value = 3.0
+    plain = render_cycles(scene, 4, 0)["Combined"]
+    lf = nt.nodes.new("ShaderNodeLightFalloff")
+    lf.inputs["Strength"].default_value = 3.0
+    lf.inputs["Smooth"].default_value = 0.0
+    nt.links.new(lf.outputs["Quadratic"], em.inputs["Strength"])
+    falloff = render_cycles(scene, 4, 0)["Combined"]
+    assert plain[..., :3].mean() > 0.01
+    np.testing.assert_array_equal(falloff, plain)
