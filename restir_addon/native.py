@@ -1,4 +1,6 @@
 # The only module that imports _restir_native: SceneData -> native Scene, renderer factory.
+import math
+
 import numpy as np
 
 from .utils import run_cancellable
@@ -127,6 +129,7 @@ def _light(rn, ld):
     lt.spot_half_angle = float(ld.spot_half_angle)
     lt.spot_blend = float(ld.spot_blend)
     lt.spot_square = bool(ld.spot_square)
+    lt.spread = float(getattr(ld, "spread", math.pi))
     lt.sun_half_angle = float(ld.sun_half_angle)
     lt.visible_camera = bool(ld.visible_camera)
     lt.cast_shadow = bool(ld.cast_shadow)

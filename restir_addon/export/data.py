@@ -1,3 +1,4 @@
+import math
 # Plain-Python scene description produced by the exporter (numpy arrays, no bpy references).
 from dataclasses import dataclass, field
 from typing import List, Optional, Tuple
@@ -129,6 +130,7 @@ class LightData:
     spot_blend: float = 0.0
     spot_square: bool = False
     sun_half_angle: float = 0.0
+    spread: float = math.pi           # RECT / DISK: Light > Spread (radians); pi = no attenuation
     visible_camera: bool = True
     cast_shadow: bool = True
     diffuse_factor: float = 1.0

@@ -20,6 +20,23 @@ from .material import constant_output, resolve_socket, socket_value
 
 _AREA_SHAPES_ROUND = {"DISK", "ELLIPSE"}
 _SPREAD_EPS = 1e-4
+# Light > Spread below 1°: a collimated beam that uniform area sampling almost never finds;
+# rendered at 1° with a warning (Cycles' kernel treats exactly 0 as a delta direction).
+_MIN_SPREAD = math.radians(1.0)
+
+
+def _spread(light, name, warnings):
+    """Area light Spread (radians) for the core: pi (no attenuation) within _SPREAD_EPS of it,
+    at least _MIN_SPREAD."""
+    s = finite_or(getattr(light, "spread", math.pi), math.pi)
+    if s >= math.pi - _SPREAD_EPS:
+        return math.pi
+    if s < _MIN_SPREAD:
+        if warnings is not None:
+            warnings.add(f"Light '{name}': area light spread below 1° rendered at 1°",
+                         key=("light-spread", name))
+        return _MIN_SPREAD
+    return s
 # The core stores emission as float32; larger values would become Inf there.
 _FLOAT32_SAFE_MAX = 1.0e38
 
@@ -195,9 +212,7 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
             radiance = strength / math.pi
         if not np.all(np.isfinite(radiance)):
             return _skip(warnings, name, "non-finite radiance")
-        if float(light.spread) < math.pi - _SPREAD_EPS:
-            warnings.add(f"Light '{name}': area light spread not supported (using 180°)",
-                         key=("light-spread", name))
+        ld.spread = _spread(light, name, warnings)
         ld.type = "DISK" if shape in _AREA_SHAPES_ROUND else "RECT"
         ld.emission = _emission32(radiance, warnings, name)
         ld.direction = tuple(direction)
@@ -233,7 +248,7 @@ _TYPE_CODES = {"POINT": _T_POINT, "SPOT": _T_SPOT, "AREA": _T_AREA, "SUN": _T_SU
 _S_OK, _S_NONFINITE, _S_NEGATIVE, _S_ZERO = range(4)
 _LIGHT_FIELDS = ("name", "type", "position", "direction", "axis_u", "axis_v", "emission",
                  "radius", "soft_falloff", "spot_half_angle", "spot_blend", "spot_square",
-                 "sun_half_angle", "visible_camera", "cast_shadow", "diffuse_factor",
+                 "sun_half_angle", "spread", "visible_camera", "cast_shadow", "diffuse_factor",
                  "specular_factor", "key", "lightgroup")
 
 
@@ -267,7 +282,9 @@ class _LightSource:
         self.sun_half_angle = 0.0
         self.point_factor = 1.0
         self.size_u = self.size_v = 0.0
-        self.round = self.spread = False
+        self.round = False
+        self.spread = math.pi
+        self.spread_clamped = False  # Spread below _MIN_SPREAD (warned per instance)
         if self.code in (_T_POINT, _T_SPOT):
             radius = max(0.0, finite_or(light.shadow_soft_size, 0.0))
             self.radius = radius
@@ -282,7 +299,8 @@ class _LightSource:
             self.size_u = float(light.size)
             self.size_v = float(light.size_y) if shape in ("RECTANGLE", "ELLIPSE") else self.size_u
             self.round = shape in _AREA_SHAPES_ROUND
-            self.spread = float(light.spread) < math.pi - _SPREAD_EPS
+            self.spread = _spread(light, "", None)
+            self.spread_clamped = finite_or(getattr(light, "spread", math.pi), math.pi) < _MIN_SPREAD
         elif self.code == _T_SUN:
             self.sun_half_angle = 0.5 * max(0.0, float(light.angle))
 
@@ -437,8 +455,8 @@ class LightBatch:
             rad_ok = np.isfinite(radiance).all(axis=1)
             skip(area_rows & ~rad_ok, 3, "non-finite radiance")
             area_rows &= rad_ok
-            note(area_rows & self._column("spread", bool)[g], 4,
-                 lambda name: f"Light '{name}': area light spread not supported (using 180°)",
+            note(area_rows & self._column("spread_clamped", bool)[g], 4,
+                 lambda name: f"Light '{name}': area light spread below 1° rendered at 1°",
                  lambda name: ("light-spread", name))
             big = (radiance > _FLOAT32_SAFE_MAX).any(axis=1)
             overflow(area_rows & big, 5)
@@ -486,7 +504,7 @@ class LightBatch:
             vec(axis_u), vec(axis_v), vec(emission),
             per_source("radius"), per_source("soft_falloff"), per_source("spot_half_angle"),
             per_source("spot_blend"), per_source("spot_square"), per_source("sun_half_angle"),
-            per_source("visible_camera"), per_source("cast_shadow"), per_source("diffuse_factor"),
+            per_source("spread"), per_source("visible_camera"), per_source("cast_shadow"), per_source("diffuse_factor"),
             per_source("specular_factor"), keys, per_source("lightgroup"))
         return [LightData(*values) for values in zip(*columns)]
 

@@ -84,6 +84,7 @@ def _varied_scene(scene):
                       scale=tuple(float(v) for v in rng.uniform(0.3, 3.0, 3)),
                       name=f"A_{shape}{k}", **extra)
     add_light("AREA", energy=100.0, size=3.0, normalize=False, spread=math.radians(30), name="An")
+    add_light("AREA", energy=100.0, size=1.0, spread=math.radians(0.2), name="Anarrow")
     add_light("AREA", energy=100.0, size=0.0, name="A0")
     add_light("AREA", energy=100.0, scale=(1, 0, 1), name="Ay")
     add_light("AREA", energy=3e38, exposure=32.0, size=1e-3, name="Ahuge")
@@ -129,9 +130,12 @@ def test_bulk_matches_per_light_on_every_branch(scene):
     assert types == {"POINT", "SPOT", "RECT", "DISK", "SUN"}
     text = " ".join(ref.warnings)
     for needle in ("non-finite strength", "negative strength", "non-finite transform",
-                   "zero scale", "zero area", "overflows float32", "spread not supported"):
+                   "zero scale", "zero area", "overflows float32", "spread below 1°"):
         assert needle in text, needle
     assert sum(ld.name.startswith("I") for ld in ref.lights) >= 10
+    spreads = {ld.name: ld.spread for ld in ref.lights}
+    assert spreads["An"] == pytest.approx(math.radians(30)) and spreads["Anarrow"] == pytest.approx(math.radians(1))
+    assert spreads["A_SQUARE0"] == pytest.approx(math.pi)
 
 
 def test_bulk_keeps_instance_order_and_keys(scene):

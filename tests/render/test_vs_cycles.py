@@ -118,7 +118,8 @@ def _cycles_stack(cache, name, spp):
 # mat_diffuse_glossy that a Mix/Add of a Diffuse and a Glossy node keeps both lobes' weights there;
 # mat_glossy and mat_diffuse_rough that a lobe-only Glossy (no diffuse part to sample) and the
 # view-dependent Oren-Nayar lobe survive resampling, reuse and decoupled shading; tex_emission that
-# light samples of textured emitters carry the texture at their point through every pass.
+# light samples of textured emitters carry the texture at their point through every pass;
+# light_area_spread that a spread light's receiver-dependent sample window survives reuse.
 RESTIR_FRAMES = 16
 RESTIR_UNBIASED = {
     "render_mode": "RESTIR", "resampling_mode": "TEMPORAL_SPATIAL", "frames": RESTIR_FRAMES,
@@ -128,7 +129,7 @@ RESTIR_UNBIASED = {
 }
 RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure", "tex_surfaces",
                "tex_clip_extend", "world_env_map", "mat_glossy", "mat_diffuse_rough",
-               "mat_diffuse_glossy", "tex_emission"]
+               "mat_diffuse_glossy", "tex_emission", "light_area_spread"]
 
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).

@@ -169,6 +169,17 @@ def light_area_nonuniform():
                        rot=(math.radians(-15), math.radians(10), math.radians(35)))
 
 
+@scene("light_area_spread", spp=64, tags=("light", "area", "spread"))
+def light_area_spread():
+    """Area lights with Spread: a 1.2 m square at 50 deg, tilted 25 deg, and a 0.8 m disk at 20 deg
+    (Cycles' soft-box falloff: the floor is lit only within the cone around each normal)."""
+    sc = _area_scene("SQUARE", 1.2, rot=(math.radians(25), 0, 0))
+    bpy.data.objects["Area"].data.spread = math.radians(50.0)
+    add_light("AREA", name="Disk", energy=60.0, location=(-0.9, -0.3, 1.4), shape="DISK", size=0.8)
+    bpy.data.objects["Disk"].data.spread = math.radians(20.0)
+    return sc
+
+
 @scene("light_sun_angle0", spp=8, tags=("light", "sun"))
 def light_sun_angle0():
     """Sun, angle 0 (hard shadows), strength 2.5, 50 deg elevation."""

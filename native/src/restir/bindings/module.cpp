@@ -127,6 +127,7 @@ NB_MODULE(_restir_native, m) {
         .def_rw("spot_half_angle", &LightDesc::spot_half_angle)
         .def_rw("spot_blend", &LightDesc::spot_blend)
         .def_rw("spot_square", &LightDesc::spot_square)
+        .def_rw("spread", &LightDesc::spread, "RECT/DISK: Spread, full angle in radians (pi: none)")
         .def_rw("sun_half_angle", &LightDesc::sun_half_angle)
         .def_rw("visible_camera", &LightDesc::visible_camera)
         .def_rw("cast_shadow", &LightDesc::cast_shadow)

@@ -64,6 +64,40 @@ Vec2 planar_coords(const LightDesc& l, Vec3 q) {
     return {(du * vv - dv * uv) / det, (dv * uu - du * uv) / det};
 }
 
+// Spread (Cycles' area_light_spread_clamp_light, its bounding-rectangle case): only the points of
+// a RECT/DISK light within t tan(spread / 2) of the receiver's foot point (t: the receiver's height
+// above the light's plane) reach it, so a spread light samples the part of its (a, b) square
+// [-1, 1]^2 (q = position + a axis_u + b axis_v) that bounds that circle; a disk rejects the
+// window's points outside it. `area` is the window's world area. Without spread: the whole light.
+struct SpreadWindow {
+    float a0 = -1.f, a1 = 1.f, b0 = -1.f, b1 = 1.f;
+    float area = 0.f;
+    bool clamped = false;  // a spread window (a disk is then sampled through it, not concentrically)
+};
+
+bool spread_window(const LightDesc& l, Vec3 p, SpreadWindow& w) {
+    w = SpreadWindow();
+    w.area = l.type == LightType::Rect ? l.area : 4.f * length(cross(l.axis_u, l.axis_v));
+    if (l.spread_norm <= 0.f) return true;
+    const float t = dot(p - l.position, l.direction);
+    if (!(t > 0.f)) return false;  // behind the emitting side
+    const float r = t * l.spread_tan_half;
+    const Vec2 c = planar_coords(l, p - l.direction * t);
+    // Half extents of a world circle of radius r in (a, b): r times the lengths of the dual axes.
+    const float uu = length_sq(l.axis_u), vv = length_sq(l.axis_v), uv = dot(l.axis_u, l.axis_v);
+    const float det = uu * vv - uv * uv;
+    if (!(det > 0.f)) return false;
+    const float ra = r * std::sqrt(vv / det), rb = r * std::sqrt(uu / det);
+    w.a0 = std::max(-1.f, c.x - ra);
+    w.a1 = std::min(1.f, c.x + ra);
+    w.b0 = std::max(-1.f, c.y - rb);
+    w.b1 = std::min(1.f, c.y + rb);
+    if (!(w.a1 > w.a0 && w.b1 > w.b0) || !is_finite(ra) || !is_finite(rb)) return false;
+    w.area = std::sqrt(det) * (w.a1 - w.a0) * (w.b1 - w.b0);
+    w.clamped = true;
+    return w.area > 0.f && is_finite(w.area);
+}
+
 // 1 - cos of the half angle a sphere of radius r subtends at distance d (d > r), exact for
 // small spheres: sin^2 / (1 + cos).
 float sphere_one_minus_cos(float r, float d2) {
@@ -169,6 +203,15 @@ bool finalize_light(LightDesc& l) {
             // Emitting side given by `direction`; keep the normal consistent with the axes.
             l.direction = safe_normalize(dot(n, l.direction) < 0.f ? -n : n);
             l.radiance = l.emission;
+            // Spread (Cycles' scene/light.cpp): 1 / (tan(h) - h) normalises the attenuation
+            // (tan(h) - tan(a)) over the hemisphere; its third-order form for small h.
+            l.spread_tan_half = l.spread_norm = 0.f;
+            if (is_finite(l.spread) && l.spread < 3.14159265f - 1e-4f) {
+                const float half = 0.5f * std::max(l.spread, 1e-6f);
+                l.spread_tan_half = std::tan(half);
+                l.spread_norm = half > 0.05f ? 1.f / (l.spread_tan_half - half) : 3.f / (half * half * half);
+                if (!is_finite(l.spread_norm) || !(l.spread_norm > 0.f)) return false;
+            }
             break;
         }
         case LightType::Triangle: {
@@ -262,18 +305,23 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
             out.delta = false;
             return out.pdf_sa > 0.f && is_finite(out.pdf_sa);
         }
-        case LightType::Rect: {
-            const Vec3 q = l.position + l.axis_u * (2.f * u.x - 1.f) + l.axis_v * (2.f * u.y - 1.f);
-            if (!finish_area_sample(ctx, q, l.area, l.direction, false, out)) return false;
-            out.radiance = l.radiance;
-            return true;
-        }
+        case LightType::Rect:
         case LightType::Disk: {
-            const Vec2 dd = sample_concentric_disk(u);
-            const Vec3 q = l.position + l.axis_u * dd.x + l.axis_v * dd.y;
-            if (!finish_area_sample(ctx, q, l.area, l.direction, false, out)) return false;
-            out.radiance = l.radiance;
-            return true;
+            SpreadWindow w;
+            if (!spread_window(l, ctx.p, w)) return false;
+            Vec2 ab;
+            float area = l.area;
+            if (l.type == LightType::Disk && !w.clamped) {
+                ab = sample_concentric_disk(u);
+            } else {
+                ab = {w.a0 + (w.a1 - w.a0) * u.x, w.b0 + (w.b1 - w.b0) * u.y};
+                if (l.type == LightType::Disk && ab.x * ab.x + ab.y * ab.y > 1.f) return false;
+                area = w.area;
+            }
+            const Vec3 q = l.position + l.axis_u * ab.x + l.axis_v * ab.y;
+            if (!finish_area_sample(ctx, q, area, l.direction, false, out)) return false;
+            out.radiance = l.radiance * spread_attenuation(l, out.cos_light);
+            return !is_black(out.radiance);
         }
         case LightType::Triangle: {
             const bool by_solid_angle = triangle_solid_angle_sampled(l, ctx.p);
@@ -367,6 +415,15 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
             float cos_l = -dot(l.direction, wi);
             if (l.type == LightType::Triangle) cos_l = std::fabs(cos_l);
             if (!(cos_l > 1e-7f)) return 0.f;
+            if (l.type != LightType::Triangle && l.spread_norm > 0.f) {
+                // The samples sample_light() drops (outside the spread cone) have no density.
+                if (!(spread_attenuation(l, cos_l) > 0.f)) return 0.f;
+                SpreadWindow w;
+                if (!spread_window(l, ctx.p, w)) return 0.f;
+                const Vec2 ab = planar_coords(l, ctx.p + wi * dist);
+                if (ab.x < w.a0 || ab.x > w.a1 || ab.y < w.b0 || ab.y > w.b1) return 0.f;
+                return dist * dist / (w.area * cos_l);
+            }
             if (l.type == LightType::Triangle && triangle_solid_angle_sampled(l, ctx.p)) {
                 const float sa = spherical_triangle_solid_angle(l.position, l.position + l.axis_u,
                                                                 l.position + l.axis_v, ctx.p);
@@ -396,7 +453,7 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist) {
             return l.radiance * shape_attenuation(l, -wi);
         case LightType::Rect:
         case LightType::Disk:
-            return dot(l.direction, wi) < 0.f ? l.radiance : Vec3(0.f);
+            return dot(l.direction, wi) < 0.f ? l.radiance * spread_attenuation(l, -dot(l.direction, wi)) : Vec3(0.f);
         case LightType::Triangle:
             return l.radiance;
         case LightType::Sun:
@@ -520,16 +577,21 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
             uv = invert_uniform_cone(local, omc_max);
             return true;
         }
-        case LightType::Rect: {
-            const Vec2 ab = planar_coords(l, hit);
-            if (std::fabs(ab.x) > 1.0001f || std::fabs(ab.y) > 1.0001f) return false;
-            uv = clamp_uv({0.5f * (ab.x + 1.f), 0.5f * (ab.y + 1.f)});
-            return true;
-        }
+        case LightType::Rect:
         case LightType::Disk: {
             const Vec2 ab = planar_coords(l, hit);
-            if (ab.x * ab.x + ab.y * ab.y > 1.0001f) return false;
-            uv = clamp_uv(invert_concentric_disk(ab));
+            if (l.type == LightType::Rect ? (std::fabs(ab.x) > 1.0001f || std::fabs(ab.y) > 1.0001f)
+                                          : ab.x * ab.x + ab.y * ab.y > 1.0001f)
+                return false;
+            if (l.spread_norm > 0.f) {
+                SpreadWindow w;
+                if (!spread_window(l, ctx.p, w)) return false;
+                if (ab.x < w.a0 || ab.x > w.a1 || ab.y < w.b0 || ab.y > w.b1) return false;
+                uv = clamp_uv({(ab.x - w.a0) / (w.a1 - w.a0), (ab.y - w.b0) / (w.b1 - w.b0)});
+                return true;
+            }
+            uv = clamp_uv(l.type == LightType::Rect ? Vec2{0.5f * (ab.x + 1.f), 0.5f * (ab.y + 1.f)}
+                                                    : invert_concentric_disk(ab));
             return true;
         }
         case LightType::Triangle:
@@ -574,7 +636,7 @@ bool same_emitter(const LightDesc& a, const LightDesc& b) {
     auto eq = [](const Vec3& u, const Vec3& v) { return u.x == v.x && u.y == v.y && u.z == v.z; };
     return a.type == b.type && a.enabled == b.enabled && eq(a.position, b.position) && eq(a.direction, b.direction) &&
            eq(a.axis_u, b.axis_u) && eq(a.axis_v, b.axis_v) && eq(a.emission, b.emission) && a.radius == b.radius &&
-           a.soft_falloff == b.soft_falloff && a.spot_half_angle == b.spot_half_angle &&
+           a.soft_falloff == b.soft_falloff && a.spot_half_angle == b.spot_half_angle && a.spread == b.spread &&
            a.spot_blend == b.spot_blend && a.spot_square == b.spot_square && a.sun_half_angle == b.sun_half_angle &&
            a.cast_shadow == b.cast_shadow && a.diffuse_factor == b.diffuse_factor &&
            a.specular_factor == b.specular_factor &&

@@ -22,6 +22,8 @@
 //   spherical-rectangle sampling; MIS with the BSDF keeps the reference integrator's variance low.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 #include "restir/core/math.h"
@@ -71,6 +73,9 @@ struct LightDesc {
     float spot_blend = 0.15f;
     bool spot_square = false;
     float sun_half_angle = 0.f;
+    // RECT/DISK: Blender's Spread (full angle, radians; pi = a plain Lambertian emitter). Below
+    // pi the radiance falls off with the angle to the normal as Cycles' soft-box grid model.
+    float spread = 3.14159265f;
     bool visible_camera = true;
     bool cast_shadow = true;
     float diffuse_factor = 1.f;
@@ -93,6 +98,8 @@ struct LightDesc {
     float spot_smooth = 0.f;    // 1 / ((1 - cos_spot) * blend), or 0 for a hard edge
     float sun_cos_max = 1.f;    // cos(sun_half_angle)
     float sun_one_minus_cos = 0.f;  // 1 - cos(sun_half_angle), exact for tiny suns
+    float spread_tan_half = 0.f;    // tan(spread / 2); spread_norm = 0: no spread attenuation
+    float spread_norm = 0.f;
     Vec3 radiance;              // radiance of the emitting surface for shaped lights
     bool enabled = true;
 };
@@ -132,6 +139,16 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
 // dist (or, for SUN/WORLD, a ray that escaped in direction wi). Used for BSDF-sampled hits and
 // camera rays.
 Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist);
+
+// Spread attenuation of a RECT/DISK light leaving at cos_l to its normal (Cycles'
+// area_light_spread_attenuation: the share of a soft-box grid's opening seen at that angle,
+// normalised so the light's power does not change with its spread); 1 without spread.
+inline float spread_attenuation(const LightDesc& l, float cos_l) {
+    if (l.spread_norm <= 0.f) return 1.f;
+    if (!(cos_l > 0.f)) return 0.f;
+    const float tan_a = std::sqrt(std::max(0.f, 1.f - cos_l * cos_l)) / cos_l;
+    return std::max((l.spread_tan_half - tan_a) * l.spread_norm, 0.f);
+}
 
 // Radiance of an emissive triangle at barycentrics b (of vertices 1 and 2): its texture there,
 // or its constant radiance.

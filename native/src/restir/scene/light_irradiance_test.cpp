@@ -192,6 +192,60 @@ TEST(LightIrradiance, ConstantWorldGivesPiL) {
     expect_irradiance(l, Vec3(0.f), n, k_pi * 0.7, "world, sphere sampling", 200000, false);
 }
 
+// ---- area light spread -----------------------------------------------------------------------------
+
+// Cycles' normalisation keeps the light's power: int over the hemisphere of attenuation x cos = pi
+// for every spread (the 1 / (tan h - h) factor, and its third-order form below h = 0.05).
+TEST(LightIrradiance, SpreadKeepsTheLightsPower) {
+    for (const float deg : {1.f, 5.f, 30.f, 90.f, 150.f, 179.f}) {
+        LightDesc l = rect_light(Vec3(0.5f, 0.f, 0.f), Vec3(0.f, 0.5f, 0.f));
+        l.spread = deg * k_pi / 180.f;
+        ASSERT_TRUE(finalize_light(l)) << deg;
+        ASSERT_GT(l.spread_norm, 0.f) << deg;
+        double sum = 0.0;
+        const int n = 200000;
+        for (int i = 0; i < n; ++i) {  // midpoint rule in theta over the lit cone
+            const double th = (i + 0.5) / n * 0.5 * double(l.spread);
+            sum += double(spread_attenuation(l, float(std::cos(th)))) * std::cos(th) * std::sin(th);
+        }
+        const double power = 2.0 * k_pi * sum * (0.5 * double(l.spread)) / n;
+        EXPECT_NEAR(power, k_pi, 2e-3 * k_pi) << deg << " degrees";
+    }
+    LightDesc wide = rect_light(Vec3(0.5f, 0.f, 0.f), Vec3(0.f, 0.5f, 0.f));  // 180: no attenuation
+    EXPECT_EQ(wide.spread_norm, 0.f);
+    EXPECT_EQ(spread_attenuation(wide, 0.01f), 1.f);
+}
+
+// Irradiance under a spread rect and disk against a quadrature of L att cos cos / d^2 over the light,
+// for receivers inside, at the edge of and (for the disk) outside the lit cone.
+TEST(LightIrradiance, SpreadLightsMatchQuadrature) {
+    for (const bool disk : {false, true}) {
+        LightDesc l = rect_light(Vec3(0.4f, 0.f, 0.f), Vec3(0.f, 0.3f, 0.f));
+        if (disk) l.type = LightType::Disk;
+        l.spread = 50.f * k_pi / 180.f;
+        ASSERT_TRUE(finalize_light(l));
+        for (const Vec3 p : {Vec3(0.1f, 0.2f, 0.5f), Vec3(0.6f, 0.1f, 0.4f), Vec3(-0.2f, 0.5f, -0.5f)}) {
+            const Vec3 n = safe_normalize(Vec3(0.2f, -0.1f, 1.f));
+            const int nq = 1200;
+            double q = 0.0;
+            for (int i = 0; i < nq; ++i)
+                for (int j = 0; j < nq; ++j) {
+                    const float a = -1.f + 2.f * (i + 0.5f) / nq, b = -1.f + 2.f * (j + 0.5f) / nq;
+                    if (disk && a * a + b * b > 1.f) continue;
+                    const Vec3 x = l.position + l.axis_u * a + l.axis_v * b;
+                    const Vec3 d = x - p;
+                    const double d2 = double(dot(d, d));
+                    const double cr = std::max(0.0, double(dot(n, d)) / std::sqrt(d2));
+                    const double cl = -double(dot(l.direction, d)) / std::sqrt(d2);
+                    if (cl <= 0.0) continue;
+                    q += double(l.radiance.x) * double(spread_attenuation(l, float(cl))) * cr * cl / d2;
+                }
+            q *= 4.0 * double(length(cross(l.axis_u, l.axis_v))) / (double(nq) * nq);
+            expect_irradiance(l, p, n, q, std::string(disk ? "disk" : "rect") + " spread 50");
+        }
+    }
+}
+
 // ---- textured emissive triangles -----------------------------------------------------------------
 
 // A 4 x 2 float texture whose red channel steps across the columns, green constant, blue in rows.

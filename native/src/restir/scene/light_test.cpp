@@ -87,7 +87,10 @@ TEST(LightSampling, ShearedRectAndDiskAreIntersectedWhereTheyAreSampled) {
 
 // ---- pdf normalisation and chi-square ------------------------------------------------------------------
 
-TEST(LightSampling, SolidAnglePdfIntegratesToOne) {
+// The solid-angle pdf integrates to the probability that sample_light() returns a sample: 1 for
+// every light but those that sample a window and drop its points that cannot reach the receiver
+// (a spread light's window corners, a spread disk's window outside the disk).
+TEST(LightSampling, SolidAnglePdfIntegratesToTheSampleRate) {
     for (const Config& k : non_delta_configs()) {
         Rng rng(11, 12, 13);
         for (int r = 0; r < 3; ++r) {
@@ -99,7 +102,18 @@ TEST(LightSampling, SolidAnglePdfIntegratesToOne) {
             const auto p = test::spherical_cell_probabilities(g, [&](Vec3 wi) { return direction_pdf(k.light, ctx, wi); });
             double sum = 0.0;
             for (double x : p) sum += x;
-            EXPECT_NEAR(sum, 1.0, 0.01) << k.name << " receiver " << r;
+            const int n = 100000;
+            int ok = 0;
+            Rng srng(7, uint64_t(r), 9);
+            for (int i = 0; i < n; ++i) {
+                LightSample ls;
+                ok += sample_light(k.light, ctx, srng.uniform2(), ls) ? 1 : 0;
+            }
+            const double rate = double(ok) / n;
+            const bool windowed = k.light.spread_norm > 0.f;
+            EXPECT_NEAR(sum, rate, 0.01 + 4.0 * std::sqrt(rate * (1.0 - rate) / n)) << k.name << " receiver " << r;
+            if (!windowed) EXPECT_NEAR(sum, 1.0, 0.01) << k.name << " receiver " << r;
+            if (windowed) EXPECT_GT(rate, 0.3) << k.name << " receiver " << r;  // the window is tight
         }
     }
 }

@@ -156,6 +156,27 @@ inline std::vector<Config> non_delta_configs() {
         c.push_back(k);
     }
     {
+        // Spread 70 degrees: the sampled window depends on the receiver (sheared axes too).
+        LightDesc l = rect_light(Vec3(0.5f, 0.1f, 0.f), Vec3(-0.05f, 0.35f, 0.f));
+        l.spread = 1.2217305f;
+        Config k{"rect with spread 70deg", finalized(l)};
+        k.centre = k.light.position;
+        k.bound = length(k.light.axis_u) + length(k.light.axis_v);
+        k.one_sided = true;
+        k.cone_cos = std::cos(0.8f * 0.5f * l.spread);  // receivers the spread cone reaches
+        c.push_back(k);
+    }
+    {
+        LightDesc l = disk_light(Vec3(0.5f, 0.f, 0.f), Vec3(0.f, 0.5f, 0.f));
+        l.spread = 0.6981317f;  // 40 degrees
+        Config k{"disk with spread 40deg", finalized(l)};
+        k.centre = k.light.position;
+        k.bound = 0.5f;
+        k.one_sided = true;
+        k.cone_cos = std::cos(0.8f * 0.5f * l.spread);
+        c.push_back(k);
+    }
+    {
         const Vec3 a(0.f, 0.f, 1.f), b(0.8f, 0.1f, 1.2f), cc(0.2f, 0.7f, 0.9f);
         Config k{"triangle", triangle_light(a, b, cc)};
         k.centre = (a + b + cc) * (1.f / 3.f);
