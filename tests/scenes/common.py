@@ -221,10 +221,40 @@ def mat_emission(name="Emission", color=(1.0, 1.0, 1.0), strength=1.0, sampling=
 # Meshes (bmesh; no operators, no context)
 # --------------------------------------------------------------------------------------------
 
+def _canonical_arrays(bm):
+    """Vertices sorted by position and faces by their vertex lists (each starting at its lowest
+    vertex), with the active UV layer's coordinates per corner. bmesh.ops' element order differs
+    from one process to the next (measured: create_cube and create_uvsphere), and with it the
+    triangulation and every render's noise; the RESTIR side of a Cycles comparison builds the scene
+    again in a child process, so both sides must get the same mesh."""
+    bm.verts.ensure_lookup_table()
+    order = sorted(range(len(bm.verts)), key=lambda i: tuple(bm.verts[i].co))
+    new_index = {bm.verts[i]: k for k, i in enumerate(order)}
+    verts = [tuple(bm.verts[i].co) for i in order]
+    uv_layer = bm.loops.layers.uv.active
+    faces = []
+    for f in bm.faces:
+        loops = list(f.loops)
+        idx = [new_index[lp.vert] for lp in loops]
+        r = idx.index(min(idx))
+        loops = loops[r:] + loops[:r]
+        uvs = [tuple(lp[uv_layer].uv) for lp in loops] if uv_layer is not None else None
+        faces.append((idx[r:] + idx[:r], uvs))
+    faces.sort(key=lambda fv: fv[0])
+    return verts, faces, (uv_layer.name if uv_layer is not None else None)
+
+
 def _mesh_object(name, bm, material=None, smooth=False, collection=None):
-    me = bpy.data.meshes.new(name)
-    bm.to_mesh(me)
+    verts, faces, uv_name = _canonical_arrays(bm)
     bm.free()
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts, [], [f for f, _ in faces])
+    if uv_name is not None:
+        uvl = me.uv_layers.new(name=uv_name)
+        for poly, (_, uvs) in zip(me.polygons, faces):
+            for k, li in enumerate(poly.loop_indices):
+                uvl.data[li].uv = uvs[k]
+    me.update()
     if smooth:
         me.shade_smooth()
     if material is not None:
