@@ -164,16 +164,20 @@ def test_instanced_lights_have_distinct_keys(scene):
     assert sorted(light.position[0] for light in sd.lights) == pytest.approx([0, 1, 2])
 
 
+def _point_light_with_nodes(energy=100.0):
+    """A 100 W point light using its node tree (and a camera): (node tree, its Emission node)."""
+    add_camera()
+    light = add_light(kind="POINT", energy=energy).data
+    light.use_nodes = True
+    nt = light.node_tree
+    return nt, next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+
+
 def test_light_node_tree_blackbody_colour():
     """A Blackbody node on the light's Emission Color is Blender's blackbody colour (the one
     Light > Temperature uses); a linked Temperature is warned."""
     from restir_addon.export.material import blackbody_rgb
-    add_camera()
-    ob = add_light(kind="POINT", energy=100.0)
-    light = ob.data
-    light.use_nodes = True
-    nt = light.node_tree
-    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    nt, em = _point_light_with_nodes()
     bb = nt.nodes.new("ShaderNodeBlackbody")
     bb.inputs["Temperature"].default_value = 2700.0
     nt.links.new(bb.outputs[0], em.inputs["Color"])
@@ -191,12 +195,7 @@ def test_light_node_tree_blackbody_colour():
 def test_light_falloff_quadratic_at_smooth_0_is_its_strength(output, smooth, exact):
     """Cycles' Light Falloff: Quadratic = Strength x d^2 / (Smooth + d^2), the physical falloff
     (nothing extra) at Smooth 0; Linear and Constant scale by the distance (warned)."""
-    add_camera()
-    ob = add_light(kind="POINT", energy=100.0)
-    light = ob.data
-    light.use_nodes = True
-    nt = light.node_tree
-    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    nt, em = _point_light_with_nodes()
     lf = nt.nodes.new("ShaderNodeLightFalloff")
     lf.inputs["Strength"].default_value = 3.0
     lf.inputs["Smooth"].default_value = smooth
