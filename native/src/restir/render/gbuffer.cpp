@@ -177,10 +177,10 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                     g.valid = !bsdf.is_black();
                     // Motion: where this surface point was in the previous frame.
                     Vec3 p_prev = sp.p;
-                    const int64_t pi = prev_inst[hit.instance];
-                    if (pi >= 0 && uint64_t(pi) < prev_scene->instances().size()) {
+                    const int64_t prev_index = prev_inst[hit.instance];
+                    if (prev_index >= 0 && uint64_t(prev_index) < prev_scene->instances().size()) {
                         const Vec3 p_obj = sc.instances()[hit.instance].object_from_world.point(sp.p);
-                        p_prev = prev_scene->instances()[pi].world_from_object.point(p_obj);
+                        p_prev = prev_scene->instances()[prev_index].world_from_object.point(p_obj);
                     }
                     float fx, fy, pd;
                     if (project_to_film(prev_cam, m_prev_camera_from_world, p_prev, m_width, m_height, fx, fy, pd)) {

@@ -185,7 +185,7 @@ void RestirSession::pass_initial(Counters* counters) {
                             const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
                             const double denom = double(n_local) * cell_light_pmf(*cell, li) +
                                                  double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
-                            b.stream(li, sel_uv[j], t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0, rng.uniform());
+                            b.stream(li, sel_uv[j], t.target_pdf, denom > 0.0 ? t.target_pdf / denom : 0.0, rng.uniform());
                         }
                     }
                 } else if (n_local > 0) {
@@ -222,7 +222,7 @@ void RestirSession::pass_initial(Counters* counters) {
                         const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
                         const double denom = double(n_local) * pmf +
                                              double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
-                        b.stream(li, uv, t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0, rng.uniform());
+                        b.stream(li, uv, t.target_pdf, denom > 0.0 ? t.target_pdf / denom : 0.0, rng.uniform());
                     }
                 }
                 for (uint32_t i = 0; i < n_sun; ++i) {
@@ -233,7 +233,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
                     const double denom = double(n_sun) / double(m_suns.size()) +
                                          double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
-                    b.stream(li, uv, t.p_hat, t.p_hat / denom, rng.uniform());
+                    b.stream(li, uv, t.target_pdf, t.target_pdf / denom, rng.uniform());
                 }
                 for (uint32_t i = 0; i < n_env; ++i) {
                     const uint32_t li = uint32_t(m_world_light);
@@ -242,7 +242,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
                     const float p_brdf = t.pdf_brdf;
                     const double denom = double(n_env) + double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
-                    b.stream(li, uv, t.p_hat, t.p_hat / denom, rng.uniform());
+                    b.stream(li, uv, t.target_pdf, t.target_pdf / denom, rng.uniform());
                 }
                 // BSDF candidates: a ray; whatever light it reaches becomes a candidate in that
                 // light's uv domain (several infinite lights can share one direction).
@@ -325,12 +325,12 @@ void RestirSession::pass_initial(Counters* counters) {
                         else denom += double(n_local) * (cell ? cell_light_pmf(*cell, li) : double(m_local_pmf[li]));
                         // One ray, one M: extra infinite-light candidates from the same ray do not add M.
                         const float m_before = b.r.m;
-                        b.stream(li, cand_uv[k], t.p_hat, denom > 0.0 ? t.p_hat / denom : 0.0,
+                        b.stream(li, cand_uv[k], t.target_pdf, denom > 0.0 ? t.target_pdf / denom : 0.0,
                                  k == 0 ? u_sel : rng.uniform());
                         if (k > 0) b.r.m = m_before;
                     }
                 }
-                // Weights above are MIS-normalised: W = weight_sum / p_hat(y). One pixel-frame = M 1.
+                // Weights above are MIS-normalised: W = weight_sum / target_pdf(y). One pixel-frame = M 1.
                 out = b.finalize(1.0, 1.0);
                 out.m = 1.f;
                 out.age = 0;

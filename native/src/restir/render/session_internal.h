@@ -55,7 +55,7 @@ inline double ms_since(std::chrono::steady_clock::time_point t0) {
 }
 
 struct Target {
-    float p_hat = 0.f;   // channel mean of g demodulated by the albedo
+    float target_pdf = 0.f;  // RTXDI's target (p-hat): channel mean of g demodulated by the albedo
     float pdf_brdf = 0.f;  // BSDF sampling density of the sample's direction (for MIS)
     Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
     Vec3 g_diffuse;      // the diffuse lobe's part of g (the Diffuse Direct pass)
@@ -85,7 +85,7 @@ SurfacePoint gpixel_surface(const GBufferPixel& g) {
 // luminance: luminance picks a blue light on a red wall about 1/100 as often as the wall's blue
 // channel needs, and error is per channel (docs/rtxdi-notes.md, "The target's scalar").
 inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext& ctx, Vec2 uv, Target& t) {
-    t.p_hat = 0.f;
+    t.target_pdf = 0.f;
     if (!sample_light(l, ctx, uv, t.ls)) return false;
     const BsdfEval e = bsdf.eval(t.ls.wi);
     t.pdf_brdf = e.pdf_sa;
@@ -93,8 +93,8 @@ inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleC
     t.g_diffuse = t.ls.radiance * e.diffuse * (l.diffuse_factor * inv_pdf);
     t.g = t.g_diffuse + t.ls.radiance * e.specular * (l.specular_factor * inv_pdf);
     if (!is_finite(t.g)) return false;
-    t.p_hat = std::max(0.f, channel_mean(t.g * bsdf.target_weights()));
-    return t.p_hat > 0.f;
+    t.target_pdf = std::max(0.f, channel_mean(t.g * bsdf.target_weights()));
+    return t.target_pdf > 0.f;
 }
 
 // Normal and relative-depth similarity of two surfaces (temporal and spatial neighbour tests).

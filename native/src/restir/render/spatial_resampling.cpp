@@ -26,7 +26,7 @@ Reservoir RestirSession::spatial_pairwise(const Scene& sc, const Bsdf& bsdf, con
     Target t;
     const bool center_ok = center.light != k_invalid_light;
     // Centre sample at the centre surface (re-evaluated, as RTXDI does).
-    const double pc_yc = center_ok && eval_target(sc.light(center.light), bsdf, ctx, center.uv, t) ? t.p_hat : 0.0;
+    const double pc_yc = center_ok && eval_target(sc.light(center.light), bsdf, ctx, center.uv, t) ? t.target_pdf : 0.0;
     ReservoirBuilder b;
     double canonical = 0.0, m_out = center.m;
     uint32_t used = 0;
@@ -37,9 +37,9 @@ Reservoir RestirSession::spatial_pairwise(const Scene& sc, const Bsdf& bsdf, con
         const Bsdf nb = gpixel_bsdf(sc, ng);
         const LightSampleContext nctx{ng.p, nb.normal()};
         const bool n_ok = nr.light != k_invalid_light;
-        const double pn_yn = n_ok && eval_target(sc.light(nr.light), nb, nctx, nr.uv, t) ? t.p_hat : 0.0;
+        const double pn_yn = n_ok && eval_target(sc.light(nr.light), nb, nctx, nr.uv, t) ? t.target_pdf : 0.0;
         const double pc_yn = n_ok ? double(accepted_here[a]) : 0.0;
-        const double pn_yc = center_ok && eval_target(sc.light(center.light), nb, nctx, center.uv, t) ? t.p_hat : 0.0;
+        const double pn_yc = center_ok && eval_target(sc.light(center.light), nb, nctx, center.uv, t) ? t.target_pdf : 0.0;
         const double mn = nr.m;
         const mis::PairwiseWeights w = mis::pairwise(k, mn, pn_yn, pc_yn, pn_yc, mc, pc_yc);
         canonical += w.canonical;
@@ -112,7 +112,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                     nr.dist_x = int8_t(std::clamp(int(nr.dist_x) + (qx - int(x)), -127, 127));
                     nr.dist_y = int8_t(std::clamp(int(nr.dist_y) + (qy - int(y)), -127, 127));
                     float here = 0.f;
-                    if (nr.light != k_invalid_light && eval_target(sc.light(nr.light), bsdf, ctx, nr.uv, t)) here = t.p_hat;
+                    if (nr.light != k_invalid_light && eval_target(sc.light(nr.light), bsdf, ctx, nr.uv, t)) here = t.target_pdf;
                     accepted[na] = q;
                     accepted_m[na] = nr.m;
                     accepted_res[na] = nr;
@@ -155,7 +155,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                             ++st.spatial_bias_rays;
                             if (sc.accel().occluded(spawn_shadow_ray(sp, tt.ls))) return 0.0;
                         }
-                        return tt.p_hat;
+                        return tt.target_pdf;
                     };
                     const float ms[4] = {center.m, na > 0 ? accepted_m[0] : 0.f, na > 1 ? accepted_m[1] : 0.f,
                                          na > 2 ? accepted_m[2] : 0.f};
@@ -190,7 +190,7 @@ void RestirSession::pass_spatial(Counters* counters) {
                         const LightSampleContext nctx{ng.p, nb.normal()};
                         float ps = 0.f;
                         if (eval_target(l, nb, nctx, b.r.uv, t)) {
-                            ps = t.p_hat;
+                            ps = t.target_pdf;
                             if (sp_params.bias_correction == BiasCorrection::RayTraced && l.cast_shadow) {
                                 const SurfacePoint sp = gpixel_surface(ng);
                                 ++st.spatial_bias_rays;

@@ -103,7 +103,7 @@ void RestirSession::pass_fused(Counters* counters) {
                 for (uint32_t k = 0; k < nd; ++k) {
                     float here = 0.f;
                     if (dom_r[k].light != k_invalid_light && eval_target(sc.light(dom_r[k].light), bsdf, ctx, dom_r[k].uv, t))
-                        here = t.p_hat;
+                        here = t.target_pdf;
                     if (b.combine(dom_r[k], here, rng.uniform())) selected = int(k);
                 }
                 Reservoir out;
@@ -121,7 +121,7 @@ void RestirSession::pass_fused(Counters* counters) {
                             const LightSampleContext pctx{pg.p, pb.normal()};
                             const LightDesc& pl = psc.light(uint32_t(prev_light));
                             if (eval_target(pl, pb, pctx, b.r.uv, t)) {
-                                ps = t.p_hat;
+                                ps = t.target_pdf;
                                 if (bc == BiasCorrection::RayTraced && pl.cast_shadow) {
                                     const SurfacePoint spt = gpixel_surface(pg);
                                     ++st.temporal_bias_rays;

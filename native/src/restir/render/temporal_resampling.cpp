@@ -50,7 +50,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                 Target t;
                 float prev_here = 0.f;  // p-hat of the previous sample at the current surface
                 if (prev.light != k_invalid_light && eval_target(sc.light(prev.light), bsdf, ctx, prev.uv, t))
-                    prev_here = t.p_hat;
+                    prev_here = t.target_pdf;
                 ReservoirBuilder b;
                 Reservoir out;
                 if (tp.bias_correction == BiasCorrection::Off) {
@@ -79,7 +79,7 @@ void RestirSession::pass_temporal(Counters* counters) {
                             // keeps the previous TLAS), so moving occluders do not bias it.
                             if (psc.accel().occluded(spawn_shadow_ray(sp, pt.ls))) return 0.f;
                         }
-                        return pt.p_hat;
+                        return pt.target_pdf;
                     };
                     const double mc = cur.m, mp = prev.m;
                     // Current sample: m_c = M_c p_c / (M_c p_c + M_p p_p).
@@ -231,10 +231,11 @@ double RestirSession::history_keep(const Bsdf& bsdf, const LightSampleContext& c
     double change = 0.0;
     Target tc, tq;
     for (uint32_t k = 0; k < n_changed; k += stride) {
-        const auto [ci, pi] = m_changed_lights[k];
-        const double now = eval_target(sc.light(ci), bsdf, ctx, Vec2{0.5f, 0.5f}, tc) ? tc.p_hat : 0.0;
-        const double before =
-            (pi >= 0 && eval_target(psc.light(uint32_t(pi)), pbsdf, pctx, Vec2{0.5f, 0.5f}, tq)) ? tq.p_hat : 0.0;
+        const auto [cur_index, prev_index] = m_changed_lights[k];
+        const Vec2 centre{0.5f, 0.5f};
+        const double now = eval_target(sc.light(cur_index), bsdf, ctx, centre, tc) ? tc.target_pdf : 0.0;
+        const bool had = prev_index >= 0 && eval_target(psc.light(uint32_t(prev_index)), pbsdf, pctx, centre, tq);
+        const double before = had ? tq.target_pdf : 0.0;
         change += std::fabs(now - before);
     }
     change *= scale;

@@ -646,26 +646,26 @@ bool same_emitter(const LightDesc& a, const LightDesc& b) {
 
 double light_power(const LightDesc& l, float scene_radius) {
     if (!l.enabled) return 0.0;
-    const double pi = 3.14159265358979323846;
+    constexpr double k_pi_d = 3.14159265358979323846;
     const double lum = std::max(0.0, double(channel_mean(l.emission)));
     const double r = std::max(double(scene_radius), 1e-6);
     switch (l.type) {
         case LightType::Point:
-            return 4.0 * pi * lum;
+            return 4.0 * k_pi_d * lum;
         case LightType::Spot:
-            return 4.0 * pi * lum * std::max(0.5 * (1.0 - double(l.cos_spot)), 1e-4);
+            return 4.0 * k_pi_d * lum * std::max(0.5 * (1.0 - double(l.cos_spot)), 1e-4);
         case LightType::Rect:
         case LightType::Disk:
-            return pi * double(l.area) * lum;
+            return k_pi_d * double(l.area) * lum;
         case LightType::Triangle:
-            return 2.0 * pi * double(l.area) * lum;
+            return 2.0 * k_pi_d * double(l.area) * lum;
         case LightType::Sun:
-            return lum * pi * r * r;
+            return lum * k_pi_d * r * r;
         case LightType::World:
-            // Irradiance of a disk facing a constant sky (pi L) times the scene's cross-section;
-            // for a map, pi L becomes a quarter of the radiance integral (the same for a constant map).
-            if (l.env) return std::max(0.0, double(channel_mean(l.emission * l.env->integral()))) * 0.25 * pi * r * r;
-            return pi * lum * pi * r * r;
+            // Irradiance of a disk facing a constant sky (k_pi_d L) times the scene's cross-section;
+            // for a map, k_pi_d L becomes a quarter of the radiance integral (the same for a constant map).
+            if (l.env) return std::max(0.0, double(channel_mean(l.emission * l.env->integral()))) * 0.25 * k_pi_d * r * r;
+            return k_pi_d * lum * k_pi_d * r * r;
     }
     return 0.0;
 }
