@@ -77,7 +77,7 @@ struct SpreadWindow {
 
 bool spread_window(const LightDesc& l, Vec3 p, SpreadWindow& w) {
     w = SpreadWindow();
-    w.area = l.type == LightType::Rect ? l.area : 4.f * length(cross(l.axis_u, l.axis_v));
+    w.area = l.area;  // the whole light (read only for a rect; a disk without spread is concentric)
     if (l.spread_norm <= 0.f) return true;
     const float t = dot(p - l.position, l.direction);
     if (!(t > 0.f)) return false;  // behind the emitting side
