@@ -139,6 +139,7 @@ class Scorer:
 
     def __call__(self, img):
         return {"relmse_all": T.relmse(img, self.ref, self.scale),
+                "relmse_trim": T.relmse_trimmed(img, self.ref, self.scale),
                 "relmse_surf": T.relmse(img, self.ref, self.scale, self.mask),
                 "mean_surf": T.mean_ratio(img, self.ref, self.mask),
                 "mean_all": T.mean_ratio(img, self.ref)}

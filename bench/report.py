@@ -37,10 +37,10 @@ def f12(res, preset):
     reps = res["presets"][preset]["f12"]
     ct = [c["wall"] for c in res["cycles"]]
     out = {"reps": reps, "wall": [r["wall"] for r in reps]}
-    for key in ("relmse_surf", "relmse_all", "mean_surf"):
+    for key in ("relmse_surf", "relmse_all", "relmse_trim", "mean_surf"):
         out[key] = [r[key] for r in reps]
     t_med = float(np.median(out["wall"]))
-    for key in ("relmse_surf", "relmse_all"):
+    for key in ("relmse_surf", "relmse_all", "relmse_trim"):
         ce = [c[key] for c in res["cycles"]]
         out["eq_" + key] = T.equal_time(ct, ce, t_med, float(np.median(out[key])))
         per = [T.equal_time(ct, ce, r["wall"], r[key]) for r in reps]
@@ -109,7 +109,12 @@ METHOD = """\
 - **Metrics**: both images are scaled so that the reference's mean over surfaces is 1 and clipped at 32 (five
   stops above that mean: white on any display; otherwise the few pixels where a finite reference caught a lamp of
   1e5 times the surface mean less often than the image did decide the all-pixel error alone), then relMSE =
-  mean((x - ref)^2 / (ref^2 + 0.01)) over RGB and pixels. *All pixels* counts every pixel. *Surfaces* are the
+  mean((x - ref)^2 / (ref^2 + 0.01)) over RGB and pixels. *All pixels* counts every pixel. *All, worst 0.1 % left
+  out* drops the largest 0.1 % of each image's per-pixel errors (each image its own), as path-guiding papers report
+  relMSE: a lamp much smaller than a pixel and far brighter than the surfaces is hit by one sample in hundreds, a
+  hit costs about 1e5 in its pixel at any sample count once clipped, and a few dozen such pixels decide the plain
+  mean (two Cycles 64-spp renders of the night fair with other seeds: 0.78 and 13.0), which then rewards fewer
+  samples. The plain mean is still the one the goal is judged on. *Surfaces* are the
   pixels with no visible emitter: the reference's emission + environment passes are below 0.1 % of the pixel
   there and in the 8 neighbouring pixels (an emitter smaller than a pixel can be missed by every sample, and the
   pixel filter reaches into the neighbours); black pixels are not surfaces. *Mean ratio* = mean of the image /
@@ -189,7 +194,8 @@ def benchmarks_md(run):
           "relMSE against the converged reference; *Cycles* = Cycles' error at RESTIR's median wall time; ratio = "
           "Cycles / RESTIR (above 1: RESTIR is better). Brackets: min-max of the 3 repeats.", "",
           "| scene | preset | wall s | relMSE surfaces | Cycles | ratio | relMSE all pixels | Cycles | ratio | "
-          "mean ratio, surfaces |", "|---|---|---|---|---|---|---|---|---|---|"]
+          "relMSE all, worst 0.1 % of pixels left out | Cycles | ratio | mean ratio, surfaces |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     stats = {}
     for r in scenes:
         for p in PRESETS:
@@ -198,36 +204,47 @@ def benchmarks_md(run):
             L.append(f"| {r['title']} | {p.title()} | {_spread(s['wall'], 2)} | {_spread(s['relmse_surf'], 4)} | "
                      f"{_eq_cell(s['eq_relmse_surf'])} | {_ratio_cell(s['eq_relmse_surf'], s['ratios_relmse_surf'])} | "
                      f"{_spread(s['relmse_all'], 4)} | {_eq_cell(s['eq_relmse_all'])} | "
-                     f"{_ratio_cell(s['eq_relmse_all'], s['ratios_relmse_all'])} | {_spread(s['mean_surf'], 3)} |")
+                     f"{_ratio_cell(s['eq_relmse_all'], s['ratios_relmse_all'])} | "
+                     f"{_spread(s['relmse_trim'], 4)} | {_eq_cell(s['eq_relmse_trim'])} | "
+                     f"{_ratio_cell(s['eq_relmse_trim'], s['ratios_relmse_trim'])} | {_spread(s['mean_surf'], 3)} |")
     # Cycles' own brightness check: its ladder against its reference.
-    L += ["", "Cycles' ladder, for reading the table (wall s / relMSE surfaces / relMSE all / mean ratio "
-          "surfaces):", ""]
+    L += ["", "Cycles' ladder, for reading the table (wall s / relMSE surfaces / relMSE all / relMSE all without the "
+          "worst 0.1 % / mean ratio surfaces):", ""]
     for r in scenes:
         L.append(f"- {r['title']}: " + "; ".join(
             f"{c['spp']} spp {c['wall']:.2f} s / {_f(c['relmse_surf'], 4)} / {_f(c['relmse_all'], 4)} / "
-            f"{c['mean_surf']:.3f}" for c in r["cycles"]))
+            f"{_f(c['relmse_trim'], 4)} / {c['mean_surf']:.3f}" for c in r["cycles"]))
     L += ["", "## Goals of issue 8 (reported, not asserted)", "",
           f"On every scene with {MANY:,} or more emitters, the default preset (Medium) should have at least "
           f"{GOAL_SURF:g}x lower relMSE than Cycles at equal wall time on surfaces, {GOAL_ALL:g}x over all pixels, and "
           f"a mean within {100 * GOAL_MEAN:g} % of Cycles'; in animations, {GOAL_ANIM:g}x at equal time per frame.", "",
-          "| scene | emitters | surfaces (goal 5x) | all pixels (goal 2x) | mean ratio (goal 0.98-1.02) |",
-          "|---|---|---|---|---|"]
-    met = {"surf": 0, "all": 0, "mean": 0, "n": 0}
+          "The all-pixel goal is judged on the plain mean. The column beside it leaves out each image's worst 0.1 % "
+          "of pixel errors, as path-guiding papers report relMSE: on scenes with visible lamps far smaller than a "
+          "pixel the plain mean is decided by a few dozen pixels where one renderer or the other happened to hit "
+          "such a lamp (Method, Metrics).", "",
+          "| scene | emitters | surfaces (goal 5x) | all pixels (goal 2x) | all pixels, worst 0.1 % left out | "
+          "mean ratio (goal 0.98-1.02) |",
+          "|---|---|---|---|---|---|"]
+    met = {"surf": 0, "all": 0, "trim": 0, "mean": 0, "n": 0}
     for r in scenes:
         if emitters(r) < MANY:
             continue
         s = stats[(r["scene"], "MEDIUM")]
-        rs, ra = s["eq_relmse_surf"]["ratio"], s["eq_relmse_all"]["ratio"]
+        rs, ra, rt = (s["eq_relmse_surf"]["ratio"], s["eq_relmse_all"]["ratio"], s["eq_relmse_trim"]["ratio"])
         m = float(np.median(s["mean_surf"]))
         ok_s, ok_a, ok_m = rs is not None and rs >= GOAL_SURF, ra is not None and ra >= GOAL_ALL, abs(m - 1) <= GOAL_MEAN
+        ok_t = rt is not None and rt >= GOAL_ALL
         met["n"] += 1
         met["surf"] += ok_s
         met["all"] += ok_a
+        met["trim"] += ok_t
         met["mean"] += ok_m
         L.append(f"| {r['title']} | {emitters(r):,} | {_x(rs)} {'met' if ok_s else 'NOT met'} | "
-                 f"{_x(ra)} {'met' if ok_a else 'NOT met'} | {m:.3f} {'met' if ok_m else 'NOT met'} |")
+                 f"{_x(ra)} {'met' if ok_a else 'NOT met'} | {_x(rt)} {'2x or more' if ok_t else 'below 2x'} | "
+                 f"{m:.3f} {'met' if ok_m else 'NOT met'} |")
     L += ["", f"Met on {met['surf']}/{met['n']} scenes (surfaces), {met['all']}/{met['n']} (all pixels), "
-          f"{met['mean']}/{met['n']} (mean).", ""]
+          f"{met['mean']}/{met['n']} (mean); 2x or more on {met['trim']}/{met['n']} over all pixels with the worst "
+          f"0.1 % left out.", ""]
     L += ["## Error against time", "",
           "Per scene: relMSE against wall time, surfaces (left) and all pixels (right), log-log. Black: Cycles at 1, "
           "2, 4, ... spp; colours: each preset with 1, 2, 4, 8, the shipped 16 and 32 frames; the dot with bars is "
@@ -278,7 +295,8 @@ def where_restir_loses(scenes, stats, anim):
     for r in scenes:
         for p in PRESETS:
             s = stats[(r["scene"], p)]
-            for key, what in (("relmse_surf", "surfaces"), ("relmse_all", "all pixels")):
+            for key, what in (("relmse_surf", "surfaces"), ("relmse_all", "all pixels"),
+                              ("relmse_trim", "all pixels with the worst 0.1 % left out")):
                 eq = s["eq_" + key]
                 if eq["ratio"] is not None and eq["ratio"] < 1.0:
                     note = " (against Cycles' 1-spp render, which takes longer)" if eq["status"] == "cycles_cannot" else ""

@@ -23,6 +23,14 @@ REL_EPS = 1e-2
 # visible lamp of 1e5 times the surface mean would otherwise decide the all-pixel error alone
 # through the few pixels where a finite reference caught it less often than the image did.
 REL_CLIP = 32.0
+# The all-pixel relMSE is also given with the largest 0.1 % of per-pixel errors left out, as path
+# guiding papers report it (e.g. Figueiredo et al., EGSR 2025): a lamp far smaller than a pixel
+# and 1e5 times brighter than the surfaces is a lottery for any finite render, hit by one sample
+# in a hundred or a thousand. Clipped at REL_CLIP, a hit costs ~1e5 in its pixel whatever the
+# sample count, so the plain mean is decided by a few dozen such pixels (the night fair at 240 px:
+# the worst 50 of 32,400 pixels carry 95 % of it, and two Cycles 64-spp renders with other seeds
+# scored 0.78 and 13.0) and rewards taking fewer samples there.
+TRIM_FRACTION = 1e-3
 
 
 # ---- metrics --------------------------------------------------------------------------------
@@ -46,6 +54,14 @@ def relmse(img, ref, scale, mask=None):
     """mean over pixels (all, or where mask is True) of relmse_map."""
     e = relmse_map(img, ref, scale)
     return float(np.mean(e[mask]) if mask is not None else np.mean(e))
+
+
+def relmse_trimmed(img, ref, scale, fraction=TRIM_FRACTION):
+    """relmse over all pixels without the round(fraction * pixels) largest per-pixel errors (each
+    image its own): robust to the few pixels where a sub-pixel lamp was or was not hit."""
+    e = np.sort(relmse_map(img, ref, scale).ravel())
+    keep = e.size - int(round(fraction * e.size))
+    return float(np.mean(e[:max(keep, 1)]))
 
 
 def mean_ratio(img, ref, mask=None):

@@ -68,6 +68,21 @@ def test_relmse_is_scale_invariant_and_masked():
     assert T.relmse(img1, ref1, 1.0, m) == pytest.approx((T.REL_CLIP - 1) ** 2 / 1.01)
 
 
+def test_relmse_trimmed_leaves_out_only_the_largest_pixel_errors():
+    ref = np.ones((40, 50, 3))                  # 2,000 pixels: 0.1 % is 2 of them
+    img = ref.copy()
+    img[..., :] = 1.1                           # every pixel 10 % off ...
+    img[0, 0] = img[5, 7] = 1e5                 # ... and two lamp hits
+    base = 0.01 / 1.01
+    assert T.relmse_trimmed(img, ref, 1.0) == pytest.approx(base)
+    assert T.relmse(img, ref, 1.0) > 50 * base  # the two hits decide the plain mean
+    img[9, 9] = 1e5                             # a third hit is kept
+    hit = (T.REL_CLIP - 1) ** 2 / 1.01
+    assert T.relmse_trimmed(img, ref, 1.0) == pytest.approx((1997 * base + hit) / 1998)
+    # Each image trims its own worst pixels: an exact image stays exact.
+    assert T.relmse_trimmed(ref, ref, 1.0) == 0.0
+
+
 def test_mean_ratio():
     ref = np.ones((4, 4, 4))
     img = np.full((4, 4, 4), 0.83)
