@@ -188,15 +188,13 @@ class _PassWriter:
         return name in self.passes
 
     def set_static(self, name, buf):
-        """A pass computed once (STATIC): written now and with every later write()."""
+        """A pass computed once (STATIC), written once: the render result is one object for the
+        whole render, so progressive updates leave it as it is."""
         self.static[name] = buf
         if name in self.passes:
             self.passes[name].rect.foreach_set(buf)
 
     def write(self, renderer, names):
-        for name, buf in self.static.items():
-            if name in self.passes:
-                self.passes[name].rect.foreach_set(buf)
         fresh = set()
         for name in names:
             bpass = self.passes.get(name)
