@@ -383,7 +383,10 @@ def viewport_section(run, vpres):
          "**Camera orbit** (1 degree per step):", "",
          "| path | ms per step | fps | resolution scale | Scene builds |", "|---|---|---|---|---|",
          orbit_row("before: a new native Scene per step (the camera in the Scene)", o_old),
-         orbit_row("session camera, full resolution", o_full),
+         *([orbit_row("session camera, full resolution, Navigation = Scene Settings (Medium passes)",
+                      vpres["orbit_full_res_scene_settings"])] if "orbit_full_res_scene_settings" in vpres else []),
+         orbit_row("session camera, full resolution, Navigation = Fast (shipped: Fast passes while the view "
+                   "moves)", o_full),
          orbit_row("session camera, resolution scaling (view_draw)", o_sc), "",
          "**Edits** (from the property change to the first finished frame: depsgraph sync, a new Scene that reuses "
          "every unchanged mesh's BVH, the frame):", "",
@@ -397,7 +400,10 @@ def viewport_section(run, vpres):
     edit_worst = max(e["median_ms"] for e in vpres["edits_scaled"].values())
     L += ["", "Targets (issue: viewport without rebuilds), reported, never asserted:", "",
           f"- orbit at full resolution >= {VIEWPORT_FPS:g} fps: **{o_full['fps']:.1f} fps**, "
-          + ("met" if o_full["fps"] >= VIEWPORT_FPS else "**not met**") + ";",
+          + ("met" if o_full["fps"] >= VIEWPORT_FPS else "**not met**")
+          + (f" (the Fast passes of Navigation; with the scene's Medium passes "
+             f"{vpres['orbit_full_res_scene_settings']['fps']:.1f} fps)" if "orbit_full_res_scene_settings" in vpres else "")
+          + ";",
           f"- orbit with resolution scaling >= {VIEWPORT_FPS_SCALED:g} fps: **{o_sc['fps']:.1f} fps**, "
           + ("met" if o_sc["fps"] >= VIEWPORT_FPS_SCALED else "**not met**") + ";",
           f"- light edit to first updated frame < {VIEWPORT_EDIT_MS:g} ms (with scaling; worst of the three edits): "

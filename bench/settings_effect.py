@@ -103,6 +103,8 @@ NOT_VARIED = [
                       "(docs/settings.md, Denoising)"),
     ("use_viewport_denoising", "viewport only; F12 renders do not use it (docs/viewport.md, Denoising)"),
     ("viewport_denoising_start_frame", "viewport only, see `use_viewport_denoising`"),
+    ("viewport_navigation", "viewport only: the settings of passes while the view moves (docs/viewport.md, "
+                            "Navigation)"),
 ]
 
 # Render budget settings that the presets leave alone; a benchmark F12 uses their defaults.

@@ -6,9 +6,10 @@ one point light. Measured in one run, side by side:
 
 1. Camera orbit: the view turns 1 degree per step around the scene centre. A step is what a
    redraw during navigation costs the user: set_region_view (the resolution choice), applying the
-   change, one frame. Three ways: the old path (a full native Scene rebuild per step: copy and
-   BVH, the camera inside the Scene), the session camera at full resolution, and the session
-   camera with the resolution scaling of view_draw.
+   change, one frame. Four ways: the old path (a full native Scene rebuild per step: copy and
+   BVH, the camera inside the Scene, the scene's settings), the session camera at full
+   resolution with the scene's settings (Navigation = Scene Settings) and with the shipped
+   Navigation = Fast, and the session camera with the resolution scaling of view_draw.
 2. Edits: a light's energy, a light move and an object move, each from the property change to
    the first finished frame (depsgraph sync + new Scene reusing the unchanged meshes' BVHs +
    frame), at full resolution and with the scaling.
@@ -107,7 +108,19 @@ def summary(ms):
             "fps": 1e3 / statistics.median(ms), "n": len(ms)}
 
 
-def orbit(rec, steps, scaling=False, rebuild=False):
+def orbit(rec, steps, scaling=False, rebuild=False, navigation=None):
+    """navigation: scene.restir.viewport_navigation for this orbit (None: the shipped default)."""
+    s = bpy.context.scene.restir
+    shipped = s.viewport_navigation
+    if navigation is not None:
+        s.viewport_navigation = navigation
+    try:
+        return _orbit(rec, steps, scaling, rebuild)
+    finally:
+        s.viewport_navigation = shipped
+
+
+def _orbit(rec, steps, scaling, rebuild):
     v = Viewport(rec, scaling)
     for _ in range(3):  # warm: the first frames allocate and time the pixel cost
         v.draw(v.base)
@@ -192,13 +205,15 @@ def main():
     res = {"width": WIDTH, "height": HEIGHT, "emitters": args.emitters, "cores": os.cpu_count(),
            "load_start": os.getloadavg()[0]}
     with vp.UpdateRecorder() as rec:
-        res["orbit_rebuild"] = orbit(rec, max(4, args.steps // 4), rebuild=True)
+        # The old path as it was: every pass with the scene's settings.
+        res["orbit_rebuild"] = orbit(rec, max(4, args.steps // 4), rebuild=True, navigation="SCENE")
+        res["orbit_full_res_scene_settings"] = orbit(rec, args.steps, navigation="SCENE")
         res["orbit_full_res"] = orbit(rec, args.steps)
         res["orbit_scaled"] = orbit(rec, args.steps, scaling=True)
         res["edits_full_res"] = edits(rec, args.edits)
         res["edits_scaled"] = edits(rec, args.edits, scaling=True)
     res["load_end"] = os.getloadavg()[0]
-    for k in ("orbit_rebuild", "orbit_full_res", "orbit_scaled"):
+    for k in ("orbit_rebuild", "orbit_full_res_scene_settings", "orbit_full_res", "orbit_scaled"):
         o = res[k]
         print(f"{k:16s} median {o['median_ms']:7.1f} ms ({o['p10_ms']:.1f}-{o['p90_ms']:.1f})  "
               f"{o['fps']:5.1f} fps  scale {o['scale_median']}  scene builds {o['scene_builds']}")

@@ -92,6 +92,34 @@ QUALITY_PRESETS = {
         "shading.reuse_final_visibility": False,
     },
 }
+# The viewport's passes while the view moves (scene.restir.viewport_navigation = FAST): the Fast
+# preset without emission samples. Orbiting the 100k-emitter park at 480x270 on 2 cores
+# (bench/viewport_bench.py): Medium 304 ms per step, Fast 128 ms, this 98 ms (2026-12-25).
+NAVIGATION_OVERRIDES = dict(QUALITY_PRESETS["FAST"], emission_samples=0)
+
+
+class SettingsOverlay:
+    """scene.restir as seen with some settings replaced ({"initial.num_brdf_samples": 0, ...}),
+    read-only, for building native parameters without touching the scene."""
+
+    def __init__(self, settings, overrides):
+        self._settings = settings
+        self._own = {k: v for k, v in overrides.items() if "." not in k}
+        self._groups = {}
+        for k, v in overrides.items():
+            if "." in k:
+                group, rest = k.split(".", 1)
+                self._groups.setdefault(group, {})[rest] = v
+
+    def __getattr__(self, name):
+        if name in self._own:
+            return self._own[name]
+        value = getattr(self._settings, name)
+        if name in self._groups:
+            return SettingsOverlay(value, self._groups[name])
+        return value
+
+
 PRESET_LABELS = {"FAST": "Fast", "MEDIUM": "Medium", "HIGH": "High", "REFERENCE": "Reference"}
 PRESET_ITEMS = (
     ("FAST", "Fast", "Half the pixels per pass, 4 light candidates, no BSDF candidates, no bias "

@@ -91,6 +91,11 @@ BIAS_ITEMS = (
      "Basic plus a shadow ray per reused sample: unbiased; costs one extra ray per reuse", 3),
 )
 # Native rn.DebugView has the same names and values; NONE (-1) means normal shading.
+VIEWPORT_NAVIGATION_ITEMS = (
+    ("SCENE", "Scene Settings", "Passes during navigation use the scene's own settings", 0),
+    ("FAST", "Fast", "While the view moves, passes use the Fast preset without emission samples "
+     "(noisier, about 3x cheaper); the scene's settings return when the view stops", 1),
+)
 DEBUG_VIEW_ITEMS = (
     ("NONE", "None", "Normal shading", -1),
     ("RESERVOIR_WEIGHT", "Reservoir Weight",
@@ -389,6 +394,12 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
         name="Start Pass", default=1, min=1, max=1 << 16, soft_max=64,
         description="Viewport passes to accumulate before denoising starts (1, as Cycles). Later starts "
                     "show the noisy image first and denoise a cleaner one")
+
+    viewport_navigation: EnumProperty(
+        name="Navigation", items=VIEWPORT_NAVIGATION_ITEMS, default="FAST",
+        description="Settings of the Rendered viewport's passes while the view moves. Fast: the Fast "
+                    "preset without emission samples, about 3x cheaper; the scene's settings return when "
+                    "the view stops")
 
     # ---- Debug ---------------------------------------------------------------------------------
     debug_view: EnumProperty(

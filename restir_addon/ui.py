@@ -301,6 +301,7 @@ class RESTIR_PT_performance(_RestirPanel, bpy.types.Panel):
         col.prop(s, "threads")
         if s.render_mode != "REFERENCE":
             col.prop(s, "checkerboard")
+            col.prop(s, "viewport_navigation")
 
 
 class RESTIR_PT_overrides(_RestirPanel, bpy.types.Panel):

@@ -19,7 +19,7 @@ from dataclasses import astuple, dataclass
 import bpy
 import numpy as np
 
-from . import native, oidn
+from . import native, oidn, operators
 from .export import CameraData, SceneData
 from .export import mesh as _mesh
 from .export import support
@@ -428,6 +428,8 @@ class ViewportSession:
         self.session = None
         self.view = None
         self.params = None
+        self.navigation_params = None  # params of passes while the view moves (None: self.params)
+        self.navigating = False     # the last pass started used navigation_params
         self.warnings = Warnings()
         self._support_key = None    # (scene, view layer) the warnings are recorded under
         self.film_exposure = 1.0    # Cycles' film exposure, applied to every snapshot
@@ -514,14 +516,23 @@ class ViewportSession:
         exposure = film_exposure(scene)
         s = scene.restir
         denoise = int(s.viewport_denoising_start_frame) if s.use_viewport_denoising else None
+        # Navigation (scene.restir.viewport_navigation): the settings of passes while the view moves.
+        nav = None
+        if s.viewport_navigation == "FAST" and s.render_mode != "REFERENCE":
+            nav = native.restir_params(operators.SettingsOverlay(s, operators.NAVIGATION_OVERRIDES),
+                                       seed=s.seed, threads=_render_threads(scene),
+                                       filter_width=float(rd.filter_size),
+                                       film_transparent=bool(rd.film_transparent),
+                                       filter_type=pixel_filter_type(scene))
         # A denoise change restarts the accumulation too, so the next snapshot shows it.
-        sig = (_params_signature(p), exposure, denoise)
+        sig = (_params_signature(p), None if nav is None else _params_signature(nav), exposure, denoise)
         if sig == self._params_sig:
             return False
         self._params_sig = sig
         self.film_exposure = exposure
         self.denoise_start = denoise
         self.params = p
+        self.navigation_params = nav
         self._pending_params = True
         return True
 
@@ -599,16 +610,27 @@ class ViewportSession:
         if self._pending_resize:
             self.session = None
             self._pending_resize = False
-        if self.session is None:
+        new_session = self.session is None
+        if new_session:
             self.session = native.restir_session(self.view.width, self.view.height, self.params)
             self.counters["sessions"] += 1
             self._pending_params = False
             self._pending_scene = True
             self._pending_camera = True
             self._pending_history_reset = False
-        if self._pending_params:
-            self.session.set_params(self.params)
-            self.counters["param_updates"] += 1
+            self.navigating = False
+        # While the view moves (a camera change since the last pass, not the first pass of a
+        # session) passes use navigation_params; the first pass without one returns to the scene's
+        # settings and restarts the accumulation, so no navigation pass is averaged into the still.
+        # The temporal history is kept both ways, as for a camera move.
+        navigate = self.navigation_params is not None and self._pending_camera and not new_session
+        if self._pending_params or navigate != self.navigating:
+            self.session.set_params(self.navigation_params if navigate else self.params)
+            if self._pending_params:
+                self.counters["param_updates"] += 1
+            if navigate != self.navigating:
+                self.counters["navigation_switches"] += 1
+            self.navigating = navigate
             self._pending_params = False
             self.session.reset_accumulation()
         if self._pending_camera:

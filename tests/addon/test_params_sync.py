@@ -24,6 +24,8 @@ UI_ONLY = {
     "use_denoising": "F12 denoising: a Denoise node in the compositor tree (compositor.py)",
     "use_viewport_denoising": "viewport denoising: Blender's OIDN on the viewport image (viewport.py)",
     "viewport_denoising_start_frame": "viewport passes before denoising starts (viewport.py)",
+    "viewport_navigation": "viewport: the settings of passes while the view moves (viewport.py, "
+                           "operators.NAVIGATION_OVERRIDES)",
     "debug_view": "which session.read_debug view goes into Combined (engine)",
     "enable_textures": "scene override applied at export (export/material.py)",
     "use_roughness_override": "scene override applied at export",

@@ -211,7 +211,7 @@ def test_every_setting_is_drawn_once(scene, mode):
     want = set(_all_properties(scene.restir))
     if mode == "REFERENCE":
         want -= {("RestirRenderSettings", "frames"), ("RestirRenderSettings", "warmup_frames"),
-                 ("RestirRenderSettings", "checkerboard")}
+                 ("RestirRenderSettings", "checkerboard"), ("RestirRenderSettings", "viewport_navigation")}
     else:
         want -= {("RestirRenderSettings", "samples")}
     assert want - set(drawn) == set()

@@ -365,6 +365,8 @@ def test_camera_move_keeps_history_and_shows_new_view(scene, rec, count_mesh_exp
     # darkening grows with the history length and would differ between the two).
     bpy.context.scene.restir.temporal.bias_correction = "RAY_TRACED"
     bpy.context.scene.restir.spatial.bias_correction = "RAY_TRACED"
+    # The pass after the move with the scene's settings (the navigation settings have their test).
+    bpy.context.scene.restir.viewport_navigation = "SCENE"
     d = Driver(rec, cam)
     d.frames(6)
     old = d.image()
@@ -392,6 +394,52 @@ def test_camera_move_keeps_history_and_shows_new_view(scene, rec, count_mesh_exp
     # The box top (1 m closer than the floor) moved with the view.
     assert d.pixel((0, 0, 1), new) == pytest.approx(fresh.pixel((0, 0, 1), fresh.image()),
                                                     rel=0.1)
+
+
+def test_navigation_passes_use_the_navigation_settings_until_the_view_stops(scene, rec):
+    _, _, cam = build_scene()
+    s = bpy.context.scene.restir
+    assert s.viewport_navigation == "FAST"  # the default
+    d = Driver(rec, cam)
+    first = d.frames(3)
+    # The first pass of a session is not navigation: the scene's settings (one BSDF ray per pixel).
+    assert not d.vs.navigating and all(f["brdf_rays"] > 0 for f in first)
+    assert d.vs.session.params.initial.num_local_light_samples == s.initial.num_local_light_samples
+    for step in range(1, 4):
+        cam.location = (0.2 * step, 0.1 * step, 10)
+        d.sync(view=True)
+        moving = d.vs.render_frame()
+        # Fast without emission samples: no BSDF candidates, half the pixels (checkerboard).
+        assert d.vs.navigating and moving["brdf_rays"] == 0
+        assert moving["light_candidates"] <= 4 * (W * H // 2 + W)
+        p = d.vs.session.params
+        assert p.initial.num_local_light_samples == 4 and p.frame.emission_samples == 0
+        assert moving["accumulated_frames"] == 1
+    assert d.vs.counters["navigation_switches"] == 1
+    # The view stops: the scene's settings return and the accumulation starts again without the
+    # navigation pass; the temporal history carries on.
+    still = d.frames(3)
+    assert not d.vs.navigating and d.vs.counters["navigation_switches"] == 2
+    assert [f["accumulated_frames"] for f in still] == [1, 2, 3]
+    assert all(f["brdf_rays"] > 0 for f in still) and still[0]["temporal_reused"] > 0.5 * W * H
+    assert d.vs.session.params.initial.num_local_light_samples == s.initial.num_local_light_samples
+    assert d.vs.counters["param_updates"] == 0 and d.vs.counters["sessions"] == 1
+    assert np.isfinite(d.image()).all()
+    # Scene Settings: navigation passes are like any other.
+    s.viewport_navigation = "SCENE"
+    d.sync()
+    cam.location = (0.0, 0.0, 10)
+    d.sync(view=True)
+    assert d.vs.render_frame()["brdf_rays"] > 0 and not d.vs.navigating
+    # Reference mode has no Fast counterpart: no switch.
+    s.viewport_navigation = "FAST"
+    s.render_mode = "REFERENCE"
+    d.sync()
+    d.frames(1)
+    cam.location = (0.3, 0.0, 10)
+    d.sync(view=True)
+    d.frames(1)
+    assert not d.vs.navigating and d.vs.navigation_params is None
 
 
 def test_resolution_change_makes_a_new_session(scene, rec):
@@ -616,6 +664,8 @@ def test_engine_view_update_and_draw_headless(scene, monkeypatch):
     ctx2 = _region_context(cam, W, H)
     _draw_until(eng, ctx2, dg, vs, lambda: vs.last_stats.get("accumulated_frames") == 1)
     assert vs.last_stats["temporal_reused"] > 0 and vs.counters["history_resets"] == 0
+    # The view stops: the scene's settings return (viewport_navigation) and accumulate again.
+    _draw_until(eng, ctx2, dg, vs, lambda: not vs.navigating and vs.last_stats.get("accumulated_frames") == 2)
     # A scene edit while a frame runs: synced at once, applied when the next frame starts.
     assert vs.start_frame() or vs.busy
     lamp.location.x = -2

@@ -257,6 +257,11 @@ def test_viewport_section_reports_targets_from_the_figures(tmp_path, monkeypatch
     assert "**25.0 fps**, met" in text               # 1000 / 40 ms
     assert "**120 ms**, **not met**" in text         # the worst edit decides
     assert "| 400 [360-480] | 2.5 | 1 | 10 |" in text
+    # With the Medium-pass orbit measured beside it, the target line names both.
+    vpres["orbit_full_res_scene_settings"] = orbit(250.0)
+    both = report.viewport_section({"started": "2026-01-01 00:00", "quick": False}, vpres)
+    assert "**8.0 fps**, **not met** (the Fast passes of Navigation; with the scene's Medium passes 4.0 fps)" in both
+    assert "Navigation = Scene Settings (Medium passes) | 250 [225-300] | 4.0 |" in both
     doc = tmp_path / "viewport.md"
     doc.write_text("intro\n<!-- BEGIN bench/viewport_bench.py -->\nold\n<!-- END bench/viewport_bench.py -->\ntail\n")
     bench_run.write_section(str(tmp_path), "viewport.md", "bench/viewport_bench.py", text)
