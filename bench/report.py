@@ -39,6 +39,11 @@ def f12(res, preset):
     out = {"reps": reps, "wall": [r["wall"] for r in reps]}
     for key in ("relmse_surf", "relmse_all", "relmse_trim", "mean_surf"):
         out[key] = [r[key] for r in reps]
+    # The brightness over the repeats: their mean and its standard error (a repeat's mean moves
+    # with its noise; the median of three is what the tables show).
+    ms = np.asarray(out["mean_surf"], np.float64)
+    out["mean_pooled"] = float(ms.mean())
+    out["mean_se"] = float(ms.std(ddof=1) / np.sqrt(ms.size)) if ms.size > 1 else float("nan")
     t_med = float(np.median(out["wall"]))
     for key in ("relmse_surf", "relmse_all", "relmse_trim"):
         ce = [c[key] for c in res["cycles"]]
@@ -221,10 +226,12 @@ def benchmarks_md(run):
           "The all-pixel goal is judged on the plain mean. The column beside it leaves out each image's worst 0.1 % "
           "of pixel errors, as path-guiding papers report relMSE: on scenes with visible lamps far smaller than a "
           "pixel the plain mean is decided by a few dozen pixels where one renderer or the other happened to hit "
-          "such a lamp (Method, Metrics).", "",
+          "such a lamp (Method, Metrics). The mean goal is judged on the median of the 3 repeats; the last "
+          "column gives their mean and its standard error (the reference's own mean also carries noise: its "
+          "two halves are in the scene table's noise floor).", "",
           "| scene | emitters | surfaces (goal 5x) | all pixels (goal 2x) | all pixels, worst 0.1 % left out | "
-          "mean ratio (goal 0.98-1.02) |",
-          "|---|---|---|---|---|---|"]
+          "mean ratio (goal 0.98-1.02) | mean of the repeats ± standard error |",
+          "|---|---|---|---|---|---|---|"]
     met = {"surf": 0, "all": 0, "trim": 0, "mean": 0, "n": 0}
     for r in scenes:
         if emitters(r) < MANY:
@@ -241,7 +248,7 @@ def benchmarks_md(run):
         met["mean"] += ok_m
         L.append(f"| {r['title']} | {emitters(r):,} | {_x(rs)} {'met' if ok_s else 'NOT met'} | "
                  f"{_x(ra)} {'met' if ok_a else 'NOT met'} | {_x(rt)} {'2x or more' if ok_t else 'below 2x'} | "
-                 f"{m:.3f} {'met' if ok_m else 'NOT met'} |")
+                 f"{m:.3f} {'met' if ok_m else 'NOT met'} | {s['mean_pooled']:.3f} ± {s['mean_se']:.3f} |")
     L += ["", f"Met on {met['surf']}/{met['n']} scenes (surfaces), {met['all']}/{met['n']} (all pixels), "
           f"{met['mean']}/{met['n']} (mean); 2x or more on {met['trim']}/{met['n']} over all pixels with the worst "
           f"0.1 % left out.", ""]

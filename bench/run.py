@@ -9,12 +9,15 @@ frame, and (on the park) the settings table. Plus memory per emitter and per pix
 the generated section of docs/viewport.md). Targets are reported, never asserted.
 
 Usage: .venv/bin/python bench/run.py [--quick] [--scenes park,fair,...] [--scenes-dir DIR] [--viewport-only]
+                                     [--from-json]
   --scenes-dir (or $RESTIR_BENCH_SCENES): the public .blend files (bench/__init__.py names them;
   docs/benchmarks.md gives their sources and licences); default build/public_scenes/ in the
   repository (not committed: download the files there, or link the directory). Missing files are
   reported and their scenes skipped.
   --quick: tiny images and sample counts (a smoke run of a few minutes); writes to
   build/bench_quick/ unless --out-dir is given.
+  --from-json: measures nothing; rewrites the docs from the last run's build/bench_json/run.json
+  (the report's text or layout changed, the figures did not).
 """
 
 import argparse
@@ -97,6 +100,9 @@ def main():
     ap.add_argument("--scenes-dir", default=os.environ.get("RESTIR_BENCH_SCENES",
                                                           os.path.join(ROOT, "build", "public_scenes")))
     ap.add_argument("--out-dir", default=None, help="where benchmarks.md, bench/*.png and settings.md go")
+    ap.add_argument("--from-json", action="store_true",
+                    help="no measurement: rewrite the docs from the last run's figures (run.json), after a "
+                         "change to the report")
     ap.add_argument("--viewport-only", action="store_true",
                     help="only bench/viewport_bench.py and the generated section of docs/viewport.md")
     args = ap.parse_args()
@@ -113,6 +119,10 @@ def main():
            "cores": os.cpu_count(), "load_start": loadavg(), "scenes": [], "absent": [], "failed": [],
            "command": "make bench" if not args.quick else ".venv/bin/python bench/run.py --quick"}
     t0 = time.perf_counter()
+    if args.from_json:
+        with open(os.path.join(work, "run.json")) as f:
+            write_docs(json.load(f), out_dir)
+        return
     if args.viewport_only:
         run["viewport"] = run_viewport(work, args.quick)
         if run["viewport"] is not None:
@@ -153,6 +163,12 @@ def main():
     run["load_end"] = loadavg()
     with open(os.path.join(work, "run.json"), "w") as f:
         json.dump(run, f, indent=1)
+    write_docs(run, out_dir)
+
+
+def write_docs(run, out_dir):
+    """benchmarks.md, the plots and the generated sections of settings.md and viewport.md from
+    one run's figures."""
     for res in run["scenes"]:
         plots.scene_plot(res, os.path.join(out_dir, "bench", f"{res['scene']}.png"))
     text = report.benchmarks_md(run)
