@@ -76,7 +76,9 @@ void RestirSession::pass_initial(Counters* counters) {
                         BrdfPre& e = pre[lp][i];
                         const Vec3 u3{br.uniform(), br.uniform(), br.uniform()};  // braces: left-to-right order
                         e.u_sel = br.uniform();
-                        e.sampled = bsdf.sample(u3, e.bs);
+                        const std::optional<BsdfSample> s = bsdf.sample(u3);
+                        e.sampled = s.has_value();
+                        if (s) e.bs = *s;
                         e.hit_ok = false;
                         if (!e.sampled) continue;
                         const SurfacePoint sp = gpixel_surface(g);
@@ -265,7 +267,9 @@ void RestirSession::pass_initial(Counters* counters) {
                         Rng& brng = brdf_rng[lp];
                         const Vec3 u3{brng.uniform(), brng.uniform(), brng.uniform()};  // left-to-right
                         u_sel = brng.uniform();
-                        if (!bsdf.sample(u3, bs)) { b.r.m += 1.f; continue; }
+                        const std::optional<BsdfSample> s = bsdf.sample(u3);
+                        if (!s) { b.r.m += 1.f; continue; }
+                        bs = *s;
                         const SurfacePoint sp = gpixel_surface(g);
                         br = spawn_ray(sp, bs.wi);
                         ++st.brdf_rays;

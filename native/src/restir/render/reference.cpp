@@ -149,8 +149,9 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             li = dist.sample(u_sel, u_sel_accept, &pmf);
         }
         const LightDesc& l = scene.light(li);
-        LightSample ls;
-        if (pmf > 0.f && sample_light(l, ctx, u_light, ls)) {
+        const std::optional<LightSample> sampled = pmf > 0.f ? sample_light(l, ctx, u_light) : std::nullopt;
+        if (sampled) {
+            const LightSample& ls = *sampled;
             const BsdfEval e = bsdf.eval(ls.wi);
             Vec3 contrib = shade_with(e, l, ls.radiance);
             if (!is_black(contrib)) {
@@ -177,8 +178,9 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
 
     // ---- BSDF sampling ---------------------------------------------------------------------
     const Vec3 u_bsdf{rng.uniform(), rng.uniform(), rng.uniform()};  // braces: left-to-right order
-    BsdfSample bs;
-    if (m_params.use_bsdf_sampling && bsdf.sample(u_bsdf, bs)) {
+    const std::optional<BsdfSample> bsdf_sample = m_params.use_bsdf_sampling ? bsdf.sample(u_bsdf) : std::nullopt;
+    if (bsdf_sample) {
+        const BsdfSample& bs = *bsdf_sample;
         Ray br = spawn_ray(sp, bs.wi);
         ++c.bsdf;
         Hit bh;

@@ -86,7 +86,9 @@ SurfacePoint gpixel_surface(const GBufferPixel& g) {
 // channel needs, and error is per channel (docs/rtxdi-notes.md, "The target's scalar").
 inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext& ctx, Vec2 uv, Target& t) {
     t.target_pdf = 0.f;
-    if (!sample_light(l, ctx, uv, t.ls)) return false;
+    const std::optional<LightSample> ls = sample_light(l, ctx, uv);
+    if (!ls) return false;
+    t.ls = *ls;
     const BsdfEval e = bsdf.eval(t.ls.wi);
     t.pdf_brdf = e.pdf_sa;
     const float inv_pdf = 1.f / t.ls.pdf_sa;

@@ -500,7 +500,13 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
     return r;
 }
 
-bool Bsdf::sample(Vec3 u, BsdfSample& out) const {
+std::optional<BsdfSample> Bsdf::sample(Vec3 u) const {
+    BsdfSample bs;
+    if (!sample_into(u, bs)) return std::nullopt;
+    return bs;
+}
+
+bool Bsdf::sample_into(Vec3 u, BsdfSample& out) const {
     if (!m_valid) return false;
     if (u.x < m_p_diffuse) {
         const Vec3 wil = sample_cosine_hemisphere({u.y, u.z});

@@ -41,6 +41,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "restir/core/math.h"
@@ -144,8 +145,8 @@ class Bsdf {
 
     bool is_black() const { return !m_valid; }
     BsdfEval eval(Vec3 wi) const;
-    // u: three uniforms. Returns false when no direction was produced.
-    bool sample(Vec3 u, BsdfSample& out) const;
+    // u: three uniforms. Nothing when no direction was produced (pbrt-v4's BSDF::Sample_f).
+    std::optional<BsdfSample> sample(Vec3 u) const;
     // Albedo for the denoising pass (Cycles: diffuse colour + specular albedo estimate).
     Vec3 albedo() const;
     // The two parts of albedo() before its clamp: the diffuse lobe's weight and the glossy lobes'
@@ -159,6 +160,7 @@ class Bsdf {
     Vec3 normal() const { return m_frame.n; }
 
   private:
+    bool sample_into(Vec3 u, BsdfSample& out) const;  // sample()'s body
     bool init_frame(Vec3 wo, Vec3 n_shading);  // false: degenerate input
     void init_weights();                         // lobe weights from m_base, m_metallic, m_e_*
     void init_target_weights();                  // m_target_w from albedo()

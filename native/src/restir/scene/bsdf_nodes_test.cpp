@@ -170,8 +170,9 @@ test::Chi2Outcome glossy_chi2(const Bsdf& b, Vec3 wo, uint64_t seed) {
     return test::spherical_chi2(
         grid,
         [&](Rng& rng, Vec3& dir) {
-            BsdfSample bs;
-            if (!b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) return false;
+            const std::optional<BsdfSample> sampled = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()));
+            if (!sampled) return false;
+            const BsdfSample& bs = *sampled;
             dir = bs.wi;
             return true;
         },
@@ -296,8 +297,8 @@ TEST(BsdfDiffuseGlossy, WhiteMixFurnaceAndDegenerateWeights) {
     const Bsdf b(mb, wo_at(0.5f), k_n, k_n);
     Rng rng(81, 82, 83);
     for (int k = 0; k < 200; ++k) {
-        BsdfSample bs;
-        if (b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) {
+        if (const std::optional<BsdfSample> sampled = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()))) {
+            const BsdfSample& bs = *sampled;
             ASSERT_TRUE(is_finite(bs.eval.total()) && is_finite(bs.eval.pdf_sa));
             ASSERT_TRUE(min_comp_nonneg(bs.eval));
         }

@@ -233,8 +233,9 @@ TEST(BsdfChi2, SampledDirectionsFollowEvalPdf) {
         const test::Chi2Outcome r = test::spherical_chi2(
             g,
             [&](Rng& rng, Vec3& d) {
-                BsdfSample bs;
-                if (!b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) return false;
+                const std::optional<BsdfSample> sampled = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()));
+                if (!sampled) return false;
+                const BsdfSample& bs = *sampled;
                 d = bs.wi;
                 return true;
             },
@@ -249,8 +250,9 @@ TEST(BsdfSampling, SampleReturnsEvalOfItsDirection) {
     const Bsdf b(m, wo, k_n, k_n);
     Rng rng(31, 32, 33);
     for (int k = 0; k < 2000; ++k) {
-        BsdfSample bs;
-        if (!b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) continue;
+        const std::optional<BsdfSample> sampled = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()));
+        if (!sampled) continue;
+        const BsdfSample& bs = *sampled;
         const BsdfEval e = b.eval(bs.wi);
         ASSERT_FLOAT_EQ(e.pdf_sa, bs.eval.pdf_sa);
         ASSERT_FLOAT_EQ(e.total().y, bs.eval.total().y);
@@ -297,8 +299,9 @@ TEST(BsdfSmoothNormal, DiffuseIgnoresAViewerBelowTheShadingNormal) {
     Rng rng(61, 62, 63);
     int produced = 0;
     for (int k = 0; k < 4000; ++k) {
-        BsdfSample bs;
-        if (!bm.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) continue;
+        const std::optional<BsdfSample> sampled = bm.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()));
+        if (!sampled) continue;
+        const BsdfSample& bs = *sampled;
         ++produced;
         ASSERT_GT(dot(bs.wi, k_n), 0.f);
         if (dot(bs.wi, k_tilted) < 0.f) ASSERT_EQ(bs.eval.specular.y, 0.f);
@@ -333,8 +336,9 @@ TEST(BsdfSmoothNormal, SamplesBelowTheFacetAreLostNotRedistributed) {
         const test::Chi2Outcome r = test::spherical_chi2(
             g,
             [&](Rng& rng, Vec3& dir) {
-                BsdfSample bs;
-                if (!b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) return false;
+                const std::optional<BsdfSample> sampled = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()));
+                if (!sampled) return false;
+                const BsdfSample& bs = *sampled;
                 dir = bs.wi;
                 ++produced;
                 return true;
@@ -503,8 +507,8 @@ TEST(BsdfRobustness, ExtremeRoughnessGrazingAndFlippedNormals) {
                 const BsdfEval e = b.eval(wi);
                 ASSERT_TRUE(is_finite(e.diffuse) && is_finite(e.specular) && is_finite(e.pdf_sa)) << what;
                 ASSERT_TRUE(e.pdf_sa >= 0.f && min_comp_nonneg(e)) << what;
-                BsdfSample bs;
-                if (b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) {
+                if (const std::optional<BsdfSample> sampled = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()))) {
+                    const BsdfSample& bs = *sampled;
                     ASSERT_TRUE(is_finite(bs.wi) && is_finite(bs.eval.total())) << what;
                     ASSERT_TRUE(is_finite(bs.eval.pdf_sa) && bs.eval.pdf_sa > 0.f) << what;
                     ASSERT_TRUE(is_finite(bs.eval.total() / bs.eval.pdf_sa)) << what;

@@ -57,9 +57,8 @@ inline double sampled_albedo(const Bsdf& b, int n, uint64_t seed, double* stderr
     Rng rng(seed, 1, 2);
     double s = 0.0, s2 = 0.0;
     for (int i = 0; i < n; ++i) {
-        BsdfSample bs;
         double v = 0.0;
-        if (b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()), bs)) v = bs.eval.total().y / bs.eval.pdf_sa;
+        if (const std::optional<BsdfSample> bs = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()))) v = bs->eval.total().y / bs->eval.pdf_sa;
         s += v;
         s2 += v * v;
     }

@@ -353,9 +353,9 @@ void irradiance(const LightDesc& l, Vec3 n, int samples, double* mean, double* s
     const LightSampleContext ctx{Vec3(0.f), n};
     double s = 0, s2 = 0;
     for (int k = 0; k < samples; ++k) {
-        LightSample ls;
         double v = 0;
-        if (sample_light(l, ctx, rng.uniform2(), ls)) {
+        if (const std::optional<LightSample> sampled = sample_light(l, ctx, rng.uniform2())) {
+            const LightSample& ls = *sampled;
             // Neighbouring cells differ little; a direction on a cell edge may read either.
             EXPECT_NEAR(light_pdf_sa(l, ctx, ls.wi, ls.dist), ls.pdf_sa, 1e-3f * ls.pdf_sa);
             const Vec3 e = light_eval(l, ctx.p, ls.wi, k_infinity);
@@ -414,13 +414,13 @@ TEST(EnvironmentWorld, LightInvertIsTheInverseOfSampleLight) {
         const Vec3 wi = random_dir(rng);
         Vec2 uv;
         ASSERT_TRUE(light_invert(l, ctx, wi, Vec3(0.f), Vec2{}, uv));
-        LightSample ls;
-        if (!sample_light(l, ctx, uv, ls)) {
+        const std::optional<LightSample> ls = sample_light(l, ctx, uv);
+        if (!ls) {
             // Only where the map is black: the sample carries no energy.
             EXPECT_TRUE(is_black(light_eval(l, ctx.p, wi, k_infinity))) << k;
             continue;
         }
-        if (length(ls.wi - wi) > 1e-3f) ++bad;
+        if (length(ls->wi - wi) > 1e-3f) ++bad;
     }
     EXPECT_LE(bad, 5);
 }
@@ -459,8 +459,8 @@ TEST(EnvironmentMapBadInput, NonFiniteNegativeAndHugePixels) {
     Rng rng(1, 1, 1);
     const LightSampleContext ctx{Vec3(0.f), Vec3(0, 0, 1)};
     for (int k = 0; k < 20000; ++k) {
-        LightSample ls;
-        if (sample_light(l, ctx, rng.uniform2(), ls)) {
+        if (const std::optional<LightSample> sampled = sample_light(l, ctx, rng.uniform2())) {
+            const LightSample& ls = *sampled;
             ASSERT_TRUE(is_finite(ls.wi) && std::isfinite(ls.pdf_sa) && ls.pdf_sa > 0.f);
             ASSERT_TRUE(is_finite(ensure_finite(ls.radiance)));
         }

@@ -243,7 +243,10 @@ bool finalize_light(LightDesc& l) {
     return true;
 }
 
-bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, LightSample& out) {
+namespace {
+
+// sample_light's body: fills `out`, false when the sample carries no energy.
+bool sample_light_into(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, LightSample& out) {
     if (!l.enabled) return false;
     switch (l.type) {
         case LightType::Point:
@@ -389,6 +392,14 @@ bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, Lig
         }
     }
     return false;
+}
+
+}  // namespace
+
+std::optional<LightSample> sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u) {
+    LightSample ls;
+    if (!sample_light_into(l, ctx, u, ls)) return std::nullopt;
+    return ls;
 }
 
 float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, float dist) {

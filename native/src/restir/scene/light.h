@@ -25,6 +25,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <optional>
 
 #include "restir/core/math.h"
 #include "restir/scene/texture.h"
@@ -128,8 +129,9 @@ struct LightSample {
 
 constexpr float k_infinity = 3.0e38f;
 
-// Samples the light for a receiver. Returns false if the sample carries no energy.
-bool sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u, LightSample& out);
+// Samples the light for a receiver: nothing when the sample carries no energy (pbrt-v4's
+// Light::SampleLi returns an optional in the same way).
+std::optional<LightSample> sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u);
 
 // Solid-angle density that sample_light() would have for direction wi hitting the light at
 // `hit` (dist along wi). 0 for delta lights.

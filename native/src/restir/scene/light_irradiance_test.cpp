@@ -21,9 +21,9 @@ Estimate irradiance(const LightDesc& l, Vec3 p, Vec3 n, int samples, uint64_t se
     double s = 0.0, s2 = 0.0;
     const LightSampleContext ctx{p, pass_normal ? n : Vec3(0.f)};
     for (int i = 0; i < samples; ++i) {
-        LightSample ls;
         double v = 0.0;
-        if (sample_light(l, ctx, rng.uniform2(), ls)) {
+        if (const std::optional<LightSample> sampled = sample_light(l, ctx, rng.uniform2())) {
+            const LightSample& ls = *sampled;
             const double c = std::max(0.f, dot(n, ls.wi));
             v = double(ls.radiance.x) * c / double(ls.pdf_sa);
         }
@@ -59,8 +59,9 @@ TEST(LightIrradiance, PointLightIsInverseSquareTimesCosine) {
     EXPECT_FALSE(light_is_intersectable(l));
     const Vec3 p(0.5f, 0.f, 0.f);
     const Vec3 n = safe_normalize(Vec3(0.2f, 0.f, 1.f));
-    LightSample ls;
-    ASSERT_TRUE(sample_light(l, {p, n}, Vec2{0.3f, 0.7f}, ls));
+    const std::optional<LightSample> sampled = sample_light(l, {p, n}, Vec2{0.3f, 0.7f});
+    ASSERT_TRUE(sampled.has_value());
+    const LightSample& ls = *sampled;
     EXPECT_TRUE(ls.delta);
     EXPECT_EQ(ls.pdf_sa, 1.f);
     const Vec3 d = l.position - p;
@@ -301,8 +302,9 @@ TEST(LightIrradiance, TexturedTriangleMatchesQuadratureNearAndFar) {
         // Each sample's radiance is the texture at its own point.
         Rng rng(5, 6, 7);
         for (int i = 0; i < 200; ++i) {
-            LightSample ls;
-            if (!sample_light(l, LightSampleContext{p, n}, rng.uniform2(), ls)) continue;
+            const std::optional<LightSample> sampled = sample_light(l, LightSampleContext{p, n}, rng.uniform2());
+            if (!sampled) continue;
+            const LightSample& ls = *sampled;
             const Vec3 r = ls.position - a;
             // Barycentrics of the point: solve r = bx axis_u + by axis_v in the triangle's plane.
             const float uu = dot(l.axis_u, l.axis_u), uv = dot(l.axis_u, l.axis_v), vv = dot(l.axis_v, l.axis_v);
@@ -348,8 +350,9 @@ TEST(LightIrradiance, SpotConeAndBlend) {
     auto radiance_at = [&](float angle) {
         const float d = 2.f;
         const Vec3 p = l.position + Vec3(std::sin(angle), 0.f, -std::cos(angle)) * d;
-        LightSample ls;
-        if (!sample_light(l, {p, Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}, ls)) return 0.f;
+        const std::optional<LightSample> sampled = sample_light(l, {p, Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f});
+        if (!sampled) return 0.f;
+        const LightSample& ls = *sampled;
         EXPECT_TRUE(ls.delta);
         return ls.radiance.x * d * d / 10.f;  // attenuation alone
     };
@@ -365,9 +368,10 @@ TEST(LightIrradiance, SpotConeAndBlend) {
     }
     // Blend 0: a hard edge, no division by zero.
     const LightDesc hard = spot_light(0.f, half, 0.f);
-    LightSample ls;
     const Vec3 inside = hard.position + Vec3(std::sin(0.49f), 0.f, -std::cos(0.49f));
-    ASSERT_TRUE(sample_light(hard, {inside, Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}, ls));
+    const std::optional<LightSample> sampled = sample_light(hard, {inside, Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f});
+    ASSERT_TRUE(sampled.has_value());
+    const LightSample& ls = *sampled;
     EXPECT_NEAR(ls.radiance.x, 10.f, 1e-4f);
 }
 
@@ -417,8 +421,7 @@ TEST(FinalizeLight, RejectsUnusableLights) {
     t.axis_v = Vec3(2.f, 0.f, 0.f);
     EXPECT_FALSE(finalize_light(t)) << "zero-area triangle";
 
-    LightSample ls;
-    EXPECT_FALSE(sample_light(t, {Vec3(0.f, 0.f, 1.f), Vec3(0.f, 0.f, -1.f)}, Vec2{0.5f, 0.5f}, ls));
+    EXPECT_FALSE(sample_light(t, {Vec3(0.f, 0.f, 1.f), Vec3(0.f, 0.f, -1.f)}, Vec2{0.5f, 0.5f}).has_value());
     EXPECT_EQ(light_pdf_sa(t, {Vec3(0.f), Vec3(0.f)}, Vec3(0.f, 0.f, 1.f), 1.f), 0.f);
 }
 
@@ -440,8 +443,9 @@ TEST(FinalizeLight, SanitisesWhatItKeeps) {
     l.emission = Vec3(1e30f);
     ASSERT_TRUE(finalize_light(l));
     EXPECT_TRUE(is_finite(l.radiance));
-    LightSample ls;
-    ASSERT_TRUE(sample_light(l, {Vec3(0.f, 0.f, -1.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}, ls));
+    const std::optional<LightSample> sampled = sample_light(l, {Vec3(0.f, 0.f, -1.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f});
+    ASSERT_TRUE(sampled.has_value());
+    const LightSample& ls = *sampled;
     EXPECT_TRUE(is_finite(ls.radiance) && is_finite(ls.pdf_sa));
 
     // Sun: NaN angle = delta; angle above pi/2 clamped.
@@ -477,11 +481,11 @@ TEST(FinalizeLight, RadiusWhoseAreaUnderflowsBehavesAsDelta) {
         l.radius = 1e-30f;
         l.soft_falloff = soft;
         ASSERT_TRUE(finalize_light(l));
-        LightSample ls;
-        const bool ok = sample_light(l, {Vec3(0.f, 0.f, -2.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}, ls);
-        EXPECT_TRUE(ok) << "soft_falloff " << soft << ": the light produced no sample";
-        if (ok) {
-            EXPECT_NEAR(ls.radiance.x * dot(Vec3(0.f, 0.f, 1.f), ls.wi) / ls.pdf_sa, 5.f / 4.f, 1e-4f);
+        const std::optional<LightSample> ls =
+            sample_light(l, {Vec3(0.f, 0.f, -2.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f});
+        EXPECT_TRUE(ls.has_value()) << "soft_falloff " << soft << ": the light produced no sample";
+        if (ls) {
+            EXPECT_NEAR(ls->radiance.x * dot(Vec3(0.f, 0.f, 1.f), ls->wi) / ls->pdf_sa, 5.f / 4.f, 1e-4f);
         }
     }
 }

@@ -20,8 +20,9 @@ TEST(LightSampling, PdfOfSampledDirectionMatchesLightPdf) {
         for (int r = 0; r < 30; ++r) {
             const LightSampleContext ctx = random_receiver(k, rng);
             for (int s = 0; s < 400; ++s) {
-                LightSample ls;
-                if (!sample_light(k.light, ctx, rng.uniform2(), ls)) continue;
+                const std::optional<LightSample> sampled = sample_light(k.light, ctx, rng.uniform2());
+                if (!sampled) continue;
+                const LightSample& ls = *sampled;
                 ++samples;
                 ASSERT_FALSE(ls.delta) << k.name;
                 ASSERT_NEAR(length(ls.wi), 1.f, 1e-5f) << k.name;
@@ -48,8 +49,9 @@ TEST(LightSampling, RayAlongSampledDirectionHitsTheLightAtDist) {
         for (int r = 0; r < 30; ++r) {
             const LightSampleContext ctx = random_receiver(k, rng);
             for (int s = 0; s < 200; ++s) {
-                LightSample ls;
-                if (!sample_light(k.light, ctx, rng.uniform2(), ls)) continue;
+                const std::optional<LightSample> sampled = sample_light(k.light, ctx, rng.uniform2());
+                if (!sampled) continue;
+                const LightSample& ls = *sampled;
                 const float t = intersect_light(k.light, ctx.p, ls.wi, 0.f, k_infinity);
                 if (!(std::fabs(t - ls.dist) <= 1e-3f * ls.dist)) {
                     if (++misses <= 3) ADD_FAILURE() << k.name << ": dist " << ls.dist << " but intersect_light " << t;
@@ -74,8 +76,9 @@ TEST(LightSampling, ShearedRectAndDiskAreIntersectedWhereTheyAreSampled) {
         Rng rng(7, 8, 9);
         int misses = 0, n = 0;
         for (int s = 0; s < 2000; ++s) {
-            LightSample ls;
-            if (!sample_light(l, ctx, rng.uniform2(), ls)) continue;
+            const std::optional<LightSample> sampled = sample_light(l, ctx, rng.uniform2());
+            if (!sampled) continue;
+            const LightSample& ls = *sampled;
             ++n;
             const float t = intersect_light(l, ctx.p, ls.wi, 0.f, k_infinity);
             if (!(std::fabs(t - ls.dist) <= 1e-3f * ls.dist)) ++misses;
@@ -106,8 +109,7 @@ TEST(LightSampling, SolidAnglePdfIntegratesToTheSampleRate) {
             int ok = 0;
             Rng srng(7, uint64_t(r), 9);
             for (int i = 0; i < n; ++i) {
-                LightSample ls;
-                ok += sample_light(k.light, ctx, srng.uniform2(), ls) ? 1 : 0;
+                ok += sample_light(k.light, ctx, srng.uniform2()).has_value() ? 1 : 0;
             }
             const double rate = double(ok) / n;
             const bool windowed = k.light.spread_norm > 0.f;
@@ -128,8 +130,9 @@ void expect_directions_follow_pdf(const Config& k, uint64_t& seed) {
         const test::Chi2Outcome res = test::spherical_chi2(
             g,
             [&](Rng& rr, Vec3& d) {
-                LightSample ls;
-                if (!sample_light(k.light, ctx, rr.uniform2(), ls)) return false;
+                const std::optional<LightSample> sampled = sample_light(k.light, ctx, rr.uniform2());
+                if (!sampled) return false;
+                const LightSample& ls = *sampled;
                 d = ls.wi;
                 return true;
             },
@@ -168,9 +171,10 @@ TEST(LightSampling, ReceiverOnOrInsideTheLightIsRejectedNotNaN) {
             pts.push_back(k.centre + Vec3(0.f, 0.f, 0.5f * k.light.radius));
         for (const Vec3& p : pts) {
             for (int s = 0; s < 200; ++s) {
-                LightSample ls;
                 const LightSampleContext ctx{p, Vec3(0.f, 0.f, 1.f)};
-                if (!sample_light(k.light, ctx, rng.uniform2(), ls)) continue;
+                const std::optional<LightSample> sampled = sample_light(k.light, ctx, rng.uniform2());
+                if (!sampled) continue;
+                const LightSample& ls = *sampled;
                 ASSERT_TRUE(is_finite(ls.pdf_sa) && ls.pdf_sa > 0.f) << k.name;
                 ASSERT_TRUE(is_finite(ls.radiance) && is_finite(ls.wi)) << k.name;
                 ASSERT_TRUE(is_finite(ls.dist)) << k.name;
@@ -179,8 +183,7 @@ TEST(LightSampling, ReceiverOnOrInsideTheLightIsRejectedNotNaN) {
     }
     // Delta point light at the receiver.
     const LightDesc l = point_light(0.f, false, Vec3(1.f, 2.f, 3.f));
-    LightSample ls;
-    EXPECT_FALSE(sample_light(l, {Vec3(1.f, 2.f, 3.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}, ls));
+    EXPECT_FALSE(sample_light(l, {Vec3(1.f, 2.f, 3.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f}).has_value());
 }
 
 // ---- receivers inside a light's radius (Cycles: lit from inside) -----------------------------------
@@ -198,8 +201,9 @@ TEST(LightSampling, InsideTheRadiusSampleHitPdfAndInverseAgree) {
                 int ok = 0;
                 for (int s = 0; s < 300; ++s) {
                     const Vec2 u = rng.uniform2();
-                    LightSample ls;
-                    if (!sample_light(l, ctx, u, ls)) continue;
+                    const std::optional<LightSample> sampled = sample_light(l, ctx, u);
+                    if (!sampled) continue;
+                    const LightSample& ls = *sampled;
                     ++ok;
                     const float t = intersect_light(l, p, ls.wi, 0.f, 3e38f);
                     ASSERT_GT(t, 0.f) << "soft=" << soft;
@@ -207,8 +211,9 @@ TEST(LightSampling, InsideTheRadiusSampleHitPdfAndInverseAgree) {
                     EXPECT_NEAR(light_pdf_sa(l, ctx, ls.wi, t), ls.pdf_sa, 1e-3f * ls.pdf_sa) << "soft=" << soft;
                     Vec2 uv;
                     ASSERT_TRUE(light_invert(l, ctx, ls.wi, p + ls.wi * t, Vec2{0.f, 0.f}, uv)) << "soft=" << soft;
-                    LightSample back;
-                    ASSERT_TRUE(sample_light(l, ctx, uv, back));
+                    const std::optional<LightSample> sampled_back = sample_light(l, ctx, uv);
+                    ASSERT_TRUE(sampled_back.has_value());
+                    const LightSample& back = *sampled_back;
                     EXPECT_GT(dot(back.wi, ls.wi), 0.9999f) << "soft=" << soft;
                 }
                 // The centre itself has no disk orientation for the soft light; elsewhere most samples land.
@@ -227,8 +232,9 @@ TEST(LightSampling, InsideASphereLightIrradianceIsPiL) {
     double e = 0.0;
     const int n = 20000;
     for (int s = 0; s < n; ++s) {
-        LightSample ls;
-        if (!sample_light(l, ctx, rng.uniform2(), ls)) continue;
+        const std::optional<LightSample> sampled = sample_light(l, ctx, rng.uniform2());
+        if (!sampled) continue;
+        const LightSample& ls = *sampled;
         e += double(ls.radiance.x) * std::max(0.f, dot(ls.wi, ctx.n)) / double(ls.pdf_sa);
     }
     EXPECT_NEAR(e / n, k_pi * l.radiance.x, 1e-3 * k_pi * l.radiance.x);

@@ -159,8 +159,9 @@ TEST(LightTree, ZeroPmfLightsContributeNothing) {
             ++zero;
             Rng rng(10, i, uint64_t(zero));
             for (int k = 0; k < 256; ++k) {
-                LightSample ls;
-                if (!sample_light(lights[i], ctx, rng.uniform2(), ls)) continue;
+                const std::optional<LightSample> sampled = sample_light(lights[i], ctx, rng.uniform2());
+                if (!sampled) continue;
+                const LightSample& ls = *sampled;
                 const bool reaches = !is_black(ls.radiance) && dot(ls.wi, ctx.n) > 0.f;
                 ASSERT_FALSE(reaches) << "light " << i << " type " << int(lights[i].type) << " has pmf 0 but reaches";
             }
