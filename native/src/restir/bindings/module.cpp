@@ -310,6 +310,9 @@ NB_MODULE(_restir_native, m) {
     nb::enum_<LightSelection>(m, "LightSelection")
         .value("POWER", LightSelection::Power)
         .value("TREE", LightSelection::Tree);
+    nb::enum_<SampleSequence>(m, "SampleSequence")
+        .value("INDEPENDENT", SampleSequence::Independent)
+        .value("SOBOL_BURLEY", SampleSequence::SobolBurley);
     nb::class_<ReferenceParams>(m, "ReferenceParams")
         .def(nb::init<>())
         .def_rw("seed", &ReferenceParams::seed, "Seed of every random stream")
@@ -320,7 +323,9 @@ NB_MODULE(_restir_native, m) {
         .def_rw("clamp", &ReferenceParams::clamp, "Per-sample radiance clamp, 0 = off")
         .def_rw("use_light_sampling", &ReferenceParams::use_light_sampling, "Next-event estimation on/off")
         .def_rw("use_bsdf_sampling", &ReferenceParams::use_bsdf_sampling, "BSDF sampling on/off")
-        .def_rw("light_selection", &ReferenceParams::light_selection, "Light selection: POWER (default) or TREE (light tree)");
+        .def_rw("light_selection", &ReferenceParams::light_selection, "Light selection: POWER (default) or TREE (light tree)")
+        .def_rw("sequence", &ReferenceParams::sequence,
+                "Random numbers of NEE and BSDF sampling: INDEPENDENT (default) or SOBOL_BURLEY");
 
     nb::enum_<LightPass>(m, "LightPass", "Blender's light passes (Cycles' names), direct light only")
         .value("EMISSION", LightPass::Emission)

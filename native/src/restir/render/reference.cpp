@@ -9,6 +9,7 @@
 #include "restir/core/parallel.h"
 #include "restir/core/rng.h"
 #include "restir/core/sanitize.h"
+#include "restir/core/sobol.h"
 #include "restir/render/surface.h"
 #include "restir/scene/bsdf.h"
 #include "restir/scene/light.h"
@@ -53,7 +54,26 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         if (g >= 0 && uint32_t(g) < n_groups) groups[g] += v;
     };
     const uint64_t pixel = uint64_t(y) * m_film.width() + x;
-    Rng rng(m_params.seed, pixel, sample);
+    // Light selection, light point and BSDF direction: independent streams, or (sequence =
+    // SobolBurley) two Owen-scrambled 4D Sobol sets (core/sobol.h, Cycles' Sobol-Burley),
+    // stratified over the pixel's samples as Cycles' are, independent between pixels and sets.
+    std::array<float, 4> u_nee, u_bs;
+    if (m_params.sequence == SampleSequence::SobolBurley) {
+        const uint32_t px_seed = hash_combine(hash_u32(m_params.seed), hash_combine(uint32_t(pixel), uint32_t(pixel >> 32)));
+        u_nee = sobol_burley4(sample, hash_combine(px_seed, 0x6e6565u));
+        u_bs = sobol_burley4(sample, hash_combine(px_seed, 0x627364u));
+    } else {
+        // The order of the independent draws is that of the images before the Sobol option.
+        Rng rng(m_params.seed, pixel, sample);
+        u_nee[0] = rng.uniform();
+        u_nee[1] = rng.uniform();
+        u_nee[2] = rng.uniform();
+        u_nee[3] = rng.uniform();
+        u_bs[2] = rng.uniform();
+        u_bs[0] = rng.uniform();
+        u_bs[1] = rng.uniform();
+        u_bs[3] = 0.f;
+    }
     PixelSample out;
     out.alpha = 1.f;
 
@@ -131,9 +151,9 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     const DiscreteDistribution& dist = scene.light_distribution();
 
     // ---- Next-event estimation -------------------------------------------------------------
-    const float u_sel = rng.uniform();
-    const float u_sel_accept = rng.uniform();
-    const Vec2 u_light = rng.uniform2();
+    const float u_sel = u_nee[0];
+    const float u_sel_accept = u_nee[1];
+    const Vec2 u_light{u_nee[2], u_nee[3]};
     // The selection pmf of the strategy in use, for the MIS weights of both techniques.
     const LightTree* tree = m_tree.get();
     auto selection_pmf = [&](uint32_t li) { return tree ? tree->pmf(ctx, li) : dist.pmf(li); };
@@ -177,7 +197,8 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     }
 
     // ---- BSDF sampling ---------------------------------------------------------------------
-    const Vec3 u_bsdf{rng.uniform(), rng.uniform(), rng.uniform()};  // braces: left-to-right order
+    // Lobe choice from the third dimension, the direction from the first two (the (0,2) pair).
+    const Vec3 u_bsdf{u_bs[2], u_bs[0], u_bs[1]};
     const std::optional<BsdfSample> bsdf_sample = m_params.use_bsdf_sampling ? bsdf.sample(u_bsdf) : std::nullopt;
     if (bsdf_sample) {
         const BsdfSample& bs = *bsdf_sample;

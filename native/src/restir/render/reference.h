@@ -23,6 +23,13 @@ enum class LightSelection : uint32_t {
     Tree = 1,   // light tree: power, distance and orientation for this receiver
 };
 
+// Where a pixel's samples take the random numbers of light selection, light point and BSDF
+// direction from.
+enum class SampleSequence : uint32_t {
+    Independent = 0,  // a PCG stream per pixel sample
+    SobolBurley = 1,  // two Owen-scrambled 4D Sobol sets per pixel (core/sobol.h), Cycles' sampler
+};
+
 struct ReferenceParams {
     // Seed of every random stream; the image is a function of (scene, params, sample range).
     uint32_t seed = 0;
@@ -43,6 +50,12 @@ struct ReferenceParams {
     // selection fails (a near dim light among far bright ones) but loses at equal time on the
     // standard and many-light scenes (docs/light-tree.md has the measurements).
     LightSelection light_selection = LightSelection::Power;
+    // Random numbers of NEE and BSDF sampling. Independent by default. Sobol-Burley had 21-27 %
+    // less error at 16 spp (park, Cornell box; 2026-12-25) and a variance 0.59x (128 spp) to
+    // 0.37x (512 spp) on a plate under five lights, but it makes the vs-Cycles tests sharp enough
+    // to fail on two differences of 0.2-0.5 % from Cycles that the independent streams' noise
+    // hides (docs/testing.md, Reference sampler); those come first.
+    SampleSequence sequence = SampleSequence::Independent;
 };
 
 ReferenceParams default_reference_params();
