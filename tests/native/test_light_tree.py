@@ -166,18 +166,23 @@ def test_dim_room_light_among_bright_outside_emitters():
     assert rel_mse(tree) < 0.02 * rel_mse(power), (rel_mse(tree), rel_mse(power))
 
 
+def assert_same_image(a, b):
+    """Two sets of independent batches [K, H, W] estimate the same image: per block (Z_MAX) and in
+    the image mean, judged by their own spread (per-seed means scatter by 5-6 %: a fixed 2 %
+    tolerance was a one-sigma test at 12 seeds)."""
+    z, _, m_b = block_z(a, b)
+    assert m_b.min() > 0.0
+    assert np.abs(z).max() < Z_MAX, (np.abs(z).max(), np.argmax(np.abs(z)))
+    ma, mb = a.mean((1, 2)), b.mean((1, 2))
+    z_mean = (ma.mean() - mb.mean()) / math.sqrt(ma.var(ddof=1) / ma.size + mb.var(ddof=1) / mb.size)
+    assert abs(z_mean) < 4.0, (z_mean, ma.mean(), mb.mean())
+
+
 def test_tree_and_power_selection_converge_to_the_same_image():
     s = mixed_scene()
     tree = render_batches(s, range(200, 248), 16, light_selection=TREE)
     power = render_batches(s, range(300, 348), 16, light_selection=POWER)
-    z, m_tree, m_power = block_z(tree, power)
-    assert m_power.min() > 0.0
-    assert np.abs(z).max() < Z_MAX, (np.abs(z).max(), np.argmax(np.abs(z)))
-    # The image means by their own spread (per-seed means scatter by 5-6 %: a fixed 2 % tolerance
-    # was a one-sigma test at 12 seeds).
-    a, b = tree.mean((1, 2)), power.mean((1, 2))
-    z_mean = (a.mean() - b.mean()) / math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
-    assert abs(z_mean) < 4.0, (z_mean, a.mean(), b.mean())
+    assert_same_image(tree, power)
 
 
 def test_tree_pmf_in_mis_weights():

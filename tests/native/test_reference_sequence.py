@@ -1,19 +1,17 @@
 """Reference integrator with Sobol-Burley random numbers (ReferenceParams.sequence, core/sobol.h).
 
-- Unbiased: it converges to the image of the independent streams (z-test per block over seeds,
+- Unbiased: it converges to the image of the independent streams (z-tests per block and of the mean,
   on the scene with every light type, a glossy floor, a sun and a world).
 - Less noise at equal samples: the per-pixel variance over seeds is well below the independent
   streams' (stratified light selection, light points and BSDF directions).
 - Deterministic: the same seed gives the same image for any thread count.
 - The default stays the independent streams.
 """
-import math
-
 import numpy as np
 
 import _restir_native as rn
 from _native_scene import add_mesh, material, params
-from test_light_tree import W, H, Z_MAX, block_z, camera, mixed_scene, render_batches, sphere_light
+from test_light_tree import W, H, assert_same_image, camera, mixed_scene, render_batches, sphere_light
 
 SOBOL, INDEPENDENT = rn.SampleSequence.SOBOL_BURLEY, rn.SampleSequence.INDEPENDENT
 
@@ -45,16 +43,11 @@ def test_default_is_the_independent_streams():
     assert rn.ReferenceParams().sequence == INDEPENDENT
 
 
-def test_sobol_burley_converges_to_the_independent_image_with_less_noise():
+def test_sobol_burley_converges_to_the_independent_image():
     s = mixed_scene()
     sob = render_batches(s, range(400, 432), 32, sequence=SOBOL)
     ind = render_batches(s, range(500, 532), 32, sequence=INDEPENDENT)
-    z, m_sob, m_ind = block_z(sob, ind)
-    assert m_ind.min() > 0.0
-    assert np.abs(z).max() < Z_MAX, (np.abs(z).max(), np.argmax(np.abs(z)))
-    a, b = sob.mean((1, 2)), ind.mean((1, 2))
-    z_mean = (a.mean() - b.mean()) / math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
-    assert abs(z_mean) < 4.0, (z_mean, a.mean(), b.mean())
+    assert_same_image(sob, ind)
     # Here the noise of visibility and of the pixel filter over edges dominates, which the sequence
     # does not stratify (measured 2026-12-25: variance 0.98x / 0.93x / 0.86x of the independent
     # streams' at 8 / 32 / 128 spp). Where the sampled numbers decide the noise it falls steeply:
@@ -64,8 +57,7 @@ def test_sobol_burley_has_less_noise_where_the_sampled_numbers_decide_it():
     s = plate_scene()
     sob = render_batches(s, range(600, 616), 128, sequence=SOBOL)
     ind = render_batches(s, range(700, 716), 128, sequence=INDEPENDENT)
-    z, _, _ = block_z(sob, ind)
-    assert np.abs(z).max() < Z_MAX, np.abs(z).max()
+    assert_same_image(sob, ind)
     ratio = sob.var(0, ddof=1).sum() / ind.var(0, ddof=1).sum()
     # Measured 2026-12-25 (16 seeds): 0.97 / 0.80 / 0.59 / 0.37 at 1 / 32 / 128 / 512 spp: the
     # stratification pays as the samples grow (one sample of a random scramble is uniform).
