@@ -360,21 +360,21 @@ void EnvironmentMap::locate(Vec3 m, uint32_t* cx, uint32_t* cy, float* fx, float
     *fy = float(std::min(std::max((z - za) / (zb - za), 0.0), 0.99999994));
 }
 
-bool EnvironmentMap::sample(Vec2 u, Vec3* w, float* pdf_sa) const {
-    if (!(m_weight_sum > 0)) return false;
+std::optional<EnvironmentSample> EnvironmentMap::sample(Vec2 u) const {
+    if (!(m_weight_sum > 0)) return std::nullopt;
     const double uy = std::min(std::max(double(u.y), 0.0), 0.99999994);
     const double ux = std::min(std::max(double(u.x), 0.0), 0.99999994);
     // Row: marg[j] <= uy < marg[j + 1] (zero-probability rows have marg[j] == marg[j + 1]).
     const auto itr = std::upper_bound(m_marg_cdf.begin(), m_marg_cdf.end(), uy);
     uint32_t j = uint32_t(std::min<ptrdiff_t>(std::max<ptrdiff_t>(itr - m_marg_cdf.begin() - 1, 0), m_cy - 1));
     const double m0 = m_marg_cdf[j], m1 = m_marg_cdf[j + 1];
-    if (!(m1 > m0)) return false;
+    if (!(m1 > m0)) return std::nullopt;
     const double fy = std::min(std::max((uy - m0) / (m1 - m0), 0.0), 0.99999994);
     const double* cdf = &m_cond_cdf[uint64_t(j) * (m_cx + 1)];
     const double* itc = std::upper_bound(cdf, cdf + m_cx + 1, ux);
     uint32_t i = uint32_t(std::min<ptrdiff_t>(std::max<ptrdiff_t>(itc - cdf - 1, 0), m_cx - 1));
     const double c0 = cdf[i], c1 = cdf[i + 1];
-    if (!(c1 > c0)) return false;
+    if (!(c1 > c0)) return std::nullopt;
     const double fx = std::min(std::max((ux - c0) / (c1 - c0), 0.0), 0.99999994);
     // Uniform in phi and cos(theta) within the cell.
     const double za = row_z(j, m_cy), zb = row_z(j + 1, m_cy);
@@ -382,9 +382,9 @@ bool EnvironmentMap::sample(Vec2 u, Vec3* w, float* pdf_sa) const {
     const double phi = k_pi_d * (1.0 - 2.0 * (double(i) + fx) / double(m_cx));
     const double st = std::sqrt(std::max(0.0, 1.0 - z * z));
     const Vec3 m(float(st * std::cos(phi)), float(st * std::sin(phi)), float(z));
-    *w = safe_normalize(to_world(m));
-    *pdf_sa = cell_pdf_sa(i, j);
-    return *pdf_sa > 0.f;
+    const EnvironmentSample out{safe_normalize(to_world(m)), cell_pdf_sa(i, j)};
+    if (!(out.pdf_sa > 0.f)) return std::nullopt;
+    return out;
 }
 
 float EnvironmentMap::pdf_sa(Vec3 w) const {

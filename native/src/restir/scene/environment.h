@@ -34,6 +34,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,12 @@ enum class EnvProjection : uint32_t { Equirectangular = 0, MirrorBall = 1 };
 enum class EnvInterpolation : uint32_t { Closest = 0, Linear = 1 };
 // How stored pixel values become scene-linear radiance.
 enum class EnvTransfer : uint32_t { Linear = 0, Srgb = 1 };
+
+// A direction drawn from the map and its solid-angle density.
+struct EnvironmentSample {
+    Vec3 w;        // unit world direction
+    float pdf_sa;  // > 0
+};
 
 struct EnvironmentMapDesc {
     uint32_t width = 0, height = 0;
@@ -75,8 +82,9 @@ class EnvironmentMap {
 
     // Map radiance in world direction w (unit), before the light's emission scale.
     Vec3 eval(Vec3 w) const;
-    // Samples a unit world direction; false if u falls outside the support (never for u in [0,1)^2).
-    bool sample(Vec2 u, Vec3* w, float* pdf_sa) const;
+    // Samples a unit world direction; nothing if u falls outside the support (never for u in
+    // [0,1)^2).
+    std::optional<EnvironmentSample> sample(Vec2 u) const;
     // Solid-angle density of sample() at world direction w (unit).
     float pdf_sa(Vec3 w) const;
     // The u that sample() maps to w; false where pdf_sa(w) == 0.

@@ -199,12 +199,12 @@ test::Chi2Outcome aligned_chi2(const EnvironmentMap& m, uint64_t n, uint64_t see
     }
     Rng rng(seed, 1, 2);
     for (uint64_t k = 0; k < n; ++k) {
-        Vec3 w;
-        float pdf;
-        if (!m.sample(rng.uniform2(), &w, &pdf)) {
+        const std::optional<EnvironmentSample> es = m.sample(rng.uniform2());
+        if (!es) {
             observed.back() += 1.0;
             continue;
         }
+        const Vec3 w = es->w;
         double u = 0.5 - std::atan2(double(w.y), double(w.x)) / (2.0 * k_pi_d);
         u -= std::floor(u);
         const uint32_t i = std::min(uint32_t(u * bx), bx - 1);
@@ -256,8 +256,9 @@ TEST(EnvironmentMapChi2, RotatedMapAndOneTexelOnASphericalGrid) {
         const test::Chi2Outcome r = test::spherical_chi2(
             g,
             [&](Rng& rng, Vec3& d) {
-                float pdf;
-                return c.m->sample(rng.uniform2(), &d, &pdf);
+                const std::optional<EnvironmentSample> es = c.m->sample(rng.uniform2());
+                if (es) d = es->w;
+                return es.has_value();
             },
             [&](Vec3 w) { return double(c.m->pdf_sa(w)); }, n, ++seed, nullptr, 5e-5 * double(n));
         EXPECT_TRUE(r.pass) << c.name << ": " << r.message;
@@ -277,18 +278,18 @@ TEST(EnvironmentMap, SamplePdfAndInverseAgree) {
         const int n = 20000;
         for (int k = 0; k < n; ++k) {
             const Vec2 u = rng.uniform2();
-            Vec3 w;
-            float pdf;
-            ASSERT_TRUE(m->sample(u, &w, &pdf));
+            const std::optional<EnvironmentSample> es = m->sample(u);
+            ASSERT_TRUE(es.has_value());
+            const Vec3 w = es->w;
+            const float pdf = es->pdf_sa;
             ASSERT_TRUE(is_finite(w) && std::fabs(length(w) - 1.f) < 1e-5f);
             if (std::fabs(m->pdf_sa(w) - pdf) > 1e-4f * pdf) ++pdf_mismatch;
             Vec2 u2;
             ASSERT_TRUE(m->invert(w, &u2));
             if (std::fabs(u2.x - u.x) > 1e-4f || std::fabs(u2.y - u.y) > 1e-4f) ++uv_mismatch;
-            Vec3 w2;
-            float pdf2;
-            ASSERT_TRUE(m->sample(u2, &w2, &pdf2));
-            if (length(w2 - w) > 1e-3f) ++dir_mismatch;
+            const std::optional<EnvironmentSample> back = m->sample(u2);
+            ASSERT_TRUE(back.has_value());
+            if (length(back->w - w) > 1e-3f) ++dir_mismatch;
         }
         // A sample exactly on a cell edge may be located in the neighbour: rare.
         EXPECT_LE(pdf_mismatch, n / 1000);
@@ -325,10 +326,10 @@ TEST(EnvironmentMap, LargeMapsSampleOnBlocksOfTexels) {
     Rng rng(3, 3, 3);
     int hits = 0;
     for (int k = 0; k < 20000; ++k) {
-        Vec3 w;
-        float pdf;
-        ASSERT_TRUE(m->sample(rng.uniform2(), &w, &pdf));
-        ASSERT_NEAR(m->pdf_sa(w), pdf, 1e-3f * pdf);
+        const std::optional<EnvironmentSample> es = m->sample(rng.uniform2());
+        ASSERT_TRUE(es.has_value());
+        const Vec3 w = es->w;
+        ASSERT_NEAR(m->pdf_sa(w), es->pdf_sa, 1e-3f * es->pdf_sa);
         if (max_comp(m->eval(w)) > 100.f) ++hits;
     }
     // The blob holds 93 % of the power (100 texels of 2.1e-6 sr at 1e5 against 0.1 x 4 pi):
@@ -473,9 +474,7 @@ TEST(EnvironmentMapBadInput, ZeroMapDisablesTheWorldLight) {
     const auto m = build(Image(8, 4, Vec3(0.f)));
     ASSERT_TRUE(m);
     EXPECT_EQ(m->weight_sum(), 0.0);
-    Vec3 w;
-    float pdf;
-    EXPECT_FALSE(m->sample({0.5f, 0.5f}, &w, &pdf));
+    EXPECT_FALSE(m->sample({0.5f, 0.5f}).has_value());
     EXPECT_EQ(m->pdf_sa(Vec3(0, 0, 1)), 0.f);
     LightDesc l = world_with(m.get());
     EXPECT_FALSE(finalize_light(l));
@@ -499,10 +498,9 @@ TEST(EnvironmentMapBadInput, EmptyMapsAndBadRotations) {
         EXPECT_TRUE(u.x >= 0.f && u.x < 1.f && u.y >= 0.f && u.y < 1.f);
     }
     for (Vec2 u : {Vec2{0.f, 0.f}, Vec2{0.99999994f, 0.99999994f}, Vec2{0.5f, 0.f}}) {
-        Vec3 w;
-        float pdf;
-        ASSERT_TRUE(m->sample(u, &w, &pdf));
-        EXPECT_TRUE(is_finite(w) && std::isfinite(pdf));
+        const std::optional<EnvironmentSample> es = m->sample(u);
+        ASSERT_TRUE(es.has_value());
+        EXPECT_TRUE(is_finite(es->w) && std::isfinite(es->pdf_sa));
     }
 }
 

@@ -368,7 +368,10 @@ bool sample_light_into(const LightDesc& l, const LightSampleContext& ctx, Vec2 u
         case LightType::World: {
             if (l.env) {
                 // Importance-sampled map: the direction does not depend on the receiver.
-                if (!l.env->sample(u, &out.wi, &out.pdf_sa)) return false;
+                const std::optional<EnvironmentSample> es = l.env->sample(u);
+                if (!es) return false;
+                out.wi = es->w;
+                out.pdf_sa = es->pdf_sa;
                 out.dist = k_infinity;
                 out.position = ctx.p + out.wi * 1e10f;
                 out.radiance = l.radiance * l.env->eval(out.wi);
