@@ -425,6 +425,18 @@ def mat_principled_multi_ggx():
     return _material_scene(lambda: _rough_principled("MULTI_GGX"))
 
 
+@scene("mat_principled_metal_colour", spp=32, tags=("material", "principled"))
+def mat_principled_metal_colour():
+    """Rough (0.8) Multiscatter GGX metals of saturated colours: gold-like, copper-like, blue. The
+    bounces between microfacets multiply the colour, so Cycles' energy compensation is per channel
+    (F_ms from each channel's average Fresnel); a compensation from the Fresnel's luminance was
+    25-30 % bright in the weak channels."""
+    return _material_scene(lambda: [
+        mat_principled("Gold", base=(0.95, 0.65, 0.2), roughness=0.8, metallic=1.0),
+        mat_principled("Copper", base=(0.9, 0.45, 0.3), roughness=0.6, metallic=1.0),
+        mat_principled("BlueMetal", base=(0.2, 0.35, 0.9), roughness=0.9, metallic=1.0)])
+
+
 @scene("mat_principled_ggx_furnace", spp=64, tags=("material", "principled"))
 def mat_principled_ggx_furnace():
     """White furnace (white world, no lights): white GGX dielectrics r1.0 and r0.6 seen from

@@ -347,6 +347,7 @@ void Bsdf::init_weights() {
     const MaterialDesc& d = m_mat->desc;
     m_w_dielectric = 0.f;
     m_w_metal = 0.f;
+    m_metal_comp = Vec3(1.f);
     if (d.kind == MaterialKind::Diffuse) {
         m_w_diffuse = m_base;
         m_p_diffuse = 1.f;
@@ -394,10 +395,19 @@ void Bsdf::init_weights() {
     float e_diel;  // albedo that darkens the diffuse base (Cycles' layering weight)
     if (d.microfacet == MicrofacetModel::MultiGGX) {
         const float comp_diel = 1.f + m_mat->dielectric_fresnel_avg * luminance(d.specular_tint) * (1.f - e) / e;
-        const float comp_metal = 1.f + luminance(f_metal_avg) * (1.f - e) / e;
+        // Metal: Cycles' microfacet_ggx_preserve_energy per channel, 1 + F_ms (1 - E) / E with
+        // F_ms = F_avg E_avg / (1 - F_avg (1 - E_avg)) (Kulla & Conty 2017): the bounces between
+        // microfacets multiply the colour, so a coloured metal comes out more saturated. (A scalar
+        // 1 + lum(F_avg) (1 - E) / E was up to 6 % bright in the blue of a (0.9, 0.9, 0.85) metal.)
+        const float e_avg = glossy_e_avg();
+        auto comp_metal = [&](float f) {
+            const float f_ms = f * e_avg / std::max(1.f - f * (1.f - e_avg), 1e-6f);
+            return 1.f + f_ms * (1.f - e) / e;
+        };
+        m_metal_comp = Vec3(comp_metal(f_metal_avg.x), comp_metal(f_metal_avg.y), comp_metal(f_metal_avg.z));
         e_diel = e_diel_ss * comp_diel;
         m_w_dielectric = (1.f - m_metallic) * comp_diel;
-        m_w_metal = m_metallic * comp_metal;
+        m_w_metal = m_metallic;
     } else {
         // GGX: the lobes lose the compensation, but Cycles still darkens the diffuse base by its
         // albedo table for an energy-preserving lobe (bsdf_microfacet_estimate_albedo: the same
@@ -409,7 +419,7 @@ void Bsdf::init_weights() {
         m_w_metal = m_metallic;
     }
     m_w_diffuse = m_base * ((1.f - m_metallic) * std::max(0.f, 1.f - e_diel));
-    const float spec_est = e_diel_ss * m_w_dielectric + m_w_metal * luminance(f_metal_avg) * m_e_ggx;
+    const float spec_est = e_diel_ss * m_w_dielectric + m_w_metal * luminance(f_metal_avg * m_metal_comp) * m_e_ggx;
     const float diff_est = luminance(m_w_diffuse);
     const float tot = spec_est + diff_est;
     if (!(tot > 0.f)) return;
@@ -492,7 +502,7 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
             Vec3 s = m_w_glossy;  // zero unless a Glossy node
             if (m_w_dielectric > 0.f)
                 s += d.specular_tint * (fresnel_dielectric(woh, m_mat->eta) * m_w_dielectric);
-            if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, m_base, d.specular_tint) * m_w_metal;
+            if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, m_base, d.specular_tint) * m_metal_comp * m_w_metal;
             r.specular = s * spec;
         }
     }
@@ -556,7 +566,7 @@ Vec3 Bsdf::glossy_albedo() const {
     const MaterialDesc& d = m_mat->desc;
     if (!m_mat->has_bsdf || !m_valid || d.kind == MaterialKind::Diffuse) return Vec3(0.f);
     if (has_glossy_node(d.kind)) return m_w_glossy * m_e_ggx;
-    return d.specular_tint * (m_e_diel * m_w_dielectric) + m_base * (m_w_metal * m_e_ggx);
+    return d.specular_tint * (m_e_diel * m_w_dielectric) + m_base * m_metal_comp * (m_w_metal * m_e_ggx);
 }
 
 }  // namespace restir

@@ -183,7 +183,8 @@ class Bsdf {
     // Lobe weights at this wo.
     Vec3 m_w_diffuse;     // base_color * (1 - metallic) * (1 - E_dielectric(wo))
     float m_w_dielectric = 0.f;  // (1 - metallic) * energy compensation
-    float m_w_metal = 0.f;       // metallic * energy compensation
+    float m_w_metal = 0.f;       // metallic
+    Vec3 m_metal_comp{1.f};      // the metal lobe's multiscatter compensation per channel
     float m_p_diffuse = 0.f;     // probability of sampling the diffuse lobe
     Vec3 m_target_w{1.f, 1.f, 1.f};  // target_weights()
     Vec3 m_w_glossy{0.f};  // Glossy, DiffuseGlossy: (weight *) colour * energy compensation, per channel
