@@ -429,8 +429,8 @@ def mat_principled_multi_ggx():
 def mat_principled_metal_colour():
     """Rough (0.8) Multiscatter GGX metals of saturated colours: gold-like, copper-like, blue. The
     bounces between microfacets multiply the colour, so Cycles' energy compensation is per channel
-    (F_ms from each channel's average Fresnel); a compensation from the Fresnel's luminance was
-    25-30 % bright in the weak channels."""
+    (F_ms from each channel's average Fresnel); one factor from the Fresnel's luminance failed here
+    (tile p 1e-62, 20 outlier pixels, max ratio 1.20)."""
     return _material_scene(lambda: [
         mat_principled("Gold", base=(0.95, 0.65, 0.2), roughness=0.8, metallic=1.0),
         mat_principled("Copper", base=(0.9, 0.45, 0.3), roughness=0.6, metallic=1.0),
