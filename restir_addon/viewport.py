@@ -506,11 +506,14 @@ class ViewportSession:
 
     def _update_params(self, scene):
         rd = scene.render
-        p = native.restir_params(scene.restir, seed=scene.restir.seed,
-                                 threads=_render_threads(scene),
-                                 filter_width=float(rd.filter_size),
-                                 film_transparent=bool(rd.film_transparent),
-                                 filter_type=pixel_filter_type(scene))
+
+        def params_of(settings):
+            return native.restir_params(settings, seed=scene.restir.seed, threads=_render_threads(scene),
+                                        filter_width=float(rd.filter_size),
+                                        film_transparent=bool(rd.film_transparent),
+                                        filter_type=pixel_filter_type(scene))
+
+        p = params_of(scene.restir)
         # Film exposure scales the accumulated image (_finished); a change restarts it like any
         # other setting, so the next snapshot has the new value.
         exposure = film_exposure(scene)
@@ -519,11 +522,7 @@ class ViewportSession:
         # Navigation (scene.restir.viewport_navigation): the settings of passes while the view moves.
         nav = None
         if s.viewport_navigation == "FAST" and s.render_mode != "REFERENCE":
-            nav = native.restir_params(operators.SettingsOverlay(s, operators.NAVIGATION_OVERRIDES),
-                                       seed=s.seed, threads=_render_threads(scene),
-                                       filter_width=float(rd.filter_size),
-                                       film_transparent=bool(rd.film_transparent),
-                                       filter_type=pixel_filter_type(scene))
+            nav = params_of(operators.SettingsOverlay(s, operators.NAVIGATION_OVERRIDES))
         # A denoise change restarts the accumulation too, so the next snapshot shows it.
         sig = (_params_signature(p), None if nav is None else _params_signature(nav), exposure, denoise)
         if sig == self._params_sig:
