@@ -180,6 +180,7 @@ class RestirSession {
     struct GPixel;
     struct Counters;
     struct LightKeyMap;
+    class Bridge;  // the resampling steps' view of the scene (restir/resampling.h)
 
     FrameStats render_frame_impl();
     // The history cap of this frame: accumulation_history_length while averaging frames.
@@ -204,7 +205,7 @@ class RestirSession {
     void pass_spatial(Counters* c);
     void pass_fused(Counters* c);
     bool find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& rng, uint32_t frame_random, int& qx, int& qy) const;
-    Reservoir load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st, int64_t& prev_light_before) const;
+    Reservoir load_history(uint64_t q, int x, int y, FrameStats& st, int64_t& prev_light_before) const;
     // Sum and count of this frame's unshadowed initial estimates over a 16x16 block (the local
     // lighting level the history confidence compares light changes with).
     struct BlockZ {
@@ -214,14 +215,10 @@ class RestirSession {
     };
     BlockZ block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const;
     double pixel_initial_z(uint64_t pix) const;
-    // keep^2 factor for the history's M at a surface (1 when no light changed), and its use.
+    // keep^2 factor for the history's M at a surface (1 when no light changed; used by history_m).
     double history_keep(const Bsdf& bsdf, const LightSampleContext& ctx, const Bsdf& pbsdf,
                         const LightSampleContext& pctx, double block_z) const;
-    float history_confidence(float m_prev, float m_cur, double keep, FrameStats& st) const;
     void boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1, FrameStats& st) const;
-    Reservoir spatial_pairwise(const Scene& sc, const Bsdf& bsdf, const LightSampleContext& ctx,
-                               const Reservoir& center, const uint64_t* accepted, const Reservoir* accepted_res,
-                               const float* accepted_here, uint32_t na, uint32_t requested, Rng& rng) const;
     void pass_shading(Counters* c);
     int64_t translate_light(uint32_t index, bool prev_to_cur) const;
     void update_light_changes();

@@ -16,6 +16,7 @@
 #include "restir/render/restir_session.h"
 #include "restir/render/surface.h"
 #include "restir/restir/mis.h"
+#include "restir/restir/resampling.h"
 #include "restir/restir/reuse.h"
 #include "restir/scene/bsdf.h"
 #include "restir/scene/light.h"
@@ -121,6 +122,49 @@ struct RestirSession::GPixel {
     Vec3 base_color;        // textured materials: the looked-up inputs (else unused)
     float metallic = 0.f;
     bool valid = false;     // a shadable surface
+};
+
+// The bridge of restir/resampling.h to the Embree scenes of this and the previous frame (RTXDI's
+// RAB_* functions). A Surface is a G-buffer pixel with its BSDF, in its frame's scene; shadow rays
+// are traced in that scene's BVH (RTXDI keeps the previous TLAS for the same reason) and counted
+// in `shadow_rays`.
+class RestirSession::Bridge {
+  public:
+    struct Surface {
+        const Scene* scene;
+        const GPixel* g;
+        Bsdf bsdf;
+        LightSampleContext ctx;
+    };
+    Bridge(const RestirSession& s, uint64_t& shadow_rays) : m_s(s), m_rays(shadow_rays) {}
+
+    static Surface surface(const Scene& sc, const GPixel& g, Bsdf bsdf) {
+        const LightSampleContext ctx{g.p, bsdf.normal()};
+        return Surface{&sc, &g, bsdf, ctx};
+    }
+    static Surface surface(const Scene& sc, const GPixel& g) { return surface(sc, g, session_detail::gpixel_bsdf(sc, g)); }
+    Surface neighbour(uint64_t pix) const { return surface(*m_s.m_scene, m_s.m_g[pix]); }
+    Surface previous(uint64_t pix) const { return surface(*m_s.m_prev_scene, m_s.m_g_prev[pix]); }
+
+    float target_pdf(const Surface& s, uint32_t light, Vec2 uv) const {
+        session_detail::Target t;
+        return session_detail::eval_target(s.scene->light(light), s.bsdf, s.ctx, uv, t) ? t.target_pdf : 0.f;
+    }
+    float visible_target_pdf(const Surface& s, uint32_t light, Vec2 uv) const {
+        session_detail::Target t;
+        const LightDesc& l = s.scene->light(light);
+        if (!session_detail::eval_target(l, s.bsdf, s.ctx, uv, t)) return 0.f;
+        if (l.cast_shadow) {
+            ++m_rays;
+            if (s.scene->accel().occluded(spawn_shadow_ray(session_detail::gpixel_surface(*s.g), t.ls))) return 0.f;
+        }
+        return t.target_pdf;
+    }
+    int64_t previous_light(uint32_t light) const { return m_s.translate_light(light, false); }
+
+  private:
+    const RestirSession& m_s;
+    uint64_t& m_rays;
 };
 
 struct RestirSession::Counters {

@@ -72,19 +72,18 @@ void RestirSession::pass_shading(Counters* counters) {
                 it.g = t.g;
                 it.g_diffuse = t.g_diffuse;
                 it.state = 1;
-                if (sh.enable_final_visibility && l.cast_shadow) {
-                    const Reservoir& r = it.r;
-                    const float dist = std::sqrt(float(r.dist_x) * r.dist_x + float(r.dist_y) * r.dist_y);
-                    if (sh.reuse_final_visibility && r.age > 0 && r.age <= sh.final_visibility_max_age &&
-                        dist < sh.final_visibility_max_distance) {
-                        it.state = r.visible ? 1 : 2;
+                switch (final_visibility(it.r, l.cast_shadow, sh)) {
+                    case FinalVisibility::Unshadowed: break;
+                    case FinalVisibility::ReuseVisible: ++st.visibility_reused; break;
+                    case FinalVisibility::ReuseOccluded:
+                        it.state = 2;
                         ++st.visibility_reused;
-                    } else {
-                        const SurfacePoint sp = gpixel_surface(g);
-                        rays[nr] = spawn_shadow_ray(sp, t.ls);
+                        break;
+                    case FinalVisibility::Trace:
+                        rays[nr] = spawn_shadow_ray(gpixel_surface(g), t.ls);
                         ray_item[nr++] = n - 1;
                         it.state = 3;
-                    }
+                        break;
                 }
             }
         }
@@ -95,9 +94,7 @@ void RestirSession::pass_shading(Counters* counters) {
             for (uint32_t i = 0; i < c; ++i) {
                 Shade& it = items[ray_item[k + i]];
                 it.state = occ[i] ? 2 : 1;
-                it.r.visible = occ[i] ? 0 : 1;
-                it.r.age = 0;
-                it.r.dist_x = it.r.dist_y = 0;
+                store_visibility(it.r, occ[i]);
             }
         }
         st.final_visibility_rays += nr;
@@ -105,11 +102,7 @@ void RestirSession::pass_shading(Counters* counters) {
             Shade& it = items[i];
             Vec3 L = it.L;
             if (it.state == 1) L += it.g * it.r.ucw;
-            if (it.state == 2 && sh.discard_invisible_samples && !sh.decoupled_shading) {
-                it.r.light = k_invalid_light;  // keep M for correct resampling (RTXDI)
-                it.r.ucw = 0.f;
-                it.r.target_pdf = 0.f;
-            }
+            if (it.state == 2) it.r = after_occlusion(it.r, sh);
             if (passes) {
                 LightPassSample& ps = m_pass_frame[it.pix];
                 ps.emission = it.L - ps.environment;

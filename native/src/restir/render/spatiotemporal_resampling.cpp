@@ -14,10 +14,9 @@ using namespace session_detail;
 // pi / sum_i M_i p_i(y), each previous domain's p_i evaluated on its previous surface with the
 // previous frame's light data (Ray Traced: times its visibility). One pass instead of two,
 // but every reused sample is a frame old. The history confidence under changing lights of
-// pass_temporal (history_confidence) scales every previous-frame domain.
+// pass_temporal (history_m) scales every previous-frame domain.
 void RestirSession::pass_fused(Counters* counters) {
     const Scene& sc = *m_scene;
-    const Scene& psc = *m_prev_scene;
     const TemporalResamplingParams& tp = m_params.temporal;
     const SpatialResamplingParams& sp_params = m_params.spatial;
     const bool history = m_history_valid && tp.max_history_length > 0;
@@ -30,6 +29,7 @@ void RestirSession::pass_fused(Counters* counters) {
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
+        const Bridge bridge(*this, st.temporal_bias_rays);
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
         const BlockZ block_z = history ? block_initial_z(x0, y0, x1, y1) : BlockZ{};
@@ -53,7 +53,8 @@ void RestirSession::pass_fused(Counters* counters) {
                 int64_t unused = -1;
                 if (found) {
                     dom_q[nd] = uint64_t(qy) * m_width + qx;
-                    dom_r[nd] = load_history(dom_q[nd], int(x), int(y), history_limit, st, unused);
+                    dom_r[nd] = load_history(dom_q[nd], int(x), int(y), st, unused);
+                    dom_r[nd].m = std::min(dom_r[nd].m, history_limit);
                     ++nd;
                     ++st.temporal_reused;
                     m_from_history[pix] = 1;
@@ -79,62 +80,29 @@ void RestirSession::pass_fused(Counters* counters) {
                         if (std::fabs(pg.roughness - g.roughness) > 0.5f * std::max(g.roughness, pg.roughness) + 1e-3f) continue;
                         if (std::fabs(pg.albedo_lum - g.albedo_lum) > 0.25f) continue;
                     }
-                    const Reservoir r = load_history(nq, int(x), int(y), history_limit, st, unused);
+                    Reservoir r = load_history(nq, int(x), int(y), st, unused);
+                    r.m = std::min(r.m, history_limit);
                     if (sp_params.discount_naive_samples && r.m <= k_naive_m) continue;
                     dom_q[nd] = nq;
                     dom_r[nd++] = r;
                     ++st.spatial_neighbors;
                 }
-                const Bsdf bsdf = gpixel_bsdf(sc, g);
-                const LightSampleContext ctx{g.p, bsdf.normal()};
+                const Bridge::Surface cur_s = Bridge::surface(sc, g);
                 // History confidence under changing lights (as in pass_temporal), one factor for
                 // every previous-frame domain, from the surface the history was found at.
                 if (nd > 0 && !m_changed_lights.empty()) {
-                    const GPixel& pg = m_g_prev[dom_q[0]];
-                    const Bsdf pb = gpixel_bsdf(psc, pg);
-                    const LightSampleContext pctx{pg.p, pb.normal()};
-                    const double keep = history_keep(bsdf, ctx, pb, pctx, block_z.without(pixel_initial_z(pix)));
-                    for (uint32_t k = 0; k < nd; ++k) dom_r[k].m = history_confidence(dom_r[k].m, cur.m, keep, st);
-                }
-                ReservoirBuilder b;
-                b.combine(cur, cur.target_pdf, 0.5f);
-                int selected = -1;
-                Target t;
-                for (uint32_t k = 0; k < nd; ++k) {
-                    float here = 0.f;
-                    if (dom_r[k].light != k_invalid_light && eval_target(sc.light(dom_r[k].light), bsdf, ctx, dom_r[k].uv, t))
-                        here = t.target_pdf;
-                    if (b.combine(dom_r[k], here, rng.uniform())) selected = int(k);
-                }
-                Reservoir out;
-                if (bc == BiasCorrection::Off || b.r.light == k_invalid_light) {
-                    out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
-                } else {
-                    const double p_center = b.r.target_pdf;
-                    mis::SelectionMis sel(p_center, double(cur.m), selected < 0);
-                    const int64_t prev_light = translate_light(b.r.light, false);
+                    const Bridge::Surface hist_s = bridge.previous(dom_q[0]);
+                    const double keep = history_keep(cur_s.bsdf, cur_s.ctx, hist_s.bsdf, hist_s.ctx,
+                                                     block_z.without(pixel_initial_z(pix)));
                     for (uint32_t k = 0; k < nd; ++k) {
-                        double ps = 0.0;
-                        if (prev_light >= 0) {
-                            const GPixel& pg = m_g_prev[dom_q[k]];
-                            const Bsdf pb = gpixel_bsdf(psc, pg);
-                            const LightSampleContext pctx{pg.p, pb.normal()};
-                            const LightDesc& pl = psc.light(uint32_t(prev_light));
-                            if (eval_target(pl, pb, pctx, b.r.uv, t)) {
-                                ps = t.target_pdf;
-                                if (bc == BiasCorrection::RayTraced && pl.cast_shadow) {
-                                    const SurfacePoint spt = gpixel_surface(pg);
-                                    ++st.temporal_bias_rays;
-                                    // In the previous frame's BVH, as in pass_temporal.
-                                    if (psc.accel().occluded(spawn_shadow_ray(spt, t.ls))) ps = 0.0;
-                                }
-                            }
-                        }
-                        sel.add(ps, double(dom_r[k].m), int(k) == selected);
+                        const float m = dom_r[k].m;
+                        dom_r[k].m = history_m(m, history_limit, cur.m, keep, float(tp.changed_light_history_length));
+                        if (dom_r[k].m < m) ++st.history_reduced;
                     }
-                    out = b.finalize(sel.pi, sel.pi_sum);
                 }
-                m_res_b[pix] = sanitized(out);
+                SpatialCandidate cand[33];
+                for (uint32_t k = 0; k < nd; ++k) cand[k] = SpatialCandidate{dom_q[k], dom_r[k]};
+                m_res_b[pix] = spatiotemporal_resample(bridge, cur_s, cur, cand, nd, bc, rng);
             }
         }
         boil_block(m_res_b, x0, y0, x1, y1, st);

@@ -16,6 +16,7 @@ void RestirSession::pass_temporal(Counters* counters) {
     parallel_for(uint64_t(bx) * by, resolve_thread_count(m_params.frame.threads), [&](uint64_t item, unsigned wk) {
         if (m_cancel.load(std::memory_order_relaxed)) return;
         FrameStats& st = counters[wk].s;
+        const Bridge bridge(*this, st.temporal_bias_rays);
         const uint32_t x0 = uint32_t(item % bx) * k_block, y0 = uint32_t(item / bx) * k_block;
         const uint32_t x1 = std::min(x0 + k_block, m_width), y1 = std::min(y0 + k_block, m_height);
         const BlockZ block_z = block_initial_z(x0, y0, x1, y1);
@@ -36,71 +37,17 @@ void RestirSession::pass_temporal(Counters* counters) {
                 const uint64_t q = uint64_t(qy) * m_width + qx;
                 int64_t prev_light_before = -1;
                 const float history_limit = std::min(k_max_m, float(history_cap()) * std::max(cur.m, 1.f));
-                Reservoir prev = load_history(q, int(x), int(y), history_limit, st, prev_light_before);
-                const GPixel& pg = m_g_prev[q];
-                const Bsdf bsdf = gpixel_bsdf(sc, g);
-                const LightSampleContext ctx{g.p, bsdf.normal()};
-                const Bsdf pbsdf = gpixel_bsdf(psc, pg);
-                const LightSampleContext pctx{pg.p, pbsdf.normal()};
-                prev.m = history_confidence(prev.m, cur.m,
-                                            history_keep(bsdf, ctx, pbsdf, pctx, block_z.without(pixel_initial_z(pix))), st);
+                Reservoir prev = load_history(q, int(x), int(y), st, prev_light_before);
+                const Bridge::Surface cur_s = Bridge::surface(sc, g);
+                const Bridge::Surface prev_s = Bridge::surface(psc, m_g_prev[q]);
+                const double keep = history_keep(cur_s.bsdf, cur_s.ctx, prev_s.bsdf, prev_s.ctx,
+                                                 block_z.without(pixel_initial_z(pix)));
+                const float m_capped = std::min(prev.m, history_limit);
+                prev.m = history_m(prev.m, history_limit, cur.m, keep, float(tp.changed_light_history_length));
+                if (prev.m < m_capped) ++st.history_reduced;
                 ++st.temporal_reused;
                 m_from_history[pix] = 1;
-
-                Target t;
-                float prev_here = 0.f;  // p-hat of the previous sample at the current surface
-                if (prev.light != k_invalid_light && eval_target(sc.light(prev.light), bsdf, ctx, prev.uv, t))
-                    prev_here = t.target_pdf;
-                ReservoirBuilder b;
-                Reservoir out;
-                if (tp.bias_correction == BiasCorrection::Off) {
-                    b.combine(cur, cur.target_pdf, 0.5f);
-                    b.combine(prev, prev_here, rng.uniform());
-                    out = b.finalize(1.0, std::max(b.r.m, 1e-6f));
-                } else {
-                    // Generalized balance heuristic per candidate (two domains): the target of a
-                    // sample in the previous domain is evaluated on the previous surface with the
-                    // previous frame's light data (docs/rtxdi-notes.md), times its visibility for Ray
-                    // traced. RTXDI applies the MIS weight only to the selected sample
-                    // (pi / piSum); that is unbiased too, but where the previous domain cannot
-                    // produce the current sample (shadowed there, common with permutation
-                    // sampling) it picks it with probability ~1/(1+M) and weights it ~(1+M):
-                    // variance that grows with the history. Weighting every candidate costs one
-                    // more target evaluation (and ray) and keeps the noise falling with M.
-                    auto prev_domain_target = [&](int64_t prev_light, Vec2 uv) -> float {
-                        if (prev_light < 0) return 0.f;
-                        const LightDesc& pl = psc.light(uint32_t(prev_light));
-                        Target pt;
-                        if (!eval_target(pl, pbsdf, pctx, uv, pt)) return 0.f;
-                        if (tp.bias_correction == BiasCorrection::RayTraced && pl.cast_shadow) {
-                            const SurfacePoint sp = gpixel_surface(pg);
-                            ++st.temporal_bias_rays;
-                            // Previous-frame visibility: traced in the previous frame's BVH (RTXDI
-                            // keeps the previous TLAS), so moving occluders do not bias it.
-                            if (psc.accel().occluded(spawn_shadow_ray(sp, pt.ls))) return 0.f;
-                        }
-                        return pt.target_pdf;
-                    };
-                    const double mc = cur.m, mp = prev.m;
-                    // Current sample: m_c = M_c p_c / (M_c p_c + M_p p_p).
-                    double mis_c = 0.0;
-                    if (cur.light != k_invalid_light) {
-                        const double pc = cur.target_pdf;
-                        const double pp = prev_domain_target(translate_light(cur.light, false), cur.uv);
-                        mis_c = mis::balance(mc * pc, mc * pc + mp * pp);
-                    }
-                    // Previous sample: m_p = M_p p_p / (M_c p_c + M_p p_p), p_c = its target here.
-                    double mis_p = 0.0;
-                    if (prev.light != k_invalid_light && prev_here > 0.f) {
-                        const double pp = prev_domain_target(prev_light_before, prev.uv);
-                        const double pc = prev_here;
-                        mis_p = mis::balance(mp * pp, mc * pc + mp * pp);
-                    }
-                    b.combine_mis(cur, cur.target_pdf, mis_c, 0.5f);
-                    b.combine_mis(prev, prev_here, mis_p, rng.uniform());
-                    out = b.finalize(1.0, 1.0);
-                }
-                m_res_a[pix] = sanitized(out);
+                m_res_a[pix] = temporal_resample(bridge, cur_s, cur, prev_s, prev, prev_light_before, tp.bias_correction, rng);
             }
         }
         boil_block(m_res_a, x0, y0, x1, y1, st);
@@ -150,9 +97,9 @@ bool RestirSession::find_history(uint32_t x, uint32_t y, const GPixel& g, Rng& r
 }
 
 // The previous frame's reservoir of pixel q as a candidate for pixel (x, y): light index
-// translated to this frame (dropped, M kept, if the light is gone), M capped, one frame older.
-Reservoir RestirSession::load_history(uint64_t q, int x, int y, float history_limit, FrameStats& st,
-                                      int64_t& prev_light_before) const {
+// translated to this frame (dropped, M kept, if the light is gone), one frame older; its M as
+// stored (the caller caps it: history_m).
+Reservoir RestirSession::load_history(uint64_t q, int x, int y, FrameStats& st, int64_t& prev_light_before) const {
     Reservoir prev = m_res_prev[q];
     prev_light_before = prev.light == k_invalid_light ? -1 : int64_t(prev.light);
     if (prev.light != k_invalid_light) {
@@ -167,7 +114,6 @@ Reservoir RestirSession::load_history(uint64_t q, int x, int y, float history_li
             if (prev.light < m_light_changed.size() && m_light_changed[prev.light]) prev.age = 255;
         }
     }
-    prev.m = std::min(prev.m, history_limit);
     prev.age = uint8_t(std::min(255, int(prev.age) + 1));
     const int qx = int(q % m_width), qy = int(q / m_width);
     prev.dist_x = int8_t(std::clamp(int(prev.dist_x) + (qx - x), -127, 127));
@@ -241,15 +187,6 @@ double RestirSession::history_keep(const Bsdf& bsdf, const LightSampleContext& c
     change *= scale;
     const double keep = change > 0.0 ? 1.0 - std::min(1.0, sensitivity * change / std::max(block_z, 1e-30)) : 1.0;
     return keep * keep;
-}
-
-float RestirSession::history_confidence(float m_prev, float m_cur, double keep, FrameStats& st) const {
-    if (keep >= 1.0) return m_prev;
-    const double floor_m =
-        std::min(double(m_prev), double(m_params.temporal.changed_light_history_length) * std::max(m_cur, 1.f));
-    const double m = std::max(double(m_prev) * keep, floor_m);
-    if (m < double(m_prev)) ++st.history_reduced;
-    return float(m);
 }
 
 // Boiling filter over the 8x8 groups of one 16x16 block (docs/rtxdi-notes.md, Boiling filter).
