@@ -5,7 +5,7 @@
 - Less noise at equal samples: the per-pixel variance over seeds is well below the independent
   streams' (stratified light selection, light points and BSDF directions).
 - Deterministic: the same seed gives the same image for any thread count.
-- The default stays the independent streams.
+- Sobol-Burley is the default.
 """
 import numpy as np
 
@@ -39,8 +39,8 @@ def plate_scene():
     return s
 
 
-def test_default_is_the_independent_streams():
-    assert rn.ReferenceParams().sequence == INDEPENDENT
+def test_default_is_sobol_burley():
+    assert rn.ReferenceParams().sequence == SOBOL
 
 
 def test_sobol_burley_converges_to_the_independent_image():

@@ -44,6 +44,12 @@ LEVELLED_TESTS = 3        # tests per comparison that take compare()'s alpha
 # Scenes where the engine is known not to match Cycles yet: name -> reason. The tests still run
 # and report (non-strict xfail: XPASS once fixed); delete the entry when fixed.
 KNOWN_MISMATCH = {
+    # Cycles' own: its two-light image is 0.8 % darker than the sum of its one-light images
+    # (docs/testing.md, section 8). Each light alone matches (film_transparent_world,
+    # film_transparent_area) and RESTIR's image is their sum
+    # (test_film_transparent_is_the_sum_of_its_lights). The independent streams' noise hid the
+    # difference at 32 spp; the Sobol-Burley sampler resolves it (image mean z 5.2).
+    "film_transparent": "Cycles is not additive on this scene; each light alone matches",
 }
 
 # Hard gate by default (since 2026-12-13 08:40 every scene passes). Both engines are
@@ -169,6 +175,34 @@ def test_restir_reference_matches_closed_form(name, tmp_path):
     exact = Estimate.exact(np.repeat(exp[..., None], 3, axis=2))
     r = compare(Estimate.from_stack(rs), exact, rel_tol=ANALYTIC_REL_TOL, alpha=ALPHA)
     _verdict(r.passed, f"{name}: RESTIR vs closed form: {r.summary()}")
+
+
+def _opaque_mean(stack, mask):
+    """Per-seed RGB means over the pixels of `mask` (the K independent estimates)."""
+    return np.array([img[..., :3][mask].mean() for img in stack], dtype=np.float64)
+
+
+def test_film_transparent_is_the_sum_of_its_lights(cycles_cache, tmp_path):
+    """Light is additive: the image with the world and the area light is the sum of the images
+    with each alone (over the ground, whose alpha is 1). This is what makes film_transparent's
+    mismatch Cycles' own: both one-light scenes match Cycles in the parametrized test above."""
+    spp = SCENE_INFO["film_transparent"].spp
+    both, _ = _restir_stack("film_transparent", spp, tmp_path)
+    world, _ = _restir_stack("film_transparent_world", spp, tmp_path)
+    area, _ = _restir_stack("film_transparent_area", spp, tmp_path)
+    mask = both[..., 3].mean(axis=0) > 0.999
+    assert mask.sum() > 100, "the ground covers too few pixels"
+    mb, mw, ma = (_opaque_mean(x, mask) for x in (both, world, area))
+    k = len(mb)
+    diff = mb.mean() - (mw.mean() + ma.mean())
+    se = np.sqrt(mb.var(ddof=1) / k + mw.var(ddof=1) / k + ma.var(ddof=1) / k)
+    cyc = [_opaque_mean(_cycles_stack(cycles_cache, n, spp), mask).mean()
+           for n in ("film_transparent", "film_transparent_world", "film_transparent_area")]
+    msg = (f"RESTIR both {mb.mean():.5f}, world + area {mw.mean():.5f} + {ma.mean():.5f} (diff "
+           f"{diff:+.5f}, se {se:.5f}); Cycles both {cyc[0]:.5f}, world + area {cyc[1]:.5f} + {cyc[2]:.5f}")
+    print("\n" + msg)
+    assert abs(diff) < 4.0 * se + 1e-4 * mb.mean(), msg
+    assert abs(diff) < 2e-3 * mb.mean(), msg  # Cycles' gap is 8e-3
 
 
 def _restir_mode_stack(name, tmp_path, **overrides):

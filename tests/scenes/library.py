@@ -627,14 +627,34 @@ def film_filter_box():
     return _filter_scene(("BOX", 1.0))
 
 
+def _film_transparent(world=True, area=True):
+    sc = new_scene(world_color=(0.35, 0.4, 0.5) if world else (0.0, 0.0, 0.0), film_transparent=True)
+    standard_stage(sc)
+    sc.objects["Ground"].scale = (0.35, 0.35, 1.0)  # so the background shows around it
+    if area:
+        add_light("AREA", energy=60.0, location=(0.3, 0.5, 2.0), shape="SQUARE", size=0.8)
+    return sc
+
+
 @scene("film_transparent", spp=32, tags=("film", "alpha"))
 def film_transparent():
     """film_transparent=True, coloured world: background alpha 0 (RGB 0), the world still lights."""
-    sc = new_scene(world_color=(0.35, 0.4, 0.5), film_transparent=True)
-    standard_stage(sc)
-    sc.objects["Ground"].scale = (0.35, 0.35, 1.0)  # so the background shows around it
-    add_light("AREA", energy=60.0, location=(0.3, 0.5, 2.0), shape="SQUARE", size=0.8)
-    return sc
+    return _film_transparent()
+
+
+# Its two lights one at a time: Cycles' image of film_transparent is not the sum of these two
+# (docs/testing.md, section 8); each alone must match, and RESTIR's sum must be its two-light image
+# (test_vs_cycles.py::test_film_transparent_is_the_sum_of_its_lights).
+@scene("film_transparent_world", spp=32, tags=("film", "alpha"))
+def film_transparent_world():
+    """film_transparent with the world as the only light."""
+    return _film_transparent(area=False)
+
+
+@scene("film_transparent_area", spp=32, tags=("film", "alpha"))
+def film_transparent_area():
+    """film_transparent with the area light as the only light (black world)."""
+    return _film_transparent(world=False)
 
 
 # ============================================================================================

@@ -50,12 +50,11 @@ struct ReferenceParams {
     // selection fails (a near dim light among far bright ones) but loses at equal time on the
     // standard and many-light scenes (docs/light-tree.md has the measurements).
     LightSelection light_selection = LightSelection::Power;
-    // Random numbers of NEE and BSDF sampling. Independent by default. Sobol-Burley had 21-27 %
-    // less error at 16 spp (park, Cornell box; 2026-12-25) and a variance 0.59x (128 spp) to
-    // 0.37x (512 spp) on a plate under five lights, but it makes the vs-Cycles tests sharp enough
-    // to fail on two differences of 0.2-0.5 % from Cycles that the independent streams' noise
-    // hides (docs/testing.md, Reference sampler); those come first.
-    SampleSequence sequence = SampleSequence::Independent;
+    // Random numbers of NEE and BSDF sampling: Owen-scrambled Sobol points per pixel (Burley 2020,
+    // as Cycles' default) or independent streams. Sobol-Burley had 21-27 % less error at 16 spp
+    // (park, Cornell box) and a variance 0.59x (128 spp) to 0.37x (512 spp) of the independent
+    // streams' on a plate under five lights (docs/testing.md, Reference sampler).
+    SampleSequence sequence = SampleSequence::SobolBurley;
 };
 
 ReferenceParams default_reference_params();
