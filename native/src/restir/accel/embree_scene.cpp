@@ -56,8 +56,12 @@ struct alignas(16) PaddedRayHit {
 void init_rayhit(PaddedRayHit& p, const Ray& ray) {
     std::memset(p.pad, 0xff, sizeof(p.pad));
     RTCRay& r = p.rh.ray;
-    r.org_x = ray.org.x; r.org_y = ray.org.y; r.org_z = ray.org.z;
-    r.dir_x = ray.dir.x; r.dir_y = ray.dir.y; r.dir_z = ray.dir.z;
+    r.org_x = ray.org.x;
+    r.org_y = ray.org.y;
+    r.org_z = ray.org.z;
+    r.dir_x = ray.dir.x;
+    r.dir_y = ray.dir.y;
+    r.dir_z = ray.dir.z;
     r.tnear = ray.tnear;
     r.tfar = ray.tfar;
     r.time = 0.f;
@@ -143,8 +147,12 @@ void light_bounds(const RTCBoundsFunctionArguments* args) {
     Vec3 lo, hi;
     shapes->bounds(shapes->user, shapes->ids[args->primID], lo, hi);
     RTCBounds* b = args->bounds_o;
-    b->lower_x = lo.x; b->lower_y = lo.y; b->lower_z = lo.z;
-    b->upper_x = hi.x; b->upper_y = hi.y; b->upper_z = hi.z;
+    b->lower_x = lo.x;
+    b->lower_y = lo.y;
+    b->lower_z = lo.z;
+    b->upper_x = hi.x;
+    b->upper_y = hi.y;
+    b->upper_z = hi.z;
 }
 
 void light_intersect(const RTCIntersectFunctionNArguments* args) {
@@ -182,8 +190,12 @@ bool pack_ray8(const Ray* rays, uint32_t count, RTCRay8& R, int* valid, std::ato
         if (i < count && !ok) invalid.fetch_add(1, std::memory_order_relaxed);
         valid[i] = ok ? -1 : 0;
         const Ray& r = ok ? rays[i] : rays[0];
-        R.org_x[i] = r.org.x; R.org_y[i] = r.org.y; R.org_z[i] = r.org.z;
-        R.dir_x[i] = ok ? r.dir.x : 0.f; R.dir_y[i] = ok ? r.dir.y : 0.f; R.dir_z[i] = ok ? r.dir.z : 1.f;
+        R.org_x[i] = r.org.x;
+        R.org_y[i] = r.org.y;
+        R.org_z[i] = r.org.z;
+        R.dir_x[i] = ok ? r.dir.x : 0.f;
+        R.dir_y[i] = ok ? r.dir.y : 0.f;
+        R.dir_z[i] = ok ? r.dir.z : 1.f;
         R.tnear[i] = ok ? r.tnear : 0.f;
         R.tfar[i] = ok ? r.tfar : 0.f;
         R.time[i] = 0.f;
@@ -244,8 +256,8 @@ std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh,
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
         // Embree reads 16 bytes past the last vertex: the shared buffer must be padded, so we
         // let Embree allocate and copy (one memcpy; numpy arrays are not padded).
-        auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                               sizeof(Vec3), mesh.num_positions));
+        auto* vb = static_cast<float*>(
+            rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, sizeof(Vec3), mesh.num_positions));
         auto* ib = static_cast<uint32_t*>(
             rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), nt));
         if (!vb || !ib) {
@@ -270,8 +282,8 @@ std::shared_ptr<const MeshAccel> build_mesh_accel(const TriangleMeshInput& mesh,
     if (err != RTC_ERROR_NONE) {
         if (err == RTC_ERROR_OUT_OF_MEMORY) throw std::bad_alloc();
         std::lock_guard<std::mutex> lock(g_error_mutex);
-        acc->error = g_last_error.empty() ? "Embree error " + std::to_string(int(err)) + " building a mesh BVH"
-                                          : g_last_error;
+        acc->error =
+            g_last_error.empty() ? "Embree error " + std::to_string(int(err)) + " building a mesh BVH" : g_last_error;
     }
     return acc;
 }
@@ -396,11 +408,21 @@ void EmbreeScene::replay(const RayLog& log) const {
     for (const RayLog::Call& c : log.calls) {
         const Ray* r = log.rays.data() + c.first;
         switch (c.kind) {
-            case RayLog::Kind::Intersect: intersect(*r, hits[0]); break;
-            case RayLog::Kind::Intersect8: intersect8(r, c.count, hits, flags); break;
-            case RayLog::Kind::Occluded: flags[0] = occluded(*r); break;
-            case RayLog::Kind::Occluded8: occluded8(r, c.count, flags); break;
-            case RayLog::Kind::Lights: intersect_lights(*r, nullptr); break;
+            case RayLog::Kind::Intersect:
+                intersect(*r, hits[0]);
+                break;
+            case RayLog::Kind::Intersect8:
+                intersect8(r, c.count, hits, flags);
+                break;
+            case RayLog::Kind::Occluded:
+                flags[0] = occluded(*r);
+                break;
+            case RayLog::Kind::Occluded8:
+                occluded8(r, c.count, flags);
+                break;
+            case RayLog::Kind::Lights:
+                intersect_lights(*r, nullptr);
+                break;
         }
     }
 }
@@ -471,8 +493,12 @@ bool EmbreeScene::occluded(const Ray& ray) const {
     }
     PaddedRay p;
     std::memset(p.pad, 0xff, sizeof(p.pad));
-    p.r.org_x = ray.org.x; p.r.org_y = ray.org.y; p.r.org_z = ray.org.z;
-    p.r.dir_x = ray.dir.x; p.r.dir_y = ray.dir.y; p.r.dir_z = ray.dir.z;
+    p.r.org_x = ray.org.x;
+    p.r.org_y = ray.org.y;
+    p.r.org_z = ray.org.z;
+    p.r.dir_x = ray.dir.x;
+    p.r.dir_y = ray.dir.y;
+    p.r.dir_z = ray.dir.z;
     p.r.tnear = ray.tnear;
     p.r.tfar = ray.tfar;
     p.r.time = 0.f;

@@ -71,7 +71,7 @@ struct ShapeSource {
 
 // Embree library version and build info, for diagnostics and the in-Blender tests.
 struct EmbreeInfo {
-    int version = 0;          // e.g. 40400
+    int version = 0;  // e.g. 40400
     std::string version_string;
     std::string last_error;
 };
@@ -83,8 +83,8 @@ struct RayLog {
     enum class Kind : uint8_t { Intersect, Intersect8, Occluded, Occluded8, Lights };
     struct Call {
         Kind kind;
-        uint8_t count;  // rays of the call
-        uint64_t first; // its first ray in `rays`
+        uint8_t count;   // rays of the call
+        uint64_t first;  // its first ray in `rays`
     };
     std::vector<Call> calls;
     std::vector<Ray> rays;

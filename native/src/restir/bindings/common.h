@@ -16,9 +16,9 @@
 #include <stdexcept>
 
 #include "restir/accel/embree_scene.h"
+#include "restir/render/ray_floor.h"
 #include "restir/render/reference.h"
 #include "restir/render/restir_session.h"
-#include "restir/render/ray_floor.h"
 #include "restir/scene/scene.h"
 
 namespace restir {
@@ -39,7 +39,9 @@ using FloatHWC = nb::ndarray<const float, nb::ndim<3>, nb::c_contig, nb::device:
 using Float33 = nb::ndarray<const float, nb::shape<3, 3>, nb::c_contig, nb::device::cpu>;
 
 inline std::tuple<float, float, float> to_tuple(Vec3 v) { return {v.x, v.y, v.z}; }
-inline Vec3 from_tuple(const std::tuple<float, float, float>& t) { return {std::get<0>(t), std::get<1>(t), std::get<2>(t)}; }
+inline Vec3 from_tuple(const std::tuple<float, float, float>& t) {
+    return {std::get<0>(t), std::get<1>(t), std::get<2>(t)};
+}
 
 inline Transform to_transform(const Float44& m) {
     Transform t;
@@ -59,9 +61,10 @@ inline nb::ndarray<nb::numpy, float, nb::shape<4, 4>> to_matrix(const Transform&
     return nb::ndarray<nb::numpy, float, nb::shape<4, 4>>(d, {4, 4}, owner);
 }
 
-#define RESTIR_VEC3_PROP(cls, name) \
-    def_prop_rw(#name, [](const cls& s) { return to_tuple(s.name); }, \
-                [](cls& s, const std::tuple<float, float, float>& v) { s.name = from_tuple(v); })
+#define RESTIR_VEC3_PROP(cls, name)                           \
+    def_prop_rw(                                              \
+        #name, [](const cls& s) { return to_tuple(s.name); }, \
+        [](cls& s, const std::tuple<float, float, float>& v) { s.name = from_tuple(v); })
 
 // Python-side scene: a Scene owned through shared_ptr so renderers keep it alive.
 struct PyScene {
@@ -124,7 +127,6 @@ inline void check_out(const FloatOut& out, uint64_t expected, const char* what) 
         throw std::invalid_argument(std::string(what) + ": output buffer has " + std::to_string(out.size()) +
                                     " floats, expected " + std::to_string(expected));
 }
-
 
 // Buffers are rewritten while a frame runs (the GIL is released): reading them then is refused.
 inline void session_idle(const RestirSession& s, const char* what) {

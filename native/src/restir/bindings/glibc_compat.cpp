@@ -42,8 +42,10 @@ uint32_t __wrap_arc4random(void) {
     size_t got = 0;
     while (got < sizeof v) {
         const ssize_t r = getrandom(p + got, sizeof v - got, 0);
-        if (r > 0) got += size_t(r);
-        else if (r < 0 && errno != EINTR) std::abort();  // no entropy source at all
+        if (r > 0)
+            got += size_t(r);
+        else if (r < 0 && errno != EINTR)
+            std::abort();  // no entropy source at all
     }
     return v;
 }

@@ -9,7 +9,7 @@ using namespace restir::bindings;
 namespace restir::bindings {
 void bind_restir_session(nb::module_& m);  // restir_bindings.cpp
 void bind_vector_pass(nb::module_& m);     // vector_bindings.cpp
-}
+}  // namespace restir::bindings
 
 NB_MODULE(_restir_native, m) {
     m.doc() = "RESTIR native core: Embree 4 direct-lighting renderer (see native/API.md)";
@@ -47,9 +47,7 @@ NB_MODULE(_restir_native, m) {
     nb::enum_<EnvInterpolation>(m, "EnvInterpolation")
         .value("CLOSEST", EnvInterpolation::Closest)
         .value("LINEAR", EnvInterpolation::Linear);
-    nb::enum_<EnvTransfer>(m, "EnvTransfer")
-        .value("LINEAR", EnvTransfer::Linear)
-        .value("SRGB", EnvTransfer::Srgb);
+    nb::enum_<EnvTransfer>(m, "EnvTransfer").value("LINEAR", EnvTransfer::Linear).value("SRGB", EnvTransfer::Srgb);
     nb::enum_<FilterType>(m, "FilterType")
         .value("BOX", FilterType::Box)
         .value("GAUSSIAN", FilterType::Gaussian)
@@ -74,8 +72,7 @@ NB_MODULE(_restir_native, m) {
         .def_rw("interpolation", &TextureRef::interpolation)
         .def_rw("channel", &TextureRef::channel, "Scalar inputs: -1 luminance, 0/1/2 = R/G/B")
         .def_prop_rw(
-            "uv_map",
-            [](const TextureRef& r) { return std::vector<float>(r.uv_map, r.uv_map + 6); },
+            "uv_map", [](const TextureRef& r) { return std::vector<float>(r.uv_map, r.uv_map + 6); },
             [](TextureRef& r, const std::vector<float>& v) {
                 if (v.size() != 6) throw std::invalid_argument("uv_map must hold 6 floats (2x3 affine map)");
                 std::copy(v.begin(), v.end(), r.uv_map);
@@ -139,9 +136,9 @@ NB_MODULE(_restir_native, m) {
     nb::class_<Camera>(m, "Camera")
         .def(nb::init<>())
         .def_rw("type", &Camera::type)
-        .def_prop_rw("world_from_camera", [](const Camera& c) { return to_matrix(c.world_from_camera); },
-                     [](Camera& c, const Float44& mm) { c.world_from_camera = to_transform(mm); },
-                     nb::arg("value").noconvert())
+        .def_prop_rw(
+            "world_from_camera", [](const Camera& c) { return to_matrix(c.world_from_camera); },
+            [](Camera& c, const Float44& mm) { c.world_from_camera = to_transform(mm); }, nb::arg("value").noconvert())
         .def_rw("half_width", &Camera::half_width)
         .def_rw("half_height", &Camera::half_height)
         .def_rw("shift_x", &Camera::shift_x)
@@ -149,24 +146,31 @@ NB_MODULE(_restir_native, m) {
         .def_rw("clip_start", &Camera::clip_start)
         .def_rw("clip_end", &Camera::clip_end);
 
-    nb::class_<PyMeshHandle>(m, "MeshHandle")
-        .def_prop_ro("triangles", [](const PyMeshHandle& h) { return h.mesh->num_triangles(); });
-    nb::class_<PyTextureHandle>(m, "TextureHandle")
-        .def_prop_ro("bytes", [](const PyTextureHandle& h) { return h.texture->bytes(); });
+    nb::class_<PyMeshHandle>(m, "MeshHandle").def_prop_ro("triangles", [](const PyMeshHandle& h) {
+        return h.mesh->num_triangles();
+    });
+    nb::class_<PyTextureHandle>(m, "TextureHandle").def_prop_ro("bytes", [](const PyTextureHandle& h) {
+        return h.texture->bytes();
+    });
 
     nb::class_<PyScene>(m, "Scene")
         .def(nb::init<>())
-        .def("mesh_handle", [](const PyScene& s, uint32_t i) { return PyMeshHandle{s.scene->shared_mesh(i)}; },
-             "mesh_id"_a, "The committed mesh, validated and with its BVH, for add_mesh_handle() of a later Scene")
-        .def("add_mesh_handle", [](PyScene& s, const PyMeshHandle& h) { return s.scene->add_shared_mesh(h.mesh); },
-             "handle"_a, "Adds a mesh of a committed Scene without copying it or re-building its BVH")
-        .def("texture_handle", [](const PyScene& s, uint32_t i) { return PyTextureHandle{s.scene->shared_texture(i)}; },
-             "texture_id"_a)
-        .def("add_texture_handle",
-             [](PyScene& s, const PyTextureHandle& h) { return s.scene->add_shared_texture(h.texture); }, "handle"_a,
-             "Adds a texture of another Scene without copying its texels")
-        .def("share_world_map_of", [](PyScene& s, const PyScene& other) { s.scene->share_world_map_of(*other.scene); },
-             "other"_a, "Uses other's world map and its importance sampler (no rebuild)")
+        .def(
+            "mesh_handle", [](const PyScene& s, uint32_t i) { return PyMeshHandle{s.scene->shared_mesh(i)}; },
+            "mesh_id"_a, "The committed mesh, validated and with its BVH, for add_mesh_handle() of a later Scene")
+        .def(
+            "add_mesh_handle", [](PyScene& s, const PyMeshHandle& h) { return s.scene->add_shared_mesh(h.mesh); },
+            "handle"_a, "Adds a mesh of a committed Scene without copying it or re-building its BVH")
+        .def(
+            "texture_handle", [](const PyScene& s, uint32_t i) { return PyTextureHandle{s.scene->shared_texture(i)}; },
+            "texture_id"_a)
+        .def(
+            "add_texture_handle",
+            [](PyScene& s, const PyTextureHandle& h) { return s.scene->add_shared_texture(h.texture); }, "handle"_a,
+            "Adds a texture of another Scene without copying its texels")
+        .def(
+            "share_world_map_of", [](PyScene& s, const PyScene& other) { s.scene->share_world_map_of(*other.scene); },
+            "other"_a, "Uses other's world map and its importance sampler (no rebuild)")
         .def(
             "add_mesh",
             [](PyScene& s, const FloatN3& positions, const IntN3& indices, std::optional<FloatN3> corner_normals,
@@ -178,7 +182,8 @@ NB_MODULE(_restir_native, m) {
                 mesh.indices.resize(nt * 3);
                 std::memcpy(mesh.indices.data(), indices.data(), nt * 3 * sizeof(uint32_t));
                 if (corner_normals) {
-                    if (corner_normals->shape(0) != nt * 3) throw std::invalid_argument("corner_normals must be [T*3, 3]");
+                    if (corner_normals->shape(0) != nt * 3)
+                        throw std::invalid_argument("corner_normals must be [T*3, 3]");
                     mesh.corner_normals.resize(nt * 3);
                     std::memcpy(mesh.corner_normals.data(), corner_normals->data(), nt * 3 * sizeof(Vec3));
                 }
@@ -206,10 +211,12 @@ NB_MODULE(_restir_native, m) {
                 inst.mesh = mesh;
                 inst.group = group < 0 ? -1 : group;
                 // Blender's range is [0, 1]; NaN or out of range falls back to its default.
-                inst.terminator_offset = std::isfinite(terminator_offset) ? std::clamp(terminator_offset, 0.f, 1.f) : 0.1f;
+                inst.terminator_offset =
+                    std::isfinite(terminator_offset) ? std::clamp(terminator_offset, 0.f, 1.f) : 0.1f;
                 inst.world_from_object = to_transform(world_from_object);
                 const int32_t* mi = material_ids.data();
-                for (size_t i = 0; i < material_ids.shape(0); ++i) inst.material_ids.push_back(mi[i] < 0 ? UINT32_MAX : uint32_t(mi[i]));
+                for (size_t i = 0; i < material_ids.shape(0); ++i)
+                    inst.material_ids.push_back(mi[i] < 0 ? UINT32_MAX : uint32_t(mi[i]));
                 inst.key = key;
                 return s.scene->add_instance(std::move(inst));
             },
@@ -244,9 +251,11 @@ NB_MODULE(_restir_native, m) {
             },
             "width"_a, "height"_a, "texels"_a.noconvert(), "Linear float RGBA texels (width*height*4)")
         .def("add_light", [](PyScene& s, const LightDesc& l) { return s.scene->add_light(l); })
-        .def("set_world", [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_world(from_tuple(c)); })
-        .def("set_world_group", [](PyScene& s, int32_t g) { s.scene->set_world_group(g < 0 ? -1 : g); }, "group"_a,
-             "The world light's light group, -1 = none")
+        .def("set_world",
+             [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_world(from_tuple(c)); })
+        .def(
+            "set_world_group", [](PyScene& s, int32_t g) { s.scene->set_world_group(g < 0 ? -1 : g); }, "group"_a,
+            "The world light's light group, -1 = none")
         .def(
             "set_world_map",
             [](PyScene& s, const FloatHWC& pixels, EnvProjection projection, EnvInterpolation interpolation,
@@ -276,7 +285,8 @@ NB_MODULE(_restir_native, m) {
             "pixels"_a.noconvert(), "projection"_a = EnvProjection::Equirectangular,
             "interpolation"_a = EnvInterpolation::Linear, "transfer"_a = EnvTransfer::Linear,
             "rotation"_a.noconvert() = nb::none(),
-            "World radiance = set_world() x this map: float32 [H, W, 3|4], row 0 = bottom; rotation: map dir = R world dir")
+            "World radiance = set_world() x this map: float32 [H, W, 3|4], row 0 = bottom; rotation: map dir = R world "
+            "dir")
         .def_prop_ro("world_map_info",
                      [](const PyScene& s) -> nb::object {
                          const EnvironmentMap* m = s.scene->world_map();
@@ -301,8 +311,9 @@ NB_MODULE(_restir_native, m) {
                  }
                  return report_to_dict(*r);
              })
-        .def("cancel_commit", [](PyScene& s) { s.scene->cancel_commit(); },
-             "Thread-safe: a commit() running on another thread (or the next one) raises BuildCancelled")
+        .def(
+            "cancel_commit", [](PyScene& s) { s.scene->cancel_commit(); },
+            "Thread-safe: a commit() running on another thread (or the next one) raises BuildCancelled")
         .def_prop_ro("committed", [](const PyScene& s) { return s.scene->committed(); })
         .def_prop_ro("num_lights", [](const PyScene& s) { return s.scene->lights().size(); })
         .def("light_pmf", [](const PyScene& s, uint32_t i) { return s.scene->light_distribution().pmf(i); });
@@ -323,7 +334,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("clamp", &ReferenceParams::clamp, "Per-sample radiance clamp, 0 = off")
         .def_rw("use_light_sampling", &ReferenceParams::use_light_sampling, "Next-event estimation on/off")
         .def_rw("use_bsdf_sampling", &ReferenceParams::use_bsdf_sampling, "BSDF sampling on/off")
-        .def_rw("light_selection", &ReferenceParams::light_selection, "Light selection: POWER (default) or TREE (light tree)")
+        .def_rw("light_selection", &ReferenceParams::light_selection,
+                "Light selection: POWER (default) or TREE (light tree)")
         .def_rw("sequence", &ReferenceParams::sequence,
                 "Random numbers of NEE and BSDF sampling: INDEPENDENT (default) or SOBOL_BURLEY");
 
@@ -342,7 +354,8 @@ NB_MODULE(_restir_native, m) {
             [](ReferenceRenderer* self, const PyScene& s, uint32_t w, uint32_t h, const ReferenceParams& p) {
                 if (!s.scene->committed()) throw std::invalid_argument("commit() the Scene before rendering");
                 if (uint64_t(w) * uint64_t(h) > (uint64_t(1) << 31))
-                    throw std::invalid_argument("resolution too large (" + std::to_string(w) + "x" + std::to_string(h) + ")");
+                    throw std::invalid_argument("resolution too large (" + std::to_string(w) + "x" + std::to_string(h) +
+                                                ")");
                 new (self) ReferenceRenderer(s.scene, w, h, p);
             },
             "scene"_a, "width"_a, "height"_a, "params"_a)
@@ -359,47 +372,60 @@ NB_MODULE(_restir_native, m) {
                 return stats_to_dict(st);
             },
             "sample_begin"_a, "sample_end"_a, "tile_begin"_a = 0, "tile_end"_a = UINT32_MAX)
-        .def("read_combined",
-             [](const ReferenceRenderer& r, FloatOut out) {
-                 check_out(out, r.film().num_pixels() * 4, "read_combined");
-                 nb::gil_scoped_release release;
-                 r.film().read_combined(out.data());
-             }, "out"_a.noconvert())
-        .def("read_depth",
-             [](const ReferenceRenderer& r, FloatOut out) {
-                 check_out(out, r.film().num_pixels(), "read_depth");
-                 r.film().read_depth(out.data());
-             }, "out"_a.noconvert())
-        .def("read_normal",
-             [](const ReferenceRenderer& r, FloatOut out) {
-                 check_out(out, r.film().num_pixels() * 3, "read_normal");
-                 r.film().read_normal(out.data());
-             }, "out"_a.noconvert())
-        .def("read_albedo",
-             [](const ReferenceRenderer& r, FloatOut out) {
-                 check_out(out, r.film().num_pixels() * 3, "read_albedo");
-                 r.film().read_albedo(out.data());
-             }, "out"_a.noconvert())
+        .def(
+            "read_combined",
+            [](const ReferenceRenderer& r, FloatOut out) {
+                check_out(out, r.film().num_pixels() * 4, "read_combined");
+                nb::gil_scoped_release release;
+                r.film().read_combined(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_depth",
+            [](const ReferenceRenderer& r, FloatOut out) {
+                check_out(out, r.film().num_pixels(), "read_depth");
+                r.film().read_depth(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_normal",
+            [](const ReferenceRenderer& r, FloatOut out) {
+                check_out(out, r.film().num_pixels() * 3, "read_normal");
+                r.film().read_normal(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_albedo",
+            [](const ReferenceRenderer& r, FloatOut out) {
+                check_out(out, r.film().num_pixels() * 3, "read_albedo");
+                r.film().read_albedo(out.data());
+            },
+            "out"_a.noconvert())
         .def("enable_light_groups", &ReferenceRenderer::enable_light_groups, "count"_a,
              "One Combined per light group 0..count-1 from the next sample on (clears them; 0 = off)")
-        .def("read_light_group",
-             [](const ReferenceRenderer& r, uint32_t group, FloatOut out) {
-                 check_out(out, r.film().num_pixels() * 3, "read_light_group");
-                 r.film().read_light_group(group, out.data());
-             }, "group"_a, "out"_a.noconvert())
+        .def(
+            "read_light_group",
+            [](const ReferenceRenderer& r, uint32_t group, FloatOut out) {
+                check_out(out, r.film().num_pixels() * 3, "read_light_group");
+                r.film().read_light_group(group, out.data());
+            },
+            "group"_a, "out"_a.noconvert())
         .def("enable_light_passes", &ReferenceRenderer::enable_light_passes, "on"_a,
              "Accumulate the light passes (LightPass) from the next sample on (clears them)")
-        .def("read_light_pass",
-             [](const ReferenceRenderer& r, LightPass pass, FloatOut out) {
-                 check_out(out, r.film().num_pixels() * 3, "read_light_pass");
-                 if (r.film().light_passes_enabled()) {
-                     r.film().read_light_pass(pass, out.data());
-                 } else {
-                     std::fill(out.data(), out.data() + out.size(), pass == LightPass::Shadow ? 1.f : 0.f);
-                 }
-             }, "pass_"_a, "out"_a.noconvert())
+        .def(
+            "read_light_pass",
+            [](const ReferenceRenderer& r, LightPass pass, FloatOut out) {
+                check_out(out, r.film().num_pixels() * 3, "read_light_pass");
+                if (r.film().light_passes_enabled()) {
+                    r.film().read_light_pass(pass, out.data());
+                } else {
+                    std::fill(out.data(), out.data() + out.size(), pass == LightPass::Shadow ? 1.f : 0.f);
+                }
+            },
+            "pass_"_a, "out"_a.noconvert())
         .def("stats", [](const ReferenceRenderer& r) { return stats_to_dict(r.total_stats()); })
-        .def("cancel", &ReferenceRenderer::cancel, "Stops a render() running on another thread after its current tiles");
+        .def("cancel", &ReferenceRenderer::cancel,
+             "Stops a render() running on another thread after its current tiles");
     bind_restir_session(m);
     bind_vector_pass(m);
 }

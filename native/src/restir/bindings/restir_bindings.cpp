@@ -124,24 +124,26 @@ void bind_restir_session(nb::module_& m) {
         .def("set_scene", [](RestirSession& s, const PyScene& sc) { s.set_scene(sc.scene); })
         .def("set_camera", &RestirSession::set_camera, "camera"_a,
              "The view of the next frame without a new Scene (temporal history is reprojected)")
-        .def("measure_ray_floor",
-             [](RestirSession& s, uint32_t repetitions) {
-                 RayFloor f;
-                 {
-                     nb::gil_scoped_release release;
-                     f = s.measure_ray_floor(repetitions);
-                 }
-                 nb::dict d;
-                 d["frame_ms"] = f.frame_ms;
-                 d["floor_ms"] = f.floor_ms;
-                 d["calls"] = f.calls;
-                 d["rays"] = f.rays;
-                 d["packet_rays"] = f.packet_rays;
-                 d["threads"] = f.threads;
-                 return d;
-             }, "repetitions"_a = 5,
-             "One frame's Embree queries recorded and replayed alone (median ms), and the median ms of as "
-             "many frames after it: frame / floor >= 1. Advances the session by 1 + repetitions frames")
+        .def(
+            "measure_ray_floor",
+            [](RestirSession& s, uint32_t repetitions) {
+                RayFloor f;
+                {
+                    nb::gil_scoped_release release;
+                    f = s.measure_ray_floor(repetitions);
+                }
+                nb::dict d;
+                d["frame_ms"] = f.frame_ms;
+                d["floor_ms"] = f.floor_ms;
+                d["calls"] = f.calls;
+                d["rays"] = f.rays;
+                d["packet_rays"] = f.packet_rays;
+                d["threads"] = f.threads;
+                return d;
+            },
+            "repetitions"_a = 5,
+            "One frame's Embree queries recorded and replayed alone (median ms), and the median ms of as "
+            "many frames after it: frame / floor >= 1. Advances the session by 1 + repetitions frames")
         .def("render_frame",
              [](RestirSession& s) {
                  FrameStats st;
@@ -160,83 +162,118 @@ void bind_restir_session(nb::module_& m) {
         .def_prop_ro("height", &RestirSession::height)
         .def_prop_ro("frame_index", &RestirSession::frame_index)
         .def_prop_ro("accumulated_frames", &RestirSession::accumulated_frames)
-        .def("read_frame", [](const RestirSession& s, FloatOut out) {
-                 session_idle(s, "read_frame");
-                 check_out(out, uint64_t(s.width()) * s.height() * 4, "read_frame");
-                 s.read_frame(out.data());
-             }, "out"_a.noconvert())
-        .def("read_accumulated", [](const RestirSession& s, FloatOut out) {
-                 session_idle(s, "read_accumulated");
-                 check_out(out, uint64_t(s.width()) * s.height() * 4, "read_accumulated");
-                 s.read_accumulated(out.data());
-             }, "out"_a.noconvert())
-        .def("read_depth", [](const RestirSession& s, FloatOut out) {
-                 session_idle(s, "read_depth");
-                 check_out(out, uint64_t(s.width()) * s.height(), "read_depth");
-                 s.read_depth(out.data());
-             }, "out"_a.noconvert())
-        .def("read_normal", [](const RestirSession& s, FloatOut out) {
-                 session_idle(s, "read_normal");
-                 check_out(out, uint64_t(s.width()) * s.height() * 3, "read_normal");
-                 s.read_normal(out.data());
-             }, "out"_a.noconvert())
-        .def("read_albedo", [](const RestirSession& s, FloatOut out) {
-                 session_idle(s, "read_albedo");
-                 check_out(out, uint64_t(s.width()) * s.height() * 3, "read_albedo");
-                 s.read_albedo(out.data());
-             }, "out"_a.noconvert())
-        .def("enable_light_passes", [](RestirSession& s, bool on) {
-                 session_idle(s, "enable_light_passes");
-                 s.enable_light_passes(on);
-             }, "on"_a, "Accumulate the light passes (LightPass); restarts the running mean")
+        .def(
+            "read_frame",
+            [](const RestirSession& s, FloatOut out) {
+                session_idle(s, "read_frame");
+                check_out(out, uint64_t(s.width()) * s.height() * 4, "read_frame");
+                s.read_frame(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_accumulated",
+            [](const RestirSession& s, FloatOut out) {
+                session_idle(s, "read_accumulated");
+                check_out(out, uint64_t(s.width()) * s.height() * 4, "read_accumulated");
+                s.read_accumulated(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_depth",
+            [](const RestirSession& s, FloatOut out) {
+                session_idle(s, "read_depth");
+                check_out(out, uint64_t(s.width()) * s.height(), "read_depth");
+                s.read_depth(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_normal",
+            [](const RestirSession& s, FloatOut out) {
+                session_idle(s, "read_normal");
+                check_out(out, uint64_t(s.width()) * s.height() * 3, "read_normal");
+                s.read_normal(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_albedo",
+            [](const RestirSession& s, FloatOut out) {
+                session_idle(s, "read_albedo");
+                check_out(out, uint64_t(s.width()) * s.height() * 3, "read_albedo");
+                s.read_albedo(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "enable_light_passes",
+            [](RestirSession& s, bool on) {
+                session_idle(s, "enable_light_passes");
+                s.enable_light_passes(on);
+            },
+            "on"_a, "Accumulate the light passes (LightPass); restarts the running mean")
         .def_prop_ro("light_passes_enabled", &RestirSession::light_passes_enabled)
-        .def("enable_light_groups", [](RestirSession& s, uint32_t count) {
-                 session_idle(s, "enable_light_groups");
-                 s.enable_light_groups(count);
-             }, "count"_a, "Accumulate one Combined per light group 0..count-1 (0: off); restarts the running mean")
+        .def(
+            "enable_light_groups",
+            [](RestirSession& s, uint32_t count) {
+                session_idle(s, "enable_light_groups");
+                s.enable_light_groups(count);
+            },
+            "count"_a, "Accumulate one Combined per light group 0..count-1 (0: off); restarts the running mean")
         .def_prop_ro("light_groups", &RestirSession::light_groups)
-        .def("read_light_group", [](const RestirSession& s, uint32_t group, FloatOut out) {
-                 session_idle(s, "read_light_group");
-                 check_out(out, uint64_t(s.width()) * s.height() * 3, "read_light_group");
-                 s.read_light_group(group, out.data());
-             }, "group"_a, "out"_a.noconvert())
-        .def("read_light_pass", [](const RestirSession& s, LightPass pass, FloatOut out) {
-                 session_idle(s, "read_light_pass");
-                 check_out(out, uint64_t(s.width()) * s.height() * 3, "read_light_pass");
-                 s.read_light_pass(pass, out.data());
-             }, "pass_"_a, "out"_a.noconvert())
-        .def("read_motion", [](const RestirSession& s, FloatOut out) {
-                 session_idle(s, "read_motion");
-                 check_out(out, uint64_t(s.width()) * s.height() * 2, "read_motion");
-                 s.read_motion(out.data());
-             }, "out"_a.noconvert())
-        .def("read_debug", [](const RestirSession& s, DebugView v, FloatOut out) {
-                 session_idle(s, "read_debug");
-                 check_out(out, uint64_t(s.width()) * s.height() * 4, "read_debug");
-                 s.read_debug(v, out.data());
-             }, "view"_a, "out"_a.noconvert())
+        .def(
+            "read_light_group",
+            [](const RestirSession& s, uint32_t group, FloatOut out) {
+                session_idle(s, "read_light_group");
+                check_out(out, uint64_t(s.width()) * s.height() * 3, "read_light_group");
+                s.read_light_group(group, out.data());
+            },
+            "group"_a, "out"_a.noconvert())
+        .def(
+            "read_light_pass",
+            [](const RestirSession& s, LightPass pass, FloatOut out) {
+                session_idle(s, "read_light_pass");
+                check_out(out, uint64_t(s.width()) * s.height() * 3, "read_light_pass");
+                s.read_light_pass(pass, out.data());
+            },
+            "pass_"_a, "out"_a.noconvert())
+        .def(
+            "read_motion",
+            [](const RestirSession& s, FloatOut out) {
+                session_idle(s, "read_motion");
+                check_out(out, uint64_t(s.width()) * s.height() * 2, "read_motion");
+                s.read_motion(out.data());
+            },
+            "out"_a.noconvert())
+        .def(
+            "read_debug",
+            [](const RestirSession& s, DebugView v, FloatOut out) {
+                session_idle(s, "read_debug");
+                check_out(out, uint64_t(s.width()) * s.height() * 4, "read_debug");
+                s.read_debug(v, out.data());
+            },
+            "view"_a, "out"_a.noconvert())
         .def("reservoir_arrays", [](const RestirSession& s) {
-                 session_idle(s, "reservoir_arrays");
-                 const auto& r = s.reservoirs();
-                 const size_t n = r.size();
-                 auto* light = new int64_t[n];
-                 auto* ucw = new float[n];
-                 auto* m = new float[n];
-                 auto* age = new float[n];
-                 for (size_t i = 0; i < n; ++i) {
-                     light[i] = r[i].light == k_invalid_light ? -1 : int64_t(r[i].light);
-                     ucw[i] = r[i].ucw;
-                     m[i] = r[i].m;
-                     age[i] = r[i].age;
-                 }
-                 auto own = [](auto* p) { return nb::capsule(p, [](void* q) noexcept { delete[] static_cast<decltype(p)>(q); }); };
-                 nb::dict d;
-                 d["light"] = nb::ndarray<nb::numpy, int64_t, nb::ndim<1>>(light, {n}, own(light));
-                 d["ucw"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(ucw, {n}, own(ucw));
-                 d["m"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(m, {n}, own(m));
-                 d["age"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(age, {n}, own(age));
-                 return d;
-             });
+            session_idle(s, "reservoir_arrays");
+            const auto& r = s.reservoirs();
+            const size_t n = r.size();
+            auto* light = new int64_t[n];
+            auto* ucw = new float[n];
+            auto* m = new float[n];
+            auto* age = new float[n];
+            for (size_t i = 0; i < n; ++i) {
+                light[i] = r[i].light == k_invalid_light ? -1 : int64_t(r[i].light);
+                ucw[i] = r[i].ucw;
+                m[i] = r[i].m;
+                age[i] = r[i].age;
+            }
+            auto own = [](auto* p) {
+                return nb::capsule(p, [](void* q) noexcept { delete[] static_cast<decltype(p)>(q); });
+            };
+            nb::dict d;
+            d["light"] = nb::ndarray<nb::numpy, int64_t, nb::ndim<1>>(light, {n}, own(light));
+            d["ucw"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(ucw, {n}, own(ucw));
+            d["m"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(m, {n}, own(m));
+            d["age"] = nb::ndarray<nb::numpy, float, nb::ndim<1>>(age, {n}, own(age));
+            return d;
+        });
 }
 
 }  // namespace bindings

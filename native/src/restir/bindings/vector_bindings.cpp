@@ -64,8 +64,7 @@ void bind_vector_pass(nb::module_& m) {
             nb::gil_scoped_release release;
             render_vector_pass(*s.scene, camera, pre, post, w, h, p, out.data());
         },
-        "scene"_a, "camera"_a, "pre"_a.none(), "post"_a.none(), "width"_a, "height"_a, "params"_a,
-        "out"_a.noconvert(),
+        "scene"_a, "camera"_a, "pre"_a.none(), "post"_a.none(), "width"_a, "height"_a, "params"_a, "out"_a.noconvert(),
         "Blender's Vector pass: (previous - current, current - next) film positions in pixels, y up, "
         "row 0 = bottom; 0 where no geometry is seen");
 }

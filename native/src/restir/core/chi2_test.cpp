@@ -126,8 +126,8 @@ Chi2Outcome chi2_gof(const std::vector<double>& observed, const std::vector<doub
     const double alpha = chi2_per_test_alpha();
     out.pass = out.p_value >= alpha;
     char buf[256];
-    std::snprintf(buf, sizeof buf, "chi2 = %.1f, dof = %d, p = %.3g (level %.3g), observed %.0f, expected %.1f",
-                  stat, out.dof, out.p_value, alpha, total_obs, total_exp);
+    std::snprintf(buf, sizeof buf, "chi2 = %.1f, dof = %d, p = %.3g (level %.3g), observed %.0f, expected %.1f", stat,
+                  out.dof, out.p_value, alpha, total_obs, total_exp);
     out.message = buf;
     return out;
 }
@@ -218,7 +218,7 @@ Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(Rng&
     std::vector<double> obs(nc + 2, 0.0), exp(nc + 2, 0.0);
     for (size_t i = 0; i < nc; ++i) exp[i] = prob[i] * double(n_samples);
     exp[nc] = std::max(0.0, 1.0 - integral) * double(n_samples);  // no sample
-    exp[nc + 1] = 0.0;                                             // outside the grid
+    exp[nc + 1] = 0.0;                                            // outside the grid
     Rng rng(seed, 0x5eed, 17);
     const double dphi = 2.0 * M_PI / g.n_phi;
     for (uint64_t k = 0; k < n_samples; ++k) {
@@ -262,8 +262,12 @@ const auto* const g_budget_env = ::testing::AddGlobalTestEnvironment(new Chi2Bud
 
 TEST(Chi2Machinery, UpperTailMatchesTabulatedQuantiles) {
     // Standard chi-square table values (upper-tail probability, dof, quantile).
-    struct Q { double p; int dof; double x; };
-    const Q table[] = {{0.05, 1, 3.841459}, {0.01, 1, 6.634897}, {0.05, 10, 18.307038}, {0.01, 10, 23.209251},
+    struct Q {
+        double p;
+        int dof;
+        double x;
+    };
+    const Q table[] = {{0.05, 1, 3.841459}, {0.01, 1, 6.634897},     {0.05, 10, 18.307038}, {0.01, 10, 23.209251},
                        {0.5, 2, 1.386294},  {0.01, 100, 135.806723}, {0.99, 100, 70.064895}};
     for (const Q& q : table) EXPECT_NEAR(chi2_upper_tail(q.x, q.dof), q.p, 1e-5 * std::max(1.0, q.p * 10)) << q.dof;
     // Large dof: Wilson-Hilferty is accurate to a few 1e-4 there.

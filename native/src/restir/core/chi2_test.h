@@ -38,6 +38,7 @@ struct SphericalGrid {
 Chi2Outcome spherical_chi2(const SphericalGrid& g, const std::function<bool(restir::Rng&, restir::Vec3&)>& sample,
                            const std::function<double(restir::Vec3)>& pdf, uint64_t n_samples, uint64_t seed,
                            double* pdf_integral = nullptr, double zero_cell_allowance = 0.0);
-std::vector<double> spherical_cell_probabilities(const SphericalGrid& g, const std::function<double(restir::Vec3)>& pdf);
+std::vector<double> spherical_cell_probabilities(const SphericalGrid& g,
+                                                 const std::function<double(restir::Vec3)>& pdf);
 
 }  // namespace restir::test

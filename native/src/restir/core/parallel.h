@@ -16,8 +16,8 @@
 #include <thread>
 #include <vector>
 
-#include <xmmintrin.h>
 #include <pmmintrin.h>
+#include <xmmintrin.h>
 
 namespace restir {
 

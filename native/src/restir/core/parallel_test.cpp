@@ -5,9 +5,9 @@
 
 #include <gtest/gtest.h>
 
-#include <stdexcept>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <stdexcept>
 
 namespace restir {
 namespace {
@@ -47,8 +47,12 @@ TEST(WorkerPool, NestedLoopsAndConcurrentCallersComplete) {
     parallel_for(64, 4, [&](uint64_t i, unsigned) { inner[i] = sum_of_squares(200 + i, 3); });
     for (uint64_t i = 0; i < 64; ++i) ASSERT_EQ(inner[i], expected(200 + i));
     uint64_t a = 0, b = 0;
-    std::thread ta([&] { for (int k = 0; k < 100; ++k) a += sum_of_squares(3000, 4) == expected(3000); });
-    std::thread tb([&] { for (int k = 0; k < 100; ++k) b += sum_of_squares(3000, 4) == expected(3000); });
+    std::thread ta([&] {
+        for (int k = 0; k < 100; ++k) a += sum_of_squares(3000, 4) == expected(3000);
+    });
+    std::thread tb([&] {
+        for (int k = 0; k < 100; ++k) b += sum_of_squares(3000, 4) == expected(3000);
+    });
     ta.join();
     tb.join();
     EXPECT_EQ(a, 100u);
@@ -56,9 +60,10 @@ TEST(WorkerPool, NestedLoopsAndConcurrentCallersComplete) {
 }
 
 TEST(WorkerPool, AnExceptionReachesTheCallerAndThePoolStaysUsable) {
-    EXPECT_THROW(parallel_for(1000, 4, [&](uint64_t i, unsigned) {
-                     if (i == 377) throw std::runtime_error("item 377");
-                 }),
+    EXPECT_THROW(parallel_for(1000, 4,
+                              [&](uint64_t i, unsigned) {
+                                  if (i == 377) throw std::runtime_error("item 377");
+                              }),
                  std::runtime_error);
     EXPECT_EQ(sum_of_squares(1000, 4), expected(1000));
 }

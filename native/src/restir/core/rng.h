@@ -48,7 +48,10 @@ class Rng {
     }
     // Uniform in [0, 1): 24 random mantissa bits, so the result is never 1.0f.
     float uniform() { return float(next_u32() >> 8) * 0x1p-24f; }
-    Vec2 uniform2() { const float a = uniform(); return {a, uniform()}; }
+    Vec2 uniform2() {
+        const float a = uniform();
+        return {a, uniform()};
+    }
 
   private:
     uint64_t m_state = 0x853c49e6748fea9bull;

@@ -58,10 +58,10 @@ Vec2 sample_concentric_disk(Vec2 u) {
 Vec2 invert_concentric_disk(Vec2 p) {
     const float r = std::sqrt(p.x * p.x + p.y * p.y);
     if (r == 0.f) return {0.5f, 0.5f};
-    float phi = std::atan2(p.y, p.x);  // (-pi, pi]
+    float phi = std::atan2(p.y, p.x);        // (-pi, pi]
     if (phi < -k_pi / 4.f) phi += k_two_pi;  // [-pi/4, 7pi/4)
     float ox, oy;
-    if (phi < k_pi / 4.f) {              // right wedge: r = ox
+    if (phi < k_pi / 4.f) {  // right wedge: r = ox
         ox = r;
         oy = ox * phi / (k_pi / 4.f);
     } else if (phi < 3.f * k_pi / 4.f) {  // top: r = oy
@@ -70,7 +70,7 @@ Vec2 invert_concentric_disk(Vec2 p) {
     } else if (phi < 5.f * k_pi / 4.f) {  // left: r = -ox, theta = pi + pi/4 * oy/ox
         ox = -r;
         oy = ox * (phi - k_pi) / (k_pi / 4.f);
-    } else {                              // bottom: r = -oy
+    } else {  // bottom: r = -oy
         oy = -r;
         ox = oy * ((k_pi / 2.f) - (phi - k_pi)) / (k_pi / 4.f);
     }
@@ -113,10 +113,10 @@ double angle_between(D3 a, D3 b) {
 D3 gram_schmidt(D3 v, D3 w) { return v - w * dot(v, w); }
 
 struct SphTri {
-    D3 a, b, c;              // unit directions to the vertices
-    D3 n_ab, n_bc, n_ca;     // unit normals of the great circles through them
+    D3 a, b, c;                                   // unit directions to the vertices
+    D3 n_ab, n_bc, n_ca;                          // unit normals of the great circles through them
     double alpha = 0.0, beta = 0.0, gamma = 0.0;  // interior angles at a, b, c
-    double area = 0.0;       // solid angle
+    double area = 0.0;                            // solid angle
 };
 
 bool spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, SphTri& t) {
@@ -253,8 +253,7 @@ DiscreteDistribution::DiscreteDistribution(const std::vector<double>& weights, d
     const double eps = (total > 0.0) ? std::clamp(defensive_eps, 0.0, 1.0) : 1.0;
     for (size_t i = 0; i < n; ++i) {
         const double w = weights[i];
-        if (w > 0.0 && is_finite(w))
-            p[i] = (total > 0.0 ? (1.0 - eps) * (w / total) : 0.0) + eps / double(npos);
+        if (w > 0.0 && is_finite(w)) p[i] = (total > 0.0 ? (1.0 - eps) * (w / total) : 0.0) + eps / double(npos);
         m_pmf[i] = float(p[i]);
     }
     // Vose's alias method on scaled probabilities n * p_i.
@@ -265,21 +264,36 @@ DiscreteDistribution::DiscreteDistribution(const std::vector<double>& weights, d
         (scaled[i] < 1.0 ? small : large).push_back(uint32_t(i));
     }
     while (!small.empty() && !large.empty()) {
-        const uint32_t s = small.back(); small.pop_back();
-        const uint32_t l = large.back(); large.pop_back();
+        const uint32_t s = small.back();
+        small.pop_back();
+        const uint32_t l = large.back();
+        large.pop_back();
         m_prob[s] = float(scaled[s]);
         m_alias[s] = l;
         scaled[l] = (scaled[l] + scaled[s]) - 1.0;
         (scaled[l] < 1.0 ? small : large).push_back(l);
     }
-    for (uint32_t i : large) { m_prob[i] = 1.f; m_alias[i] = i; }
+    for (uint32_t i : large) {
+        m_prob[i] = 1.f;
+        m_alias[i] = i;
+    }
     // Leftover small entries are numerically 1 unless their probability is 0.
-    for (uint32_t i : small) { m_prob[i] = p[i] > 0.0 ? 1.f : 0.f; m_alias[i] = i; }
+    for (uint32_t i : small) {
+        m_prob[i] = p[i] > 0.0 ? 1.f : 0.f;
+        m_alias[i] = i;
+    }
     // Zero-probability buckets must never return themselves: point them at a positive entry.
     uint32_t any_pos = 0;
-    for (size_t i = 0; i < n; ++i) if (p[i] > 0.0) { any_pos = uint32_t(i); break; }
+    for (size_t i = 0; i < n; ++i)
+        if (p[i] > 0.0) {
+            any_pos = uint32_t(i);
+            break;
+        }
     for (size_t i = 0; i < n; ++i) {
-        if (p[i] <= 0.0) { m_prob[i] = 0.f; if (p[m_alias[i]] <= 0.0) m_alias[i] = any_pos; }
+        if (p[i] <= 0.0) {
+            m_prob[i] = 0.f;
+            if (p[m_alias[i]] <= 0.0) m_alias[i] = any_pos;
+        }
     }
 }
 
@@ -305,7 +319,8 @@ constexpr double k_gauss_sigma_t = 1.0 / 12.0;
 double FilterSampler::window(double t) const {
     if (t < 0.0 || t > 1.0) return 0.0;
     switch (m_type) {
-        case FilterType::Box: return 1.0;
+        case FilterType::Box:
+            return 1.0;
         case FilterType::Gaussian: {
             const double x = (t - 0.5) / k_gauss_sigma_t;
             return std::exp(-0.5 * x * x);
@@ -321,7 +336,8 @@ double FilterSampler::window(double t) const {
 double FilterSampler::cdf(double t) const {
     t = std::clamp(t, 0.0, 1.0);
     switch (m_type) {
-        case FilterType::Box: return t;
+        case FilterType::Box:
+            return t;
         case FilterType::Gaussian: {
             const double s = k_gauss_sigma_t * std::sqrt(2.0);
             const double lo = std::erf(-0.5 / s), hi = std::erf(0.5 / s);
@@ -331,7 +347,8 @@ double FilterSampler::cdf(double t) const {
         default: {
             const double a = k_2pi * t;
             return (k_bh_a0 * t - k_bh_a1 * std::sin(a) / k_2pi + k_bh_a2 * std::sin(2 * a) / (2 * k_2pi) -
-                    k_bh_a3 * std::sin(3 * a) / (3 * k_2pi)) / k_bh_a0;
+                    k_bh_a3 * std::sin(3 * a) / (3 * k_2pi)) /
+                   k_bh_a0;
         }
     }
 }
@@ -397,7 +414,10 @@ float FilterSampler::invert(double uu) const {
     double lo = 0.0, hi = 1.0;
     for (int it = 0; it < 48; ++it) {  // Newton converges in ~3 steps; bisection needs more in the tails
         const double err = cdf(x) - uu;
-        if (err > 0.0) hi = x; else lo = x;
+        if (err > 0.0)
+            hi = x;
+        else
+            lo = x;
         if (std::fabs(err) < 1e-9) break;
         const double pdf = window(x) / norm;
         double nx = pdf > 1e-12 ? x - err / pdf : 0.5 * (lo + hi);

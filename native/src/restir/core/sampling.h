@@ -50,8 +50,8 @@ Vec2 invert_uniform_triangle(Vec2 b12);
 // form of pbrt-v4 §A.5.6): returns the barycentrics (b1, b2) of the point the direction hits and
 // sets *solid_angle (pdf_sa = 1 / solid_angle). False when the triangle subtends no solid angle
 // (p on its plane, degenerate). The inverse sets *u to the u that maps to direction w (which must
-// hit the triangle), false for a degenerate spherical triangle. Computed in double: the sines and cosines of the spherical triangle lose
-// float precision long before the triangle is small enough for area sampling to take over.
+// hit the triangle), false for a degenerate spherical triangle. Computed in double: the sines and cosines of the
+// spherical triangle lose float precision long before the triangle is small enough for area sampling to take over.
 bool sample_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec2 u, Vec2* b12, float* solid_angle);
 float spherical_triangle_solid_angle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p);
 bool invert_spherical_triangle(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p, Vec3 w, Vec2* u);
@@ -145,15 +145,15 @@ class FilterSampler {
     FilterType type() const { return m_type; }
 
   private:
-    static constexpr int k_fine = 8192;       // fine inverse-CDF table entries - 1
-    static constexpr int k_exact_bins = 8;    // bins at each end inverted exactly
+    static constexpr int k_fine = 8192;     // fine inverse-CDF table entries - 1
+    static constexpr int k_exact_bins = 8;  // bins at each end inverted exactly
     float sample_1d(float u) const;
-    float invert(double u) const;  // exact inverse CDF (table start + safeguarded Newton)
+    float invert(double u) const;   // exact inverse CDF (table start + safeguarded Newton)
     double window(double t) const;  // filter on t in [0, 1] across the support
     double cdf(double t) const;     // normalised integral of window over [0, t]
     FilterType m_type;
     float m_width;
-    std::vector<float> m_inv_cdf;  // coarse: uniform u -> offset, the Newton start
+    std::vector<float> m_inv_cdf;                      // coarse: uniform u -> offset, the Newton start
     std::shared_ptr<const std::vector<float>> m_fine;  // fine: exact offsets at u = k / k_fine
 };
 

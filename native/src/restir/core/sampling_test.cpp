@@ -74,7 +74,8 @@ void expect_constant_jacobian(Warp warp, double area, bool skip_disk_seams) {
         const Vec2 u{0.01f + 0.98f * rng.uniform(), 0.01f + 0.98f * rng.uniform()};
         if (skip_disk_seams) {
             const float ox = 2.f * u.x - 1.f, oy = 2.f * u.y - 1.f;
-            if (std::fabs(std::fabs(ox) - std::fabs(oy)) < 8.f * h || std::fabs(ox) < 8.f * h || std::fabs(oy) < 8.f * h)
+            if (std::fabs(std::fabs(ox) - std::fabs(oy)) < 8.f * h || std::fabs(ox) < 8.f * h ||
+                std::fabs(oy) < 8.f * h)
                 continue;
         }
         const Vec2 px = warp(Vec2{u.x + h, u.y}), mx = warp(Vec2{u.x - h, u.y});
@@ -87,13 +88,9 @@ void expect_constant_jacobian(Warp warp, double area, bool skip_disk_seams) {
     EXPECT_GT(tested, 1000);
 }
 
-TEST(Warps, ConcentricDiskIsUniformByArea) {
-    expect_constant_jacobian(sample_concentric_disk, M_PI, true);
-}
+TEST(Warps, ConcentricDiskIsUniformByArea) { expect_constant_jacobian(sample_concentric_disk, M_PI, true); }
 
-TEST(Warps, UniformTriangleIsUniformByArea) {
-    expect_constant_jacobian(sample_uniform_triangle, 0.5, false);
-}
+TEST(Warps, UniformTriangleIsUniformByArea) { expect_constant_jacobian(sample_uniform_triangle, 0.5, false); }
 
 // ---- chi-square against the pdf --------------------------------------------------------------------
 
@@ -102,7 +99,12 @@ void expect_spherical_chi2(const SphericalGrid& g, const std::function<Vec3(Vec2
     for (uint64_t seed : k_seeds) {
         double integral = 0.0;
         const Chi2Outcome r = test::spherical_chi2(
-            g, [&](Rng& rng, Vec3& d) { d = warp(rng.uniform2()); return true; }, pdf, k_warp_samples, seed, &integral);
+            g,
+            [&](Rng& rng, Vec3& d) {
+                d = warp(rng.uniform2());
+                return true;
+            },
+            pdf, k_warp_samples, seed, &integral);
         EXPECT_TRUE(r.pass) << what << " seed " << seed << ": " << r.message;
         EXPECT_NEAR(integral, 1.0, 1e-3) << what;
     }
@@ -113,8 +115,8 @@ TEST(WarpsChi2, CosineHemisphere) {
     g.frame = z_frame();
     g.t_max = 2.0;  // whole sphere: nothing may land below the horizon
     g.n_t = 33;     // odd: the horizon t = 1 (z = 0 exactly, a valid sample) lies inside a cell
-    expect_spherical_chi2(g, sample_cosine_hemisphere,
-                          [](Vec3 d) { return double(cosine_hemisphere_pdf_sa(d.z)); }, "cosine hemisphere");
+    expect_spherical_chi2(
+        g, sample_cosine_hemisphere, [](Vec3 d) { return double(cosine_hemisphere_pdf_sa(d.z)); }, "cosine hemisphere");
 }
 
 TEST(WarpsChi2, UniformSphere) {
@@ -134,7 +136,8 @@ TEST(WarpsChi2, UniformCone) {
         g.n_t = 16;
         expect_spherical_chi2(
             g, [cos_max](Vec2 u) { return sample_uniform_cone(u, cos_max); },
-            [cos_max](Vec3) { return double(uniform_cone_pdf_sa(cos_max)); }, "cone cos_max " + std::to_string(cos_max));
+            [cos_max](Vec3) { return double(uniform_cone_pdf_sa(cos_max)); },
+            "cone cos_max " + std::to_string(cos_max));
     }
 }
 
@@ -249,8 +252,8 @@ double solid_angle_reference(Vec3 v0, Vec3 v1, Vec3 v2, Vec3 p) {
         return x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
     };
     auto ln = [&](const std::array<double, 3>& x) { return std::sqrt(dt(x, x)); };
-    const double triple = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
-                          a[2] * (b[0] * c[1] - b[1] * c[0]);
+    const double triple =
+        a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0]);
     const double la = ln(a), lb = ln(b), lc = ln(c);
     const double den = la * lb * lc + dt(a, b) * lc + dt(a, c) * lb + dt(b, c) * la;
     return std::fabs(2.0 * std::atan2(triple, den));
@@ -416,8 +419,8 @@ TEST(DiscreteDistribution, DefensiveMixtureKeepsDimLightsSelectable) {
 
 TEST(DiscreteDistribution, EmptyWhenNothingIsPositive) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
-    for (const std::vector<double>& w : {std::vector<double>{}, std::vector<double>{0, 0, 0},
-                                         std::vector<double>{nan, -1, 0}}) {
+    for (const std::vector<double>& w :
+         {std::vector<double>{}, std::vector<double>{0, 0, 0}, std::vector<double>{nan, -1, 0}}) {
         const DiscreteDistribution d(w);
         EXPECT_TRUE(d.empty());
         float pmf = -1.f;
@@ -477,8 +480,8 @@ TEST(DiscreteDistribution, LargeTablesSelectAccordingToPmfWithTwoFloatUniforms) 
     for (uint64_t k = 0; k < draws; ++k) rest += d.sample(rng.uniform(), rng.uniform(), nullptr) != 0 ? 1 : 0;
     const double freq = double(rest) / draws;
     const double sigma = std::sqrt(p_rest * (1.0 - p_rest) / draws);
-    EXPECT_NEAR(freq, p_rest, 5.0 * sigma) << "the 4M dim entries were selected with frequency " << freq
-                                           << " but their pmf sums to " << p_rest;
+    EXPECT_NEAR(freq, p_rest, 5.0 * sigma)
+        << "the 4M dim entries were selected with frequency " << freq << " but their pmf sums to " << p_rest;
 }
 
 // ---- FilterSampler --------------------------------------------------------------------------------------
@@ -603,7 +606,8 @@ TEST(R2, ConsecutivePointsAreStratified) {
     Rng rng(31, 32, 33);
     for (int trial = 0; trial < 1000; ++trial) {
         const Vec2 shift = rng.uniform2();
-        const uint64_t start = uint64_t(rng.uniform() * 1e6f) * uint64_t(trial % 3 == 0 ? 1 : 5) + (uint64_t(trial) << 33);
+        const uint64_t start =
+            uint64_t(rng.uniform() * 1e6f) * uint64_t(trial % 3 == 0 ? 1 : 5) + (uint64_t(trial) << 33);
         int cells[16] = {};
         std::vector<float> xs, ys;
         for (uint64_t i = 0; i < 16; ++i) {

@@ -32,7 +32,8 @@ TEST(SobolBurley, FirstPowerOfTwoPointsAreANetForEverySeed) {
             for (int d = 0; d < 4; ++d) {
                 std::vector<int> count(n, 0);
                 for (const auto& p : pts) ++count[p[d] >> (32 - m)];
-                for (uint32_t c = 0; c < n; ++c) ASSERT_EQ(count[c], 1) << "seed " << seed << " m " << m << " dim " << d;
+                for (uint32_t c = 0; c < n; ++c)
+                    ASSERT_EQ(count[c], 1) << "seed " << seed << " m " << m << " dim " << d;
             }
         }
     }

@@ -24,8 +24,10 @@ void Film::read_light_pass(LightPass pass, float* rgb) const { m_passes.read(pas
 void Film::enable_light_groups(uint32_t count) { m_groups.resize(num_pixels(), count); }
 
 void Film::read_light_group(uint32_t group, float* rgb) const {
-    if (group >= m_groups.groups()) std::fill(rgb, rgb + 3 * num_pixels(), 0.f);
-    else m_groups.read(group, m_count.data(), 0, rgb);
+    if (group >= m_groups.groups())
+        std::fill(rgb, rgb + 3 * num_pixels(), 0.f);
+    else
+        m_groups.read(group, m_count.data(), 0, rgb);
 }
 
 void Film::clear() {
@@ -46,8 +48,12 @@ void Film::add(uint64_t p, const PixelSample& s) {
     m_rgba[4 * p + 3] += ensure_finite(s.alpha);
     m_depth[p] += is_finite(s.depth) ? s.depth : k_background_depth;
     const Vec3 n = ensure_finite(s.normal), a = ensure_finite(s.albedo);
-    m_normal[3 * p + 0] += n.x; m_normal[3 * p + 1] += n.y; m_normal[3 * p + 2] += n.z;
-    m_albedo[3 * p + 0] += a.x; m_albedo[3 * p + 1] += a.y; m_albedo[3 * p + 2] += a.z;
+    m_normal[3 * p + 0] += n.x;
+    m_normal[3 * p + 1] += n.y;
+    m_normal[3 * p + 2] += n.z;
+    m_albedo[3 * p + 0] += a.x;
+    m_albedo[3 * p + 1] += a.y;
+    m_albedo[3 * p + 2] += a.z;
     m_count[p] += 1;
     if (m_passes.enabled()) m_passes.add(p, s.passes);
 }
@@ -91,7 +97,9 @@ void LightPassFilm::add(uint64_t p, const LightPassSample& s) {
     const Vec3 v[6] = {s.emission, s.environment, s.diffuse, s.diffuse_color, s.glossy, s.glossy_color};
     for (int k = 0; k < 6; ++k) {
         const Vec3 c = ensure_finite(v[k]);
-        d[3 * k + 0] += c.x; d[3 * k + 1] += c.y; d[3 * k + 2] += c.z;
+        d[3 * k + 0] += c.x;
+        d[3 * k + 1] += c.y;
+        d[3 * k + 2] += c.z;
     }
     d[18] += ensure_finite(s.lit);
     d[19] += ensure_finite(s.unshadowed);
@@ -106,13 +114,16 @@ void LightPassFilm::read(LightPass pass, const uint32_t* counts, uint32_t count,
         const double inv = c > 0 ? 1.0 / c : 0.0;
         float* o = rgb + 3 * p;
         switch (pass) {
-            case LightPass::Emission: case LightPass::Environment:
-            case LightPass::DiffuseColor: case LightPass::GlossyColor: {
+            case LightPass::Emission:
+            case LightPass::Environment:
+            case LightPass::DiffuseColor:
+            case LightPass::GlossyColor: {
                 const int k = int(pass);
                 for (int i = 0; i < 3; ++i) o[i] = clean(d[3 * k + i] * inv);
                 break;
             }
-            case LightPass::DiffuseDirect: case LightPass::GlossyDirect: {
+            case LightPass::DiffuseDirect:
+            case LightPass::GlossyDirect: {
                 // Coloured light over colour: the mean's ratio, 0 where the lobe has no colour.
                 const int k = int(pass);
                 for (int i = 0; i < 3; ++i) {
@@ -148,7 +159,9 @@ void LightGroupFilm::add(uint64_t p, uint32_t group, const Vec3& rgb) {
     if (group >= m_groups) return;
     const Vec3 c = ensure_finite(rgb);
     float* d = &m_sum[(p * m_groups + group) * 3];
-    d[0] += c.x; d[1] += c.y; d[2] += c.z;
+    d[0] += c.x;
+    d[1] += c.y;
+    d[2] += c.z;
 }
 
 void LightGroupFilm::add_all(uint64_t p, const Vec3* per_group) {

@@ -30,11 +30,16 @@ constexpr uint32_t k_num_light_passes = 7;
 // One sample's share of every light pass (all finite when it reaches a film).
 struct LightPassSample {
     Vec3 emission, environment;
-    Vec3 diffuse, glossy;              // coloured reflected light of each lobe group
+    Vec3 diffuse, glossy;  // coloured reflected light of each lobe group
     Vec3 diffuse_color, glossy_color;
     float lit = 0.f, unshadowed = 0.f;  // channel means of the direct light with and without shadows
     void scale_light(float s) {         // a clamp applied to Combined applies to its parts
-        emission *= s; environment *= s; diffuse *= s; glossy *= s; lit *= s; unshadowed *= s;
+        emission *= s;
+        environment *= s;
+        diffuse *= s;
+        glossy *= s;
+        lit *= s;
+        unshadowed *= s;
     }
 };
 
@@ -61,7 +66,7 @@ class LightGroupFilm {
     uint32_t groups() const { return m_groups; }
     void clear();
     void add(uint64_t pixel, uint32_t group, const Vec3& rgb);  // ignores group >= groups()
-    void add_all(uint64_t pixel, const Vec3* per_group);       // groups() values
+    void add_all(uint64_t pixel, const Vec3* per_group);        // groups() values
     // Means into rgb like LightPassFilm::read; black for group >= groups().
     void read(uint32_t group, const uint32_t* count_per_pixel, uint32_t count, float* rgb) const;
 

@@ -104,177 +104,188 @@ void RestirSession::pass_gbuffer(Counters* counters) {
         const uint32_t xe = std::min(x0 + k_block, m_width);
         std::vector<Vec3> extra_groups(n_groups ? 8 * n_groups : 0);  // per block: the extra emission samples' groups
         for (uint32_t y = y0; y < std::min(y0 + k_block, m_height); ++y) {
-          // Primary rays of 8 neighbouring pixels go to Embree as one coherent packet.
-          for (uint32_t xg = x0; xg < xe; xg += 8) {
-            const uint32_t ng = std::min(8u, xe - xg);
-            CameraRay crs[8];
-            Ray rays[8];
-            Hit hits[8];
-            bool hit_ok[8];
-            for (uint32_t k = 0; k < ng; ++k) {
-                const uint32_t x = xg + k;
-                Vec2 j{0.f, 0.f};
-                if (jitter) j = m_filter.sample(jitter_point(uint64_t(y) * m_width + x, 0, n_emission));
-                crs[k] = generate_camera_ray(cam, x + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height);
-                rays[k] = crs[k].ray;
-            }
-            sc.accel().intersect8(rays, ng, hits, hit_ok);
-            for (uint32_t k = 0; k < ng; ++k) {
-                const uint32_t x = xg + k;
-                const uint64_t pix = uint64_t(y) * m_width + x;
-                const CameraRay& cr = crs[k];
-                GPixel g;
-                Vec3 emission(0.f), albedo(0.f), normal(0.f), env(0.f);
-                LightPassSample ps;
-                float alpha = 1.f, depth = k_background_depth;
-                Vec2 motion{x + 0.5f, y + 0.5f};
-                float prev_depth = 0.f;
-                ++st.camera_rays;
-                const Hit& hit = hits[k];
-                const bool hit_geo = hit_ok[k];
-                Vec3* ge = n_groups ? &m_group_emit[pix * n_groups] : nullptr;
-                if (ge) std::fill(ge, ge + n_groups, Vec3(0.f));
-                emission += shape_emission(cr.ray, hit_geo, hit, ge);
-                bool lamp = max_comp(emission) > 0.f;
-                if (!hit_geo) {
-                    if (m_params.frame.film_transparent) {
-                        alpha = 0.f;
-                    } else {
-                        emission += background(cr.ray, env, ge);
-                    }
-                } else {
-                    const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
-                    const Material& mat = surface_material(sc, sp);
-                    const Vec3 emitted = surface_emission(sc, mat, sp);
-                    emission += emitted;
-                    to_group(ge, sc.instances()[hit.instance].group, emitted);
-                    lamp = lamp || max_comp(emitted) > 0.f;
-                    depth = -m_camera_from_world.point(sp.p).z;
-                    normal = sp.ns;
-                    ShadingInputs in{mat.desc.base_color, mat.desc.roughness, mat.desc.metallic};
-                    if (mat.textured) in = surface_inputs(sc, mat, sp.uv);
-                    const Bsdf bsdf = mat.textured ? Bsdf(mat, in, -cr.ray.dir, sp.ns, sp.ng)
-                                                   : Bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
-                    albedo = bsdf.albedo();
-                    if (passes) {
-                        ps.diffuse_color = bsdf.diffuse_albedo();
-                        ps.glossy_color = bsdf.glossy_albedo();
-                    }
-                    g.p = sp.p;
-                    g.ng = sp.ng;
-                    g.ns = sp.ns;
-                    g.wo = -cr.ray.dir;
-                    g.material = sp.material;
-                    g.instance = hit.instance;
-                    g.depth = depth;
-                    g.offset = sp.offset;
-                    g.lift = sp.lift;
-                    g.lift_cutoff = sp.lift_cutoff;
-                    g.roughness = in.roughness;
-                    g.albedo_lum = luminance(in.base_color);
-                    g.base_color = in.base_color;
-                    g.metallic = in.metallic;
-                    g.valid = !bsdf.is_black();
-                    // Motion: where this surface point was in the previous frame.
-                    Vec3 p_prev = sp.p;
-                    const int64_t prev_index = prev_inst[hit.instance];
-                    if (prev_index >= 0 && uint64_t(prev_index) < prev_scene->instances().size()) {
-                        const Vec3 p_obj = sc.instances()[hit.instance].object_from_world.point(sp.p);
-                        p_prev = prev_scene->instances()[prev_index].world_from_object.point(p_obj);
-                    }
-                    float fx, fy, pd;
-                    if (project_to_film(prev_cam, m_prev_camera_from_world, p_prev, m_width, m_height, fx, fy, pd)) {
-                        motion = {fx, fy};
-                        prev_depth = pd;
-                    } else {
-                        motion = {-1e9f, -1e9f};
-                    }
-                }
-                m_g[pix] = g;
-                m_emission[pix] = emission;
-                m_lamp_seen[pix] = lamp ? lamp_key(emission) : k_no_lamp;
-                m_albedo[pix] = albedo;
-                m_normal_pass[pix] = normal;
-                m_alpha[pix] = alpha;
-                m_depth[pix] = depth;
-                m_motion[pix] = motion;
-                m_prev_depth[pix] = prev_depth;
-                if (passes) {
-                    ps.environment = env;
-                    m_pass_frame[pix] = ps;
-                }
-            }
-            // Only near the edges of lamps and emissive surfaces seen last frame: among the 3 x 3
-            // neighbours, one saw a lamp and another saw no lamp or a different emission. The
-            // inside of a large emitter is then left alone (its emission is the same wherever the
-            // pixel's samples fall; the emissive Cornell box: 12 % of the F12 time for an
-            // unchanged error). A pixel's gate must not depend on its own earlier filter positions
-            // (they and this frame's are points of one sequence, jitter_point), so it reads its
-            // neighbours but not itself: given the gate its positions stay uniform and its
-            // estimate unbiased. A lamp first seen this frame gets its extra samples next frame.
-            // Any flag in the group's region first (the common case is none); no emission
-            // samples, no gate.
-            bool any_flag = false;
-            for (uint32_t yy = y > 0 ? y - 1 : 0; n_emission > 0 && yy <= std::min(y + 1, m_height - 1) && !any_flag; ++yy)
-                for (uint32_t xx = xg > 0 ? xg - 1 : 0; xx <= std::min(xg + ng, m_width - 1); ++xx)
-                    if (m_lamp_seen_prev[uint64_t(yy) * m_width + xx] != k_no_lamp) { any_flag = true; break; }
-            bool gated[8] = {};
-            bool near_lamp = false;
-            for (uint32_t k = 0; any_flag && k < ng; ++k) {
-                // This pixel's own 3 x 3 neighbourhood, without the pixel itself.
-                const uint32_t x = xg + k;
-                uint32_t lamp = k_no_lamp;  // the first lamp key around
-                bool none = false, differ = false;  // a neighbour saw no lamp / another emission
-                for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1) && !gated[k]; ++yy)
-                    for (uint32_t xx = x > 0 ? x - 1 : 0; xx <= std::min(x + 1, m_width - 1); ++xx) {
-                        if (xx == x && yy == y) continue;
-                        const uint32_t key = m_lamp_seen_prev[uint64_t(yy) * m_width + xx];
-                        if (key == k_lamp_unknown) {
-                            gated[k] = true;
-                            break;
-                        }
-                        if (key == k_no_lamp) none = true;
-                        else if (lamp == k_no_lamp) lamp = key;
-                        else if (key != lamp) differ = true;
-                        if (lamp != k_no_lamp && (none || differ)) {
-                            gated[k] = true;
-                            break;
-                        }
-                    }
-                near_lamp = near_lamp || gated[k];
-            }
-            if (n_emission > 0 && near_lamp) {
-                // Extra primary samples for directly seen emission alone (frame.emission_samples):
-                // they anti-alias visible emitters for the cost of camera rays, with no shading.
-                // The pixel's emission is the mean of all its primary samples: an unbiased estimate
-                // of the filtered emission, independent of the one sample that is shaded. (Rays of
-                // a pixel whose own gate is closed are traced with the packet and not used.)
-                Vec3 extra[8], extra_env[8];
-                std::fill(extra_groups.begin(), extra_groups.end(), Vec3(0.f));
-                for (uint32_t s = 0; s < n_emission; ++s) {
-                    for (uint32_t k = 0; k < ng; ++k) {
-                        const Vec2 j = m_filter.sample(jitter_point(uint64_t(y) * m_width + xg + k, 1 + s, n_emission));
-                        rays[k] = generate_camera_ray(cam, xg + k + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height).ray;
-                    }
-                    sc.accel().intersect8(rays, ng, hits, hit_ok);
-                    for (uint32_t k = 0; k < ng; ++k)
-                        extra[k] += seen_emission(rays[k], hit_ok[k], hits[k], extra_env[k],
-                                                  n_groups ? &extra_groups[k * n_groups] : nullptr);
-                    st.camera_rays += ng;
-                }
-                const float inv = 1.f / float(1 + n_emission);
+            // Primary rays of 8 neighbouring pixels go to Embree as one coherent packet.
+            for (uint32_t xg = x0; xg < xe; xg += 8) {
+                const uint32_t ng = std::min(8u, xe - xg);
+                CameraRay crs[8];
+                Ray rays[8];
+                Hit hits[8];
+                bool hit_ok[8];
                 for (uint32_t k = 0; k < ng; ++k) {
-                    if (!gated[k]) continue;
-                    const uint64_t pix = uint64_t(y) * m_width + xg + k;
-                    m_emission[pix] = (m_emission[pix] + extra[k]) * inv;
-                    if (passes) m_pass_frame[pix].environment = (m_pass_frame[pix].environment + extra_env[k]) * inv;
-                    for (uint32_t g = 0; g < n_groups; ++g) {
-                        Vec3& e = m_group_emit[pix * n_groups + g];
-                        e = (e + extra_groups[k * n_groups + g]) * inv;
+                    const uint32_t x = xg + k;
+                    Vec2 j{0.f, 0.f};
+                    if (jitter) j = m_filter.sample(jitter_point(uint64_t(y) * m_width + x, 0, n_emission));
+                    crs[k] = generate_camera_ray(cam, x + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height);
+                    rays[k] = crs[k].ray;
+                }
+                sc.accel().intersect8(rays, ng, hits, hit_ok);
+                for (uint32_t k = 0; k < ng; ++k) {
+                    const uint32_t x = xg + k;
+                    const uint64_t pix = uint64_t(y) * m_width + x;
+                    const CameraRay& cr = crs[k];
+                    GPixel g;
+                    Vec3 emission(0.f), albedo(0.f), normal(0.f), env(0.f);
+                    LightPassSample ps;
+                    float alpha = 1.f, depth = k_background_depth;
+                    Vec2 motion{x + 0.5f, y + 0.5f};
+                    float prev_depth = 0.f;
+                    ++st.camera_rays;
+                    const Hit& hit = hits[k];
+                    const bool hit_geo = hit_ok[k];
+                    Vec3* ge = n_groups ? &m_group_emit[pix * n_groups] : nullptr;
+                    if (ge) std::fill(ge, ge + n_groups, Vec3(0.f));
+                    emission += shape_emission(cr.ray, hit_geo, hit, ge);
+                    bool lamp = max_comp(emission) > 0.f;
+                    if (!hit_geo) {
+                        if (m_params.frame.film_transparent) {
+                            alpha = 0.f;
+                        } else {
+                            emission += background(cr.ray, env, ge);
+                        }
+                    } else {
+                        const SurfacePoint sp = make_surface_point(sc, cr.ray, hit);
+                        const Material& mat = surface_material(sc, sp);
+                        const Vec3 emitted = surface_emission(sc, mat, sp);
+                        emission += emitted;
+                        to_group(ge, sc.instances()[hit.instance].group, emitted);
+                        lamp = lamp || max_comp(emitted) > 0.f;
+                        depth = -m_camera_from_world.point(sp.p).z;
+                        normal = sp.ns;
+                        ShadingInputs in{mat.desc.base_color, mat.desc.roughness, mat.desc.metallic};
+                        if (mat.textured) in = surface_inputs(sc, mat, sp.uv);
+                        const Bsdf bsdf = mat.textured ? Bsdf(mat, in, -cr.ray.dir, sp.ns, sp.ng)
+                                                       : Bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
+                        albedo = bsdf.albedo();
+                        if (passes) {
+                            ps.diffuse_color = bsdf.diffuse_albedo();
+                            ps.glossy_color = bsdf.glossy_albedo();
+                        }
+                        g.p = sp.p;
+                        g.ng = sp.ng;
+                        g.ns = sp.ns;
+                        g.wo = -cr.ray.dir;
+                        g.material = sp.material;
+                        g.instance = hit.instance;
+                        g.depth = depth;
+                        g.offset = sp.offset;
+                        g.lift = sp.lift;
+                        g.lift_cutoff = sp.lift_cutoff;
+                        g.roughness = in.roughness;
+                        g.albedo_lum = luminance(in.base_color);
+                        g.base_color = in.base_color;
+                        g.metallic = in.metallic;
+                        g.valid = !bsdf.is_black();
+                        // Motion: where this surface point was in the previous frame.
+                        Vec3 p_prev = sp.p;
+                        const int64_t prev_index = prev_inst[hit.instance];
+                        if (prev_index >= 0 && uint64_t(prev_index) < prev_scene->instances().size()) {
+                            const Vec3 p_obj = sc.instances()[hit.instance].object_from_world.point(sp.p);
+                            p_prev = prev_scene->instances()[prev_index].world_from_object.point(p_obj);
+                        }
+                        float fx, fy, pd;
+                        if (project_to_film(prev_cam, m_prev_camera_from_world, p_prev, m_width, m_height, fx, fy,
+                                            pd)) {
+                            motion = {fx, fy};
+                            prev_depth = pd;
+                        } else {
+                            motion = {-1e9f, -1e9f};
+                        }
+                    }
+                    m_g[pix] = g;
+                    m_emission[pix] = emission;
+                    m_lamp_seen[pix] = lamp ? lamp_key(emission) : k_no_lamp;
+                    m_albedo[pix] = albedo;
+                    m_normal_pass[pix] = normal;
+                    m_alpha[pix] = alpha;
+                    m_depth[pix] = depth;
+                    m_motion[pix] = motion;
+                    m_prev_depth[pix] = prev_depth;
+                    if (passes) {
+                        ps.environment = env;
+                        m_pass_frame[pix] = ps;
+                    }
+                }
+                // Only near the edges of lamps and emissive surfaces seen last frame: among the 3 x 3
+                // neighbours, one saw a lamp and another saw no lamp or a different emission. The
+                // inside of a large emitter is then left alone (its emission is the same wherever the
+                // pixel's samples fall; the emissive Cornell box: 12 % of the F12 time for an
+                // unchanged error). A pixel's gate must not depend on its own earlier filter positions
+                // (they and this frame's are points of one sequence, jitter_point), so it reads its
+                // neighbours but not itself: given the gate its positions stay uniform and its
+                // estimate unbiased. A lamp first seen this frame gets its extra samples next frame.
+                // Any flag in the group's region first (the common case is none); no emission
+                // samples, no gate.
+                bool any_flag = false;
+                for (uint32_t yy = y > 0 ? y - 1 : 0;
+                     n_emission > 0 && yy <= std::min(y + 1, m_height - 1) && !any_flag; ++yy)
+                    for (uint32_t xx = xg > 0 ? xg - 1 : 0; xx <= std::min(xg + ng, m_width - 1); ++xx)
+                        if (m_lamp_seen_prev[uint64_t(yy) * m_width + xx] != k_no_lamp) {
+                            any_flag = true;
+                            break;
+                        }
+                bool gated[8] = {};
+                bool near_lamp = false;
+                for (uint32_t k = 0; any_flag && k < ng; ++k) {
+                    // This pixel's own 3 x 3 neighbourhood, without the pixel itself.
+                    const uint32_t x = xg + k;
+                    uint32_t lamp = k_no_lamp;          // the first lamp key around
+                    bool none = false, differ = false;  // a neighbour saw no lamp / another emission
+                    for (uint32_t yy = y > 0 ? y - 1 : 0; yy <= std::min(y + 1, m_height - 1) && !gated[k]; ++yy)
+                        for (uint32_t xx = x > 0 ? x - 1 : 0; xx <= std::min(x + 1, m_width - 1); ++xx) {
+                            if (xx == x && yy == y) continue;
+                            const uint32_t key = m_lamp_seen_prev[uint64_t(yy) * m_width + xx];
+                            if (key == k_lamp_unknown) {
+                                gated[k] = true;
+                                break;
+                            }
+                            if (key == k_no_lamp)
+                                none = true;
+                            else if (lamp == k_no_lamp)
+                                lamp = key;
+                            else if (key != lamp)
+                                differ = true;
+                            if (lamp != k_no_lamp && (none || differ)) {
+                                gated[k] = true;
+                                break;
+                            }
+                        }
+                    near_lamp = near_lamp || gated[k];
+                }
+                if (n_emission > 0 && near_lamp) {
+                    // Extra primary samples for directly seen emission alone (frame.emission_samples):
+                    // they anti-alias visible emitters for the cost of camera rays, with no shading.
+                    // The pixel's emission is the mean of all its primary samples: an unbiased estimate
+                    // of the filtered emission, independent of the one sample that is shaded. (Rays of
+                    // a pixel whose own gate is closed are traced with the packet and not used.)
+                    Vec3 extra[8], extra_env[8];
+                    std::fill(extra_groups.begin(), extra_groups.end(), Vec3(0.f));
+                    for (uint32_t s = 0; s < n_emission; ++s) {
+                        for (uint32_t k = 0; k < ng; ++k) {
+                            const Vec2 j =
+                                m_filter.sample(jitter_point(uint64_t(y) * m_width + xg + k, 1 + s, n_emission));
+                            rays[k] =
+                                generate_camera_ray(cam, xg + k + 0.5f + j.x, y + 0.5f + j.y, m_width, m_height).ray;
+                        }
+                        sc.accel().intersect8(rays, ng, hits, hit_ok);
+                        for (uint32_t k = 0; k < ng; ++k)
+                            extra[k] += seen_emission(rays[k], hit_ok[k], hits[k], extra_env[k],
+                                                      n_groups ? &extra_groups[k * n_groups] : nullptr);
+                        st.camera_rays += ng;
+                    }
+                    const float inv = 1.f / float(1 + n_emission);
+                    for (uint32_t k = 0; k < ng; ++k) {
+                        if (!gated[k]) continue;
+                        const uint64_t pix = uint64_t(y) * m_width + xg + k;
+                        m_emission[pix] = (m_emission[pix] + extra[k]) * inv;
+                        if (passes)
+                            m_pass_frame[pix].environment = (m_pass_frame[pix].environment + extra_env[k]) * inv;
+                        for (uint32_t g = 0; g < n_groups; ++g) {
+                            Vec3& e = m_group_emit[pix * n_groups + g];
+                            e = (e + extra_groups[k * n_groups + g]) * inv;
+                        }
                     }
                 }
             }
-          }
         }
     });
 }

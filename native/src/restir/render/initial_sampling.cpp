@@ -66,7 +66,8 @@ void RestirSession::pass_initial(Counters* counters) {
                     const uint64_t pix = uint64_t(y) * m_width + x;
                     const uint32_t lp = (y - y0) * k_block + (x - x0);
                     brdf_rng[lp] = Rng(m_params.frame.seed, pix, rng_frame(), kPassBrdf);
-                    if (n_brdf == 0 || !checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y)))
+                    if (n_brdf == 0 ||
+                        !checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), int(x), int(y)))
                         continue;
                     const GPixel& g = m_g[pix];
                     if (!g.valid) continue;
@@ -128,7 +129,8 @@ void RestirSession::pass_initial(Counters* counters) {
                 if (cells && n_local > 0) {
                     const uint32_t csz = pp.cell_size;
                     const int jx = std::clamp(int(float(x) + (rng.uniform() - 0.5f) * float(csz)), 0, int(m_width) - 1);
-                    const int jy = std::clamp(int(float(y) + (rng.uniform() - 0.5f) * float(csz)), 0, int(m_height) - 1);
+                    const int jy =
+                        std::clamp(int(float(y) + (rng.uniform() - 0.5f) * float(csz)), 0, int(m_height) - 1);
                     uint64_t c = uint64_t(uint32_t(jy) / csz) * m_light_cells.cells_x() + uint32_t(jx) / csz;
                     if (!m_light_cells.cell(c).valid) c = uint64_t(y / csz) * m_light_cells.cells_x() + x / csz;
                     cell = &m_light_cells.cell(c);
@@ -153,8 +155,9 @@ void RestirSession::pass_initial(Counters* counters) {
                             const float u_tech = rng.uniform();
                             sel_v[j] = rng.uniform();
                             sel_uv[j] = rng.uniform2();
-                            from[j] = u_tech < shares.table ? kFromTable
-                                      : u_tech < shares.table + shares.far ? kFromFar : kFromPower;
+                            from[j] = u_tech < shares.table                ? kFromTable
+                                      : u_tech < shares.table + shares.far ? kFromFar
+                                                                           : kFromPower;
                             if (from[j] == kFromTable) {
                                 sel[j] = m_light_cells.sample(*cell, us);
                             } else if (from[j] == kFromFar) {
@@ -183,11 +186,15 @@ void RestirSession::pass_initial(Counters* counters) {
                         for (uint32_t j = 0; j < nb; ++j) {
                             const uint32_t li = sel[j];
                             ++st.light_candidates;
-                            if (!eval_target(sc.light(li), bsdf, ctx, sel_uv[j], t)) { b.r.m += 1.f; continue; }
+                            if (!eval_target(sc.light(li), bsdf, ctx, sel_uv[j], t)) {
+                                b.r.m += 1.f;
+                                continue;
+                            }
                             const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
                             const double denom = double(n_local) * cell_light_pmf(*cell, li) +
                                                  double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
-                            b.stream(li, sel_uv[j], t.target_pdf, denom > 0.0 ? t.target_pdf / denom : 0.0, rng.uniform());
+                            b.stream(li, sel_uv[j], t.target_pdf, denom > 0.0 ? t.target_pdf / denom : 0.0,
+                                     rng.uniform());
                         }
                     }
                 } else if (n_local > 0) {
@@ -204,13 +211,14 @@ void RestirSession::pass_initial(Counters* counters) {
                         float pmf = 0.f;
                         if (tiles) {
                             // Everything the candidate needs is in the tile: light copy and 1/pmf.
-                            const size_t slot = size_t(tile) * pp.tile_size +
-                                                std::min(uint32_t(us * pp.tile_size), pp.tile_size - 1);
+                            const size_t slot =
+                                size_t(tile) * pp.tile_size + std::min(uint32_t(us * pp.tile_size), pp.tile_size - 1);
                             li = m_tile_light[slot];
                             l = &m_tile_copy[slot];
                             pmf = m_tile_inv_pmf[slot] > 0.f ? 1.f / m_tile_inv_pmf[slot] : 0.f;
                         } else if (pp.local_light_sampling == LocalLightSampling::Uniform) {
-                            li = m_local_lights[std::min(uint32_t(us * m_local_lights.size()), uint32_t(m_local_lights.size() - 1))];
+                            li = m_local_lights[std::min(uint32_t(us * m_local_lights.size()),
+                                                         uint32_t(m_local_lights.size() - 1))];
                             l = &sc.light(li);
                             pmf = m_local_pmf[li];
                         } else {
@@ -220,18 +228,25 @@ void RestirSession::pass_initial(Counters* counters) {
                         }
                         const Vec2 uv = rng.uniform2();
                         ++st.light_candidates;
-                        if (!eval_target(*l, bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
+                        if (!eval_target(*l, bsdf, ctx, uv, t)) {
+                            b.r.m += 1.f;
+                            continue;
+                        }
                         const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
-                        const double denom = double(n_local) * pmf +
-                                             double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
+                        const double denom =
+                            double(n_local) * pmf + double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
                         b.stream(li, uv, t.target_pdf, denom > 0.0 ? t.target_pdf / denom : 0.0, rng.uniform());
                     }
                 }
                 for (uint32_t i = 0; i < n_sun; ++i) {
-                    const uint32_t li = m_suns[std::min(uint32_t(rng.uniform() * m_suns.size()), uint32_t(m_suns.size() - 1))];
+                    const uint32_t li =
+                        m_suns[std::min(uint32_t(rng.uniform() * m_suns.size()), uint32_t(m_suns.size() - 1))];
                     const Vec2 uv = rng.uniform2();
                     ++st.light_candidates;
-                    if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
+                    if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) {
+                        b.r.m += 1.f;
+                        continue;
+                    }
                     const float p_brdf = t.ls.delta ? 0.f : t.pdf_brdf;
                     const double denom = double(n_sun) / double(m_suns.size()) +
                                          double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
@@ -241,9 +256,13 @@ void RestirSession::pass_initial(Counters* counters) {
                     const uint32_t li = uint32_t(m_world_light);
                     const Vec2 uv = rng.uniform2();
                     ++st.light_candidates;
-                    if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) { b.r.m += 1.f; continue; }
+                    if (!eval_target(sc.light(li), bsdf, ctx, uv, t)) {
+                        b.r.m += 1.f;
+                        continue;
+                    }
                     const float p_brdf = t.pdf_brdf;
-                    const double denom = double(n_env) + double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
+                    const double denom =
+                        double(n_env) + double(n_brdf) * brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, k_infinity);
                     b.stream(li, uv, t.target_pdf, t.target_pdf / denom, rng.uniform());
                 }
                 // BSDF candidates: a ray; whatever light it reaches becomes a candidate in that
@@ -257,7 +276,10 @@ void RestirSession::pass_initial(Counters* counters) {
                     float u_sel = 0.f;
                     if (i < k_packet_brdf) {
                         const BrdfPre& e = pre[lp][i];  // traced above as part of a packet
-                        if (!e.sampled) { b.r.m += 1.f; continue; }
+                        if (!e.sampled) {
+                            b.r.m += 1.f;
+                            continue;
+                        }
                         bs = e.bs;
                         br = e.ray;
                         bh = e.hit;
@@ -268,7 +290,10 @@ void RestirSession::pass_initial(Counters* counters) {
                         const Vec3 u3{brng.uniform(), brng.uniform(), brng.uniform()};  // left-to-right
                         u_sel = brng.uniform();
                         const std::optional<BsdfSample> s = bsdf.sample(u3);
-                        if (!s) { b.r.m += 1.f; continue; }
+                        if (!s) {
+                            b.r.m += 1.f;
+                            continue;
+                        }
                         bs = *s;
                         const SurfacePoint sp = gpixel_surface(g);
                         br = spawn_ray(sp, bs.wi);
@@ -288,8 +313,10 @@ void RestirSession::pass_initial(Counters* counters) {
                     const uint32_t nsh = sc.accel().intersect_lights_all(lr, 4, shapes, ts);
                     for (uint32_t k = 0; k < nsh; ++k) {
                         if (m_brdf_hittable[uint32_t(shapes[k])] &&
-                            light_invert(sc.light(uint32_t(shapes[k])), ctx, bs.wi, br.org + bs.wi * ts[k], {0, 0}, uv)) {
-                            cand[nc] = uint32_t(shapes[k]); cand_uv[nc++] = uv;
+                            light_invert(sc.light(uint32_t(shapes[k])), ctx, bs.wi, br.org + bs.wi * ts[k], {0, 0},
+                                         uv)) {
+                            cand[nc] = uint32_t(shapes[k]);
+                            cand_uv[nc++] = uv;
                         }
                     }
                     if (bhit) {
@@ -298,35 +325,50 @@ void RestirSession::pass_initial(Counters* counters) {
                             const uint32_t li = uint32_t(inst.prim_light[bh.prim]);
                             if (m_brdf_hittable[li] &&
                                 light_invert(sc.light(li), ctx, bs.wi, br.org + bs.wi * bh.t, {bh.u, bh.v}, uv)) {
-                                cand[nc] = li; cand_uv[nc++] = uv;
+                                cand[nc] = li;
+                                cand_uv[nc++] = uv;
                             }
                         }
                     } else {
                         if (m_world_light >= 0 &&
                             light_invert(sc.light(uint32_t(m_world_light)), ctx, bs.wi, Vec3(0.f), {0, 0}, uv)) {
-                            cand[nc] = uint32_t(m_world_light); cand_uv[nc++] = uv;
+                            cand[nc] = uint32_t(m_world_light);
+                            cand_uv[nc++] = uv;
                         }
                         for (uint32_t si : m_suns) {
                             if (nc >= 8) break;
                             if (m_brdf_hittable[si] && light_invert(sc.light(si), ctx, bs.wi, Vec3(0.f), {0, 0}, uv)) {
-                                cand[nc] = si; cand_uv[nc++] = uv;
+                                cand[nc] = si;
+                                cand_uv[nc++] = uv;
                             }
                         }
                     }
-                    if (nc == 0) { b.r.m += 1.f; continue; }
+                    if (nc == 0) {
+                        b.r.m += 1.f;
+                        continue;
+                    }
                     for (uint32_t k = 0; k < nc; ++k) {
                         const uint32_t li = cand[k];
                         const LightDesc& l = sc.light(li);
-                        if (!eval_target(l, bsdf, ctx, cand_uv[k], t)) { if (k == 0) b.r.m += 1.f; continue; }
+                        if (!eval_target(l, bsdf, ctx, cand_uv[k], t)) {
+                            if (k == 0) b.r.m += 1.f;
+                            continue;
+                        }
                         const float p_brdf = t.pdf_brdf;
                         const float p_brdf_uv = brdf_uv_pdf(li, p_brdf, t.ls.pdf_sa, t.ls.dist);
                         // Beyond the cutoff distance the BSDF technique has density 0 in every MIS
                         // weight above, so it must not produce the sample either (the SDK's tMax).
-                        if (!(p_brdf_uv > 0.f)) { if (k == 0) b.r.m += 1.f; continue; }
+                        if (!(p_brdf_uv > 0.f)) {
+                            if (k == 0) b.r.m += 1.f;
+                            continue;
+                        }
                         double denom = double(n_brdf) * p_brdf_uv;
-                        if (l.type == LightType::Sun) denom += double(n_sun) / double(m_suns.size());
-                        else if (l.type == LightType::World) denom += double(n_env);
-                        else denom += double(n_local) * (cell ? cell_light_pmf(*cell, li) : double(m_local_pmf[li]));
+                        if (l.type == LightType::Sun)
+                            denom += double(n_sun) / double(m_suns.size());
+                        else if (l.type == LightType::World)
+                            denom += double(n_env);
+                        else
+                            denom += double(n_local) * (cell ? cell_light_pmf(*cell, li) : double(m_local_pmf[li]));
                         // One ray, one M: extra infinite-light candidates from the same ray do not add M.
                         const float m_before = b.r.m;
                         b.stream(li, cand_uv[k], t.target_pdf, denom > 0.0 ? t.target_pdf / denom : 0.0,

@@ -41,10 +41,10 @@ namespace restir {
 
 namespace {
 
-constexpr uint32_t k_bits = 21;             // per axis of the Morton code
-constexpr float k_orient_floor = 1e-3f;     // cell target factor of a light facing away
+constexpr uint32_t k_bits = 21;                             // per axis of the Morton code
+constexpr float k_orient_floor = 1e-3f;                     // cell target factor of a light facing away
 constexpr uint64_t k_max_cell_entries = uint64_t(1) << 22;  // all cells' tables: 32 MB at most
-constexpr uint32_t k_scan_factor = 8;       // a neighbourhood is scanned for at most 8x max lights
+constexpr uint32_t k_scan_factor = 8;                       // a neighbourhood is scanned for at most 8x max lights
 // Far-field voxels per scene (a CDF of 4 KB per cell), and all cells' far CDFs: 16 MB at most.
 constexpr uint32_t k_far_voxels = 1024;
 constexpr uint64_t k_max_far_entries = uint64_t(1) << 22;
@@ -79,8 +79,8 @@ void LightCells::clear() {
     m_cells_x = m_cells_y = 0;
 }
 
-void LightCells::set_lights(const std::vector<LightDesc>& lights, float scene_radius, const std::vector<uint32_t>& local,
-                            const std::vector<float>& local_pmf) {
+void LightCells::set_lights(const std::vector<LightDesc>& lights, float scene_radius,
+                            const std::vector<uint32_t>& local, const std::vector<float>& local_pmf) {
     const uint32_t nl = uint32_t(lights.size());
     m_emitter.assign(nl, Emitter{});
     Vec3 lo(3e38f), hi(-3e38f);
@@ -246,8 +246,10 @@ float LightCells::target(const Cell& cell, uint32_t light) const {
             const float beta = std::asin(std::min(1.f, reach / dist));
             const float theta = angle_between(e.axis, d * (1.f / dist));
             const float t = theta - e.theta_o - beta;
-            if (t >= e.theta_e) orient = k_orient_floor;
-            else if (t > 0.f) orient = std::max(k_orient_floor, std::cos(std::min(t, 0.5f * k_pi)));
+            if (t >= e.theta_e)
+                orient = k_orient_floor;
+            else if (t > 0.f)
+                orient = std::max(k_orient_floor, std::cos(std::min(t, 0.5f * k_pi)));
         }
     }
     const float t = e.energy * orient / (d2 + cell.radius * cell.radius + e.radius * e.radius);
@@ -295,14 +297,14 @@ double LightCells::pmf(const Cell& c, uint32_t light) const {
     return double(cdf[k]) - (k > 0 ? double(cdf[k - 1]) : 0.0);
 }
 
-void LightCells::build(uint32_t cells_x, uint32_t cells_y, const std::vector<Bounds>& bounds, const PresamplingParams& pp,
-                       unsigned threads) {
+void LightCells::build(uint32_t cells_x, uint32_t cells_y, const std::vector<Bounds>& bounds,
+                       const PresamplingParams& pp, unsigned threads) {
     m_cells_x = cells_x;
     m_cells_y = cells_y;
     const uint64_t n_cells = uint64_t(cells_x) * cells_y;
     // Table room per cell: max_lights, fewer if all cells together would pass the cap.
-    const uint32_t room =
-        uint32_t(std::max<uint64_t>(1, std::min<uint64_t>(pp.cell_max_lights, k_max_cell_entries / std::max<uint64_t>(1, n_cells))));
+    const uint32_t room = uint32_t(std::max<uint64_t>(
+        1, std::min<uint64_t>(pp.cell_max_lights, k_max_cell_entries / std::max<uint64_t>(1, n_cells))));
     const uint32_t want = std::max(1u, std::min(pp.cell_min_lights, room));
     m_cells.assign(n_cells, Cell{});
     m_entry.resize(n_cells * room);
@@ -332,7 +334,8 @@ void LightCells::build(uint32_t cells_x, uint32_t cells_y, const std::vector<Bou
         if (!u.valid) return;
         const Vec3 centre = 0.5f * (u.lo + u.hi);
         const float radius = 0.5f * length(u.hi - u.lo);
-        if (is_finite(centre) && std::isfinite(radius)) group_ok[k] = build_far_cdf(centre, radius, m_far_cdf.data() + k * nv);
+        if (is_finite(centre) && std::isfinite(radius))
+            group_ok[k] = build_far_cdf(centre, radius, m_far_cdf.data() + k * nv);
     });
     for (uint64_t c = 0; c < n_cells; ++c) {
         const uint64_t k = uint64_t(uint32_t(c / cells_x) / g) * gx + uint32_t(c % cells_x) / g;
@@ -356,7 +359,9 @@ void LightCells::build_cell(Cell& cell, const Bounds& bounds, uint32_t room, uin
     cell.q[2] = quantise(tq.z);
     const uint32_t* q = cell.q;
     // Morton ranges of the 3x3x3 voxels around the centre's voxel at `level`.
-    struct Range { uint32_t b, e; };
+    struct Range {
+        uint32_t b, e;
+    };
     Range ranges[27];
     uint32_t n_ranges = 0;
     auto neighbourhood = [&](uint32_t level) -> uint64_t {
@@ -370,12 +375,14 @@ void LightCells::build_cell(Cell& cell, const Bounds& bounds, uint32_t room, uin
                     const int64_t vx = int64_t(q[0] >> shift) + dx, vy = int64_t(q[1] >> shift) + dy,
                                   vz = int64_t(q[2] >> shift) + dz;
                     if (vx < 0 || vy < 0 || vz < 0 || vx >= dim || vy >= dim || vz >= dim) continue;
-                    const uint64_t code_lo = interleave(uint32_t(vx) << shift, uint32_t(vy) << shift, uint32_t(vz) << shift);
+                    const uint64_t code_lo =
+                        interleave(uint32_t(vx) << shift, uint32_t(vy) << shift, uint32_t(vz) << shift);
                     const uint64_t code_hi = code_lo + (uint64_t(1) << (3 * shift));
                     const auto it_b = std::lower_bound(m_morton_code.begin(), m_morton_code.end(), code_lo);
                     const auto it_e = std::lower_bound(it_b, m_morton_code.end(), code_hi);
                     if (it_e > it_b) {
-                        ranges[n_ranges++] = {uint32_t(it_b - m_morton_code.begin()), uint32_t(it_e - m_morton_code.begin())};
+                        ranges[n_ranges++] = {uint32_t(it_b - m_morton_code.begin()),
+                                              uint32_t(it_e - m_morton_code.begin())};
                         total += uint64_t(it_e - it_b);
                     }
                 }
@@ -388,8 +395,10 @@ void LightCells::build_cell(Cell& cell, const Bounds& bounds, uint32_t room, uin
         uint32_t lo_l = 0, hi_l = k_bits;  // invariant: count(lo_l) >= n
         while (lo_l < hi_l) {
             const uint32_t mid = (lo_l + hi_l + 1) / 2;
-            if (neighbourhood(mid) >= n) lo_l = mid;
-            else hi_l = mid - 1;
+            if (neighbourhood(mid) >= n)
+                lo_l = mid;
+            else
+                hi_l = mid - 1;
         }
         return lo_l;
     };

@@ -55,17 +55,17 @@ class LightCells {
         }
     };
     struct Cell {
-        Vec3 center;                    // centre of the surfaces' bounding box
-        float radius = 0.f;             // its half diagonal
-        uint32_t q[3] = {0, 0, 0};      // the centre, quantised as the lights' centres
+        Vec3 center;                         // centre of the surfaces' bounding box
+        float radius = 0.f;                  // its half diagonal
+        uint32_t q[3] = {0, 0, 0};           // the centre, quantised as the lights' centres
         uint32_t level = 0, level_fine = 0;  // widest and finest neighbourhood levels
-        uint32_t first = 0, count = 0;  // its lights in entries() / the CDF
+        uint32_t first = 0, count = 0;       // its lights in entries() / the CDF
         // Weight of a light = cell target x level_weight[finest level of the light - level].
         double level_weight[22] = {};
-        double inv_sum = 0.0;           // 1 / sum of the weights (0: uniform over the lights)
-        uint32_t far_first = 0;         // its far-field CDF in m_far_cdf (shared by g x g cells)
-        bool far_valid = false;         // the far field can be sampled for this cell
-        bool valid = false;             // the cell has surfaces and lights
+        double inv_sum = 0.0;    // 1 / sum of the weights (0: uniform over the lights)
+        uint32_t far_first = 0;  // its far-field CDF in m_far_cdf (shared by g x g cells)
+        bool far_valid = false;  // the far field can be sampled for this cell
+        bool valid = false;      // the cell has surfaces and lights
     };
 
     // Per scene: the local lights (scene indices) and their power pmf; a light with pmf 0 or
@@ -123,15 +123,15 @@ class LightCells {
         float radius = 0.f;
         Vec3 axis{0.f, 0.f, 1.f};
         float theta_o = 0.f, theta_e = 0.f;
-        float energy = 0.f;          // 0 = in no cell
-        uint32_t q[3] = {0, 0, 0};   // centre quantised to 21 bits per axis
+        float energy = 0.f;         // 0 = in no cell
+        uint32_t q[3] = {0, 0, 0};  // centre quantised to 21 bits per axis
     };
     // One voxel of the far field's level: a range of the Morton order and its lights' bounds.
     struct FarVoxel {
-        uint32_t b = 0, e = 0;       // m_morton_light[b, e)
+        uint32_t b = 0, e = 0;  // m_morton_light[b, e)
         Vec3 center;
         float radius = 0.f;
-        double energy = 0.0;         // sum of its lights' energy
+        double energy = 0.0;  // sum of its lights' energy
     };
     uint32_t light_level(const Cell& c, uint32_t light) const;
     void build_cell(Cell& cell, const Bounds& b, uint32_t room, uint32_t want);
@@ -145,14 +145,14 @@ class LightCells {
     Vec3 m_lo;
     float m_scale = 0.f;
     std::vector<Cell> m_cells;
-    std::vector<uint32_t> m_entry;  // per cell: its lights, ascending scene index
-    std::vector<float> m_cdf;       // and their cumulative weight, normalised
-    std::vector<FarVoxel> m_far;            // far-field voxels, in Morton order
-    std::vector<uint32_t> m_light_far;      // by scene light index: its far voxel (~0u: none)
-    std::vector<float> m_light_far_pmf;     // by scene light index: its pmf within its voxel
-    std::vector<float> m_far_prob;          // per Morton position: its voxel's alias table,
-    std::vector<uint32_t> m_far_alias;      //   the alias as a Morton position
-    std::vector<float> m_far_cdf;           // per cell: cumulative voxel weights, normalised
+    std::vector<uint32_t> m_entry;       // per cell: its lights, ascending scene index
+    std::vector<float> m_cdf;            // and their cumulative weight, normalised
+    std::vector<FarVoxel> m_far;         // far-field voxels, in Morton order
+    std::vector<uint32_t> m_light_far;   // by scene light index: its far voxel (~0u: none)
+    std::vector<float> m_light_far_pmf;  // by scene light index: its pmf within its voxel
+    std::vector<float> m_far_prob;       // per Morton position: its voxel's alias table,
+    std::vector<uint32_t> m_far_alias;   //   the alias as a Morton position
+    std::vector<float> m_far_cdf;        // per cell: cumulative voxel weights, normalised
     uint32_t m_cells_x = 0, m_cells_y = 0;
 };
 

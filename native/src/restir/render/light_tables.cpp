@@ -43,16 +43,15 @@ void RestirSession::ensure_scene_tables() {
     // A new scene whose local lights have the same indices and powers (an animation that moves
     // the camera, geometry or lights without re-powering them) keeps the power table: building
     // the alias table is most of this function at millions of emitters.
-    const bool same_table = m_local_pmf.size() == nl && m_tables_mode == mode && power == m_local_power &&
-                            local == m_local_lights;
+    const bool same_table =
+        m_local_pmf.size() == nl && m_tables_mode == mode && power == m_local_power && local == m_local_lights;
     if (!same_table) {
         m_local_lights = std::move(local);
         m_local_distribution = DiscreteDistribution(power);
         m_local_pmf.assign(nl, 0.f);
         for (uint32_t k = 0; k < m_local_lights.size(); ++k) {
-            m_local_pmf[m_local_lights[k]] = (mode == LocalLightSampling::Uniform)
-                                                 ? 1.f / float(m_local_lights.size())
-                                                 : m_local_distribution.pmf(k);
+            m_local_pmf[m_local_lights[k]] = (mode == LocalLightSampling::Uniform) ? 1.f / float(m_local_lights.size())
+                                                                                   : m_local_distribution.pmf(k);
         }
         m_local_power = std::move(power);
     }
@@ -128,18 +127,19 @@ void RestirSession::update_light_changes() {
     m_light_changed.assign(nl, 0);
     const uint64_t np = prev->lights().size();
     constexpr uint32_t chunk = 1u << 16;
-    parallel_for((uint64_t(nl) + chunk - 1) / chunk, resolve_thread_count(m_params.frame.threads), [&](uint64_t c, unsigned) {
-        for (uint32_t i = uint32_t(c * chunk); i < std::min(nl, uint32_t(c * chunk + chunk)); ++i) {
-            if (!cur->light(i).enabled) continue;
-            const int64_t j = prev_index[i];
-            if (j < 0 || uint64_t(j) >= np) {
-                prev_index[i] = -1;
-                m_light_changed[i] = 1;
-            } else if (!same_emitter(cur->light(i), prev->light(uint32_t(j)))) {
-                m_light_changed[i] = 1;
-            }
-        }
-    });
+    parallel_for((uint64_t(nl) + chunk - 1) / chunk, resolve_thread_count(m_params.frame.threads),
+                 [&](uint64_t c, unsigned) {
+                     for (uint32_t i = uint32_t(c * chunk); i < std::min(nl, uint32_t(c * chunk + chunk)); ++i) {
+                         if (!cur->light(i).enabled) continue;
+                         const int64_t j = prev_index[i];
+                         if (j < 0 || uint64_t(j) >= np) {
+                             prev_index[i] = -1;
+                             m_light_changed[i] = 1;
+                         } else if (!same_emitter(cur->light(i), prev->light(uint32_t(j)))) {
+                             m_light_changed[i] = 1;
+                         }
+                     }
+                 });
     for (uint32_t i = 0; i < nl; ++i)
         if (m_light_changed[i]) m_changed_lights.emplace_back(i, prev_index[i]);
 }

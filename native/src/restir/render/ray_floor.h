@@ -10,12 +10,12 @@
 namespace restir {
 
 struct RayFloor {
-    double frame_ms = 0.0;      // median wall time of `repetitions` frames after the recorded one
-    double floor_ms = 0.0;      // median wall time of `repetitions` replays of its queries
-    uint64_t calls = 0;         // Embree queries of the recorded frame
-    uint64_t rays = 0;          // rays in them
-    uint64_t packet_rays = 0;   // of which in 8-ray packets
-    uint32_t threads = 0;       // threads that made queries (= replay workers)
+    double frame_ms = 0.0;     // median wall time of `repetitions` frames after the recorded one
+    double floor_ms = 0.0;     // median wall time of `repetitions` replays of its queries
+    uint64_t calls = 0;        // Embree queries of the recorded frame
+    uint64_t rays = 0;         // rays in them
+    uint64_t packet_rays = 0;  // of which in 8-ray packets
+    uint32_t threads = 0;      // threads that made queries (= replay workers)
 };
 
 }  // namespace restir

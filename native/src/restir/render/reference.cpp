@@ -46,8 +46,7 @@ Vec3 shade_with(const BsdfEval& e, const LightDesc& l, Vec3 radiance) {
 
 }  // namespace
 
-PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c,
-                                             Vec3* groups) const {
+PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sample, Counters& c, Vec3* groups) const {
     const Scene& scene = *m_scene;
     const uint32_t n_groups = groups ? m_film.light_groups() : 0;
     auto to_group = [&](int32_t g, Vec3 v) {
@@ -59,7 +58,8 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     // stratified over the pixel's samples as Cycles' are, independent between pixels and sets.
     std::array<float, 4> u_nee, u_bs;
     if (m_params.sequence == SampleSequence::SobolBurley) {
-        const uint32_t px_seed = hash_combine(hash_u32(m_params.seed), hash_combine(uint32_t(pixel), uint32_t(pixel >> 32)));
+        const uint32_t px_seed =
+            hash_combine(hash_u32(m_params.seed), hash_combine(uint32_t(pixel), uint32_t(pixel >> 32)));
         u_nee = sobol_burley4(sample, hash_combine(px_seed, 0x6e6565u));
         u_bs = sobol_burley4(sample, hash_combine(px_seed, 0x627364u));
     } else {
@@ -187,7 +187,8 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                     if (visible) ps.lit += m;
                 }
                 if (visible) {
-                    const float w = (ls.delta || !m_params.use_bsdf_sampling) ? 1.f : power_heuristic(light_pdf, e.pdf_sa);
+                    const float w =
+                        (ls.delta || !m_params.use_bsdf_sampling) ? 1.f : power_heuristic(light_pdf, e.pdf_sa);
                     L += contrib * (w / light_pdf);
                     reflect(e, l, ls.radiance, w / light_pdf);
                     to_group(l.group, contrib * (w / light_pdf));
@@ -234,7 +235,8 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             const Instance& inst = scene.instances()[bh.instance];
             if (!inst.prim_light.empty()) {
                 const int32_t li = inst.prim_light[bh.prim];
-                if (li >= 0) add_light_hit(uint32_t(li), triangle_radiance(scene.light(uint32_t(li)), {bh.u, bh.v}), bh.t);
+                if (li >= 0)
+                    add_light_hit(uint32_t(li), triangle_radiance(scene.light(uint32_t(li)), {bh.u, bh.v}), bh.t);
             }
         } else {
             for (uint32_t li : m_infinite_lights) {

@@ -12,7 +12,10 @@ namespace restir {
 using namespace session_detail;
 
 RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams& params)
-    : m_width(width), m_height(height), m_params(params), m_filter(params.frame.filter_width, params.frame.filter_type) {
+    : m_width(width),
+      m_height(height),
+      m_params(params),
+      m_filter(params.frame.filter_width, params.frame.filter_type) {
     if (width == 0 || height == 0) throw std::invalid_argument("image size must be at least 1x1");
     if (uint64_t(width) * height > (uint64_t(1) << 31)) throw std::invalid_argument("resolution too large");
     sanitize_params(m_params);
@@ -22,9 +25,9 @@ RestirSession::RestirSession(uint32_t width, uint32_t height, const RestirParams
     const uint64_t have = available_memory_bytes();
     if (have > 0 && need > have) {
         char msg[200];
-        std::snprintf(msg, sizeof msg, "%ux%u needs %.1f GB for the ReSTIR buffers (%llu B per pixel); %.1f GB available",
-                      width, height, double(need) / 1e9, static_cast<unsigned long long>(bytes_per_pixel()),
-                      double(have) / 1e9);
+        std::snprintf(msg, sizeof msg,
+                      "%ux%u needs %.1f GB for the ReSTIR buffers (%llu B per pixel); %.1f GB available", width, height,
+                      double(need) / 1e9, static_cast<unsigned long long>(bytes_per_pixel()), double(have) / 1e9);
         throw std::length_error(msg);
     }
     m_g.resize(n);
@@ -131,8 +134,10 @@ void RestirSession::read_light_group(uint32_t group, float* rgb) const {
         m_reference->film().read_light_group(group, rgb);
         return;
     }
-    if (group >= m_num_groups) std::fill(rgb, rgb + 3 * n, 0.f);
-    else m_group_film.read(group, nullptr, m_accum_count, rgb);
+    if (group >= m_num_groups)
+        std::fill(rgb, rgb + 3 * n, 0.f);
+    else
+        m_group_film.read(group, nullptr, m_accum_count, rgb);
 }
 
 void RestirSession::enable_light_passes(bool on) {
@@ -308,13 +313,17 @@ void RestirSession::read_depth(float* z) const { std::memcpy(z, m_depth.data(), 
 
 void RestirSession::read_normal(float* xyz) const {
     for (size_t i = 0; i < m_normal_pass.size(); ++i) {
-        xyz[3 * i] = m_normal_pass[i].x; xyz[3 * i + 1] = m_normal_pass[i].y; xyz[3 * i + 2] = m_normal_pass[i].z;
+        xyz[3 * i] = m_normal_pass[i].x;
+        xyz[3 * i + 1] = m_normal_pass[i].y;
+        xyz[3 * i + 2] = m_normal_pass[i].z;
     }
 }
 
 void RestirSession::read_albedo(float* rgb) const {
     for (size_t i = 0; i < m_albedo.size(); ++i) {
-        rgb[3 * i] = m_albedo[i].x; rgb[3 * i + 1] = m_albedo[i].y; rgb[3 * i + 2] = m_albedo[i].z;
+        rgb[3 * i] = m_albedo[i].x;
+        rgb[3 * i + 1] = m_albedo[i].y;
+        rgb[3 * i + 2] = m_albedo[i].z;
     }
 }
 
@@ -335,18 +344,30 @@ void RestirSession::read_debug(DebugView view, float* rgba) const {
         const Reservoir& r = m_res_prev[i];
         Vec3 c(0.f);
         switch (view) {
-            case DebugView::ReservoirWeight: c = Vec3(r.ucw * r.target_pdf); break;
-            case DebugView::ReservoirM: c = Vec3(r.m / std::max(1.f, float(m_params.temporal.max_history_length))); break;
-            case DebugView::Age: c = Vec3(float(r.age) / 16.f); break;
-            case DebugView::Visibility: c = Vec3(r.valid() ? float(r.visible) : 0.f); break;
+            case DebugView::ReservoirWeight:
+                c = Vec3(r.ucw * r.target_pdf);
+                break;
+            case DebugView::ReservoirM:
+                c = Vec3(r.m / std::max(1.f, float(m_params.temporal.max_history_length)));
+                break;
+            case DebugView::Age:
+                c = Vec3(float(r.age) / 16.f);
+                break;
+            case DebugView::Visibility:
+                c = Vec3(r.valid() ? float(r.visible) : 0.f);
+                break;
             case DebugView::LightIndex:
                 if (r.light != k_invalid_light) {
                     const uint32_t h = hash_u32(r.light);
                     c = Vec3(float(h & 255) / 255.f, float((h >> 8) & 255) / 255.f, float((h >> 16) & 255) / 255.f);
                 }
                 break;
-            case DebugView::Albedo: c = m_albedo[i]; break;
-            case DebugView::Normal: c = m_normal_pass[i] * 0.5f + Vec3(0.5f); break;
+            case DebugView::Albedo:
+                c = m_albedo[i];
+                break;
+            case DebugView::Normal:
+                c = m_normal_pass[i] * 0.5f + Vec3(0.5f);
+                break;
             case DebugView::MotionVectors: {
                 const bool ok = m_g[i].valid && m_motion[i].x > -1e8f;
                 const float mx = ok ? m_motion[i].x - (float(i % m_width) + 0.5f) : 0.f;
@@ -354,10 +375,15 @@ void RestirSession::read_debug(DebugView view, float* rgba) const {
                 c = Vec3(0.5f + mx / 32.f, 0.5f + my / 32.f, 0.f);
                 break;
             }
-            case DebugView::Depth: c = Vec3(m_depth[i] < k_background_depth ? 1.f / (1.f + m_depth[i]) : 0.f); break;
+            case DebugView::Depth:
+                c = Vec3(m_depth[i] < k_background_depth ? 1.f / (1.f + m_depth[i]) : 0.f);
+                break;
         }
         c = ensure_finite(c);
-        rgba[4 * i] = c.x; rgba[4 * i + 1] = c.y; rgba[4 * i + 2] = c.z; rgba[4 * i + 3] = 1.f;
+        rgba[4 * i] = c.x;
+        rgba[4 * i + 1] = c.y;
+        rgba[4 * i + 2] = c.z;
+        rgba[4 * i + 3] = 1.f;
     }
 }
 

@@ -68,26 +68,33 @@ namespace restir {
 // The per-frame counters, listed once: FrameStats declares them, the frame sums the workers'
 // counts through them (add_counters) and the binding names them for Python.
 //   X(name, comment)
-#define RESTIR_FRAME_COUNTERS(X)                                                          \
-    X(camera_rays, "")                                                                    \
-    X(initial_visibility_rays, "")                                                        \
-    X(brdf_rays, "")                                                                      \
-    X(temporal_bias_rays, "")                                                             \
-    X(spatial_bias_rays, "")                                                              \
-    X(final_visibility_rays, "")                                                          \
-    X(visibility_reused, "")                                                              \
-    X(light_candidates, "")                                                               \
-    X(temporal_reused, "pixels that found a valid previous sample")                       \
-    X(disoccluded, "pixels with a surface but no usable history")                         \
-    X(reservoirs_invalidated, "previous samples whose light disappeared")                 \
-    X(reservoirs_boiled, "")                                                              \
-    X(history_reduced, "pixels whose history confidence was lowered (changed lights)")    \
-    X(spatial_neighbors, "accepted neighbours")                                           \
+#define RESTIR_FRAME_COUNTERS(X)                                                       \
+    X(camera_rays, "")                                                                 \
+    X(initial_visibility_rays, "")                                                     \
+    X(brdf_rays, "")                                                                   \
+    X(temporal_bias_rays, "")                                                          \
+    X(spatial_bias_rays, "")                                                           \
+    X(final_visibility_rays, "")                                                       \
+    X(visibility_reused, "")                                                           \
+    X(light_candidates, "")                                                            \
+    X(temporal_reused, "pixels that found a valid previous sample")                    \
+    X(disoccluded, "pixels with a surface but no usable history")                      \
+    X(reservoirs_invalidated, "previous samples whose light disappeared")              \
+    X(reservoirs_boiled, "")                                                           \
+    X(history_reduced, "pixels whose history confidence was lowered (changed lights)") \
+    X(spatial_neighbors, "accepted neighbours")                                        \
     X(nonfinite, "")
 // The per-frame timings (ms), likewise.
 #define RESTIR_FRAME_TIMINGS(X) \
-    X(ms_tables) X(ms_light_changes) X(ms_presample) X(ms_gbuffer) X(ms_initial) X(ms_temporal) X(ms_spatial) \
-    X(ms_shading) X(ms_total)
+    X(ms_tables)                \
+    X(ms_light_changes)         \
+    X(ms_presample)             \
+    X(ms_gbuffer)               \
+    X(ms_initial)               \
+    X(ms_temporal)              \
+    X(ms_spatial)               \
+    X(ms_shading)               \
+    X(ms_total)
 
 // Per-frame counters and timings, returned to Python with every frame.
 struct FrameStats {
@@ -109,8 +116,15 @@ struct FrameStats {
 };
 
 enum class DebugView : uint32_t {
-    ReservoirWeight = 0, ReservoirM = 1, Age = 2, Visibility = 3, LightIndex = 4, Albedo = 5, Normal = 6,
-    MotionVectors = 7, Depth = 8,
+    ReservoirWeight = 0,
+    ReservoirM = 1,
+    Age = 2,
+    Visibility = 3,
+    LightIndex = 4,
+    Albedo = 5,
+    Normal = 6,
+    MotionVectors = 7,
+    Depth = 8,
 };
 
 class RestirSession {
@@ -156,7 +170,7 @@ class RestirSession {
     void read_depth(float* z) const;
     void read_normal(float* xyz) const;
     void read_albedo(float* rgb) const;
-    void read_motion(float* xy) const;         // previous-frame film position minus current (px)
+    void read_motion(float* xy) const;  // previous-frame film position minus current (px)
     // Light passes (film.h LightPass), accumulated like read_accumulated. Off by default: turning
     // them on allocates 160 B per pixel and restarts the running mean; set before rendering.
     // Throws std::length_error when the buffers do not fit in the available memory.
@@ -218,7 +232,8 @@ class RestirSession {
     // keep^2 factor for the history's M at a surface (1 when no light changed; used by history_m).
     double history_keep(const Bsdf& bsdf, const LightSampleContext& ctx, const Bsdf& pbsdf,
                         const LightSampleContext& pctx, double block_z) const;
-    void boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1, FrameStats& st) const;
+    void boil_block(std::vector<Reservoir>& res, uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1,
+                    FrameStats& st) const;
     void pass_shading(Counters* c);
     int64_t translate_light(uint32_t index, bool prev_to_cur) const;
     void update_light_changes();
@@ -247,14 +262,14 @@ class RestirSession {
     // Lights that are new or emit differently than in the previous frame (moved, re-powered):
     // (current index, previous index or -1). Drives the history confidence (pass_temporal).
     std::vector<std::pair<uint32_t, int64_t>> m_changed_lights;
-    std::vector<uint8_t> m_light_changed;  // per current light: 1 = in m_changed_lights
+    std::vector<uint8_t> m_light_changed;                // per current light: 1 = in m_changed_lights
     const Scene* m_changes_for[2] = {nullptr, nullptr};  // (previous, current) scene of the list
     // Light sampling structures, rebuilt when the scene changes.
     std::vector<uint32_t> m_local_lights, m_suns;
     int64_t m_world_light = -1;
     DiscreteDistribution m_local_distribution;
-    std::vector<float> m_local_pmf;       // indexed by global light index (0 for non-local)
-    std::vector<uint8_t> m_brdf_hittable; // indexed by global light index
+    std::vector<float> m_local_pmf;        // indexed by global light index (0 for non-local)
+    std::vector<uint8_t> m_brdf_hittable;  // indexed by global light index
     // Powers the table was built from (kept when a new scene has the same local lights and
     // powers).
     std::vector<double> m_local_power;
@@ -275,7 +290,7 @@ class RestirSession {
     bool m_has_camera = false;
     Transform m_camera_from_world, m_prev_camera_from_world;
     // Output.
-    std::vector<float> m_color;  // RGBA per pixel, last frame
+    std::vector<float> m_color;   // RGBA per pixel, last frame
     std::vector<double> m_accum;  // RGBA sums
     uint32_t m_accum_count = 0;
     // Light passes: this frame's parts per pixel (G-buffer and shading fill them) and their sums.

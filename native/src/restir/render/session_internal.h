@@ -37,16 +37,26 @@ inline uint32_t lamp_key(Vec3 e) {
     return (h == k_no_lamp || h == k_lamp_unknown) ? 1u : h;
 }
 
-constexpr float k_naive_m = 2.f;            // RTXDI_NAIVE_SAMPLING_M_THRESHOLD
-constexpr uint32_t k_block = 16;          // parallel work unit and boiling-filter super-group
-constexpr uint32_t k_boil_group = 8;      // RTXDI_BOILING_FILTER_GROUP_SIZE
+constexpr float k_naive_m = 2.f;      // RTXDI_NAIVE_SAMPLING_M_THRESHOLD
+constexpr uint32_t k_block = 16;      // parallel work unit and boiling-filter super-group
+constexpr uint32_t k_boil_group = 8;  // RTXDI_BOILING_FILTER_GROUP_SIZE
 
 // Pass identifiers for the random streams (docs/architecture.md, "Random numbers"). kPassJitter
 // seeds each pixel's jitter rotation (its extra emission samples share it); kPassEmission is
 // no longer drawn from, kept so that the other streams keep their values.
-enum Pass : uint64_t { kPassJitter = 0, kPassInitial = 1, kPassTile = 2, kPassTemporal = 3, kPassSpatial = 4,
-                       kPassShade = 5, kPassBrdf = 6, kPassFused = 7, kPassPresample = 8, kPassEmission = 9,
-                       kPassCells = 10 };
+enum Pass : uint64_t {
+    kPassJitter = 0,
+    kPassInitial = 1,
+    kPassTile = 2,
+    kPassTemporal = 3,
+    kPassSpatial = 4,
+    kPassShade = 5,
+    kPassBrdf = 6,
+    kPassFused = 7,
+    kPassPresample = 8,
+    kPassEmission = 9,
+    kPassCells = 10
+};
 // BSDF candidates per pixel whose rays are traced as 8-ray packets before candidate streaming
 // (more are traced one by one).
 constexpr uint32_t k_packet_brdf = 2;
@@ -57,9 +67,9 @@ inline double ms_since(std::chrono::steady_clock::time_point t0) {
 
 struct Target {
     float target_pdf = 0.f;  // RTXDI's target (p-hat): channel mean of g demodulated by the albedo
-    float pdf_brdf = 0.f;  // BSDF sampling density of the sample's direction (for MIS)
-    Vec3 g;              // f * Le * cos / pdf_sa: the integrand in the light's uv domain
-    Vec3 g_diffuse;      // the diffuse lobe's part of g (the Diffuse Direct pass)
+    float pdf_brdf = 0.f;    // BSDF sampling density of the sample's direction (for MIS)
+    Vec3 g;                  // f * Le * cos / pdf_sa: the integrand in the light's uv domain
+    Vec3 g_diffuse;          // the diffuse lobe's part of g (the Diffuse Direct pass)
     LightSample ls;
 };
 
@@ -76,8 +86,12 @@ Bsdf gpixel_bsdf(const Scene& sc, const GBufferPixel& g) {
 template <class GBufferPixel>
 SurfacePoint gpixel_surface(const GBufferPixel& g) {
     SurfacePoint sp;
-    sp.p = g.p; sp.ng = g.ng; sp.ns = g.ns; sp.offset = g.offset;
-    sp.lift = g.lift; sp.lift_cutoff = g.lift_cutoff;
+    sp.p = g.p;
+    sp.ng = g.ng;
+    sp.ns = g.ns;
+    sp.offset = g.offset;
+    sp.lift = g.lift;
+    sp.lift_cutoff = g.lift_cutoff;
     return sp;
 }
 
@@ -113,15 +127,15 @@ struct RestirSession::GPixel {
     Vec3 p, ng, ns, wo;
     uint32_t material = 0;
     uint32_t instance = 0;
-    float depth = 0.f;      // view-axis depth
-    float offset = 0.f;     // ray origin offset
-    Vec3 lift;              // shadow-terminator lift and its cutoff (SurfacePoint)
+    float depth = 0.f;   // view-axis depth
+    float offset = 0.f;  // ray origin offset
+    Vec3 lift;           // shadow-terminator lift and its cutoff (SurfacePoint)
     float lift_cutoff = 0.f;
     float roughness = 0.f;  // for the material similarity test (and the BSDF when textured)
     float albedo_lum = 0.f;
-    Vec3 base_color;        // textured materials: the looked-up inputs (else unused)
+    Vec3 base_color;  // textured materials: the looked-up inputs (else unused)
     float metallic = 0.f;
-    bool valid = false;     // a shadable surface
+    bool valid = false;  // a shadable surface
 };
 
 // The bridge of restir/resampling.h to the Embree scenes of this and the previous frame (RTXDI's
@@ -142,7 +156,9 @@ class RestirSession::Bridge {
         const LightSampleContext ctx{g.p, bsdf.normal()};
         return Surface{&sc, &g, bsdf, ctx};
     }
-    static Surface surface(const Scene& sc, const GPixel& g) { return surface(sc, g, session_detail::gpixel_bsdf(sc, g)); }
+    static Surface surface(const Scene& sc, const GPixel& g) {
+        return surface(sc, g, session_detail::gpixel_bsdf(sc, g));
+    }
     Surface neighbour(uint64_t pix) const { return surface(*m_s.m_scene, m_s.m_g[pix]); }
     Surface previous(uint64_t pix) const { return surface(*m_s.m_prev_scene, m_s.m_g_prev[pix]); }
 

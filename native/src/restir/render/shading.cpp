@@ -29,10 +29,10 @@ void RestirSession::pass_shading(Counters* counters) {
         struct Shade {
             uint64_t pix;
             Reservoir r;
-            Vec3 L;        // emission seen directly
-            Vec3 g;        // the sample's contribution before W and visibility
+            Vec3 L;          // emission seen directly
+            Vec3 g;          // the sample's contribution before W and visibility
             Vec3 g_diffuse;  // its diffuse lobe's part
-            int8_t state;  // 0 no light, 1 visible, 2 occluded, 3 ray pending
+            int8_t state;    // 0 no light, 1 visible, 2 occluded, 3 ray pending
         };
         Shade items[k_block * k_block];
         Ray rays[k_block * k_block];
@@ -73,8 +73,11 @@ void RestirSession::pass_shading(Counters* counters) {
                 it.g_diffuse = t.g_diffuse;
                 it.state = 1;
                 switch (final_visibility(it.r, l.cast_shadow, sh)) {
-                    case FinalVisibility::Unshadowed: break;
-                    case FinalVisibility::ReuseVisible: ++st.visibility_reused; break;
+                    case FinalVisibility::Unshadowed:
+                        break;
+                    case FinalVisibility::ReuseVisible:
+                        ++st.visibility_reused;
+                        break;
                     case FinalVisibility::ReuseOccluded:
                         it.state = 2;
                         ++st.visibility_reused;
@@ -125,7 +128,10 @@ void RestirSession::pass_shading(Counters* counters) {
             if (!is_finite(L)) ++st.nonfinite;
             L = ensure_finite(L);
             float* c = &m_color[4 * it.pix];
-            c[0] = L.x; c[1] = L.y; c[2] = L.z; c[3] = m_alpha[it.pix];
+            c[0] = L.x;
+            c[1] = L.y;
+            c[2] = L.z;
+            c[3] = m_alpha[it.pix];
             next[it.pix] = sanitized(it.r);
         }
     });
@@ -155,8 +161,14 @@ void RestirSession::pass_shading(Counters* counters) {
                     // a diffuse box) goes to the lobe it has, so the passes still sum to Combined.
                     for (int k = 0; k < 3; ++k) {
                         const bool has_d = ps.diffuse_color[k] > 0.f, has_g = ps.glossy_color[k] > 0.f;
-                        if (has_d && !has_g) { ps.diffuse[k] += ps.glossy[k]; ps.glossy[k] = 0.f; }
-                        if (has_g && !has_d) { ps.glossy[k] += ps.diffuse[k]; ps.diffuse[k] = 0.f; }
+                        if (has_d && !has_g) {
+                            ps.diffuse[k] += ps.glossy[k];
+                            ps.glossy[k] = 0.f;
+                        }
+                        if (has_g && !has_d) {
+                            ps.glossy[k] += ps.diffuse[k];
+                            ps.diffuse[k] = 0.f;
+                        }
                     }
                     ps.lit = lit ? from.lit : 0.f;
                     ps.unshadowed = lit ? from.unshadowed : 0.f;

@@ -44,15 +44,18 @@ void RestirSession::pass_spatial(Counters* counters) {
                 for (uint32_t i = 0; i < n; ++i) {
                     const Vec2 o = offsets[(start + i) & mask];
                     const int ox = int(o.x * radius), oy = int(o.y * radius);
-                    const int qx = mirror_coord(int(x) + ox, int(m_width)), qy = mirror_coord(int(y) + oy, int(m_height));
+                    const int qx = mirror_coord(int(x) + ox, int(m_width)),
+                              qy = mirror_coord(int(y) + oy, int(m_height));
                     if (qx == int(x) && qy == int(y)) continue;
                     if (!checkerboard_active(m_params.frame.checkerboard, uint32_t(m_frame), qx, qy)) continue;
                     const uint64_t q = uint64_t(qy) * m_width + qx;
                     const GPixel& ng = m_g[q];
                     if (!ng.valid) continue;
-                    if (!similar(g.ns, g.depth, ng.ns, ng.depth, sp_params.normal_threshold, sp_params.depth_threshold)) continue;
+                    if (!similar(g.ns, g.depth, ng.ns, ng.depth, sp_params.normal_threshold, sp_params.depth_threshold))
+                        continue;
                     if (sp_params.enable_material_similarity_test) {
-                        if (std::fabs(ng.roughness - g.roughness) > 0.5f * std::max(g.roughness, ng.roughness) + 1e-3f) continue;
+                        if (std::fabs(ng.roughness - g.roughness) > 0.5f * std::max(g.roughness, ng.roughness) + 1e-3f)
+                            continue;
                         if (std::fabs(ng.albedo_lum - g.albedo_lum) > 0.25f) continue;
                     }
                     Reservoir nr = m_res_a[q];

@@ -77,7 +77,8 @@ void RestirSession::pass_fused(Counters* counters) {
                                  sp_params.depth_threshold))
                         continue;
                     if (sp_params.enable_material_similarity_test) {
-                        if (std::fabs(pg.roughness - g.roughness) > 0.5f * std::max(g.roughness, pg.roughness) + 1e-3f) continue;
+                        if (std::fabs(pg.roughness - g.roughness) > 0.5f * std::max(g.roughness, pg.roughness) + 1e-3f)
+                            continue;
                         if (std::fabs(pg.albedo_lum - g.albedo_lum) > 0.25f) continue;
                     }
                     Reservoir r = load_history(nq, int(x), int(y), st, unused);

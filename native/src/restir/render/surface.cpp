@@ -119,8 +119,8 @@ SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& h
     sp.ng = ng;
     Vec3 ns = ng;
     if (!mesh.corner_normals.empty()) {
-        const Vec3 n_obj = mesh.corner_normals[3 * t] * w + mesh.corner_normals[3 * t + 1] * u +
-                           mesh.corner_normals[3 * t + 2] * v;
+        const Vec3 n_obj =
+            mesh.corner_normals[3 * t] * w + mesh.corner_normals[3 * t + 1] * u + mesh.corner_normals[3 * t + 2] * v;
         // Normals transform with the inverse transpose.
         const Transform& inv = inst.object_from_world;
         const Vec3 n_world(inv.m[0][0] * n_obj.x + inv.m[1][0] * n_obj.y + inv.m[2][0] * n_obj.z,
@@ -141,8 +141,10 @@ SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& h
     sp.ns = ns;
     if (!mesh.corner_normals.empty() && inst.terminator_offset > 0.f) {
         sp.lift = terminator_lift(mesh, t, inst.world_from_object, w, u, v, ng);
-        if (is_finite(sp.lift) && !is_black(sp.lift)) sp.lift_cutoff = inst.terminator_offset;
-        else sp.lift = Vec3(0.f);
+        if (is_finite(sp.lift) && !is_black(sp.lift))
+            sp.lift_cutoff = inst.terminator_offset;
+        else
+            sp.lift = Vec3(0.f);
     }
     if (!mesh.corner_uvs.empty()) {
         const Vec2 t0 = mesh.corner_uvs[3 * t], t1 = mesh.corner_uvs[3 * t + 1], t2 = mesh.corner_uvs[3 * t + 2];
@@ -178,8 +180,9 @@ float surface_error_offset(const Instance& inst, Vec3 p, const double p_exact[3]
         e_obj = (abs_linear(mi, vabs(p)) + t_inv) * float_gamma(3);
     }
     e_obj += Vec3(float_gamma(8) * extent_obj);
-    const double rounding = std::fabs(double(ng.x) * (p_exact[0] - double(p.x)) + double(ng.y) * (p_exact[1] - double(p.y)) +
-                                      double(ng.z) * (p_exact[2] - double(p.z)));
+    const double rounding =
+        std::fabs(double(ng.x) * (p_exact[0] - double(p.x)) + double(ng.y) * (p_exact[1] - double(p.y)) +
+                  double(ng.z) * (p_exact[2] - double(p.z)));
     const double d = rounding * (1.0 + 1e-6) + 2.0 * double(dot(vabs(ng), abs_linear(m, e_obj)));
     return is_finite(d) ? float(d) : 0.f;
 }
@@ -236,8 +239,7 @@ ShadingInputs surface_inputs(const Scene& scene, const Material& m, Vec2 uv) {
     ShadingInputs in{d.base_color, d.roughness, d.metallic};
     // Scene::commit() has checked every active reference against the table.
     auto tex = [&](const TextureRef& r) -> const Texture& { return scene.texture(uint32_t(r.texture)); };
-    if (d.base_color_tex.active())
-        in.base_color = texture_lookup(tex(d.base_color_tex), d.base_color_tex, uv);
+    if (d.base_color_tex.active()) in.base_color = texture_lookup(tex(d.base_color_tex), d.base_color_tex, uv);
     if (d.roughness_tex.active())
         in.roughness = texture_scalar(d.roughness_tex, texture_lookup(tex(d.roughness_tex), d.roughness_tex, uv));
     if (d.metallic_tex.active())

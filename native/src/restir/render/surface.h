@@ -4,8 +4,8 @@
 
 #include <cstdint>
 
-#include "restir/core/ray.h"
 #include "restir/core/math.h"
+#include "restir/core/ray.h"
 #include "restir/scene/light.h"
 #include "restir/scene/scene.h"
 
@@ -25,9 +25,9 @@ bool project_to_film(const Camera& cam, const Transform& camera_from_world, Vec3
                      float& fx, float& fy, float& depth);
 
 struct SurfacePoint {
-    Vec3 p;            // world position
-    Vec3 ng;           // unit geometric normal, flipped to face the incoming ray's origin
-    Vec3 ns;           // unit shading normal on the same side as ng
+    Vec3 p;   // world position
+    Vec3 ng;  // unit geometric normal, flipped to face the incoming ray's origin
+    Vec3 ns;  // unit shading normal on the same side as ng
     Vec2 uv;
     uint32_t material = 0;
     uint32_t instance = k_no_prim;  // the triangle hit (k_no_prim when rebuilt from a G-buffer)

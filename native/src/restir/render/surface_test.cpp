@@ -70,9 +70,15 @@ TEST(TerminatorLift, BackSideLiftsTowardsTheViewerAndTransformsApply) {
     EXPECT_LE(back.z, 0.f);  // seen from inside the shell: never lifted away from the viewer
     // Scale 3 and a rotation of 90 degrees about x: the lift scales and turns with the object.
     Transform t;
-    t.m[0][0] = 3.f; t.m[0][1] = 0.f; t.m[0][2] = 0.f;
-    t.m[1][0] = 0.f; t.m[1][1] = 0.f; t.m[1][2] = -3.f;
-    t.m[2][0] = 0.f; t.m[2][1] = 3.f; t.m[2][2] = 0.f;
+    t.m[0][0] = 3.f;
+    t.m[0][1] = 0.f;
+    t.m[0][2] = 0.f;
+    t.m[1][0] = 0.f;
+    t.m[1][1] = 0.f;
+    t.m[1][2] = -3.f;
+    t.m[2][0] = 0.f;
+    t.m[2][1] = 3.f;
+    t.m[2][2] = 0.f;
     const Vec3 ngw(0.f, -1.f, 0.f);  // +z of the object is -y of the world
     const Vec3 w = terminator_lift(m, 0, t, 0.2f, 0.3f, 0.5f, ngw);
     // The lift is made in object space and mapped like a direction: scaled by 3, z turned to -y.

@@ -40,14 +40,15 @@ void RestirSession::pass_temporal(Counters* counters) {
                 Reservoir prev = load_history(q, int(x), int(y), st, prev_light_before);
                 const Bridge::Surface cur_s = Bridge::surface(sc, g);
                 const Bridge::Surface prev_s = Bridge::surface(psc, m_g_prev[q]);
-                const double keep = history_keep(cur_s.bsdf, cur_s.ctx, prev_s.bsdf, prev_s.ctx,
-                                                 block_z.without(pixel_initial_z(pix)));
+                const double keep =
+                    history_keep(cur_s.bsdf, cur_s.ctx, prev_s.bsdf, prev_s.ctx, block_z.without(pixel_initial_z(pix)));
                 const float m_capped = std::min(prev.m, history_limit);
                 prev.m = history_m(prev.m, history_limit, cur.m, keep, float(tp.changed_light_history_length));
                 if (prev.m < m_capped) ++st.history_reduced;
                 ++st.temporal_reused;
                 m_from_history[pix] = 1;
-                m_res_a[pix] = temporal_resample(bridge, cur_s, cur, prev_s, prev, prev_light_before, tp.bias_correction, rng);
+                m_res_a[pix] =
+                    temporal_resample(bridge, cur_s, cur, prev_s, prev, prev_light_before, tp.bias_correction, rng);
             }
         }
         boil_block(m_res_a, x0, y0, x1, y1, st);
@@ -121,24 +122,24 @@ Reservoir RestirSession::load_history(uint64_t q, int x, int y, FrameStats& st, 
     return prev;
 }
 
-    // History confidence under changing lights (deviation from RTXDI, which reuses the history
-    // at full confidence). A pixel's history was drawn for the lights' earlier placements. When
-    // a light moves every frame, the generalized balance heuristic below, which models the
-    // previous domain by last frame's target, credits the history with samples of the moved
-    // light that it does not have; the resulting uneven weights carry the reservoir's whole
-    // estimate at random scales and the variance compounds through the history: the error of
-    // a moving-light animation grew frame after frame, above that of no temporal reuse
-    // (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So near
-    // changed lights the history's M is scaled by g = (1 - min(1, k D / Z))^2, but not below
-    // changed_light_history_length x M_current (a short history still pays where the other
-    // lights need it: dropping it entirely cost 30-60 % more error in the many-light benchmark,
-    // docs/settings.md). D = sum over changed lights of |target now - target last frame| at the
-    // light centre (current vs. previous surface), Z = mean unshadowed target integral of this
-    // frame's initial reservoirs over the pixel's 16x16 block, k = light_change_sensitivity
-    // (0 = RTXDI). The factor is one for the whole reservoir, so the MIS weights stay a
-    // partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
-    // depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
-    // lights are evaluated per pixel (an even stride, scaled up).
+// History confidence under changing lights (deviation from RTXDI, which reuses the history
+// at full confidence). A pixel's history was drawn for the lights' earlier placements. When
+// a light moves every frame, the generalized balance heuristic below, which models the
+// previous domain by last frame's target, credits the history with samples of the moved
+// light that it does not have; the resulting uneven weights carry the reservoir's whole
+// estimate at random scales and the variance compounds through the history: the error of
+// a moving-light animation grew frame after frame, above that of no temporal reuse
+// (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So near
+// changed lights the history's M is scaled by g = (1 - min(1, k D / Z))^2, but not below
+// changed_light_history_length x M_current (a short history still pays where the other
+// lights need it: dropping it entirely cost 30-60 % more error in the many-light benchmark,
+// docs/settings.md). D = sum over changed lights of |target now - target last frame| at the
+// light centre (current vs. previous surface), Z = mean unshadowed target integral of this
+// frame's initial reservoirs over the pixel's 16x16 block, k = light_change_sensitivity
+// (0 = RTXDI). The factor is one for the whole reservoir, so the MIS weights stay a
+// partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
+// depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
+// lights are evaluated per pixel (an even stride, scaled up).
 RestirSession::BlockZ RestirSession::block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const {
     BlockZ bz;
     if (m_changed_lights.empty() || !(m_params.temporal.light_change_sensitivity > 0.f)) return bz;

@@ -6,8 +6,8 @@
 #include <cstring>
 #include <vector>
 
-#include "restir/core/parallel.h"
 #include "restir/accel/embree_scene.h"
+#include "restir/core/parallel.h"
 #include "restir/core/rng.h"
 #include "restir/core/sanitize.h"
 #include "restir/render/surface.h"
@@ -73,8 +73,8 @@ void render_vector_pass(const Scene& sc, const Camera& camera, const MotionStep*
             uint32_t n_pre = 0, n_post = 0;
             for (uint32_t s = 0; s < spp; ++s) {
                 const Vec2 off = filter.sample(r2_point(s, shift));
-                const CameraRay cr = generate_camera_ray(camera, float(x) + 0.5f + off.x, float(y) + 0.5f + off.y,
-                                                         width, height);
+                const CameraRay cr =
+                    generate_camera_ray(camera, float(x) + 0.5f + off.x, float(y) + 0.5f + off.y, width, height);
                 Hit hit;
                 if (!sc.accel().intersect(cr.ray, hit) || hit.instance >= sc.instances().size()) continue;
                 const Vec3 p = cr.ray.org + cr.ray.dir * hit.t;

@@ -25,11 +25,11 @@ struct MotionStep {
 };
 
 struct VectorPassParams {
-    uint32_t samples = 4;           // camera rays per pixel (stratified over the pixel filter)
-    float filter_width = 1.5f;      // the render's pixel filter (px), Cycles' semantics
+    uint32_t samples = 4;       // camera rays per pixel (stratified over the pixel filter)
+    float filter_width = 1.5f;  // the render's pixel filter (px), Cycles' semantics
     FilterType filter_type = FilterType::BlackmanHarris;
-    uint32_t seed = 0;              // jitter of the stratified positions
-    int threads = 0;                // 0 = all cores; the result does not depend on it
+    uint32_t seed = 0;  // jitter of the stratified positions
+    int threads = 0;    // 0 = all cores; the result does not depend on it
 };
 
 // Writes width * height * 4 floats (row 0 = bottom, Blender's order) to out: the mean over the

@@ -35,8 +35,8 @@ struct BalanceSum {
 //  - the canonical sample y_c keeps 1 - k M_n p_n(y_c) / (k M_n p_n(y_c) + M_c p_c(y_c)) of this
 //    pair (the caller sums these over the neighbours).
 struct PairwiseWeights {
-    double neighbour;   // MIS weight of y_n
-    double canonical;   // this pair's share of y_c's weight
+    double neighbour;  // MIS weight of y_n
+    double canonical;  // this pair's share of y_c's weight
 };
 inline PairwiseWeights pairwise(double k, double m_n, double pn_yn, double pc_yn, double pn_yc, double m_c,
                                 double pc_yc) {

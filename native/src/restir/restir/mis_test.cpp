@@ -37,8 +37,10 @@ TEST(Mis, GeneralizedBalanceIsAPartitionOfUnity) {
             sum += w.weight();
             any += q[i];
         }
-        if (any > 0.0) EXPECT_NEAR(sum, 1.0, 1e-12) << trial;
-        else EXPECT_EQ(sum, 0.0);
+        if (any > 0.0)
+            EXPECT_NEAR(sum, 1.0, 1e-12) << trial;
+        else
+            EXPECT_EQ(sum, 0.0);
     }
 }
 

@@ -19,11 +19,11 @@ enum class RenderMode : uint32_t {
 };
 
 enum class ResamplingMode : uint32_t {
-    None = 0,                // RIS only
+    None = 0,  // RIS only
     Temporal = 1,
     Spatial = 2,
-    TemporalAndSpatial = 3,  // RTXDI default
-    FusedSpatiotemporal = 4, // one pass: temporal + spatial candidates from the previous frame
+    TemporalAndSpatial = 3,   // RTXDI default
+    FusedSpatiotemporal = 4,  // one pass: temporal + spatial candidates from the previous frame
 };
 
 enum class BiasCorrection : uint32_t {

@@ -70,8 +70,9 @@ Reservoir temporal_resample(const B& bridge, const typename B::Surface& cur_s, c
     }
     auto prev_domain_target = [&](int64_t prev_light, Vec2 uv) -> double {
         if (prev_light < 0) return 0.0;
-        return bias_correction == BiasCorrection::RayTraced ? bridge.visible_target_pdf(prev_s, uint32_t(prev_light), uv)
-                                                            : bridge.target_pdf(prev_s, uint32_t(prev_light), uv);
+        return bias_correction == BiasCorrection::RayTraced
+                   ? bridge.visible_target_pdf(prev_s, uint32_t(prev_light), uv)
+                   : bridge.target_pdf(prev_s, uint32_t(prev_light), uv);
     };
     const double mc = cur.m, mp = prev.m;
     // Current sample: m_c = M_c p_c / (M_c p_c + M_p p_p).
@@ -187,9 +188,11 @@ SpatialOutcome spatial_resample(const B& bridge, const typename B::Surface& cent
         // Target of sample (light, uv) in neighbour domain j >= 1, with its visibility for Ray traced.
         auto q_of = [&](uint32_t j, uint32_t light, Vec2 uv) -> double {
             const Surface& s = *ns[j - 1];
-            return bc == BiasCorrection::RayTraced ? bridge.visible_target_pdf(s, light, uv) : bridge.target_pdf(s, light, uv);
+            return bc == BiasCorrection::RayTraced ? bridge.visible_target_pdf(s, light, uv)
+                                                   : bridge.target_pdf(s, light, uv);
         };
-        const float ms[4] = {center.m, na > 0 ? cand[0].r.m : 0.f, na > 1 ? cand[1].r.m : 0.f, na > 2 ? cand[2].r.m : 0.f};
+        const float ms[4] = {center.m, na > 0 ? cand[0].r.m : 0.f, na > 1 ? cand[1].r.m : 0.f,
+                             na > 2 ? cand[2].r.m : 0.f};
         for (uint32_t i = 0; i < nd; ++i) {
             const Reservoir& ri = i == 0 ? center : cand[i - 1].r;
             const float here_i = i == 0 ? center.target_pdf : here[i - 1];
@@ -241,7 +244,8 @@ Reservoir spatiotemporal_resample(const B& bridge, const typename B::Surface& cu
         const float here = r.light != k_invalid_light ? bridge.target_pdf(cur_s, r.light, r.uv) : 0.f;
         if (b.combine(r, here, rng.uniform())) selected = int(k);
     }
-    if (bc == BiasCorrection::Off || b.r.light == k_invalid_light) return sanitized(b.finalize(1.0, std::max(b.r.m, 1e-6f)));
+    if (bc == BiasCorrection::Off || b.r.light == k_invalid_light)
+        return sanitized(b.finalize(1.0, std::max(b.r.m, 1e-6f)));
     mis::SelectionMis sel(double(b.r.target_pdf), double(cur.m), selected < 0);
     const int64_t prev_light = bridge.previous_light(b.r.light);
     for (uint32_t k = 0; k < nd; ++k) {
@@ -260,10 +264,10 @@ Reservoir spatiotemporal_resample(const B& bridge, const typename B::Surface& cu
 
 // What the shading pass does about the shaded sample's visibility.
 enum class FinalVisibility : uint8_t {
-    Unshadowed,     // no ray: final visibility off, or a light that casts no shadow
-    ReuseVisible,   // the visibility stored with the sample, reused (age and distance within limits)
+    Unshadowed,    // no ray: final visibility off, or a light that casts no shadow
+    ReuseVisible,  // the visibility stored with the sample, reused (age and distance within limits)
     ReuseOccluded,
-    Trace,          // trace a shadow ray
+    Trace,  // trace a shadow ray
 };
 
 // RTXDI_ShadeSurface's visibility choice for a valid sample of a shadow-casting (or not) light.

@@ -28,9 +28,9 @@ struct MockSurface {
 
 struct MockBridge {
     using Surface = MockSurface;
-    std::vector<MockSurface> neighbours;  // by handle, this frame
+    std::vector<MockSurface> neighbours;         // by handle, this frame
     std::vector<MockSurface> previous_surfaces;  // by handle, previous frame
-    std::vector<int64_t> prev_index = {0, 1};  // current light -> previous frame's index
+    std::vector<int64_t> prev_index = {0, 1};    // current light -> previous frame's index
     mutable uint64_t rays = 0;
     mutable uint64_t target_calls = 0;
 
@@ -85,12 +85,12 @@ Estimate estimate(uint32_t n, Trial trial, G g) {
 // ---- history_m ----------------------------------------------------------------------------------
 
 TEST(HistoryM, CapsAtTheLimitAndKeepsTheFloorUnderChangedLights) {
-    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 1.f, 1.0, 0.f), 20.f);     // RTXDI's cap
-    EXPECT_FLOAT_EQ(history_m(5.f, 20.f, 1.f, 1.0, 0.f), 5.f);        // under the cap: as stored
-    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 1.f, 0.25, 0.f), 5.f);     // cap, then the confidence
-    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 2.f, 0.0, 4.f), 8.f);      // floor = length x M_current
-    EXPECT_FLOAT_EQ(history_m(6.f, 20.f, 2.f, 0.0, 4.f), 6.f);        // the floor never raises M
-    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 0.f, 0.0, 4.f), 4.f);      // M_current < 1 counts as 1
+    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 1.f, 1.0, 0.f), 20.f);  // RTXDI's cap
+    EXPECT_FLOAT_EQ(history_m(5.f, 20.f, 1.f, 1.0, 0.f), 5.f);     // under the cap: as stored
+    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 1.f, 0.25, 0.f), 5.f);  // cap, then the confidence
+    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 2.f, 0.0, 4.f), 8.f);   // floor = length x M_current
+    EXPECT_FLOAT_EQ(history_m(6.f, 20.f, 2.f, 0.0, 4.f), 6.f);     // the floor never raises M
+    EXPECT_FLOAT_EQ(history_m(100.f, 20.f, 0.f, 0.0, 4.f), 4.f);   // M_current < 1 counts as 1
 }
 
 // ---- Temporal -----------------------------------------------------------------------------------
@@ -201,8 +201,8 @@ TEST(SpatialResample, NoNeighboursLeavesTheCentre) {
     const MockBridge bridge;
     MockSurface s;
     s.slope[0] = 1.0;
-    for (BiasCorrection bc : {BiasCorrection::Off, BiasCorrection::Basic, BiasCorrection::Pairwise,
-                              BiasCorrection::RayTraced}) {
+    for (BiasCorrection bc :
+         {BiasCorrection::Off, BiasCorrection::Basic, BiasCorrection::Pairwise, BiasCorrection::RayTraced}) {
         Rng rng(3, 3, 3);
         const Reservoir c = draw(s, rng, 2.f);
         const SpatialOutcome o = spatial_resample(bridge, s, c, nullptr, 0, 1, bc, rng);
@@ -272,7 +272,8 @@ struct SpatialSetup {
         const uint32_t k = uint32_t(cuts.size());
         const Reservoir c = draw(centre, rng, 1.f);
         SpatialCandidate cand[8];
-        for (uint32_t j = 0; j < k; ++j) cand[j] = SpatialCandidate{j, draw(bridge.neighbours[j], rng, 1.f + j, cuts[j])};
+        for (uint32_t j = 0; j < k; ++j)
+            cand[j] = SpatialCandidate{j, draw(bridge.neighbours[j], rng, 1.f + j, cuts[j])};
         return spatial_resample(bridge, centre, c, cand, k, k, bc, rng).r;
     }
 };
@@ -324,7 +325,8 @@ TEST(SpatiotemporalResample, RayTracedIsUnbiasedWithShadowedPreviousSurfaces) {
             const Reservoir cur = draw(cur_s, rng, 1.f);
             SpatialCandidate cand[3];
             for (uint32_t j = 0; j < 3; ++j)
-                cand[j] = SpatialCandidate{j, draw(bridge.previous_surfaces[j], rng, 2.f, bridge.previous_surfaces[j].cut[0])};
+                cand[j] = SpatialCandidate{
+                    j, draw(bridge.previous_surfaces[j], rng, 2.f, bridge.previous_surfaces[j].cut[0])};
             return spatiotemporal_resample(bridge, cur_s, cur, cand, 3, bc, rng);
         };
     };
@@ -387,7 +389,7 @@ TEST(Shading, DiscardDropsTheSampleAndKeepsM) {
     EXPECT_EQ(d.light, k_invalid_light);
     EXPECT_EQ(d.ucw, 0.f);
     EXPECT_EQ(d.target_pdf, 0.f);
-    EXPECT_FLOAT_EQ(d.m, 9.f);  // M kept for the next frame's resampling (RTXDI)
+    EXPECT_FLOAT_EQ(d.m, 9.f);    // M kept for the next frame's resampling (RTXDI)
     sh.decoupled_shading = true;  // the visibility shades the image only
     EXPECT_EQ(after_occlusion(r, sh).light, 1u);
     sh.decoupled_shading = false;

@@ -77,8 +77,12 @@ TEST(Reservoir, StreamingCountsAndSums) {
 // probability w_B / (w_A + w_B), w = p_here * W * M. pbrt-v4 WeightedReservoir.MergeReservoirs.
 TEST(Reservoir, CombineSelectsProportionally) {
     Reservoir a, bres;
-    a.light = 1; a.ucw = 2.f; a.m = 3.f;       // w_A = 0.5 * 2 * 3 = 3
-    bres.light = 2; bres.ucw = 0.5f; bres.m = 4.f;  // w_B = 2 * 0.5 * 4 = 4
+    a.light = 1;
+    a.ucw = 2.f;
+    a.m = 3.f;  // w_A = 0.5 * 2 * 3 = 3
+    bres.light = 2;
+    bres.ucw = 0.5f;
+    bres.m = 4.f;  // w_B = 2 * 0.5 * 4 = 4
     const int trials = 1000000;
     int chose_b = 0;
     Rng rng(12, 0, 0);
@@ -130,8 +134,15 @@ TEST(Reservoir, MergedStreamsMatchOneStream) {
 // combine() copies the selected reservoir's payload and keeps M summed; invalid inputs add M only.
 TEST(Reservoir, CombineCopiesPayloadAndSumsM) {
     Reservoir in;
-    in.light = 9; in.uv = {0.125f, 0.5f}; in.ucw = 1.f; in.target_pdf = 7.f; in.m = 5.f;
-    in.age = 3; in.visible = 0; in.dist_x = -4; in.dist_y = 6;
+    in.light = 9;
+    in.uv = {0.125f, 0.5f};
+    in.ucw = 1.f;
+    in.target_pdf = 7.f;
+    in.m = 5.f;
+    in.age = 3;
+    in.visible = 0;
+    in.dist_x = -4;
+    in.dist_y = 6;
     ReservoirBuilder b;
     Reservoir invalid;  // light = invalid, ucw = 0
     invalid.m = 2.f;
@@ -218,8 +229,10 @@ TEST(Reservoir, NonFiniteAndNegativeWeightsIgnored) {
     }
     // Combine: non-finite W or target, negative target.
     Reservoir in;
-    in.light = 1; in.m = 2.f;
-    const std::pair<float, float> cases[] = {{kNaN, 1.f}, {kInf, 1.f}, {1.f, kNaN}, {1.f, kInf}, {1.f, -1.f}, {-1.f, 1.f}};
+    in.light = 1;
+    in.m = 2.f;
+    const std::pair<float, float> cases[] = {{kNaN, 1.f}, {kInf, 1.f}, {1.f, kNaN},
+                                             {1.f, kInf}, {1.f, -1.f}, {-1.f, 1.f}};
     for (const auto& [ucw, here] : cases) {
         in.ucw = ucw;
         ReservoirBuilder b;
@@ -283,7 +296,10 @@ TEST(Reservoir, ExtremePowerRatio) {
 // sanitized(): M clamped to 16383 and non-negative; NaN/Inf/negative W or target -> empty sample.
 TEST(Reservoir, SanitizedClampsAndDrops) {
     Reservoir r;
-    r.light = 4; r.ucw = 2.f; r.target_pdf = 3.f; r.m = 1e9f;
+    r.light = 4;
+    r.ucw = 2.f;
+    r.target_pdf = 3.f;
+    r.m = 1e9f;
     Reservoir s = sanitized(r);
     EXPECT_EQ(s.m, 16383.f);
     EXPECT_EQ(s.light, 4u);
@@ -299,7 +315,8 @@ TEST(Reservoir, SanitizedClampsAndDrops) {
     r.m = kInf;
     EXPECT_EQ(sanitized(r).m, 0.f);  // non-finite M is dropped, not clamped
     r.m = 5.f;
-    const std::pair<float, float> bad[] = {{kNaN, 1.f}, {kInf, 1.f}, {-1.f, 1.f}, {1.f, kNaN}, {1.f, kInf}, {1.f, -2.f}};
+    const std::pair<float, float> bad[] = {{kNaN, 1.f}, {kInf, 1.f}, {-1.f, 1.f},
+                                           {1.f, kNaN}, {1.f, kInf}, {1.f, -2.f}};
     for (const auto& [ucw, tp] : bad) {
         r.ucw = ucw;
         r.target_pdf = tp;

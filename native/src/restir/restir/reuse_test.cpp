@@ -23,7 +23,7 @@ TEST(NeighborOffsets, SizeAndUnitDisc) {
     const std::vector<Vec2>& t = neighbor_offsets();
     ASSERT_EQ(t.size(), 8192u);
     EXPECT_EQ((t.size() & (t.size() - 1)), 0u);  // power of two: the pass indexes with & (size - 1)
-    EXPECT_EQ(&neighbor_offsets(), &t);           // one table, built once
+    EXPECT_EQ(&neighbor_offsets(), &t);          // one table, built once
     for (const Vec2& o : t) {
         ASSERT_TRUE(std::isfinite(o.x) && std::isfinite(o.y));
         ASSERT_LE(double(o.x) * o.x + double(o.y) * o.y, 1.0 + 1e-6);
@@ -75,7 +75,7 @@ TEST(MirrorCoord, MapsEveryIntegerIntoRange) {
             const int m = mirror_coord(v, size);
             ASSERT_GE(m, 0) << v << " " << size;
             ASSERT_LT(m, size) << v << " " << size;
-            if (v >= 0 && v < size) ASSERT_EQ(m, v);  // identity inside
+            if (v >= 0 && v < size) ASSERT_EQ(m, v);         // identity inside
             ASSERT_EQ(mirror_coord(v + 2 * size, size), m);  // period 2 * size
         }
         if (size > 1) {
@@ -87,7 +87,8 @@ TEST(MirrorCoord, MapsEveryIntegerIntoRange) {
             for (int k = 0; k < size; ++k) EXPECT_EQ(mirror_coord(-k - 1, size), k);
         }
     }
-    EXPECT_EQ(mirror_coord(std::numeric_limits<int>::max(), 16), mirror_coord(std::numeric_limits<int>::max() % 32, 16));
+    EXPECT_EQ(mirror_coord(std::numeric_limits<int>::max(), 16),
+              mirror_coord(std::numeric_limits<int>::max() % 32, 16));
     const int mn = mirror_coord(std::numeric_limits<int>::min(), 16);
     EXPECT_TRUE(mn >= 0 && mn < 16);
 }
@@ -204,7 +205,10 @@ TEST(BoilingFilter, RemovesExactlyTheOutliers) {
         double sum = 0;
         int nz = 0;
         for (float x : w)
-            if (x > 0) { sum += x; ++nz; }
+            if (x > 0) {
+                sum += x;
+                ++nz;
+            }
         const double limit = sum / nz * mult;
         std::vector<Reservoir> g = group_with(w);
         const std::vector<Reservoir> before = g;

@@ -82,7 +82,7 @@ float ggx_reflect_eval(float alpha, Vec3 wo, Vec3 wi, float* pdf) {
     const Vec3 h = safe_normalize(wo + wi);
     const float d = ggx_d(alpha, h.z);
     const float value = d * ggx_g2(alpha, wo.z, wi.z) / (4.f * wo.z);  // f * cos_i
-    if (pdf) *pdf = d * ggx_g1(alpha, wo.z) / (4.f * wo.z);           // VNDF pdf of wi
+    if (pdf) *pdf = d * ggx_g1(alpha, wo.z) / (4.f * wo.z);            // VNDF pdf of wi
     return value;
 }
 
@@ -92,8 +92,7 @@ float oren_nayar_g(float cos_t) {
     if (cos_t < 1e-6f) return (0.5f * k_pi - 2.f / 3.f) - cos_t;
     const float sin_t = safe_sqrt(1.f - cos_t * cos_t);
     const float theta = std::acos(clampf(cos_t, -1.f, 1.f));
-    return sin_t * (theta - 2.f / 3.f - sin_t * cos_t) +
-           (2.f / 3.f) * (sin_t / cos_t) * (1.f - sin_t * sin_t * sin_t);
+    return sin_t * (theta - 2.f / 3.f - sin_t * cos_t) + (2.f / 3.f) * (sin_t / cos_t) * (1.f - sin_t * sin_t * sin_t);
 }
 
 // ---- Materials ----------------------------------------------------------------------------------
@@ -123,7 +122,10 @@ float lobe_albedo(float alpha, float cos_o, FresnelFn fresnel) {
 
 // Albedo tables are indexed by sqrt(cos_o): the albedo changes fastest at grazing angles.
 // Entries sit at x_i = i / (N - 1), so both ends (grazing and normal incidence) are exact.
-float table_coord(int i) { const float x = float(i) / (k_albedo_table_size - 1); return std::max(x * x, 1e-4f); }
+float table_coord(int i) {
+    const float x = float(i) / (k_albedo_table_size - 1);
+    return std::max(x * x, 1e-4f);
+}
 
 float table_lookup(const float* t, float cos_o) {
     const float x = std::sqrt(clampf(cos_o, 0.f, 1.f)) * (k_albedo_table_size - 1);
@@ -224,7 +226,8 @@ Material make_material(const MaterialDesc& in) {
 
     // Oren-Nayar (Cycles' bsdf_oren_nayar_setup): sigma below 1e-5 is Lambert there too.
     if (m.has_bsdf && d.diffuse_roughness >= 1e-5f &&
-        (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Principled || d.kind == MaterialKind::DiffuseGlossy)) {
+        (d.kind == MaterialKind::Diffuse || d.kind == MaterialKind::Principled ||
+         d.kind == MaterialKind::DiffuseGlossy)) {
         const float sigma = d.diffuse_roughness;
         m.on_a = 1.f / (k_pi + sigma * (0.5f * k_pi - 2.f / 3.f));
         m.on_b = sigma * m.on_a;
@@ -244,7 +247,9 @@ Material make_material(const MaterialDesc& in) {
                 const float* ggx_row = ggx.rows.data() + size_t(r) * k_albedo_table_size;
                 for (int i = 0; i < k_albedo_table_size; ++i) {
                     // Glossy nodes have no dielectric layer: their rows stay zero.
-                    row[i] = glossy ? 0.f : lobe_albedo(alpha, table_coord(i), [eta](float c) { return fresnel_dielectric(c, eta); });
+                    row[i] = glossy ? 0.f : lobe_albedo(alpha, table_coord(i), [eta](float c) {
+                        return fresnel_dielectric(c, eta);
+                    });
                     row[k_albedo_table_size + i] = ggx_row[i];
                 }
             }
@@ -257,8 +262,12 @@ Material make_material(const MaterialDesc& in) {
 }
 
 Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
-    : m_mat(&m), m_base(m.desc.base_color), m_alpha(m.alpha), m_metallic(m.desc.metallic),
-      m_rough(m.desc.roughness), m_ng(n_geom) {
+    : m_mat(&m),
+      m_base(m.desc.base_color),
+      m_alpha(m.alpha),
+      m_metallic(m.desc.metallic),
+      m_rough(m.desc.roughness),
+      m_ng(n_geom) {
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
     if (has_microfacet_lobe(m.desc.kind)) {
         m_e_ggx = table_lookup(m.ggx_albedo, m_wo_local.z);
@@ -268,12 +277,12 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
     init_target_weights();
 }
 
-Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
-    : m_mat(&m), m_ng(n_geom) {
+Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom) : m_mat(&m), m_ng(n_geom) {
     const MaterialDesc& d = m.desc;
     m_base = vmin(sanitize_color(in.base_color), Vec3(1.f));
     const float rough = sanitize_unit(in.roughness, d.roughness);
-    m_metallic = (d.kind == MaterialKind::Diffuse || has_glossy_node(d.kind)) ? 0.f : sanitize_unit(in.metallic, d.metallic);
+    m_metallic =
+        (d.kind == MaterialKind::Diffuse || has_glossy_node(d.kind)) ? 0.f : sanitize_unit(in.metallic, d.metallic);
     m_alpha = std::max(rough * rough, k_min_alpha);
     m_rough = rough;
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
@@ -334,9 +343,8 @@ bool Bsdf::init_frame(Vec3 wo, Vec3 n_shading) {
     // that lit a smooth mesh's silhouettes with the flat facet's cosine, unlike Cycles.
     m_frame = Frame::from_normal(n_shading);
     const bool same = n_shading.x == m_ng.x && n_shading.y == m_ng.y && n_shading.z == m_ng.z;
-    const Vec3 n_spec = (has_microfacet_lobe(m_mat->desc.kind) && !same)
-                            ? valid_specular_normal(m_ng, wo, n_shading)
-                            : n_shading;
+    const Vec3 n_spec =
+        (has_microfacet_lobe(m_mat->desc.kind) && !same) ? valid_specular_normal(m_ng, wo, n_shading) : n_shading;
     m_spec_frame = Frame::from_normal(n_spec);
     m_wo_local = m_spec_frame.to_local(wo);
     m_wo = wo;
@@ -500,8 +508,7 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
             const Vec3 h = safe_normalize(wol + wil);
             const float woh = dot(wol, h);
             Vec3 s = m_w_glossy;  // zero unless a Glossy node
-            if (m_w_dielectric > 0.f)
-                s += d.specular_tint * (fresnel_dielectric(woh, m_mat->eta) * m_w_dielectric);
+            if (m_w_dielectric > 0.f) s += d.specular_tint * (fresnel_dielectric(woh, m_mat->eta) * m_w_dielectric);
             if (m_w_metal > 0.f) s += fresnel_f82_tint(woh, m_base, d.specular_tint) * m_metal_comp * m_w_metal;
             r.specular = s * spec;
         }

@@ -66,11 +66,11 @@ struct MaterialDesc {
     Vec3 base_color{0.8f, 0.8f, 0.8f};
     float metallic = 0.f;
     float roughness = 0.5f;
-    float diffuse_roughness = 0.f;    // Oren-Nayar sigma of the diffuse lobe in [0, 1]; 0 = Lambert
+    float diffuse_roughness = 0.f;  // Oren-Nayar sigma of the diffuse lobe in [0, 1]; 0 = Lambert
     float ior = 1.5f;
     float specular_ior_level = 0.5f;  // Blender "Specular IOR Level": 0.5 keeps the physical F0
     Vec3 specular_tint{1.f, 1.f, 1.f};
-    Vec3 emission{0.f, 0.f, 0.f};      // radiance, two-sided
+    Vec3 emission{0.f, 0.f, 0.f};  // radiance, two-sided
     // DiffuseGlossy only: the Mix/Add weights of its two nodes (base_color, diffuse_roughness are
     // the Diffuse node's; glossy_color, roughness, microfacet the Glossy node's).
     float diffuse_weight = 1.f;
@@ -82,7 +82,7 @@ struct MaterialDesc {
     // Multiplies `emission` (linear RGB, not clamped: an HDR image can emit above 1). The
     // exporter then sets `emission` to the strength (times any Mix weight).
     TextureRef emission_tex;
-    TextureRef metallic_tex;    // replaces metallic (clamped to [0, 1]; Principled only)
+    TextureRef metallic_tex;  // replaces metallic (clamped to [0, 1]; Principled only)
 };
 
 constexpr int k_albedo_table_size = 32;
@@ -98,9 +98,9 @@ struct ShadingInputs {
 // Validated material with precomputed tables (see header comment).
 struct Material {
     MaterialDesc desc;
-    float alpha = 0.25f;     // GGX alpha = roughness^2, clamped to [k_min_alpha, 1]
-    float eta = 1.5f;        // effective IOR after Specular IOR Level
-    bool has_bsdf = true;    // false for pure Emission
+    float alpha = 0.25f;   // GGX alpha = roughness^2, clamped to [k_min_alpha, 1]
+    float eta = 1.5f;      // effective IOR after Specular IOR Level
+    bool has_bsdf = true;  // false for pure Emission
     // Oren-Nayar coefficients of the diffuse lobe (on_b = 0: Lambert), from diffuse_roughness.
     float on_a = k_inv_pi, on_b = 0.f;
     bool emissive = false;
@@ -161,35 +161,35 @@ class Bsdf {
 
   private:
     bool sample_into(Vec3 u, BsdfSample& out) const;  // sample()'s body
-    bool init_frame(Vec3 wo, Vec3 n_shading);  // false: degenerate input
-    void init_weights();                         // lobe weights from m_base, m_metallic, m_e_*
-    void init_target_weights();                  // m_target_w from albedo()
-    void init_oren_nayar();                      // m_on_ms (no-op for Lambert)
-    float glossy_e_avg() const;                  // Glossy: E_avg at this point's roughness
-    Vec3 glossy_node_weight(Vec3 color) const;   // the Glossy node's colour * compensation at wo
+    bool init_frame(Vec3 wo, Vec3 n_shading);         // false: degenerate input
+    void init_weights();                              // lobe weights from m_base, m_metallic, m_e_*
+    void init_target_weights();                       // m_target_w from albedo()
+    void init_oren_nayar();                           // m_on_ms (no-op for Lambert)
+    float glossy_e_avg() const;                       // Glossy: E_avg at this point's roughness
+    Vec3 glossy_node_weight(Vec3 color) const;        // the Glossy node's colour * compensation at wo
 
     const Material* m_mat;
-    Vec3 m_base;          // base colour at this point
+    Vec3 m_base;            // base colour at this point
     float m_alpha = 0.25f;  // GGX alpha at this point
     float m_metallic = 0.f;
-    float m_rough = 0.5f;   // roughness at this point (Glossy's E_avg with textured roughness)
-    float m_e_ggx = 1.f;    // F = 1 directional albedo at wo
-    float m_e_diel = 0.f;   // dielectric directional albedo at wo (table value, before tint)
-    Frame m_frame;        // the shading normal's (diffuse lobe)
-    Frame m_spec_frame;   // the glossy lobes' normal (turned towards ng where needed, init_frame)
+    float m_rough = 0.5f;  // roughness at this point (Glossy's E_avg with textured roughness)
+    float m_e_ggx = 1.f;   // F = 1 directional albedo at wo
+    float m_e_diel = 0.f;  // dielectric directional albedo at wo (table value, before tint)
+    Frame m_frame;         // the shading normal's (diffuse lobe)
+    Frame m_spec_frame;    // the glossy lobes' normal (turned towards ng where needed, init_frame)
     Vec3 m_ng;
-    Vec3 m_wo_local;      // wo in m_spec_frame
+    Vec3 m_wo_local;  // wo in m_spec_frame
     bool m_valid = false;
     // Lobe weights at this wo.
-    Vec3 m_w_diffuse;     // base_color * (1 - metallic) * (1 - E_dielectric(wo))
-    float m_w_dielectric = 0.f;  // (1 - metallic) * energy compensation
-    float m_w_metal = 0.f;       // metallic
-    Vec3 m_metal_comp{1.f};      // the metal lobe's multiscatter compensation per channel
-    float m_p_diffuse = 0.f;     // probability of sampling the diffuse lobe
+    Vec3 m_w_diffuse;                // base_color * (1 - metallic) * (1 - E_dielectric(wo))
+    float m_w_dielectric = 0.f;      // (1 - metallic) * energy compensation
+    float m_w_metal = 0.f;           // metallic
+    Vec3 m_metal_comp{1.f};          // the metal lobe's multiscatter compensation per channel
+    float m_p_diffuse = 0.f;         // probability of sampling the diffuse lobe
     Vec3 m_target_w{1.f, 1.f, 1.f};  // target_weights()
-    Vec3 m_w_glossy{0.f};  // Glossy, DiffuseGlossy: (weight *) colour * energy compensation, per channel
-    Vec3 m_wo{0.f};        // the viewer, world space (Oren-Nayar's azimuth term)
-    Vec3 m_on_ms{0.f};     // Oren-Nayar multiple scattering Ems * (1 - E(wo)); 0 for Lambert
+    Vec3 m_w_glossy{0.f};            // Glossy, DiffuseGlossy: (weight *) colour * energy compensation, per channel
+    Vec3 m_wo{0.f};                  // the viewer, world space (Oren-Nayar's azimuth term)
+    Vec3 m_on_ms{0.f};               // Oren-Nayar multiple scattering Ems * (1 - E(wo)); 0 for Lambert
 };
 
 // Oren-Nayar building block (Cycles' bsdf_oren_nayar_G): E(mu) = a pi + b G(mu) is the lobe's

@@ -241,7 +241,8 @@ TEST(BsdfDiffuseGlossy, IsTheWeightedSumOfItsNodes) {
                         const BsdfEval em = bm.eval(wi), ed = bd.eval(wi), eg = bg.eval(wi);
                         for (int ch = 0; ch < 3; ++ch) {
                             ASSERT_NEAR(em.diffuse[ch], wd * ed.diffuse[ch], 1e-5f * std::max(ed.diffuse[ch], 1e-2f));
-                            ASSERT_NEAR(em.specular[ch], wg * eg.specular[ch], 1e-5f * std::max(eg.specular[ch], 1e-2f));
+                            ASSERT_NEAR(em.specular[ch], wg * eg.specular[ch],
+                                        1e-5f * std::max(eg.specular[ch], 1e-2f));
                         }
                     }
                     for (int ch = 0; ch < 3; ++ch) {
@@ -281,14 +282,16 @@ TEST(BsdfDiffuseGlossy, SamplingFollowsPdfAndAgreesWithQuadrature) {
 TEST(BsdfDiffuseGlossy, WhiteMixFurnaceAndDegenerateWeights) {
     // Mix of a white Diffuse and a white Multiscatter Glossy at any factor: about one.
     for (float fac : {0.f, 0.3f, 0.7f, 1.f}) {
-        const Material m = make_material(diffuse_glossy(1.f - fac, Vec3(1.f), fac, Vec3(1.f), 0.5f, MicrofacetModel::MultiGGX));
+        const Material m =
+            make_material(diffuse_glossy(1.f - fac, Vec3(1.f), fac, Vec3(1.f), 0.5f, MicrofacetModel::MultiGGX));
         const Vec3 wo = wo_at(0.6f);
         const double q = quadrature_albedo(Bsdf(m, wo, k_n, k_n), wo);
         EXPECT_NEAR(q, 1.0, 0.02) << "fac " << fac;
     }
     // Both weights zero: black; NaN and out-of-range weights are sanitised, never NaN.
     EXPECT_TRUE(Bsdf(make_material(diffuse_glossy(0.f, Vec3(1.f), 0.f, Vec3(1.f), 0.5f, MicrofacetModel::GGX)),
-                     wo_at(0.5f), k_n, k_n).is_black());
+                     wo_at(0.5f), k_n, k_n)
+                    .is_black());
     const float nan = std::numeric_limits<float>::quiet_NaN();
     MaterialDesc bad = diffuse_glossy(nan, Vec3(nan), 7.f, Vec3(-1.f, nan, 3.f), nan, MicrofacetModel::MultiGGX, nan);
     const Material mb = make_material(bad);

@@ -28,8 +28,8 @@ TEST(BsdfFurnace, AlbedoAtMostOneAndSamplingAgreesWithQuadrature) {
             double se = 0.0;
             const double a = sampled_albedo(b, 40000, 5, &se);
             // MultiGGX compensation is fitted from a 32-entry table: allow it 1.5 % above one.
-            const double tol = d.microfacet == MicrofacetModel::MultiGGX && d.kind == MaterialKind::Principled ? 0.015
-                                                                                                               : 0.003;
+            const double tol =
+                d.microfacet == MicrofacetModel::MultiGGX && d.kind == MaterialKind::Principled ? 0.015 : 0.003;
             EXPECT_LE(a, 1.0 + tol + 4.0 * se) << describe(d, cos_o) << ": albedo " << a << " +- " << se;
             if (d.kind == MaterialKind::Diffuse) {
                 EXPECT_NEAR(a, 1.0, 1e-4) << describe(d, cos_o);
@@ -48,8 +48,8 @@ TEST(BsdfFurnace, AlbedoAtMostOneAndSamplingAgreesWithQuadrature) {
             }
             if (d.roughness >= 0.3f) {
                 const double q = quadrature_albedo(b, wo);
-                EXPECT_NEAR(a, q, 4.0 * se + 0.01 * q) << describe(d, cos_o) << ": sample()/pdf gives " << a
-                                                        << ", quadrature of eval() gives " << q;
+                EXPECT_NEAR(a, q, 4.0 * se + 0.01 * q)
+                    << describe(d, cos_o) << ": sample()/pdf gives " << a << ", quadrature of eval() gives " << q;
             }
         }
     }
@@ -86,8 +86,8 @@ TEST(BsdfFurnace, NonWhiteParametersStayBelowOne) {
                     const Bsdf b(m, wo_at(cos_o), k_n, k_n);
                     double se = 0.0;
                     const double a = sampled_albedo(b, 20000, 6, &se);
-                    EXPECT_LE(a, 1.02 + 4.0 * se) << "ior " << ior << " level " << level << " roughness " << roughness
-                                                  << " cos_o " << cos_o;
+                    EXPECT_LE(a, 1.02 + 4.0 * se)
+                        << "ior " << ior << " level " << level << " roughness " << roughness << " cos_o " << cos_o;
                     EXPECT_GT(a, 0.9) << "a white dielectric keeps almost all energy";
                 }
             }
@@ -144,11 +144,13 @@ TEST(BsdfDistribution, GgxDropsCompensationOnlyOnTheLobes) {
         const Material diel_ms =
             make_material(white(MaterialKind::Principled, 0.f, roughness, MicrofacetModel::MultiGGX));
         const Bsdf b_ggx(diel_ggx, wo, k_n, k_n), b_ms(diel_ms, wo, k_n, k_n);
-        const double spec_ggx = quadrature_of([&](Vec3 wi) { return double(b_ggx.eval(wi).specular.y); }, reflect_z(wo));
+        const double spec_ggx =
+            quadrature_of([&](Vec3 wi) { return double(b_ggx.eval(wi).specular.y); }, reflect_z(wo));
         EXPECT_NEAR(spec_ggx, diel_ggx.dielectric_albedo[node], 0.01 * spec_ggx + 1e-4)
             << "dielectric GGX specular vs its table, cos_o " << cos_o;
         const double diff_expected = 1.0 - double(diel_ggx.dielectric_albedo[node]) / diel_ggx.ggx_albedo[node];
-        for (Vec3 wi : {Vec3(0.f, 0.f, 1.f), safe_normalize(Vec3(0.5f, 0.2f, 0.7f)), safe_normalize(Vec3(-0.9f, 0.f, 0.2f))}) {
+        for (Vec3 wi :
+             {Vec3(0.f, 0.f, 1.f), safe_normalize(Vec3(0.5f, 0.2f, 0.7f)), safe_normalize(Vec3(-0.9f, 0.f, 0.2f))}) {
             const BsdfEval e_ggx = b_ggx.eval(wi), e_ms = b_ms.eval(wi);
             EXPECT_NEAR(e_ggx.diffuse.y, diff_expected * wi.z * k_inv_pi, 1e-5) << "GGX diffuse base, cos_o " << cos_o;
             EXPECT_LT(e_ggx.diffuse.y, e_ms.diffuse.y) << "GGX darkens the base more, cos_o " << cos_o;
@@ -192,14 +194,17 @@ TEST(BsdfReciprocity, LambertAndSingleScatterLobesOfTheFullBsdf) {
         const Vec3 wo = sample_cosine_hemisphere(rng.uniform2()), wi = sample_cosine_hemisphere(rng.uniform2());
         if (wo.z < 1e-2f || wi.z < 1e-2f) continue;
         // Lambert: f = base / pi both ways.
-        const Vec3 a = Bsdf(md, wo, k_n, k_n).eval(wi).diffuse / wi.z, b = Bsdf(md, wi, k_n, k_n).eval(wo).diffuse / wo.z;
+        const Vec3 a = Bsdf(md, wo, k_n, k_n).eval(wi).diffuse / wi.z,
+                   b = Bsdf(md, wi, k_n, k_n).eval(wo).diffuse / wo.z;
         ASSERT_NEAR(a.z, b.z, 1e-5f);
         ASSERT_NEAR(a.z, 0.9f / k_pi, 1e-5f);
         // Metallic single-scatter GGX with F82 tint: f(wo, wi) = f(wi, wo) per channel.
-        const Vec3 c = Bsdf(mm, wo, k_n, k_n).eval(wi).specular / wi.z, d = Bsdf(mm, wi, k_n, k_n).eval(wo).specular / wo.z;
+        const Vec3 c = Bsdf(mm, wo, k_n, k_n).eval(wi).specular / wi.z,
+                   d = Bsdf(mm, wi, k_n, k_n).eval(wo).specular / wo.z;
         for (int ch = 0; ch < 3; ++ch) ASSERT_NEAR(c[ch], d[ch], 1e-4f * std::max(c[ch], 1e-2f));
         // Dielectric specular lobe alone (GGX model: no wo-dependent compensation).
-        const Vec3 e = Bsdf(mdl, wo, k_n, k_n).eval(wi).specular / wi.z, f = Bsdf(mdl, wi, k_n, k_n).eval(wo).specular / wo.z;
+        const Vec3 e = Bsdf(mdl, wo, k_n, k_n).eval(wi).specular / wi.z,
+                   f = Bsdf(mdl, wi, k_n, k_n).eval(wo).specular / wo.z;
         ASSERT_NEAR(e.y, f.y, 1e-4f * std::max(e.y, 1e-2f));
     }
 }
@@ -207,7 +212,10 @@ TEST(BsdfReciprocity, LambertAndSingleScatterLobesOfTheFullBsdf) {
 // ---- sample() density = eval().pdf_sa -----------------------------------------------------------------------
 
 TEST(BsdfChi2, SampledDirectionsFollowEvalPdf) {
-    struct Case { MaterialDesc d; float cos_o; };
+    struct Case {
+        MaterialDesc d;
+        float cos_o;
+    };
     MaterialDesc tinted = white(MaterialKind::Principled, 0.f, 0.5f, MicrofacetModel::MultiGGX);
     tinted.base_color = Vec3(0.2f, 0.5f, 0.8f);
     const Case cases[] = {
@@ -441,9 +449,8 @@ TEST(Microfacet, VisibleNormalsAreNormalised) {
             g.n_phi = 64;
             g.sub = 3;
             g.t_power = 3.0;
-            const auto p = test::spherical_cell_probabilities(g, [&](Vec3 h) {
-                return double(ggx_d(alpha, h.z)) * std::max(0.f, dot(wo, h)) * ggx_g1(alpha, wo.z);
-            });
+            const auto p = test::spherical_cell_probabilities(
+                g, [&](Vec3 h) { return double(ggx_d(alpha, h.z)) * std::max(0.f, dot(wo, h)) * ggx_g1(alpha, wo.z); });
             double s = 0.0;
             for (double x : p) s += x;
             EXPECT_NEAR(s, cos_o, 0.01 * cos_o) << "alpha " << alpha << " cos_o " << cos_o;
@@ -471,7 +478,8 @@ TEST(BsdfRobustness, ExtremeRoughnessGrazingAndFlippedNormals) {
     std::vector<MaterialDesc> mats;
     for (MicrofacetModel model : {MicrofacetModel::MultiGGX, MicrofacetModel::GGX})
         for (float metallic : {0.f, 1.f})
-            for (float roughness : {0.f, 1.f}) mats.push_back(white(MaterialKind::Principled, metallic, roughness, model));
+            for (float roughness : {0.f, 1.f})
+                mats.push_back(white(MaterialKind::Principled, metallic, roughness, model));
     mats.push_back(white(MaterialKind::Diffuse, 0.f, 0.f, MicrofacetModel::GGX));
     MaterialDesc bad = white(MaterialKind::Principled, nan, nan, MicrofacetModel::MultiGGX);
     bad.base_color = Vec3(nan, -1.f, 1e30f);
@@ -483,10 +491,14 @@ TEST(BsdfRobustness, ExtremeRoughnessGrazingAndFlippedNormals) {
     low_ior.ior = 0.5f;
     mats.push_back(low_ior);
 
-    struct Geometry { Vec3 wo, ns, ng; std::string name; };
+    struct Geometry {
+        Vec3 wo, ns, ng;
+        std::string name;
+    };
     const Vec3 tilted = safe_normalize(Vec3(0.9f, 0.f, 0.3f));
     std::vector<Geometry> geos;
-    for (float c : {1.f, 1e-3f, 1e-5f, 2e-6f, 1e-6f, 1e-7f, 0.f}) geos.push_back({wo_at(c, 0.f), k_n, k_n, "cos_o " + std::to_string(c)});
+    for (float c : {1.f, 1e-3f, 1e-5f, 2e-6f, 1e-6f, 1e-7f, 0.f})
+        geos.push_back({wo_at(c, 0.f), k_n, k_n, "cos_o " + std::to_string(c)});
     geos.push_back({safe_normalize(Vec3(-0.8f, 0.f, 0.2f)), tilted, k_n, "wo below the shading normal"});
     geos.push_back({wo_at(0.5f), safe_normalize(Vec3(0.f, 0.3f, 1.f)), k_n, "bumped shading normal"});
     geos.push_back({wo_at(0.5f), -k_n, k_n, "shading normal opposite"});
@@ -507,7 +519,8 @@ TEST(BsdfRobustness, ExtremeRoughnessGrazingAndFlippedNormals) {
                 const BsdfEval e = b.eval(wi);
                 ASSERT_TRUE(is_finite(e.diffuse) && is_finite(e.specular) && is_finite(e.pdf_sa)) << what;
                 ASSERT_TRUE(e.pdf_sa >= 0.f && min_comp_nonneg(e)) << what;
-                if (const std::optional<BsdfSample> sampled = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()))) {
+                if (const std::optional<BsdfSample> sampled =
+                        b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()))) {
                     const BsdfSample& bs = *sampled;
                     ASSERT_TRUE(is_finite(bs.wi) && is_finite(bs.eval.total())) << what;
                     ASSERT_TRUE(is_finite(bs.eval.pdf_sa) && bs.eval.pdf_sa > 0.f) << what;

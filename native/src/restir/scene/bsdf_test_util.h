@@ -46,9 +46,11 @@ inline MaterialDesc white(MaterialKind kind, float metallic, float roughness, Mi
 }
 
 inline std::string describe(const MaterialDesc& d, float cos_o) {
-    const char* kind = d.kind == MaterialKind::Diffuse ? "Diffuse" : d.kind == MaterialKind::Glossy ? "Glossy" : "Principled";
-    return std::string(kind) + " metallic " + std::to_string(d.metallic) + " roughness " +
-           std::to_string(d.roughness) + " diffuse roughness " + std::to_string(d.diffuse_roughness) +
+    const char* kind = d.kind == MaterialKind::Diffuse  ? "Diffuse"
+                       : d.kind == MaterialKind::Glossy ? "Glossy"
+                                                        : "Principled";
+    return std::string(kind) + " metallic " + std::to_string(d.metallic) + " roughness " + std::to_string(d.roughness) +
+           " diffuse roughness " + std::to_string(d.diffuse_roughness) +
            (d.microfacet == MicrofacetModel::MultiGGX ? " MultiGGX" : " GGX") + " cos_o " + std::to_string(cos_o);
 }
 
@@ -58,7 +60,8 @@ inline double sampled_albedo(const Bsdf& b, int n, uint64_t seed, double* stderr
     double s = 0.0, s2 = 0.0;
     for (int i = 0; i < n; ++i) {
         double v = 0.0;
-        if (const std::optional<BsdfSample> bs = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()))) v = bs->eval.total().y / bs->eval.pdf_sa;
+        if (const std::optional<BsdfSample> bs = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform())))
+            v = bs->eval.total().y / bs->eval.pdf_sa;
         s += v;
         s2 += v * v;
     }

@@ -55,7 +55,8 @@ std::shared_ptr<const EnvironmentMap> EnvironmentMap::build(const EnvironmentMap
     std::shared_ptr<EnvironmentMap> m(new EnvironmentMap());
     m->m_w = d.width;
     m->m_h = d.height;
-    m->m_projection = d.projection == EnvProjection::MirrorBall ? EnvProjection::MirrorBall : EnvProjection::Equirectangular;
+    m->m_projection =
+        d.projection == EnvProjection::MirrorBall ? EnvProjection::MirrorBall : EnvProjection::Equirectangular;
     m->m_interp = d.interpolation == EnvInterpolation::Closest ? EnvInterpolation::Closest : EnvInterpolation::Linear;
     const uint64_t n = uint64_t(d.width) * d.height;
     m->m_rgb.resize(n * 3);
@@ -112,7 +113,8 @@ std::shared_ptr<const EnvironmentMap> EnvironmentMap::build(const EnvironmentMap
 }
 
 uint64_t EnvironmentMap::bytes() const {
-    return m_rgb.size() * sizeof(float) + m_cond_cdf.size() * sizeof(double) + m_marg_cdf.size() * sizeof(double) + sizeof(*this);
+    return m_rgb.size() * sizeof(float) + m_cond_cdf.size() * sizeof(double) + m_marg_cdf.size() * sizeof(double) +
+           sizeof(*this);
 }
 
 Vec3 EnvironmentMap::to_map(Vec3 w) const {
@@ -228,7 +230,8 @@ void EnvironmentMap::build_sampler() {
                 ++rows_in_cell[j];
                 for (uint32_t i = 0; i < cx; ++i) {
                     const uint32_t x0 = uint32_t(uint64_t(i) * m_w / cx);
-                    const uint32_t x1 = std::min(m_w, std::max(x0 + 1, uint32_t((uint64_t(i + 1) * m_w + cx - 1) / cx)));
+                    const uint32_t x1 =
+                        std::min(m_w, std::max(x0 + 1, uint32_t((uint64_t(i + 1) * m_w + cx - 1) / cx)));
                     mean_lum[uint64_t(j) * cx + i] += (prefix[x1] - prefix[x0]) / double(x1 - x0);
                 }
             }

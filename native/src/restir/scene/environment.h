@@ -55,27 +55,27 @@ struct EnvironmentSample {
 
 struct EnvironmentMapDesc {
     uint32_t width = 0, height = 0;
-    uint32_t channels = 3;        // 3 (RGB) or 4 (RGBA, alpha ignored); pixels are row-major
-    const float* pixels = nullptr; // width * height * channels floats, row 0 = bottom (v = 0)
+    uint32_t channels = 3;          // 3 (RGB) or 4 (RGBA, alpha ignored); pixels are row-major
+    const float* pixels = nullptr;  // width * height * channels floats, row 0 = bottom (v = 0)
     EnvProjection projection = EnvProjection::Equirectangular;
     EnvInterpolation interpolation = EnvInterpolation::Linear;
-    EnvTransfer transfer = EnvTransfer::Linear;  // Srgb: the sRGB EOTF per channel at build
+    EnvTransfer transfer = EnvTransfer::Linear;                // Srgb: the sRGB EOTF per channel at build
     float rotation[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};  // map dir = rotation * world dir (orthonormal)
 };
 
 // Build-time counts for the scene report.
 struct EnvironmentMapReport {
-    uint64_t nonfinite_pixels = 0;  // NaN/Inf channels, read as 0
-    uint64_t negative_pixels = 0;   // negative channels, read as 0
-    uint64_t clamped_pixels = 0;    // channels above k_max_value, clamped
-    bool rotation_repaired = false; // rotation not orthonormal or not finite: identity used
+    uint64_t nonfinite_pixels = 0;   // NaN/Inf channels, read as 0
+    uint64_t negative_pixels = 0;    // negative channels, read as 0
+    uint64_t clamped_pixels = 0;     // channels above k_max_value, clamped
+    bool rotation_repaired = false;  // rotation not orthonormal or not finite: identity used
 };
 
 class EnvironmentMap {
   public:
     static constexpr uint64_t k_max_cells = uint64_t(1) << 22;  // sampler grid cap (~4M cells)
-    static constexpr float k_floor = 1e-3f;                      // defensive floor, x mean weight
-    static constexpr float k_max_value = 1e20f;                  // per-channel clamp (no overflow)
+    static constexpr float k_floor = 1e-3f;                     // defensive floor, x mean weight
+    static constexpr float k_max_value = 1e20f;                 // per-channel clamp (no overflow)
 
     // Copies and sanitises the pixels. Returns null for an empty or zero-sized image.
     static std::shared_ptr<const EnvironmentMap> build(const EnvironmentMapDesc& d, EnvironmentMapReport* report);
@@ -110,8 +110,8 @@ class EnvironmentMap {
     Vec3 to_map(Vec3 w) const;
     Vec3 to_world(Vec3 m) const;
     Vec3 texel(int64_t x, int64_t y) const;  // wraps (EXTENSION_REPEAT)
-    Vec3 lookup(float u, float v) const;      // image uv -> radiance
-    Vec3 eval_map(Vec3 m) const;              // map-space direction -> radiance
+    Vec3 lookup(float u, float v) const;     // image uv -> radiance
+    Vec3 eval_map(Vec3 m) const;             // map-space direction -> radiance
     void build_sampler();
     // Cell containing map direction m and its fractional position (phi, cos theta) within it.
     void locate(Vec3 m, uint32_t* cx, uint32_t* cy, float* fx, float* fy) const;

@@ -84,15 +84,18 @@ Vec3 random_dir(Rng& rng) { return sample_uniform_sphere(rng.uniform2()); }
 TEST(EnvironmentMap, EquirectangularConventionIsCycles) {
     // One bright texel per probe direction, closest lookup: the direction must read it.
     const uint32_t w = 16, h = 8;
-    struct Probe { Vec3 dir; uint32_t x, y; };
+    struct Probe {
+        Vec3 dir;
+        uint32_t x, y;
+    };
     // u = 0.5 - atan2(y, x) / 2pi, v = 1 - acos(z) / pi; row 0 is the bottom (-Z).
     const Probe probes[] = {
-        {Vec3(1, 0, 0.1f), 8, 4},    // +X: u = 0.5, just above the horizon
-        {Vec3(0, -1, 0.1f), 12, 4},  // -Y: u = 0.75
-        {Vec3(0, 1, 0.1f), 4, 4},    // +Y: u = 0.25
+        {Vec3(1, 0, 0.1f), 8, 4},       // +X: u = 0.5, just above the horizon
+        {Vec3(0, -1, 0.1f), 12, 4},     // -Y: u = 0.75
+        {Vec3(0, 1, 0.1f), 4, 4},       // +Y: u = 0.25
         {Vec3(-1, 0.01f, 0.1f), 0, 4},  // -X, slightly +Y: u just above 0
-        {Vec3(0.1f, 0, 1), 8, 7},    // near +Z: top row
-        {Vec3(0.1f, 0, -1), 8, 0},   // near -Z: bottom row
+        {Vec3(0.1f, 0, 1), 8, 7},       // near +Z: top row
+        {Vec3(0.1f, 0, -1), 8, 0},      // near -Z: bottom row
     };
     for (const Probe& p : probes) {
         Image im(w, h, Vec3(0.f));
@@ -188,7 +191,7 @@ test::Chi2Outcome aligned_chi2(const EnvironmentMap& m, uint64_t n, uint64_t see
     std::vector<double> expected(size_t(bx) * by + 1, 0.0), observed(size_t(bx) * by + 1, 0.0);
     for (uint32_t j = 0; j < by; ++j) {
         // Bin rows: each cell row split at the midpoint of its cos-theta range.
-        const double za = row_z(j / 2) , zb = row_z(j / 2 + 1);
+        const double za = row_z(j / 2), zb = row_z(j / 2 + 1);
         const double z0 = (j % 2 == 0) ? za : 0.5 * (za + zb), z1 = (j % 2 == 0) ? 0.5 * (za + zb) : zb;
         for (uint32_t i = 0; i < bx; ++i) {
             const double u = (i + 0.5) / bx, z = 0.5 * (z0 + z1);
@@ -219,7 +222,10 @@ test::Chi2Outcome aligned_chi2(const EnvironmentMap& m, uint64_t n, uint64_t see
 }
 
 TEST(EnvironmentMapChi2, SampledDirectionsFollowThePdf) {
-    struct Case { const char* name; std::shared_ptr<const EnvironmentMap> m; };
+    struct Case {
+        const char* name;
+        std::shared_ptr<const EnvironmentMap> m;
+    };
     const Case cases[] = {
         {"linear", build(sun_map(), EnvInterpolation::Linear)},
         {"closest", build(sun_map(), EnvInterpolation::Closest)},
@@ -240,7 +246,10 @@ TEST(EnvironmentMapChi2, RotatedMapAndOneTexelOnASphericalGrid) {
     Image smooth(32, 16);
     for (uint32_t y = 0; y < 16; ++y)
         for (uint32_t x = 0; x < 32; ++x) smooth.set(x, y, Vec3(0.1f + float(x) / 8.f + float(y * y) / 16.f));
-    struct Case { const char* name; std::shared_ptr<const EnvironmentMap> m; };
+    struct Case {
+        const char* name;
+        std::shared_ptr<const EnvironmentMap> m;
+    };
     const Case cases[] = {
         {"rotated", build(smooth, EnvInterpolation::Linear, EnvProjection::Equirectangular, nullptr, rot)},
         {"1x1", build(Image(1, 1, Vec3(2.f)), EnvInterpolation::Linear)},

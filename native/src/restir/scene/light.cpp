@@ -106,8 +106,7 @@ float sphere_one_minus_cos(float r, float d2) {
 }
 
 // Area-measure sample converted to solid angle at the receiver. cos_l is |cos| at the light.
-bool finish_area_sample(const LightSampleContext& ctx, Vec3 q, float area, Vec3 n, bool two_sided,
-                        LightSample& out) {
+bool finish_area_sample(const LightSampleContext& ctx, Vec3 q, float area, Vec3 n, bool two_sided, LightSample& out) {
     const Vec3 d = q - ctx.p;
     const float dist2 = length_sq(d);
     if (!(dist2 > 1e-20f) || !is_finite(dist2)) return false;  // receiver on the light (S21)
@@ -161,7 +160,6 @@ float inside_sphere_pdf_sa(const LightSampleContext& ctx, Vec3 wi) {
     return 1.f / k_four_pi;
 }
 
-
 // Distance from p (inside) along unit wi to the sphere: the far root of |p + t wi - c| = r.
 float sphere_exit_distance(const LightDesc& l, Vec3 p, Vec3 wi) {
     const Vec3 oc = p - l.position;
@@ -191,7 +189,11 @@ bool finalize_light(LightDesc& l) {
             l.area = k_pi * l.radius * l.radius;
             l.radiance = l.area > 0.f ? l.emission / l.area : Vec3(0.f);
             // A radius so small that the radiance overflows (or pi r^2 underflows) behaves as a delta light.
-            if (l.radius > 0.f && (!(l.area > 0.f) || !is_finite(l.radiance))) { l.radius = 0.f; l.area = 0.f; l.radiance = Vec3(0.f); }
+            if (l.radius > 0.f && (!(l.area > 0.f) || !is_finite(l.radiance))) {
+                l.radius = 0.f;
+                l.area = 0.f;
+                l.radiance = Vec3(0.f);
+            }
             break;
         }
         case LightType::Rect:
@@ -439,8 +441,8 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
                 return dist * dist / (w.area * cos_l);
             }
             if (l.type == LightType::Triangle && triangle_solid_angle_sampled(l, ctx.p)) {
-                const float sa = spherical_triangle_solid_angle(l.position, l.position + l.axis_u,
-                                                                l.position + l.axis_v, ctx.p);
+                const float sa =
+                    spherical_triangle_solid_angle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p);
                 return sa > 0.f ? 1.f / sa : 0.f;
             }
             return dist * dist / (l.area * cos_l);
@@ -448,7 +450,7 @@ float light_pdf_sa(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, f
         case LightType::Sun:
             if (l.sun_half_angle <= 1e-6f) return 0.f;
             return one_minus_cos_between(wi, -l.direction) <= l.sun_one_minus_cos ? cone_pdf_sa_1mc(l.sun_one_minus_cos)
-                                                                                 : 0.f;
+                                                                                  : 0.f;
         case LightType::World:
             if (l.env) return l.env->pdf_sa(wi);
             if (length_sq(ctx.n) > 0.f) return cosine_hemisphere_pdf_sa(dot(wi, ctx.n));
@@ -610,7 +612,8 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
         }
         case LightType::Triangle:
             if (triangle_solid_angle_sampled(l, ctx.p)) {
-                if (!invert_spherical_triangle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p, wi, &uv))
+                if (!invert_spherical_triangle(l.position, l.position + l.axis_u, l.position + l.axis_v, ctx.p, wi,
+                                               &uv))
                     return false;
                 uv = clamp_uv(uv);
                 return true;
@@ -639,9 +642,9 @@ bool same_tex_emission(const TriangleEmission* a, const TriangleEmission* b) {
     if (!a || !b) return false;
     auto eq2 = [](Vec2 u, Vec2 v) { return u.x == v.x && u.y == v.y; };
     return a->texture_hash == b->texture_hash && a->ref.extension == b->ref.extension &&
-           a->ref.interpolation == b->ref.interpolation && std::equal(a->ref.uv_map, a->ref.uv_map + 6, b->ref.uv_map) &&
-           eq2(a->uv0, b->uv0) && eq2(a->uv1, b->uv1) && eq2(a->uv2, b->uv2) && a->scale.x == b->scale.x &&
-           a->scale.y == b->scale.y && a->scale.z == b->scale.z;
+           a->ref.interpolation == b->ref.interpolation &&
+           std::equal(a->ref.uv_map, a->ref.uv_map + 6, b->ref.uv_map) && eq2(a->uv0, b->uv0) && eq2(a->uv1, b->uv1) &&
+           eq2(a->uv2, b->uv2) && a->scale.x == b->scale.x && a->scale.y == b->scale.y && a->scale.z == b->scale.z;
 }
 
 }  // namespace
@@ -653,9 +656,8 @@ bool same_emitter(const LightDesc& a, const LightDesc& b) {
            a.soft_falloff == b.soft_falloff && a.spot_half_angle == b.spot_half_angle && a.spread == b.spread &&
            a.spot_blend == b.spot_blend && a.spot_square == b.spot_square && a.sun_half_angle == b.sun_half_angle &&
            a.cast_shadow == b.cast_shadow && a.diffuse_factor == b.diffuse_factor &&
-           a.specular_factor == b.specular_factor &&
-           (a.env ? a.env->hash() : 0) == (b.env ? b.env->hash() : 0) && (a.env == nullptr) == (b.env == nullptr) &&
-           same_tex_emission(a.tex_emission, b.tex_emission);
+           a.specular_factor == b.specular_factor && (a.env ? a.env->hash() : 0) == (b.env ? b.env->hash() : 0) &&
+           (a.env == nullptr) == (b.env == nullptr) && same_tex_emission(a.tex_emission, b.tex_emission);
 }
 
 double light_power(const LightDesc& l, float scene_radius) {
@@ -678,7 +680,8 @@ double light_power(const LightDesc& l, float scene_radius) {
         case LightType::World:
             // Irradiance of a disk facing a constant sky (k_pi_d L) times the scene's cross-section;
             // for a map, k_pi_d L becomes a quarter of the radiance integral (the same for a constant map).
-            if (l.env) return std::max(0.0, double(channel_mean(l.emission * l.env->integral()))) * 0.25 * k_pi_d * r * r;
+            if (l.env)
+                return std::max(0.0, double(channel_mean(l.emission * l.env->integral()))) * 0.25 * k_pi_d * r * r;
             return k_pi_d * lum * k_pi_d * r * r;
     }
     return 0.0;

@@ -48,10 +48,10 @@ class EnvironmentMap;
 // of the triangle = scale x the texture at the point's UV. Owned by the Scene.
 struct TriangleEmission {
     const Texture* texture = nullptr;
-    TextureRef ref;               // extension, interpolation, UV mapping
-    Vec2 uv0, uv1, uv2;           // the corners' mesh UVs (vertex 0, 1, 2)
-    Vec3 scale;                   // the material's emission (strength x Mix weight)
-    uint64_t texture_hash = 0;    // of the texels: same_emitter() across Scenes
+    TextureRef ref;             // extension, interpolation, UV mapping
+    Vec2 uv0, uv1, uv2;         // the corners' mesh UVs (vertex 0, 1, 2)
+    Vec3 scale;                 // the material's emission (strength x Mix weight)
+    uint64_t texture_hash = 0;  // of the texels: same_emitter() across Scenes
     // b: barycentrics of vertices 1 and 2 (light sample space and Embree's hit u, v alike).
     Vec3 radiance(Vec2 b) const {
         const float w = 1.f - b.x - b.y;
@@ -62,13 +62,13 @@ struct TriangleEmission {
 
 struct LightDesc {
     LightType type = LightType::Point;
-    Vec3 position;         // POINT/SPOT/RECT/DISK centre; TRIANGLE: vertex 0
+    Vec3 position;             // POINT/SPOT/RECT/DISK centre; TRIANGLE: vertex 0
     Vec3 direction{0, 0, -1};  // unit. RECT/DISK emitting normal; SPOT axis; SUN travel direction;
-                           // TRIANGLE geometric normal (filled at commit)
-    Vec3 axis_u, axis_v;   // RECT/DISK half-extent vectors; TRIANGLE edges v1-v0, v2-v0;
-                           // SPOT object X/Y axes divided by the Z scale (cone shape)
-    Vec3 emission;         // I, L or E (see header)
-    float radius = 0.f;    // POINT/SPOT sphere radius
+                               // TRIANGLE geometric normal (filled at commit)
+    Vec3 axis_u, axis_v;       // RECT/DISK half-extent vectors; TRIANGLE edges v1-v0, v2-v0;
+                               // SPOT object X/Y axes divided by the Z scale (cone shape)
+    Vec3 emission;             // I, L or E (see header)
+    float radius = 0.f;        // POINT/SPOT sphere radius
     bool soft_falloff = true;
     float spot_half_angle = 0.785398f;
     float spot_blend = 0.15f;
@@ -94,14 +94,14 @@ struct LightDesc {
     const TriangleEmission* tex_emission = nullptr;
 
     // Derived at commit (finalize_light()).
-    float area = 0.f;           // RECT/DISK/TRIANGLE area; POINT/SPOT pi r^2 of the disk
-    float cos_spot = 0.f;       // cos(spot_half_angle)
-    float spot_smooth = 0.f;    // 1 / ((1 - cos_spot) * blend), or 0 for a hard edge
-    float sun_cos_max = 1.f;    // cos(sun_half_angle)
+    float area = 0.f;               // RECT/DISK/TRIANGLE area; POINT/SPOT pi r^2 of the disk
+    float cos_spot = 0.f;           // cos(spot_half_angle)
+    float spot_smooth = 0.f;        // 1 / ((1 - cos_spot) * blend), or 0 for a hard edge
+    float sun_cos_max = 1.f;        // cos(sun_half_angle)
     float sun_one_minus_cos = 0.f;  // 1 - cos(sun_half_angle), exact for tiny suns
     float spread_tan_half = 0.f;    // tan(spread / 2); spread_norm = 0: no spread attenuation
     float spread_norm = 0.f;
-    Vec3 radiance;              // radiance of the emitting surface for shaped lights
+    Vec3 radiance;  // radiance of the emitting surface for shaped lights
     bool enabled = true;
 };
 
@@ -111,8 +111,8 @@ bool finalize_light(LightDesc& l);
 
 // The receiver a light is sampled for.
 struct LightSampleContext {
-    Vec3 p;      // receiver position
-    Vec3 n;      // shading normal; zero vector if none (e.g. camera)
+    Vec3 p;  // receiver position
+    Vec3 n;  // shading normal; zero vector if none (e.g. camera)
 };
 
 struct LightSample {
@@ -122,7 +122,7 @@ struct LightSample {
     Vec3 radiance;       // emitted radiance towards the receiver (delta: I/d^2 or E)
     float pdf_sa = 0.f;  // solid-angle density of wi given u; 1 for delta lights
     bool delta = false;
-    float cos_light = 1.f;       // |cos| between wi and the light's surface normal (1 if none)
+    float cos_light = 1.f;            // |cos| between wi and the light's surface normal (1 if none)
     uint32_t instance = 0xffffffffu;  // TRIANGLE: the emissive triangle sampled (shadow rays skip
     uint32_t prim = 0xffffffffu;      //   it); 0xffffffff otherwise
 };
@@ -181,8 +181,9 @@ bool same_emitter(const LightDesc& a, const LightDesc& b);
 
 inline bool light_is_infinite(const LightDesc& l) { return l.type == LightType::Sun || l.type == LightType::World; }
 inline bool light_is_intersectable(const LightDesc& l) {
-    return (l.type == LightType::Point || l.type == LightType::Spot) ? l.radius > 0.f
-           : (l.type == LightType::Rect || l.type == LightType::Disk);
+    return (l.type == LightType::Point || l.type == LightType::Spot)
+               ? l.radius > 0.f
+               : (l.type == LightType::Rect || l.type == LightType::Disk);
 }
 
 }  // namespace restir

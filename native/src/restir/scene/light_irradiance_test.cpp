@@ -111,7 +111,8 @@ TEST(LightIrradiance, DiskLightOnAxis) {
         l.type = LightType::Disk;
         ASSERT_TRUE(finalize_light(l));
         const Vec3 p = l.position - Vec3(0.f, 0.f, 1.2f);
-        expect_irradiance(l, p, Vec3(0.f, 0.f, 1.f), k_pi * 2.0 * r * r / (r * r + 1.44), "disk r=" + std::to_string(r));
+        expect_irradiance(l, p, Vec3(0.f, 0.f, 1.f), k_pi * 2.0 * r * r / (r * r + 1.44),
+                          "disk r=" + std::to_string(r));
     }
 }
 
@@ -143,7 +144,9 @@ TEST(LightIrradiance, SquareLightMatchesLambertsFormula) {
     const Vec3 c = l.position;
     const std::vector<Vec3> quad = {c + Vec3(-0.5f, -0.5f, 0.f), c + Vec3(0.5f, -0.5f, 0.f), c + Vec3(0.5f, 0.5f, 0.f),
                                     c + Vec3(-0.5f, 0.5f, 0.f)};
-    struct R { Vec3 p, n; };
+    struct R {
+        Vec3 p, n;
+    };
     for (const R& r : {R{c - Vec3(0.f, 0.f, 1.f), Vec3(0.f, 0.f, 1.f)},
                        R{c + Vec3(0.4f, -0.3f, -0.6f), safe_normalize(Vec3(-0.3f, 0.2f, 1.f))},
                        R{c + Vec3(0.f, 0.f, -0.2f), Vec3(0.f, 0.f, 1.f)}}) {
@@ -443,7 +446,8 @@ TEST(FinalizeLight, SanitisesWhatItKeeps) {
     l.emission = Vec3(1e30f);
     ASSERT_TRUE(finalize_light(l));
     EXPECT_TRUE(is_finite(l.radiance));
-    const std::optional<LightSample> sampled = sample_light(l, {Vec3(0.f, 0.f, -1.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f});
+    const std::optional<LightSample> sampled =
+        sample_light(l, {Vec3(0.f, 0.f, -1.f), Vec3(0.f, 0.f, 1.f)}, Vec2{0.5f, 0.5f});
     ASSERT_TRUE(sampled.has_value());
     const LightSample& ls = *sampled;
     EXPECT_TRUE(is_finite(ls.radiance) && is_finite(ls.pdf_sa));

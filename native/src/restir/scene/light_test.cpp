@@ -102,7 +102,8 @@ TEST(LightSampling, SolidAnglePdfIntegratesToTheSampleRate) {
             g.n_t = 96;
             g.n_phi = 192;
             g.sub = 6;
-            const auto p = test::spherical_cell_probabilities(g, [&](Vec3 wi) { return direction_pdf(k.light, ctx, wi); });
+            const auto p =
+                test::spherical_cell_probabilities(g, [&](Vec3 wi) { return direction_pdf(k.light, ctx, wi); });
             double sum = 0.0;
             for (double x : p) sum += x;
             const int n = 100000;

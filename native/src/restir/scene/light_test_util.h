@@ -32,12 +32,12 @@ struct Config {
     Config(std::string n, const LightDesc& l) : name(std::move(n)), light(l) {}
     std::string name;
     LightDesc light;
-    Vec3 centre;         // for receivers and the grid axis
-    float bound = 1.f;   // bounding-sphere radius around `centre`
-    bool one_sided = false;  // receivers must be on the +direction side
-    float cone_cos = -2.f;   // SPOT: receivers within this cone around the axis (lit ones)
-    bool distant = false;    // SUN / WORLD
-    bool use_normal = true;  // WORLD: sample with the receiver normal (cosine) or without (sphere)
+    Vec3 centre;                   // for receivers and the grid axis
+    float bound = 1.f;             // bounding-sphere radius around `centre`
+    bool one_sided = false;        // receivers must be on the +direction side
+    float cone_cos = -2.f;         // SPOT: receivers within this cone around the axis (lit ones)
+    bool distant = false;          // SUN / WORLD
+    bool use_normal = true;        // WORLD: sample with the receiver normal (cosine) or without (sphere)
     bool float_cone_case = false;  // SUN with 1 - cos(half) ~ 1e-5: tested on its own (see below)
 };
 

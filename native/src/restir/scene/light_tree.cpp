@@ -14,10 +14,10 @@ namespace restir {
 
 namespace {
 
-constexpr int k_bins = 12;          // per axis, as Cycles
-constexpr uint32_t k_max_depth = 64; // beyond this, median splits (bounded depth for pmf())
-constexpr double k_big = 1e300;     // stands in for an infinite or NaN importance
-constexpr double k_defensive = 1e-3; // least probability of a child that may contribute
+constexpr int k_bins = 12;            // per axis, as Cycles
+constexpr uint32_t k_max_depth = 64;  // beyond this, median splits (bounded depth for pmf())
+constexpr double k_big = 1e300;       // stands in for an infinite or NaN importance
+constexpr double k_defensive = 1e-3;  // least probability of a child that may contribute
 
 // Angular safety margins: float rounding must never turn a contributing light invisible.
 constexpr float k_cone_margin = 1e-5f;   // rad added to merged / derived cone angles
@@ -122,7 +122,8 @@ EmitterBounds emitter_bounds(const LightDesc& l, float scene_radius) {
             }
             if (l.spot_square) scale *= 1.41421356f;
             const float theta_e =
-                bounded ? std::atan(scale * std::tan(std::min(half, 0.5f * k_pi))) * (1.f + 1e-5f) + k_cone_margin : k_pi;
+                bounded ? std::atan(scale * std::tan(std::min(half, 0.5f * k_pi))) * (1.f + 1e-5f) + k_cone_margin
+                        : k_pi;
             b.cone = {l.direction, 0.f, std::min(theta_e, k_pi), 1.f};
             break;
         }
@@ -245,8 +246,8 @@ Importance node_importance(const LightSampleContext& ctx, const LightTree::Node&
     const float d2 = length_sq(to_c);
     const float d = std::sqrt(d2);
     const Vec3 p = ctx.p;
-    const bool inside = (p.x > nd.bmin.x && p.y > nd.bmin.y && p.z > nd.bmin.z && p.x < nd.bmax.x &&
-                         p.y < nd.bmax.y && p.z < nd.bmax.z) ||
+    const bool inside = (p.x > nd.bmin.x && p.y > nd.bmin.y && p.z > nd.bmin.z && p.x < nd.bmax.x && p.y < nd.bmax.y &&
+                         p.z < nd.bmax.z) ||
                         !(d > 0.f);
     Vec3 dir(0.f, 0.f, 1.f);
     float cos_u = -1.f;
@@ -270,7 +271,7 @@ Importance node_importance(const LightSampleContext& ctx, const LightTree::Node&
         const float sin_i = safe_sqrt(1.f - cos_i * cos_i);
         cos_min_inc = cos_i >= cos_u ? 1.f : cos_i * cos_u + sin_i * sin_u;  // cos(max(theta_i - theta_u, 0))
         if (cos_min_inc < 0.f) return r;
-        cos_max_inc = std::max(cos_i * cos_u - sin_i * sin_u, 0.f);          // cos(min(theta_i + theta_u, pi))
+        cos_max_inc = std::max(cos_i * cos_u - sin_i * sin_u, 0.f);  // cos(min(theta_i + theta_u, pi))
     }
 
     // Omnidirectional clusters: no emission-angle bound, and (as Cycles, theta_e < theta_o) no
@@ -372,9 +373,8 @@ LightTree::LightTree(const std::vector<LightDesc>& lights, float scene_radius) {
         // side instead of starving the other (a defensive mixture; the pmf stays exact).
         constexpr double k_min_share = 0.05;
         const double share = infinite_power / (infinite_power + local_power);
-        m_p_infinite = prims.empty() ? 1.f
-                                     : float(std::clamp(std::isfinite(share) ? share : 0.5, k_min_share,
-                                                        1.0 - k_min_share));
+        m_p_infinite =
+            prims.empty() ? 1.f : float(std::clamp(std::isfinite(share) ? share : 0.5, k_min_share, 1.0 - k_min_share));
     }
     if (!prims.empty()) {
         // Emissive triangles of one instance form one object: the top of the tree splits objects
@@ -573,7 +573,8 @@ float LightTree::pmf_local(const LightSampleContext& ctx, uint32_t light) const 
     // The path root -> leaf, then the same products in the same order as sample_local().
     int32_t path[k_max_depth + 64];
     uint32_t len = 0;
-    for (int32_t i = m_light_leaf[light]; i >= 0 && len < k_max_depth + 64; i = m_nodes[size_t(i)].parent) path[len++] = i;
+    for (int32_t i = m_light_leaf[light]; i >= 0 && len < k_max_depth + 64; i = m_nodes[size_t(i)].parent)
+        path[len++] = i;
     double pmf = 1.0;
     for (uint32_t k = len - 1; k > 0; --k) {
         const Node& n = m_nodes[size_t(path[k])];

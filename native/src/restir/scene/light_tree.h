@@ -72,12 +72,12 @@ class LightTree {
         float energy = 0.f;
         // Cone terms needed at query time, precomputed at build time.
         float cos_o = 1.f, sin_o = 0.f;
-        float cos_oe = 1.f;       // cos(theta_o + theta_e), -1 if the sum reaches pi
-        float cos_e_minus_o = 1.f; // cos(theta_e - theta_o) if theta_e >= theta_o
-        bool e_below_o = false;    // theta_e < theta_o (lower bound on emission is then 0)
-        bool omni = false;         // theta_o >= pi: every direction
-        int32_t child = -1;        // inner: left child (right = child + 1); leaf: -1
-        int32_t light = -1;        // leaf: scene light index
+        float cos_oe = 1.f;         // cos(theta_o + theta_e), -1 if the sum reaches pi
+        float cos_e_minus_o = 1.f;  // cos(theta_e - theta_o) if theta_e >= theta_o
+        bool e_below_o = false;     // theta_e < theta_o (lower bound on emission is then 0)
+        bool omni = false;          // theta_o >= pi: every direction
+        int32_t child = -1;         // inner: left child (right = child + 1); leaf: -1
+        int32_t light = -1;         // leaf: scene light index
         int32_t parent = -1;
     };
 
@@ -117,13 +117,13 @@ class LightTree {
     struct Prim;
     void build(std::vector<Prim>& top, std::vector<Prim>& members);
 
-    std::vector<Node> m_nodes;          // [0] = root
-    std::vector<int32_t> m_light_leaf;  // scene light -> leaf node, -1 = not in the tree
-    std::vector<uint32_t> m_infinite;   // scene indices of the infinite lights
-    std::vector<double> m_infinite_cdf; // their power CDF, normalised
-    std::vector<float> m_infinite_pmf;  // per entry of m_infinite
-    std::vector<int32_t> m_infinite_slot; // scene light -> entry of m_infinite, -1
-    float m_p_infinite = 0.f;           // probability of choosing an infinite light
+    std::vector<Node> m_nodes;             // [0] = root
+    std::vector<int32_t> m_light_leaf;     // scene light -> leaf node, -1 = not in the tree
+    std::vector<uint32_t> m_infinite;      // scene indices of the infinite lights
+    std::vector<double> m_infinite_cdf;    // their power CDF, normalised
+    std::vector<float> m_infinite_pmf;     // per entry of m_infinite
+    std::vector<int32_t> m_infinite_slot;  // scene light -> entry of m_infinite, -1
+    float m_p_infinite = 0.f;              // probability of choosing an infinite light
     uint32_t m_num_local = 0;
     uint32_t m_depth = 0;
     double m_build_ms = 0.0;

@@ -312,7 +312,8 @@ TEST(LightTree, DISABLED_BuildTime) {
         double acc = 0.0;
         for (int k = 0; k < 100; ++k)
             for (const auto& c : ctxs) acc += t.sample(c, u48(rng)).pmf;
-        const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / 1e5;
+        const double us =
+            std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / 1e5;
         std::printf("lights %u: build %.1f ms, %u nodes, depth %u, sample %.2f us (%g)\n", n, t.build_ms(),
                     t.num_nodes(), t.depth(), us, acc);
     }
@@ -347,10 +348,17 @@ TEST(LightTree, DISABLED_GroundDiagnostic) {
             tot += e[i];
         }
         size_t arg = 0;
-        for (size_t i = 0; i < lights.size(); ++i) if (e[i] > best) { best = e[i]; arg = i; }
+        for (size_t i = 0; i < lights.size(); ++i)
+            if (e[i] > best) {
+                best = e[i];
+                arg = i;
+            }
         share_best = best / tot;
         double kl = 0;  // second moment of the selection estimator over its mean^2 (1 = perfect)
-        for (size_t i = 0; i < lights.size(); ++i) { const double p = t.pmf(ctx, uint32_t(i)); if (e[i] > 0) kl += (e[i] / tot) * (e[i] / tot) / std::max(p, 1e-30); }
+        for (size_t i = 0; i < lights.size(); ++i) {
+            const double p = t.pmf(ctx, uint32_t(i));
+            if (e[i] > 0) kl += (e[i] / tot) * (e[i] / tot) / std::max(p, 1e-30);
+        }
         std::printf("receiver %d: nearest light's irradiance share %.3f, its pmf %.5f; E[(f/p)^2]/F^2 = %.3g\n", k,
                     share_best, t.pmf(ctx, uint32_t(arg)), kl);
     }

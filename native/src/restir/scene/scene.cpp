@@ -280,7 +280,9 @@ void Scene::validate_textures() {
         m.textured = m.desc.base_color_tex.active() || m.desc.roughness_tex.active() || m.desc.metallic_tex.active();
         m.emission_textured = m.emissive && m.desc.emission_tex.active();
     }
-    if (bad > 0) m_report.warnings.push_back(std::to_string(bad) + " material inputs refer to a missing texture (constant used)");
+    if (bad > 0)
+        m_report.warnings.push_back(std::to_string(bad) +
+                                    " material inputs refer to a missing texture (constant used)");
     m_report.textures = m_textures.size();
     for (const auto& t : m_textures) m_report.texture_bytes += t->bytes();
 }

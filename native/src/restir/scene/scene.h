@@ -6,8 +6,8 @@
 #pragma once
 
 #include <atomic>
-#include <deque>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -25,17 +25,17 @@ class EmbreeScene;
 struct MeshAccel;
 
 struct Mesh {
-    std::vector<Vec3> positions;         // object space
-    std::vector<uint32_t> indices;       // 3 per triangle
-    std::vector<Vec3> corner_normals;    // 3 per triangle, or empty (flat shading)
-    std::vector<Vec2> corner_uvs;        // 3 per triangle, or empty
-    std::vector<uint32_t> material_slot; // per triangle, or empty (slot 0)
+    std::vector<Vec3> positions;          // object space
+    std::vector<uint32_t> indices;        // 3 per triangle
+    std::vector<Vec3> corner_normals;     // 3 per triangle, or empty (flat shading)
+    std::vector<Vec2> corner_uvs;         // 3 per triangle, or empty
+    std::vector<uint32_t> material_slot;  // per triangle, or empty (slot 0)
     // Filled by the first commit() of a Scene holding the mesh, never changed after: a mesh
     // shared into later Scenes (Scene::add_shared_mesh) keeps its validation and its BVH.
-    std::vector<uint8_t> tri_valid;      // 1 = finite and non-degenerate
+    std::vector<uint8_t> tri_valid;  // 1 = finite and non-degenerate
     bool validated = false;
-    uint64_t dropped_nonfinite = 0;      // triangles with NaN/Inf/huge vertices or bad indices
-    uint64_t dropped_degenerate = 0;     // zero-area triangles
+    uint64_t dropped_nonfinite = 0;          // triangles with NaN/Inf/huge vertices or bad indices
+    uint64_t dropped_degenerate = 0;         // zero-area triangles
     std::shared_ptr<const MeshAccel> accel;  // accel/: this mesh's BVH
     uint32_t num_triangles() const { return uint32_t(indices.size() / 3); }
 };
@@ -43,17 +43,17 @@ struct Mesh {
 struct Instance {
     uint32_t mesh = 0;
     Transform world_from_object;
-    Transform object_from_world;          // filled by commit()
-    std::vector<uint32_t> material_ids;   // slot -> material id
-    int64_t key = 0;                      // stable identity across frames
+    Transform object_from_world;         // filled by commit()
+    std::vector<uint32_t> material_ids;  // slot -> material id
+    int64_t key = 0;                     // stable identity across frames
     // Emissive triangle lights of this instance: prim -> light index, or -1. Filled by commit().
     std::vector<int32_t> prim_light;
-    bool flip_normals = false;            // negative determinant (mirrored)
+    bool flip_normals = false;  // negative determinant (mirrored)
     // Object > Shading > Shadow Terminator > Geometry Offset (Cycles' default 0.1): the cosine
     // range over which shadow rays of smooth-shaded triangles are lifted (render/surface.h).
     float terminator_offset = 0.1f;
-    int32_t group = -1;                   // light group of its emission (Object.lightgroup), -1 none
-    bool enabled = true;                  // false: singular/non-finite transform, not rendered
+    int32_t group = -1;   // light group of its emission (Object.lightgroup), -1 none
+    bool enabled = true;  // false: singular/non-finite transform, not rendered
 };
 
 enum class CameraType : uint32_t { Perspective = 0, Orthographic = 1 };
@@ -63,9 +63,9 @@ struct Camera {
     Transform world_from_camera;  // camera looks down -Z with +Y up (Blender)
     float half_width = 0.5f;      // perspective: tan(fov_x / 2); orthographic: world half extent
     float half_height = 0.5f;
-    float shift_x = 0.f;          // image-centre offset, same units as half_width
+    float shift_x = 0.f;  // image-centre offset, same units as half_width
     float shift_y = 0.f;
-    float clip_start = 0.1f;      // planes along the view axis
+    float clip_start = 0.1f;  // planes along the view axis
     float clip_end = 1000.f;
 };
 
@@ -78,14 +78,14 @@ void validate_camera(const Camera& c);
 struct SceneReport {
     uint64_t triangles = 0;
     uint64_t emissive_triangles = 0;
-    uint64_t lights = 0;             // all light entries, incl. emissive triangles
-    uint64_t dropped_nonfinite = 0;  // triangles with NaN/Inf/huge vertices
-    uint64_t dropped_degenerate = 0; // zero-area triangles
+    uint64_t lights = 0;              // all light entries, incl. emissive triangles
+    uint64_t dropped_nonfinite = 0;   // triangles with NaN/Inf/huge vertices
+    uint64_t dropped_degenerate = 0;  // zero-area triangles
     uint64_t disabled_lights = 0;
-    uint64_t textures = 0;           // image textures in the texture table
-    uint64_t texture_bytes = 0;      // their texel memory
-    bool world_light = false;        // a world light was built (counted in `lights`)
-    uint64_t world_map_bytes = 0;    // the world map's pixels and sampler
+    uint64_t textures = 0;         // image textures in the texture table
+    uint64_t texture_bytes = 0;    // their texel memory
+    bool world_light = false;      // a world light was built (counted in `lights`)
+    uint64_t world_map_bytes = 0;  // the world map's pixels and sampler
     std::vector<std::string> warnings;
 };
 
@@ -170,8 +170,8 @@ class Scene {
     std::vector<Instance> m_instances;
     std::vector<Material> m_materials;
     std::vector<std::shared_ptr<const Texture>> m_textures;
-    std::vector<LightDesc> m_analytic_lights;  // as given
-    std::vector<LightDesc> m_lights;           // analytic + emissive triangles + world
+    std::vector<LightDesc> m_analytic_lights;     // as given
+    std::vector<LightDesc> m_lights;              // analytic + emissive triangles + world
     std::deque<TriangleEmission> m_tri_emission;  // textured emissive triangles (stable addresses)
     Vec3 m_world{0.f, 0.f, 0.f};
     int32_t m_world_group = -1;

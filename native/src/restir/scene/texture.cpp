@@ -56,11 +56,15 @@ inline int wrap_mirror(int x, int n) {
 // Index after the extension rule; -1 = outside (clip).
 inline int wrap_index(int x, int n, TexExtension ext) {
     switch (ext) {
-        case TexExtension::Repeat: return wrap_periodic(x, n);
-        case TexExtension::Extend: return wrap_clamp(x, n);
-        case TexExtension::Mirror: return wrap_mirror(x, n);
+        case TexExtension::Repeat:
+            return wrap_periodic(x, n);
+        case TexExtension::Extend:
+            return wrap_clamp(x, n);
+        case TexExtension::Mirror:
+            return wrap_mirror(x, n);
         case TexExtension::Clip:
-        default: return (x < 0 || x >= n) ? -1 : x;
+        default:
+            return (x < 0 || x >= n) ? -1 : x;
     }
 }
 
@@ -145,10 +149,14 @@ Vec3 texture_lookup(const Texture& tex, const TextureRef& ref, Vec2 uv) {
 
 float texture_scalar(const TextureRef& ref, Vec3 rgb) {
     switch (ref.channel) {
-        case 0: return rgb.x;
-        case 1: return rgb.y;
-        case 2: return rgb.z;
-        default: return luminance(rgb);
+        case 0:
+            return rgb.x;
+        case 1:
+            return rgb.y;
+        case 2:
+            return rgb.z;
+        default:
+            return luminance(rgb);
     }
 }
 

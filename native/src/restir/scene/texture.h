@@ -25,9 +25,9 @@ struct Texture {
     uint32_t width = 0;
     uint32_t height = 0;
     TexelFormat format = TexelFormat::U8;
-    bool srgb = false;          // U8 only: values are sRGB-encoded, decoded after filtering
-    std::vector<uint8_t> u8;    // 4 per texel when format == U8
-    std::vector<float> f32;     // 4 per texel when format == F32 (non-finite values zeroed on add)
+    bool srgb = false;        // U8 only: values are sRGB-encoded, decoded after filtering
+    std::vector<uint8_t> u8;  // 4 per texel when format == U8
+    std::vector<float> f32;   // 4 per texel when format == F32 (non-finite values zeroed on add)
     uint64_t bytes() const { return uint64_t(u8.size()) + uint64_t(f32.size()) * sizeof(float); }
     bool valid() const {
         const uint64_t n = uint64_t(width) * height * 4;

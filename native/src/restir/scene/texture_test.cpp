@@ -85,7 +85,7 @@ TEST(Texture, ExtensionModesAtAndBeyondTheBorder) {
     EXPECT_TRUE(is_black(at(t, kClip, kClosest, -0.01f, 0.5f)));
     EXPECT_TRUE(is_black(at(t, kClip, kLinear, 1.2f, 0.5f)));
     EXPECT_EQ(at(t, kClip, kClosest, 0.99f, 0.5f).x, 3.f);
-    EXPECT_NEAR(at(t, kClip, kLinear, 1.0f, 0.5f).x, 1.5f, 1e-5f);  // half of texel 3, half black
+    EXPECT_NEAR(at(t, kClip, kLinear, 1.0f, 0.5f).x, 1.5f, 1e-5f);   // half of texel 3, half black
     EXPECT_NEAR(at(t, kClip, kLinear, 1.0f, 0.5f).z, 0.25f, 1e-5f);  // y: row 0 only, v at its centre
     // Mirror: s in [1, 2) runs back through the image.
     EXPECT_EQ(at(t, kMirror, kClosest, 1.125f, 0.5f).x, 3.f);
@@ -219,7 +219,8 @@ TEST(TexturedBsdf, ConstantInputsGiveTheUntexturedBsdfExactly) {
     const Vec3 n(0.f, 0.f, 1.f), wo = safe_normalize(Vec3(0.4f, 0.1f, 0.9f));
     const Bsdf a(m, wo, n, n);
     const Bsdf b(m, ShadingInputs{m.desc.base_color, m.desc.roughness, m.desc.metallic}, wo, n, n);
-    for (Vec3 wi : {Vec3(0.f, 0.f, 1.f), safe_normalize(Vec3(-0.5f, 0.2f, 0.6f)), safe_normalize(Vec3(0.9f, 0.f, 0.1f))}) {
+    for (Vec3 wi :
+         {Vec3(0.f, 0.f, 1.f), safe_normalize(Vec3(-0.5f, 0.2f, 0.6f)), safe_normalize(Vec3(0.9f, 0.f, 0.1f))}) {
         const BsdfEval ea = a.eval(wi), eb = b.eval(wi);
         EXPECT_EQ(ea.diffuse.x, eb.diffuse.x);
         EXPECT_EQ(ea.specular.y, eb.specular.y);
