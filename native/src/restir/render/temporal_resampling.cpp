@@ -122,24 +122,9 @@ Reservoir RestirSession::load_history(uint64_t q, int x, int y, FrameStats& st, 
     return prev;
 }
 
-// History confidence under changing lights (deviation from RTXDI, which reuses the history
-// at full confidence). A pixel's history was drawn for the lights' earlier placements. When
-// a light moves every frame, the generalized balance heuristic below, which models the
-// previous domain by last frame's target, credits the history with samples of the moved
-// light that it does not have; the resulting uneven weights carry the reservoir's whole
-// estimate at random scales and the variance compounds through the history: the error of
-// a moving-light animation grew frame after frame, above that of no temporal reuse
-// (measured: tests/restir/test_moving_lights.py, tests/addon/test_animation.py). So near
-// changed lights the history's M is scaled by g = (1 - min(1, k D / Z))^2, but not below
-// changed_light_history_length x M_current (a short history still pays where the other
-// lights need it: dropping it entirely cost 30-60 % more error in the many-light benchmark,
-// docs/settings.md). D = sum over changed lights of |target now - target last frame| at the
-// light centre (current vs. previous surface), Z = mean unshadowed target integral of this
-// frame's initial reservoirs over the pixel's 16x16 block, k = light_change_sensitivity
-// (0 = RTXDI). The factor is one for the whole reservoir, so the MIS weights stay a
-// partition of unity (unbiased); D is deterministic and Z averages 256 pixels, so it hardly
-// depends on the samples it weights. Unchanged scenes are untouched. At most 8 changed
-// lights are evaluated per pixel (an even stride, scaled up).
+// History confidence under changing lights (deviation 6 of docs/rtxdi-notes.md): near lights that
+// changed since the last frame, the history's M is scaled by (1 - min(1, k D / Z))^2, D the
+// change of their targets at this surface, Z the block's mean initial estimate without the pixel.
 RestirSession::BlockZ RestirSession::block_initial_z(uint32_t x0, uint32_t y0, uint32_t x1, uint32_t y1) const {
     BlockZ bz;
     if (m_changed_lights.empty() || !(m_params.temporal.light_change_sensitivity > 0.f)) return bz;
