@@ -75,7 +75,9 @@ _RADIUS_ROWS = [("`spatial.radius_reference_width` = 0 (the 32 px radius unscale
                  {"spatial.radius_reference_width": 960.0})]
 
 _REFERENCE_ROWS = [("`render_mode` = REFERENCE, `samples` = 16", {"render_mode": "REFERENCE", "samples": 16}),
-                   ("`render_mode` = REFERENCE, `samples` = 64", {"render_mode": "REFERENCE", "samples": 64})]
+                   ("`render_mode` = REFERENCE, `samples` = 64", {"render_mode": "REFERENCE", "samples": 64}),
+                   ("`render_mode` = REFERENCE, `samples` = 16, `use_light_tree` = False",
+                    {"render_mode": "REFERENCE", "samples": 16, "use_light_tree": False})]
 
 # Act only where lights change between frames: measured on the animation (1 ReSTIR frame per
 # output frame, camera and lights moving), errors of the evaluated frames.
@@ -139,7 +141,7 @@ def still_variations():
 def covered_paths():
     """Every path that has a row or a reason (the docs test wants each property in the section)."""
     paths = {p for p, _ in _VARIED} | {"samples", "render_mode"}
-    paths |= {p for _, ch in _TILE_ROWS + _RADIUS_ROWS for p in ch}
+    paths |= {p for _, ch in _TILE_ROWS + _RADIUS_ROWS + _REFERENCE_ROWS for p in ch}
     paths |= {p for _, ch in MOVING_VARIANTS for p in ch}
     paths |= {p for p, _ in NOT_VARIED}
     return paths

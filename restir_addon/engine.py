@@ -368,7 +368,7 @@ class RestirRenderEngine(bpy.types.RenderEngine):
             params = native.reference_params(
                 seed=settings.seed, threads=_render_threads(scene),
                 filter_width=float(rd.filter_size), film_transparent=bool(rd.film_transparent),
-                filter_type=pixel_filter_type(scene))
+                filter_type=pixel_filter_type(scene), light_tree=bool(settings.use_light_tree))
             renderer = native.reference_renderer(nscene, rw, rh, params)
             renderer.enable_light_passes(light_passes_wanted(depsgraph.view_layer))
             renderer.enable_light_groups(len(groups))

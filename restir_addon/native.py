@@ -300,9 +300,10 @@ def vector_pass(scene, camera_data, pre, post, width, height, samples=4, filter_
 
 
 def reference_params(seed=0, threads=0, filter_width=1.5, film_transparent=False,
-                     filter_type="BLACKMAN_HARRIS"):
+                     filter_type="BLACKMAN_HARRIS", light_tree=True):
     rn = module()
     p = rn.ReferenceParams()
+    p.light_selection = rn.LightSelection.TREE if light_tree else rn.LightSelection.POWER
     p.seed = int(seed)
     p.threads = int(threads)
     p.filter_width = float(filter_width)
@@ -376,6 +377,7 @@ def restir_params(settings, seed=0, threads=0, filter_width=1.5, film_transparen
     f.pixel_jitter = bool(settings.pixel_jitter)
     f.emission_samples = int(settings.emission_samples)
     f.freeze_random = bool(settings.freeze_random)
+    f.use_light_tree = bool(settings.use_light_tree)
     p.frame = f
     return p
 

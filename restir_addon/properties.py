@@ -349,6 +349,10 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
         name="Freeze Random", default=False,
         description="Use the same random numbers every pass, to compare settings without the noise "
                     "changing. Averaging passes then removes no noise")
+    use_light_tree: BoolProperty(
+        name="Light Tree", default=True,
+        description="Reference mode: pick lights by their power, distance and orientation, as Cycles' "
+                    "Light Tree. Off: by power alone, cheaper per sample, noisier with many lights")
     pixel_jitter: BoolProperty(
         name="Pixel Jitter", default=True,
         description="Move each pixel's ray within the pixel filter every pass: smooth edges when passes "

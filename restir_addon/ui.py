@@ -137,8 +137,14 @@ class RESTIR_PT_light_sampling(_RestirPanel, bpy.types.Panel):
     def draw(self, context):
         s = context.scene.restir
         col = _split(self.layout)
-        col.active = s.render_mode == "RESTIR"
-        col.prop(s, "resampling_mode")
+        sub = col.column()
+        sub.active = s.render_mode == "RESTIR"
+        sub.prop(s, "resampling_mode")
+        # Cycles' Sampling > Lights > Light Tree; the ReSTIR modes choose their candidates in
+        # Advanced > Presampling.
+        sub = col.column()
+        sub.active = s.render_mode == "REFERENCE"
+        sub.prop(s, "use_light_tree")
 
 
 class RESTIR_PT_light_sampling_advanced(_RestirPanel, bpy.types.Panel):

@@ -490,3 +490,58 @@ def test_reference_render_keeps_caller_denormals(scene, tmp_path):
     scene.restir.render_mode = "REFERENCE"
     _render_still(path)
     assert _denormals_kept()
+
+
+def _emission_material(strength):
+    m = bpy.data.materials.new("Bright")
+    nt = m.node_tree
+    nt.nodes.clear()
+    e = nt.nodes.new("ShaderNodeEmission")
+    e.inputs["Strength"].default_value = strength
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    nt.links.new(e.outputs["Emission"], out.inputs["Surface"])
+    return m
+
+
+@pytest.mark.parametrize("mode", ["REFERENCE_F12", "SESSION"])
+def test_reference_light_tree_setting(scene, tmp_path, mode):
+    """scene.restir.use_light_tree reaches Reference mode (F12 renderer, and the session that
+    renders the viewport's Reference mode): a 10 W point light over a white plane, and 300 bright
+    emissive triangles under the plane with 7e5 times its power. Power selection almost never
+    picks the point light (black pixels); the tree knows the emitters are below the surface."""
+    path = _lit_plane(scene, tmp_path, kind="POINT", energy=10.0, location=(0, 0, 2), shadow_soft_size=0.0)
+    rng = np.random.default_rng(3)
+    c = np.stack([rng.uniform(-20, 20, 300), rng.uniform(-20, 20, 300), rng.uniform(-10, -5, 300)], 1)
+    v = (np.repeat(c, 3, axis=0) + rng.uniform(-0.5, 0.5, (900, 3))).tolist()
+    add_mesh("Below", v, [(3 * i, 3 * i + 1, 3 * i + 2) for i in range(300)], materials=[_emission_material(1e4)])
+    scene.restir.render_mode = "REFERENCE"
+    scene.restir.samples = 8
+    expected = 10.0 / (16 * PI ** 2)
+    out = {}
+    for tree in (True, False):
+        scene.restir.use_light_tree = tree
+        if mode == "SESSION":
+            # The viewport's path: a RestirSession in Reference mode from the scene's settings.
+            scene.render.engine = "RESTIR"
+            from restir_addon.export import export_scene
+            deps = bpy.context.evaluated_depsgraph_get()
+            sd = export_scene(deps, 8, 8)
+            P = native.restir_params(scene.restir, seed=0, threads=2, mode="REFERENCE")
+            sess = native.restir_session(8, 8, P)
+            sess.set_scene(native.build_native_scene(sd)[0])
+            for _ in range(8):
+                sess.render_frame()
+            buf = np.empty(8 * 8 * 4, np.float32)
+            sess.read_accumulated(buf)
+            px = buf.reshape(8, 8, 4)
+        else:
+            px = _render_still(path)["RGBA"]
+        assert np.isfinite(px).all()
+        out[tree] = px[..., :3]
+    assert scene.restir.bl_rna.properties["use_light_tree"].default is True
+    assert out[True].mean() == pytest.approx(expected, rel=0.05)
+    # The tree gives the point light nearly every sample: no noise to speak of. By power it has
+    # a 1e-6 share and 64 pixels x 8 samples miss it.
+    assert float(out[True].mean(-1).std()) < 0.01 * expected
+    assert (out[True].max(-1) == 0.0).mean() == 0.0
+    assert (out[False].max(-1) == 0.0).mean() > 0.9

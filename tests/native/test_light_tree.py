@@ -205,6 +205,35 @@ def test_tree_pmf_in_mis_weights():
 
 def test_light_selection_parameter():
     p = rn.ReferenceParams()
-    assert p.light_selection == POWER  # the tree loses at equal time on ordinary scenes
+    # The tree: within 1.4x of Cycles' noise at 16 spp on the six benchmark scenes (docs/light-tree.md).
+    assert p.light_selection == TREE
+    p.light_selection = POWER
+    assert p.light_selection == POWER
     p.light_selection = TREE
     assert p.light_selection == TREE
+
+
+def test_session_reference_mode_follows_use_light_tree():
+    # The viewport's and the session's Reference mode build their ReferenceRenderer from
+    # FrameParams.use_light_tree (scene.restir.use_light_tree): in the crowded room the tree finds
+    # the room light (few black pixels), power selection leaves most pixels black.
+    s = room_scene(1000)
+
+    def black_share(use_tree):
+        P = rn.RestirParams()
+        assert P.frame.use_light_tree  # the default, as the property's
+        P.frame.mode = rn.RenderMode.REFERENCE
+        P.frame.use_light_tree = use_tree
+        P.frame.threads = 2
+        sess = rn.RestirSession(W, H, P)
+        sess.set_scene(s)
+        for _ in range(4):
+            sess.render_frame()
+        out = np.empty(W * H * 4, np.float32)
+        sess.read_accumulated(out)
+        rgb = out.reshape(H, W, 4)[..., :3]
+        assert np.isfinite(rgb).all()
+        return (rgb.max(-1) == 0.0).mean()
+
+    assert black_share(True) < 0.05
+    assert black_share(False) > 0.8

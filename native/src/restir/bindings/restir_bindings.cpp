@@ -55,7 +55,8 @@ void bind_restir_session(nb::module_& m) {
         .def_rw("checkerboard", &FrameParams::checkerboard)
         .def_rw("pixel_jitter", &FrameParams::pixel_jitter)
         .def_rw("emission_samples", &FrameParams::emission_samples)
-        .def_rw("freeze_random", &FrameParams::freeze_random);
+        .def_rw("freeze_random", &FrameParams::freeze_random)
+        .def_rw("use_light_tree", &FrameParams::use_light_tree);
     nb::class_<PresamplingParams>(m, "PresamplingParams")
         .def(nb::init<>())
         .def_rw("local_light_sampling", &PresamplingParams::local_light_sampling)

@@ -46,10 +46,11 @@ struct ReferenceParams {
     bool use_light_sampling = true;
     // BSDF sampling on/off (off = light sampling only).
     bool use_bsdf_sampling = true;
-    // Light selection for next-event estimation. POWER by default: the tree wins where power
-    // selection fails (a near dim light among far bright ones) but loses at equal time on the
-    // standard and many-light scenes (docs/light-tree.md has the measurements).
-    LightSelection light_selection = LightSelection::Power;
+    // Light selection for next-event estimation. The tree by default: at 16 spp on the six
+    // benchmark scenes its noise is within 1.4x of Cycles' (power selection: up to 9x) and it wins
+    // at equal time on four of them; power selection wins at equal time on the emissive Cornell
+    // box and the glossy showroom (docs/light-tree.md has the measurements).
+    LightSelection light_selection = LightSelection::Tree;
     // Random numbers of NEE and BSDF sampling: Owen-scrambled Sobol points per pixel (Burley 2020,
     // as Cycles' default) or independent streams. Sobol-Burley had 21-27 % less error at 16 spp
     // (park, Cornell box) and a variance 0.59x (128 spp) to 0.37x (512 spp) of the independent

@@ -186,6 +186,7 @@ void RestirSession::pass_reference(Counters* counters) {
         rp.filter_width = m_params.frame.filter_width;
         rp.filter_type = m_params.frame.filter_type;
         rp.film_transparent = m_params.frame.film_transparent;
+        rp.light_selection = m_params.frame.use_light_tree ? LightSelection::Tree : LightSelection::Power;
         m_reference = std::make_unique<ReferenceRenderer>(m_scene, m_width, m_height, rp, &m_camera);
         m_reference->set_external_cancel(&m_cancel);
         m_reference->enable_light_passes(m_pass_film.enabled());

@@ -70,6 +70,9 @@ struct FrameParams {
     // The same random numbers every frame (the sample app's Freeze Random): for comparing settings
     // without the noise pattern changing between frames. Averaging frames then cuts no noise.
     bool freeze_random = false;
+    // Reference mode: next-event estimation picks lights with the light tree (power, distance and
+    // orientation bounds, as Cycles' Light Tree) instead of by power alone. Not in RTXDI.
+    bool use_light_tree = true;
 };
 
 // Pre-randomized light tiles (docs/rtxdi-notes.md, Light tiles).
