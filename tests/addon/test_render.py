@@ -53,12 +53,7 @@ def test_world_and_emission(scene, tmp_path):
     path = _lit_plane(scene, tmp_path)
     black_world(color=(1, 1, 1), strength=0.7)
     assert _render_still(path)["RGBA"][..., 0].mean() == pytest.approx(0.7, rel=0.02)
-    m = bpy.data.materials.new("Glow")
-    nt = m.node_tree
-    nt.nodes.clear()
-    e = nt.nodes.new("ShaderNodeEmission")
-    e.inputs["Strength"].default_value = 2.5
-    nt.links.new(e.outputs[0], nt.nodes.new("ShaderNodeOutputMaterial").inputs["Surface"])
+    m = _emission_material(2.5)
     black_world()
     bpy.data.objects["Plane"].data.materials[0] = m
     assert _render_still(path)["RGBA"][..., 0].mean() == pytest.approx(2.5, rel=1e-3)
@@ -491,16 +486,6 @@ def test_reference_render_keeps_caller_denormals(scene, tmp_path):
     _render_still(path)
     assert _denormals_kept()
 
-
-def _emission_material(strength):
-    m = bpy.data.materials.new("Bright")
-    nt = m.node_tree
-    nt.nodes.clear()
-    e = nt.nodes.new("ShaderNodeEmission")
-    e.inputs["Strength"].default_value = strength
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    nt.links.new(e.outputs["Emission"], out.inputs["Surface"])
-    return m
 
 
 @pytest.mark.parametrize("mode", ["REFERENCE_F12", "SESSION"])
