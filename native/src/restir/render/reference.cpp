@@ -77,9 +77,19 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
     PixelSample out;
     out.alpha = 1.f;
 
-    // Filter positions: the pixel's own rotated R2 sequence over its samples (stratified, as
-    // Cycles' are), the rotation from a stream no sample index reaches (c = 1).
-    const Vec2 jitter = m_filter.sample(r2_point(sample, Rng(m_params.seed, pixel, 0, 1).uniform2()));
+    // Filter positions: with Sobol-Burley a third Owen-scrambled set (Cycles draws its filter
+    // positions from its Sobol dimensions too); else the pixel's own rotated R2 sequence over its
+    // samples (stratified), the rotation from a stream no sample index reaches (c = 1).
+    Vec2 u_film;
+    if (m_params.sequence == SampleSequence::SobolBurley) {
+        const uint32_t px_seed =
+            hash_combine(hash_u32(m_params.seed), hash_combine(uint32_t(pixel), uint32_t(pixel >> 32)));
+        const std::array<float, 4> f = sobol_burley4(sample, hash_combine(px_seed, 0x666c74u));
+        u_film = {f[0], f[1]};
+    } else {
+        u_film = r2_point(sample, Rng(m_params.seed, pixel, 0, 1).uniform2());
+    }
+    const Vec2 jitter = m_filter.sample(u_film);
     const CameraRay cr = generate_camera_ray(m_camera, float(x) + 0.5f + jitter.x, float(y) + 0.5f + jitter.y,
                                              m_film.width(), m_film.height());
     Ray ray = cr.ray;
