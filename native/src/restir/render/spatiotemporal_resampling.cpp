@@ -47,14 +47,13 @@ void RestirSession::pass_fused(Counters* counters) {
                 int qx = 0, qy = 0;
                 const bool found = find_history(x, y, g, rng, frame_random, qx, qy);
                 const float history_limit = std::min(k_max_m, float(history_cap()) * std::max(cur.m, 1.f));
-                uint64_t dom_q[33];
-                Reservoir dom_r[33];
+                SpatialCandidate cand[33];  // previous-frame pixel and its reservoir, the temporal one first
                 uint32_t nd = 0;
                 int64_t unused = -1;
                 if (found) {
-                    dom_q[nd] = uint64_t(qy) * m_width + qx;
-                    dom_r[nd] = load_history(dom_q[nd], int(x), int(y), st, unused);
-                    dom_r[nd].m = std::min(dom_r[nd].m, history_limit);
+                    cand[nd].handle = uint64_t(qy) * m_width + qx;
+                    cand[nd].r = load_history(cand[nd].handle, int(x), int(y), st, unused);
+                    cand[nd].r.m = std::min(cand[nd].r.m, history_limit);
                     ++nd;
                     ++st.temporal_reused;
                     m_from_history[pix] = 1;
@@ -84,25 +83,22 @@ void RestirSession::pass_fused(Counters* counters) {
                     Reservoir r = load_history(nq, int(x), int(y), st, unused);
                     r.m = std::min(r.m, history_limit);
                     if (sp_params.discount_naive_samples && r.m <= k_naive_m) continue;
-                    dom_q[nd] = nq;
-                    dom_r[nd++] = r;
+                    cand[nd++] = SpatialCandidate{nq, r};
                     ++st.spatial_neighbors;
                 }
                 const Bridge::Surface cur_s = Bridge::surface(sc, g);
                 // History confidence under changing lights (as in pass_temporal), one factor for
                 // every previous-frame domain, from the surface the history was found at.
                 if (nd > 0 && !m_changed_lights.empty()) {
-                    const Bridge::Surface hist_s = bridge.previous(dom_q[0]);
+                    const Bridge::Surface hist_s = bridge.previous(cand[0].handle);
                     const double keep = history_keep(cur_s.bsdf, cur_s.ctx, hist_s.bsdf, hist_s.ctx,
                                                      block_z.without(pixel_initial_z(pix)));
                     for (uint32_t k = 0; k < nd; ++k) {
-                        const float m = dom_r[k].m;
-                        dom_r[k].m = history_m(m, history_limit, cur.m, keep, float(tp.changed_light_history_length));
-                        if (dom_r[k].m < m) ++st.history_reduced;
+                        const float m = cand[k].r.m;
+                        cand[k].r.m = history_m(m, history_limit, cur.m, keep, float(tp.changed_light_history_length));
+                        if (cand[k].r.m < m) ++st.history_reduced;
                     }
                 }
-                SpatialCandidate cand[33];
-                for (uint32_t k = 0; k < nd; ++k) cand[k] = SpatialCandidate{dom_q[k], dom_r[k]};
                 m_res_b[pix] = spatiotemporal_resample(bridge, cur_s, cur, cand, nd, bc, rng);
             }
         }
