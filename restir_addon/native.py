@@ -50,6 +50,7 @@ def _vec3(v):
 
 
 _MATERIAL_KINDS = ("PRINCIPLED", "DIFFUSE", "EMISSION", "GLOSSY", "DIFFUSE_GLOSSY")
+_ALL_SETS = (1 << 64) - 1  # light/shadow linking: every set (no linking)
 _LIGHT_TYPES = ("POINT", "SPOT", "RECT", "DISK", "SUN")
 
 
@@ -233,11 +234,26 @@ def build_native_scene(scene_data, assets=None, should_cancel=None):
         ids = np.array([material_ids[i] for i in inst.materials] or [0], dtype=np.int32)
         s.add_instance(mesh_ids[inst.mesh], _f32(inst.world_from_object, (4,)).reshape(4, 4),
                        ids, int(inst.key), float(inst.terminator_offset),
-                       groups.get(getattr(inst, "lightgroup", ""), -1))
+                       groups.get(getattr(inst, "lightgroup", ""), -1),
+                       int(getattr(inst, "receiver_set", 0)), int(getattr(inst, "blocker_set", 0)),
+                       int(getattr(inst, "light_sets", _ALL_SETS)), int(getattr(inst, "shadow_sets", _ALL_SETS)))
+    ies_ids = {}  # id(profile) -> Scene.add_ies index (one per distinct profile)
     for ld in scene_data.lights:
         if ld.type in _LIGHT_TYPES:
             lt = _light(rn, ld)
+            prof = getattr(ld, "ies", None)
+            if prof is not None:
+                idx = ies_ids.get(id(prof))
+                if idx is None:
+                    h, v, rows = prof
+                    idx = ies_ids[id(prof)] = s.add_ies(
+                        np.asarray(h, np.float32), np.asarray(v, np.float32),
+                        np.ascontiguousarray(rows, np.float32).ravel())
+                lt.ies_profile = idx
+                lt.ies_x, lt.ies_y, lt.ies_z = (_vec3(ld.ies_x), _vec3(ld.ies_y), _vec3(ld.ies_z))
             lt.group = groups.get(getattr(ld, "lightgroup", ""), -1)
+            lt.light_sets = int(getattr(ld, "light_sets", _ALL_SETS))
+            lt.shadow_sets = int(getattr(ld, "shadow_sets", _ALL_SETS))
             s.add_light(lt)
     s.set_world(_vec3(scene_data.world))
     s.set_world_group(groups.get(getattr(scene_data, "world_lightgroup", ""), -1))

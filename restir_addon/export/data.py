@@ -80,6 +80,12 @@ class InstanceData:
     # smooth-shaded triangles are lifted off the flat facets (Cycles' default 0.1; 0 = off).
     terminator_offset: float = 0.1
     lightgroup: str = ""          # Object.lightgroup: the light group of its emission
+    # Light and shadow linking (export/linking.py): the object's receiver and blocker sets (0-63)
+    # and the memberships of its emission (all bits: not linked).
+    receiver_set: int = 0
+    blocker_set: int = 0
+    light_sets: int = (1 << 64) - 1
+    shadow_sets: int = (1 << 64) - 1
 
 
 @dataclass
@@ -137,6 +143,14 @@ class LightData:
     specular_factor: float = 1.0
     key: int = 0
     lightgroup: str = ""          # Object.lightgroup ("" = none)
+    light_sets: int = (1 << 64) - 1   # light linking membership (export/linking.py)
+    shadow_sets: int = (1 << 64) - 1  # shadow linking membership
+    # POINT / SPOT: an IES profile (export/ies.py: h and v angles in radians, rows[h][v]) that
+    # scales the light by direction, read in the object space of the light's world axes below.
+    ies: Optional[tuple] = None
+    ies_x: Vec3 = (1.0, 0.0, 0.0)
+    ies_y: Vec3 = (0.0, 1.0, 0.0)
+    ies_z: Vec3 = (0.0, 0.0, 1.0)
 
 
 @dataclass

@@ -3,7 +3,8 @@ import numpy as np
 
 from ..utils import finite_or, gc_paused, matrix_to_numpy, stable_key
 from .data import CancelCheck, InstanceData, SceneData
-from .light import LightBatch, convert_light, linking_warnings
+from .light import LightBatch, convert_light
+from .linking import Linking
 from .material import (convert_material, default_material, holdout_material,
                        is_volume_only)
 from .mesh import extract_mesh
@@ -20,6 +21,10 @@ def _session_uid(idblock):
         return 0
     orig = getattr(idblock, "original", None) or idblock
     return int(getattr(orig, "session_uid", 0) or 0)
+
+
+def _is_portal(light):
+    return light.type == "AREA" and bool(getattr(getattr(light, "cycles", None), "is_portal", False))
 
 
 def instance_key(inst_parent, persistent_id, obj):
@@ -64,9 +69,8 @@ class _Collector:
             self.holdout_material = len(self.sd.materials) - 1
         return self.holdout_material
 
-    def flags(self, obj, obj_uid, name, view_layer, emissive):
-        """(holdout, shadow catcher) of a mesh object, with its warnings, once per object.
-        emissive: the object emits light, so its light and shadow linking would matter."""
+    def flags(self, obj, obj_uid, name, view_layer):
+        """(holdout, shadow catcher) of a mesh object, with its warnings, once per object."""
         f = self.object_flags.get(obj_uid)
         if f is not None:
             return f
@@ -85,8 +89,6 @@ class _Collector:
         if catcher:
             w.add(f"Object '{orig.name}': shadow catcher not supported (rendered as a regular "
                   "object with its own material)", key=("shadow-catcher", orig.name))
-        if emissive:
-            linking_warnings(orig, orig.name, w, kind="Object")
         f = self.object_flags[obj_uid] = (holdout, catcher)
         return f
 
@@ -171,7 +173,8 @@ def _collect(depsgraph, sd, cache, per_light, cancel):
     col = _Collector(sd, cache, cancel)
     warnings = sd.warnings
     view_layer = getattr(depsgraph, "view_layer", None)
-    batch = None if per_light else LightBatch()
+    links = Linking(depsgraph, warnings)  # light and shadow linking, as Blender computes them
+    batch = None if per_light else LightBatch(links)
     parents = {}  # instancer -> (session uid, name): one instancer often serves 10^5 instances
     for inst in depsgraph.object_instances:
         # The iterator item dies after this iteration: read everything needed right here.
@@ -202,12 +205,20 @@ def _collect(depsgraph, sd, cache, per_light, cancel):
         key_parts = (parent_uid, *pid, obj_uid)
 
         if otype == "LIGHT":
+            if _is_portal(obj.data):
+                # Cycles: a portal emits nothing; it only guides the world's light samples
+                # through a window. The world is sampled over the whole sphere here instead, so
+                # the image is the same, with more noise in portal-lit interiors.
+                warnings.add(f"Light '{obj.name}': portal not used (world light is sampled "
+                             "without it; the portal itself emits nothing)",
+                             key=("portal", obj.name))
+                continue
             if batch is not None:
                 batch.add(obj, obj_uid, inst.matrix_world, key_parts, name, warnings)
                 continue
             key = stable_key(*key_parts)
             matrix64 = matrix_to_numpy(inst.matrix_world, dtype=np.float64)
-            ld = convert_light(obj, matrix64, warnings, key=key, name=name)
+            ld = convert_light(obj, matrix64, warnings, key=key, name=name, links=links)
             if ld is not None:
                 sd.lights.append(ld)
             continue
@@ -242,14 +253,16 @@ def _collect(depsgraph, sd, cache, per_light, cancel):
         if finite_or(getattr(obj, "shadow_terminator_shading_offset", 0.0), 0.0) > 0.0:
             warnings.add(f"Object '{obj.name}': shadow terminator shading offset not supported "
                          "(ignored; the geometry offset is)", key=("terminator_shading", obj.name))
-        holdout, _ = col.flags(obj, obj_uid, name, view_layer,
-                               any(max(sd.materials[m].emission) > 0.0 for m in mats))
+        holdout, _ = col.flags(obj, obj_uid, name, view_layer)
         if holdout:
             mats = [col.holdout()] * len(mats)
+        receiver_set, blocker_set = links.surface(obj_uid, parent_uid)
+        light_sets, shadow_sets = links.emitter(obj_uid)
         sd.instances.append(InstanceData(
             name=name, mesh=gidx, world_from_object=matrix, materials=mats, key=key,
             terminator_offset=finite_or(getattr(obj, "shadow_terminator_geometry_offset", 0.1), 0.1),
-            lightgroup=str(getattr(obj, "lightgroup", "") or "")))
+            lightgroup=str(getattr(obj, "lightgroup", "") or ""), receiver_set=receiver_set,
+            blocker_set=blocker_set, light_sets=light_sets, shadow_sets=shadow_sets))
     if batch is not None:
         cancel.check()
         sd.lights.extend(batch.convert(warnings, check=cancel.check))

@@ -15,7 +15,10 @@ import math
 import numpy as np
 
 from ..utils import finite_or, format_value, norm3, normalize, rgb, stable_keys
+from . import ies as ies_mod
 from .data import LightData
+from .linking import NONE as NO_LINKING
+from .linking import session_uid as _uid
 from .material import constant_output, resolve_socket, socket_value
 
 _AREA_SHAPES_ROUND = {"DISK", "ELLIPSE"}
@@ -53,26 +56,91 @@ def light_strength(light):
 
 def _node_multiplier(light, warnings):
     """Light node trees (Cycles): an Emission node into the Light Output scales the light."""
+    return _light_nodes(light, warnings)[0]
+
+
+def _ies_text(node, light, warnings):
+    """The IES node's profile text (internal Text datablock or external file), or None (warned)."""
+    try:
+        if node.mode == "INTERNAL":
+            if node.ies is None:
+                raise ies_mod.IESError("no Text datablock")
+            return node.ies.as_string()
+        import bpy  # only here: the export tests run without a file
+        path = bpy.path.abspath(node.filepath)
+        with open(path, "r", encoding="latin-1") as f:
+            return f.read()
+    except (OSError, ies_mod.IESError, UnicodeError) as e:
+        warnings.add(f"Light '{light.name}': IES profile not readable ({e}); the light renders "
+                     "without it", key=("light-ies", light.name))
+        return None
+
+
+_IES_CACHE = {}
+
+
+def _ies_profile(node, light, warnings):
+    text = _ies_text(node, light, warnings)
+    if text is None:
+        return None
+    prof = _IES_CACHE.get(text)
+    if prof is None:
+        try:
+            prof = ies_mod.parse(text)
+        except ies_mod.IESError as e:
+            warnings.add(f"Light '{light.name}': IES profile not usable ({e}); the light renders "
+                         "without it", key=("light-ies", light.name))
+            return None
+        if len(_IES_CACHE) > 64:
+            _IES_CACHE.clear()
+        prof = _IES_CACHE[text] = (tuple(prof[0]), tuple(prof[1]), tuple(tuple(r) for r in prof[2]))
+    return prof
+
+
+def _light_nodes(light, warnings):
+    """(colour x strength multiplier, IES profile or None) of a light's node tree: an Emission
+    node into the Light Output, its Strength a constant or an IES Texture's Fac (times the IES
+    node's own Strength; the profile then shapes the light by direction)."""
     if not getattr(light, "use_nodes", False) or light.node_tree is None:
-        return np.ones(3)
+        return np.ones(3), None
     tree = light.node_tree
     out = tree.get_output_node("CYCLES")
     if out is None or out.inputs.get("Surface") is None:
-        return np.ones(3)
+        return np.ones(3), None
     res = resolve_socket(out.inputs["Surface"])
     if res is None or res[0] == "value":
         warnings.add(f"Light '{light.name}': node tree has no shader connected (light disabled)",
                      key=("light-nodes", light.name))
-        return np.zeros(3)
+        return np.zeros(3), None
     node = res[1]
     if node.bl_idname != "ShaderNodeEmission":
         warnings.add(f"Light '{light.name}': {node.bl_label} in the light node tree not "
                      "supported (ignored: strength multiplier 1)", key=("light-nodes", light.name))
-        return np.ones(3)
+        return np.ones(3), None
     vals = []
+    profile = None
     for name, want_color in (("Color", True), ("Strength", False)):
         sock = node.inputs[name]
         r = resolve_socket(sock)
+        if (not want_color and r is not None and r[0] == "node"
+                and r[1].bl_idname == "ShaderNodeTexIES" and r[2].identifier == "Fac"):
+            ies_node = r[1]
+            vec = ies_node.inputs.get("Vector")
+            if vec is not None and vec.is_linked:
+                warnings.add(f"Light '{light.name}': IES Texture with a linked Vector not supported "
+                             "(read along the light's own normal)", key=("light-ies-vector", light.name))
+            sr = resolve_socket(ies_node.inputs["Strength"])
+            strength = (constant_output(sr[1], sr[2], False) if sr is not None and sr[0] == "node"
+                        else None)
+            if strength is None:
+                src = sr[1] if sr is not None and sr[0] == "value" else ies_node.inputs["Strength"]
+                if sr is not None and sr[0] == "node":
+                    warnings.add(f"Light '{light.name}': {sr[1].bl_label} into the IES Strength not "
+                                 "supported (using the socket value)", key=("light-nodes", light.name))
+                strength = socket_value(src.default_value, False)
+            profile = _ies_profile(ies_node, light, warnings)
+            vals.append(float(strength) if profile is not None else 1.0 * float(strength))
+            continue
         const = constant_output(r[1], r[2], want_color) if r is not None and r[0] == "node" else None
         if const is not None:
             vals.append(const)
@@ -85,7 +153,13 @@ def _node_multiplier(light, warnings):
         else:
             src = r[1] if r is not None else sock
             vals.append(socket_value(src.default_value, want_color))
-    return np.array(vals[0], dtype=np.float64) * float(vals[1])
+    mult = np.array(vals[0], dtype=np.float64) * float(vals[1])
+    if profile is not None and light.type == "SUN":
+        if True:
+            warnings.add(f"Light '{light.name}': IES profile on a sun not supported (ignored)",
+                         key=("light-ies", light.name))
+            profile = None
+    return mult, profile
 
 
 def _clamp32(values):
@@ -110,37 +184,21 @@ def _emission32(values, warnings, name):
     return v
 
 
-def linking_warnings(obj, name, warnings, kind="Light"):
-    """Cycles' light and shadow linking (Object > Shading > Light Linking, Blender 4.0+) of an
-    emitter: not supported by the core, so every object is lit by it and shadows it; said so."""
-    ll = getattr(obj, "light_linking", None)
-    if ll is None:
-        return
-    receivers = getattr(ll, "receiver_collection", None)
-    blockers = getattr(ll, "blocker_collection", None)
-    if receivers is not None:
-        warnings.add(f"{kind} '{name}': light linking (receivers '{receivers.name}') not "
-                     "supported (ignored: it lights every object)", key=("light-linking", name))
-    if blockers is not None:
-        warnings.add(f"{kind} '{name}': shadow linking (blockers '{blockers.name}') not "
-                     "supported (ignored: every object casts its shadow)",
-                     key=("shadow-linking", name))
-
-
 def _skip(warnings, name, reason):
     warnings.add(f"Light '{name}' skipped: {reason}", key=("light-skip", name, reason))
     return None
 
 
-def convert_light(obj, matrix_world, warnings, key=0, name=None):
+def convert_light(obj, matrix_world, warnings, key=0, name=None, links=NO_LINKING):
     """Blender light object + its (instance) world matrix -> LightData, or None if it
-    contributes nothing (zero/negative/non-finite strength, zero area, zero scale)."""
+    contributes nothing (zero/negative/non-finite strength, zero area, zero scale).
+    links: the scene's Linking (export/linking.py), for the light's linking memberships."""
     light = obj.data
     name = name or obj.name
     ltype = light.type
 
-    strength = light_strength(light) * _node_multiplier(light, warnings)
-    linking_warnings(obj, obj.name, warnings)
+    multiplier, profile = _light_nodes(light, warnings)
+    strength = light_strength(light) * multiplier
     if not np.all(np.isfinite(strength)):
         return _skip(warnings, name, "non-finite strength")
     if float(light.energy) < 0.0 or np.any(strength < 0.0):
@@ -156,6 +214,7 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
     direction, len_z = normalize(-z_axis)
 
     ld = LightData(name=name, type=ltype, key=int(key), lightgroup=str(getattr(obj, "lightgroup", "") or ""))
+    ld.light_sets, ld.shadow_sets = links.emitter(_uid(obj))
     ld.position = tuple(position)
     ld.visible_camera = bool(getattr(obj, "visible_camera", True))
     ld.cast_shadow = bool(light.use_shadow) and bool(getattr(obj, "visible_shadow", True))
@@ -172,6 +231,9 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
             intensity = intensity * (4.0 * math.pi * radius * radius if radius > 0.0 else 4.0)
         ld.emission = _emission32(intensity, warnings, name)
         ld.radius = radius
+        if profile is not None:
+            ld.ies = profile
+            ld.ies_x, ld.ies_y, ld.ies_z = tuple(x_axis), tuple(y_axis), tuple(z_axis)
         ld.soft_falloff = bool(getattr(light, "use_soft_falloff", True))
         if direction is None:
             direction = np.array([0.0, 0.0, -1.0])
@@ -218,6 +280,9 @@ def convert_light(obj, matrix_world, warnings, key=0, name=None):
         ld.direction = tuple(direction)
         ld.axis_u = tuple(x_axis * (0.5 * size_u))
         ld.axis_v = tuple(y_axis * (0.5 * size_v))
+        if profile is not None:
+            ld.ies = profile
+            ld.ies_x, ld.ies_y, ld.ies_z = tuple(x_axis), tuple(y_axis), tuple(z_axis)
         return ld
 
     if ltype == "SUN":
@@ -249,7 +314,7 @@ _S_OK, _S_NONFINITE, _S_NEGATIVE, _S_ZERO = range(4)
 _LIGHT_FIELDS = ("name", "type", "position", "direction", "axis_u", "axis_v", "emission",
                  "radius", "soft_falloff", "spot_half_angle", "spot_blend", "spot_square",
                  "sun_half_angle", "spread", "visible_camera", "cast_shadow", "diffuse_factor",
-                 "specular_factor", "key", "lightgroup")
+                 "specular_factor", "key", "lightgroup", "light_sets", "shadow_sets")
 
 
 class _LightSource:
@@ -257,7 +322,7 @@ class _LightSource:
     reads that does not depend on the instance matrix. The arithmetic on them happens in
     LightBatch.convert(), vectorised over all sources."""
 
-    def __init__(self, obj, warnings):
+    def __init__(self, obj, warnings, links=NO_LINKING):
         light = obj.data
         self.ltype = light.type
         self.code = _TYPE_CODES.get(self.ltype, _T_OTHER)
@@ -266,8 +331,9 @@ class _LightSource:
         self.temperature = rgb(light.temperature_color) if light.use_temperature else (1.0,) * 3
         self.energy = float(light.energy)
         self.exposure_scale = 2.0 ** float(light.exposure)  # Python pow, as light_strength()
-        self.multiplier = tuple(float(v) for v in _node_multiplier(light, warnings))
-        linking_warnings(obj, obj.name, warnings)
+        multiplier, self.ies = _light_nodes(light, warnings)
+        self.multiplier = tuple(float(v) for v in multiplier)
+        self.light_sets, self.shadow_sets = links.emitter(_uid(obj))
         self.visible_camera = bool(getattr(obj, "visible_camera", True))
         self.lightgroup = str(getattr(obj, "lightgroup", "") or "")
         self.cast_shadow = bool(light.use_shadow) and bool(getattr(obj, "visible_shadow", True))
@@ -327,7 +393,8 @@ def _source_emission(code, strength, energy, normalized, point_factor):
 class LightBatch:
     """Light instances gathered during the depsgraph walk, converted together by convert()."""
 
-    def __init__(self):
+    def __init__(self, links=NO_LINKING):
+        self.links = links     # the scene's light and shadow linking (export/linking.py)
         self._source_index = {}
         self.sources = []      # _LightSource per (datablock, visibility flags)
         self.source = []       # per instance: index into sources
@@ -349,7 +416,7 @@ class LightBatch:
         s = self._source_index.get(skey)
         if s is None:
             s = self._source_index[skey] = len(self.sources)
-            self.sources.append(_LightSource(obj, warnings))
+            self.sources.append(_LightSource(obj, warnings, self.links))
         self.source.append(s)
         self.matrices.append(np.array(matrix_world, dtype=np.float64))
         self.keys.append(key_parts)
@@ -505,9 +572,18 @@ class LightBatch:
             per_source("radius"), per_source("soft_falloff"), per_source("spot_half_angle"),
             per_source("spot_blend"), per_source("spot_square"), per_source("sun_half_angle"),
             per_source("spread"), per_source("visible_camera"), per_source("cast_shadow"), per_source("diffuse_factor"),
-            per_source("specular_factor"), keys, per_source("lightgroup"))
-        return [LightData(*values) for values in zip(*columns)]
+            per_source("specular_factor"), keys, per_source("lightgroup"), per_source("light_sets"),
+            per_source("shadow_sets"))
+        out = [LightData(*values) for values in zip(*columns)]
+        profiles = per_source("ies")
+        for k, prof in enumerate(profiles):
+            if prof is not None and out[k].type in ("POINT", "SPOT", "RECT", "DISK"):
+                i = rl[k]
+                out[k].ies = prof
+                out[k].ies_x, out[k].ies_y, out[k].ies_z = (tuple(float(x) for x in m[i, :3, c])
+                                                           for c in range(3))
+        return out
 
 
-# The positional LightData(*values) above relies on this order.
-assert tuple(f.name for f in dataclasses.fields(LightData)) == _LIGHT_FIELDS
+# The positional LightData(*values) above relies on this order (the IES fields follow, set after).
+assert tuple(f.name for f in dataclasses.fields(LightData))[:len(_LIGHT_FIELDS)] == _LIGHT_FIELDS

@@ -165,39 +165,129 @@ def test_shadow_terminator_offsets_are_exported(scene):
         "offset is)")
 
 
+ALL_SETS = (1 << 64) - 1
+
+
+def _linked(coll, *members):
+    """Put (object, "INCLUDE" | "EXCLUDE") members into a linking collection."""
+    for ob, _ in members:
+        coll.objects.link(ob)
+    for (ob, state), entry in zip(members, coll.collection_objects):
+        entry.light_linking.link_state = state
+    return coll
+
+
 @pytest.mark.parametrize("per_light", [False, True])
-def test_light_and_shadow_linking_are_warned(scene, per_light):
+def test_light_and_shadow_linking_become_sets_and_memberships(scene, per_light):
+    """Blender's rule (depsgraph_light_linking.cc): objects listed in linking collections get a
+    set id per distinct (include, exclude) pair; an emitter's membership has the bits of the sets
+    that include its collection, or all but the excluding ones when none includes it."""
     from restir_addon.export.data import SceneData
     from restir_addon.export.depsgraph import collect_objects
     add_camera()
-    lamp = add_light("POINT", name="Key")
-    receivers = bpy.data.collections.new("Lit")
-    blockers = bpy.data.collections.new("Blockers")
-    lamp.light_linking.receiver_collection = receivers
-    lamp.light_linking.blocker_collection = blockers
+    a = add_cube("A", location=(-3, 0, 0))
+    b = add_cube("B", location=(0, 0, 0))
+    c = add_cube("C", location=(3, 0, 0))
+    for ob in (a, b, c):
+        ob.data.materials.append(diffuse_material())
+    only_a = add_light("POINT", name="OnlyA")
+    only_a.light_linking.receiver_collection = _linked(bpy.data.collections.new("R1"), (a, "INCLUDE"))
+    not_b = add_light("POINT", name="NotB", location=(0, 0, 5))
+    not_b.light_linking.receiver_collection = _linked(bpy.data.collections.new("R2"), (b, "EXCLUDE"))
+    shadowless = add_light("SPOT", name="NoShadowFromC", location=(0, 2, 5))
+    shadowless.light_linking.blocker_collection = _linked(bpy.data.collections.new("B1"),
+                                                          (c, "EXCLUDE"))
+    plain = add_light("SUN", name="Plain")
     sd = SceneData(width=8, height=8)
     collect_objects(bpy.context.evaluated_depsgraph_get(), sd, per_light=per_light)
-    assert len(sd.lights) == 1  # still rendered, lighting everything
-    assert _only(sd.warnings, "light linking") == (
-        "Light 'Key': light linking (receivers 'Lit') not supported (ignored: it lights every "
-        "object)")
-    assert _only(sd.warnings, "shadow linking") == (
-        "Light 'Key': shadow linking (blockers 'Blockers') not supported (ignored: every object "
-        "casts its shadow)")
+    assert not [w for w in sd.warnings if "linking" in w]
+    inst = {i.name: i for i in sd.instances}
+    lights = {ld.name: ld for ld in sd.lights}
+    ra, rb, rc = (inst[n].receiver_set for n in "ABC")
+    assert ra > 0 and rb > 0 and ra != rb and rc == 0  # C is in no receiver collection
+
+    def lit(light, receiver_set):
+        return bool((lights[light].light_sets >> receiver_set) & 1)
+
+    assert (lit("OnlyA", ra), lit("OnlyA", rb), lit("OnlyA", rc)) == (True, False, False)
+    assert (lit("NotB", ra), lit("NotB", rb), lit("NotB", rc)) == (True, False, True)
+    assert all(lit("Plain", s) and lit("NoShadowFromC", s) for s in (ra, rb, rc))
+    bc = inst["C"].blocker_set
+    assert bc > 0 and inst["A"].blocker_set == inst["B"].blocker_set == 0
+    assert not (lights["NoShadowFromC"].shadow_sets >> bc) & 1
+    assert lights["NoShadowFromC"].shadow_sets & 1  # every other object still shadows it
+    for name in ("OnlyA", "NotB", "Plain"):
+        assert lights[name].shadow_sets == ALL_SETS
+    for i in inst.values():  # no emission linking on the cubes
+        assert i.light_sets == ALL_SETS and i.shadow_sets == ALL_SETS
 
 
-def test_linking_on_an_emissive_mesh_is_warned_and_not_on_others(scene):
+def test_linking_of_emissive_meshes_nested_collections_and_instances(scene):
+    """An emissive mesh's linking goes to its instance; objects of a child collection take the
+    state of the child's entry; an instanced object takes its instancer's set."""
     add_camera()
     glow = add_cube("Glow")
     glow.data.materials.append(_node_material("Glow", _emission))
-    plain = add_cube("Plain", location=(3, 0, 0))
-    plain.data.materials.append(diffuse_material())
-    coll = bpy.data.collections.new("Lit")
-    for ob in (glow, plain):
-        ob.light_linking.receiver_collection = coll
-    warnings = list(export().warnings)
-    assert warnings == ["Object 'Glow': light linking (receivers 'Lit') not supported (ignored: "
-                        "it lights every object)"]
+    lit = add_cube("Lit", location=(3, 0, 0))
+    lit.data.materials.append(diffuse_material())
+    dark = add_cube("Dark", location=(-3, 0, 0))
+    dark.data.materials.append(diffuse_material())
+    outer = bpy.data.collections.new("Outer")
+    inner = bpy.data.collections.new("Inner")
+    inner.objects.link(lit)
+    outer.children.link(inner)
+    outer.collection_children[0].light_linking.link_state = "INCLUDE"
+    glow.light_linking.receiver_collection = outer
+    # A collection instance of Dark, through an empty that is itself linked (included).
+    src = bpy.data.collections.new("Src")
+    src.objects.link(dark)
+    empty = bpy.data.objects.new("Instancer", None)
+    empty.instance_type = "COLLECTION"
+    empty.instance_collection = src
+    empty.location = (0, 4, 0)
+    bpy.context.scene.collection.objects.link(empty)
+    outer.objects.link(empty)
+    sd = export()
+    inst = {i.name: i for i in sd.instances}
+    g = inst["Glow"]
+    assert g.light_sets != ALL_SETS and g.shadow_sets == ALL_SETS
+    assert (g.light_sets >> inst["Lit"].receiver_set) & 1
+    assert not (g.light_sets >> inst["Dark"].receiver_set) & 1  # the original Dark: not listed
+    assert inst["Dark"].receiver_set == 0
+    assert inst["Instancer/Dark"].receiver_set == inst["Lit"].receiver_set != 0
+    assert not [w for w in sd.warnings if "linking" in w]
+
+
+def test_linking_past_blenders_limit_is_warned(scene):
+    add_camera()
+    cubes = []
+    for i in range(66):
+        ob = add_cube(f"C{i}", location=(i * 3, 0, 0))
+        ob.data.materials.append(diffuse_material())
+        cubes.append(ob)
+    for i in range(65):  # 65 receiver collections: one more than the 64 bits
+        lamp = add_light("POINT", name=f"L{i}", location=(i * 3, 0, 5))
+        lamp.light_linking.receiver_collection = _linked(bpy.data.collections.new(f"R{i}"),
+                                                         (cubes[i], "INCLUDE"))
+    sd = export()
+    assert _only(sd.warnings, "linking") == (
+        "More than 64 light linking collections or 63 sets: the rest are ignored, as in Blender")
+
+
+@pytest.mark.parametrize("per_light", [False, True])
+def test_portal_is_not_a_light(scene, per_light):
+    from restir_addon.export.data import SceneData
+    from restir_addon.export.depsgraph import collect_objects
+    add_camera()
+    portal = add_light("AREA", name="Window")
+    portal.data.cycles.is_portal = True
+    add_light("POINT", name="Lamp")
+    sd = SceneData(width=8, height=8)
+    collect_objects(bpy.context.evaluated_depsgraph_get(), sd, per_light=per_light)
+    assert [ld.name for ld in sd.lights] == ["Lamp"]
+    assert _only(sd.warnings, "portal") == (
+        "Light 'Window': portal not used (world light is sampled without it; the portal itself "
+        "emits nothing)")
 
 
 def test_no_warning_for_plain_scenes(scene):

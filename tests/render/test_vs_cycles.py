@@ -50,6 +50,10 @@ KNOWN_MISMATCH = {
     # (test_film_transparent_is_the_sum_of_its_lights). The independent streams' noise hid the
     # difference at 32 spp; the Sobol-Burley sampler resolves it (image mean z 5.2).
     "film_transparent": "Cycles is not additive on this scene; each light alone matches",
+    # The image mean matches (0.4 %) and so does the lobe, but near the profile's h = 0/360
+    # degree seam Cycles is up to 5-7 % off the cubic lookup it is documented to use
+    # (scene/ies.h); the symmetric profiles of light_ies match.
+    "light_ies_asymmetric": "Cycles' IES lookup differs near h = 0/360 on an asymmetric profile",
 }
 
 # Hard gate by default (since 2026-12-13 08:40 every scene passes). Both engines are
@@ -125,7 +129,11 @@ def _cycles_stack(cache, name, spp):
 # mat_glossy and mat_diffuse_rough that a lobe-only Glossy (no diffuse part to sample) and the
 # view-dependent Oren-Nayar lobe survive resampling, reuse and decoupled shading; tex_emission that
 # light samples of textured emitters carry the texture at their point through every pass;
-# light_area_spread that a spread light's receiver-dependent sample window survives reuse.
+# light_area_spread that a spread light's receiver-dependent sample window survives reuse;
+# light_linking and shadow_linking that every pass (candidates, reuse at neighbours and in the
+# previous frame, shading) weighs a light by the surface's receiver set and traces its shadow
+# rays through the objects that cast no shadow from it; light_ies that IES profiles shape every
+# light sample and BSDF hit in every pass.
 RESTIR_FRAMES = 16
 RESTIR_UNBIASED = {
     "render_mode": "RESTIR", "resampling_mode": "TEMPORAL_SPATIAL", "frames": RESTIR_FRAMES,
@@ -135,7 +143,8 @@ RESTIR_UNBIASED = {
 }
 RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure", "tex_surfaces",
                "tex_clip_extend", "world_env_map", "mat_glossy", "mat_diffuse_rough",
-               "mat_diffuse_glossy", "tex_emission", "light_area_spread"]
+               "mat_diffuse_glossy", "tex_emission", "light_area_spread", "light_linking",
+               "shadow_linking", "analytic_rect_linked", "light_ies"]
 
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).

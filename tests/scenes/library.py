@@ -783,6 +783,30 @@ def analytic_rect():
     return sc
 
 
+@scene("analytic_rect_linked", spp=16, tags=("analytic", "linking"), expected=_expected_from(_exp_rect))
+def analytic_rect_linked():
+    """A large rectangle light (3 x 2 m, P=120 W, height 2) over the white plane, seen through a
+    slab between it and the plane that is excluded from its blockers (shadow linking), plus a
+    point light linked to light the slab only (light linking): the plane's image is the bare
+    rectangle's closed form. The light is large so that its BSDF samples carry much of the MIS
+    weight, which a renderer would lose at the slab (the camera at height 1 sees under the slab)."""
+    sc = _analytic_base()
+    light = add_light("AREA", name="Light", energy=120.0, location=(0.2, 0.1, ANALYTIC_HEIGHT),
+                      shape="RECTANGLE", size=3.0, size_y=2.0)
+    slab = add_plane("Slab", size=(8.0, 8.0), location=(0.0, 0.0, 1.5),
+                     material=mat_diffuse("SlabMat", (0.5, 0.5, 0.5)))
+    blockers = bpy.data.collections.new("LightBlockers")
+    blockers.objects.link(slab)
+    blockers.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    light.light_linking.blocker_collection = blockers
+    other = add_light("POINT", name="SlabOnly", energy=400.0, location=(0.5, -0.3, 1.2),
+                      shadow_soft_size=0.1)
+    receivers = bpy.data.collections.new("SlabOnlyReceivers")
+    receivers.objects.link(slab)
+    other.light_linking.receiver_collection = receivers
+    return sc
+
+
 @scene("analytic_ellipse", spp=16, tags=("analytic",), expected=_expected_from(_exp_ellipse))
 def analytic_ellipse():
     """Ellipse area light 1.6 x 0.6 m, P=60 W, at height 2 facing down (numerical integral)."""

@@ -19,7 +19,8 @@ import math
 
 import bpy
 
-from .common import (add_box, add_light, add_sphere, look_at_matrix, mat_diffuse, new_scene,
+from .common import (add_box, add_light, add_plane, add_sphere, look_at_matrix, mat_diffuse,
+                     mat_emission, new_scene,
                      standard_stage)
 from .library import scene
 
@@ -95,4 +96,153 @@ def mat_holdout():
     add_sphere("HoldoutBall", radius=0.25, location=(-0.1, -0.6, 0.6),
                material=mat_diffuse("HoldoutBallMat", (0.8, 0.2, 0.2))).is_holdout = True
     add_light("AREA", energy=60.0, location=(0.3, 0.5, 2.0), shape="SQUARE", size=0.8)
+    return sc
+
+
+def _link_collection(name, members):
+    """A collection holding `members` (object, "INCLUDE" | "EXCLUDE"), for light linking. It is
+    not linked into the scene: linking reads it, rendering does not."""
+    coll = bpy.data.collections.new(name)
+    for ob, _ in members:
+        coll.objects.link(ob)
+    for (ob, state), entry in zip(members, coll.collection_objects):
+        entry.light_linking.link_state = state
+    return coll
+
+
+@scene("light_linking", spp=32, tags=("light", "linking"))
+def light_linking():
+    """Light linking: an area light that lights only the ball (included), a point light that
+    lights everything but the box (excluded), and an emissive panel that lights only the box and
+    the ground (a nested collection, included through its parent's entry)."""
+    sc = new_scene()
+    objs = standard_stage(sc)
+    key = add_light("AREA", name="Key", energy=90.0, location=(0.3, 0.5, 2.0), shape="SQUARE",
+                    size=0.8)
+    key.light_linking.receiver_collection = _link_collection("KeyReceivers",
+                                                             [(objs["ball"], "INCLUDE")])
+    fill = add_light("POINT", name="Fill", energy=60.0, location=(-1.4, -0.8, 1.6),
+                     shadow_soft_size=0.15)
+    fill.light_linking.receiver_collection = _link_collection("FillReceivers",
+                                                              [(objs["box"], "EXCLUDE")])
+    panel = add_plane("Panel", size=(0.6, 0.4), location=(1.2, 1.0, 1.3),
+                      rotation=(math.radians(-120), 0, math.radians(20)),
+                      material=mat_emission("PanelEmission", (1.0, 0.8, 0.5), 8.0))
+    outer = bpy.data.collections.new("PanelReceivers")
+    inner = bpy.data.collections.new("PanelInner")
+    inner.objects.link(objs["box"])
+    inner.objects.link(objs["ground"])
+    outer.children.link(inner)
+    outer.collection_children[0].light_linking.link_state = "INCLUDE"
+    panel.light_linking.receiver_collection = outer
+    return sc
+
+
+@scene("shadow_linking", spp=32, tags=("light", "linking", "shadow"))
+def shadow_linking():
+    """Shadow linking: the box casts no shadow from the area light (excluded blocker), only the
+    ball shadows the spot light (the one included blocker), and the point light keeps every
+    shadow (no blocker collection)."""
+    sc = new_scene()
+    objs = standard_stage(sc)
+    # A large, near light: BSDF samples towards it are as likely as light samples, so a renderer
+    # that stopped its BSDF rays at the unlinked box (and kept their MIS weight) would be dark.
+    area = add_light("AREA", name="Key", energy=200.0, location=(-1.3, 1.5, 2.0), shape="SQUARE",
+                     size=2.0, rotation=(math.radians(35), math.radians(-30), 0))
+    area.light_linking.blocker_collection = _link_collection("KeyBlockers",
+                                                             [(objs["box"], "EXCLUDE")])
+    spot = add_light("SPOT", name="Spot", energy=120.0, location=(0.9, -1.6, 2.2),
+                     rotation=(math.radians(35), 0, math.radians(20)), spot_size=math.radians(70),
+                     shadow_soft_size=0.1)
+    spot.light_linking.blocker_collection = _link_collection("SpotBlockers",
+                                                             [(objs["ball"], "INCLUDE")])
+    add_light("POINT", name="Fill", energy=25.0, location=(1.6, 1.4, 1.5), shadow_soft_size=0.2)
+    return sc
+
+
+@scene("light_world_portal", spp=32, tags=("light", "world", "portal"))
+def light_world_portal():
+    """A world colour seen through an area-light portal over the stage: Cycles samples the world
+    through the portal, and the portal (Power 500 W, had it emitted) adds no light of its own."""
+    sc = new_scene(world_color=(0.5, 0.6, 0.8), world_strength=1.0)
+    standard_stage(sc)
+    portal = add_light("AREA", name="Portal", energy=500.0, location=(0.0, 0.4, 2.2),
+                       shape="RECTANGLE", size=2.0, size_y=1.5)
+    portal.data.cycles.is_portal = True
+    return sc
+
+
+def _ies_text(name, v_angles, h_angles, candela):
+    """An LM-63 (type C) profile as a Text datablock; candela(h, v) in degrees (one value at the
+    pole v = 0, as a real luminaire has: the area light reads the profile there)."""
+    lines = ["IESNA:LM-63-2002", f"[TEST] {name}", "TILT=NONE",
+             f"1 1000 1.0 {len(v_angles)} {len(h_angles)} 1 2 0.1 0.1 0.0",
+             "1.0 1.0 40"]
+    lines.append(" ".join(f"{a:g}" for a in v_angles))
+    lines.append(" ".join(f"{a:g}" for a in h_angles))
+    for h in h_angles:
+        lines.append(" ".join(f"{candela(h, v):.3f}" for v in v_angles))
+    t = bpy.data.texts.new(name)
+    t.write("\n".join(lines) + "\n")
+    return t
+
+
+def _ies_light(ob, text, strength=1.0):
+    """Light node tree: IES Texture (internal text) Fac -> Emission Strength."""
+    ld = ob.data
+    ld.use_nodes = True
+    nt = ld.node_tree
+    em = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeEmission")
+    ies = nt.nodes.new("ShaderNodeTexIES")
+    ies.mode = "INTERNAL"
+    ies.ies = text
+    ies.inputs["Strength"].default_value = strength
+    nt.links.new(ies.outputs["Fac"], em.inputs["Strength"])
+    return ob
+
+
+def _ies_quadrant():
+    """A one-quadrant type C profile (mirrored to four), a beam at 25 degrees from the nadir."""
+    return _ies_text("quadrant.ies", [0, 10, 20, 30, 40, 50, 60, 70, 80, 90], [0, 30, 60, 90],
+                     lambda h, v: 800.0 * math.exp(-((v - 25.0) / 18.0) ** 2)
+                     * (1.0 + h / 90.0 * math.sin(math.radians(v))))
+
+
+@scene("light_ies", spp=32, tags=("light", "ies"))
+def light_ies():
+    """IES profiles as real luminaires have them: a tilted point light and a spot with a
+    one-quadrant profile (mirrored four ways), and an area light with a rotationally symmetric
+    one (a single horizontal angle; Cycles reads an area light's profile towards the receiver)."""
+    sc = new_scene()
+    standard_stage(sc)
+    quad = _ies_quadrant()
+    round_ = _ies_text("round.ies", [0, 15, 30, 45, 60, 75, 90, 120, 150, 180], [0],
+                       lambda h, v: 600.0 * max(0.03, math.cos(math.radians(v))) ** 1.5)
+    point = add_light("POINT", name="IESPoint", energy=12.0, location=(-0.4, 0.2, 2.2),
+                      rotation=(math.radians(20), 0.0, math.radians(30)), shadow_soft_size=0.1)
+    _ies_light(point, quad)
+    spot = add_light("SPOT", name="IESSpot", energy=10.0, location=(1.2, -0.8, 2.0),
+                     rotation=(math.radians(25), 0.0, math.radians(-40)), spot_size=math.radians(80),
+                     shadow_soft_size=0.05)
+    _ies_light(spot, quad, strength=1.5)
+    area = add_light("AREA", name="IESArea", energy=15.0, location=(0.8, 1.5, 1.8), shape="SQUARE",
+                     size=0.5, rotation=(math.radians(-30), 0.0, 0.0))
+    _ies_light(area, round_)
+    return sc
+
+
+@scene("light_ies_asymmetric", spp=32, tags=("light", "ies"))
+def light_ies_asymmetric():
+    """A point light with an asymmetric full-circle profile: a lobe at h = 60 degrees that is
+    still strong across the h = 0/360 seam, dark above the horizon."""
+    sc = new_scene()
+    standard_stage(sc)
+    full = _ies_text("full.ies", [0, 15, 30, 45, 60, 75, 90, 105, 120, 150, 180],
+                     [0, 45, 90, 135, 180, 225, 270, 315, 360],
+                     lambda h, v: (300.0 + 500.0 * math.cos(math.radians(h - 60)) ** 2
+                                   * math.sin(math.radians(v)))
+                     * max(0.05, math.cos(math.radians(min(v, 100.0))) * 0.9 + 0.1))
+    point = add_light("POINT", name="IESPoint", energy=12.0, location=(-0.4, 0.2, 2.2),
+                      rotation=(math.radians(20), 0.0, math.radians(30)), shadow_soft_size=0.1)
+    _ies_light(point, full)
     return sc

@@ -101,9 +101,12 @@ struct PaddedOccludedArgs {
     }
 };
 
-// Rays of the query running on this thread, indexed by RTCRay::id.
+// Rays of the query running on this thread, indexed by RTCRay::id, and the scene's blocker sets
+// (shadow linking) per instance.
 thread_local const Ray* t_filter_rays = nullptr;
 thread_local uint32_t t_filter_count = 0;
+thread_local const uint8_t* t_filter_blocker = nullptr;
+thread_local uint32_t t_filter_blocker_count = 0;
 
 void skip_filter(const RTCFilterFunctionNArguments* args) {
     const Ray* rays = t_filter_rays;
@@ -119,18 +122,28 @@ void skip_filter(const RTCFilterFunctionNArguments* args) {
         const unsigned prim = RTCHitN_primID(hit, args->N, i);
         for (int k = 0; k < 2; ++k)
             if (r.skip_instance[k] == inst && r.skip_prim[k] == prim) args->valid[i] = 0;
+        // Shadow linking, as Cycles' intersection_skip_shadow_link: an object of blocker set b
+        // is passed when bit b of the light's shadow sets is off.
+        if (r.shadow_sets != ~uint64_t(0)) {
+            const uint32_t b = inst < t_filter_blocker_count ? t_filter_blocker[inst] : 0u;
+            if (((r.shadow_sets >> b) & 1u) == 0) args->valid[i] = 0;
+        }
     }
 }
 
 // Installs the thread's filter rays for the lifetime of one query.
 struct FilterScope {
-    FilterScope(const Ray* rays, uint32_t count) {
+    FilterScope(const Ray* rays, uint32_t count, const std::vector<uint8_t>& blocker) {
         t_filter_rays = rays;
         t_filter_count = count;
+        t_filter_blocker = blocker.data();
+        t_filter_blocker_count = uint32_t(blocker.size());
     }
     ~FilterScope() {
         t_filter_rays = nullptr;
         t_filter_count = 0;
+        t_filter_blocker = nullptr;
+        t_filter_blocker_count = 0;
     }
 };
 
@@ -294,6 +307,7 @@ struct EmbreeScene::Impl {
     std::vector<std::shared_ptr<const MeshAccel>> blas;  // the meshes' own, shared with them
     ShapeSource shapes;
     bool has_lights = false;
+    std::vector<uint8_t> blocker_set;  // per instance index (InstanceInput::blocker_set)
     ~Impl() {
         if (top) rtcReleaseScene(top);
         if (light_scene) rtcReleaseScene(light_scene);
@@ -314,6 +328,12 @@ EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const Shap
     rtcSetSceneFlags(m_impl->top, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
     watch_cancel(m_impl->top, cancel);
     m_impl->blas.reserve(instances.size());
+    bool any_blocker_set = false;
+    for (const InstanceInput& inst : instances) any_blocker_set |= inst.blocker_set != 0;
+    if (any_blocker_set) {
+        m_impl->blocker_set.resize(instances.size());
+        for (size_t ii = 0; ii < instances.size(); ++ii) m_impl->blocker_set[ii] = instances[ii].blocker_set;
+    }
     for (size_t ii = 0; ii < instances.size(); ++ii) {
         const InstanceInput& inst = instances[ii];
         if (!inst.blas) continue;
@@ -438,7 +458,7 @@ bool EmbreeScene::intersect(const Ray& ray, Hit& hit) const {
     if (ray.has_skip()) {
         PaddedIntersectArgs args;
         args.a.filter = skip_filter;
-        FilterScope scope(&ray, 1);
+        FilterScope scope(&ray, 1, m_impl->blocker_set);
         rtcIntersect1(m_impl->top, &p.rh, &args.a);
     } else {
         rtcIntersect1(m_impl->top, &p.rh, nullptr);
@@ -469,7 +489,7 @@ void EmbreeScene::intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* h
         // Primary rays of one pixel row are coherent; spawned rays (which skip their origin) are not.
         args.a.flags = skip ? RTC_RAY_QUERY_FLAG_INCOHERENT : RTC_RAY_QUERY_FLAG_COHERENT;
         if (skip) args.a.filter = skip_filter;
-        FilterScope scope(rays, count);
+        FilterScope scope(rays, count, m_impl->blocker_set);
         rtcIntersect8(valid, m_impl->top, &p.rh, &args.a);
     }
     for (uint32_t i = 0; i < count; ++i) {
@@ -508,7 +528,7 @@ bool EmbreeScene::occluded(const Ray& ray) const {
     if (ray.has_skip()) {
         PaddedOccludedArgs args;
         args.a.filter = skip_filter;
-        FilterScope scope(&ray, 1);
+        FilterScope scope(&ray, 1, m_impl->blocker_set);
         rtcOccluded1(m_impl->top, &p.r, &args.a);
     } else {
         rtcOccluded1(m_impl->top, &p.r, nullptr);
@@ -526,7 +546,7 @@ void EmbreeScene::occluded8(const Ray* rays, uint32_t count, bool* occluded_out)
         if (any_skip(rays, count, valid)) {
             PaddedOccludedArgs args;
             args.a.filter = skip_filter;
-            FilterScope scope(rays, count);
+            FilterScope scope(rays, count, m_impl->blocker_set);
             rtcOccluded8(valid, m_impl->top, &R, &args.a);
         } else {
             rtcOccluded8(valid, m_impl->top, &R, nullptr);

@@ -57,6 +57,9 @@ struct BuildCancelled : std::runtime_error {
 struct InstanceInput {
     std::shared_ptr<const MeshAccel> blas;
     Transform world_from_object;
+    // Shadow linking: the instance's blocker set (0-63, 0 = listed in no blocker collection). A
+    // shadow ray passes it when the ray's Ray::shadow_sets has bit blocker_set off.
+    uint8_t blocker_set = 0;
 };
 
 // Analytic light shapes as user primitives: prim i has id ids[i] (what intersect_lights returns);

@@ -118,6 +118,11 @@ NB_MODULE(_restir_native, m) {
         .RESTIR_VEC3_PROP(LightDesc, direction)
         .RESTIR_VEC3_PROP(LightDesc, axis_u)
         .RESTIR_VEC3_PROP(LightDesc, axis_v)
+        .def_rw("ies_profile", &LightDesc::ies_profile,
+                "POINT/SPOT: index of a Scene.add_ies profile shaping the light by direction, -1 = none")
+        .RESTIR_VEC3_PROP(LightDesc, ies_x)
+        .RESTIR_VEC3_PROP(LightDesc, ies_y)
+        .RESTIR_VEC3_PROP(LightDesc, ies_z)
         .RESTIR_VEC3_PROP(LightDesc, emission)
         .def_rw("radius", &LightDesc::radius)
         .def_rw("soft_falloff", &LightDesc::soft_falloff)
@@ -131,7 +136,11 @@ NB_MODULE(_restir_native, m) {
         .def_rw("diffuse_factor", &LightDesc::diffuse_factor)
         .def_rw("specular_factor", &LightDesc::specular_factor)
         .def_rw("key", &LightDesc::key)
-        .def_rw("group", &LightDesc::group, "light group index (view layer's lightgroups), -1 = none");
+        .def_rw("group", &LightDesc::group, "light group index (view layer's lightgroups), -1 = none")
+        .def_rw("light_sets", &LightDesc::light_sets,
+                "light linking: bit s on = lights surfaces of receiver set s (all bits: every surface)")
+        .def_rw("shadow_sets", &LightDesc::shadow_sets,
+                "shadow linking: bit b on = objects of blocker set b shadow it (all bits: every object)");
 
     nb::class_<Camera>(m, "Camera")
         .def(nb::init<>())
@@ -206,10 +215,17 @@ NB_MODULE(_restir_native, m) {
         .def(
             "add_instance",
             [](PyScene& s, uint32_t mesh, const Float44& world_from_object, const IntN& material_ids, int64_t key,
-               float terminator_offset, int32_t group) {
+               float terminator_offset, int32_t group, uint32_t receiver_set, uint32_t blocker_set, uint64_t light_sets,
+               uint64_t shadow_sets) {
                 Instance inst;
                 inst.mesh = mesh;
                 inst.group = group < 0 ? -1 : group;
+                if (receiver_set > 63 || blocker_set > 63)
+                    throw std::invalid_argument("add_instance: receiver_set and blocker_set are 0-63");
+                inst.receiver_set = uint8_t(receiver_set);
+                inst.blocker_set = uint8_t(blocker_set);
+                inst.light_sets = light_sets;
+                inst.shadow_sets = shadow_sets;
                 // Blender's range is [0, 1]; NaN or out of range falls back to its default.
                 inst.terminator_offset =
                     std::isfinite(terminator_offset) ? std::clamp(terminator_offset, 0.f, 1.f) : 0.1f;
@@ -221,9 +237,12 @@ NB_MODULE(_restir_native, m) {
                 return s.scene->add_instance(std::move(inst));
             },
             "mesh_id"_a, "world_from_object"_a.noconvert(), "material_ids"_a.noconvert(), "key"_a = 0,
-            "terminator_offset"_a = 0.1f, "group"_a = -1,
+            "terminator_offset"_a = 0.1f, "group"_a = -1, "receiver_set"_a = 0, "blocker_set"_a = 0,
+            "light_sets"_a = ~uint64_t(0), "shadow_sets"_a = ~uint64_t(0),
             "terminator_offset: Object.shadow_terminator_geometry_offset (shadow rays of smooth triangles); "
-            "group: light group of the object's emission, -1 = none")
+            "group: light group of the object's emission, -1 = none; receiver_set, blocker_set: the object's "
+            "light and shadow linking sets (0-63); light_sets, shadow_sets: its emission's memberships "
+            "(docs/scene-support.md, Light and shadow linking)")
         .def("add_material", [](PyScene& s, const MaterialDesc& m) { return s.scene->add_material(m); })
         .def(
             "add_texture_u8",
@@ -253,6 +272,16 @@ NB_MODULE(_restir_native, m) {
         .def("add_light", [](PyScene& s, const LightDesc& l) { return s.scene->add_light(l); })
         .def("set_world",
              [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_world(from_tuple(c)); })
+        .def(
+            "add_ies",
+            [](PyScene& s, const FloatN& h, const FloatN& v, const FloatN& values) {
+                return s.scene->add_ies(std::vector<float>(h.data(), h.data() + h.shape(0)),
+                                        std::vector<float>(v.data(), v.data() + v.shape(0)),
+                                        std::vector<float>(values.data(), values.data() + values.shape(0)));
+            },
+            "h_angles"_a.noconvert(), "v_angles"_a.noconvert(), "values"_a.noconvert(),
+            "IES profile (radians, increasing; h over [0, 2 pi], values[h * len(v) + v] in Cycles' units, "
+            "restir_addon/export/ies.py); returns the index for Light.ies_profile")
         .def(
             "set_world_group", [](PyScene& s, int32_t g) { s.scene->set_world_group(g < 0 ? -1 : g); }, "group"_a,
             "The world light's light group, -1 = none")

@@ -20,7 +20,13 @@ struct Ray {
     // Triangles (instance index, primitive index) this ray never hits; k_no_prim = unused slot.
     uint32_t skip_instance[2] = {k_no_prim, k_no_prim};
     uint32_t skip_prim[2] = {k_no_prim, k_no_prim};
-    bool has_skip() const { return skip_instance[0] != k_no_prim || skip_instance[1] != k_no_prim; }
+    // Shadow linking: the shadow sets of the light this ray tests (LightDesc::shadow_sets). An
+    // object whose blocker set b has its bit off is passed through; all bits = every object.
+    uint64_t shadow_sets = ~uint64_t(0);
+    // The ray needs the argument filter (a triangle to skip, or objects it passes through).
+    bool has_skip() const {
+        return skip_instance[0] != k_no_prim || skip_instance[1] != k_no_prim || shadow_sets != ~uint64_t(0);
+    }
 };
 
 struct Hit {

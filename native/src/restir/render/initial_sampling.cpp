@@ -117,7 +117,7 @@ void RestirSession::pass_initial(Counters* counters) {
                     continue;
                 }
                 const Bsdf bsdf = gpixel_bsdf(sc, g);
-                const LightSampleContext ctx{g.p, bsdf.normal()};
+                const LightSampleContext ctx{g.p, bsdf.normal(), sc.receiver_bit(g.instance)};
                 Rng rng(m_params.frame.seed, pix, rng_frame(), kPassInitial);
                 ReservoirBuilder b;
                 Target t;

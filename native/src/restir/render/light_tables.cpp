@@ -26,7 +26,7 @@ void RestirSession::ensure_scene_tables() {
         if (!l.enabled) continue;
         if (l.type == LightType::Sun) {
             m_suns.push_back(i);
-            m_brdf_hittable[i] = l.sun_half_angle > 1e-6f;
+            m_brdf_hittable[i] = l.sun_half_angle > 1e-6f && !light_shadow_linked(l);
         } else if (l.type == LightType::World) {
             m_world_light = i;
             m_brdf_hittable[i] = 1;
@@ -36,7 +36,9 @@ void RestirSession::ensure_scene_tables() {
             // A light that casts no shadow is lit through geometry by light sampling, which BSDF
             // rays (stopped by that geometry) cannot match: it leaves the BSDF technique, so the
             // MIS weights of its light samples are 1 everywhere instead of summing below 1.
-            m_brdf_hittable[i] = ((l.type == LightType::Triangle) || light_is_intersectable(l)) && l.cast_shadow;
+            // Shadow linking, likewise: a BSDF ray stops at objects that cast no shadow from it.
+            m_brdf_hittable[i] = ((l.type == LightType::Triangle) || light_is_intersectable(l)) && l.cast_shadow &&
+                                 !light_shadow_linked(l);
         }
     }
     const LocalLightSampling mode = m_params.presampling.local_light_sampling;

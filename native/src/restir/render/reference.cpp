@@ -157,7 +157,7 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         out.rgb = ensure_finite(L);
         return out;
     }
-    const LightSampleContext ctx{sp.p, bsdf.normal()};
+    const LightSampleContext ctx{sp.p, bsdf.normal(), scene.receiver_bit(hit.instance)};
     const DiscreteDistribution& dist = scene.light_distribution();
 
     // ---- Next-event estimation -------------------------------------------------------------
@@ -179,7 +179,8 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
             li = dist.sample(u_sel, u_sel_accept, &pmf);
         }
         const LightDesc& l = scene.light(li);
-        const std::optional<LightSample> sampled = pmf > 0.f ? sample_light(l, ctx, u_light) : std::nullopt;
+        const std::optional<LightSample> sampled =
+            pmf > 0.f && light_reaches(l, ctx) ? sample_light(l, ctx, u_light) : std::nullopt;
         if (sampled) {
             const LightSample& ls = *sampled;
             const BsdfEval e = bsdf.eval(ls.wi);
@@ -197,8 +198,10 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                     if (visible) ps.lit += m;
                 }
                 if (visible) {
-                    const float w =
-                        (ls.delta || !m_params.use_bsdf_sampling) ? 1.f : power_heuristic(light_pdf, e.pdf_sa);
+                    // Shadow-linked lights are light-sampled only (scene/light.h).
+                    const float w = (ls.delta || !m_params.use_bsdf_sampling || light_shadow_linked(l))
+                                        ? 1.f
+                                        : power_heuristic(light_pdf, e.pdf_sa);
                     L += contrib * (w / light_pdf);
                     reflect(e, l, ls.radiance, w / light_pdf);
                     to_group(l.group, contrib * (w / light_pdf));
@@ -226,7 +229,9 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
         const uint32_t ns = scene.accel().intersect_lights_all(lr, k_max_shapes, shapes, ts);
         auto add_light_hit = [&](uint32_t li, Vec3 le, float d) {
             const LightDesc& l = scene.light(li);
-            if (is_black(le)) return;
+            if (is_black(le) || !light_reaches(l, ctx)) return;
+            // A shadow-linked light is left to light sampling, unless that is off.
+            if (light_shadow_linked(l) && m_params.use_light_sampling) return;
             float w = 1.f;
             if (m_params.use_light_sampling) {
                 const float light_pdf = selection_pmf(li) * light_pdf_sa(l, ctx, bs.wi, d);

@@ -101,6 +101,7 @@ SurfacePoint gpixel_surface(const GBufferPixel& g) {
 // channel needs, and error is per channel (docs/rtxdi-notes.md, "The target's scalar").
 inline bool eval_target(const LightDesc& l, const Bsdf& bsdf, const LightSampleContext& ctx, Vec2 uv, Target& t) {
     t.target_pdf = 0.f;
+    if (!light_reaches(l, ctx)) return false;  // light linking: no contribution here
     const std::optional<LightSample> ls = sample_light(l, ctx, uv);
     if (!ls) return false;
     t.ls = *ls;
@@ -153,7 +154,7 @@ class RestirSession::Bridge {
     Bridge(const RestirSession& s, uint64_t& shadow_rays) : m_s(s), m_rays(shadow_rays) {}
 
     static Surface surface(const Scene& sc, const GPixel& g, Bsdf bsdf) {
-        const LightSampleContext ctx{g.p, bsdf.normal()};
+        const LightSampleContext ctx{g.p, bsdf.normal(), sc.receiver_bit(g.instance)};
         return Surface{&sc, &g, bsdf, ctx};
     }
     static Surface surface(const Scene& sc, const GPixel& g) {

@@ -65,7 +65,7 @@ void RestirSession::pass_shading(Counters* counters) {
                 const GPixel& g = m_g[pix];
                 if (!(g.valid && it.r.valid())) continue;
                 const Bsdf bsdf = gpixel_bsdf(sc, g);
-                const LightSampleContext ctx{g.p, bsdf.normal()};
+                const LightSampleContext ctx{g.p, bsdf.normal(), sc.receiver_bit(g.instance)};
                 const LightDesc& l = sc.light(it.r.light);
                 Target t;
                 if (!eval_target(l, bsdf, ctx, it.r.uv, t)) continue;

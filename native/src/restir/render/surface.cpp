@@ -373,6 +373,7 @@ Ray spawn_shadow_ray(const SurfacePoint& sp, const LightSample& ls) {
     // The emissive triangle sampled is not its own occluder.
     r.skip_instance[1] = ls.instance;
     r.skip_prim[1] = ls.prim;
+    r.shadow_sets = ls.shadow_sets;
     return r;
 }
 

@@ -177,6 +177,10 @@ bool finalize_light(LightDesc& l) {
         return false;
     if (is_black(l.emission)) return false;
     l.radius = (is_finite(l.radius) && l.radius > 0.f) ? l.radius : 0.f;
+    // An IES profile only shapes point and spot lights; bad axes drop it (the light stays).
+    if (l.ies && (l.type == LightType::Sun || l.type == LightType::Triangle || l.type == LightType::World ||
+                  !is_finite(l.ies_x) || !is_finite(l.ies_y) || !is_finite(l.ies_z)))
+        l.ies = nullptr;
     switch (l.type) {
         case LightType::Point:
         case LightType::Spot: {
@@ -401,9 +405,26 @@ bool sample_light_into(const LightDesc& l, const LightSampleContext& ctx, Vec2 u
 
 }  // namespace
 
+// The normal an IES profile is read along at a point of a POINT/SPOT light reached along wi: the
+// sphere's normal there for a sphere light (soft falloff off), else the direction away from the
+// receiver (the disk that faces it, or a delta light).
+static Vec3 ies_normal(const LightDesc& l, Vec3 point, Vec3 wi) {
+    if (l.radius > 0.f && !l.soft_falloff) {
+        const Vec3 n = point - l.position;
+        const float len = length(n);
+        if (len > 0.f && is_finite(len)) return n / len;
+    }
+    return -wi;
+}
+
 std::optional<LightSample> sample_light(const LightDesc& l, const LightSampleContext& ctx, Vec2 u) {
     LightSample ls;
     if (!sample_light_into(l, ctx, u, ls)) return std::nullopt;
+    ls.shadow_sets = l.shadow_sets;
+    if (l.ies) {
+        ls.radiance *= ies_factor(l, ies_normal(l, ls.position, ls.wi));
+        if (is_black(ls.radiance)) return std::nullopt;
+    }
     return ls;
 }
 
@@ -466,10 +487,12 @@ Vec3 light_eval(const LightDesc& l, Vec3 origin, Vec3 wi, float dist) {
         case LightType::Spot:
             if (l.radius <= 0.f) return Vec3(0.f);
             // Attenuation from the hit point on the light, as in sample_light().
-            return l.radiance * shape_attenuation(l, -wi);
+            return l.radiance * (shape_attenuation(l, -wi) * ies_factor(l, ies_normal(l, origin + wi * dist, wi)));
         case LightType::Rect:
         case LightType::Disk:
-            return dot(l.direction, wi) < 0.f ? l.radiance * spread_attenuation(l, -dot(l.direction, wi)) : Vec3(0.f);
+            return dot(l.direction, wi) < 0.f
+                       ? l.radiance * (spread_attenuation(l, -dot(l.direction, wi)) * ies_factor(l, -wi))
+                       : Vec3(0.f);
         case LightType::Triangle:
             return l.radiance;
         case LightType::Sun:
@@ -633,58 +656,6 @@ bool light_invert(const LightDesc& l, const LightSampleContext& ctx, Vec3 wi, Ve
             return invert_inside_sphere_dir(ctx, wi, uv);  // the same direction mappings
     }
     return false;
-}
-
-namespace {
-
-bool same_tex_emission(const TriangleEmission* a, const TriangleEmission* b) {
-    if (a == b) return true;
-    if (!a || !b) return false;
-    auto eq2 = [](Vec2 u, Vec2 v) { return u.x == v.x && u.y == v.y; };
-    return a->texture_hash == b->texture_hash && a->ref.extension == b->ref.extension &&
-           a->ref.interpolation == b->ref.interpolation &&
-           std::equal(a->ref.uv_map, a->ref.uv_map + 6, b->ref.uv_map) && eq2(a->uv0, b->uv0) && eq2(a->uv1, b->uv1) &&
-           eq2(a->uv2, b->uv2) && a->scale.x == b->scale.x && a->scale.y == b->scale.y && a->scale.z == b->scale.z;
-}
-
-}  // namespace
-
-bool same_emitter(const LightDesc& a, const LightDesc& b) {
-    auto eq = [](const Vec3& u, const Vec3& v) { return u.x == v.x && u.y == v.y && u.z == v.z; };
-    return a.type == b.type && a.enabled == b.enabled && eq(a.position, b.position) && eq(a.direction, b.direction) &&
-           eq(a.axis_u, b.axis_u) && eq(a.axis_v, b.axis_v) && eq(a.emission, b.emission) && a.radius == b.radius &&
-           a.soft_falloff == b.soft_falloff && a.spot_half_angle == b.spot_half_angle && a.spread == b.spread &&
-           a.spot_blend == b.spot_blend && a.spot_square == b.spot_square && a.sun_half_angle == b.sun_half_angle &&
-           a.cast_shadow == b.cast_shadow && a.diffuse_factor == b.diffuse_factor &&
-           a.specular_factor == b.specular_factor && (a.env ? a.env->hash() : 0) == (b.env ? b.env->hash() : 0) &&
-           (a.env == nullptr) == (b.env == nullptr) && same_tex_emission(a.tex_emission, b.tex_emission);
-}
-
-double light_power(const LightDesc& l, float scene_radius) {
-    if (!l.enabled) return 0.0;
-    constexpr double k_pi_d = 3.14159265358979323846;
-    const double lum = std::max(0.0, double(channel_mean(l.emission)));
-    const double r = std::max(double(scene_radius), 1e-6);
-    switch (l.type) {
-        case LightType::Point:
-            return 4.0 * k_pi_d * lum;
-        case LightType::Spot:
-            return 4.0 * k_pi_d * lum * std::max(0.5 * (1.0 - double(l.cos_spot)), 1e-4);
-        case LightType::Rect:
-        case LightType::Disk:
-            return k_pi_d * double(l.area) * lum;
-        case LightType::Triangle:
-            return 2.0 * k_pi_d * double(l.area) * lum;
-        case LightType::Sun:
-            return lum * k_pi_d * r * r;
-        case LightType::World:
-            // Irradiance of a disk facing a constant sky (k_pi_d L) times the scene's cross-section;
-            // for a map, k_pi_d L becomes a quarter of the radiance integral (the same for a constant map).
-            if (l.env)
-                return std::max(0.0, double(channel_mean(l.emission * l.env->integral()))) * 0.25 * k_pi_d * r * r;
-            return k_pi_d * lum * k_pi_d * r * r;
-    }
-    return 0.0;
 }
 
 }  // namespace restir

@@ -28,6 +28,7 @@
 #include <optional>
 
 #include "restir/core/math.h"
+#include "restir/scene/ies.h"
 #include "restir/scene/texture.h"
 
 namespace restir {
@@ -86,12 +87,26 @@ struct LightDesc {
                             // TRIANGLE: its instance's; WORLD: Scene::set_world_group's
     uint32_t instance = 0;  // TRIANGLE: instance and primitive it came from
     uint32_t prim = 0;
+    // Light and shadow linking (Blender's light_set_membership / shadow_set_membership; all bits
+    // = no linking): the light reaches a surface whose receiver set is s only if bit s of
+    // light_sets is on, and an object of blocker set b shadows it only if bit b of shadow_sets
+    // is on (export/linking.py builds both as Blender's depsgraph does). TRIANGLE: its instance's.
+    uint64_t light_sets = ~uint64_t(0);
+    uint64_t shadow_sets = ~uint64_t(0);
     // WORLD: radiance = emission x env->eval(direction), sampled by the map (environment.h); null
     // for a constant world (cosine-hemisphere sampling). Owned by the Scene, which outlives it.
     const EnvironmentMap* env = nullptr;
     // TRIANGLE with a textured emission: the radiance varies over the triangle, `emission` is
     // its mean (the light's power for selection). Owned by the Scene, null otherwise.
     const TriangleEmission* tex_emission = nullptr;
+    // POINT/SPOT/RECT/DISK: an IES profile (scene/ies.h) that scales the radiance by direction,
+    // or null.
+    // ies_profile is its index in the Scene (Scene::add_ies; -1 = none), resolved by add_light;
+    // ies_x/y/z are the light object's world axes with their scale, so that a world direction d
+    // is (dot(d, ies_x), dot(d, ies_y), dot(d, ies_z)) in the object space the profile is read in.
+    int32_t ies_profile = -1;
+    const IesProfile* ies = nullptr;
+    Vec3 ies_x{1.f, 0.f, 0.f}, ies_y{0.f, 1.f, 0.f}, ies_z{0.f, 0.f, 1.f};
 
     // Derived at commit (finalize_light()).
     float area = 0.f;               // RECT/DISK/TRIANGLE area; POINT/SPOT pi r^2 of the disk
@@ -113,7 +128,28 @@ bool finalize_light(LightDesc& l);
 struct LightSampleContext {
     Vec3 p;  // receiver position
     Vec3 n;  // shading normal; zero vector if none (e.g. camera)
+    // The receiver's light-linking set as a bit (1 << receiver set; set 0 = not linked).
+    uint64_t receiver = 1;
 };
+
+// Light linking: whether the light illuminates the context's receiver at all. Sampling ignores
+// it (a linked-out light is a candidate of zero contribution), the contribution does not.
+inline bool light_reaches(const LightDesc& l, const LightSampleContext& ctx) {
+    return (l.light_sets & ctx.receiver) != 0;
+}
+
+// Shadow linking: the light's shadows are linked, so a BSDF ray that hits an object in front of
+// it may have passed an object that casts no shadow from it. The renderers sample such a light
+// only by light sampling (MIS weight 1), which stays unbiased without tracing on past blockers.
+inline bool light_shadow_linked(const LightDesc& l) { return l.shadow_sets != ~uint64_t(0); }
+
+// The IES factor of a light towards the world direction n (from the light towards the receiver;
+// for a sphere light its surface normal at the point, as Cycles' shader normal); 1 without one.
+// Area lights read it towards the receiver too (measured against Cycles: not a constant).
+inline float ies_factor(const LightDesc& l, Vec3 n) {
+    if (!l.ies) return 1.f;
+    return l.ies->eval(Vec3(dot(n, l.ies_x), dot(n, l.ies_y), dot(n, l.ies_z)));
+}
 
 struct LightSample {
     Vec3 wi;             // unit direction receiver -> light
@@ -122,9 +158,10 @@ struct LightSample {
     Vec3 radiance;       // emitted radiance towards the receiver (delta: I/d^2 or E)
     float pdf_sa = 0.f;  // solid-angle density of wi given u; 1 for delta lights
     bool delta = false;
-    float cos_light = 1.f;            // |cos| between wi and the light's surface normal (1 if none)
-    uint32_t instance = 0xffffffffu;  // TRIANGLE: the emissive triangle sampled (shadow rays skip
-    uint32_t prim = 0xffffffffu;      //   it); 0xffffffff otherwise
+    float cos_light = 1.f;                // |cos| between wi and the light's surface normal (1 if none)
+    uint32_t instance = 0xffffffffu;      // TRIANGLE: the emissive triangle sampled (shadow rays skip
+    uint32_t prim = 0xffffffffu;          //   it); 0xffffffff otherwise
+    uint64_t shadow_sets = ~uint64_t(0);  // the light's (shadow rays skip objects of other sets)
 };
 
 constexpr float k_infinity = 3.0e38f;

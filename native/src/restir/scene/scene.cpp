@@ -66,6 +66,8 @@ uint32_t Scene::add_instance(Instance inst) {
     if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
     if (inst.mesh >= m_meshes.size()) throw std::invalid_argument("add_instance: unknown mesh id");
     if (inst.material_ids.empty()) throw std::invalid_argument("add_instance: material_ids must not be empty");
+    if (inst.receiver_set > 63 || inst.blocker_set > 63)
+        throw std::invalid_argument("add_instance: receiver and blocker sets are 0-63");
     m_instances.push_back(std::move(inst));
     return uint32_t(m_instances.size() - 1);
 }
@@ -99,11 +101,19 @@ std::shared_ptr<const Texture> Scene::shared_texture(uint32_t i) const {
     return m_textures[i];
 }
 
+uint32_t Scene::add_ies(std::vector<float> h_angles, std::vector<float> v_angles, std::vector<float> values) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    m_ies.push_back(std::make_shared<const IesProfile>(std::move(h_angles), std::move(v_angles), std::move(values)));
+    return uint32_t(m_ies.size() - 1);
+}
+
 uint32_t Scene::add_light(const LightDesc& l) {
     if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
     if (l.type == LightType::Triangle || l.type == LightType::World)
         throw std::invalid_argument("add_light: use materials for emissive meshes and set_world for the world");
+    if (l.ies_profile >= int32_t(m_ies.size())) throw std::invalid_argument("add_light: unknown ies_profile");
     m_analytic_lights.push_back(l);
+    m_analytic_lights.back().ies = l.ies_profile >= 0 ? m_ies[size_t(l.ies_profile)].get() : nullptr;
     return uint32_t(m_analytic_lights.size() - 1);
 }
 
@@ -241,6 +251,8 @@ void Scene::build_emissive_lights() {
             l.prim = t;
             l.key = inst.key;
             l.group = inst.group;
+            l.light_sets = inst.light_sets;
+            l.shadow_sets = inst.shadow_sets;
             if (!finalize_light(l)) continue;
             inst.prim_light[t] = int32_t(m_lights.size());
             m_lights.push_back(l);
@@ -377,6 +389,7 @@ const SceneReport& Scene::commit_impl() {
         if (!m_instances[ii].enabled) continue;
         instances[ii].blas = m_meshes[m_instances[ii].mesh]->accel;
         instances[ii].world_from_object = m_instances[ii].world_from_object;
+        instances[ii].blocker_set = m_instances[ii].blocker_set;
     }
     ShapeSource shapes;
     shapes.user = &m_lights;  // the Scene owns both, and the accel is destroyed first

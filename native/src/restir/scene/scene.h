@@ -52,7 +52,13 @@ struct Instance {
     // Object > Shading > Shadow Terminator > Geometry Offset (Cycles' default 0.1): the cosine
     // range over which shadow rays of smooth-shaded triangles are lifted (render/surface.h).
     float terminator_offset = 0.1f;
-    int32_t group = -1;   // light group of its emission (Object.lightgroup), -1 none
+    int32_t group = -1;  // light group of its emission (Object.lightgroup), -1 none
+    // Light and shadow linking (scene/light.h, LightDesc::light_sets): the object's receiver and
+    // blocker sets (0-63), and the memberships of its emissive triangles as an emitter.
+    uint8_t receiver_set = 0;
+    uint8_t blocker_set = 0;
+    uint64_t light_sets = ~uint64_t(0);
+    uint64_t shadow_sets = ~uint64_t(0);
     bool enabled = true;  // false: singular/non-finite transform, not rendered
 };
 
@@ -103,7 +109,11 @@ class Scene {
     uint32_t add_shared_mesh(std::shared_ptr<const Mesh> mesh);
     uint32_t add_instance(Instance inst);
     uint32_t add_material(const MaterialDesc& m);
-    uint32_t add_light(const LightDesc& l);  // analytic lights (not emissive triangles)
+    // Analytic lights (not emissive triangles). A light's ies_profile must name an add_ies()
+    // profile (or be -1); throws std::invalid_argument otherwise.
+    uint32_t add_light(const LightDesc& l);
+    // An IES profile for lights' ies_profile (scene/ies.h; throws as IesProfile does). Its index.
+    uint32_t add_ies(std::vector<float> h_angles, std::vector<float> v_angles, std::vector<float> values);
     // Image texture for materials' TextureRefs (texture.h); throws for inconsistent sizes,
     // zeroes non-finite float texels. Returns its index.
     uint32_t add_texture(Texture tex);
@@ -144,6 +154,10 @@ class Scene {
     // For add_shared_mesh() into another Scene; only after commit() (throws before).
     std::shared_ptr<const Mesh> shared_mesh(uint32_t i) const;
     const std::vector<Instance>& instances() const { return m_instances; }
+    // Light linking: the receiver-set bit of a surface on instance `instance` (LightSampleContext).
+    uint64_t receiver_bit(uint32_t instance) const {
+        return instance < m_instances.size() ? uint64_t(1) << m_instances[instance].receiver_set : uint64_t(1);
+    }
     const std::vector<Material>& materials() const { return m_materials; }
     uint32_t texture_count() const { return uint32_t(m_textures.size()); }
     const Texture& texture(uint32_t i) const { return *m_textures[i]; }
@@ -173,6 +187,7 @@ class Scene {
     std::vector<LightDesc> m_analytic_lights;     // as given
     std::vector<LightDesc> m_lights;              // analytic + emissive triangles + world
     std::deque<TriangleEmission> m_tri_emission;  // textured emissive triangles (stable addresses)
+    std::vector<std::shared_ptr<const IesProfile>> m_ies;
     Vec3 m_world{0.f, 0.f, 0.f};
     int32_t m_world_group = -1;
     std::shared_ptr<const EnvironmentMap> m_world_map;  // null: constant world
