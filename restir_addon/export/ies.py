@@ -180,8 +180,8 @@ def lookup(profile, direction):
         r = rows[k]
         return _cubic(r[1 if vi == 0 else vi - 1], r[vi], r[vi + 1], r[min(vi + 2, nv - 1)], vf)
 
-    a = column(nh - 2 if hi == 0 else hi - 1)
+    a = column(0 if hi == 0 else hi - 1)  # the end columns repeat (scene/ies.h)
     b = column(hi)
     c = column(hi + 1)
-    d = column(1 if hi + 2 == nh else hi + 2)
+    d = column(min(hi + 2, nh - 1))
     return max(_cubic(a, b, c, d, hf), 0.0)

@@ -50,10 +50,11 @@ KNOWN_MISMATCH = {
     # (test_film_transparent_is_the_sum_of_its_lights). The independent streams' noise hid the
     # difference at 32 spp; the Sobol-Burley sampler resolves it (image mean z 5.2).
     "film_transparent": "Cycles is not additive on this scene; each light alone matches",
-    # The image mean matches (0.4 %) and so does the lobe, but near the profile's h = 0/360
-    # degree seam Cycles is up to 5-7 % off the cubic lookup it is documented to use
-    # (scene/ies.h); the symmetric profiles of light_ies match.
-    "light_ies_asymmetric": "Cycles' IES lookup differs near h = 0/360 on an asymmetric profile",
+    # The image mean matches (0.15 %) and so does the lobe, but in a narrow wedge on the
+    # 360-degree side of the profile's h = 0/360 seam Cycles is up to 2 % brighter than the lookup
+    # fitted to it (scene/ies.h; the cubic its kernel source documents is 8.8 % off there). The
+    # symmetric profiles of light_ies match.
+    "light_ies_asymmetric": "Cycles' IES lookup differs by up to 2 % near h = 360 on an asymmetric profile",
 }
 
 # Hard gate by default (since 2026-12-13 08:40 every scene passes). Both engines are

@@ -84,12 +84,13 @@ float IesProfile::eval(Vec3 dir) const {
     while (vi + 2 < nv && m_v[vi + 1] < v) ++vi;
     const float hf = (h - m_h[hi]) / (m_h[hi + 1] - m_h[hi]);
     const float vf = (v - m_v[vi]) / (m_v[vi + 1] - m_v[vi]);
-    // Along h the table wraps: the exporter always lays it over the full circle, its last column
-    // (2 pi) equal to its first.
-    const float a = column(hi == 0 ? nh - 2 : hi - 1, vi, vf);
+    // Along h the end columns are repeated past the ends (0 and 2 pi), not wrapped around the
+    // circle: fitted to Blender 5.0's Cycles on a profile asymmetric across the seam (a 96 x 96
+    // map of its IES factor: wrapping is up to 8.8 % off there, zeros 7 %, repeating 2 %).
+    const float a = column(hi == 0 ? 0 : hi - 1, vi, vf);
     const float b = column(hi, vi, vf);
     const float c = column(hi + 1, vi, vf);
-    const float e = column(hi + 2 == nh ? 1 : hi + 2, vi, vf);
+    const float e = column(std::min(hi + 2, nh - 1), vi, vf);
     return std::max(cubic(a, b, c, e, hf), 0.f);
 }
 

@@ -2,11 +2,13 @@
 // kernel does (kernel/svm/ies.h): the direction in the light's object space gives the vertical
 // angle v = acos(-z) (0 = straight down the light's -Z) and the horizontal angle
 // h = atan2(x, y) + pi; the table is interpolated with Catmull-Rom cubics along v per column,
-// then along h across four columns (wrapping around the circle), clamped at 0, as Blender 5.0's
-// Cycles does (kernel/svm/ies.h: the neighbour below the first v mirrors the second, the one
-// above the last v repeats it). Outside the table's v range it is 0. Deviation: on a profile
-// that changes strongly across h = 0/360 degrees, Cycles differs from this by up to 5-7 % near
-// that seam (tests/render, light_ies_asymmetric); the cause is not known.
+// then along h across four columns, clamped at 0, as Blender 5.0's Cycles renders it: the
+// neighbour below the first v mirrors the second (kernel/svm/ies.h), the one above the last v
+// repeats the last, and along h the end columns repeat past 0 and 2 pi. The h ends were fitted
+// to Cycles' image (the kernel source says it wraps around the circle; Cycles' image does not):
+// on a profile strongly asymmetric across h = 0/360 degrees a residual of up to 2 % remains
+// in a narrow wedge on the 360-degree side (tests/render, light_ies_asymmetric). Outside the
+// table's v range it is 0.
 // The exporter (restir_addon/export/ies.py) lays the file out as Cycles does (type C angles,
 // 0-360 degrees of h, values in Cycles' units), so the values here are Cycles' values.
 // Sampling ignores the profile, as in Cycles: it is a factor on the light's radiance (point,
