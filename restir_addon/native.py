@@ -269,6 +269,16 @@ def build_native_scene(scene_data, assets=None, should_cancel=None):
                             getattr(rn.EnvInterpolation, wm.interpolation),
                             getattr(rn.EnvTransfer, wm.transfer),
                             np.ascontiguousarray(wm.rotation, dtype=np.float32).reshape(3, 3))
+    cam_world = getattr(scene_data, "world_camera", None)
+    if cam_world is not None:
+        s.set_camera_world(_vec3(cam_world[0]))
+        cm = cam_world[1]
+        if cm is not None:
+            s.set_camera_world_map(np.ascontiguousarray(cm.pixels, dtype=np.float32),
+                                   getattr(rn.EnvProjection, cm.projection),
+                                   getattr(rn.EnvInterpolation, cm.interpolation),
+                                   getattr(rn.EnvTransfer, cm.transfer),
+                                   np.ascontiguousarray(cm.rotation, dtype=np.float32).reshape(3, 3))
     if scene_data.camera is not None:
         s.set_camera(_camera(rn, scene_data.camera))
     report = _commit(s, should_cancel)

@@ -26,7 +26,7 @@ from .export import support
 from .export.camera import export_camera
 from .export.depsgraph import collect_objects
 from .export.material import convert_material
-from .export.world import export_world_data
+from .export.world import export_world_split
 from .utils import (DenoisingDataAverage, Warnings, apply_film_exposure, film_exposure,
                     matrix_to_numpy, pixel_filter_type)
 
@@ -328,7 +328,10 @@ def _scene_signature(sd, cache):
     mats = tuple(astuple(m) for m in sd.materials)
     lights = tuple(astuple(ld) for ld in sd.lights)
     world_map = sd.world_map.key if sd.world_map is not None else None
-    return (inst, mats, lights, tuple(float(c) for c in sd.world), world_map)
+    cam = sd.world_camera
+    cam_sig = None if cam is None else (tuple(float(c) for c in cam[0]),
+                                        cam[1].key if cam[1] is not None else None)
+    return (inst, mats, lights, tuple(float(c) for c in sd.world), world_map, cam_sig)
 
 
 class _FrameWorker:
@@ -477,7 +480,7 @@ class ViewportSession:
         full = not self._synced
         self.cache.begin(changes, full=full)
         sd = SceneData(width=1, height=1)
-        sd.world, sd.world_map = export_world_data(scene.world, sd.warnings)
+        sd.world, sd.world_map, sd.world_camera = export_world_split(scene.world, sd.warnings)
         collect_objects(depsgraph, sd, cache=self.cache)
         self.counters["light_conversions"] += len(sd.lights)
         self.counters["syncs"] += 1

@@ -6,7 +6,7 @@ from .depsgraph import collect_objects, instance_transforms
 from .material import MaterialOptions, apply_overrides, use_material_options
 from .memory import check_pixel_memory, check_render_memory
 from .texture import use_texture_cache
-from .world import export_world, export_world_data
+from .world import export_world, export_world_data, export_world_split
 
 __all__ = [
     "CameraData", "ExportCancelled", "ExportError", "InstanceData", "LightData", "MaterialData",
@@ -44,7 +44,7 @@ def export_scene(depsgraph, width, height, camera_object=None, should_cancel=Non
     rd = scene.render
     sd.camera = export_camera(_evaluated(cam, depsgraph), width, height,
                               float(rd.pixel_aspect_x), float(rd.pixel_aspect_y), sd.warnings)
-    sd.world, sd.world_map = export_world_data(scene.world, sd.warnings)
+    sd.world, sd.world_map, sd.world_camera = export_world_split(scene.world, sd.warnings)
     sd.world_lightgroup = str(getattr(scene.world, "lightgroup", "") or "") if scene.world else ""
     sd.lightgroups = [lg.name for lg in getattr(depsgraph.view_layer, "lightgroups", ())]
     if rd.use_motion_blur:

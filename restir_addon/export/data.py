@@ -196,6 +196,9 @@ class SceneData:
     lights: List[LightData] = field(default_factory=list)
     world: Vec3 = (0.0, 0.0, 0.0)          # constant world radiance, or the scale of world_map
     world_map: Optional[WorldMapData] = None
+    # Cycles' "Is Camera Ray" split: (radiance, WorldMapData or None) escaping camera rays see
+    # instead of the world light; None = they see the world light (export/world.py).
+    world_camera: Optional[tuple] = None
     world_lightgroup: str = ""             # World.lightgroup
     # The view layer's light groups, in order: a group's index is its pass's index; an object or
     # world naming a group not in this list is in no group (Cycles: not rendered into any).

@@ -197,14 +197,67 @@ def _environment(env, world_name, issues):
     return md, (1.0, 1.0, 1.0)
 
 
-def export_world_data(world, warnings):
-    """(radiance, world_map): the constant radiance (r, g, b), or with an Environment Texture on
-    the Background colour the scale of its map (strength) and the WorldMapData."""
-    if world is None:
+def _background(node, world, issues):
+    """(radiance, world_map) of a Background or Emission node; anything else: the world's
+    viewport colour, warned."""
+    if node.bl_idname not in ("ShaderNodeBackground", "ShaderNodeEmission"):
+        radiance = rgb(world.color)
+        issues.append(f"{node.bl_label} not supported (using the world viewport colour "
+                      f"{format_value(radiance)})")
+        return radiance, None
+    world_map = None
+    color_in = node.inputs.get("Color")
+    cres = resolve_socket(color_in) if color_in is not None else None
+    if cres is not None and cres[0] == "node" and cres[1].bl_idname == "ShaderNodeTexEnvironment":
+        if cres[2].name != "Color":
+            issues.append("Environment Texture Alpha on the colour not supported (using its colour)")
+        world_map, color = _environment(cres[1], world.name, issues)
+    else:
+        color = _value(node, "Color", True, issues)
+    strength = finite_or(_value(node, "Strength", False, issues), 0.0)
+    return tuple(c * strength for c in color), world_map
+
+
+def _shader(socket, world, issues):
+    """(radiance, world_map) of what a shader socket carries; nothing: black."""
+    res = resolve_socket(socket) if socket is not None else None
+    if res is None or res[0] != "node":
         return (0.0, 0.0, 0.0), None
+    return _background(res[1], world, issues)
+
+
+def _camera_ray_mix(node):
+    """Whether the node is the Mix Shader of Cycles' "Is Camera Ray" split: its factor is Light
+    Path > Is Camera Ray (fac 1 = camera rays: the second shader)."""
+    if node.bl_idname != "ShaderNodeMixShader":
+        return False
+    fres = resolve_socket(node.inputs[0])
+    return (fres is not None and fres[0] == "node" and fres[1].bl_idname == "ShaderNodeLightPath"
+            and fres[2].identifier == "Is Camera Ray")
+
+
+def _checked(radiance, world_map, issues, what=""):
+    radiance = tuple(finite_or(c, 0.0) for c in radiance)
+    if any(c < 0.0 for c in radiance) or not all(math.isfinite(c) for c in radiance):
+        issues.append(f"negative or non-finite {what}colour (using black)")
+        radiance = (0.0, 0.0, 0.0)
+    if world_map is not None and not any(c > 0.0 for c in radiance):
+        world_map = None
+    return radiance, world_map
+
+
+def export_world_split(world, warnings):
+    """(radiance, world_map, camera): the world light (the constant radiance (r, g, b), or with
+    an Environment Texture on the Background colour the scale of its map and the WorldMapData),
+    and camera = None, or the (radiance, world_map) escaping camera rays see instead, when the
+    world's surface is a Mix Shader of two backgrounds whose factor is Light Path > Is Camera Ray
+    (the world light is then its first shader)."""
+    if world is None:
+        return (0.0, 0.0, 0.0), None, None
     issues = []
     radiance = (0.0, 0.0, 0.0)
     world_map = None
+    camera = None
     tree = world.node_tree
     if tree is None:
         radiance = rgb(world.color)
@@ -218,30 +271,20 @@ def export_world_data(world, warnings):
         res = resolve_socket(surface) if surface is not None else None
         if res is not None and res[0] == "node":
             node = res[1]
-            if node.bl_idname in ("ShaderNodeBackground", "ShaderNodeEmission"):
-                color_in = node.inputs.get("Color")
-                cres = resolve_socket(color_in) if color_in is not None else None
-                if cres is not None and cres[0] == "node" and cres[1].bl_idname == "ShaderNodeTexEnvironment":
-                    if cres[2].name != "Color":
-                        issues.append("Environment Texture Alpha on the colour not supported (using its colour)")
-                    world_map, color = _environment(cres[1], world.name, issues)
-                else:
-                    color = _value(node, "Color", True, issues)
-                strength = finite_or(_value(node, "Strength", False, issues), 0.0)
-                radiance = tuple(c * strength for c in color)
+            if _camera_ray_mix(node):
+                radiance, world_map = _shader(node.inputs[1], world, issues)
+                camera = _checked(*_shader(node.inputs[2], world, issues), issues, "camera ")
             else:
-                radiance = rgb(world.color)
-                issues.append(f"{node.bl_label} not supported (using the world viewport colour "
-                              f"{format_value(radiance)})")
-    radiance = tuple(finite_or(c, 0.0) for c in radiance)
-    if any(c < 0.0 for c in radiance) or not all(math.isfinite(c) for c in radiance):
-        issues.append("negative or non-finite colour (using black)")
-        radiance = (0.0, 0.0, 0.0)
+                radiance, world_map = _background(node, world, issues)
+    radiance, world_map = _checked(radiance, world_map, issues)
     if issues:
         warnings.add(f"World '{world.name}': " + "; ".join(issues), key=("world", world.name))
-    if world_map is not None and not any(c > 0.0 for c in radiance):
-        world_map = None
-    return radiance, world_map
+    return radiance, world_map, camera
+
+
+def export_world_data(world, warnings):
+    """(radiance, world_map) of the world light (export_world_split without the camera's part)."""
+    return export_world_split(world, warnings)[:2]
 
 
 def export_world(world, warnings):

@@ -188,3 +188,42 @@ def test_memory_estimate_counts_the_world_map(scene, exr_image):
     set_world_environment(scene, img)
     est = estimate_scene(export())
     assert est.parts.get("world map") == 16 * 8 * 20
+
+
+def _split_world(camera_shader="ShaderNodeBackground", fac_output="Is Camera Ray"):
+    from restir_addon.export.world import export_world_split
+    w = bpy.data.worlds.new("Split")
+    nt = w.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputWorld")
+    light_bg = nt.nodes.new("ShaderNodeBackground")
+    light_bg.inputs["Color"].default_value = (0.2, 0.3, 0.4, 1.0)
+    light_bg.inputs["Strength"].default_value = 2.0
+    cam = nt.nodes.new(camera_shader)
+    if camera_shader == "ShaderNodeBackground":
+        cam.inputs["Color"].default_value = (1.0, 0.5, 0.25, 1.0)
+        cam.inputs["Strength"].default_value = 0.5
+    lp = nt.nodes.new("ShaderNodeLightPath")
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    nt.links.new(lp.outputs[fac_output], mix.inputs[0])
+    nt.links.new(light_bg.outputs[0], mix.inputs[1])
+    nt.links.new(cam.outputs[0], mix.inputs[2])
+    nt.links.new(mix.outputs[0], out.inputs["Surface"])
+    warn = Warnings()
+    return export_world_split(w, warn), list(warn)
+
+
+def test_is_camera_ray_split_gives_the_camera_its_own_world():
+    (radiance, wm, camera), warnings = _split_world()
+    assert radiance == pytest.approx((0.4, 0.6, 0.8)) and wm is None
+    assert camera is not None and camera[0] == pytest.approx((0.5, 0.25, 0.125)) and camera[1] is None
+    assert not warnings
+
+
+def test_other_mix_factors_and_camera_shaders_are_not_a_split():
+    (radiance, _, camera), warnings = _split_world(fac_output="Is Shadow Ray")
+    assert camera is None  # not the camera-ray split: the Mix Shader itself is unsupported
+    assert any("Mix Shader not supported" in w for w in warnings)
+    (radiance, _, camera), warnings = _split_world(camera_shader="ShaderNodeBsdfTransparent")
+    assert radiance == pytest.approx((0.4, 0.6, 0.8))
+    assert camera is not None and any("Transparent BSDF not supported" in w for w in warnings)

@@ -246,3 +246,39 @@ def light_ies_asymmetric():
                       rotation=(math.radians(20), 0.0, math.radians(30)), shadow_soft_size=0.1)
     _ies_light(point, full)
     return sc
+
+
+def _camera_ray_split(world, camera_color, camera_strength):
+    """Put Cycles' "Is Camera Ray" split in front of the world's output: Mix Shader(fac = Light
+    Path > Is Camera Ray, the world's own shader for lighting, a Background for the camera)."""
+    nt = world.node_tree
+    out = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeOutputWorld")
+    lighting = out.inputs["Surface"].links[0].from_socket
+    lp = nt.nodes.new("ShaderNodeLightPath")
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    cam = nt.nodes.new("ShaderNodeBackground")
+    cam.inputs["Color"].default_value = (*camera_color, 1.0)
+    cam.inputs["Strength"].default_value = camera_strength
+    nt.links.new(lp.outputs["Is Camera Ray"], mix.inputs[0])
+    nt.links.new(lighting, mix.inputs[1])
+    nt.links.new(cam.outputs["Background"], mix.inputs[2])
+    nt.links.new(mix.outputs["Shader"], out.inputs["Surface"])
+
+
+@scene("world_camera_ray", spp=32, tags=("light", "world", "camera-ray"))
+def world_camera_ray():
+    """Cycles' "Is Camera Ray" world split: an HDRI lights the stage, the camera sees a flat
+    orange backdrop (strength 2) where it sees the sky."""
+    import os
+    from .common import set_world_environment, synthetic_hdri, write_exr
+    from .library import _env_dir
+    sc = new_scene()
+    path = os.path.join(_env_dir(), "world_camera_ray.exr")
+    write_exr(path, synthetic_hdri())
+    img = bpy.data.images.load(path, check_existing=False)
+    img.colorspace_settings.name = "Linear Rec.709"
+    w = set_world_environment(sc, img, strength=1.2)
+    _camera_ray_split(w, (1.0, 0.45, 0.1), 2.0)
+    standard_stage(sc)
+    sc.objects["Ground"].scale = (0.4, 0.4, 1.0)  # the backdrop shows around it
+    return sc

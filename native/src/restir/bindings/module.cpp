@@ -11,6 +11,34 @@ void bind_restir_session(nb::module_& m);  // restir_bindings.cpp
 void bind_vector_pass(nb::module_& m);     // vector_bindings.cpp
 }  // namespace restir::bindings
 
+namespace {
+
+// An EnvironmentMapDesc over a numpy [H, W, 3|4] float32 buffer (read in place by the caller).
+restir::EnvironmentMapDesc env_desc(const restir::bindings::FloatHWC& pixels, restir::EnvProjection projection,
+                                    restir::EnvInterpolation interpolation, restir::EnvTransfer transfer,
+                                    const std::optional<restir::bindings::Float33>& rotation) {
+    const size_t c = pixels.shape(2);
+    if (c != 3 && c != 4) throw std::invalid_argument("world map pixels must be [H, W, 3] or [H, W, 4]");
+    if (pixels.shape(0) > (1u << 16) || pixels.shape(1) > (1u << 16))
+        throw std::invalid_argument("world map larger than 65536 pixels on a side");
+    restir::EnvironmentMapDesc d;
+    d.height = uint32_t(pixels.shape(0));
+    d.width = uint32_t(pixels.shape(1));
+    d.channels = uint32_t(c);
+    d.pixels = pixels.data();
+    d.projection = projection;
+    d.interpolation = interpolation;
+    d.transfer = transfer;
+    if (rotation) {
+        const float* r = rotation->data();
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 3; ++j) d.rotation[i][j] = r[3 * i + j];
+    }
+    return d;
+}
+
+}  // namespace
+
 NB_MODULE(_restir_native, m) {
     m.doc() = "RESTIR native core: Embree 4 direct-lighting renderer (see native/API.md)";
     // Scene.commit() after Scene.cancel_commit(): a cancel, not a failure.
@@ -291,23 +319,7 @@ NB_MODULE(_restir_native, m) {
                EnvTransfer transfer, std::optional<Float33> rotation) {
                 // The numpy buffer is read in place (no copy on the Python side); the Scene keeps
                 // its own sanitised copy.
-                const size_t c = pixels.shape(2);
-                if (c != 3 && c != 4) throw std::invalid_argument("world map pixels must be [H, W, 3] or [H, W, 4]");
-                if (pixels.shape(0) > (1u << 16) || pixels.shape(1) > (1u << 16))
-                    throw std::invalid_argument("world map larger than 65536 pixels on a side");
-                EnvironmentMapDesc d;
-                d.height = uint32_t(pixels.shape(0));
-                d.width = uint32_t(pixels.shape(1));
-                d.channels = uint32_t(c);
-                d.pixels = pixels.data();
-                d.projection = projection;
-                d.interpolation = interpolation;
-                d.transfer = transfer;
-                if (rotation) {
-                    const float* r = rotation->data();
-                    for (int i = 0; i < 3; ++i)
-                        for (int j = 0; j < 3; ++j) d.rotation[i][j] = r[3 * i + j];
-                }
+                const EnvironmentMapDesc d = env_desc(pixels, projection, interpolation, transfer, rotation);
                 nb::gil_scoped_release release;
                 s.scene->set_world_map(d);
             },
@@ -316,6 +328,24 @@ NB_MODULE(_restir_native, m) {
             "rotation"_a.noconvert() = nb::none(),
             "World radiance = set_world() x this map: float32 [H, W, 3|4], row 0 = bottom; rotation: map dir = R world "
             "dir")
+        .def(
+            "set_camera_world",
+            [](PyScene& s, const std::tuple<float, float, float>& c) { s.scene->set_camera_world(from_tuple(c)); },
+            "rgb"_a,
+            "What escaping camera rays see instead of the world light (Cycles' Is Camera Ray split); the world "
+            "still lights the scene")
+        .def(
+            "set_camera_world_map",
+            [](PyScene& s, const FloatHWC& pixels, EnvProjection projection, EnvInterpolation interpolation,
+               EnvTransfer transfer, std::optional<Float33> rotation) {
+                const EnvironmentMapDesc d = env_desc(pixels, projection, interpolation, transfer, rotation);
+                nb::gil_scoped_release release;
+                s.scene->set_camera_world_map(d);
+            },
+            "pixels"_a.noconvert(), "projection"_a = EnvProjection::Equirectangular,
+            "interpolation"_a = EnvInterpolation::Linear, "transfer"_a = EnvTransfer::Linear,
+            "rotation"_a.noconvert() = nb::none(),
+            "The camera world's map (as set_world_map), times set_camera_world()")
         .def_prop_ro("world_map_info",
                      [](const PyScene& s) -> nb::object {
                          const EnvironmentMap* m = s.scene->world_map();

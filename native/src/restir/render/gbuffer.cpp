@@ -80,6 +80,12 @@ void RestirSession::pass_gbuffer(Counters* counters) {
             if (l.type == LightType::World) env += v;
             to_group(ge, l.group, v);
         }
+        if (sc.has_camera_world()) {  // the world as the camera sees it (Is Camera Ray)
+            const Vec3 v = sc.camera_world(ray.dir);
+            e += v;
+            env += v;
+            to_group(ge, sc.world_group(), v);
+        }
         return e;
     };
     auto seen_emission = [&](const Ray& ray, bool hit_geo, const Hit& hit, Vec3& env, Vec3* ge) -> Vec3 {

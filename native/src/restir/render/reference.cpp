@@ -130,6 +130,12 @@ PixelSample ReferenceRenderer::render_sample(uint32_t x, uint32_t y, uint32_t sa
                 // A visible sun disk is a lamp (Emission); the world is Environment.
                 (l.type == LightType::World ? ps.environment : ps.emission) += e;
             }
+            if (scene.has_camera_world()) {  // the world as the camera sees it (Is Camera Ray)
+                const Vec3 e = scene.camera_world(ray.dir);
+                out.rgb += e;
+                to_group(scene.world_group(), e);
+                ps.environment += e;
+            }
         }
         out.rgb = ensure_finite(out.rgb);
         return out;

@@ -342,7 +342,7 @@ const SceneReport& Scene::commit_impl() {
         w.type = LightType::World;
         w.emission = m_world;
         w.env = m_world_map.get();
-        w.visible_camera = true;
+        w.visible_camera = !m_has_camera_world;  // the camera sees camera_world() instead
         w.group = m_world_group;
         if (finalize_light(w)) {
             m_lights.push_back(w);
@@ -407,6 +407,20 @@ void Scene::set_world_map(const EnvironmentMapDesc& d) {
     if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
     m_world_map_report = EnvironmentMapReport{};
     m_world_map = EnvironmentMap::build(d, &m_world_map_report);
+}
+
+void Scene::set_camera_world(Vec3 radiance) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    const bool ok = is_finite(radiance) && radiance.x >= 0.f && radiance.y >= 0.f && radiance.z >= 0.f;
+    m_camera_world = ok ? radiance : Vec3(0.f);
+    m_has_camera_world = true;
+}
+
+void Scene::set_camera_world_map(const EnvironmentMapDesc& d) {
+    if (m_committed) throw std::runtime_error("Scene is committed; create a new Scene to edit");
+    EnvironmentMapReport report;
+    m_camera_world_map = EnvironmentMap::build(d, &report);
+    m_has_camera_world = true;
 }
 
 void Scene::share_world_map_of(const Scene& other) {

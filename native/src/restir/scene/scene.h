@@ -132,6 +132,16 @@ class Scene {
     // an 8k map takes over a second to build).
     void share_world_map_of(const Scene& other);
     const EnvironmentMap* world_map() const { return m_world_map.get(); }
+    // Cycles' "Is Camera Ray" split of the world (a Mix Shader whose factor is Light Path > Is
+    // Camera Ray): camera rays that escape see this radiance (times its map, when one is set)
+    // instead of the world light, which still lights the scene. Negative or non-finite: black.
+    void set_camera_world(Vec3 radiance);
+    void set_camera_world_map(const EnvironmentMapDesc& d);
+    bool has_camera_world() const { return m_has_camera_world; }
+    Vec3 camera_world(Vec3 dir) const {
+        return m_camera_world_map ? m_camera_world * m_camera_world_map->eval(dir) : m_camera_world;
+    }
+    int32_t world_group() const { return m_world_group; }
     // Throws as validate_camera() does. A camera may also be set on the session instead
     // (RestirSession::set_camera), which needs no new Scene when only the view moves.
     void set_camera(const Camera& c);
@@ -192,6 +202,9 @@ class Scene {
     int32_t m_world_group = -1;
     std::shared_ptr<const EnvironmentMap> m_world_map;  // null: constant world
     EnvironmentMapReport m_world_map_report;
+    bool m_has_camera_world = false;
+    Vec3 m_camera_world{0.f};
+    std::shared_ptr<const EnvironmentMap> m_camera_world_map;
     Camera m_camera;
     bool m_has_camera = false;
     bool m_committed = false;
