@@ -81,6 +81,7 @@ def _material(rn, md, tex_ids=None):
     m.glossy_color = _vec3(getattr(md, "glossy_color", (1.0, 1.0, 1.0)))
     m.microfacet = (rn.MicrofacetModel.GGX if getattr(md, "distribution", "MULTI_GGX") == "GGX"
                     else rn.MicrofacetModel.MULTI_GGX)
+    m.normal_strength = float(getattr(md, "normal_strength", 1.0))
     for name in _TEXTURED_INPUTS:
         slot = getattr(md, name, None)
         if slot is not None and tex_ids is not None:
@@ -88,7 +89,7 @@ def _material(rn, md, tex_ids=None):
     return m
 
 
-_TEXTURED_INPUTS = ("base_color_tex", "roughness_tex", "metallic_tex", "emission_tex")
+_TEXTURED_INPUTS = ("base_color_tex", "roughness_tex", "metallic_tex", "emission_tex", "normal_tex")
 
 
 def unique_textures(materials):
@@ -228,7 +229,8 @@ def build_native_scene(scene_data, assets=None, should_cancel=None):
             _i32(md.indices, (3,)),
             None if md.corner_normals is None else _f32(md.corner_normals, (3,)),
             None if md.corner_uvs is None else _f32(md.corner_uvs, (2,)),
-            None if md.material_indices is None else _i32(md.material_indices)))
+            None if md.material_indices is None else _i32(md.material_indices),
+            None if getattr(md, "corner_tangents", None) is None else _f32(md.corner_tangents, (4,))))
     groups = light_group_indices(scene_data)
     for inst in scene_data.instances:
         ids = np.array([material_ids[i] for i in inst.materials] or [0], dtype=np.int32)

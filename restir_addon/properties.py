@@ -377,8 +377,9 @@ class RestirRenderSettings(bpy.types.PropertyGroup):
         description="Metallic value used by Metalness Override")
     normal_map_scale: FloatProperty(
         name="Normal Map Scale", default=1.0, min=0.0, max=10.0, soft_max=2.0,
-        description="Strength of normal and bump maps. Normal maps are not supported yet (they render "
-                    "flat, with a warning); 0 turns them off exactly, without the warning")
+        description="Multiplies the Strength of tangent-space normal maps (F12). 0 turns them off "
+                    "exactly (no tangents exported) and silences the Bump node's warning (Bump is not "
+                    "supported)")
     # The compositor's Denoise node needs both passes; they are cheap, so they default on.
     use_denoising_passes: BoolProperty(
         name="Denoising Data", default=True,

@@ -252,9 +252,9 @@ class ExportCache:
         self._used_materials = set()
         self._done = set()
 
-    def geometry(self, obj, num_slots):
+    def geometry(self, obj, num_slots, tangents=False):
         data = obj.data
-        key = int(data.session_uid)
+        key = (int(data.session_uid), bool(tangents))
         self._used_meshes.add(key)
         entry = self.meshes.get(key)
         dirty = key not in self._done and bool(self.dirty_geometry) and (
@@ -262,7 +262,7 @@ class ExportCache:
             _uid(getattr(obj.original, "data", None)) in self.dirty_geometry)
         if entry is not None and not dirty:
             return entry[1]
-        md = _mesh.extract_mesh(data, name=data.name, num_slots=num_slots)
+        md = _mesh.extract_mesh(data, name=data.name, num_slots=num_slots, tangents=tangents)
         self._done.add(key)
         self.counters["mesh_exports"] += 1
         self.exported.append(data.name)

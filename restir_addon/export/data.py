@@ -54,6 +54,10 @@ class MeshData:
     corner_normals: Optional[np.ndarray]   # float32 [T*3, 3] or None (flat)
     corner_uvs: Optional[np.ndarray]       # float32 [T*3, 2] or None
     material_indices: Optional[np.ndarray]  # int32 [T] slot per triangle, or None (all 0)
+    # float32 [T*3, 4]: MikkTSpace tangent (object space) and bitangent sign per corner, for
+    # tangent-space normal maps; None when no material of the mesh has one, or no UV map.
+    corner_tangents: Optional[np.ndarray] = None
+    tangent_error: str = ""                # why tangents could not be made (warned)
     num_slots: int = 1                     # material slots the indices refer to (>= 1)
     dropped_nonfinite: int = 0             # triangles dropped for a NaN/Inf vertex
 
@@ -119,6 +123,10 @@ class MaterialData:
     metallic_tex: Optional[object] = None
     # Multiplies `emission`, which then holds the strength (times any Mix weight).
     emission_tex: Optional[object] = None
+    # Tangent-space normal map (a Normal Map node's image) and its strength (times Normal Map
+    # Scale); the meshes using it export MikkTSpace tangents (MeshData.corner_tangents).
+    normal_tex: Optional[object] = None
+    normal_strength: float = 1.0
 
 
 @dataclass

@@ -6,7 +6,7 @@ from .data import CancelCheck, InstanceData, SceneData
 from .light import LightBatch, convert_light
 from .linking import Linking
 from .material import (convert_material, default_material, holdout_material,
-                       is_volume_only)
+                       is_volume_only, uses_normal_map)
 from .mesh import extract_mesh
 
 # Curve, text, surface and metaball objects need no to_mesh(): in Blender 5.0 their evaluated
@@ -44,6 +44,7 @@ class _Collector:
         self.holdout_material = None
         self.volume_only = set()  # indices of materials with only a Volume output
         self.object_flags = {}    # object uid -> (holdout, shadow catcher), read once per object
+        self.normal_map_of = {}   # material key -> it has a Normal Map node (tangents needed)
 
     def material(self, mat):
         if mat is None:
@@ -92,6 +93,15 @@ class _Collector:
         f = self.object_flags[obj_uid] = (holdout, catcher)
         return f
 
+    def normal_mapped(self, mat):
+        if mat is None:
+            return False
+        key = mat.original.as_pointer() if mat.original is not None else mat.as_pointer()
+        v = self.normal_map_of.get(key)
+        if v is None:
+            v = self.normal_map_of[key] = uses_normal_map(mat)
+        return v
+
     def slot_materials(self, obj, mesh):
         mats = [slot.material for slot in obj.material_slots]
         if not mats and mesh is not None:
@@ -99,16 +109,20 @@ class _Collector:
             mats = list(mesh.materials)
         return mats or [None]
 
-    def geometry(self, obj, key, num_slots):
-        idx = self.mesh_index.get(key)
+    def geometry(self, obj, key, num_slots, tangents=False):
+        idx = self.mesh_index.get((key, tangents))
         if idx is not None:
             return idx
         self.cancel.check()
         if self.cache is not None:
-            md = self.cache.geometry(obj, num_slots)
+            md = self.cache.geometry(obj, num_slots, tangents)
         else:
             md = extract_mesh(obj.data, name=obj.data.name, num_slots=num_slots,
-                              check=self.cancel.check)
+                              check=self.cancel.check, tangents=tangents)
+        if md is not None and tangents and md.tangent_error:
+            self.sd.warnings.add(
+                f"Mesh '{md.name}': normal map without tangents ({md.tangent_error}; the mesh's "
+                "shading normal is used)", key=("mesh-tangents", md.name))
         if md is not None and md.dropped_nonfinite:
             n = md.dropped_nonfinite
             self.sd.warnings.add(
@@ -119,7 +133,7 @@ class _Collector:
         else:
             self.sd.meshes.append(md)
             idx = len(self.sd.meshes) - 1
-        self.mesh_index[key] = idx
+        self.mesh_index[(key, tangents)] = idx
         return idx
 
 
@@ -236,7 +250,8 @@ def _collect(depsgraph, sd, cache, per_light, cancel):
         slot_mats = col.slot_materials(obj, data)
         # The evaluated mesh pointer already distinguishes modified objects (each has its own
         # evaluated mesh) from unmodified ones sharing a mesh datablock.
-        gidx = col.geometry(obj, data.as_pointer(), len(slot_mats))
+        gidx = col.geometry(obj, data.as_pointer(), len(slot_mats),
+                            any(col.normal_mapped(m) for m in slot_mats))
         if gidx < 0:
             continue  # no faces: its materials are not converted (no spurious warnings)
         num_slots = sd.meshes[gidx].num_slots

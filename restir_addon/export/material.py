@@ -341,16 +341,53 @@ def _principled(node, issues, groups):
     alpha = node.inputs.get("Alpha")
     if alpha is not None and (alpha.is_linked or finite_or(alpha.default_value, 1.0) < 1.0):
         issues.add("Principled 'Alpha' not supported (using 1: opaque)")
-    normal = node.inputs.get("Normal")
-    if normal is not None and normal.is_linked and _OPTIONS.get().normal_map_scale > 0.0:
-        issues.add("normal/bump mapping not supported (using the mesh's shading normal)")
+    _normal_input(node, m, issues, groups)
     return m
 
 
-def _normal_input(node, issues):
+def _normal_input(node, m, issues, groups=()):
+    """A tangent-space Normal Map node fed by an Image Texture on the BSDF's Normal input ->
+    m.normal_tex, m.normal_strength (times Normal Map Scale); anything else on it is warned."""
     normal = node.inputs.get("Normal")
-    if normal is not None and normal.is_linked and _OPTIONS.get().normal_map_scale > 0.0:
-        issues.add("normal/bump mapping not supported (using the mesh's shading normal)")
+    scale = _OPTIONS.get().normal_map_scale
+    if normal is None or not normal.is_linked or scale <= 0.0:
+        return
+    res = resolve_socket(normal, groups)
+    if res is None or res[0] != "node":
+        return
+    nm, g = res[1], res[3]
+    if nm.bl_idname != "ShaderNodeNormalMap":
+        issues.add(f"{nm.bl_label} on the Normal not supported (using the mesh's shading normal)")
+        return
+    if nm.space != "TANGENT":
+        issues.add(f"Normal Map space {nm.space} not supported (using the mesh's shading normal)")
+        return
+    if nm.uv_map:
+        issues.add(f"Normal Map UV map '{nm.uv_map}' not supported (the render UV map is used)")
+    _, slot = _textured_input(nm, "Color", True, issues, g)
+    if slot is None:
+        issues.add("Normal Map without an Image Texture on its Color not supported (using the "
+                   "mesh's shading normal)")
+        return
+    strength = finite_or(_input_value(nm, "Strength", False, issues, g), 1.0)
+    m.normal_tex = slot
+    m.normal_strength = max(0.0, float(strength)) * float(scale)
+
+
+def uses_normal_map(material):
+    """Whether a material has a Normal Map node (its meshes then export MikkTSpace tangents)."""
+    tree = getattr(material, "node_tree", None) if material is not None else None
+    if tree is None:
+        return False
+    return _OPTIONS.get().normal_map_scale > 0.0 and any(
+        n.bl_idname == "ShaderNodeNormalMap" for n in _all_nodes(tree))
+
+
+def _all_nodes(tree, depth=0):
+    for n in tree.nodes:
+        yield n
+        if n.bl_idname == "ShaderNodeGroup" and n.node_tree is not None and depth < 8:
+            yield from _all_nodes(n.node_tree, depth + 1)
 
 
 def _diffuse(node, issues, groups):
@@ -361,7 +398,7 @@ def _diffuse(node, issues, groups):
     # Roughness > 0 is Cycles' Oren-Nayar (energy-preserving since Blender 4.3).
     m.diffuse_roughness = clamp(
         finite_or(_input_value(node, "Roughness", False, issues, groups), 0.0), 0.0, 1.0)
-    _normal_input(node, issues)
+    _normal_input(node, m, issues, groups)
     return m
 
 
@@ -383,7 +420,7 @@ def _glossy(node, issues, groups):
     aniso = node.inputs.get("Anisotropy")
     if aniso is not None and (aniso.is_linked or abs(finite_or(aniso.default_value, 0.0)) > 1e-6):
         issues.add("Glossy BSDF 'Anisotropy' not supported (rendered isotropic)")
-    _normal_input(node, issues)
+    _normal_input(node, m, issues, groups)
     return m
 
 
@@ -454,7 +491,12 @@ def _diffuse_glossy(a, wa, b, wb, emission, issues, emission_tex=None):
                        base_color_tex=d.base_color_tex, diffuse_roughness=d.diffuse_roughness,
                        roughness=g.roughness, roughness_tex=g.roughness_tex,
                        distribution=g.distribution, glossy_color=g.base_color,
-                       diffuse_weight=wd, glossy_weight=wg, emission=emission, emission_tex=emission_tex)
+                       diffuse_weight=wd, glossy_weight=wg, emission=emission, emission_tex=emission_tex,
+                       normal_tex=d.normal_tex or g.normal_tex,
+                       normal_strength=d.normal_strength if d.normal_tex else g.normal_strength)
+    if d.normal_tex is not None and g.normal_tex is not None and d.normal_tex != g.normal_tex:
+        issues.add("different normal maps on a Diffuse and a Glossy BSDF not supported (using "
+                   "the Diffuse's)")
     if g.base_color_tex is not None:
         issues.add("Glossy BSDF colour texture in a Mix/Add with a Diffuse BSDF not supported "
                    f"(using the socket value {format_value(g.base_color)})")

@@ -20,8 +20,12 @@ def _no_check():
     pass
 
 
-def extract_mesh(mesh, name=None, num_slots=None, check=_no_check):
+def extract_mesh(mesh, name=None, num_slots=None, check=_no_check, tangents=False):
     """Triangles of an (evaluated) mesh, or None when it has no faces.
+
+    tangents: also the MikkTSpace tangents of the render UV map (Blender's Mesh.calc_tangents,
+    what Cycles' normal maps use), for a mesh with a normal-mapped material. Blender computes
+    them for triangles and quads only; with n-gons (or no UV map) MeshData.tangent_error says so.
 
     check() is called between the extraction phases (the export's cancellation point; it
     raises to stop).
@@ -83,6 +87,22 @@ def extract_mesh(mesh, name=None, num_slots=None, check=_no_check):
             uv = _foreach(uv_layer.uv, "vector", len(mesh.loops), 2, np.float32)
         corner_uvs = np.ascontiguousarray(uv[flat_loops])
 
+    corner_tangents, tangent_error = None, ""
+    if tangents:
+        if uv_layer is None:
+            tangent_error = "no UV map"
+        else:
+            try:
+                mesh.calc_tangents(uvmap=uv_layer.name)
+                nl = len(mesh.loops)
+                tg = _foreach(mesh.loops, "tangent", nl, 3, np.float32)
+                sg = _foreach(mesh.loops, "bitangent_sign", nl, 1, np.float32)
+                corner_tangents = np.ascontiguousarray(
+                    np.concatenate([tg[flat_loops], sg.reshape(-1, 1)[flat_loops]], axis=1))
+            except RuntimeError as e:
+                tangent_error = str(e).replace("Error: ", "").strip()
+    check()
+
     if num_slots is None:
         num_slots = max(1, len(mesh.materials))
     material_indices = None
@@ -110,6 +130,8 @@ def extract_mesh(mesh, name=None, num_slots=None, check=_no_check):
             corner_normals = np.ascontiguousarray(corner_normals[corners])
         if corner_uvs is not None:
             corner_uvs = np.ascontiguousarray(corner_uvs[corners])
+        if corner_tangents is not None:
+            corner_tangents = np.ascontiguousarray(corner_tangents[corners])
         if material_indices is not None:
             material_indices = np.ascontiguousarray(material_indices[keep])
 
@@ -120,6 +142,8 @@ def extract_mesh(mesh, name=None, num_slots=None, check=_no_check):
         corner_normals=corner_normals,
         corner_uvs=corner_uvs,
         material_indices=material_indices,
+        corner_tangents=corner_tangents,
+        tangent_error=tangent_error,
         num_slots=max(1, int(num_slots)),
         dropped_nonfinite=dropped,
     )

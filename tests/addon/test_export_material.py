@@ -211,7 +211,7 @@ def test_glossy_anisotropy_and_normal_warn():
     bump = m.node_tree.nodes.new("ShaderNodeBump")
     m.node_tree.links.new(bump.outputs[0], g.inputs["Normal"])
     md, w = _convert(m)
-    assert len(w) == 1 and "normal/bump" in w.messages[0]
+    assert len(w) == 1 and "Bump on the Normal not supported" in w.messages[0]
 
 
 def test_diffuse_roughness_reaches_the_native_material():

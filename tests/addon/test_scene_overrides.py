@@ -97,13 +97,15 @@ def test_enable_textures_off_still_warns_about_other_nodes(scene):
 
 
 def test_normal_map_scale_zero_declares_normal_maps_off(scene):
+    # A Bump node (not supported) is warned about, unless Normal Map Scale declares maps off.
     m, p = _principled("N")
-    nm = m.node_tree.nodes.new("ShaderNodeNormalMap")
-    m.node_tree.links.new(nm.outputs[0], p.inputs["Normal"])
+    bump = m.node_tree.nodes.new("ShaderNodeBump")
+    m.node_tree.links.new(bump.outputs[0], p.inputs["Normal"])
     _scene_with(m)
-    assert any("normal/bump" in w for w in export().warnings)
+    assert any("Bump on the Normal not supported" in w for w in export().warnings)
     scene.restir.normal_map_scale = 0.0
-    assert not any("normal/bump" in w for w in export().warnings)
+    scene.update_tag()
+    assert not any("Bump" in w for w in export().warnings)
 
 
 @requires_native

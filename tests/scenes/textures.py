@@ -264,3 +264,56 @@ def tex_emission():
 
 
 __all__ = ["tex_surfaces", "tex_clip_extend", "tex_emission", "checker_rgba", "gradient_rgba"]
+
+
+def bumps_normal_rgba(n=32, cells=4, slope=0.6):
+    """A tangent-space normal map (8-bit, Non-Color) of a grid of smooth bumps: normal
+    (-dh/du, -dh/dv, 1) normalised, stored as (n + 1) / 2."""
+    y, x = (np.mgrid[0:n, 0:n] + 0.5) / n
+    hx = np.sin(2 * np.pi * cells * x) * slope
+    hy = np.cos(2 * np.pi * cells * y) * slope * 0.7
+    nx, ny, nz = -hx, -hy, np.ones_like(hx)
+    ln = np.sqrt(nx * nx + ny * ny + nz * nz)
+    img = np.zeros((n, n, 4), np.uint8)
+    for c, comp in enumerate((nx / ln, ny / ln, nz / ln)):
+        img[..., c] = np.clip(np.round((comp + 1.0) * 0.5 * 255.0), 0, 255).astype(np.uint8)
+    img[..., 3] = 255
+    return img
+
+
+@scene("tex_normal_map", spp=32, tags=("material", "texture", "normal-map"))
+def tex_normal_map():
+    """Tangent-space normal maps (Normal Map node, Non-Color PNG): a Diffuse ground (strength 1,
+    the quad rotated so that its tangent frame is not the world's), a glossy Principled smooth
+    ball (strength 0.7) and a flat-shaded box whose faces see the map from six tangent frames."""
+    sc = new_scene()
+    d = tempfile.mkdtemp(prefix="restir-nmap-")
+    bumps = _save_png("bumps", bumps_normal_rgba(), d)
+    bumps.colorspace_settings.name = "Non-Color"
+
+    def normal_mapped(m, bsdf, strength, scale):
+        t = _image_node(m, bumps, "Linear", "REPEAT", mapping=((0.0, 0.0, 0.0), (scale, scale, 1.0)))
+        nm = m.node_tree.nodes.new("ShaderNodeNormalMap")
+        nm.inputs["Strength"].default_value = strength
+        m.node_tree.links.new(t.outputs["Color"], nm.inputs["Color"])
+        m.node_tree.links.new(nm.outputs["Normal"], bsdf.inputs["Normal"])
+
+    ground, gb = _material("NGround", "ShaderNodeBsdfDiffuse")
+    gb.inputs["Color"].default_value = (0.7, 0.7, 0.7, 1.0)
+    normal_mapped(ground, gb, 1.0, 3.0)
+    _uv_quad("Ground", (8.0, 8.0), (0.0, 0.0, 0.0), (0, 0, math.radians(30)), ground)
+
+    ball, bb = _material("NBall")
+    bb.inputs["Base Color"].default_value = (0.6, 0.3, 0.2, 1.0)
+    bb.inputs["Roughness"].default_value = 0.35
+    normal_mapped(ball, bb, 0.7, 2.0)
+    _uv_sphere("Ball", 0.45, (-0.5, 0.1, 0.45), ball)
+
+    box, xb = _material("NBox", "ShaderNodeBsdfDiffuse")
+    xb.inputs["Color"].default_value = (0.3, 0.5, 0.7, 1.0)
+    normal_mapped(box, xb, 1.0, 1.0)
+    _uv_box("Box", (0.6, 0.6, 0.6), (0.7, -0.3, 0.3), box)
+
+    _lights()
+    add_persp_camera(sc)
+    return sc

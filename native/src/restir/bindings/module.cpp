@@ -137,6 +137,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("base_color_tex", &MaterialDesc::base_color_tex)
         .def_rw("roughness_tex", &MaterialDesc::roughness_tex)
         .def_rw("metallic_tex", &MaterialDesc::metallic_tex)
+        .def_rw("normal_tex", &MaterialDesc::normal_tex, "tangent-space normal map (Non-Color RGB)")
+        .def_rw("normal_strength", &MaterialDesc::normal_strength, "the Normal Map node's Strength")
         .def_rw("emission_tex", &MaterialDesc::emission_tex, "Multiplies emission (strength x Mix weight)");
 
     nb::class_<LightDesc>(m, "Light")
@@ -211,7 +213,8 @@ NB_MODULE(_restir_native, m) {
         .def(
             "add_mesh",
             [](PyScene& s, const FloatN3& positions, const IntN3& indices, std::optional<FloatN3> corner_normals,
-               std::optional<FloatN2> corner_uvs, std::optional<IntN> material_indices) {
+               std::optional<FloatN2> corner_uvs, std::optional<IntN> material_indices,
+               std::optional<FloatN4> corner_tangents) {
                 Mesh mesh;
                 const size_t nv = positions.shape(0), nt = indices.shape(0);
                 mesh.positions.resize(nv);
@@ -229,6 +232,17 @@ NB_MODULE(_restir_native, m) {
                     mesh.corner_uvs.resize(nt * 3);
                     std::memcpy(mesh.corner_uvs.data(), corner_uvs->data(), nt * 3 * sizeof(Vec2));
                 }
+                if (corner_tangents) {
+                    if (corner_tangents->shape(0) != nt * 3)
+                        throw std::invalid_argument("corner_tangents must be [T*3, 4]");
+                    mesh.corner_tangents.resize(nt * 3);
+                    mesh.corner_tangent_signs.resize(nt * 3);
+                    const float* tg = corner_tangents->data();
+                    for (size_t k = 0; k < nt * 3; ++k) {
+                        mesh.corner_tangents[k] = Vec3(tg[4 * k], tg[4 * k + 1], tg[4 * k + 2]);
+                        mesh.corner_tangent_signs[k] = tg[4 * k + 3];
+                    }
+                }
                 if (material_indices) {
                     if (material_indices->shape(0) != nt) throw std::invalid_argument("material_indices must be [T]");
                     mesh.material_slot.resize(nt);
@@ -239,7 +253,10 @@ NB_MODULE(_restir_native, m) {
                 return s.scene->add_mesh(std::move(mesh));
             },
             "positions"_a.noconvert(), "indices"_a.noconvert(), "corner_normals"_a.noconvert() = nb::none(),
-            "corner_uvs"_a.noconvert() = nb::none(), "material_indices"_a.noconvert() = nb::none())
+            "corner_uvs"_a.noconvert() = nb::none(), "material_indices"_a.noconvert() = nb::none(),
+            "corner_tangents"_a.noconvert() = nb::none(),
+            "corner_tangents: float32 [T*3, 4], MikkTSpace tangent (object space) and bitangent sign per corner, "
+            "for tangent-space normal maps")
         .def(
             "add_instance",
             [](PyScene& s, uint32_t mesh, const Float44& world_from_object, const IntN& material_ids, int64_t key,

@@ -159,8 +159,8 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                         normal = sp.ns;
                         ShadingInputs in{mat.desc.base_color, mat.desc.roughness, mat.desc.metallic};
                         if (mat.textured) in = surface_inputs(sc, mat, sp.uv);
-                        const Bsdf bsdf = mat.textured ? Bsdf(mat, in, -cr.ray.dir, sp.ns, sp.ng)
-                                                       : Bsdf(mat, -cr.ray.dir, sp.ns, sp.ng);
+                        const Bsdf bsdf = mat.textured ? Bsdf(mat, in, -cr.ray.dir, sp.ns, sp.ng, sp.ns_base)
+                                                       : Bsdf(mat, -cr.ray.dir, sp.ns, sp.ng, sp.ns_base);
                         albedo = bsdf.albedo();
                         if (passes) {
                             ps.diffuse_color = bsdf.diffuse_albedo();
@@ -169,6 +169,7 @@ void RestirSession::pass_gbuffer(Counters* counters) {
                         g.p = sp.p;
                         g.ng = sp.ng;
                         g.ns = sp.ns;
+                        g.ns_base = sp.ns_base;
                         g.wo = -cr.ray.dir;
                         g.material = sp.material;
                         g.instance = hit.instance;

@@ -78,8 +78,8 @@ struct Target {
 template <class GBufferPixel>
 Bsdf gpixel_bsdf(const Scene& sc, const GBufferPixel& g) {
     const Material& m = g.material < sc.materials().size() ? sc.materials()[g.material] : default_material();
-    if (!m.textured) return Bsdf(m, g.wo, g.ns, g.ng);
-    return Bsdf(m, ShadingInputs{g.base_color, g.roughness, g.metallic}, g.wo, g.ns, g.ng);
+    if (!m.textured) return Bsdf(m, g.wo, g.ns, g.ng, g.ns_base);
+    return Bsdf(m, ShadingInputs{g.base_color, g.roughness, g.metallic}, g.wo, g.ns, g.ng, g.ns_base);
 }
 
 // The ray-spawning surface of a G-buffer pixel (position, normals, origin offset).
@@ -126,6 +126,7 @@ inline bool similar(const Vec3& n_a, float depth_a, const Vec3& n_b, float depth
 
 struct RestirSession::GPixel {
     Vec3 p, ng, ns, wo;
+    Vec3 ns_base;  // with a normal map: the shading normal before it (SurfacePoint), else zero
     uint32_t material = 0;
     uint32_t instance = 0;
     float depth = 0.f;   // view-axis depth

@@ -87,6 +87,44 @@ Vec3 vabs(Vec3 v) { return {std::fabs(v.x), std::fabs(v.y), std::fabs(v.z)}; }
 
 }  // namespace
 
+namespace {
+
+// Cycles' tangent-space Normal Map node (kernel/svm/normal.h, svm_node_normal_map): the map's RGB
+// mapped to [-1, 1], then N = normalize(x T + y B + z N0) in object space with the interpolated
+// (unnormalised) MikkTSpace tangent T, B = sign x cross(N0, T) and N0 the interpolated corner
+// normal (smooth) or the facet normal (flat; both unflipped); transformed to world space
+// as a normal, flipped on a back face, and blended towards the unmapped normal by Strength.
+// Returns the unmapped shading normal where the result degenerates.
+Vec3 normal_mapped(const Scene& scene, const MaterialDesc& md, const Mesh& mesh, const Instance& inst, uint32_t t,
+                   float w, float u, float v, bool backfacing, Vec3 ns, Vec2 uv, Vec3 ao, Vec3 bo, Vec3 co) {
+    const Vec3 tex = texture_lookup(scene.texture(uint32_t(md.normal_tex.texture)), md.normal_tex, uv);
+    const Vec3 c = (tex - Vec3(0.5f)) * 2.f;
+    const Vec3 tangent =
+        mesh.corner_tangents[3 * t] * w + mesh.corner_tangents[3 * t + 1] * u + mesh.corner_tangents[3 * t + 2] * v;
+    const float sign = mesh.corner_tangent_signs[3 * t] * w + mesh.corner_tangent_signs[3 * t + 1] * u +
+                       mesh.corner_tangent_signs[3 * t + 2] * v;
+    Vec3 n0;
+    if (!mesh.corner_normals.empty()) {
+        n0 = mesh.corner_normals[3 * t] * w + mesh.corner_normals[3 * t + 1] * u + mesh.corner_normals[3 * t + 2] * v;
+    } else {
+        n0 = safe_normalize(cross(bo - ao, co - ao), Vec3(0.f));  // the facet's own side
+    }
+    const Vec3 b = cross(n0, tangent) * sign;
+    const Vec3 n_obj = safe_normalize(tangent * c.x + b * c.y + n0 * c.z, Vec3(0.f));
+    if (is_black(n_obj)) return ns;
+    const Transform& inv = inst.object_from_world;  // normals transform with the inverse transpose
+    Vec3 n(inv.m[0][0] * n_obj.x + inv.m[1][0] * n_obj.y + inv.m[2][0] * n_obj.z,
+           inv.m[0][1] * n_obj.x + inv.m[1][1] * n_obj.y + inv.m[2][1] * n_obj.z,
+           inv.m[0][2] * n_obj.x + inv.m[1][2] * n_obj.y + inv.m[2][2] * n_obj.z);
+    n = safe_normalize(n, Vec3(0.f));
+    if (is_black(n) || !is_finite(n)) return ns;
+    if (backfacing) n = -n;
+    if (md.normal_strength != 1.f) n = safe_normalize(ns + (n - ns) * md.normal_strength, Vec3(0.f));
+    return is_black(n) || !is_finite(n) ? ns : n;
+}
+
+}  // namespace
+
 SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& hit) {
     SurfacePoint sp;
     const Instance& inst = scene.instances()[hit.instance];
@@ -152,6 +190,13 @@ SurfacePoint make_surface_point(const Scene& scene, const Ray& ray, const Hit& h
     }
     const uint32_t slot = mesh.material_slot.empty() ? 0u : mesh.material_slot[t];
     sp.material = inst.material_ids[std::min<size_t>(slot, inst.material_ids.size() - 1)];
+    if (sp.material < scene.materials().size()) {
+        const MaterialDesc& md = scene.materials()[sp.material].desc;
+        if (md.normal_tex.active() && !mesh.corner_tangents.empty() && !mesh.corner_uvs.empty()) {
+            sp.ns_base = sp.ns;
+            sp.ns = normal_mapped(scene, md, mesh, inst, t, w, u, v, flipped, sp.ns, sp.uv, ao, bo, co);
+        }
+    }
     sp.instance = hit.instance;
     sp.prim = t;
     sp.offset = surface_error_offset(inst, sp.p, pw, p_obj, sp.ng,

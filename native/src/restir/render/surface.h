@@ -25,9 +25,10 @@ bool project_to_film(const Camera& cam, const Transform& camera_from_world, Vec3
                      float& fx, float& fy, float& depth);
 
 struct SurfacePoint {
-    Vec3 p;   // world position
-    Vec3 ng;  // unit geometric normal, flipped to face the incoming ray's origin
-    Vec3 ns;  // unit shading normal on the same side as ng
+    Vec3 p;             // world position
+    Vec3 ng;            // unit geometric normal, flipped to face the incoming ray's origin
+    Vec3 ns;            // unit shading normal on the same side as ng
+    Vec3 ns_base{0.f};  // with a normal map: the shading normal before it (else zero)
     Vec2 uv;
     uint32_t material = 0;
     uint32_t instance = k_no_prim;  // the triangle hit (k_no_prim when rebuilt from a G-buffer)
@@ -56,8 +57,8 @@ Vec3 surface_emission(const Scene& scene, const Material& m, const SurfacePoint&
 
 // The BSDF at sp seen from wo: untextured materials cost one branch more than Bsdf(m, ...).
 inline Bsdf surface_bsdf(const Scene& scene, const Material& m, const SurfacePoint& sp, Vec3 wo) {
-    if (!m.textured) return Bsdf(m, wo, sp.ns, sp.ng);
-    return Bsdf(m, surface_inputs(scene, m, sp.uv), wo, sp.ns, sp.ng);
+    if (!m.textured) return Bsdf(m, wo, sp.ns, sp.ng, sp.ns_base);
+    return Bsdf(m, surface_inputs(scene, m, sp.uv), wo, sp.ns, sp.ng, sp.ns_base);
 }
 
 // Distance along ng that certainly clears the triangle's plane as Embree tests it: the rounding

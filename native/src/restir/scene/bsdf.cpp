@@ -220,7 +220,9 @@ Material make_material(const MaterialDesc& in) {
 
     // Textured inputs: the texture ids are checked against the scene's table by Scene::commit().
     if (no_metal) d.metallic_tex.texture = -1;  // no such input
-    if (d.kind == MaterialKind::Emission) d.base_color_tex = d.roughness_tex = d.metallic_tex = TextureRef();
+    if (d.kind == MaterialKind::Emission)
+        d.base_color_tex = d.roughness_tex = d.metallic_tex = d.normal_tex = TextureRef();
+    if (!std::isfinite(d.normal_strength) || d.normal_strength < 0.f) d.normal_strength = 0.f;
     m.textured = d.base_color_tex.active() || d.roughness_tex.active() || d.metallic_tex.active();
     m.emission_textured = m.emissive && d.emission_tex.active();
 
@@ -261,7 +263,7 @@ Material make_material(const MaterialDesc& in) {
     return m;
 }
 
-Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
+Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom, Vec3 n_base)
     : m_mat(&m),
       m_base(m.desc.base_color),
       m_alpha(m.alpha),
@@ -269,6 +271,7 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
       m_rough(m.desc.roughness),
       m_ng(n_geom) {
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
+    init_bump(n_shading, n_base);
     if (has_microfacet_lobe(m.desc.kind)) {
         m_e_ggx = table_lookup(m.ggx_albedo, m_wo_local.z);
         m_e_diel = table_lookup(m.dielectric_albedo, m_wo_local.z);
@@ -277,7 +280,8 @@ Bsdf::Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom)
     init_target_weights();
 }
 
-Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom) : m_mat(&m), m_ng(n_geom) {
+Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom, Vec3 n_base)
+    : m_mat(&m), m_ng(n_geom) {
     const MaterialDesc& d = m.desc;
     m_base = vmin(sanitize_color(in.base_color), Vec3(1.f));
     const float rough = sanitize_unit(in.roughness, d.roughness);
@@ -286,6 +290,7 @@ Bsdf::Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, 
     m_alpha = std::max(rough * rough, k_min_alpha);
     m_rough = rough;
     if (!m.has_bsdf || !init_frame(wo, n_shading)) return;
+    init_bump(n_shading, n_base);
     if (has_microfacet_lobe(d.kind)) {
         const float cos_o = m_wo_local.z;
         if (m.rough_tables.size() == size_t(2 * k_albedo_table_size * k_rough_nodes)) {
@@ -472,6 +477,32 @@ float Bsdf::glossy_e_avg() const {
     return ggx.avg[i0] * (1.f - f) + ggx.avg[i0 + 1] * f;
 }
 
+// Cycles' bump shadowing term for the diffuse lobe on a normal-mapped point (kernel/closure/
+// bsdf.h, after Conty Estevez et al., "A Microfacet-Based Shadowing Function to Solve the Bump
+// Terminator Problem", Ray Tracing Gems ch. 12): no light from the other side of the unmapped
+// normal than the mapped one says, else the GGX shadowing G1 of a microsurface with
+// alpha^2 = tan^2(angle between the normals) / 8 at the light's cosine to the unmapped normal.
+float Bsdf::bump_shadowing(Vec3 wi, Vec3 n) const {
+    const float cos_si = dot(m_n_base, wi), cos_sn = dot(m_n_base, n), cos_ni = dot(n, wi);
+    if (cos_si * cos_sn * cos_ni < 0.f) return 0.f;
+    const float ci = std::fabs(cos_si);
+    if (m_bump_alpha2 <= 0.f || ci >= 1.f) return 1.f;
+    if (ci < 1e-6f) return 0.f;
+    const float tan2_i = std::max(1.f / (ci * ci) - 1.f, 0.f);
+    const float lambda = 0.5f * (std::sqrt(1.f + m_bump_alpha2 * tan2_i) - 1.f);
+    return 1.f / (1.f + lambda);
+}
+
+void Bsdf::init_bump(Vec3 n_shading, Vec3 n_base) {
+    m_bumped = !(::restir::is_black(n_base) ||
+                 (n_base.x == n_shading.x && n_base.y == n_shading.y && n_base.z == n_shading.z)) &&
+               is_finite(n_base);
+    if (!m_bumped) return;
+    m_n_base = n_base;
+    const float cos_d = std::fabs(dot(n_shading, n_base));
+    m_bump_alpha2 = cos_d >= 1.f ? 0.f : clampf(0.125f * (1.f / (cos_d * cos_d) - 1.f), 0.f, 1.f);
+}
+
 BsdfEval Bsdf::eval(Vec3 wi) const {
     BsdfEval r;
     if (!m_valid) return r;
@@ -494,6 +525,7 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
             r.diffuse = m_w_diffuse * (cos_d * k_inv_pi);
         }
         pdf_diffuse = cosine_hemisphere_pdf_sa(cos_d);
+        if (m_bumped) r.diffuse *= bump_shadowing(wi, m_frame.n);
     }
     float pdf_spec = 0.f;
     const MaterialDesc& d = m_mat->desc;
@@ -503,8 +535,13 @@ BsdfEval Bsdf::eval(Vec3 wi) const {
         const Vec3 wol = m_wo_local;
         const float spec = wil.z > 0.f ? ggx_reflect_eval(m_alpha, wol, wil, &pdf_spec) : 0.f;
         // Cycles' bump shadowing term: a glossy lobe on a corrected normal gives nothing towards
-        // directions below the shading normal (its density stays, as there).
-        if (spec > 0.f && cos_d >= 0.f) {
+        // directions on the other side of the shading normal (before any normal map) than the
+        // lobe's normal says (its density stays, as there). (Cycles' sampling keeps the value of a
+        // sampled direction there; both techniques drop it here: the silhouettes of smooth meshes
+        // matched Cycles so, and normal-mapped glossy surfaces match it too.)
+        const Vec3 ns = m_bumped ? m_n_base : m_frame.n;
+        const bool crossing = dot(ns, wi) * dot(ns, m_spec_frame.n) * wil.z < 0.f;
+        if (spec > 0.f && !crossing) {
             const Vec3 h = safe_normalize(wol + wil);
             const float woh = dot(wol, h);
             Vec3 s = m_w_glossy;  // zero unless a Glossy node

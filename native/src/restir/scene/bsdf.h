@@ -83,6 +83,11 @@ struct MaterialDesc {
     // exporter then sets `emission` to the strength (times any Mix weight).
     TextureRef emission_tex;
     TextureRef metallic_tex;  // replaces metallic (clamped to [0, 1]; Principled only)
+    // Tangent-space normal map (a Normal Map node, Tangent Space, fed by an Image Texture): the
+    // texture's RGB (Non-Color) is the normal in the mesh's MikkTSpace frame; normal_strength is
+    // the node's Strength. Needs the mesh's corner tangents (render/surface.cpp).
+    TextureRef normal_tex;
+    float normal_strength = 1.f;
 };
 
 constexpr int k_albedo_table_size = 32;
@@ -138,10 +143,11 @@ struct BsdfSample {
 class Bsdf {
   public:
     // wo points away from the surface (towards the viewer). n_shading and n_geom are unit,
-    // n_geom is flipped to wo's side by the caller.
-    Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom);
+    // n_geom is flipped to wo's side by the caller. n_base: the shading normal before a normal
+    // map (zero or equal to n_shading: no map), for Cycles' bump shadowing term (eval()).
+    Bsdf(const Material& m, Vec3 wo, Vec3 n_shading, Vec3 n_geom, Vec3 n_base = Vec3(0.f));
     // The same with per-point inputs (a textured material; `in` is sanitised here).
-    Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom);
+    Bsdf(const Material& m, const ShadingInputs& in, Vec3 wo, Vec3 n_shading, Vec3 n_geom, Vec3 n_base = Vec3(0.f));
 
     bool is_black() const { return !m_valid; }
     BsdfEval eval(Vec3 wi) const;
@@ -161,12 +167,14 @@ class Bsdf {
 
   private:
     bool sample_into(Vec3 u, BsdfSample& out) const;  // sample()'s body
-    bool init_frame(Vec3 wo, Vec3 n_shading);         // false: degenerate input
-    void init_weights();                              // lobe weights from m_base, m_metallic, m_e_*
-    void init_target_weights();                       // m_target_w from albedo()
-    void init_oren_nayar();                           // m_on_ms (no-op for Lambert)
-    float glossy_e_avg() const;                       // Glossy: E_avg at this point's roughness
-    Vec3 glossy_node_weight(Vec3 color) const;        // the Glossy node's colour * compensation at wo
+    void init_bump(Vec3 n_shading, Vec3 n_base);
+    float bump_shadowing(Vec3 wi, Vec3 n) const;  // the diffuse lobe's, for a normal-mapped point
+    bool init_frame(Vec3 wo, Vec3 n_shading);     // false: degenerate input
+    void init_weights();                          // lobe weights from m_base, m_metallic, m_e_*
+    void init_target_weights();                   // m_target_w from albedo()
+    void init_oren_nayar();                       // m_on_ms (no-op for Lambert)
+    float glossy_e_avg() const;                   // Glossy: E_avg at this point's roughness
+    Vec3 glossy_node_weight(Vec3 color) const;    // the Glossy node's colour * compensation at wo
 
     const Material* m_mat;
     Vec3 m_base;            // base colour at this point
@@ -178,7 +186,10 @@ class Bsdf {
     Frame m_frame;         // the shading normal's (diffuse lobe)
     Frame m_spec_frame;    // the glossy lobes' normal (turned towards ng where needed, init_frame)
     Vec3 m_ng;
-    Vec3 m_wo_local;  // wo in m_spec_frame
+    Vec3 m_n_base{0.f};  // the normal before a normal map (bump shadowing); m_bumped: it differs
+    bool m_bumped = false;
+    float m_bump_alpha2 = 0.f;  // the diffuse lobe's GGX shadowing roughness: tan^2(map, base) / 8
+    Vec3 m_wo_local;            // wo in m_spec_frame
     bool m_valid = false;
     // Lobe weights at this wo.
     Vec3 m_w_diffuse;                // base_color * (1 - metallic) * (1 - E_dielectric(wo))

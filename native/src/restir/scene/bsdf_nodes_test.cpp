@@ -309,5 +309,55 @@ TEST(BsdfDiffuseGlossy, WhiteMixFurnaceAndDegenerateWeights) {
     EXPECT_TRUE(is_finite(b.albedo()));
 }
 
+// ---- Bump shadowing (a normal-mapped point: the BSDF gets the normal before the map) ----------------
+
+// The diffuse lobe on a mapped normal is Lambert about it times Cycles' bump shadowing term: the
+// GGX G1 of alpha^2 = tan^2(d) / 8 (d: the angle between the normals) at the light's cosine to
+// the unmapped normal, and nothing from the other side of the unmapped normal.
+TEST(BsdfBumpShadowing, DiffuseIsShadowedByTheTiltOfTheMap) {
+    const Material dif = make_material(white(MaterialKind::Diffuse, 0.f, 0.5f, MicrofacetModel::GGX));
+    const float tilt = 0.5f;
+    const Vec3 mapped = safe_normalize(Vec3(std::sin(tilt), 0.f, std::cos(tilt)));
+    const Bsdf plain(dif, wo_at(0.8f), mapped, k_n);
+    const Bsdf bumped(dif, wo_at(0.8f), mapped, k_n, k_n);
+    const float alpha2 = 0.125f * (1.f / (std::cos(tilt) * std::cos(tilt)) - 1.f);
+    for (const float theta : {0.1f, 0.6f, 1.1f, 1.45f}) {
+        const Vec3 wi(std::sin(theta), 0.f, std::cos(theta));  // towards the tilt: lit in both
+        const float tan2 = std::tan(theta) * std::tan(theta);
+        const float g1 = 1.f / (1.f + 0.5f * (std::sqrt(1.f + alpha2 * tan2) - 1.f));
+        EXPECT_NEAR(bumped.eval(wi).diffuse.y, plain.eval(wi).diffuse.y * g1, 1e-6f) << theta;
+        EXPECT_LT(bumped.eval(wi).diffuse.y, plain.eval(wi).diffuse.y) << theta;
+    }
+    // Below the unmapped normal (z < 0) but above the mapped one: no light, as in Cycles.
+    const Vec3 under = safe_normalize(Vec3(1.f, 0.f, -0.2f));
+    ASSERT_GT(dot(under, mapped), 0.f);
+    EXPECT_GT(plain.eval(under).diffuse.y, 0.f);
+    EXPECT_EQ(bumped.eval(under).diffuse.y, 0.f);
+    // No map (the base equal to the shading normal, or not given): the plain lobe.
+    const Bsdf same(dif, wo_at(0.8f), mapped, k_n, mapped);
+    const Vec3 wi = safe_normalize(Vec3(0.2f, 0.1f, 1.f));
+    EXPECT_EQ(same.eval(wi).diffuse.y, plain.eval(wi).diffuse.y);
+}
+
+// Sampling and evaluation stay one estimator on a normal-mapped point: the sampled directions'
+// values and densities are eval()'s, so the chi-square of sample() against pdf_sa holds.
+TEST(BsdfBumpShadowing, SampledValuesAreEval) {
+    const Material m = make_material(white(MaterialKind::Principled, 0.f, 0.3f, MicrofacetModel::MultiGGX));
+    const Vec3 mapped = safe_normalize(Vec3(0.4f, -0.2f, 1.f));
+    const Bsdf b(m, wo_at(0.6f), mapped, k_n, k_n);
+    Rng rng(5, 6, 7);
+    int n = 0;
+    for (int k = 0; k < 2000; ++k) {
+        const std::optional<BsdfSample> s = b.sample(Vec3(rng.uniform(), rng.uniform(), rng.uniform()));
+        if (!s) continue;
+        ++n;
+        const BsdfEval e = b.eval(s->wi);
+        EXPECT_EQ(s->eval.diffuse.y, e.diffuse.y);
+        EXPECT_EQ(s->eval.specular.y, e.specular.y);
+        EXPECT_EQ(s->eval.pdf_sa, e.pdf_sa);
+    }
+    EXPECT_GT(n, 1500);
+}
+
 }  // namespace
 }  // namespace restir

@@ -37,6 +37,12 @@ uint32_t Scene::add_mesh(Mesh mesh) {
         throw std::invalid_argument("corner_normals must have 3 rows per triangle");
     if (!mesh.corner_uvs.empty() && mesh.corner_uvs.size() != 3 * nt)
         throw std::invalid_argument("corner_uvs must have 3 rows per triangle");
+    if (!mesh.corner_tangents.empty() &&
+        (mesh.corner_tangents.size() != 3 * nt || mesh.corner_tangent_signs.size() != 3 * nt))
+        throw std::invalid_argument("corner_tangents must have 3 rows per triangle");
+    for (Vec3& t : mesh.corner_tangents)
+        if (!is_finite(t)) t = Vec3(0.f);  // no tangent there: that corner adds no direction
+    for (float& sgn : mesh.corner_tangent_signs) sgn = sgn < 0.f ? -1.f : 1.f;
     if (!mesh.material_slot.empty() && mesh.material_slot.size() != nt)
         throw std::invalid_argument("material_indices must have one entry per triangle");
     mesh.tri_valid.clear();
@@ -289,6 +295,7 @@ void Scene::validate_textures() {
         check(m.desc.roughness_tex);
         check(m.desc.metallic_tex);
         check(m.desc.emission_tex);
+        check(m.desc.normal_tex);
         m.textured = m.desc.base_color_tex.active() || m.desc.roughness_tex.active() || m.desc.metallic_tex.active();
         m.emission_textured = m.emissive && m.desc.emission_tex.active();
     }

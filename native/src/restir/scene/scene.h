@@ -25,10 +25,14 @@ class EmbreeScene;
 struct MeshAccel;
 
 struct Mesh {
-    std::vector<Vec3> positions;          // object space
-    std::vector<uint32_t> indices;        // 3 per triangle
-    std::vector<Vec3> corner_normals;     // 3 per triangle, or empty (flat shading)
-    std::vector<Vec2> corner_uvs;         // 3 per triangle, or empty
+    std::vector<Vec3> positions;       // object space
+    std::vector<uint32_t> indices;     // 3 per triangle
+    std::vector<Vec3> corner_normals;  // 3 per triangle, or empty (flat shading)
+    std::vector<Vec2> corner_uvs;      // 3 per triangle, or empty
+    // MikkTSpace tangents of the UV map (object space, 3 per triangle; Blender's
+    // Mesh.calc_tangents) and their bitangent signs, or empty: for tangent-space normal maps.
+    std::vector<Vec3> corner_tangents;
+    std::vector<float> corner_tangent_signs;
     std::vector<uint32_t> material_slot;  // per triangle, or empty (slot 0)
     // Filled by the first commit() of a Scene holding the mesh, never changed after: a mesh
     // shared into later Scenes (Scene::add_shared_mesh) keeps its validation and its BVH.
