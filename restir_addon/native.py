@@ -82,6 +82,7 @@ def _material(rn, md, tex_ids=None):
     m.microfacet = (rn.MicrofacetModel.GGX if getattr(md, "distribution", "MULTI_GGX") == "GGX"
                     else rn.MicrofacetModel.MULTI_GGX)
     m.normal_strength = float(getattr(md, "normal_strength", 1.0))
+    m.alpha = float(getattr(md, "alpha", 1.0))
     for name in _TEXTURED_INPUTS:
         slot = getattr(md, name, None)
         if slot is not None and tex_ids is not None:
@@ -89,7 +90,8 @@ def _material(rn, md, tex_ids=None):
     return m
 
 
-_TEXTURED_INPUTS = ("base_color_tex", "roughness_tex", "metallic_tex", "emission_tex", "normal_tex")
+_TEXTURED_INPUTS = ("base_color_tex", "roughness_tex", "metallic_tex", "emission_tex", "normal_tex",
+                    "alpha_tex")
 
 
 def unique_textures(materials):

@@ -127,6 +127,9 @@ class MaterialData:
     # Scale); the meshes using it export MikkTSpace tangents (MeshData.corner_tangents).
     normal_tex: Optional[object] = None
     normal_strength: float = 1.0
+    # Principled Alpha: constant, or an image (TextureSlot; channel 3 = the image's alpha).
+    alpha: float = 1.0
+    alpha_tex: Optional[object] = None
 
 
 @dataclass

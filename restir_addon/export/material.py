@@ -273,7 +273,7 @@ def _input_value(node, name, want_color, issues, groups=(), label=None):
 _SEPARATE_CHANNELS = {"Red": 0, "Green": 1, "Blue": 2}
 
 
-def _textured_input(node, name, want_color, issues, groups):
+def _textured_input(node, name, want_color, issues, groups, alpha_ok=False):
     """(value, TextureSlot or None) for an input that an Image Texture node may feed (directly,
     or through a Separate Color node for a scalar input). Anything else: _input_value."""
     sock = node.inputs.get(name)
@@ -291,7 +291,7 @@ def _textured_input(node, name, want_color, issues, groups):
                     src, out, g = inner[1], inner[2], inner[3]
             if src.bl_idname == "ShaderNodeTexImage":
                 notes = []
-                slot, const = image_slot(src, out, g, notes, resolve_socket, channel)
+                slot, const = image_slot(src, out, g, notes, resolve_socket, channel, alpha_ok)
                 for n in notes:
                     issues.add(n)
                 if slot is not None:
@@ -338,9 +338,11 @@ def _principled(node, issues, groups):
             continue
         if sock.is_linked or abs(finite_or(sock.default_value, inactive) - inactive) > 1e-6:
             issues.add(f"Principled '{name}' not supported (using {format_value(inactive)})")
-    alpha = node.inputs.get("Alpha")
-    if alpha is not None and (alpha.is_linked or finite_or(alpha.default_value, 1.0) < 1.0):
-        issues.add("Principled 'Alpha' not supported (using 1: opaque)")
+    if node.inputs.get("Alpha") is not None:
+        a, m.alpha_tex = _textured_input(node, "Alpha", False, issues, groups, alpha_ok=True)
+        m.alpha = clamp(finite_or(a, 1.0), 0.0, 1.0)
+        if (m.alpha < 1.0 or m.alpha_tex is not None) and max(m.emission) > 0.0:
+            issues.add("Principled 'Alpha' on an emissive material not supported (rendered opaque)")
     _normal_input(node, m, issues, groups)
     return m
 

@@ -216,14 +216,20 @@ def texture_coordinates(tex_node, groups, notes, resolve_socket):
     return tuple(float(x) if math.isfinite(x) else float(i) for x, i in zip(out, IDENTITY_UV_MAP))
 
 
-def image_slot(tex_node, out_socket, groups, notes, resolve_socket, channel=-1):
+def image_slot(tex_node, out_socket, groups, notes, resolve_socket, channel=-1, alpha_ok=False):
     """(TextureSlot or None, constant or None) for an Image Texture node output feeding an input.
 
     A missing image gives no slot and the missing colour as the constant (magenta, as Cycles);
-    the Alpha output gives (None, None): the caller falls back to the socket's value."""
-    if out_socket.identifier != "Color" and out_socket.name != "Color":
+    the Alpha output gives (None, None) (the caller falls back to the socket's value), except for
+    the Principled Alpha (alpha_ok), which reads it as channel 3."""
+    is_alpha = out_socket.identifier == "Alpha" or out_socket.name == "Alpha"
+    if is_alpha and alpha_ok:
+        channel = 3
+    elif out_socket.identifier != "Color" and out_socket.name != "Color":
         return None, None
-    if tex_node.outputs.get("Alpha") is not None and tex_node.outputs["Alpha"].is_linked:
+    elif tex_node.outputs.get("Alpha") is not None and any(
+            not (lk.to_node.bl_idname == "ShaderNodeBsdfPrincipled" and lk.to_socket.name == "Alpha")
+            for lk in tex_node.outputs["Alpha"].links):
         notes.append("image alpha not supported (ignored)")
     if tex_node.projection != "FLAT":
         notes.append(f"image projection '{tex_node.projection.title()}' not supported (Flat used)")

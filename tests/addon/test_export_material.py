@@ -372,9 +372,10 @@ def test_unconnected_surface_is_black_and_missing_material_default():
 def test_unsupported_principled_features_warn():
     m, p = _principled_material("Glass")
     p.inputs["Transmission Weight"].default_value = 1.0
-    p.inputs["Alpha"].default_value = 0.5
+    p.inputs["Alpha"].default_value = 0.5  # supported (tests/addon/test_export_alpha.py)
     md, w = _convert(m)
-    assert len(w) == 1 and "Transmission" in w.messages[0] and "Alpha" in w.messages[0]
+    assert len(w) == 1 and "Transmission" in w.messages[0] and "Alpha" not in w.messages[0]
+    assert md.alpha == pytest.approx(0.5)
 
 
 def test_world_background():

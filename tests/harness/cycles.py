@@ -70,7 +70,9 @@ def configure_cycles(scene, samples, seed, light_tree=True, threads=None):
     c.glossy_bounces = 0
     c.transmission_bounces = 0
     c.volume_bounces = 0
-    c.transparent_max_bounces = 0
+    # Alpha-tested scenes (tests/scenes: the "cycles_transparent_bounces" property) let camera and
+    # shadow rays pass transparent surfaces, as RESTIR's stochastic alpha does; 0 makes them opaque.
+    c.transparent_max_bounces = int(scene.get("cycles_transparent_bounces", 0))
     c.caustics_reflective = False
     c.caustics_refractive = False
     c.blur_glossy = 0.0

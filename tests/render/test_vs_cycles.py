@@ -136,7 +136,8 @@ def _cycles_stack(cache, name, spp):
 # rays through the objects that cast no shadow from it; light_ies that IES profiles shape every
 # light sample and BSDF hit in every pass; world_camera_ray that the G-buffer's misses see the
 # camera's world while every pass lights with the HDRI; tex_normal_map that mapped normals and
-# their bump shadowing reach the G-buffer and every pass (neighbours keep their own frames).
+# their bump shadowing reach the G-buffer and every pass (neighbours keep their own frames);
+# tex_alpha that camera, candidate and shadow rays of every pass pass alpha stochastically.
 RESTIR_FRAMES = 16
 RESTIR_UNBIASED = {
     "render_mode": "RESTIR", "resampling_mode": "TEMPORAL_SPATIAL", "frames": RESTIR_FRAMES,
@@ -148,7 +149,7 @@ RESTIR_MODE = ["inst_collection", "light_mesh_emission", "film_exposure", "tex_s
                "tex_clip_extend", "world_env_map", "mat_glossy", "mat_diffuse_rough",
                "mat_diffuse_glossy", "tex_emission", "light_area_spread", "light_linking",
                "shadow_linking", "analytic_rect_linked", "light_ies", "world_camera_ray",
-               "tex_normal_map"]
+               "tex_normal_map", "tex_alpha"]
 
 # Every comparison of the module, from the same lists that parametrize the tests: a new
 # comparison test must add its list here (that is the family the level is divided by).

@@ -317,3 +317,46 @@ def tex_normal_map():
     _lights()
     add_persp_camera(sc)
     return sc
+
+
+def leaf_mask_rgba(n=32):
+    """An 8-bit RGBA leaf: green where a lobed disk is (alpha 255), transparent elsewhere (alpha 0,
+    colour left red so that a renderer that ignored alpha would show it)."""
+    y, x = (np.mgrid[0:n, 0:n] + 0.5) / n - 0.5
+    r = np.sqrt(x * x + y * y)
+    ang = np.arctan2(y, x)
+    inside = r < 0.28 + 0.12 * np.cos(5 * ang)
+    img = np.zeros((n, n, 4), np.uint8)
+    img[..., 0] = 220
+    img[inside] = (40, 170, 60, 255)
+    return img
+
+
+@scene("tex_alpha", spp=32, tags=("material", "texture", "alpha"))
+def tex_alpha():
+    """Principled Alpha: a leaf cut out of a quad by its image's alpha (binary, Closest), standing
+    over the ground and casting its shape as a shadow, and a pane of constant alpha 0.4 whose
+    shadow and look are a 60/40 mix (camera, shadow and BSDF rays pass it stochastically)."""
+    sc = new_scene()
+    sc["cycles_transparent_bounces"] = 16  # Cycles passes transparency only with these bounces
+    d = tempfile.mkdtemp(prefix="restir-alpha-")
+    leaf_img = _save_png("leaf", leaf_mask_rgba(), d)
+
+    ground, gb = _material("AGround", "ShaderNodeBsdfDiffuse")
+    gb.inputs["Color"].default_value = (0.75, 0.75, 0.75, 1.0)
+    _uv_quad("Ground", (8.0, 8.0), (0.0, 0.0, 0.0), (0, 0, 0), ground)
+
+    leaf, lb = _material("Leaf")
+    t = _image_node(leaf, leaf_img, "Closest", "CLIP")
+    leaf.node_tree.links.new(t.outputs["Color"], lb.inputs["Base Color"])
+    leaf.node_tree.links.new(t.outputs["Alpha"], lb.inputs["Alpha"])
+    _uv_quad("Leaf", (1.2, 1.2), (-0.5, 0.4, 0.75), (math.radians(70), 0, math.radians(15)), leaf)
+
+    pane, pb = _material("Pane")
+    pb.inputs["Base Color"].default_value = (0.2, 0.4, 0.9, 1.0)
+    pb.inputs["Alpha"].default_value = 0.4
+    _uv_quad("Pane", (0.9, 0.9), (0.8, -0.2, 0.6), (math.radians(-60), 0, math.radians(-20)), pane)
+
+    _lights()
+    add_persp_camera(sc)
+    return sc

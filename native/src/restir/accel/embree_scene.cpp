@@ -107,6 +107,28 @@ thread_local const Ray* t_filter_rays = nullptr;
 thread_local uint32_t t_filter_count = 0;
 thread_local const uint8_t* t_filter_blocker = nullptr;
 thread_local uint32_t t_filter_blocker_count = 0;
+// Alpha-tested instances (InstanceInput::alpha) and the scene's AlphaSource.
+thread_local const uint8_t* t_filter_alpha = nullptr;
+thread_local uint32_t t_filter_alpha_count = 0;
+thread_local const AlphaSource* t_alpha_source = nullptr;
+
+uint64_t mix64(uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+}
+
+// A uniform number in [0, 1) from the ray (origin, direction) and the triangle: the same ray
+// decides the same way at the same triangle, any other ray independently.
+float alpha_uniform(RTCRayN* ray, unsigned n, unsigned i, unsigned inst, unsigned prim) {
+    uint32_t b[6];
+    const float f[6] = {RTCRayN_org_x(ray, n, i), RTCRayN_org_y(ray, n, i), RTCRayN_org_z(ray, n, i),
+                        RTCRayN_dir_x(ray, n, i), RTCRayN_dir_y(ray, n, i), RTCRayN_dir_z(ray, n, i)};
+    std::memcpy(b, f, sizeof(b));
+    uint64_t h = mix64((uint64_t(inst) << 32) ^ prim ^ 0x9e3779b97f4a7c15ull);
+    for (uint32_t w : b) h = mix64(h ^ w);
+    return float(h >> 40) * 0x1p-24f;
+}
 
 void skip_filter(const RTCFilterFunctionNArguments* args) {
     const Ray* rays = t_filter_rays;
@@ -120,6 +142,16 @@ void skip_filter(const RTCFilterFunctionNArguments* args) {
         const Ray& r = rays[id];
         const unsigned inst = RTCHitN_instID(hit, args->N, i, 0);
         const unsigned prim = RTCHitN_primID(hit, args->N, i);
+        // Alpha: the surface is there with probability alpha (Cycles' transparency, in
+        // expectation: a shadow ray's transmittance and a camera ray's mix are 1 - alpha).
+        if (inst < t_filter_alpha_count && t_filter_alpha[inst] && t_alpha_source) {
+            const float a = t_alpha_source->alpha(t_alpha_source->user, inst, prim, RTCHitN_u(hit, args->N, i),
+                                                  RTCHitN_v(hit, args->N, i));
+            if (!(a >= 1.f) && !(alpha_uniform(ray, args->N, i, inst, prim) < a)) {
+                args->valid[i] = 0;
+                continue;
+            }
+        }
         for (int k = 0; k < 2; ++k)
             if (r.skip_instance[k] == inst && r.skip_prim[k] == prim) args->valid[i] = 0;
         // Shadow linking, as Cycles' intersection_skip_shadow_link: an object of blocker set b
@@ -132,18 +164,30 @@ void skip_filter(const RTCFilterFunctionNArguments* args) {
 }
 
 // Installs the thread's filter rays for the lifetime of one query.
+struct FilterData {
+    std::vector<uint8_t> blocker;  // per instance index (InstanceInput::blocker_set), or empty
+    std::vector<uint8_t> alpha;    // per instance index: alpha-tested (InstanceInput::alpha), or empty
+    AlphaSource alpha_source;
+};
+
 struct FilterScope {
-    FilterScope(const Ray* rays, uint32_t count, const std::vector<uint8_t>& blocker) {
+    FilterScope(const Ray* rays, uint32_t count, const FilterData& d) {
         t_filter_rays = rays;
         t_filter_count = count;
-        t_filter_blocker = blocker.data();
-        t_filter_blocker_count = uint32_t(blocker.size());
+        t_filter_blocker = d.blocker.data();
+        t_filter_blocker_count = uint32_t(d.blocker.size());
+        t_filter_alpha = d.alpha.data();
+        t_filter_alpha_count = uint32_t(d.alpha.size());
+        t_alpha_source = &d.alpha_source;
     }
     ~FilterScope() {
         t_filter_rays = nullptr;
         t_filter_count = 0;
         t_filter_blocker = nullptr;
         t_filter_blocker_count = 0;
+        t_filter_alpha = nullptr;
+        t_filter_alpha_count = 0;
+        t_alpha_source = nullptr;
     }
 };
 
@@ -307,7 +351,8 @@ struct EmbreeScene::Impl {
     std::vector<std::shared_ptr<const MeshAccel>> blas;  // the meshes' own, shared with them
     ShapeSource shapes;
     bool has_lights = false;
-    std::vector<uint8_t> blocker_set;  // per instance index (InstanceInput::blocker_set)
+    FilterData filter;       // shadow linking and alpha (skip_filter)
+    bool has_alpha = false;  // some instance is alpha-tested: every query runs the filter
     ~Impl() {
         if (top) rtcReleaseScene(top);
         if (light_scene) rtcReleaseScene(light_scene);
@@ -315,7 +360,7 @@ struct EmbreeScene::Impl {
 };
 
 EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes,
-                         const std::atomic<bool>* cancel)
+                         const std::atomic<bool>* cancel, const AlphaSource& alpha)
     : m_impl(std::make_unique<Impl>()) {
     throw_if_cancelled(cancel);
     RTCDevice device = shared_device();
@@ -328,11 +373,20 @@ EmbreeScene::EmbreeScene(const std::vector<InstanceInput>& instances, const Shap
     rtcSetSceneFlags(m_impl->top, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_FILTER_FUNCTION_IN_ARGUMENTS));
     watch_cancel(m_impl->top, cancel);
     m_impl->blas.reserve(instances.size());
-    bool any_blocker_set = false;
-    for (const InstanceInput& inst : instances) any_blocker_set |= inst.blocker_set != 0;
+    bool any_blocker_set = false, any_alpha = false;
+    for (const InstanceInput& inst : instances) {
+        any_blocker_set |= inst.blocker_set != 0;
+        any_alpha |= inst.alpha;
+    }
     if (any_blocker_set) {
-        m_impl->blocker_set.resize(instances.size());
-        for (size_t ii = 0; ii < instances.size(); ++ii) m_impl->blocker_set[ii] = instances[ii].blocker_set;
+        m_impl->filter.blocker.resize(instances.size());
+        for (size_t ii = 0; ii < instances.size(); ++ii) m_impl->filter.blocker[ii] = instances[ii].blocker_set;
+    }
+    if (any_alpha && alpha.alpha) {
+        m_impl->filter.alpha.resize(instances.size());
+        for (size_t ii = 0; ii < instances.size(); ++ii) m_impl->filter.alpha[ii] = instances[ii].alpha ? 1 : 0;
+        m_impl->filter.alpha_source = alpha;
+        m_impl->has_alpha = true;
     }
     for (size_t ii = 0; ii < instances.size(); ++ii) {
         const InstanceInput& inst = instances[ii];
@@ -455,10 +509,10 @@ bool EmbreeScene::intersect(const Ray& ray, Hit& hit) const {
     }
     PaddedRayHit p;
     init_rayhit(p, ray);
-    if (ray.has_skip()) {
+    if (ray.has_skip() || m_impl->has_alpha) {
         PaddedIntersectArgs args;
         args.a.filter = skip_filter;
-        FilterScope scope(&ray, 1, m_impl->blocker_set);
+        FilterScope scope(&ray, 1, m_impl->filter);
         rtcIntersect1(m_impl->top, &p.rh, &args.a);
     } else {
         rtcIntersect1(m_impl->top, &p.rh, nullptr);
@@ -488,8 +542,8 @@ void EmbreeScene::intersect8(const Ray* rays, uint32_t count, Hit* hits, bool* h
         const bool skip = any_skip(rays, count, valid);
         // Primary rays of one pixel row are coherent; spawned rays (which skip their origin) are not.
         args.a.flags = skip ? RTC_RAY_QUERY_FLAG_INCOHERENT : RTC_RAY_QUERY_FLAG_COHERENT;
-        if (skip) args.a.filter = skip_filter;
-        FilterScope scope(rays, count, m_impl->blocker_set);
+        if (skip || m_impl->has_alpha) args.a.filter = skip_filter;
+        FilterScope scope(rays, count, m_impl->filter);
         rtcIntersect8(valid, m_impl->top, &p.rh, &args.a);
     }
     for (uint32_t i = 0; i < count; ++i) {
@@ -525,10 +579,10 @@ bool EmbreeScene::occluded(const Ray& ray) const {
     p.r.mask = 0xffffffffu;
     p.r.id = 0;
     p.r.flags = 0;
-    if (ray.has_skip()) {
+    if (ray.has_skip() || m_impl->has_alpha) {
         PaddedOccludedArgs args;
         args.a.filter = skip_filter;
-        FilterScope scope(&ray, 1, m_impl->blocker_set);
+        FilterScope scope(&ray, 1, m_impl->filter);
         rtcOccluded1(m_impl->top, &p.r, &args.a);
     } else {
         rtcOccluded1(m_impl->top, &p.r, nullptr);
@@ -543,10 +597,10 @@ void EmbreeScene::occluded8(const Ray* rays, uint32_t count, bool* occluded_out)
     alignas(32) RTCRay8 R;
     const bool any = pack_ray8(rays, count, R, valid, m_invalid_rays);
     if (any) {
-        if (any_skip(rays, count, valid)) {
+        if (m_impl->has_alpha || any_skip(rays, count, valid)) {
             PaddedOccludedArgs args;
             args.a.filter = skip_filter;
-            FilterScope scope(rays, count, m_impl->blocker_set);
+            FilterScope scope(rays, count, m_impl->filter);
             rtcOccluded8(valid, m_impl->top, &R, &args.a);
         } else {
             rtcOccluded8(valid, m_impl->top, &R, nullptr);

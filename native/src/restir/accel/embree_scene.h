@@ -60,6 +60,16 @@ struct InstanceInput {
     // Shadow linking: the instance's blocker set (0-63, 0 = listed in no blocker collection). A
     // shadow ray passes it when the ray's Ray::shadow_sets has bit blocker_set off.
     uint8_t blocker_set = 0;
+    // Its geometry has alpha (AlphaSource): rays pass its triangles stochastically.
+    bool alpha = false;
+};
+
+// Alpha-tested geometry: alpha(user, instance, prim, u, v) in [0, 1] at a hit of an instance
+// flagged `alpha`; a ray passes the hit with probability 1 - alpha, decided by a hash of the ray
+// and the triangle (deterministic for a given ray; independent between rays).
+struct AlphaSource {
+    const void* user = nullptr;
+    float (*alpha)(const void* user, uint32_t instance, uint32_t prim, float u, float v) = nullptr;
 };
 
 // Analytic light shapes as user primitives: prim i has id ids[i] (what intersect_lights returns);
@@ -101,7 +111,7 @@ class EmbreeScene {
   public:
     // Throws BuildCancelled when `cancel` (optional) is set during the build.
     EmbreeScene(const std::vector<InstanceInput>& instances, const ShapeSource& shapes,
-                const std::atomic<bool>* cancel = nullptr);
+                const std::atomic<bool>* cancel = nullptr, const AlphaSource& alpha = AlphaSource());
     ~EmbreeScene();
     EmbreeScene(const EmbreeScene&) = delete;
     EmbreeScene& operator=(const EmbreeScene&) = delete;

@@ -139,6 +139,8 @@ NB_MODULE(_restir_native, m) {
         .def_rw("metallic_tex", &MaterialDesc::metallic_tex)
         .def_rw("normal_tex", &MaterialDesc::normal_tex, "tangent-space normal map (Non-Color RGB)")
         .def_rw("normal_strength", &MaterialDesc::normal_strength, "the Normal Map node's Strength")
+        .def_rw("alpha", &MaterialDesc::alpha, "Principled Alpha: rays pass the surface with probability 1 - alpha")
+        .def_rw("alpha_tex", &MaterialDesc::alpha_tex, "Alpha from an image (channel 3: its alpha channel)")
         .def_rw("emission_tex", &MaterialDesc::emission_tex, "Multiplies emission (strength x Mix weight)");
 
     nb::class_<LightDesc>(m, "Light")

@@ -223,6 +223,8 @@ Material make_material(const MaterialDesc& in) {
     if (d.kind == MaterialKind::Emission)
         d.base_color_tex = d.roughness_tex = d.metallic_tex = d.normal_tex = TextureRef();
     if (!std::isfinite(d.normal_strength) || d.normal_strength < 0.f) d.normal_strength = 0.f;
+    d.alpha = std::isfinite(d.alpha) ? clampf(d.alpha, 0.f, 1.f) : 1.f;
+    m.alpha_tested = m.has_bsdf && !m.emissive && (d.alpha < 1.f || d.alpha_tex.active());
     m.textured = d.base_color_tex.active() || d.roughness_tex.active() || d.metallic_tex.active();
     m.emission_textured = m.emissive && d.emission_tex.active();
 

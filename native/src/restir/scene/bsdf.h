@@ -88,6 +88,12 @@ struct MaterialDesc {
     // the node's Strength. Needs the mesh's corner tangents (render/surface.cpp).
     TextureRef normal_tex;
     float normal_strength = 1.f;
+    // Principled Alpha (Cycles mixes the BSDF with a Transparent BSDF by it): a constant, or an
+    // Image Texture (alpha_tex.channel 3 = the image's alpha, else as the scalar inputs). Camera,
+    // BSDF and shadow rays pass such a surface with probability 1 - alpha (render/surface.cpp
+    // surface_alpha, accel/ stochastic filter). Ignored on emissive materials.
+    float alpha = 1.f;
+    TextureRef alpha_tex;
 };
 
 constexpr int k_albedo_table_size = 32;
@@ -118,6 +124,7 @@ struct Material {
     // Any input textured: the shading point evaluates ShadingInputs (else desc's constants).
     bool textured = false;
     bool emission_textured = false;  // desc.emission_tex is active
+    bool alpha_tested = false;       // alpha < 1 or textured, on a non-emissive BSDF
     // Textured roughness (Principled): per roughness node r / (k_rough_nodes - 1), the dielectric
     // then the F = 1 albedo table (2 * k_albedo_table_size floats per node); empty otherwise.
     std::vector<float> rough_tables;

@@ -275,7 +275,7 @@ void Scene::build_light_distribution() {
 
 void Scene::validate_textures() {
     uint64_t bad = 0;
-    auto check = [&](TextureRef& r) {
+    auto check = [&](TextureRef& r, int32_t max_channel = 2) {
         if (!r.active()) return;
         if (uint32_t(r.texture) >= m_textures.size()) {
             r.texture = -1;  // the material's constant applies
@@ -288,7 +288,7 @@ void Scene::validate_textures() {
                 std::copy(identity.uv_map, identity.uv_map + 6, r.uv_map);
                 break;
             }
-        if (r.channel < -1 || r.channel > 2) r.channel = -1;
+        if (r.channel < -1 || r.channel > max_channel) r.channel = -1;
     };
     for (Material& m : m_materials) {
         check(m.desc.base_color_tex);
@@ -296,6 +296,8 @@ void Scene::validate_textures() {
         check(m.desc.metallic_tex);
         check(m.desc.emission_tex);
         check(m.desc.normal_tex);
+        check(m.desc.alpha_tex, 3);  // 3: the image's alpha channel
+        m.alpha_tested = m.has_bsdf && !m.emissive && (m.desc.alpha < 1.f || m.desc.alpha_tex.active());
         m.textured = m.desc.base_color_tex.active() || m.desc.roughness_tex.active() || m.desc.metallic_tex.active();
         m.emission_textured = m.emissive && m.desc.emission_tex.active();
     }
@@ -397,14 +399,21 @@ const SceneReport& Scene::commit_impl() {
         instances[ii].blas = m_meshes[m_instances[ii].mesh]->accel;
         instances[ii].world_from_object = m_instances[ii].world_from_object;
         instances[ii].blocker_set = m_instances[ii].blocker_set;
+        for (uint32_t id : m_instances[ii].material_ids)
+            if (id < m_materials.size() && m_materials[id].alpha_tested) instances[ii].alpha = true;
     }
+    AlphaSource alpha;
+    alpha.user = this;
+    alpha.alpha = [](const void* user, uint32_t inst, uint32_t prim, float u, float v) {
+        return static_cast<const Scene*>(user)->surface_alpha(inst, prim, u, v);
+    };
     ShapeSource shapes;
     shapes.user = &m_lights;  // the Scene owns both, and the accel is destroyed first
     shapes.bounds = shape_bounds;
     shapes.intersect = shape_intersect;
     for (uint32_t i = 0; i < m_lights.size(); ++i)
         if (light_is_intersectable(m_lights[i]) && m_lights[i].enabled) shapes.ids.push_back(i);
-    m_accel = std::make_unique<EmbreeScene>(instances, shapes, cancel);
+    m_accel = std::make_unique<EmbreeScene>(instances, shapes, cancel, alpha);
     if (!m_accel->build_error().empty()) m_report.warnings.push_back(m_accel->build_error());
     m_committed = true;
     return m_report;
@@ -454,6 +463,28 @@ void validate_camera(const Camera& c) {
         throw std::invalid_argument("camera field of view / sensor extent is not a positive finite number");
     if (!(std::isfinite(c.shift_x) && std::isfinite(c.shift_y)))
         throw std::invalid_argument("camera shift is not finite");
+}
+
+float Scene::surface_alpha(uint32_t instance, uint32_t prim, float u, float v) const {
+    if (instance >= m_instances.size()) return 1.f;
+    const Instance& inst = m_instances[instance];
+    const Mesh& mesh = *m_meshes[inst.mesh];
+    if (prim >= mesh.num_triangles() || inst.material_ids.empty()) return 1.f;
+    const uint32_t slot = mesh.material_slot.empty() ? 0u : mesh.material_slot[prim];
+    const uint32_t id = inst.material_ids[std::min<size_t>(slot, inst.material_ids.size() - 1)];
+    if (id >= m_materials.size() || !m_materials[id].alpha_tested) return 1.f;
+    const MaterialDesc& d = m_materials[id].desc;
+    if (!d.alpha_tex.active()) return d.alpha;
+    Vec2 uv{0.f, 0.f};
+    if (!mesh.corner_uvs.empty()) {
+        const float w = 1.f - u - v;
+        const Vec2 t0 = mesh.corner_uvs[3 * prim], t1 = mesh.corner_uvs[3 * prim + 1],
+                   t2 = mesh.corner_uvs[3 * prim + 2];
+        uv = {t0.x * w + t1.x * u + t2.x * v, t0.y * w + t1.y * u + t2.y * v};
+    }
+    const Texture& tex = *m_textures[uint32_t(d.alpha_tex.texture)];
+    if (d.alpha_tex.channel == 3) return texture_alpha(tex, d.alpha_tex, uv);
+    return clampf(texture_scalar(d.alpha_tex, texture_lookup(tex, d.alpha_tex, uv)), 0.f, 1.f);
 }
 
 }  // namespace restir

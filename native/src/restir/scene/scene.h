@@ -146,6 +146,9 @@ class Scene {
         return m_camera_world_map ? m_camera_world * m_camera_world_map->eval(dir) : m_camera_world;
     }
     int32_t world_group() const { return m_world_group; }
+    // Principled Alpha of the surface at a hit (instance, triangle, barycentrics of vertices 1
+    // and 2): 1 for opaque materials. What the accel's stochastic alpha filter reads.
+    float surface_alpha(uint32_t instance, uint32_t prim, float u, float v) const;
     // Throws as validate_camera() does. A camera may also be set on the session instead
     // (RestirSession::set_camera), which needs no new Scene when only the view moves.
     void set_camera(const Camera& c);

@@ -69,7 +69,7 @@ inline int wrap_index(int x, int n, TexExtension ext) {
 }
 
 struct Rgb {
-    float r = 0.f, g = 0.f, b = 0.f;
+    float r = 0.f, g = 0.f, b = 0.f, a = 0.f;  // a: the texel's alpha (texture_alpha)
 };
 
 inline Rgb texel(const Texture& t, int x, int y) {
@@ -77,15 +77,16 @@ inline Rgb texel(const Texture& t, int x, int y) {
     const size_t i = (size_t(y) * t.width + size_t(x)) * 4;
     if (t.format == TexelFormat::U8) {
         constexpr float s = 1.f / 255.f;
-        return {t.u8[i] * s, t.u8[i + 1] * s, t.u8[i + 2] * s};
+        return {t.u8[i] * s, t.u8[i + 1] * s, t.u8[i + 2] * s, t.u8[i + 3] * s};
     }
-    return {t.f32[i], t.f32[i + 1], t.f32[i + 2]};
+    return {t.f32[i], t.f32[i + 1], t.f32[i + 2], t.f32[i + 3]};
 }
 
 inline void madd(Rgb& acc, const Rgb& v, float w) {
     acc.r += v.r * w;
     acc.g += v.g * w;
     acc.b += v.b * w;
+    acc.a += v.a * w;
 }
 
 // Uniform cubic B-spline weights (Cycles' SET_CUBIC_SPLINE_WEIGHTS).
@@ -145,6 +146,15 @@ Vec3 texture_lookup(const Texture& tex, const TextureRef& ref, Vec2 uv) {
     const float* m = ref.uv_map;
     const Vec2 st{m[0] * uv.x + m[1] * uv.y + m[2], m[3] * uv.x + m[4] * uv.y + m[5]};
     return texture_sample(tex, ref.extension, ref.interpolation, st);
+}
+
+float texture_alpha(const Texture& tex, const TextureRef& ref, Vec2 uv) {
+    if (!tex.valid()) return 1.f;
+    const float* m = ref.uv_map;
+    const Vec2 st{m[0] * uv.x + m[1] * uv.y + m[2], m[3] * uv.x + m[4] * uv.y + m[5]};
+    const Rgb c = filter(tex, ref.extension, ref.interpolation, reduce_coord(st.x, ref.extension),
+                         reduce_coord(st.y, ref.extension));
+    return is_finite(c.a) ? clampf(c.a, 0.f, 1.f) : 1.f;
 }
 
 float texture_scalar(const TextureRef& ref, Vec3 rgb) {

@@ -58,6 +58,9 @@ Vec3 texture_sample(const Texture& tex, TexExtension ext, TexInterpolation inter
 
 // texture_sample after the reference's UV mapping.
 Vec3 texture_lookup(const Texture& tex, const TextureRef& ref, Vec2 uv);
+// The texture's alpha channel at mesh UV `uv`, filtered as texture_lookup (Clip: 0 outside),
+// clamped to [0, 1]; 1 for an invalid texture.
+float texture_alpha(const Texture& tex, const TextureRef& ref, Vec2 uv);
 
 // 64-bit hash of the texels and the format (equal images hash equally across Scenes).
 uint64_t texture_content_hash(const Texture& tex);
