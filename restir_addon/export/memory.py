@@ -17,14 +17,14 @@ MEMINFO_PATH = "/proc/meminfo"
 
 # RestirSession (render/restir_session.h), bytes per pixel:
 SESSION_BUFFERS = {
-    "G-buffers, this and previous frame (2 x 108)": 216,
+    "G-buffers, this and previous frame (2 x 120)": 240,
     "emission, albedo, normal (3 x Vec3)": 36,
     "reservoirs: initial, spatial, previous, next (4 x 28)": 112,
     "last frame RGBA float + accumulated RGBA double": 16 + 32,
     "alpha, depth, previous depth, motion": 4 + 4 + 4 + 8,
     "lamp seen (2), reused-history flag": 3,
 }
-SESSION_BYTES_PER_PIXEL = sum(SESSION_BUFFERS.values())  # 435
+SESSION_BYTES_PER_PIXEL = sum(SESSION_BUFFERS.values())  # 459
 # ReferenceRenderer's Film (render/film.h): RGBA, depth, normal, albedo floats + a sample count.
 FILM_BYTES_PER_PIXEL = 16 + 4 + 12 + 12 + 4
 # The engine's readback buffers (float32 Combined 4, Depth 1, Normal 3, Albedo 3) and Blender's

@@ -44,10 +44,10 @@ def test_real_meminfo_is_read():
 
 
 def test_pixel_estimate_counts_the_session_buffers():
-    # 10000^2 ReSTIR: 435 B/pixel in the session + 44 read-back + 56 in Blender's result.
+    # 10000^2 ReSTIR: 459 B/pixel in the session + 44 read-back + 56 in Blender's result.
     est = memory.estimate_pixels(10000, 10000, "RESTIR")
-    assert memory.SESSION_BYTES_PER_PIXEL == 435
-    assert est.total == 10 ** 8 * (435 + 44 + 56)
+    assert memory.SESSION_BYTES_PER_PIXEL == 459
+    assert est.total == 10 ** 8 * (459 + 44 + 56)
     ref = memory.estimate_pixels(10000, 10000, "REFERENCE")
     assert ref.total == 10 ** 8 * (48 + 44 + 56)
 
@@ -61,8 +61,8 @@ def test_10000_squared_is_refused_before_the_export(scene, meminfo, monkeypatch)
     with pytest.raises(ExportError) as err:
         export(10000, 10000)
     msg = str(err.value)
-    assert msg.startswith("Not enough memory for a 10000x10000 render: it needs about 53.5 GB")
-    assert "ReSTIR buffers (435 B/pixel) 43.5 GB" in msg and "16.0 GB is available" in msg
+    assert msg.startswith("Not enough memory for a 10000x10000 render: it needs about 55.9 GB")
+    assert "ReSTIR buffers (459 B/pixel) 45.9 GB" in msg and "16.0 GB is available" in msg
     assert not walked  # refused before any object was exported
 
 
@@ -140,7 +140,7 @@ def test_f12_refused_with_a_report_and_no_session(scene, tmp_path, meminfo, monk
     monkeypatch.setattr(native, "restir_session", lambda *a, **k: made.append(1))
     monkeypatch.setattr(native, "build_native_scene", lambda *a, **k: made.append(1))
     with pytest.raises(RuntimeError, match=r"RESTIR: Not enough memory for a 256x256 render: "
-                                           r"it needs about 35\.1 MB"):
+                                           r"it needs about 36\.6 MB"):
         bpy.ops.render.render(write_still=True)
     assert not made
 
