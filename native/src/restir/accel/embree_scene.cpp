@@ -13,6 +13,10 @@
 // through a thread-local pointer and the ray id (the lane index), because the per-query data
 // could otherwise only travel in an RTCRayQueryContext, whose layout depends on the library's
 // instance-level count (see above). Embree runs the filter on the calling thread.
+// The same filter passes shadow rays through objects outside their light's shadow sets (shadow
+// linking: Ray::shadow_sets, InstanceInput::blocker_set) and passes any ray through alpha-tested
+// surfaces with probability 1 - alpha (InstanceInput::alpha, AlphaSource); a scene with such
+// surfaces runs every query through it.
 #include "restir/accel/embree_scene.h"
 
 #include <embree4/rtcore.h>
@@ -163,13 +167,14 @@ void skip_filter(const RTCFilterFunctionNArguments* args) {
     }
 }
 
-// Installs the thread's filter rays for the lifetime of one query.
+// What the filter reads besides the rays: one per EmbreeScene.
 struct FilterData {
     std::vector<uint8_t> blocker;  // per instance index (InstanceInput::blocker_set), or empty
     std::vector<uint8_t> alpha;    // per instance index: alpha-tested (InstanceInput::alpha), or empty
     AlphaSource alpha_source;
 };
 
+// Installs the thread's filter rays and the scene's FilterData for the lifetime of one query.
 struct FilterScope {
     FilterScope(const Ray* rays, uint32_t count, const FilterData& d) {
         t_filter_rays = rays;

@@ -4,7 +4,8 @@
 // shapes (spheres, disks, rectangles) so BSDF rays can hit lights without an O(#lights) loop.
 // Self-hit rejection by primitive (as Cycles does): a ray may name up to two triangles (the one it
 // leaves, and for a shadow ray the emissive triangle it aims at) that its queries ignore, through
-// an Embree argument filter. Rays naming none are traced without a filter.
+// an Embree argument filter. Rays naming none are traced without a filter, unless the scene has
+// alpha-tested instances or the ray is shadow-linked (the same filter handles both).
 // Embree itself has no minimum distance: with tnear = 0 and the origin exactly on a triangle it
 // reports that triangle at t = 0 for every direction (measured with Embree 4.4, the version Blender
 // ships), so a spawned ray needs both the skip and an origin that clears its error bound.
