@@ -139,7 +139,7 @@ def _light_nodes(light, warnings):
                                  "supported (using the socket value)", key=("light-nodes", light.name))
                 strength = socket_value(src.default_value, False)
             profile = _ies_profile(ies_node, light, warnings)
-            vals.append(float(strength) if profile is not None else 1.0 * float(strength))
+            vals.append(float(strength))
             continue
         const = constant_output(r[1], r[2], want_color) if r is not None and r[0] == "node" else None
         if const is not None:
@@ -155,10 +155,9 @@ def _light_nodes(light, warnings):
             vals.append(socket_value(src.default_value, want_color))
     mult = np.array(vals[0], dtype=np.float64) * float(vals[1])
     if profile is not None and light.type == "SUN":
-        if True:
-            warnings.add(f"Light '{light.name}': IES profile on a sun not supported (ignored)",
-                         key=("light-ies", light.name))
-            profile = None
+        warnings.add(f"Light '{light.name}': IES profile on a sun not supported (ignored)",
+                     key=("light-ies", light.name))
+        profile = None
     return mult, profile
 
 
