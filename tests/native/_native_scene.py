@@ -55,6 +55,20 @@ def add_mesh(scene, positions, indices, mat_id, transform=None, key=0, normals=N
     return scene.add_instance(mesh, t, np.array([mat_id], dtype=np.int32), key)
 
 
+def delta_point_light(height, intensity, **fields):
+    """A delta point light (radius 0, unseen by the camera) at (0, 0, height); `fields` are set on
+    the rn.Light as they are (light_sets, ies_profile, ...)."""
+    l = rn.Light()
+    l.type = rn.LightType.POINT
+    l.position = (0.0, 0.0, float(height))
+    l.emission = (float(intensity),) * 3
+    l.radius = 0.0
+    l.visible_camera = False
+    for k, v in fields.items():
+        setattr(l, k, v)
+    return l
+
+
 def add_plane(scene, mat_id, half=50.0, z=0.0):
     """Square in the z = `z` plane, normal +Z."""
     pos = [(-half, -half, z), (half, -half, z), (half, half, z), (-half, half, z)]

@@ -10,7 +10,7 @@ import pytest
 
 import _restir_native as rn
 
-from _native_scene import material, ortho_camera_down, params, render
+from _native_scene import delta_point_light, material, ortho_camera_down, params, render
 
 RHO = 0.5
 H = 2.0
@@ -39,13 +39,7 @@ def _scene(pane_z, alpha, pane_color=(0.9, 0.9, 0.9), alpha_tex=None, centre=(0.
         r.interpolation = rn.TexInterpolation.CLOSEST
         pm.alpha_tex = r
     _quad(s, pane_z, 0.5, s.add_material(pm))
-    l = rn.Light()
-    l.type = rn.LightType.POINT
-    l.position = (0.0, 0.0, H)
-    l.emission = (I0,) * 3
-    l.radius = 0.0
-    l.visible_camera = False
-    s.add_light(l)
+    s.add_light(delta_point_light(H, I0))
     s.set_camera(ortho_camera_down(height=0.5, centre=centre))
     s.commit()
     return s

@@ -10,7 +10,7 @@ import pytest
 
 import _restir_native as rn
 
-from _native_scene import add_plane, material, ortho_camera_down, render
+from _native_scene import add_plane, delta_point_light, material, ortho_camera_down, render
 from restir_addon.export import ies as ies_py
 
 RHO = 0.5
@@ -39,15 +39,8 @@ def _scene(profile, centre, axes=np.eye(3)):
     h, v, rows = profile
     idx = s.add_ies(np.asarray(h, np.float32), np.asarray(v, np.float32),
                     np.ascontiguousarray(rows, np.float32).ravel())
-    l = rn.Light()
-    l.type = rn.LightType.POINT
-    l.position = (0.0, 0.0, H)
-    l.emission = (I0,) * 3
-    l.radius = 0.0
-    l.visible_camera = False
-    l.ies_profile = idx
-    l.ies_x, l.ies_y, l.ies_z = (tuple(float(c) for c in axes[:, k]) for k in range(3))
-    s.add_light(l)
+    ix, iy, iz = (tuple(float(c) for c in axes[:, k]) for k in range(3))
+    s.add_light(delta_point_light(H, I0, ies_profile=idx, ies_x=ix, ies_y=iy, ies_z=iz))
     s.set_camera(ortho_camera_down(height=0.5, half=0.002, centre=centre))
     s.commit()
     return s

@@ -12,7 +12,7 @@ import pytest
 
 import _restir_native as rn
 
-from _native_scene import material, ortho_camera_down, params, render
+from _native_scene import delta_point_light, material, ortho_camera_down, params, render
 
 RHO = 0.5
 H = 2.0
@@ -34,15 +34,7 @@ def _scene(plane_linking=None, occluder_linking=None, light_sets=ALL, shadow_set
     if occluder:
         _quad(s, 1.0, 0.5, s.add_material(material(base=(0.5, 0.5, 0.5))), **(occluder_linking or {}))
     if point:
-        l = rn.Light()
-        l.type = rn.LightType.POINT
-        l.position = (0.0, 0.0, H)
-        l.emission = (INTENSITY,) * 3
-        l.radius = 0.0
-        l.visible_camera = False
-        l.light_sets = light_sets
-        l.shadow_sets = shadow_sets
-        s.add_light(l)
+        s.add_light(delta_point_light(H, INTENSITY, light_sets=light_sets, shadow_sets=shadow_sets))
     s.set_camera(ortho_camera_down())
     s.commit()
     return s
